@@ -1,0 +1,222 @@
+"""PythonFMU model script of the planar quadrotor (FMI 2.0 co-simulation).
+
+The file name is unique to this project on purpose: pythonfmu caches the model module
+by file name inside a host process. The physics comes from ``quadcosim_plantcore``, a
+verbatim copy of ``fmu_plant/core`` that the builder puts beside this script inside the
+FMU's resources, so the FMU needs nothing from this project at run time.
+"""
+
+import math
+
+_isfinite = math.isfinite
+
+from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Real, String
+from pythonfmu.enums import Fmi2Status
+from pythonfmu.default_experiment import DefaultExperiment
+from quadcosim_plantcore import INTEGRATORS, PlantParameterError, PlantParams, integrate
+from quadcosim_plantcore.params import DESCRIPTIONS, check_value
+
+STATES = ("x", "y", "phi", "vx", "vy", "omega")
+STATE_DESCRIPTIONS = (
+    "Horizontal position",
+    "Vertical position (altitude)",
+    "Roll angle (positive counter-clockwise; not wrapped)",
+    "Horizontal velocity",
+    "Vertical velocity",
+    "Angular rate dphi/dt",
+)
+INPUTS = ("u1", "u2", "wind_fx", "wind_fy", "torque_dist")
+INPUT_DESCRIPTIONS = (
+    "Total thrust F1 + F2",
+    "Moment (L/2)(F1 - F2)",
+    "External horizontal force (wind)",
+    "External vertical force (wind)",
+    "External disturbance torque",
+)
+
+
+class PlanarQuadrotor(Fmi2Slave):
+    author = "quadcosim developers"
+    license = "MIT"
+    version = "0.1.0"
+    description = (
+        "Nonlinear planar quadrotor (Analysis and Control of a Planar Quadrotor, corrected): "
+        "inputs held over each communication step, fixed-step RK4 (or explicit Euler) sub-steps."
+    )
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=1e-3)
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        defaults = PlantParams()
+        self.m = defaults.m
+        self.g = defaults.g
+        self.L = defaults.L
+        self.J = defaults.J
+        self.max_substep = 1e-3
+        self.integrator = "rk4"
+        for name in INPUTS:
+            setattr(self, name, 0.0)
+        for name in STATES:
+            setattr(self, name + "0", 0.0)
+            setattr(self, name, 0.0)
+        self._time = 0.0
+        self._failed = False
+        self._fail_msg = ""
+
+        for name, desc in zip(STATES, STATE_DESCRIPTIONS):
+            self.register_variable(
+                Real(name, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
+                     initial=Fmi2Initial.calculated, description=desc)
+            )
+        for name, desc in zip(INPUTS, INPUT_DESCRIPTIONS):
+            self.register_variable(
+                Real(name, causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
+                     description=desc, setter=self._input_setter(name))
+            )
+        for name in ("m", "g", "L", "J"):
+            self.register_variable(
+                Real(name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.tunable,
+                     initial=Fmi2Initial.exact, description=DESCRIPTIONS[name],
+                     setter=self._param_setter(name))
+            )
+        for name, desc in zip(STATES, STATE_DESCRIPTIONS):
+            self.register_variable(
+                Real(name + "0", causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
+                     initial=Fmi2Initial.exact, description="Initial value: " + desc,
+                     setter=self._state0_setter(name + "0"))
+            )
+        self.register_variable(
+            Real("max_substep", causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
+                 initial=Fmi2Initial.exact, description="Longest integrator sub-step",
+                 setter=self._substep_setter)
+        )
+        self.register_variable(
+            String("integrator", causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
+                   initial=Fmi2Initial.exact, description="Fixed-step integrator: 'rk4' (default) or 'euler'",
+                   setter=self._integrator_setter)
+        )
+        self._fast_inputs = {v.value_reference: v.name for v in self.vars.values()
+                             if v.name in INPUTS}
+        self._fast_outputs = {v.value_reference: v.name for v in self.vars.values()
+                              if isinstance(v, Real) and v.name in STATES}
+
+    # ----------------------------------------------------------------- setters
+    def _error(self, msg):
+        """Reject a value: log it with status error and fail every later step.
+
+        A Python exception must never leave a pythonfmu callback (the wrapper would
+        report fmi2Fatal and destroy the instance), so the bad value is refused, the
+        instance is marked failed and the next fmi2DoStep returns a non-OK status
+        (pythonfmu 0.7 maps a failed step to fmi2Discard) repeating this message.
+        """
+        self.log(msg, Fmi2Status.error)
+        if not self._failed:
+            self._failed = True
+            self._fail_msg = msg
+
+    def _input_setter(self, name):
+        def setter(value):
+            v = float(value)
+            if not math.isfinite(v):
+                self._error(f"input {name} = {v!r} is not finite; value refused")
+                return
+            setattr(self, name, v)
+        return setter
+
+    def _param_setter(self, name):
+        def setter(value):
+            try:
+                v = check_value(name, value)
+            except PlantParameterError as e:
+                self._error(f"parameter {e}; value refused")
+                return
+            setattr(self, name, v)
+        return setter
+
+    def _state0_setter(self, name):
+        def setter(value):
+            v = float(value)
+            if not math.isfinite(v):
+                self._error(f"parameter {name} = {v!r} is not finite; value refused")
+                return
+            setattr(self, name, v)
+        return setter
+
+    def _substep_setter(self, value):
+        v = float(value)
+        if not (math.isfinite(v) and v > 0.0):
+            self._error(f"parameter max_substep = {v!r} must be a finite number > 0 s; value refused")
+            return
+        self.max_substep = v
+
+    def _integrator_setter(self, value):
+        v = str(value)
+        if v not in INTEGRATORS:
+            self._error(f"parameter integrator = {v!r} must be one of {', '.join(INTEGRATORS)}; value refused")
+            return
+        self.integrator = v
+
+    # --------------------------------------------------------------- lifecycle
+    def setup_experiment(self, start_time, stop_time, tolerance):
+        self._time = float(start_time or 0.0)
+
+    def exit_initialization_mode(self):
+        for name in STATES:
+            setattr(self, name, getattr(self, name + "0"))
+
+    def do_step(self, current_time, step_size):
+        if self._failed:
+            self.log(f"step refused at t = {current_time!r}: {self._fail_msg} "
+                     "(the instance stays failed until fmi2Reset or fmi2SetFMUstate)", Fmi2Status.error)
+            return False
+        if not (step_size > 0.0 and math.isfinite(step_size)):
+            self.log(f"communication step size = {step_size!r} must be finite and > 0", Fmi2Status.error)
+            return False
+        state = (self.x, self.y, self.phi, self.vx, self.vy, self.omega)
+        try:
+            new = integrate(state, (self.u1, self.u2, self.wind_fx, self.wind_fy, self.torque_dist),
+                            (self.m, self.g, self.L, self.J), step_size, self.max_substep, self.integrator)
+        except (ArithmeticError, ValueError) as e:
+            self._error(f"integration failed at t = {current_time!r}: {e}")
+            return False
+        if not _isfinite(sum(new)):
+            for name, value in zip(STATES, new):
+                if not _isfinite(value):
+                    self._error(
+                        f"state {name} became non-finite ({value!r}) in the step from t = {current_time!r} "
+                        f"of {step_size!r} s; the state is kept at its last finite value"
+                    )
+                    return False
+        self.x, self.y, self.phi, self.vx, self.vy, self.omega = new
+        self._time = current_time + step_size
+        return True
+
+    # Fast paths for the per-step exchange (same semantics as Fmi2Slave's generic ones).
+    def set_real(self, vrs, values):
+        fast = self._fast_inputs
+        for vr, value in zip(vrs, values):
+            name = fast.get(vr)
+            if name is None:
+                super().set_real([vr], [value])
+            elif value - value == 0.0:  # finite
+                setattr(self, name, value)
+            else:
+                self._error(f"input {name} = {value!r} is not finite; value refused")
+
+    def get_real(self, vrs):
+        names = self._fast_outputs
+        try:
+            return [getattr(self, names[vr]) for vr in vrs]
+        except KeyError:
+            return super().get_real(vrs)
+
+    # ---------------------------------------------------------------- FMU state
+    def _get_fmu_state(self):
+        state = super()._get_fmu_state()
+        state["_time"] = self._time
+        state["_failed"] = self._failed
+        state["_fail_msg"] = self._fail_msg
+        return state
+
+    def _set_fmu_state(self, state):
+        super()._set_fmu_state(state)

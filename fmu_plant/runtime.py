@@ -1,0 +1,282 @@
+"""Run an FMI 2.0 co-simulation FMU through fmpy, fast and safely.
+
+:class:`FMUInstance` wraps ``fmpy.fmi2.FMU2Slave``: the FMU is extracted once, value
+references are resolved once, the real-valued inputs/outputs exchanged every step use
+pre-allocated ctypes buffers, log messages are captured per instance, and every non-OK
+FMI status becomes a :class:`SimulationError` naming the call, the time and the FMU's own
+log message. :class:`PlantFMU` adds the planar quadrotor's variable names.
+
+Lifecycle (as fmpy's ``simulate_fmu``): instantiate -> setupExperiment ->
+enter/exitInitializationMode -> doStep... -> terminate -> freeInstance, with ``close()``
+(or the context manager) always freeing the instance.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import shutil
+import tempfile
+from pathlib import Path
+
+from .core.errors import SimulationError
+
+STATUS = ["OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING"]
+
+
+class FMUInstance:
+    """One instance of a co-simulation FMU.
+
+    Args:
+        path: the .fmu file, or an already extracted folder
+        instance_name: FMI instance name
+        inputs / outputs: names of the Real variables exchanged every step (fast path)
+        parameters: start values to set before initialization ({name: value})
+        start_time: the experiment's start time
+        unzip_dir: reuse an extracted folder (the caller owns it)
+    """
+
+    def __init__(self, path, instance_name="instance", inputs=(), outputs=(), parameters=None,
+                 start_time=0.0, unzip_dir=None, logging_on=True):
+        from fmpy import extract, read_model_description
+        from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, defaultCallbacks
+
+        path = Path(path)
+        self.path = path
+        self.md = read_model_description(str(path))
+        if self.md.coSimulation is None:
+            raise SimulationError(f"{path}: the FMU does not support co-simulation")
+        self._own_dir = None
+        if unzip_dir is not None:
+            self.unzip_dir = str(unzip_dir)
+        elif path.is_dir():
+            self.unzip_dir = str(path)
+        else:
+            self._own_dir = tempfile.mkdtemp(prefix="quadcosim_fmu_")
+            self.unzip_dir = extract(str(path), unzipdir=self._own_dir)
+        self.variables = {v.name: v for v in self.md.modelVariables}
+        self.log = []  # (status name, category, message)
+        self.instance_name = instance_name
+
+        def _logger(component, name, status, category, message):
+            try:
+                text = message.decode("utf-8", "replace") if message else ""
+                cat = category.decode("utf-8", "replace") if category else ""
+                self.log.append((STATUS[status] if 0 <= status < len(STATUS) else str(status), cat, text))
+            except Exception:  # never let a Python error cross the C boundary
+                pass
+
+        self._logger_cb = fmi2CallbackLoggerTYPE(_logger)
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = self._logger_cb
+        self._callbacks.allocateMemory = defaultCallbacks.allocateMemory
+        self._callbacks.freeMemory = defaultCallbacks.freeMemory
+
+        self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzip_dir,
+                               modelIdentifier=self.md.coSimulation.modelIdentifier,
+                               instanceName=instance_name)
+        self._instantiated = False
+        self.time = float(start_time)
+        self._t0 = float(start_time)
+        try:
+            self.slave.instantiate(callbacks=self._callbacks, loggingOn=logging_on)
+            self._instantiated = True
+            self._set_inout(inputs, outputs)
+            self.initialize(parameters or {}, start_time)
+        except BaseException:
+            self.close()
+            raise
+
+    # ------------------------------------------------------------ internals
+    def vr(self, name):
+        try:
+            return self.variables[name].valueReference
+        except KeyError:
+            raise SimulationError(
+                f"{self.path.name}: no variable named {name!r} (has: {', '.join(self.variables)})"
+            ) from None
+
+    def _set_inout(self, inputs, outputs):
+        self.input_names = tuple(inputs)
+        self.output_names = tuple(outputs)
+        ni, no = len(self.input_names), len(self.output_names)
+        self._in_vr = (ctypes.c_uint * ni)(*[self.vr(n) for n in self.input_names])
+        self._in_buf = (ctypes.c_double * ni)()
+        self._out_vr = (ctypes.c_uint * no)(*[self.vr(n) for n in self.output_names])
+        self._out_buf = (ctypes.c_double * no)()
+        self._n_in, self._n_out = ni, no
+        self._fmi2SetReal = self.slave.dll.fmi2SetReal
+        self._fmi2GetReal = self.slave.dll.fmi2GetReal
+        self._fmi2DoStep = self.slave.dll.fmi2DoStep
+        self._fmi2DoStep.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int]
+        self._fmi2DoStep.restype = ctypes.c_int
+        for f in (self._fmi2SetReal, self._fmi2GetReal):
+            f.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p]
+            f.restype = ctypes.c_int
+
+    def last_message(self):
+        for status, _, msg in reversed(self.log):
+            if status != "OK":
+                return msg
+        return self.log[-1][2] if self.log else "(the FMU logged no message)"
+
+    def _fail(self, call, status, signal=None):
+        raise SimulationError(
+            f"{self.path.name}: {call} returned {STATUS[status] if 0 <= status < 6 else status} "
+            f"at t = {self.time:.6g} s: {self.last_message()}",
+            time=self.time, signal=signal,
+        )
+
+    def _call(self, call, fn, *args, signal=None):
+        from fmpy.fmi1 import FMICallException
+
+        try:
+            return fn(*args)
+        except FMICallException as e:
+            self._fail(call, e.status, signal)
+
+    # ----------------------------------------------------------- lifecycle
+    def set(self, values: dict):
+        """Set variables by name (Real, Integer, Boolean or String)."""
+        by_type = {}
+        for name, value in values.items():
+            v = self.variables.get(name)
+            if v is None:
+                self.vr(name)
+            by_type.setdefault(v.type, ([], []))
+            by_type[v.type][0].append(v.valueReference)
+            by_type[v.type][1].append(value)
+        setters = {"Real": self.slave.setReal, "Integer": self.slave.setInteger,
+                   "Boolean": self.slave.setBoolean, "String": self.slave.setString}
+        for typ, (vrs, vals) in by_type.items():
+            if typ == "Real":
+                vals = [float(x) for x in vals]
+            self._call(f"fmi2Set{typ}({', '.join(values)})", setters[typ], vrs, vals)
+
+    def get(self, names):
+        """Get Real variables by name as a list of floats."""
+        return self._call("fmi2GetReal", self.slave.getReal, [self.vr(n) for n in names])
+
+    def get_string(self, name):
+        return self._call("fmi2GetString", self.slave.getString, [self.vr(name)])[0]
+
+    def initialize(self, parameters, start_time=0.0):
+        self.time = self._t0 = float(start_time)
+        self._call("fmi2SetupExperiment", self.slave.setupExperiment, None, self._t0)
+        if parameters:
+            self.set(parameters)
+        self._call("fmi2EnterInitializationMode", self.slave.enterInitializationMode)
+        self._call("fmi2ExitInitializationMode", self.slave.exitInitializationMode)
+
+    def reset(self, parameters=None, start_time=None):
+        """fmi2Reset and initialise again with new start values (no re-instantiation)."""
+        self._call("fmi2Reset", self.slave.reset)
+        self.initialize(parameters or {}, self._t0 if start_time is None else start_time)
+
+    # ------------------------------------------------------------- stepping
+    def step(self, inputs, t, h):
+        """Set the exchanged inputs, do one step from ``t`` of size ``h``; return outputs.
+
+        ``inputs`` is a sequence in ``self.input_names`` order; the returned list is in
+        ``self.output_names`` order.
+        """
+        buf = self._in_buf
+        for i in range(self._n_in):
+            buf[i] = inputs[i]
+        comp = self.slave.component
+        if self._n_in:
+            st = self._fmi2SetReal(comp, self._in_vr, self._n_in, buf)
+            if st > 1:
+                self._fail(f"fmi2SetReal({', '.join(self.input_names)})", st)
+        self.time = t
+        st = self._fmi2DoStep(comp, t, h, 1)
+        if st > 1:
+            self._fail("fmi2DoStep", st)
+        self.time = t + h
+        st = self._fmi2GetReal(comp, self._out_vr, self._n_out, self._out_buf)
+        if st > 1:
+            self._fail("fmi2GetReal", st)
+        return self._out_buf[:]
+
+    def outputs(self):
+        st = self._fmi2GetReal(self.slave.component, self._out_vr, self._n_out, self._out_buf)
+        if st > 1:
+            self._fail("fmi2GetReal", st)
+        return self._out_buf[:]
+
+    # ------------------------------------------------------------ FMU state
+    def get_state(self):
+        return self._call("fmi2GetFMUstate", self.slave.getFMUstate)
+
+    def set_state(self, state, time=None):
+        self._call("fmi2SetFMUstate", self.slave.setFMUstate, state)
+        if time is not None:
+            self.time = time
+
+    def free_state(self, state):
+        self._call("fmi2FreeFMUstate", self.slave.freeFMUstate, state)
+
+    def serialize_state(self, state) -> bytes:
+        return self._call("fmi2SerializeFMUstate", self.slave.serializeFMUstate, state)
+
+    def deserialize_state(self, data: bytes):
+        return self._call("fmi2DeSerializeFMUstate", self.slave.deSerializeFMUstate, data)
+
+    # --------------------------------------------------------------- closing
+    def close(self):
+        """Terminate and free the instance (idempotent); remove an own extraction folder."""
+        slave = getattr(self, "slave", None)
+        if slave is not None and self._instantiated:
+            self._instantiated = False
+            try:
+                slave.terminate()
+            except Exception:
+                pass
+            try:
+                slave.freeInstance()
+            except Exception:
+                pass
+        if self._own_dir:
+            shutil.rmtree(self._own_dir, ignore_errors=True)
+            self._own_dir = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:
+            pass
+
+
+PLANT_INPUTS = ("u1", "u2", "wind_fx", "wind_fy", "torque_dist")
+PLANT_OUTPUTS = ("x", "y", "phi", "vx", "vy", "omega")
+
+
+def plant_parameters(params=None, x0=None, integrator=None, max_substep=None) -> dict:
+    """Start values for the plant FMU from a PlantParams, an initial state and settings."""
+    out = {}
+    if params is not None:
+        out.update(params.as_dict())
+    if x0 is not None:
+        x0 = list(x0)
+        if len(x0) != 6:
+            raise ValueError(f"x0: expected 6 values {PLANT_OUTPUTS}, got {len(x0)}")
+        out.update({n + "0": float(v) for n, v in zip(PLANT_OUTPUTS, x0)})
+    if integrator is not None:
+        out["integrator"] = integrator
+    if max_substep is not None:
+        out["max_substep"] = float(max_substep)
+    return out
+
+
+class PlantFMU(FMUInstance):
+    """The planar quadrotor FMU: inputs (u1, u2, wind_fx, wind_fy, torque_dist), outputs the state."""
+
+    def __init__(self, path, params=None, x0=None, integrator=None, max_substep=None,
+                 instance_name="plant", **kw):
+        super().__init__(path, instance_name=instance_name, inputs=PLANT_INPUTS, outputs=PLANT_OUTPUTS,
+                         parameters=plant_parameters(params, x0, integrator, max_substep), **kw)
