@@ -213,3 +213,34 @@ def sha256(path: os.PathLike | str) -> str:
         for chunk in iter(lambda: f.read(1 << 20), b""):
             h.update(chunk)
     return h.hexdigest()
+
+
+def source_digest() -> str:
+    """Hash of every source file that goes into the pythonfmu plant FMU."""
+    h = hashlib.sha256()
+    files = [HERE / "fmu" / "quadcosim_planar_quadrotor.py", *sorted((HERE / "core").glob("*.py")),
+             Path(__file__)]
+    for f in files:
+        h.update(f.name.encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()
+
+
+def ensure_fmu(kind: str = "python", build_dir: os.PathLike | str = "build") -> Path:
+    """Path of an up-to-date plant FMU of ``kind`` ('python' or 'native'), building it if
+    missing or built from other sources (a ``.src-sha256`` stamp sits beside it)."""
+    build_dir = Path(build_dir)
+    if kind == "python":
+        path, digest, builder = build_dir / "PlanarQuadrotor.fmu", source_digest(), build_fmu
+    elif kind == "native":
+        from .native_build import build_native_fmu, native_source_digest
+
+        path, digest, builder = (build_dir / "PlanarQuadrotorNative.fmu", native_source_digest(),
+                                 build_native_fmu)
+    else:
+        raise FMUBuildError(f"fmu: expected 'python' or 'native', got {kind!r}")
+    stamp = path.with_name(path.name + ".src-sha256")
+    if not (path.exists() and stamp.exists() and stamp.read_text().strip() == digest):
+        builder(path)
+        stamp.write_text(digest + "\n")
+    return path

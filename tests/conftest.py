@@ -1,0 +1,13 @@
+"""Shared fixtures: FMUs are built once per test session into a temporary folder."""
+
+from __future__ import annotations
+
+import pytest
+
+
+@pytest.fixture(scope="session")
+def plant_fmu(tmp_path_factory):
+    """Path of the pythonfmu plant FMU, freshly built and validated for this session."""
+    from fmu_plant.build import build_fmu
+
+    return build_fmu(tmp_path_factory.mktemp("fmu") / "PlanarQuadrotor.fmu")
