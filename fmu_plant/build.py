@@ -136,8 +136,8 @@ def reproducible_archive(src: Path, dest: Path, md_transform) -> None:
         digest.update(name.encode())
         digest.update(entries[name])
     root = ET.fromstring(md)
-    root.set("guid", "{%s}" % uuid.UUID(bytes=hashlib.sha256(md.replace(
-        root.get("guid").encode(), b"") + digest.digest()).digest()[:16]))
+    root.set("guid", "{{{}}}".format(uuid.UUID(bytes=hashlib.sha256(md.replace(
+        root.get("guid").encode(), b"") + digest.digest()).digest()[:16])))
     _indent(root)
     entries["modelDescription.xml"] = ET.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
     buf = io.BytesIO()

@@ -8,13 +8,13 @@ FMU's resources, so the FMU needs nothing from this project at run time.
 
 import math
 
-_isfinite = math.isfinite
-
 from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Real, String
-from pythonfmu.enums import Fmi2Status
 from pythonfmu.default_experiment import DefaultExperiment
+from pythonfmu.enums import Fmi2Status
 from quadcosim_plantcore import INTEGRATORS, PlantParameterError, PlantParams, integrate
 from quadcosim_plantcore.params import DESCRIPTIONS, check_value
+
+_isfinite = math.isfinite
 
 STATES = ("x", "y", "phi", "vx", "vy", "omega")
 STATE_DESCRIPTIONS = (

@@ -1,0 +1,17 @@
+#!/usr/bin/env bash
+# Run the test suite (what CI runs). Extra arguments go to pytest.
+set -uo pipefail
+cd "$(dirname "$0")/.."
+bash scripts/bootstrap.sh || { echo "bootstrap failed"; exit 1; }
+# shellcheck disable=SC1091
+. .venv/bin/activate
+export MPLBACKEND=Agg PYTHONHASHSEED=0 OMP_NUM_THREADS=1
+quadcosim codegen --check || exit 1
+ruff check . || exit 1
+python -m pytest -m "not slow" -p no:cacheprovider "$@"
+rc=$?
+if [ "$rc" -eq 5 ]; then
+    echo "pytest collected no tests: failing"
+    exit 1
+fi
+exit "$rc"
