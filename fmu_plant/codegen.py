@@ -16,7 +16,6 @@ import argparse
 import sys
 from pathlib import Path
 
-import sympy as sp
 from sympy.printing.c import C99CodePrinter
 from sympy.printing.pycode import PythonCodePrinter
 

@@ -38,7 +38,7 @@ class FMUInstance:
     def __init__(self, path, instance_name="instance", inputs=(), outputs=(), parameters=None,
                  start_time=0.0, unzip_dir=None, logging_on=True):
         from fmpy import extract, read_model_description
-        from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, defaultCallbacks
+        from fmpy.fmi2 import FMU2Slave, defaultCallbacks, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 
         path = Path(path)
         self.path = path
