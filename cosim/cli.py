@@ -16,6 +16,8 @@ from fmu_plant.core.errors import QuadcosimError
 COMMANDS = {
     "build-fmu": "fmu_plant.cli",
     "codegen": "fmu_plant.cli",
+    "train": "rl.cli",
+    "evaluate": "rl.cli",
 }
 
 

@@ -1,0 +1,14 @@
+"""Reinforcement learning on the plant FMU: a Gymnasium environment, PPO training, a policy block.
+
+Importing this package registers the environment ``quadcosim/PlanarQuadrotor-v0``.
+"""
+
+import gymnasium
+
+from .config import EnvConfig, EnvConfigError
+from .env import ENV_ID, PlanarQuadrotorEnv
+
+if ENV_ID not in gymnasium.registry:
+    gymnasium.register(id=ENV_ID, entry_point="rl.env:PlanarQuadrotorEnv")
+
+__all__ = ["ENV_ID", "EnvConfig", "EnvConfigError", "PlanarQuadrotorEnv"]

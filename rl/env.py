@@ -1,0 +1,319 @@
+"""Gymnasium environment: fly the planar quadrotor FMU to a goal."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from fmu_plant.core.integrators import integrate
+from fmu_plant.core.params import PlantParams
+
+from .config import EnvConfig, EnvConfigError
+from .interface import OBS_BOUND, OBS_DIM, Observer, action_to_thrusts, thrusts_to_inputs
+
+ENV_ID = "quadcosim/PlanarQuadrotor-v0"
+
+
+class FMUPlantBackend:
+    """The plant FMU stepped through fmpy (:class:`fmu_plant.runtime.PlantFMU`).
+
+    One FMU instance for the backend's whole life. ``restart`` with a new initial state
+    uses fmi2Reset + initialisation with new start values (FMI-legal, no
+    re-instantiation); ``restore`` sets a saved FMU state (fmi2SetFMUstate, faster).
+    """
+
+    kind = "fmu"
+
+    def __init__(self, fmu_path, params: PlantParams, x0, config: EnvConfig):
+        from fmu_plant.runtime import PlantFMU
+
+        self._base = {"max_substep": config.max_substep, "integrator": config.integrator}
+        self.fmu = PlantFMU(fmu_path, params=params, x0=x0, integrator=config.integrator,
+                            max_substep=config.max_substep, instance_name="rl_env")
+
+    def restart(self, params: PlantParams, x0):
+        from fmu_plant.runtime import plant_parameters
+
+        self.fmu.reset(plant_parameters(params, x0, self._base["integrator"], self._base["max_substep"]),
+                       start_time=0.0)
+        return self.fmu.outputs()
+
+    def snapshot(self):
+        return self.fmu.get_state()
+
+    def restore(self, snap, params: PlantParams | None = None):
+        self.fmu.set_state(snap, time=0.0)
+        if params is not None:  # m, g, L, J are tunable: legal after initialisation
+            self.fmu.set(params.as_dict())
+        return self.fmu.outputs()
+
+    def step(self, inputs, t, h):
+        return self.fmu.step(inputs, t, h)
+
+    def close(self):
+        self.fmu.close()
+
+
+class DirectPlantBackend:
+    """The same integrator the FMU runs (``fmu_plant.core.integrators.integrate``), called
+    directly; only for benchmarking the cost of the FMU boundary."""
+
+    kind = "direct"
+
+    def __init__(self, fmu_path, params: PlantParams, x0, config: EnvConfig):
+        self._h_max, self._method = config.max_substep, config.integrator
+        self.restart(params, x0)
+
+    def restart(self, params, x0):
+        self._p = params.as_tuple()
+        self._s = tuple(float(v) for v in x0)
+        return list(self._s)
+
+    def snapshot(self):
+        return (self._p, self._s)
+
+    def restore(self, snap, params=None):
+        self._p, self._s = snap
+        if params is not None:
+            self._p = params.as_tuple()
+        return list(self._s)
+
+    def step(self, inputs, t, h):
+        self._s = integrate(self._s, inputs, self._p, h, self._h_max, self._method)
+        return list(self._s)
+
+    def close(self):
+        pass
+
+
+BACKENDS = {"fmu": FMUPlantBackend, "direct": DirectPlantBackend}
+
+
+class PlanarQuadrotorEnv(gym.Env):
+    """
+    ## Description
+
+    A planar quadrotor (the paper "Analysis and Control of a Planar Quadrotor", corrected)
+    must fly from an initial state to a goal position and hover there. The plant is the
+    project's FMI 2.0 co-simulation FMU, stepped through fmpy: one ``fmi2DoStep`` of
+    ``dt`` = 0.02 s per control step, integrated inside the FMU with RK4 sub-steps of at
+    most 1 ms, the motor thrusts held over the step.
+
+    ## Action Space
+
+    ``Box(-1, 1, (2,), float32)``: the two motor thrusts, F_i = motor_max (a_i + 1) / 2,
+    with ``motor_max = thrust_to_weight * m g / 2`` (default ``thrust_to_weight`` = 2: each
+    motor up to twice its share of the hover thrust, 1.76 N; total thrust-to-weight 2, a
+    realistic small quadrotor). Action (0, 0) is hover. F1 is the right rotor (+L/2),
+    u1 = F1 + F2, u2 = (L/2)(F1 - F2).
+
+    ## Observation Space
+
+    ``Box(-10, 10, (11,), float32)``:
+
+    | index | observation | unit / scaling |
+    |---|---|---|
+    | 0, 1 | goal minus position (ex, ey) | m |
+    | 2, 3 | velocity (vx, vy) | 0.5 s/m |
+    | 4, 5 | sin(phi), cos(phi) | - |
+    | 6 | angular rate omega | 0.1 s/rad |
+    | 7, 8 | integral of (ex, ey) while within 0.3 m of the goal, clipped to +-0.2 m s | / 0.2 |
+    | 9, 10 | previous action | - |
+
+    ## Rewards
+
+    Per step, times ``reward_scale`` (0.1): ``w_alive`` - ``w_dist`` |e| +
+    ``w_precision`` exp(-|e| / 0.05 m) - ``w_tilt`` phi^2 - ``w_rate`` omega^2 -
+    ``w_vel`` |v|^2 - ``w_effort`` |a|^2 - ``w_smooth`` |a - a_prev|^2, and
+    -``crash_penalty`` on termination. The step is rewarded for being close to the goal,
+    level and calm, with little effort (deviation from hover) and smooth commands.
+
+    ## Starting State
+
+    Position uniform in the start box (+-1 m), goal uniform in the goal box (+-1 m). With
+    probability ``rest_start_prob`` the quadrotor starts at rest, otherwise with velocities
+    up to 0.5 m/s, tilt up to 0.3 rad and rate up to 1 rad/s. ``reset(options=...)``
+    accepts ``{"state": [6 values], "goal": [x, y]}`` to fix either.
+
+    ## Episode End
+
+    * Termination: leaving the flight box (|x| or |y| > 3 m) or flipping (|phi| > pi/2).
+    * Truncation: the time limit ``episode_time`` (5 s, 250 steps).
+
+    ``info["is_success"]`` at the end of an episode: within 5 cm of the goal with
+    |phi| < 0.1 rad for the last second (False when terminated).
+
+    ## Arguments
+
+    ``gymnasium.make("quadcosim/PlanarQuadrotor-v0", render_mode="rgb_array", config=EnvConfig(...),
+    fmu_path=None, plant="fmu")``. ``config`` may also be a mapping of :class:`rl.config.EnvConfig`
+    fields. ``plant="direct"`` steps the same integrator directly instead of the FMU (for
+    benchmarks only). Domain randomisation: ``mass_range``, ``inertia_range`` (relative),
+    ``wind_max`` (N, constant per episode, through the FMU's wind_fx/wind_fy inputs),
+    ``torque_dist_max`` (N m, through torque_dist).
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
+
+    def __init__(self, config=None, fmu_path=None, plant="fmu", render_mode=None, render_size=(400, 400)):
+        super().__init__()
+        self.config = cfg = EnvConfig.from_mapping(config)
+        if plant not in BACKENDS:
+            raise EnvConfigError(f"plant: expected one of {', '.join(BACKENDS)}, got {plant!r}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise EnvConfigError(f"render_mode: expected None or 'rgb_array', got {render_mode!r}")
+        self.render_mode = render_mode
+        self.render_size = tuple(render_size)
+        self.metadata = {**self.metadata, "render_fps": int(round(1.0 / cfg.dt))}
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, shape=(OBS_DIM,), dtype=np.float32)
+        self.observer = Observer(cfg)
+        self.nominal = cfg.params
+        self.motor_max = cfg.motor_max
+        if plant == "fmu" and fmu_path is None:
+            from fmu_plant.build import ensure_fmu
+
+            fmu_path = ensure_fmu("python", build_dir=Path(__file__).resolve().parents[1] / "build")
+        self.fmu_path = fmu_path
+        self.rest_state = (0.0,) * 6
+        self.plant = BACKENDS[plant](fmu_path, self.nominal, self.rest_state, cfg)
+        # the FMU state right after initialisation at rest at the origin: restored by
+        # reset(options={"restore": True}) and whenever an episode starts from it
+        self._snapshot = self.plant.snapshot()
+        self._dist = (0.0, 0.0, 0.0)
+        self.params = self.nominal
+        self.state = list(self.rest_state)
+        self.goal = (0.0, 0.0)
+        self.t = 0.0
+        self.steps = 0
+        self.thrusts = (0.5 * self.motor_max, 0.5 * self.motor_max)
+        self._trail = []
+
+    # --------------------------------------------------------------- reset
+    def _draw_params(self):
+        cfg, rng = self.config, self.np_random
+        m, J = self.nominal.m, self.nominal.J
+        if cfg.mass_range:
+            m *= 1.0 + rng.uniform(-cfg.mass_range, cfg.mass_range)
+        if cfg.inertia_range:
+            J *= 1.0 + rng.uniform(-cfg.inertia_range, cfg.inertia_range)
+        return self.nominal.replace(m=m, J=J)
+
+    def _draw_disturbance(self):
+        cfg, rng = self.config, self.np_random
+        fx = fy = tau = 0.0
+        if cfg.wind_max:
+            r, a = cfg.wind_max * math.sqrt(rng.uniform()), rng.uniform(0, 2 * math.pi)
+            fx, fy = r * math.cos(a), r * math.sin(a)
+        if cfg.torque_dist_max:
+            tau = rng.uniform(-cfg.torque_dist_max, cfg.torque_dist_max)
+        return (fx, fy, tau)
+
+    def _draw_state(self):
+        cfg, rng = self.config, self.np_random
+        x, y = rng.uniform(-cfg.start_box, cfg.start_box, size=2)
+        if rng.uniform() < cfg.rest_start_prob:
+            return (float(x), float(y), 0.0, 0.0, 0.0, 0.0)
+        vx, vy = rng.uniform(-cfg.v0_max, cfg.v0_max, size=2)
+        phi = rng.uniform(-cfg.phi0_max, cfg.phi0_max)
+        omega = rng.uniform(-cfg.omega0_max, cfg.omega0_max)
+        return tuple(float(v) for v in (x, y, phi, vx, vy, omega))
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        options = dict(options or {})
+        unknown = sorted(set(options) - {"state", "goal", "restore"})
+        if unknown:
+            raise EnvConfigError(f"reset options: unknown key(s) {', '.join(unknown)}")
+        cfg = self.config
+        # always draw in the same order so a seed fixes the whole episode
+        params = self._draw_params()
+        dist = self._draw_disturbance()
+        state = self._draw_state()
+        goal = tuple(float(v) for v in self.np_random.uniform(-cfg.goal_box, cfg.goal_box, size=2))
+        if options.get("restore"):
+            state = self.rest_state
+        if "state" in options:
+            state = tuple(float(v) for v in options["state"])
+            if len(state) != 6 or not all(math.isfinite(v) for v in state):
+                raise EnvConfigError(f"reset options: 'state' must be 6 finite numbers, got {options['state']!r}")
+        if "goal" in options:
+            goal = tuple(float(v) for v in options["goal"])
+            if len(goal) != 2 or not all(math.isfinite(v) for v in goal):
+                raise EnvConfigError(f"reset options: 'goal' must be 2 finite numbers, got {options['goal']!r}")
+        if state == self.rest_state:
+            out = self.plant.restore(self._snapshot, params)
+        else:
+            out = self.plant.restart(params, state)
+        self.params, self._dist, self.goal = params, dist, goal
+        self.state = list(out)
+        self.t = 0.0
+        self.steps = 0
+        self.thrusts = (0.5 * self.motor_max, 0.5 * self.motor_max)
+        self._recent_ok = 0
+        self._trail = [(self.state[0], self.state[1])]
+        self.observer.reset()
+        obs = self.observer.observe(self.state, self.goal)
+        return obs, self._info()
+
+    # ---------------------------------------------------------------- step
+    def step(self, action):
+        cfg = self.config
+        a = np.clip(np.asarray(action, dtype=np.float64).reshape(2), -1.0, 1.0)
+        if not np.all(np.isfinite(a)):
+            raise EnvConfigError(f"action: must be finite, got {action!r}")
+        prev = self.observer.prev_action
+        f1, f2 = action_to_thrusts(a, self.motor_max)
+        u1, u2 = thrusts_to_inputs(f1, f2, self.nominal.L)
+        self.thrusts = (f1, f2)
+        out = self.plant.step((u1, u2, *self._dist), self.t, cfg.dt)
+        self.steps += 1
+        self.t = self.steps * cfg.dt
+        self.state = out
+        self.observer.record_action(a)
+        obs = self.observer.observe(out, self.goal)
+        self._trail.append((out[0], out[1]))
+
+        x, y, phi, vx, vy, omega = out
+        ex, ey = self.goal[0] - x, self.goal[1] - y
+        dist = math.hypot(ex, ey)
+        terminated = bool(abs(x) > cfg.flight_box or abs(y) > cfg.flight_box or abs(phi) > cfg.max_tilt)
+        truncated = (not terminated) and self.steps >= cfg.max_steps
+        da0, da1 = a[0] - prev[0], a[1] - prev[1]
+        r = (cfg.w_alive - cfg.w_dist * dist + cfg.w_precision * math.exp(-dist / cfg.precision_scale)
+             - cfg.w_tilt * phi * phi - cfg.w_rate * omega * omega - cfg.w_vel * (vx * vx + vy * vy)
+             - cfg.w_effort * float(a[0] * a[0] + a[1] * a[1]) - cfg.w_smooth * float(da0 * da0 + da1 * da1))
+        if terminated:
+            r -= cfg.crash_penalty
+        ok = dist < cfg.success_radius and abs(phi) < cfg.success_tilt
+        self._recent_ok = self._recent_ok + 1 if ok else 0
+        info = self._info()
+        if terminated or truncated:
+            info["is_success"] = bool(truncated and self._recent_ok >= cfg.success_steps)
+        return obs, float(r * cfg.reward_scale), terminated, truncated, info
+
+    def _info(self):
+        return {"state": np.array(self.state, dtype=np.float64), "goal": np.array(self.goal),
+                "t": self.t, "thrusts": self.thrusts, "mass": self.params.m}
+
+    # -------------------------------------------------------------- render
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; use render_mode='rgb_array'")
+            return None
+        from .drawing import draw_quadrotor, follow_view
+
+        # to scale: a 1 m wide window following the quadrotor (L = 8.6 cm is ~34 px of 400)
+        return draw_quadrotor(self.state, self.nominal.L, self.thrusts, self.motor_max, goal=self.goal,
+                              view=follow_view(self.state[0], self.state[1], 0.5), size=self.render_size,
+                              trail=self._trail, flight_box=self.config.flight_box)
+
+    def close(self):
+        plant = getattr(self, "plant", None)
+        if plant is not None:
+            plant.close()
+            self.plant = None

@@ -1,0 +1,237 @@
+"""PPO training on the plant FMU (stable-baselines3).
+
+:func:`train` runs PPO (MlpPolicy) on ``n_envs`` FMU environments in one process
+(DummyVecEnv; on a small machine subprocesses and extra torch threads are slower), with a
+linearly annealed learning rate, periodic deterministic evaluation (EvalCallback keeping
+the best model by mean reward, plus the best by success rate), checkpoints, TensorBoard
+and CSV logs. The output folder holds ``policy.zip`` (the best by success rate, or the
+final model if no evaluation ran) with ``config.json`` beside it: the environment config,
+the training settings, the command, the seed and library versions.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+from stable_baselines3.common.callbacks import EvalCallback
+
+from fmu_plant.core.errors import QuadcosimError
+
+from .config import EnvConfig, EnvConfigError, dataclass_from_mapping
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """PPO settings (stable-baselines3 names)."""
+
+    total_timesteps: int = 2_000_000
+    n_envs: int = 8
+    seed: int = 0
+    learning_rate: float = 3e-4
+    lr_final_fraction: float = 0.05
+    n_steps: int = 1024
+    batch_size: int = 512
+    n_epochs: int = 10
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip_range: float = 0.2
+    ent_coef: float = 0.0
+    vf_coef: float = 0.5
+    max_grad_norm: float = 0.5
+    log_std_init: float = -0.5
+    net_arch: tuple = (64, 64)
+    eval_freq: int = 100_000
+    eval_episodes: int = 50
+    checkpoint_freq: int = 500_000
+    torch_threads: int = 1
+    env: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        for name in ("total_timesteps", "n_envs", "n_steps", "batch_size", "n_epochs", "eval_episodes",
+                     "torch_threads"):
+            v = getattr(self, name)
+            if not (isinstance(v, int) and v > 0):
+                raise EnvConfigError(f"{name}: must be an integer > 0, got {v!r}")
+        for name in ("eval_freq", "checkpoint_freq"):
+            v = getattr(self, name)
+            if not (isinstance(v, int) and v >= 0):
+                raise EnvConfigError(f"{name}: must be an integer >= 0 (0: off), got {v!r}")
+        if not (0 < self.learning_rate < 1):
+            raise EnvConfigError(f"learning_rate: must be in (0, 1), got {self.learning_rate!r}")
+        if not (0 <= self.lr_final_fraction <= 1):
+            raise EnvConfigError(f"lr_final_fraction: must be in [0, 1], got {self.lr_final_fraction!r}")
+        if not (0 < self.gamma <= 1 and 0 < self.gae_lambda <= 1):
+            raise EnvConfigError(f"gamma, gae_lambda: must be in (0, 1], got {self.gamma!r}, {self.gae_lambda!r}")
+        if (self.n_steps * self.n_envs) % self.batch_size:
+            raise EnvConfigError(
+                f"batch_size {self.batch_size} must divide n_steps * n_envs = {self.n_steps * self.n_envs}")
+        object.__setattr__(self, "net_arch", tuple(int(n) for n in self.net_arch))
+        EnvConfig.from_mapping(self.env)  # validate early
+
+    @property
+    def env_config(self) -> EnvConfig:
+        return EnvConfig.from_mapping(self.env)
+
+    @classmethod
+    def from_mapping(cls, mapping) -> TrainConfig:
+        return dataclass_from_mapping(cls, mapping, "training setting")
+
+
+def linear_schedule(initial: float, final_fraction: float):
+    """Learning rate annealed linearly from ``initial`` to ``initial * final_fraction``."""
+
+    def schedule(progress_remaining: float) -> float:
+        return initial * (final_fraction + (1.0 - final_fraction) * progress_remaining)
+
+    return schedule
+
+
+def make_vec_env(n_envs, env_config: EnvConfig, seed, fmu_path=None, plant="fmu"):
+    """A DummyVecEnv of ``n_envs`` environments (each with its own FMU instance), Monitor-wrapped."""
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from .env import PlanarQuadrotorEnv
+
+    def factory(i):
+        def make():
+            env = Monitor(PlanarQuadrotorEnv(config=env_config, fmu_path=fmu_path, plant=plant),
+                          info_keywords=("is_success",))
+            env.reset(seed=seed + i)
+            return env
+        return make
+
+    venv = DummyVecEnv([factory(i) for i in range(n_envs)])
+    venv.seed(seed)
+    return venv
+
+
+def _atomic_write_text(path: Path, text: str):
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def metadata(config: TrainConfig, command=None) -> dict:
+    import gymnasium
+    import stable_baselines3
+    import torch
+
+    return {
+        "algorithm": "PPO",
+        "policy": "MlpPolicy",
+        "command": command if command is not None else " ".join(sys.argv),
+        "seed": config.seed,
+        "train": {k: v for k, v in asdict(config).items() if k != "env"},
+        "env": config.env_config.as_dict(),
+        "env_id": "quadcosim/PlanarQuadrotor-v0",
+        "versions": {"python": platform.python_version(), "torch": torch.__version__,
+                     "stable_baselines3": stable_baselines3.__version__, "gymnasium": gymnasium.__version__},
+    }
+
+
+def train(config: TrainConfig, out_dir, fmu_path=None, progress_bar=True, command=None, verbose=0):
+    """Train PPO; return a dict with the output paths and a summary. See the module docstring."""
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
+    from stable_baselines3.common.logger import configure
+
+    if fmu_path is None:
+        from fmu_plant.build import ensure_fmu
+
+        fmu_path = ensure_fmu("python", build_dir=Path(__file__).resolve().parents[1] / "build")
+    torch.set_num_threads(config.torch_threads)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    env_cfg = config.env_config
+    meta = metadata(config, command)
+    _atomic_write_text(out / "config.json", json.dumps(meta, indent=2, sort_keys=True) + "\n")
+
+    venv = make_vec_env(config.n_envs, env_cfg, config.seed, fmu_path)
+    model = PPO(
+        "MlpPolicy", venv, learning_rate=linear_schedule(config.learning_rate, config.lr_final_fraction),
+        n_steps=config.n_steps, batch_size=config.batch_size, n_epochs=config.n_epochs, gamma=config.gamma,
+        gae_lambda=config.gae_lambda, clip_range=config.clip_range, ent_coef=config.ent_coef,
+        vf_coef=config.vf_coef, max_grad_norm=config.max_grad_norm, seed=config.seed, device="cpu",
+        policy_kwargs={"net_arch": list(config.net_arch), "log_std_init": config.log_std_init},
+        verbose=verbose,
+    )
+    model.set_logger(configure(str(out / "logs"), ["csv", "tensorboard"] + (["stdout"] if verbose else [])))
+    callbacks = []
+    eval_cb = None
+    if config.eval_freq:
+        eval_env = make_vec_env(1, env_cfg, config.seed + 10_000, fmu_path)
+        eval_cb = BestSuccessEvalCallback(
+            eval_env, n_eval_episodes=config.eval_episodes,
+            eval_freq=max(1, config.eval_freq // config.n_envs), best_model_save_path=str(out),
+            log_path=str(out / "logs"), deterministic=True, verbose=verbose,
+        )
+        callbacks.append(eval_cb)
+    if config.checkpoint_freq:
+        callbacks.append(CheckpointCallback(max(1, config.checkpoint_freq // config.n_envs),
+                                            str(out / "checkpoints"), name_prefix="ppo"))
+    t0 = time.perf_counter()
+    model.learn(total_timesteps=config.total_timesteps, callback=CallbackList(callbacks),
+                progress_bar=progress_bar)
+    wall = time.perf_counter() - t0
+    model.save(str(out / "final_model.zip"))
+    policy = out / "policy.zip"
+    best = out / "best_success_model.zip"
+    src = best if best.exists() else out / "final_model.zip"
+    tmp = out / "policy.zip.tmp"
+    tmp.write_bytes(src.read_bytes())
+    os.replace(tmp, policy)
+    summary = {
+        "timesteps": int(model.num_timesteps), "wall_time_s": wall, "fps": model.num_timesteps / wall,
+        "policy_from": src.name,
+        "best_success_rate": None if eval_cb is None else eval_cb.best_success,
+        "best_mean_reward": None if eval_cb is None else float(eval_cb.best_mean_reward),
+    }
+    meta["result"] = summary
+    _atomic_write_text(out / "config.json", json.dumps(meta, indent=2, sort_keys=True) + "\n")
+    venv.close()
+    if eval_cb is not None:
+        eval_cb.eval_env.close()
+    return {"policy": policy, "config": out / "config.json", **summary}
+
+
+class BestSuccessEvalCallback(EvalCallback):
+    """EvalCallback that also keeps ``best_success_model.zip``: the highest evaluated
+    success rate, ties broken by the mean reward; and logs ``eval/success_rate``."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.best_success = -1.0
+        self._best_tie_reward = -float("inf")
+
+    def _on_step(self) -> bool:
+        n_before = len(self.evaluations_successes)
+        cont = super()._on_step()
+        if len(self.evaluations_successes) > n_before and self.best_model_save_path is not None:
+            rate = float(np.mean(self.evaluations_successes[-1]))
+            reward = float(self.last_mean_reward)
+            if rate > self.best_success or (rate == self.best_success and reward > self._best_tie_reward):
+                self.best_success, self._best_tie_reward = rate, reward
+                self.model.save(os.path.join(self.best_model_save_path, "best_success_model.zip"))
+            self.logger.record("eval/best_success_rate", self.best_success)
+        return cont
+
+
+def load_policy_config(policy_path) -> dict:
+    """The config.json saved beside a policy (raises QuadcosimError if missing or invalid)."""
+    p = Path(policy_path)
+    cfg = p.with_name("config.json")
+    if not cfg.exists():
+        raise QuadcosimError(f"{p}: no config.json beside the policy (needed for its environment settings)")
+    try:
+        return json.loads(cfg.read_text())
+    except json.JSONDecodeError as e:
+        raise QuadcosimError(f"{cfg}: invalid JSON: {e}") from None
