@@ -125,9 +125,10 @@ def complete_model_description(xml_bytes: bytes, units: dict, initial_deps: dict
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
 
 
-def reproducible_archive(src: Path, dest: Path, md_transform) -> None:
-    """Rewrite ``src`` to ``dest``: transformed modelDescription, content-derived GUID,
-    sorted entries with fixed timestamps, written atomically."""
+def reproducible_archive(src: Path, dest: Path, md_transform, guid: str | None = None) -> None:
+    """Rewrite ``src`` to ``dest``: transformed modelDescription, content-derived GUID (or
+    ``guid``, e.g. one compiled into a native binary), sorted entries with fixed timestamps,
+    written atomically."""
     with zipfile.ZipFile(src) as z:
         entries = {n: z.read(n) for n in z.namelist() if not n.endswith("/")}
     md = md_transform(entries.pop("modelDescription.xml"))
@@ -136,7 +137,7 @@ def reproducible_archive(src: Path, dest: Path, md_transform) -> None:
         digest.update(name.encode())
         digest.update(entries[name])
     root = ET.fromstring(md)
-    root.set("guid", "{{{}}}".format(uuid.UUID(bytes=hashlib.sha256(md.replace(
+    root.set("guid", guid or "{{{}}}".format(uuid.UUID(bytes=hashlib.sha256(md.replace(
         root.get("guid").encode(), b"") + digest.digest()).digest()[:16])))
     _indent(root)
     entries["modelDescription.xml"] = ET.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
@@ -200,11 +201,17 @@ def build_fmu(out: os.PathLike | str = DEFAULT_OUT, check: bool = True) -> Path:
             lambda md: complete_model_description(md, PLANT_UNITS, PLANT_INITIAL_DEPENDENCIES),
         )
     if check:
-        problems = validate(out)
-        if problems:
-            out.unlink(missing_ok=True)
-            raise FMUBuildError(f"{out}: FMU validation failed:\n" + "\n".join(problems))
+        validate_or_remove(out)
     return out
+
+
+def validate_or_remove(path: Path, what: str = "FMU") -> Path:
+    """Validate ``path`` with fmpy; on any problem delete it and raise :class:`FMUBuildError`."""
+    problems = validate(path)
+    if problems:
+        Path(path).unlink(missing_ok=True)
+        raise FMUBuildError(f"{path}: {what} validation failed:\n" + "\n".join(problems))
+    return Path(path)
 
 
 def sha256(path: os.PathLike | str) -> str:
