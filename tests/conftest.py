@@ -11,3 +11,11 @@ def plant_fmu(tmp_path_factory):
     from fmu_plant.build import build_fmu
 
     return build_fmu(tmp_path_factory.mktemp("fmu") / "PlanarQuadrotor.fmu")
+
+
+@pytest.fixture(scope="session")
+def native_fmu(tmp_path_factory):
+    """Path of the native (C) plant FMU, freshly built and validated for this session."""
+    from fmu_plant.native_build import build_native_fmu
+
+    return build_native_fmu(tmp_path_factory.mktemp("native") / "PlanarQuadrotorNative.fmu")
