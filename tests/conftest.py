@@ -19,3 +19,11 @@ def native_fmu(tmp_path_factory):
     from fmu_plant.native_build import build_native_fmu
 
     return build_native_fmu(tmp_path_factory.mktemp("native") / "PlanarQuadrotorNative.fmu")
+
+
+@pytest.fixture(scope="session")
+def pd_fmu(tmp_path_factory):
+    """Path of the PD controller FMU (pythonfmu), freshly built and validated for this session."""
+    from controllers.fmu_build import build_pd_fmu
+
+    return build_pd_fmu(tmp_path_factory.mktemp("pdfmu") / "PDController.fmu")
