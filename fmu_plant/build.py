@@ -41,6 +41,13 @@ UNIT_DEFINITIONS = {
     "m/s": {"m": 1, "s": -1},
     "rad/s": {"rad": 1, "s": -1},
     "m/s2": {"m": 1, "s": -2},
+    # PD controller gains
+    "N/m": {"kg": 1, "s": -2},
+    "N.s/m": {"kg": 1, "s": -1},
+    "rad/m": {"rad": 1, "m": -1},
+    "rad.s/m": {"rad": 1, "m": -1, "s": 1},
+    "N.m/rad": {"kg": 1, "m": 2, "s": -2, "rad": -1},
+    "N.m.s/rad": {"kg": 1, "m": 2, "s": -1, "rad": -1},
 }
 
 PLANT_UNITS = {
