@@ -18,6 +18,9 @@ COMMANDS = {
     "codegen": "fmu_plant.cli",
     "train": "rl.cli",
     "evaluate": "rl.cli",
+    "run": "cosim.run_cli",
+    "check": "cosim.run_cli",
+    "paper": "cosim.run_cli",
 }
 
 

@@ -1,0 +1,124 @@
+"""Scenario -> blocks: sources, setpoints, disturbances, the controller and the actuator.
+
+The controller-type -> factory table is open: another package registers its own type with
+:func:`register_controller` (``rl/policy_block.py`` registers ``"policy"`` when imported;
+it is imported on first use). A factory takes ``(scenario, outputs)`` where ``outputs``
+are the names its (u1, u2) commands must be written to (``("u1", "u2")``, or
+``("u1_cmd", "u2_cmd")`` when motor limits follow), and returns a list of blocks.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable
+
+from controllers.actuator import MotorLimits
+from controllers.base import Block
+from controllers.pd import CascadedPD
+from controllers.pd_law import PDLaw
+from controllers.sources import (
+    Constant,
+    Gust,
+    SetpointSteps,
+    Sine,
+    Source,
+    Step,
+    Sum,
+    Table,
+    Waypoints,
+)
+from fmu_plant.core.errors import ScenarioError
+
+from .scenario import Scenario
+
+ControllerFactory = Callable[[Scenario, tuple], list]
+_FACTORIES: dict[str, ControllerFactory] = {}
+#: controller types whose factory lives in a module imported on first use
+LAZY_FACTORIES = {"policy": "rl.policy_block"}
+
+
+def register_controller(type_name: str, factory: ControllerFactory) -> None:
+    """Register (or replace) the block factory of a controller type."""
+    _FACTORIES[type_name] = factory
+
+
+def controller_factory(type_name: str) -> ControllerFactory:
+    if type_name not in _FACTORIES and type_name in LAZY_FACTORIES:
+        module = LAZY_FACTORIES[type_name]
+        try:
+            importlib.import_module(module)
+        except ImportError as e:
+            raise ScenarioError([f"controller.type: {type_name!r} needs the module {module} ({e})"]) from None
+    try:
+        return _FACTORIES[type_name]
+    except KeyError:
+        raise ScenarioError([f"controller.type: no block factory registered for {type_name!r} "
+                             f"(registered: {', '.join(sorted(_FACTORIES))})"]) from None
+
+
+def make_source(cfg, output: str, scenario: Scenario, key: str) -> Source:
+    """One source block from its validated config."""
+    t = cfg.type
+    if t == "constant":
+        return Constant(output, cfg.value)
+    if t == "hover":
+        return Constant(output, scenario.plant_params().hover_thrust + cfg.offset, name=f"hover_{output}")
+    if t == "step":
+        return Step(output, cfg.time, cfg.value, cfg.before)
+    if t == "sine":
+        return Sine(output, cfg.amplitude, cfg.frequency, cfg.offset, cfg.phase, cfg.start)
+    if t == "gust":
+        return Gust(output, cfg.start, cfg.end, cfg.value, cfg.shape)
+    if t == "table":
+        try:
+            return Table.from_csv(scenario.resolve(cfg.file), cfg.column or output, output=output,
+                                  time_column=cfg.time_column, interpolation=cfg.interpolation, key=key)
+        except ScenarioError as e:
+            raise ScenarioError(e.problems, scenario.source) from None
+    raise ScenarioError([f"{key}.type: unknown source type {t!r}"], scenario.source)
+
+
+def _pd_factory(scenario: Scenario, outputs: tuple) -> list[Block]:
+    c = scenario.controller
+    p = scenario.plant_params()
+    law = PDLaw(**c.gains.law_kwargs(), m=c.model.m if c.model.m is not None else p.m,
+                g=c.model.g if c.model.g is not None else p.g, sample_period=scenario.sample_period,
+                phidot_des=c.phidot_des, x_loop_sign=c.x_loop_sign)
+    return [CascadedPD(law, outputs=outputs, first_sample=c.first_sample)]
+
+
+def _open_loop_factory(scenario: Scenario, outputs: tuple) -> list[Block]:
+    blocks = []
+    for sig, out in zip(("u1", "u2"), outputs):
+        cfg = scenario.controller.inputs.get(sig)
+        if cfg is None:
+            blocks.append(Constant(out, 0.0))
+        else:
+            blocks.append(make_source(cfg, out, scenario, f"controller.inputs.{sig}"))
+    return blocks
+
+
+register_controller("pd", _pd_factory)
+register_controller("open_loop", _open_loop_factory)
+
+
+def build_blocks(scenario: Scenario) -> list[Block]:
+    """Every block of a scenario, in evaluation order (sources, controller, actuator)."""
+    blocks: list[Block] = []
+    schedule, initial = scenario.setpoint_schedule()
+    if scenario.setpoint is not None and scenario.setpoint.waypoints is not None:
+        w = scenario.setpoint.waypoints
+        blocks.append(Waypoints([(p.x, p.y) for p in w.points], w.tolerance, w.hold))
+    elif scenario.setpoint is not None or scenario.controller.type in ("pd", "policy"):
+        blocks.append(SetpointSteps(schedule, initial))
+    by_signal: dict[str, list[Source]] = {}
+    for i, d in enumerate(scenario.disturbances):
+        by_signal.setdefault(d.signal, []).append(make_source(d, d.signal, scenario, f"disturbances[{i}]"))
+    for sig, parts in by_signal.items():
+        blocks.append(parts[0] if len(parts) == 1 else Sum(sig, parts, name=f"disturbance_{sig}"))
+    limits = scenario.controller.motor_limits
+    outputs = ("u1_cmd", "u2_cmd") if limits is not None else ("u1", "u2")
+    blocks += controller_factory(scenario.controller.type)(scenario, outputs)
+    if limits is not None:
+        blocks.append(MotorLimits(scenario.plant_params().L, limits.f_max, limits.f_min))
+    return blocks

@@ -1,0 +1,322 @@
+"""The fixed-step co-simulation master.
+
+:class:`Master` steps one plant (the plant FMU through :class:`fmu_plant.runtime.PlantFMU`,
+or :class:`cosim.plants.LinearPlant`) together with blocks
+(:class:`controllers.base.Block`) connected by signal names:
+
+* the time grid is t = t0 + n h from an integer step counter n = 0..N (never t += h);
+* a block with sample period T = k h runs at the steps n with n % k == 0 and its outputs
+  are held in between (zero-order hold);
+* at every grid point: due blocks run (in data-flow order, from the plant outputs at t),
+  the signals are recorded (every ``record_every`` steps), then the plant steps from t to
+  t + h with the plant inputs held;
+* the name routing is resolved once into integer indices before the loop;
+* a non-finite plant input or output, a block error or an FMU error stops the run with a
+  :class:`SimulationError` naming the time and the signal; the error carries the result
+  recorded up to there (``error.result``, marked incomplete).
+
+:func:`run_scenario` builds everything from a scenario (plant, blocks, recording) and
+returns the :class:`~cosim.result.Result` with its metadata.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import time as _time
+from collections.abc import Sequence
+from datetime import datetime, timezone
+from operator import itemgetter
+from pathlib import Path
+
+from controllers.base import Block
+from fmu_plant.core.errors import FMUBuildError, QuadcosimError, SimulationError
+
+from .plants import LinearPlant, acquire_plant
+from .result import Result, package_versions
+from .scenario import PLANT_INPUT_SIGNALS, STATE_SIGNALS, Scenario, load_scenario
+
+#: preferred column order of results (then every other signal in routing order)
+COLUMN_ORDER = (*STATE_SIGNALS, "u1", "u2")
+
+
+class WiringError(QuadcosimError, ValueError):
+    """Blocks and plant cannot be connected (a signal read but never written, written twice, ...)."""
+
+
+def _getter(indices):
+    if not indices:
+        return lambda s: ()
+    if len(indices) == 1:
+        i = indices[0]
+        return lambda s: (s[i],)
+    return itemgetter(*indices)
+
+
+class Master:
+    """Fixed-step master for one plant and a list of blocks.
+
+    Args:
+        plant: object with ``input_names``, ``output_names``, ``step(inputs, t, h)``,
+            ``outputs()`` (a PlantFMU or LinearPlant, initialised)
+        blocks: the blocks; evaluation order follows the data flow (a block runs after the
+            blocks whose outputs it reads; plant outputs are always available)
+        step: communication step h (s)
+        n_steps: number of steps N (the run ends at t0 + N h)
+        t0: start time
+        record_every: record every this many steps (and always the last point)
+        record: signal names to record (default: all, state and u1, u2 first)
+    """
+
+    def __init__(self, plant, blocks: Sequence[Block], step: float, n_steps: int, t0: float = 0.0,
+                 record_every: int = 1, record: Sequence[str] | None = None):
+        if not (step > 0 and math.isfinite(step)):
+            raise WiringError(f"communication step: must be a finite number > 0 s, got {step!r}")
+        if int(n_steps) != n_steps or n_steps < 1:
+            raise WiringError(f"n_steps: expected a positive integer, got {n_steps!r}")
+        if int(record_every) != record_every or record_every < 1:
+            raise WiringError(f"record_every: expected a positive integer, got {record_every!r}")
+        self.plant = plant
+        self.h = float(step)
+        self.n_steps = int(n_steps)
+        self.t0 = float(t0)
+        self.record_every = int(record_every)
+        self.blocks = self._order(list(blocks))
+        self._route(record)
+
+    # ------------------------------------------------------------- wiring
+    def _order(self, blocks):
+        names = [b.name for b in blocks]
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise WiringError(f"block names must be unique, repeated: {', '.join(dup)}")
+        writer = {}
+        for name in self.plant.output_names:
+            writer[name] = "plant"
+        for b in blocks:
+            for s in b.outputs:
+                if s in writer:
+                    raise WiringError(f"signal {s!r} is written by both {writer[s]!r} and block {b.name!r}")
+                writer[s] = b.name
+        produced_by = {s: w for s, w in writer.items() if w != "plant"}
+        for b in blocks:
+            for s in b.inputs:
+                if s not in writer:
+                    raise WiringError(f"block {b.name!r} reads signal {s!r}, which no block or the plant writes")
+        ordered, done, pending = [], set(), list(blocks)
+        while pending:
+            for b in pending:
+                if all(produced_by.get(s) in done or produced_by.get(s) is None or produced_by[s] == b.name
+                       for s in b.inputs):
+                    ordered.append(b)
+                    done.add(b.name)
+                    pending.remove(b)
+                    break
+            else:
+                raise WiringError("blocks form an algebraic loop: " + ", ".join(b.name for b in pending))
+        self._writer = writer
+        return ordered
+
+    def _route(self, record):
+        names = list(self.plant.output_names)
+        for b in self.blocks:
+            names += [s for s in b.outputs if s not in names]
+        names += [s for s in self.plant.input_names if s not in names]  # unconnected inputs: 0
+        self.signal_names = tuple(names)
+        idx = {n: i for i, n in enumerate(names)}
+        self._idx = idx
+        self._plant_in = _getter([idx[n] for n in self.plant.input_names])
+        self._n_out = len(self.plant.output_names)
+        self._sched = []
+        for b in self.blocks:
+            sp = b.sample_period
+            if sp is None:
+                k = 1
+            else:
+                k = round(sp / self.h)
+                if k < 1 or abs(k * self.h - sp) > 1e-9 * max(sp, self.h):
+                    raise WiringError(f"block {b.name!r}: sample period {sp!r} s is not a multiple of the "
+                                      f"communication step {self.h!r} s")
+            self._sched.append((b, k, _getter([idx[s] for s in b.inputs]), [idx[s] for s in b.outputs]))
+        if record is None:
+            record = [n for n in COLUMN_ORDER if n in idx] + [n for n in names if n not in COLUMN_ORDER]
+        unknown = [n for n in record if n not in idx]
+        if unknown:
+            raise WiringError(f"record: unknown signal(s) {', '.join(unknown)} (signals: {', '.join(names)})")
+        self.record_names = tuple(record)
+
+    # ---------------------------------------------------------------- run
+    def run(self, metadata: dict | None = None) -> Result:
+        """Run from t0 to t0 + N h; return the Result (raise SimulationError with ``.result``)."""
+        h, t0, N, r = self.h, self.t0, self.n_steps, self.record_every
+        plant = self.plant
+        sig = [0.0] * len(self.signal_names)
+        sig[: self._n_out] = plant.outputs()
+        n_out = self._n_out
+        plant_in = self._plant_in
+        plant_step = plant.step
+        isfinite = math.isfinite
+        plain = [(b.step, k, gi, oi) for b, k, gi, oi in self._sched]
+        for b in self.blocks:
+            b.reset(t0)
+        rows = []
+        append = rows.append
+        steps_recorded = []
+        rec_n = steps_recorded.append
+        n = 0
+        t = t0
+        stage = "start"
+        error = None
+        wall0 = _time.perf_counter()
+        try:
+            while True:
+                t = t0 + n * h
+                for fn, k, gi, oi in plain:
+                    if n % k == 0:
+                        stage = fn
+                        out = fn(t, gi(sig))
+                        for j, i in enumerate(oi):
+                            sig[i] = out[j]
+                if n % r == 0 or n == N:
+                    append(sig[:])
+                    rec_n(n)
+                if n == N:
+                    break
+                stage = "plant"
+                u = plant_in(sig)
+                s = sum(u)
+                if not isfinite(s):
+                    bad = next(nm for nm, v in zip(plant.input_names, u) if not isfinite(v))
+                    raise SimulationError(f"plant input {bad} = {u[plant.input_names.index(bad)]!r} is not finite "
+                                          f"at t = {t:.6g} s (written by {self._writer.get(bad, 'nobody')})",
+                                          time=t, signal=bad)
+                y = plant_step(u, t, h)
+                s = sum(y)
+                if not isfinite(s):
+                    bad = next(nm for nm, v in zip(plant.output_names, y) if not isfinite(v))
+                    raise SimulationError(f"plant output {bad} is not finite after the step from t = {t:.6g} s",
+                                          time=t + h, signal=bad)
+                sig[:n_out] = y
+                n += 1
+        except SimulationError as e:
+            error = e
+            if e.time is None:
+                e.time = t
+            if e.signal is None:
+                m = re.search(r"(?:state|input) (\w+)", str(e))
+                e.signal = m.group(1) if m else None
+        except Exception as e:  # a block failed: name it and the time
+            who = getattr(getattr(stage, "__self__", None), "name", stage)
+            error = SimulationError(f"block {who!r} failed at t = {t:.6g} s: {type(e).__name__}: {e}",
+                                    time=t, signal=None)
+            error.__cause__ = e
+        wall = _time.perf_counter() - wall0
+        result = self._result(rows, steps_recorded, n, wall, error, metadata)
+        if error is not None:
+            error.result = result
+            raise error
+        return result
+
+    def _result(self, rows, steps, n_done, wall, error, metadata):
+        idx = self._idx
+        N, h, t0 = self.n_steps, self.h, self.t0
+        times = [t0 + k * h for k in steps]
+        cols = {name: [row[idx[name]] for row in rows] for name in self.record_names}
+        meta = dict(metadata or {})
+        meta.update({
+            "complete": error is None,
+            "error": None if error is None else str(error),
+            "error_time": None if error is None else error.time,
+            "error_signal": None if error is None else error.signal,
+            "steps_done": n_done,
+            "steps": N,
+            "communication_step": h,
+            "start_time": t0,
+            "wall_time_s": wall,
+            "blocks": [{"name": b.name, "type": type(b).__name__, "sample_period": b.sample_period,
+                        "inputs": list(b.inputs), "outputs": list(b.outputs)} for b in self.blocks],
+        })
+        return Result(times, cols, meta)
+
+
+# ---------------------------------------------------------------- scenarios
+_SHA_CACHE: dict[tuple, str] = {}
+
+
+def fmu_sha256(path: Path) -> str:
+    from fmu_plant.build import sha256
+
+    st = path.stat()
+    key = (str(path.resolve()), st.st_size, st.st_mtime_ns)
+    if key not in _SHA_CACHE:
+        _SHA_CACHE[key] = sha256(path)
+    return _SHA_CACHE[key]
+
+
+def default_build_dir() -> Path:
+    """Where FMUs are built: $QUADCOSIM_BUILD_DIR, else the project's build/ folder."""
+    env = os.environ.get("QUADCOSIM_BUILD_DIR")
+    if env:
+        return Path(env)
+    import fmu_plant
+
+    return Path(fmu_plant.__file__).resolve().parent.parent / "build"
+
+
+def plant_fmu_path(kind: str = "python") -> Path:
+    """The up-to-date plant FMU of ``kind`` (built on first use)."""
+    from fmu_plant.build import ensure_fmu
+
+    try:
+        return ensure_fmu(kind, default_build_dir())
+    except ImportError as e:
+        raise FMUBuildError(f"plant.fmu: {kind!r} needs fmu_plant/native_build.py, which is not available ({e})") \
+            from None
+
+
+def run_scenario(scenario, fmu_path=None) -> Result:
+    """Run a scenario (path, mapping or :class:`Scenario`) and return its Result.
+
+    ``fmu_path`` overrides the plant FMU (default: the up-to-date FMU of ``plant.fmu``).
+    On a failure the :class:`SimulationError` carries the partial result (``.result``).
+    """
+    from .blocks import build_blocks
+
+    sc: Scenario = load_scenario(scenario)
+    blocks = build_blocks(sc)
+    params = sc.plant_params()
+    x0 = sc.initial_state.as_tuple()
+    meta = {
+        "scenario_name": sc.name,
+        "scenario_source": sc.source,
+        "scenario": sc.model_dump(mode="json"),
+        "versions": package_versions(),
+        "started_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+    }
+    if sc.plant.kind == "linear":
+        method = "exact" if sc.plant.linear_method == "exact" else sc.plant.integrator
+        plant = LinearPlant(params, x0, method=method, max_substep=sc.plant.max_substep)
+        meta["plant"] = {"kind": "linear", "method": method, "about": "hover (phi = 0, u1 = m g)",
+                         "source": "fmu_plant.dynamics.jacobians"}
+
+        def release(p, ok):
+            return None
+    else:
+        path = Path(fmu_path) if fmu_path is not None else plant_fmu_path(sc.plant.fmu)
+        plant, release = acquire_plant(path, params, x0, sc.plant.integrator, sc.plant.max_substep)
+        meta["plant"] = {"kind": "fmu", "fmu": sc.plant.fmu, "path": str(path), "sha256": fmu_sha256(path),
+                         "model_name": plant.md.modelName, "guid": plant.md.guid,
+                         "generation_tool": plant.md.generationTool}
+    ok = False
+    try:
+        master = Master(plant, blocks, sc.communication_step, sc.n_steps, record_every=sc.record_every,
+                        record=sc.output.signals)
+        result = master.run(meta)
+        ok = True
+        return result
+    finally:
+        release(plant, ok)
+
+
+__all__ = ["COLUMN_ORDER", "LinearPlant", "Master", "WiringError", "run_scenario", "PLANT_INPUT_SIGNALS"]

@@ -1,0 +1,211 @@
+"""Step-response and effort metrics, computed from a recorded Result (never by re-running).
+
+Conventions, for a response v(t) stepping from v0 (its value at the step time) to the
+setpoint r:
+
+* ``overshoot`` (%): 100 max((v - r) s) / |r - v0| with s = sign(r - v0); for a step from
+  0 this is the paper's (max - r) / r.
+* ``rise_time_10_90`` (s): from the first time v has covered 10 % of the step to the first
+  time it has covered 90 % (linear interpolation between samples).
+* ``rise_time_paper`` (s): the paper's own definition (ERRATA item 6): the time between the
+  LAST samples where the normalised response, rounded to 0.1, equals 0.1 and 0.9
+  (effectively t(0.95) - t(0.15)); not a standard rise time, named as such.
+* ``settling_time_2pct`` (s, from the step): the time after which |v - r| stays within 2 %
+  of |r - v0| (None if it never does within the record).
+* ``steady_state_error``: r - v at the end of the record.
+* ``peak_abs_phi`` (rad): max |phi|.
+* ``control_effort``: integral of (u1 - m g)^2 dt (N^2 s) and of u2^2 dt (N^2 m^2 s).
+* ``recovery_time`` (s): the time after which |x - x_des|, |y - y_des| and |phi| all stay
+  within the tolerances (2 cm, 2 cm, 0.02 rad by default), None if never.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+STEP_METRICS = ("overshoot", "rise_time_10_90", "rise_time_paper", "settling_time_2pct", "steady_state_error")
+
+
+def _none_if_nan(v):
+    return None if v is None or (isinstance(v, float) and not math.isfinite(v)) else float(v)
+
+
+def normalized(v, v0, r):
+    """(v - v0) / (r - v0): 0 at the start of the step, 1 at the setpoint."""
+    return (np.asarray(v, dtype=float) - v0) / (r - v0)
+
+
+def overshoot(t, v, r, v0=0.0) -> float:
+    """Peak overshoot in percent of the step size (0 when the response never passes r)."""
+    z = normalized(v, v0, r)
+    return float(max(0.0, (z.max() - 1.0) * 100.0))
+
+
+def _first_crossing(t, z, level):
+    idx = np.nonzero(z >= level)[0]
+    if idx.size == 0:
+        return None
+    i = int(idx[0])
+    if i == 0:
+        return float(t[0])
+    z0, z1 = z[i - 1], z[i]
+    return float(t[i - 1] + (level - z0) / (z1 - z0) * (t[i] - t[i - 1]))
+
+
+def rise_time_10_90(t, v, r, v0=0.0):
+    z = normalized(v, v0, r)
+    a, b = _first_crossing(t, z, 0.1), _first_crossing(t, z, 0.9)
+    return None if a is None or b is None else b - a
+
+
+def rise_time_paper(t, v, r, v0=0.0):
+    """ERRATA item 6: t(last sample with round(z, 1) == 0.9) - t(last with round(z, 1) == 0.1)."""
+    z = np.round(normalized(v, v0, r), 1)
+    i1 = np.nonzero(np.isclose(z, 0.1))[0]
+    i9 = np.nonzero(np.isclose(z, 0.9))[0]
+    if i1.size == 0 or i9.size == 0:
+        return None
+    return float(t[i9[-1]] - t[i1[-1]])
+
+
+def settling_time(t, v, r, v0=0.0, band=0.02, t_step=None):
+    """Time from the step after which |v - r| <= band |r - v0| for the rest of the record."""
+    t = np.asarray(t, dtype=float)
+    err = np.abs(np.asarray(v, dtype=float) - r)
+    outside = np.nonzero(err > band * abs(r - v0))[0]
+    t_step = t[0] if t_step is None else t_step
+    if outside.size == 0:
+        return 0.0
+    last = int(outside[-1])
+    if last == len(t) - 1:
+        return None
+    return float(t[last + 1] - t_step)
+
+
+def staying_within(t, deviations, tolerances):
+    """First time after which every |deviation| stays within its tolerance (None if never)."""
+    t = np.asarray(t, dtype=float)
+    bad = np.zeros(t.shape, dtype=bool)
+    for d, tol in zip(deviations, tolerances):
+        bad |= np.abs(np.asarray(d, dtype=float)) > tol
+    outside = np.nonzero(bad)[0]
+    if outside.size == 0:
+        return float(t[0])
+    last = int(outside[-1])
+    return None if last == len(t) - 1 else float(t[last + 1])
+
+
+def integral_square(t, u, offset=0.0) -> float:
+    d = np.asarray(u, dtype=float) - offset
+    return float(np.trapezoid(d * d, t)) if len(t) > 1 else 0.0
+
+
+def step_metrics(t, v, r, v0, t_step=0.0) -> dict:
+    """Every step metric of one response (a dict of floats or None)."""
+    if abs(r - v0) < 1e-12:
+        return {"setpoint": r, "initial": v0, "step_time": t_step, "overshoot": None, "rise_time_10_90": None,
+                "rise_time_paper": None, "settling_time_2pct": None, "steady_state_error": float(r - v[-1]),
+                "note": "no step (setpoint equals the initial value)"}
+    return {
+        "setpoint": float(r), "initial": float(v0), "step_time": float(t_step),
+        "overshoot": overshoot(t, v, r, v0),
+        "rise_time_10_90": _none_if_nan(rise_time_10_90(t, v, r, v0)),
+        "rise_time_paper": _none_if_nan(rise_time_paper(t, v, r, v0)),
+        "settling_time_2pct": _none_if_nan(settling_time(t, v, r, v0, 0.02, t_step)),
+        "steady_state_error": float(r - v[-1]),
+    }
+
+
+def _last_change(t, sp):
+    """Index of the last change of a setpoint column (0 if constant)."""
+    d = np.nonzero(np.diff(sp) != 0.0)[0]
+    return 0 if d.size == 0 else int(d[-1] + 1)
+
+
+def compute_metrics(result, scenario=None) -> dict:
+    """The metrics a scenario asks for, from its recorded result.
+
+    Step metrics of x and y are taken over the segment after the last change of their
+    setpoint (x_des, y_des), from the value at that time to the final setpoint.
+    """
+    wanted = None
+    signals = None
+    tol = {"x": 0.02, "y": 0.02, "phi": 0.02}
+    hover = None
+    if scenario is not None:
+        wanted = scenario.metrics.wanted
+        signals = scenario.metrics.signals
+        rt = scenario.metrics.recovery_tolerance
+        tol = {"x": rt.x, "y": rt.y, "phi": rt.phi}
+        hover = scenario.plant_params().hover_thrust
+    if hover is None:
+        hover = result.metadata.get("hover_thrust", 0.18 * 9.8)
+    wanted = set(wanted) if wanted is not None else None
+
+    def want(name):
+        return wanted is None or name in wanted
+
+    t = result.time
+    out: dict = {"complete": result.complete}
+    if signals is None:
+        signals = [s for s in ("x", "y") if f"{s}_des" in result]
+    step_names = [m for m in STEP_METRICS if want(m)]
+    if step_names:
+        for s in signals:
+            if f"{s}_des" not in result:
+                out[s] = {"note": f"no setpoint column {s}_des"}
+                continue
+            sp = result[f"{s}_des"]
+            i = _last_change(t, sp)
+            m = step_metrics(t[i:], result[s][i:], float(sp[-1]), float(result[s][i]), float(t[i]))
+            out[s] = {k: v for k, v in m.items() if k in step_names or k in ("setpoint", "initial", "step_time", "note")}
+    if want("peak_abs_phi") and "phi" in result:
+        out["peak_abs_phi"] = float(np.max(np.abs(result["phi"])))
+    if want("control_effort") and "u1" in result and "u2" in result:
+        out["control_effort"] = {"u1_dev_hover_sq_integral": integral_square(t, result["u1"], hover),
+                                 "u2_sq_integral": integral_square(t, result["u2"])}
+    if want("recovery_time") and all(s in result for s in ("x", "y", "phi")):
+        xd = result["x_des"] if "x_des" in result else 0.0
+        yd = result["y_des"] if "y_des" in result else 0.0
+        out["recovery_time"] = staying_within(t, [result["x"] - xd, result["y"] - yd, result["phi"]],
+                                              [tol["x"], tol["y"], tol["phi"]])
+        out["recovery_tolerance"] = tol
+    if want("final_state"):
+        out["final_state"] = {s: float(result[s][-1]) for s in ("x", "y", "phi", "vx", "vy", "omega") if s in result}
+    return out
+
+
+def metrics_table(metrics: dict) -> str:
+    """A plain-text table of the metrics (printed by ``quadcosim run``)."""
+    lines = []
+    rows = []
+    for s in ("x", "y"):
+        m = metrics.get(s)
+        if isinstance(m, dict) and "overshoot" in m or (isinstance(m, dict) and "steady_state_error" in m):
+            rows.append((s, m))
+    if rows:
+        head = ("signal", "setpoint", "overshoot %", "rise 10-90 s", "rise (paper) s", "settle 2% s", "ss error")
+        lines.append("  ".join(f"{h:>14}" for h in head))
+
+        def f(v, fmt):
+            return f"{v:{fmt}}" if isinstance(v, (int, float)) else "-"
+
+        for s, m in rows:
+            vals = (s, f(m.get("setpoint"), ".4g"), f(m.get("overshoot"), ".3f"), f(m.get("rise_time_10_90"), ".4f"),
+                    f(m.get("rise_time_paper"), ".4f"), f(m.get("settling_time_2pct"), ".4f"),
+                    f(m.get("steady_state_error"), ".3e"))
+            lines.append("  ".join(f"{v:>14}" for v in vals))
+    if "peak_abs_phi" in metrics:
+        lines.append(f"peak |phi|: {metrics['peak_abs_phi']:.4f} rad")
+    if "recovery_time" in metrics:
+        rt = metrics["recovery_time"]
+        lines.append("recovery time: " + (f"{rt:.4f} s" if rt is not None else "not recovered"))
+    if "control_effort" in metrics:
+        ce = metrics["control_effort"]
+        lines.append(f"control effort: int (u1 - mg)^2 dt = {ce['u1_dev_hover_sq_integral']:.4g} N^2 s, "
+                     f"int u2^2 dt = {ce['u2_sq_integral']:.4g} N^2 m^2 s")
+    if not metrics.get("complete", True):
+        lines.append("RESULT INCOMPLETE")
+    return "\n".join(lines)

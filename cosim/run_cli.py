@@ -1,0 +1,194 @@
+"""``quadcosim run``, ``quadcosim check`` and ``quadcosim paper``.
+
+* ``quadcosim run SCENARIO.yaml [--out DIR]``: run one scenario; print its metrics table;
+  write DIR (default results/<scenario name>/): result.csv, metrics.json, plot.png and
+  metadata.json (written last; see :mod:`cosim.result`). ``--all FOLDER`` runs every
+  ``*.yaml`` below FOLDER with a progress bar (results under DIR/<scenario name>/).
+* ``quadcosim check SCENARIO.yaml...``: validate only; every problem of every file.
+* ``quadcosim paper [--out DIR]``: run every scenario of scenarios/paper/, write each
+  result and a summary comparing the paper-mode numbers with the paper's tables.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+from fmu_plant.core.errors import QuadcosimError, ScenarioError, SimulationError
+
+from .metrics import compute_metrics, metrics_table
+from .result import atomic_write_text
+
+PROJECT_ROOT = Path(__file__).resolve().parent.parent
+SCENARIO_DIR = PROJECT_ROOT / "scenarios"
+PAPER_DIR = SCENARIO_DIR / "paper"
+
+#: The paper's published numbers (ERRATA table; rise times corrected to seconds, item 6)
+#: and the paper-mode scenarios that reproduce them: (scenario, axis, overshoot %, rise s).
+PAPER_TABLE = (
+    ("table2_x_linear", "x", 11.78, 0.315),
+    ("table2_y_linear", "y", 7.78, 0.321),
+    ("table3_xy_nonlinear", "x", 20.83, 0.289),
+    ("table3_xy_nonlinear", "y", 3.16, 0.400),
+)
+
+
+def save_run(result, metrics: dict, out_dir, plot: bool = True) -> Path:
+    """Write a run's folder atomically (metadata.json last)."""
+    artifacts = {"metrics.json": lambda p: p.write_text(json.dumps(metrics, indent=2), encoding="utf-8")}
+    if plot:
+        from .plotting import plot_result
+
+        artifacts["plot.png"] = lambda p: plot_result(result, p)
+    return result.save(out_dir, artifacts)
+
+
+def run_one(path, out_dir=None, plot=True, fmu_path=None, quiet=False):
+    """Run one scenario file and save it; return (result, metrics, folder).
+
+    A failed simulation still saves what was recorded, marked incomplete, then re-raises.
+    """
+    from .master import run_scenario
+    from .scenario import load_scenario
+
+    sc = load_scenario(path)
+    out = Path(out_dir) if out_dir is not None else PROJECT_ROOT / "results" / sc.name
+    try:
+        result = run_scenario(sc, fmu_path=fmu_path)
+    except SimulationError as e:
+        partial = getattr(e, "result", None)
+        if partial is not None:
+            save_run(partial, compute_metrics(partial, sc), out, plot=plot)
+            print(f"partial result (incomplete) written to {out}", file=sys.stderr)
+        raise
+    metrics = compute_metrics(result, sc)
+    save_run(result, metrics, out, plot=plot)
+    if not quiet:
+        print(f"{sc.name}: {result.metadata['steps']} steps in {result.metadata['wall_time_s']:.3f} s "
+              f"({'linear' if sc.plant.kind == 'linear' else sc.plant.fmu + ' FMU'} plant) -> {out}")
+        print(metrics_table(metrics))
+    return result, metrics, out
+
+
+def _scenario_files(folder: Path) -> list[Path]:
+    files = sorted(p for p in folder.rglob("*.yaml") if p.is_file())
+    if not files:
+        raise ScenarioError([f"no *.yaml scenario files under {folder}"])
+    return files
+
+
+def _cmd_run(args) -> int:
+    if args.all is not None:
+        if args.scenario is not None:
+            raise ScenarioError(["give either SCENARIO.yaml or --all FOLDER, not both"])
+        from tqdm import tqdm
+
+        files = _scenario_files(Path(args.all))
+        base = Path(args.out) if args.out else PROJECT_ROOT / "results"
+        failures = []
+        bar = tqdm(files, unit="scenario", file=sys.stderr)
+        for f in bar:
+            bar.set_description(f.stem)
+            try:
+                from .scenario import load_scenario
+
+                name = load_scenario(f).name
+                run_one(f, base / name, plot=not args.no_plot, fmu_path=args.fmu, quiet=True)
+            except QuadcosimError as e:
+                failures.append((f, e))
+        for f, e in failures:
+            print(f"{f}: error: {e}", file=sys.stderr)
+        print(f"{len(files) - len(failures)} of {len(files)} scenarios ran; results under {base}")
+        return 1 if failures else 0
+    if args.scenario is None:
+        raise ScenarioError(["give SCENARIO.yaml or --all FOLDER"])
+    run_one(args.scenario, args.out, plot=not args.no_plot, fmu_path=args.fmu)
+    return 0
+
+
+def _cmd_check(args) -> int:
+    from .scenario import load_scenario
+
+    bad = 0
+    for f in args.scenarios:
+        try:
+            sc = load_scenario(f)
+        except ScenarioError as e:
+            bad += 1
+            print(f"{f}: INVALID\n" + "\n".join(f"  - {p}" for p in e.problems), file=sys.stderr)
+        else:
+            print(f"{f}: ok ({sc.name}: {sc.n_steps} steps of {sc.communication_step:g} s, "
+                  f"{sc.controller.type} controller, {sc.plant.kind} plant)")
+    return 1 if bad else 0
+
+
+def paper_summary(metrics_by_name: dict) -> list[dict]:
+    """Rows comparing the paper-mode metrics with the paper's published tables."""
+    rows = []
+    for name, axis, os_paper, rise_paper in PAPER_TABLE:
+        m = metrics_by_name.get(name, {}).get(axis, {})
+        rows.append({"scenario": name, "axis": axis, "overshoot_paper": os_paper, "overshoot": m.get("overshoot"),
+                     "rise_time_paper_def_paper": rise_paper, "rise_time_paper_def": m.get("rise_time_paper"),
+                     "rise_time_10_90": m.get("rise_time_10_90"), "settling_time_2pct": m.get("settling_time_2pct")})
+    return rows
+
+
+def run_paper(out_dir=None, plot=True, quiet=False) -> dict:
+    """Run every scenario of scenarios/paper/; write their folders and summary.json/summary.md."""
+    out = Path(out_dir) if out_dir is not None else PROJECT_ROOT / "results" / "paper"
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    metrics_by_name = {}
+    sim_wall = 0.0
+    for f in _scenario_files(PAPER_DIR):
+        result, metrics, _ = run_one(f, out / f.stem, plot=plot, quiet=True)
+        metrics_by_name[f.stem] = metrics
+        sim_wall += result.metadata["wall_time_s"]
+    rows = paper_summary(metrics_by_name)
+    summary = {"paper_tables": rows, "metrics": metrics_by_name, "simulation_wall_time_s": sim_wall,
+               "total_wall_time_s": time.perf_counter() - t0}
+    atomic_write_text(out / "summary.json", json.dumps(summary, indent=2))
+    md = ["| scenario | axis | overshoot % (paper) | overshoot % | rise s, paper def. (paper) | rise s, paper def. "
+          "| rise 10-90 s | settle 2 % s |", "|---|---|---|---|---|---|---|---|"]
+
+    def f(v, fmt):
+        return f"{v:{fmt}}" if isinstance(v, (int, float)) else "-"
+
+    for r in rows:
+        md.append(f"| {r['scenario']} | {r['axis']} | {r['overshoot_paper']:.2f} | {f(r['overshoot'], '.2f')} | "
+                  f"{r['rise_time_paper_def_paper']:.3f} | {f(r['rise_time_paper_def'], '.3f')} | "
+                  f"{f(r['rise_time_10_90'], '.3f')} | {f(r['settling_time_2pct'], '.3f')} |")
+    atomic_write_text(out / "summary.md", "\n".join(md) + "\n")
+    if not quiet:
+        print("\n".join(md))
+        print(f"{len(metrics_by_name)} paper scenarios: simulation {sim_wall:.2f} s, total "
+              f"{summary['total_wall_time_s']:.2f} s; results under {out}")
+    return summary
+
+
+def _cmd_paper(args) -> int:
+    run_paper(args.out, plot=not args.no_plot)
+    return 0
+
+
+def register(sub) -> None:
+    p = sub.add_parser("run", help="run a scenario (co-simulation of the plant FMU with controller blocks)",
+                       description="Run a YAML scenario and write result.csv, metrics.json, plot.png and "
+                                   "metadata.json to DIR (default results/<scenario name>/).")
+    p.add_argument("scenario", nargs="?", help="scenario YAML file")
+    p.add_argument("--all", metavar="FOLDER", help="run every *.yaml scenario below FOLDER")
+    p.add_argument("--out", metavar="DIR", help="output folder (with --all: the parent of the result folders)")
+    p.add_argument("--fmu", metavar="PATH", help="use this plant FMU instead of the project's build")
+    p.add_argument("--no-plot", action="store_true", help="do not draw plot.png")
+    p.set_defaults(func=_cmd_run)
+
+    c = sub.add_parser("check", help="validate scenario files without running them")
+    c.add_argument("scenarios", nargs="+", metavar="SCENARIO.yaml")
+    c.set_defaults(func=_cmd_check)
+
+    q = sub.add_parser("paper", help="run the paper's scenarios and compare with its tables")
+    q.add_argument("--out", metavar="DIR", help="output folder (default results/paper/)")
+    q.add_argument("--no-plot", action="store_true", help="do not draw the plots")
+    q.set_defaults(func=_cmd_paper)

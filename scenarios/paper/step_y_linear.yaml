@@ -1,0 +1,14 @@
+name: step_y_linear
+description: >-
+  Closed-loop step to (0, 1), linearised plant, accurate mode.
+plant:
+  kind: linear
+  linear_method: exact          # exact zero-order-hold discretisation of the hover linearisation
+  params: {m: 0.18, g: 9.8, L: 0.086, J: 2.5e-4}
+duration: 10.0
+communication_step: 0.001
+controller:
+  type: pd                      # the paper's gains (ERRATA item 4), corrected x-loop sign
+  sample_period: 0.001          # PD sampled every 1 ms and held
+  phidot_des: finite_difference # as the paper's code (one-sample kick at the step)
+setpoint: {x: 0.0, y: 1.0}
