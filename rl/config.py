@@ -70,6 +70,10 @@ class EnvConfig:
     success_radius: float = 0.05
     success_tilt: float = 0.1
     success_time: float = 1.0
+    # the goal error in the observation is scaled down to at most this length (m): a far
+    # goal looks like one obs_error_clip away in its direction ("carrot"), so goals beyond
+    # the training distribution are approached as trained
+    obs_error_clip: float = 1.5
     # integral of the position error (conditional integration inside int_radius, clipped)
     int_radius: float = 0.3
     int_limit: float = 0.2
@@ -78,7 +82,7 @@ class EnvConfig:
     w_dist: float = 0.5
     w_precision: float = 0.5
     precision_scale: float = 0.05
-    w_tilt: float = 0.2
+    w_tilt: float = 1.0
     w_rate: float = 0.005
     w_vel: float = 0.02
     w_effort: float = 0.05
@@ -99,7 +103,7 @@ class EnvConfig:
     def __post_init__(self):
         for name in ("dt", "max_substep", "episode_time", "thrust_to_weight", "flight_box", "start_box",
                      "goal_box", "max_tilt", "success_radius", "success_tilt", "success_time",
-                     "int_radius", "int_limit", "precision_scale", "reward_scale"):
+                     "int_radius", "int_limit", "obs_error_clip", "precision_scale", "reward_scale"):
             _positive(name, getattr(self, name))
         for name in ("v0_max", "phi0_max", "omega0_max", "w_alive", "w_dist", "w_precision", "w_tilt",
                      "w_rate", "w_vel", "w_effort", "w_smooth", "crash_penalty", "mass_range",

@@ -93,6 +93,37 @@ class DirectPlantBackend:
 BACKENDS = {"fmu": FMUPlantBackend, "direct": DirectPlantBackend}
 
 
+def draw_episode(rng: np.random.Generator, cfg: EnvConfig):
+    """Draw one episode's (params, (wind_fx, wind_fy, torque_dist), initial state, goal).
+
+    Always draws in the same order, so a seeded generator fixes the whole episode; the
+    evaluation through the co-simulation master draws its episodes with this function too.
+    """
+    nominal = cfg.params
+    m, J = nominal.m, nominal.J
+    if cfg.mass_range:
+        m *= 1.0 + rng.uniform(-cfg.mass_range, cfg.mass_range)
+    if cfg.inertia_range:
+        J *= 1.0 + rng.uniform(-cfg.inertia_range, cfg.inertia_range)
+    params = nominal.replace(m=m, J=J)
+    fx = fy = tau = 0.0
+    if cfg.wind_max:
+        r, a = cfg.wind_max * math.sqrt(rng.uniform()), rng.uniform(0, 2 * math.pi)
+        fx, fy = r * math.cos(a), r * math.sin(a)
+    if cfg.torque_dist_max:
+        tau = rng.uniform(-cfg.torque_dist_max, cfg.torque_dist_max)
+    x, y = rng.uniform(-cfg.start_box, cfg.start_box, size=2)
+    if rng.uniform() < cfg.rest_start_prob:
+        state = (float(x), float(y), 0.0, 0.0, 0.0, 0.0)
+    else:
+        vx, vy = rng.uniform(-cfg.v0_max, cfg.v0_max, size=2)
+        phi = rng.uniform(-cfg.phi0_max, cfg.phi0_max)
+        omega = rng.uniform(-cfg.omega0_max, cfg.omega0_max)
+        state = tuple(float(v) for v in (x, y, phi, vx, vy, omega))
+    goal = tuple(float(v) for v in rng.uniform(-cfg.goal_box, cfg.goal_box, size=2))
+    return params, (float(fx), float(fy), float(tau)), state, goal
+
+
 class PlanarQuadrotorEnv(gym.Env):
     """
     ## Description
@@ -117,7 +148,7 @@ class PlanarQuadrotorEnv(gym.Env):
 
     | index | observation | unit / scaling |
     |---|---|---|
-    | 0, 1 | goal minus position (ex, ey) | m |
+    | 0, 1 | goal minus position (ex, ey), scaled to a length <= 1.5 m | m |
     | 2, 3 | velocity (vx, vy) | 0.5 s/m |
     | 4, 5 | sin(phi), cos(phi) | - |
     | 6 | angular rate omega | 0.1 s/rad |
@@ -194,35 +225,6 @@ class PlanarQuadrotorEnv(gym.Env):
         self._trail = []
 
     # --------------------------------------------------------------- reset
-    def _draw_params(self):
-        cfg, rng = self.config, self.np_random
-        m, J = self.nominal.m, self.nominal.J
-        if cfg.mass_range:
-            m *= 1.0 + rng.uniform(-cfg.mass_range, cfg.mass_range)
-        if cfg.inertia_range:
-            J *= 1.0 + rng.uniform(-cfg.inertia_range, cfg.inertia_range)
-        return self.nominal.replace(m=m, J=J)
-
-    def _draw_disturbance(self):
-        cfg, rng = self.config, self.np_random
-        fx = fy = tau = 0.0
-        if cfg.wind_max:
-            r, a = cfg.wind_max * math.sqrt(rng.uniform()), rng.uniform(0, 2 * math.pi)
-            fx, fy = r * math.cos(a), r * math.sin(a)
-        if cfg.torque_dist_max:
-            tau = rng.uniform(-cfg.torque_dist_max, cfg.torque_dist_max)
-        return (fx, fy, tau)
-
-    def _draw_state(self):
-        cfg, rng = self.config, self.np_random
-        x, y = rng.uniform(-cfg.start_box, cfg.start_box, size=2)
-        if rng.uniform() < cfg.rest_start_prob:
-            return (float(x), float(y), 0.0, 0.0, 0.0, 0.0)
-        vx, vy = rng.uniform(-cfg.v0_max, cfg.v0_max, size=2)
-        phi = rng.uniform(-cfg.phi0_max, cfg.phi0_max)
-        omega = rng.uniform(-cfg.omega0_max, cfg.omega0_max)
-        return tuple(float(v) for v in (x, y, phi, vx, vy, omega))
-
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)
         options = dict(options or {})
@@ -230,11 +232,7 @@ class PlanarQuadrotorEnv(gym.Env):
         if unknown:
             raise EnvConfigError(f"reset options: unknown key(s) {', '.join(unknown)}")
         cfg = self.config
-        # always draw in the same order so a seed fixes the whole episode
-        params = self._draw_params()
-        dist = self._draw_disturbance()
-        state = self._draw_state()
-        goal = tuple(float(v) for v in self.np_random.uniform(-cfg.goal_box, cfg.goal_box, size=2))
+        params, dist, state, goal = draw_episode(self.np_random, cfg)
         if options.get("restore"):
             state = self.rest_state
         if "state" in options:

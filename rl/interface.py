@@ -43,7 +43,8 @@ def thrusts_to_inputs(f1: float, f2: float, span: float) -> tuple[float, float]:
 class Observer:
     """Observation of the planar quadrotor relative to a goal (see :data:`OBS_NAMES`).
 
-    * ``ex, ey``: goal minus position (m)
+    * ``ex, ey``: goal minus position (m), scaled down to a length of at most
+      ``obs_error_clip`` (1.5 m)
     * ``vx, vy``: velocity * 0.5 (s/m)
     * ``sin_phi, cos_phi``: of the roll angle
     * ``omega``: rate * 0.1 (s/rad)
@@ -57,6 +58,7 @@ class Observer:
         self._dt = config.dt
         self._r_int = config.int_radius
         self._lim = config.int_limit
+        self._clip = config.obs_error_clip
         self.reset()
 
     def reset(self):
@@ -73,6 +75,9 @@ class Observer:
             lim = self._lim
             self.integral[0] = min(lim, max(-lim, self.integral[0] + ex * self._dt))
             self.integral[1] = min(lim, max(-lim, self.integral[1] + ey * self._dt))
+        d = math.hypot(ex, ey)
+        if d > self._clip:
+            ex, ey = ex * (self._clip / d), ey * (self._clip / d)
         obs = np.array(
             (ex, ey, vx * _V_SCALE, vy * _V_SCALE, math.sin(phi), math.cos(phi), omega * _OMEGA_SCALE,
              self.integral[0] / self._lim, self.integral[1] / self._lim,

@@ -24,17 +24,28 @@ from .interface import Observer, action_to_thrusts, thrusts_to_inputs
 POLICY_INPUTS = ("x_des", "y_des", "x", "y", "phi", "vx", "vy", "omega")
 
 
+_MODELS: dict = {}
+
+
 def load_model(path):
-    """Load a stable-baselines3 PPO model on the CPU (QuadcosimError if it cannot be read)."""
+    """Load a stable-baselines3 PPO model on the CPU (QuadcosimError if it cannot be read).
+
+    Loaded models are cached per (file, size, modification time): evaluations run many
+    scenarios with the same policy, and a block never changes its model's weights.
+    """
     from stable_baselines3 import PPO
 
     p = Path(path)
     if not p.exists():
         raise QuadcosimError(f"policy: no such file {str(p)!r}")
-    try:
-        return PPO.load(str(p), device="cpu")
-    except Exception as e:  # zip/pickle/torch errors: report the file
-        raise QuadcosimError(f"policy: cannot load {str(p)!r}: {type(e).__name__}: {e}") from e
+    st = p.stat()
+    key = (str(p.resolve()), st.st_size, st.st_mtime_ns)
+    if key not in _MODELS:
+        try:
+            _MODELS[key] = PPO.load(str(p), device="cpu")
+        except Exception as e:  # zip/pickle/torch errors: report the file
+            raise QuadcosimError(f"policy: cannot load {str(p)!r}: {type(e).__name__}: {e}") from e
+    return _MODELS[key]
 
 
 class PolicyBlock(Block):

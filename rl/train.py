@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 from stable_baselines3.common.callbacks import EvalCallback
 
+from cosim.result import atomic_write, atomic_write_text
 from fmu_plant.core.errors import QuadcosimError
 
 from .config import EnvConfig, EnvConfigError, dataclass_from_mapping
@@ -113,12 +114,6 @@ def make_vec_env(n_envs, env_config: EnvConfig, seed, fmu_path=None, plant="fmu"
     return venv
 
 
-def _atomic_write_text(path: Path, text: str):
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
 def metadata(config: TrainConfig, command=None) -> dict:
     import gymnasium
     import stable_baselines3
@@ -153,7 +148,7 @@ def train(config: TrainConfig, out_dir, fmu_path=None, progress_bar=True, comman
     out.mkdir(parents=True, exist_ok=True)
     env_cfg = config.env_config
     meta = metadata(config, command)
-    _atomic_write_text(out / "config.json", json.dumps(meta, indent=2, sort_keys=True) + "\n")
+    atomic_write_text(out / "config.json", json.dumps(meta, indent=2, sort_keys=True) + "\n")
 
     venv = make_vec_env(config.n_envs, env_cfg, config.seed, fmu_path)
     model = PPO(
@@ -186,9 +181,8 @@ def train(config: TrainConfig, out_dir, fmu_path=None, progress_bar=True, comman
     policy = out / "policy.zip"
     best = out / "best_success_model.zip"
     src = best if best.exists() else out / "final_model.zip"
-    tmp = out / "policy.zip.tmp"
-    tmp.write_bytes(src.read_bytes())
-    os.replace(tmp, policy)
+    data = src.read_bytes()
+    atomic_write(policy, lambda p: p.write_bytes(data))
     summary = {
         "timesteps": int(model.num_timesteps), "wall_time_s": wall, "fps": model.num_timesteps / wall,
         "policy_from": src.name,
@@ -196,7 +190,7 @@ def train(config: TrainConfig, out_dir, fmu_path=None, progress_bar=True, comman
         "best_mean_reward": None if eval_cb is None else float(eval_cb.best_mean_reward),
     }
     meta["result"] = summary
-    _atomic_write_text(out / "config.json", json.dumps(meta, indent=2, sort_keys=True) + "\n")
+    atomic_write_text(out / "config.json", json.dumps(meta, indent=2, sort_keys=True) + "\n")
     venv.close()
     if eval_cb is not None:
         eval_cb.eval_env.close()

@@ -51,14 +51,21 @@ def test_gymnasium_and_sb3_env_checkers(plant_fmu):
 
 
 def test_spaces_and_float32_observation(env):
-    obs, info = env.reset(seed=3)
+    obs, info = env.reset(seed=3, options={"state": [0.1, 0.2, 0.3, 0.4, -0.5, 2.0], "goal": [0.6, -0.3]})
     assert env.observation_space.contains(obs)
     assert obs.dtype == np.float32 and obs.shape == (OBS_DIM,)
     assert env.action_space.shape == (2,) and env.action_space.low.min() == -1.0
-    # observation = goal minus position, scaled velocities, sin/cos phi, ...
-    s, g = info["state"], info["goal"]
-    np.testing.assert_allclose(obs[:2], g - s[:2], rtol=1e-6, atol=1e-6)
-    np.testing.assert_allclose(obs[4:6], [math.sin(s[2]), math.cos(s[2])], rtol=1e-6, atol=1e-7)
+    # goal minus position, scaled velocities, sin/cos phi, scaled rate, integral, previous action
+    expected = [0.5, -0.5, 0.2, -0.25, math.sin(0.3), math.cos(0.3), 0.2, 0, 0, 0, 0]
+    np.testing.assert_allclose(obs, expected, rtol=1e-6, atol=1e-7)
+    obs, _, _, _, _ = env.step(np.array([0.25, -0.5]))
+    np.testing.assert_allclose(obs[9:], [0.25, -0.5])
+
+
+def test_far_goal_error_is_scaled_to_the_clip_length(env):
+    obs, _ = env.reset(seed=0, options={"state": [0, 0, 0, 0, 0, 0.0], "goal": [3.0, -4.0]})
+    clip = env.config.obs_error_clip
+    np.testing.assert_allclose(obs[:2], [0.6 * clip, -0.8 * clip], rtol=1e-6)
 
 
 def test_same_seed_same_episode(env):

@@ -1,0 +1,342 @@
+"""Evaluate a trained policy through the co-simulation master on the plant FMU, beside PD.
+
+:func:`evaluate` runs
+
+1. the random-goal evaluation: ``episodes`` episodes drawn exactly as in training
+   (:func:`rl.env.draw_episode` from ``numpy.random.default_rng(seed)``), each a scenario
+   run by :func:`cosim.master.run_scenario` with the policy as controller (``type:
+   policy``), the FMU stepped with the scenario's communication step (1 ms) and the policy
+   sampled every ``dt``. Success: within ``success_radius`` (5 cm) of the goal with
+   |phi| < ``success_tilt`` (0.1 rad) for the last ``success_time`` (1 s) of the episode;
+   the 2 cm rate is reported too. The paper's PD is run on the same episodes, with the
+   policy's motor limits and without limits.
+2. step scenarios (the step to (1, 1) from rest, x and y steps, a step beyond the
+   training box, a wind gust, a 20 % heavier quadrotor) with PPO, PD with the same motor
+   limits and the paper's unlimited PD; metrics from :func:`cosim.metrics.compute_metrics`,
+   overlay plots, and a verdict per metric (which controller is better).
+
+``evaluation.json`` (written atomically) holds everything with the policy's and FMU's
+SHA-256, the library versions and the criteria of issue 5 with pass/fail.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+
+from cosim.master import fmu_sha256, run_scenario
+from cosim.metrics import compute_metrics
+from cosim.result import atomic_write, atomic_write_text, package_versions
+from cosim.scenario import load_scenario
+from fmu_plant.build import sha256
+from fmu_plant.core.errors import QuadcosimError, SimulationError
+
+from .config import EnvConfig
+from .env import draw_episode
+from .train import load_policy_config
+
+CONTROLLERS = ("ppo", "pd_limited", "pd_unlimited")
+LABELS = {"ppo": "PPO (motor limits)", "pd_limited": "paper PD, same motor limits",
+          "pd_unlimited": "paper PD, no limits"}
+
+#: step scenarios compared side by side: name -> (description, scenario keys)
+STEP_SCENARIOS = {
+    "step_1_1": ("step to (1, 1) from rest (the criterion)", {"setpoint": {"x": 1.0, "y": 1.0}}),
+    "step_x": ("step to (1, 0) from rest", {"setpoint": {"x": 1.0, "y": 0.0}}),
+    "step_y": ("step to (0, 1) from rest", {"setpoint": {"x": 0.0, "y": 1.0}}),
+    "step_far": ("step to (2.5, 2.5): beyond the training box (goals within +-1 m of starts within +-1 m)",
+                 {"setpoint": {"x": 2.5, "y": 2.5}}),
+    "gust": ("hover at the origin, 1-cos wind gust of 0.5 N in x from 1 s to 2 s (no wind in training)",
+             {"setpoint": {"x": 0.0, "y": 0.0},
+              "disturbances": [{"type": "gust", "signal": "wind_fx", "start": 1.0, "end": 2.0, "value": 0.5,
+                                "shape": "one_minus_cosine"}]}),
+    "heavy": ("step to (1, 1) with a 20 % heavier quadrotor (controllers assume the nominal mass)",
+              {"setpoint": {"x": 1.0, "y": 1.0}, "plant": {"params": {"m": 0.216}}}),
+}
+STEP_DURATION = 8.0
+
+
+def controller_config(kind: str, policy: Path, cfg: EnvConfig) -> dict:
+    """Scenario ``controller`` mapping of one compared controller."""
+    if kind == "ppo":
+        return {"type": "policy", "policy": str(policy)}
+    pd = {"type": "pd", "model": {"m": cfg.m, "g": cfg.g}}  # the controller assumes the nominal plant
+    if kind == "pd_limited":
+        pd["motor_limits"] = {"f_max": cfg.motor_max}
+    elif kind != "pd_unlimited":
+        raise QuadcosimError(f"controller: expected one of {', '.join(CONTROLLERS)}, got {kind!r}")
+    return pd
+
+
+def episode_scenario(k: int, params, dist, state, goal, cfg: EnvConfig, controller: dict) -> dict:
+    """The scenario of random-goal episode ``k`` (initial state, goal, plant, constant wind)."""
+    sc = {
+        "name": f"random_goal_{k:03d}",
+        "duration": cfg.episode_time,
+        "communication_step": cfg.max_substep,
+        "plant": {"params": params.as_dict(), "integrator": cfg.integrator, "max_substep": cfg.max_substep},
+        "initial_state": dict(zip(("x", "y", "phi", "vx", "vy", "omega"), state)),
+        "controller": controller,
+        "setpoint": {"x": goal[0], "y": goal[1]},
+    }
+    disturbances = [{"type": "constant", "signal": s, "value": v}
+                    for s, v in zip(("wind_fx", "wind_fy", "torque_dist"), dist) if v]
+    if disturbances:
+        sc["disturbances"] = disturbances
+    return sc
+
+
+def episode_outcome(result, goal, cfg: EnvConfig) -> dict:
+    """Success (5 cm, and 2 cm) over the last ``success_time`` of a recorded run."""
+    t = result.time
+    x, y, phi = result["x"], result["y"], result["phi"]
+    err = np.hypot(goal[0] - x, goal[1] - y)
+    last = t >= t[-1] - cfg.success_time - 1e-9
+    left = bool(np.any(np.abs(x) > cfg.flight_box) or np.any(np.abs(y) > cfg.flight_box)
+                or np.any(np.abs(phi) > cfg.max_tilt))
+    tilt_ok = bool(result.complete and np.all(np.abs(phi[last]) < cfg.success_tilt))
+    # success by the last second alone (the criterion); leaving the flight box or flipping
+    # (which ends a training episode) is reported beside it
+    return {
+        "success": bool(tilt_ok and np.all(err[last] < cfg.success_radius)),
+        "success_2cm": bool(tilt_ok and np.all(err[last] < 0.02)),
+        "final_error": float(err[-1]),
+        "max_error_last_s": float(err[last].max()),
+        "max_abs_phi_last_s": float(np.abs(phi[last]).max()),
+        "peak_abs_phi": float(np.abs(phi).max()),
+        "left_flight_box_or_flipped": left,
+    }
+
+
+def _run(sc, fmu_path):
+    try:
+        return run_scenario(sc, fmu_path=fmu_path)
+    except SimulationError as e:  # keep the partial record (e.g. a diverging controller)
+        if getattr(e, "result", None) is None:
+            raise
+        return e.result
+
+
+def random_goal_evaluation(policy: Path, cfg: EnvConfig, episodes: int, seed: int, fmu_path=None,
+                           controllers=CONTROLLERS) -> dict:
+    rng = np.random.default_rng(seed)
+    draws = [draw_episode(rng, cfg) for _ in range(episodes)]
+    out = {}
+    for kind in controllers:
+        ctrl = controller_config(kind, policy, cfg)
+        per = []
+        for k, (params, dist, state, goal) in enumerate(draws):
+            r = _run(episode_scenario(k, params, dist, state, goal, cfg, ctrl), fmu_path)
+            per.append({"episode": k, "initial_state": list(state), "goal": list(goal), "mass": params.m,
+                        "disturbance": list(dist), **episode_outcome(r, goal, cfg)})
+        out[kind] = {
+            "success_rate": float(np.mean([p["success"] for p in per])),
+            "success_rate_2cm": float(np.mean([p["success_2cm"] for p in per])),
+            "mean_final_error": float(np.mean([p["final_error"] for p in per])),
+            "median_final_error": float(np.median([p["final_error"] for p in per])),
+            "mean_peak_abs_phi": float(np.mean([p["peak_abs_phi"] for p in per])),
+            "left_flight_box_or_flipped": int(sum(p["left_flight_box_or_flipped"] for p in per)),
+            "per_episode": per,
+        }
+    return out
+
+
+def step_comparison(policy: Path, cfg: EnvConfig, fmu_path=None) -> tuple[dict, dict]:
+    """Metrics and results of every step scenario for every controller."""
+    metrics, results = {}, {}
+    for name, (desc, keys) in STEP_SCENARIOS.items():
+        metrics[name] = {"description": desc}
+        results[name] = {}
+        for kind in CONTROLLERS:
+            sc = {"name": f"{name}_{kind}", "duration": STEP_DURATION, "communication_step": cfg.max_substep,
+                  "controller": controller_config(kind, policy, cfg), **keys}
+            r = _run(sc, fmu_path)
+            m = compute_metrics(r, load_scenario(sc))
+            m["max_total_thrust_to_weight"] = float(np.max(r["u1"]) / (cfg.m * cfg.g))
+            metrics[name][kind] = m
+            results[name][kind] = r
+    return metrics, results
+
+
+#: (label, getter, lower is better) of the metrics compared per scenario
+def _get(path):
+    def get(m):
+        for p in path:
+            if not isinstance(m, dict) or m.get(p) is None:
+                return None
+            m = m[p]
+        return float(m)
+    return get
+
+
+def _abs(getter):
+    def get(m):
+        v = getter(m)
+        return None if v is None else abs(v)
+    return get
+
+
+VERDICT_METRICS = (
+    ("overshoot x %", _get(("x", "overshoot"))),
+    ("overshoot y %", _get(("y", "overshoot"))),
+    ("rise 10-90 x s", _get(("x", "rise_time_10_90"))),
+    ("rise 10-90 y s", _get(("y", "rise_time_10_90"))),
+    ("settling 2% x s", _get(("x", "settling_time_2pct"))),
+    ("settling 2% y s", _get(("y", "settling_time_2pct"))),
+    ("|final error x| m", _abs(_get(("x", "steady_state_error")))),
+    ("|final error y| m", _abs(_get(("y", "steady_state_error")))),
+    ("recovery time s", _get(("recovery_time",))),
+    ("peak |phi| rad", _get(("peak_abs_phi",))),
+    ("effort int (u1-mg)^2 N^2 s", _get(("control_effort", "u1_dev_hover_sq_integral"))),
+    ("effort int u2^2 N^2 m^2 s", _get(("control_effort", "u2_sq_integral"))),
+)
+
+
+def verdicts(metrics: dict) -> dict:
+    """Per scenario and metric: the values and which of PPO / limited PD / unlimited PD is lower."""
+    out = {}
+    for name, per in metrics.items():
+        rows = {}
+        for label, get in VERDICT_METRICS:
+            vals = {k: get(per[k]) for k in CONTROLLERS}
+            if all(v is None for v in vals.values()):
+                continue
+
+            def better(a, b, vals=vals):
+                va, vb = vals[a], vals[b]
+                if va is None and vb is None:
+                    return "neither"
+                if vb is None:
+                    return a
+                if va is None:
+                    return b
+                if math.isclose(va, vb, rel_tol=0.02, abs_tol=1e-6):
+                    return "tie"
+                return a if va < vb else b
+
+            rows[label] = {**vals, "ppo_vs_pd_limited": better("ppo", "pd_limited"),
+                           "ppo_vs_pd_unlimited": better("ppo", "pd_unlimited")}
+        out[name] = rows
+    return out
+
+
+def criteria(random_goal: dict, metrics: dict, episodes: int) -> dict:
+    m = metrics["step_1_1"]["ppo"]
+    c = {
+        "success_rate_at_least_0.95": random_goal["ppo"]["success_rate"] >= 0.95,
+        "episodes_at_least_100": episodes >= 100,
+        "step_1_1_overshoot_x_below_10pct": m["x"]["overshoot"] < 10.0,
+        "step_1_1_overshoot_y_below_10pct": m["y"]["overshoot"] < 10.0,
+        "step_1_1_settling_2pct_x_below_2s": (m["x"]["settling_time_2pct"] or math.inf) < 2.0,
+        "step_1_1_settling_2pct_y_below_2s": (m["y"]["settling_time_2pct"] or math.inf) < 2.0,
+        "step_1_1_peak_abs_phi_below_0.6": m["peak_abs_phi"] < 0.6,
+    }
+    c["all_passed"] = all(c.values())
+    return c
+
+
+def plot_comparison(results: dict, metrics: dict, out_dir: Path) -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    colors = {"ppo": "tab:red", "pd_limited": "tab:blue", "pd_unlimited": "tab:gray"}
+    out_dir.mkdir(parents=True, exist_ok=True)
+    files = []
+    for name, per in results.items():
+        fig, axes = plt.subplots(2, 2, figsize=(9, 6), sharex=True)
+        for kind in CONTROLLERS:
+            r = per[kind]
+            for ax, sig in zip(axes.flat, ("x", "y", "phi", "u1")):
+                ax.plot(r.time, r[sig], color=colors[kind], lw=1.2, label=LABELS[kind])
+        ref = per["ppo"]
+        for ax, sig in zip(axes.flat[:2], ("x", "y")):
+            ax.plot(ref.time, ref[f"{sig}_des"], "k--", lw=0.8, label="setpoint")
+        for ax, (sig, unit) in zip(axes.flat, (("x", "m"), ("y", "m"), ("phi", "rad"), ("u1", "N"))):
+            ax.set_ylabel(f"{sig} ({unit})")
+            ax.grid(alpha=0.3)
+        for ax in axes[1]:
+            ax.set_xlabel("t (s)")
+        axes[0, 0].legend(fontsize=7)
+        fig.suptitle(f"{name}: {metrics[name]['description']}", fontsize=9)
+        fig.tight_layout()
+        path = out_dir / f"{name}.png"
+        atomic_write(path, lambda p, fig=fig: fig.savefig(p, dpi=70, format="png"))
+        plt.close(fig)
+        files.append(str(path))
+    return files
+
+
+def summary_text(report: dict) -> str:
+    rg = report["random_goal"]
+    lines = [f"random-goal evaluation through the co-simulation master ({report['episodes']} episodes, "
+             f"seed {report['seed']}):"]
+    for kind in CONTROLLERS:
+        if kind in rg:
+            lines.append(f"  {LABELS[kind]:<30} success {rg[kind]['success_rate']:.2%} at 5 cm, "
+                         f"{rg[kind]['success_rate_2cm']:.2%} at 2 cm, median final error "
+                         f"{rg[kind]['median_final_error'] * 100:.2f} cm, left the box or flipped in "
+                         f"{rg[kind]['left_flight_box_or_flipped']}")
+    lines.append("")
+    for name, rows in report["verdicts"].items():
+        lines.append(f"{name}: {report['step_metrics'][name]['description']}")
+        lines.append(f"  {'metric':<28}{'PPO':>10}{'PD lim':>10}{'PD unlim':>10}   vs PD lim   vs PD unlim")
+        for label, v in rows.items():
+            def f(x):
+                return f"{x:10.4g}" if x is not None else f"{'-':>10}"
+            lines.append(f"  {label:<28}{f(v['ppo'])}{f(v['pd_limited'])}{f(v['pd_unlimited'])}"
+                         f"   {v['ppo_vs_pd_limited']:<11} {v['ppo_vs_pd_unlimited']}")
+    lines.append("")
+    lines.append("criteria: " + ", ".join(f"{k}={'PASS' if v else 'FAIL'}" for k, v in report["criteria"].items()))
+    return "\n".join(lines)
+
+
+def evaluate(policy, episodes=100, seed=12345, out_dir=None, fmu_path=None, plots=True, comparisons=True,
+             controllers=CONTROLLERS) -> dict:
+    """Run the evaluation; write ``evaluation.json`` (and plots) to ``out_dir``; return the report."""
+    policy = Path(policy).resolve()
+    if not isinstance(episodes, int) or episodes < 1:
+        raise QuadcosimError(f"--episodes: must be an integer >= 1, got {episodes!r}")
+    meta = load_policy_config(policy)
+    cfg = EnvConfig.from_mapping(meta["env"])
+    out = Path(out_dir) if out_dir is not None else policy.parent
+    out.mkdir(parents=True, exist_ok=True)
+    if fmu_path is None:
+        from cosim.master import plant_fmu_path
+
+        fmu_path = plant_fmu_path("python")
+    report = {
+        "policy": str(policy), "policy_sha256": sha256(policy),
+        "fmu": str(fmu_path), "fmu_sha256": fmu_sha256(Path(fmu_path)),
+        "episodes": episodes, "seed": seed,
+        "criterion": {"success_radius_m": cfg.success_radius, "success_tilt_rad": cfg.success_tilt,
+                      "success_time_s": cfg.success_time, "episode_time_s": cfg.episode_time,
+                      "motor_max_N": cfg.motor_max, "thrust_to_weight": cfg.thrust_to_weight},
+        "through": "cosim.master.run_scenario on the plant FMU (fmpy), controller type 'policy'",
+        "command": "quadcosim " + " ".join(sys.argv[1:]) if sys.argv and "evaluate" in sys.argv else None,
+        "created_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "versions": package_versions(),
+        "training": {k: meta.get(k) for k in ("command", "seed", "train", "result")},
+    }
+    rg = random_goal_evaluation(policy, cfg, episodes, seed, fmu_path, controllers)
+    report["random_goal"] = rg
+    report["success_rate"] = rg["ppo"]["success_rate"] if "ppo" in rg else None
+    report["success_rate_2cm"] = rg["ppo"]["success_rate_2cm"] if "ppo" in rg else None
+    if comparisons:
+        metrics, results = step_comparison(policy, cfg, fmu_path)
+        report["step_metrics"] = metrics
+        report["verdicts"] = verdicts(metrics)
+        report["criteria"] = criteria(rg, metrics, episodes)
+        report["plots"] = [str(Path(p).relative_to(out)) for p in plot_comparison(results, metrics, out / "plots")] \
+            if plots else []
+        report["summary_text"] = summary_text(report)
+    else:
+        report["summary_text"] = f"success rate {report['success_rate']} over {episodes} episodes"
+    atomic_write_text(out / "evaluation.json", json.dumps(report, indent=1, default=float) + "\n")
+    return report
