@@ -165,6 +165,10 @@ static fmi2Status qc_set_real(qc_instance *c, fmi2ValueReference vr, double v) {
     char val[48];
     const char *name, *unit;
     if (vr >= QC_NR) return qc_error(c, "fmi2SetReal: no Real variable has value reference %u", (unsigned)vr);
+    if (qc_kind[vr] == QC_INPUT && isfinite(v)) { /* the per-step path: no formatting */
+        c->m.r[vr] = v;
+        return fmi2OK;
+    }
     name = qc_name[vr];
     unit = qc_unit[vr];
     qc_repr(v, val, sizeof val);
@@ -532,21 +536,27 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint, fm
     qc_stepper step;
     (void)noSetFMUStatePriorToCurrentPoint;
     QC_CHECK(c);
-    qc_repr(currentCommunicationPoint, t, sizeof t);
-    qc_repr(communicationStepSize, hs, sizeof hs);
+    /* the times are formatted for messages only, never in a successful step */
+#define QC_TIMES() (qc_repr(currentCommunicationPoint, t, sizeof t), qc_repr(communicationStepSize, hs, sizeof hs))
     if (c->m.failed) {
+        QC_TIMES();
         qc_log(c, fmi2Error, "logStatusError",
                "step refused at t = %s: %s (the instance stays failed until fmi2Reset or fmi2SetFMUstate)", t,
                c->m.fail_msg);
         return fmi2Error;
     }
-    if (c->m.phase != PHASE_STEPPING)
+    if (c->m.phase != PHASE_STEPPING) {
+        QC_TIMES();
         return qc_error(c, "fmi2DoStep at t = %s called outside step mode (call fmi2ExitInitializationMode "
                         "first)", t);
-    if (!(communicationStepSize > 0.0 && isfinite(communicationStepSize)))
+    }
+    if (!(communicationStepSize > 0.0 && isfinite(communicationStepSize))) {
+        QC_TIMES();
         return qc_error(c, "communication step size = %s must be finite and > 0", hs);
+    }
     n = qc_substeps(communicationStepSize, c->m.r[QC_VR_MAX_SUBSTEP]);
     if (n == 0.0) {
+        QC_TIMES();
         qc_repr(c->m.r[QC_VR_MAX_SUBSTEP], val, sizeof val);
         return qc_error(c, "integration failed at t = %s: a step of %s s needs more than %.0f sub-steps of "
                         "max_substep = %s s", t, hs, QC_MAX_SUBSTEPS, val);
@@ -560,6 +570,7 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint, fm
     for (k = 0; k < nsteps; k++) step(s, u, p, h);
     for (i = 0; i < QC_NX; i++) {
         if (!isfinite(s[i])) {
+            QC_TIMES();
             qc_repr(s[i], val, sizeof val);
             return qc_error(c, "state %s became non-finite (%s) in the step from t = %s of %s s; the state is "
                             "kept at its last finite value", qc_name[qc_state_vr[i]], val, t, hs);
@@ -568,6 +579,7 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint, fm
     for (i = 0; i < QC_NX; i++) c->m.r[qc_state_vr[i]] = s[i];
     c->m.time = currentCommunicationPoint + communicationStepSize;
     return fmi2OK;
+#undef QC_TIMES
 }
 
 fmi2Status fmi2CancelStep(fmi2Component comp) {
