@@ -167,7 +167,8 @@ class LibcosimSystem:
         """Connect the Real output ``src`` = (instance, name) to the Real input ``dst``."""
         si, sv = self.variable(*src)
         di, dv = self.variable(*dst)
-        if not self.execution.connect_real_variables(si, sv.reference, di, dv.reference):
+        # libcosimpy returns libcosimc's raw status here (0 = success, -1 = failure)
+        if self.execution.connect_real_variables(si, sv.reference, di, dv.reference) != 0:
             raise SimulationError(
                 f"{self.source}: libcosim refused the connection {src[0]}.{src[1]} -> {dst[0]}.{dst[1]}: "
                 f"{self._last_error()}"
