@@ -3,7 +3,7 @@
 * ``quadcosim run SCENARIO.yaml [--out DIR]``: run one scenario; print its metrics table;
   write DIR (default results/<scenario name>/): result.csv, metrics.json, plot.png and
   metadata.json (written last; see :mod:`cosim.result`). ``--all FOLDER`` runs every
-  ``*.yaml`` below FOLDER with a progress bar (results under DIR/<scenario name>/).
+  ``*.yaml`` in FOLDER (not its sub-folders) with a progress bar (results under DIR/<scenario name>/).
 * ``quadcosim check SCENARIO.yaml...``: validate only; every problem of every file.
 * ``quadcosim paper [--out DIR]``: run every scenario of scenarios/paper/, write each
   result and a summary comparing the paper-mode numbers with the paper's tables.
@@ -73,7 +73,7 @@ def run_one(path, out_dir=None, plot=True, fmu_path=None, quiet=False):
 
 
 def _scenario_files(folder: Path) -> list[Path]:
-    files = sorted(p for p in folder.rglob("*.yaml") if p.is_file())
+    files = sorted(p for p in folder.glob("*.yaml") if p.is_file())
     if not files:
         raise ScenarioError([f"no *.yaml scenario files under {folder}"])
     return files
@@ -178,7 +178,7 @@ def register(sub) -> None:
                        description="Run a YAML scenario and write result.csv, metrics.json, plot.png and "
                                    "metadata.json to DIR (default results/<scenario name>/).")
     p.add_argument("scenario", nargs="?", help="scenario YAML file")
-    p.add_argument("--all", metavar="FOLDER", help="run every *.yaml scenario below FOLDER")
+    p.add_argument("--all", metavar="FOLDER", help="run every *.yaml scenario in FOLDER (not its sub-folders)")
     p.add_argument("--out", metavar="DIR", help="output folder (with --all: the parent of the result folders)")
     p.add_argument("--fmu", metavar="PATH", help="use this plant FMU instead of the project's build")
     p.add_argument("--no-plot", action="store_true", help="do not draw plot.png")
