@@ -1,0 +1,252 @@
+"""The built-in studies' plots and summaries, drawn by ``quadcosim sweep`` from the table.
+
+A sweep file's ``plot`` section picks one kind:
+
+* ``region_of_attraction``: ``x`` and ``y`` are two varied fields (e.g. initial angle and
+  rate), ``settling`` a metric column; a heat map of recovered / not recovered / failed
+  and one of the settling time of the recovered points. Needs the sweep's ``success``.
+* ``pareto``: ``x`` and ``y`` are metric columns or lists of them (a list is their
+  maximum, e.g. the overshoot of BOTH axes); the points, their Pareto front (both
+  minimised) and the point whose varied values equal ``mark`` (e.g. the paper's gains).
+* ``robustness``: ``x`` and ``y`` two varied fields for the scatter, ``worst`` a metric
+  column (larger is worse); the success rate and the worst case. Needs ``success``.
+
+Each kind writes ``<DIR>/<name>.png`` and ``<DIR>/summary.json`` (atomically).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+
+KINDS = ("region_of_attraction", "pareto", "robustness")
+KEYS = {
+    "region_of_attraction": {"kind", "x", "y", "settling", "title"},
+    "pareto": {"kind", "x", "y", "mark", "title", "x_label", "y_label"},
+    "robustness": {"kind", "x", "y", "worst", "title"},
+}
+REQUIRED = {
+    "region_of_attraction": {"x", "y", "settling"},
+    "pareto": {"x", "y"},
+    "robustness": {"x", "y", "worst"},
+}
+
+
+def check_plot(plot, paths) -> list[str]:
+    """Problems of a sweep's ``plot`` section (``paths``: the varied field paths)."""
+    if not isinstance(plot, Mapping):
+        return [f"plot: expected a mapping with kind ({', '.join(KINDS)}), got {plot!r}"]
+    kind = plot.get("kind")
+    if kind not in KINDS:
+        return [f"plot.kind: expected one of {', '.join(KINDS)}, got {kind!r}"]
+    problems = []
+    unknown = sorted(set(plot) - KEYS[kind])
+    if unknown:
+        problems.append(f"plot: unknown key(s) {', '.join(map(repr, unknown))} for kind {kind} "
+                        f"(allowed: {', '.join(sorted(KEYS[kind]))})")
+    for k in sorted(REQUIRED[kind] - set(plot)):
+        problems.append(f"plot.{k}: required for kind {kind}")
+    if kind in ("region_of_attraction", "robustness"):
+        for k in ("x", "y"):
+            if k in plot and plot[k] not in paths:
+                problems.append(f"plot.{k}: must be one of the varied fields ({', '.join(paths)}), got {plot[k]!r}")
+    if kind == "pareto":
+        for k in ("x", "y"):
+            v = plot.get(k)
+            if v is not None and not (isinstance(v, str) or (isinstance(v, list) and v
+                                                              and all(isinstance(s, str) for s in v))):
+                problems.append(f"plot.{k}: expected a metric name or a list of them, got {v!r}")
+        mark = plot.get("mark")
+        if mark is not None:
+            if not isinstance(mark, Mapping):
+                problems.append(f"plot.mark: expected a mapping of varied field -> value, got {mark!r}")
+            else:
+                for k in mark:
+                    if k not in paths:
+                        problems.append(f"plot.mark.{k}: not a varied field ({', '.join(paths)})")
+    for k in ("settling", "worst"):
+        if k in plot and not isinstance(plot[k], str):
+            problems.append(f"plot.{k}: expected a metric name, got {plot[k]!r}")
+    return problems
+
+
+def _metric(df, spec):
+    names = [spec] if isinstance(spec, str) else list(spec)
+    missing = [n for n in names if n not in df.columns]
+    if missing:
+        raise KeyError(f"no metric column {', '.join(missing)} in the table (has: {', '.join(df.columns)})")
+    vals = np.column_stack([df[n].to_numpy(dtype=float) for n in names])
+    return np.max(vals, axis=1)
+
+
+def _label(spec):
+    return spec if isinstance(spec, str) else "max(" + ", ".join(spec) + ")"
+
+
+def pareto_front(x, y):
+    """Indices of the non-dominated points (both minimised), sorted by x."""
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    ok = np.flatnonzero(np.isfinite(x) & np.isfinite(y))
+    order = ok[np.lexsort((y[ok], x[ok]))]
+    front, best = [], math.inf
+    for i in order:
+        if y[i] < best:
+            front.append(int(i))
+            best = y[i]
+    return front
+
+
+def _finite(v):
+    try:
+        v = float(v)
+    except (TypeError, ValueError):
+        return v
+    return v if math.isfinite(v) else None
+
+
+def _row(df, i, cols):
+    return {c: (_finite(df[c].iloc[i]) if df[c].dtype.kind in "fiu" else df[c].iloc[i]) for c in cols}
+
+
+def draw(sweep, df, out_dir):
+    """Draw the sweep's plot and write its summary; return the PNG path."""
+    from cosim.sweep import write_json
+
+    out_dir = Path(out_dir)
+    kind = sweep.plot["kind"]
+    fig, summary = {"region_of_attraction": _roa, "pareto": _pareto, "robustness": _robustness}[kind](
+        sweep, df, sweep.plot)
+    png = out_dir / f"{sweep.name}.png"
+    tmp = png.with_name(f".{png.stem}.tmp.png")
+    fig.savefig(tmp, dpi=90)
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+    tmp.replace(png)
+    summary = {"sweep": sweep.name, "kind": kind, "points": int(len(df)), **summary}
+    write_json(out_dir / "summary.json", summary)
+    return png
+
+
+def _figure(ncols, width=5.2, height=4.2):
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, ncols, figsize=(width * ncols, height), squeeze=False)
+    return fig, axes[0]
+
+
+def _grid(df, xk, yk, values):
+    xs = np.unique(df[xk].to_numpy(dtype=float))
+    ys = np.unique(df[yk].to_numpy(dtype=float))
+    z = np.full((len(ys), len(xs)), np.nan)
+    xi = np.searchsorted(xs, df[xk].to_numpy(dtype=float))
+    yi = np.searchsorted(ys, df[yk].to_numpy(dtype=float))
+    z[yi, xi] = values
+    return xs, ys, z
+
+
+def _edges(v):
+    if len(v) == 1:
+        return np.array([v[0] - 0.5, v[0] + 0.5])
+    mid = 0.5 * (v[1:] + v[:-1])
+    return np.concatenate([[v[0] - (mid[0] - v[0])], mid, [v[-1] + (v[-1] - mid[-1])]])
+
+
+def _roa(sweep, df, spec):
+    from matplotlib.colors import ListedColormap
+
+    xk, yk = spec["x"], spec["y"]
+    ok = (df["status"] == "ok").to_numpy()
+    rec = df["success"].fillna(False).to_numpy(dtype=bool) if "success" in df else ok
+    outcome = np.where(~ok, 0.0, np.where(rec, 2.0, 1.0))  # 0 failed run, 1 not recovered, 2 recovered
+    settle = df[spec["settling"]].to_numpy(dtype=float) if spec["settling"] in df else np.full(len(df), np.nan)
+    settle = np.where(rec, settle, np.nan)
+    xs, ys, zo = _grid(df, xk, yk, outcome)
+    _, _, zs = _grid(df, xk, yk, settle)
+    fig, (a1, a2) = _figure(2)
+    cmap = ListedColormap([(0.35, 0.35, 0.35), (0.85, 0.25, 0.2), (0.2, 0.65, 0.3)])
+    a1.pcolormesh(_edges(xs), _edges(ys), zo, cmap=cmap, vmin=-0.5, vmax=2.5)
+    a1.set_title("recovered (green) / not (red) / run failed (grey)")
+    m = a2.pcolormesh(_edges(xs), _edges(ys), zs, cmap="viridis")
+    fig.colorbar(m, ax=a2, label=f"{spec['settling']} (s)")
+    a2.set_title("settling time of the recovered points")
+    for a in (a1, a2):
+        a.set_xlabel(xk)
+        a.set_ylabel(yk)
+    fig.suptitle(spec.get("title", sweep.description or sweep.name))
+    fig.tight_layout()
+    return fig, {"recovered": int(rec.sum()), "not_recovered": int((ok & ~rec).sum()),
+                 "failed_runs": int((~ok).sum()), "recovered_fraction": float(rec.mean()) if len(rec) else 0.0}
+
+
+def _pareto(sweep, df, spec):
+    ok = (df["status"] == "ok").to_numpy()
+    x = _metric(df, spec["x"])
+    y = _metric(df, spec["y"])
+    x = np.where(ok, x, np.nan)
+    y = np.where(ok, y, np.nan)
+    front = pareto_front(x, y)
+    fig, (ax,) = _figure(1, 6.4, 4.6)
+    ax.scatter(x, y, s=10, c="0.65", label="grid points")
+    ax.plot(x[front], y[front], "o-", c="tab:blue", ms=4, label="Pareto front")
+    summary = {"x": _label(spec["x"]), "y": _label(spec["y"]), "front": []}
+    cols = ["point_id", *sweep.paths]
+    for i in front:
+        summary["front"].append({**_row(df, i, cols), "x": _finite(x[i]), "y": _finite(y[i])})
+    mark = spec.get("mark")
+    if mark:
+        sel = np.ones(len(df), dtype=bool)
+        for k, v in mark.items():
+            sel &= np.isclose(df[k].to_numpy(dtype=float), float(v), rtol=1e-9, atol=1e-12)
+        idx = np.flatnonzero(sel)
+        if len(idx):
+            i = int(idx[0])
+            ax.scatter([x[i]], [y[i]], marker="*", s=180, c="tab:red", zorder=5, label="paper's gains")
+            summary["marked"] = {**_row(df, i, cols), "x": _finite(x[i]), "y": _finite(y[i]),
+                                 "on_front": i in front}
+        else:
+            summary["marked"] = None
+    ax.set_xlabel(spec.get("x_label", _label(spec["x"])))
+    ax.set_ylabel(spec.get("y_label", _label(spec["y"])))
+    ax.set_title(spec.get("title", sweep.description or sweep.name))
+    ax.legend(loc="best", fontsize=8)
+    fig.tight_layout()
+    summary["failed_runs"] = int((~ok).sum())
+    return fig, summary
+
+
+def _robustness(sweep, df, spec):
+    xk, yk = spec["x"], spec["y"]
+    ok = (df["status"] == "ok").to_numpy()
+    succ = df["success"].fillna(False).to_numpy(dtype=bool) if "success" in df else ok
+    worst_v = df[spec["worst"]].to_numpy(dtype=float) if spec["worst"] in df else np.full(len(df), np.nan)
+    fig, (a1, a2) = _figure(2)
+    xv, yv = df[xk].to_numpy(dtype=float), df[yk].to_numpy(dtype=float)
+    a1.scatter(xv[succ], yv[succ], s=12, c="tab:green", label="success")
+    a1.scatter(xv[~succ], yv[~succ], s=18, c="tab:red", marker="x", label="failure")
+    a1.set_xlabel(xk)
+    a1.set_ylabel(yk)
+    a1.legend(fontsize=8)
+    a1.set_title(f"success rate {succ.mean():.0%} of {len(df)}")
+    a2.hist(worst_v[np.isfinite(worst_v)], bins=20, color="tab:blue")
+    a2.set_xlabel(spec["worst"])
+    a2.set_ylabel("runs")
+    summary = {"success_rate": float(succ.mean()) if len(df) else 0.0, "successes": int(succ.sum()),
+               "failed_runs": int((~ok).sum())}
+    if np.isfinite(worst_v).any():
+        i = int(np.nanargmax(worst_v))
+        a2.axvline(worst_v[i], c="tab:red", ls="--", label="worst case")
+        a2.legend(fontsize=8)
+        summary["worst_case"] = {**_row(df, i, ["point_id", *sweep.paths]), spec["worst"]: _finite(worst_v[i]),
+                                 "success": bool(succ[i])}
+    a2.set_title(f"worst {spec['worst']}")
+    fig.suptitle(spec.get("title", sweep.description or sweep.name))
+    fig.tight_layout()
+    return fig, summary
