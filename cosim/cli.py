@@ -21,6 +21,8 @@ COMMANDS = {
     "run": "cosim.run_cli",
     "check": "cosim.run_cli",
     "paper": "cosim.run_cli",
+    "sweep": "cosim.studies_cli",
+    "animate": "cosim.studies_cli",
 }
 
 
