@@ -12,6 +12,8 @@ Cases:
   native/runtime  the native (C) FMU, same path
   python/fmpy     the pythonfmu FMU through plain fmpy FMU2Slave.setReal/doStep/getReal
   native/fmpy     the native FMU, same plain fmpy calls
+  native/C host   the native FMU in fmu_plant/native/example_host.c, a plain C host (dlopen, no
+                  Python), timed inside the host: the step cost an FMI tool written in C sees
 
 Targets (issue 2 and 8): python/runtime <= 4x direct; native >= 2x faster than pythonfmu.
 
@@ -90,6 +92,16 @@ def run_plain_fmpy(path, table):
     return dt, tuple(y)
 
 
+def run_c_host(host, path, table):
+    from fmu_plant.native_build import run_example_host
+
+    with tempfile.TemporaryDirectory(prefix="quadcosim_bench_") as td:
+        proc, out, seconds = run_example_host(host, path, table, H, td)
+    if out is None:
+        raise SystemExit(f"the C host failed on {path}: {proc.stderr}")
+    return seconds, tuple(out[-1])
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=5, help="repetitions of every case (best is reported)")
@@ -107,6 +119,14 @@ def main(argv=None) -> int:
         "python/fmpy": lambda: run_plain_fmpy(py_fmu, table),
         "native/fmpy": lambda: run_plain_fmpy(nat_fmu, table),
     }
+    host_dir = tempfile.TemporaryDirectory(prefix="quadcosim_bench_host_")
+    try:
+        from fmu_plant.native_build import compile_example_host
+
+        host = compile_example_host(host_dir.name)
+        cases["native/C host"] = lambda: run_c_host(host, nat_fmu, table)
+    except Exception as e:  # no C compiler: the other figures still stand
+        print(f"(no C host case: {e})")
     best = {name: math.inf for name in cases}
     finals = {}
     for _ in range(args.repeat):  # interleaved, so drifts in machine load hit every case alike
@@ -136,7 +156,10 @@ def main(argv=None) -> int:
           f"{'MET' if r_nat >= 2 else 'NOT MET'}")
     print(f"pythonfmu / native, plain fmpy calls     = {r_nat_plain:5.2f}x")
     print(f"native (runtime path) / direct call      = {us['native/runtime'] / us['direct']:5.2f}x")
+    if "native/C host" in us:
+        print(f"pythonfmu (runtime path) / native in a C host = {us['python/runtime'] / us['native/C host']:5.1f}x")
     print(f"largest difference of the final states between the paths: {worst:.1e}")
+    host_dir.cleanup()
     return 0
 
 

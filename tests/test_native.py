@@ -241,119 +241,23 @@ def test_state_carries_failure_and_restoring_a_good_state_recovers(native_fmu):
 
 
 # ---------------------------------------------------------- plain C host program
-HOST_C = r"""
-#include <dlfcn.h>
-#include <stdarg.h>
-#include <stdio.h>
-#include <stdlib.h>
-#include "fmi2FunctionTypes.h"
-
-static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
-                   fmi2String message, ...) {
-    va_list ap;
-    (void)env;
-    va_start(ap, message);
-    fprintf(stderr, "[%s status=%d %s] ", name, (int)status, category);
-    vfprintf(stderr, message, ap);
-    fputc('\n', stderr);
-    va_end(ap);
-}
-
-#define LOAD(T, f) T *f = (T *)dlsym(lib, #f); if (!f) { fprintf(stderr, "no symbol %s\n", #f); return 3; }
-
-/* host LIB GUID URI IN OUT N H VR_IN*5 VR_OUT*6: N steps of H with the inputs of IN, outputs to OUT */
-int main(int argc, char **argv) {
-    fmi2ValueReference vin[5], vout[6];
-    fmi2Real u[5], y[6];
-    long n, k;
-    double h;
-    int i;
-    FILE *fi, *fo;
-    void *lib;
-    fmi2Component c;
-    fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
-    if (argc != 19) { fprintf(stderr, "usage: host LIB GUID URI IN OUT N H VR_IN*5 VR_OUT*6\n"); return 2; }
-    lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
-    if (!lib) { fprintf(stderr, "dlopen failed: %s\n", dlerror()); return 4; }
-    LOAD(fmi2InstantiateTYPE, fmi2Instantiate)
-    LOAD(fmi2SetupExperimentTYPE, fmi2SetupExperiment)
-    LOAD(fmi2EnterInitializationModeTYPE, fmi2EnterInitializationMode)
-    LOAD(fmi2ExitInitializationModeTYPE, fmi2ExitInitializationMode)
-    LOAD(fmi2SetRealTYPE, fmi2SetReal)
-    LOAD(fmi2GetRealTYPE, fmi2GetReal)
-    LOAD(fmi2DoStepTYPE, fmi2DoStep)
-    LOAD(fmi2TerminateTYPE, fmi2Terminate)
-    LOAD(fmi2FreeInstanceTYPE, fmi2FreeInstance)
-    n = atol(argv[6]);
-    h = atof(argv[7]);
-    for (i = 0; i < 5; i++) vin[i] = (fmi2ValueReference)atoi(argv[8 + i]);
-    for (i = 0; i < 6; i++) vout[i] = (fmi2ValueReference)atoi(argv[13 + i]);
-    fi = fopen(argv[4], "rb");
-    fo = fopen(argv[5], "wb");
-    if (!fi || !fo) { fprintf(stderr, "cannot open the data files\n"); return 5; }
-    c = fmi2Instantiate("host", fmi2CoSimulation, argv[2], argv[3], &cb, fmi2False, fmi2False);
-    if (!c) { fprintf(stderr, "fmi2Instantiate failed\n"); return 6; }
-    if (fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0) != fmi2OK ||
-        fmi2EnterInitializationMode(c) != fmi2OK || fmi2ExitInitializationMode(c) != fmi2OK) {
-        fprintf(stderr, "initialization failed\n");
-        return 7;
-    }
-    for (k = 0; k < n; k++) {
-        if (fread(u, sizeof(double), 5, fi) != 5) { fprintf(stderr, "short input at step %ld\n", k); return 8; }
-        if (fmi2SetReal(c, vin, 5, u) != fmi2OK) { fprintf(stderr, "fmi2SetReal failed at %ld\n", k); return 9; }
-        if (fmi2DoStep(c, k * h, h, fmi2True) != fmi2OK) { fprintf(stderr, "fmi2DoStep failed at %ld\n", k); return 10; }
-        if (fmi2GetReal(c, vout, 6, y) != fmi2OK) { fprintf(stderr, "fmi2GetReal failed at %ld\n", k); return 11; }
-        fwrite(y, sizeof(double), 6, fo);
-    }
-    fmi2Terminate(c);
-    fmi2FreeInstance(c);
-    fclose(fi);
-    fclose(fo);
-    dlclose(lib);
-    printf("stepped %ld steps of %g s\n", n, h);
-    return 0;
-}
-"""
-
-
 @pytest.fixture(scope="module")
 def c_host(tmp_path_factory):
-    from fmu_plant.native_build import fmi_include_dir
+    from fmu_plant.native_build import compile_example_host
 
     if shutil.which("cc") is None:
         pytest.skip("no C compiler")
-    d = tmp_path_factory.mktemp("host")
-    (d / "host.c").write_text(HOST_C)
-    exe = d / "host"
-    subprocess.run(["cc", "-O2", "-Wall", "-Werror", "-I", str(fmi_include_dir()), "-o", str(exe),
-                    str(d / "host.c"), "-ldl"], check=True, capture_output=True)
-    return exe
-
-
-def _host_run(host, fmu, tmp_path, table, h):
-    d = tmp_path / fmu.stem
-    with zipfile.ZipFile(fmu) as z:
-        z.extractall(d)
-    md = _md(fmu)
-    ident = md.find("CoSimulation").get("modelIdentifier")
-    vr = {sv.get("name"): sv.get("valueReference") for sv in md.find("ModelVariables")}
-    np.ascontiguousarray(table, dtype="<f8").tofile(tmp_path / "in.bin")
-    proc = subprocess.run(
-        [str(host), str(d / "binaries" / "linux64" / f"{ident}.so"), md.get("guid"), (d / "resources").as_uri(),
-         str(tmp_path / "in.bin"), str(tmp_path / "out.bin"), str(len(table)), repr(h),
-         *(vr[n] for n in PLANT_INPUTS), *(vr[n] for n in PLANT_OUTPUTS)],
-        capture_output=True, text=True, env={"PATH": "/usr/bin:/bin"},  # no Python anywhere near
-    )
-    out = np.fromfile(tmp_path / "out.bin", dtype="<f8").reshape(-1, 6) if proc.returncode == 0 else None
-    return proc, out
+    return compile_example_host(tmp_path_factory.mktemp("host"))
 
 
 def test_plain_c_host_trajectory_equals_pythonfmu(c_host, native_fmu, plant_fmu, tmp_path):
+    from fmu_plant.native_build import run_example_host
+
     n = 10_000  # 10 s at 1 ms
     table = _inputs(n)
-    proc, got = _host_run(c_host, native_fmu, tmp_path, table, DT)
+    proc, got, seconds = run_example_host(c_host, native_fmu, table, DT, tmp_path)
     assert proc.returncode == 0, proc.stderr
-    assert "stepped 10000 steps" in proc.stdout
+    assert "stepped 10000 steps of 0.001 s" in proc.stdout and seconds > 0
     ref = _run(plant_fmu, table, params=P)
     assert got.shape == ref.shape == (n, 6)
     assert np.abs(ref[:, :3]).max(axis=0).min() > 0.1  # x, y and phi all move
@@ -362,8 +266,10 @@ def test_plain_c_host_trajectory_equals_pythonfmu(c_host, native_fmu, plant_fmu,
 
 def test_pythonfmu_fmu_cannot_load_in_a_plain_c_host(c_host, plant_fmu, tmp_path):
     """Why the native FMU exists: without a Python interpreter in the process, dlopen fails."""
-    proc, _ = _host_run(c_host, plant_fmu, tmp_path, _inputs(10), DT)
-    assert proc.returncode == 4 and "undefined symbol: _Py" in proc.stderr, proc.stderr
+    from fmu_plant.native_build import run_example_host
+
+    proc, out, _ = run_example_host(c_host, plant_fmu, _inputs(10), DT, tmp_path)
+    assert out is None and proc.returncode == 4 and "undefined symbol: _Py" in proc.stderr, proc.stderr
 
 
 # ------------------------------------------------------------ other FMI masters
