@@ -34,21 +34,26 @@ class FMUPlantBackend:
         self._base = {"max_substep": config.max_substep, "integrator": config.integrator}
         self.fmu = PlantFMU(fmu_path, params=params, x0=x0, integrator=config.integrator,
                             max_substep=config.max_substep, instance_name="rl_env")
+        self._params = params  # the parameters the FMU holds now
 
     def restart(self, params: PlantParams, x0):
         from fmu_plant.runtime import plant_parameters
 
         self.fmu.reset(plant_parameters(params, x0, self._base["integrator"], self._base["max_substep"]),
                        start_time=0.0)
+        self._params = params
         return self.fmu.outputs()
 
     def snapshot(self):
-        return self.fmu.get_state()
+        """(FMU state, the parameters in it)."""
+        return (self.fmu.get_state(), self._params)
 
     def restore(self, snap, params: PlantParams | None = None):
-        self.fmu.set_state(snap, time=0.0)
-        if params is not None:  # m, g, L, J are tunable: legal after initialisation
+        state, self._params = snap
+        self.fmu.set_state(state, time=0.0)
+        if params is not None and params != self._params:  # m, g, L, J are tunable after initialisation
             self.fmu.set(params.as_dict())
+            self._params = params
         return self.fmu.outputs()
 
     def step(self, inputs, t, h):
