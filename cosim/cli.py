@@ -23,6 +23,10 @@ COMMANDS = {
     "paper": "cosim.run_cli",
     "sweep": "cosim.studies_cli",
     "animate": "cosim.studies_cli",
+    "export-ssp": "cosim.interop_cli",
+    "run-ssp": "cosim.interop_cli",
+    "export-crosscheck": "cosim.interop_cli",
+    "compare": "cosim.interop_cli",
 }
 
 

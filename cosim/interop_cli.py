@@ -1,0 +1,173 @@
+"""Commands that hand the FMUs to other FMI tools: export-ssp, run-ssp, export-crosscheck, compare.
+
+``compare`` runs one closed-loop scenario three ways and reports the largest difference of
+every trajectory:
+
+1. the project's master with the in-process PD block (:func:`cosim.master.run_scenario`);
+2. the project's master with the PD controller FMU (the exported SSP run by :func:`cosim.ssp.run_ssp`);
+3. libcosim on the exported SSP (:func:`cosim.ssp.run_ssp_libcosim`).
+
+1 and 2 use the same exchange order and must agree to ``--tol`` (default 1e-9). libcosim's
+fixed-step algorithm is Jacobi: a value crossing a connection arrives one communication step
+later. So 3 is compared with the master running the same SSP in the Jacobi order
+(``exchange="jacobi"``), to the same tolerance; its difference from 1 (the effect of the
+one-step lag, large for the paper's derivative kick) is reported for information only.
+"""
+
+from __future__ import annotations
+
+import json
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from fmu_plant.runtime import PLANT_OUTPUTS
+
+from .ssp import CONTROLLER, PD_OUTPUTS, PLANT, export_ssp, run_ssp, run_ssp_libcosim
+
+TOLERANCE = 1e-9
+
+
+def _max_diff(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> dict[str, float]:
+    return {n: float(np.max(np.abs(np.asarray(a[n]) - np.asarray(b[n])))) for n in a}
+
+
+def compare(scenario, plant_fmu=None, pd_fmu=None, ssp_path=None) -> dict:
+    """Run ``scenario`` three ways; return the per-signal max |difference| of each pair."""
+    from .master import run_scenario
+    from .scenario import load_scenario
+
+    sc = load_scenario(scenario)
+    with tempfile.TemporaryDirectory(prefix="quadcosim_compare_") as td:
+        ssp = Path(ssp_path) if ssp_path is not None else Path(td) / f"{sc.name}.ssp"
+        export_ssp(sc, ssp, plant_fmu=plant_fmu, pd_fmu=pd_fmu)
+        in_process = run_scenario(sc, fmu_path=plant_fmu)
+        pd_fmu_gs = run_ssp(ssp)
+        pd_fmu_jacobi = run_ssp(ssp, exchange="jacobi")
+        lib = run_ssp_libcosim(ssp)
+    signals = (*PLANT_OUTPUTS, *PD_OUTPUTS)
+    n = len(lib["time"])
+
+    def master_cols(result, rows=slice(None)):
+        return {s: result[s][rows] for s in signals}
+
+    # libcosim records after each step: states at t_1..t_N; the controller output read after
+    # the step from t_{k-1} is the one applied over the step from t_k (Jacobi).
+    lib_cols = {s: lib[f"{PLANT}.{s}"] for s in PLANT_OUTPUTS}
+    lib_cols.update({s: lib[f"{CONTROLLER}.{s}"][:-1] for s in PD_OUTPUTS})
+
+    def vs_lib(result):
+        cols = {s: result[s][1:n + 1] for s in PLANT_OUTPUTS}
+        cols.update({s: result[s][1:n] for s in PD_OUTPUTS})
+        return _max_diff(lib_cols, cols)
+
+    if not np.allclose(lib["time"], in_process.time[1:], rtol=0, atol=1e-12):
+        raise ValueError("libcosim and the master did not run on the same time grid")
+    report = {
+        "scenario": sc.name,
+        "steps": int(sc.n_steps),
+        "communication_step": sc.communication_step,
+        "tolerance": TOLERANCE,
+        "pairs": {
+            "in_process_pd vs pd_fmu (master, same order)":
+                _max_diff(master_cols(in_process), master_cols(pd_fmu_gs)),
+            "libcosim vs master jacobi (pd_fmu)": vs_lib(pd_fmu_jacobi),
+            "libcosim vs master gauss-seidel (in-process pd)": vs_lib(in_process),
+        },
+        "checked": ["in_process_pd vs pd_fmu (master, same order)", "libcosim vs master jacobi (pd_fmu)"],
+        "range": {s: float(np.ptp(in_process[s])) for s in signals},
+    }
+    report["max"] = {k: max(v.values()) for k, v in report["pairs"].items()}
+    report["ok"] = all(report["max"][k] <= TOLERANCE for k in report["checked"])
+    return report
+
+
+def format_report(report: dict) -> str:
+    lines = [f"scenario {report['scenario']}: {report['steps']} steps of {report['communication_step']:g} s",
+             f"{'comparison':52s} {'max |diff|':>11s}  {'worst signal':12s}  checked"]
+    for name, diffs in report["pairs"].items():
+        worst = max(diffs, key=diffs.get)
+        if name not in report["checked"]:
+            mark = "info (one-step lag)"
+        else:
+            mark = f"<= {report['tolerance']:.0e}" if report["max"][name] <= report["tolerance"] else "EXCEEDS"
+        lines.append(f"{name:52s} {report['max'][name]:11.3e}  {worst:12s}  {mark}")
+    return "\n".join(lines)
+
+
+# ---------------------------------------------------------------- commands
+def _export_ssp(args) -> int:
+    out = export_ssp(args.scenario, args.out, plant_fmu=args.plant_fmu, pd_fmu=args.pd_fmu)
+    print(f"wrote {out}")
+    return 0
+
+
+def _run_ssp(args) -> int:
+    if args.engine == "libcosim":
+        res = run_ssp_libcosim(args.ssp, step_size=args.step, stop_time=args.stop)
+        final = {k: float(v[-1]) for k, v in res.items()}
+        if args.out:
+            Path(args.out).mkdir(parents=True, exist_ok=True)
+            from .result import Result
+
+            Result(res["time"], {k: v for k, v in res.items() if k != "time"},
+                   {"ssp": str(args.ssp), "engine": "libcosim"}).save(args.out)
+    else:
+        res = run_ssp(args.ssp, exchange=args.exchange, step_size=args.step, stop_time=args.stop)
+        final = {k: float(res[k][-1]) for k in res.names}
+        final["time"] = float(res.time[-1])
+        if args.out:
+            res.save(args.out)
+    print(json.dumps(final, indent=1))
+    return 0
+
+
+def _export_crosscheck(args) -> int:
+    from .crosscheck import export_crosscheck
+
+    for d in export_crosscheck(args.out, fmu=args.fmu):
+        print(f"wrote {d}")
+    return 0
+
+
+def _compare(args) -> int:
+    report = compare(args.scenario, plant_fmu=args.plant_fmu, pd_fmu=args.pd_fmu)
+    print(format_report(report))
+    if args.json:
+        from .result import atomic_write_text
+
+        atomic_write_text(Path(args.json), json.dumps(report, indent=1) + "\n")
+    return 0 if report["ok"] else 1
+
+
+def register(sub) -> None:
+    p = sub.add_parser("export-ssp", help="write a scenario's closed loop (plant + PD FMU) as an SSP 1.0 package")
+    p.add_argument("scenario", help="scenario YAML (plant fmu, pd controller, constant setpoint, no disturbances)")
+    p.add_argument("--out", required=True, help="the .ssp file to write")
+    p.add_argument("--plant-fmu", default=None, help="plant FMU to embed (default: the up-to-date build)")
+    p.add_argument("--pd-fmu", default=None, help="PD controller FMU to embed (default: the up-to-date build)")
+    p.set_defaults(func=_export_ssp)
+
+    p = sub.add_parser("run-ssp", help="run an SSP package in the project's master or in libcosim")
+    p.add_argument("ssp", help=".ssp archive, folder or SystemStructure.ssd")
+    p.add_argument("--engine", choices=("master", "libcosim"), default="master")
+    p.add_argument("--exchange", choices=("gauss-seidel", "jacobi"), default="gauss-seidel",
+                   help="master only: exchange order (libcosim is always jacobi)")
+    p.add_argument("--step", type=float, default=None, help="communication step (default: from the SSP)")
+    p.add_argument("--stop", type=float, default=None, help="stop time (default: from the SSP)")
+    p.add_argument("--out", default=None, help="save the result (result.csv + metadata.json) in this folder")
+    p.set_defaults(func=_run_ssp)
+
+    p = sub.add_parser("export-crosscheck", help="write FMI Cross-Check artefacts for the plant FMU")
+    p.add_argument("--out", required=True, help="folder to write fmus/2.0/cs/<platform>/... into")
+    p.add_argument("--fmu", default=None, help="plant FMU (default: the up-to-date build)")
+    p.set_defaults(func=_export_crosscheck)
+
+    p = sub.add_parser("compare", help="run a scenario with the in-process PD, the PD FMU and libcosim; "
+                                       "report the max differences")
+    p.add_argument("scenario", help="scenario YAML (exportable to SSP)")
+    p.add_argument("--plant-fmu", default=None)
+    p.add_argument("--pd-fmu", default=None)
+    p.add_argument("--json", default=None, help="also write the report as JSON")
+    p.set_defaults(func=_compare)
