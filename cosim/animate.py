@@ -1,0 +1,249 @@
+"""Flight animations (GIF, or MP4 when imageio-ffmpeg is installed) of recorded runs.
+
+Every frame is drawn by :func:`rl.drawing.draw_quadrotor`, the same code as the RL
+environment's ``rgb_array`` rendering: the quadrotor to scale (body of span L, two rotors,
+thrust arrows scaled by F1 and F2), its trail and the setpoint, in one fixed view that
+holds the whole flight (a thrust of m g is drawn two spans long, so a hovering rotor's
+arrow is one span; arrows are capped at 3 m g). A second (third...) result is drawn tinted over the first, with a
+legend; a time stamp is written on every frame.
+
+Frame ``k`` shows simulated time ``t0 + k * speed / fps``; there are ``round(duration *
+fps / speed)`` frames for ``duration`` seconds of flight (default: the whole first
+result), so the file plays at ``fps`` frames per second, ``speed`` times real time.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from fmu_plant.core.errors import QuadcosimError
+
+#: tints of the overlaid flights (the first flight keeps the drawing's own colours)
+OVERLAY_TINTS = ((160, 40, 200), (230, 140, 0), (0, 150, 160))
+TEXT = (20, 20, 20)
+
+
+class AnimationError(QuadcosimError, ValueError):
+    """Bad animation options or a result that cannot be animated."""
+
+
+@dataclass
+class Flight:
+    """The signals an animation needs, as arrays on the result's time grid."""
+
+    label: str
+    time: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    phi: np.ndarray
+    F1: np.ndarray
+    F2: np.ndarray
+    x_des: np.ndarray | None
+    y_des: np.ndarray | None
+    span: float
+    weight: float = 0.18 * 9.8  # m g of the plant: the thrust drawn one span long per rotor x 2
+
+    def at(self, t: float):
+        """(state (x, y, phi), (F1, F2), goal or None) interpolated at time ``t``."""
+        tt = self.time
+
+        def f(a):
+            return float(np.interp(t, tt, a))
+
+        goal = None
+        if self.x_des is not None and self.y_des is not None:
+            k = int(np.searchsorted(tt, t, side="right")) - 1  # setpoints are held, not interpolated
+            k = min(max(k, 0), len(tt) - 1)
+            goal = (float(self.x_des[k]), float(self.y_des[k]))
+        return (f(self.x), f(self.y), f(self.phi)), (f(self.F1), f(self.F2)), goal
+
+    def trail(self, t: float, max_points: int = 400):
+        k = int(np.searchsorted(self.time, t, side="right"))
+        idx = np.unique(np.linspace(0, max(k - 1, 0), min(max(k, 1), max_points)).astype(int))
+        pts = [(float(self.x[i]), float(self.y[i])) for i in idx]
+        if k:
+            s, _, _ = self.at(t)
+            pts.append((s[0], s[1]))
+        return pts
+
+
+def _column(result, name):
+    try:
+        return np.asarray(result[name], dtype=float)
+    except (KeyError, IndexError, TypeError, ValueError):
+        return None
+
+
+def flight_from_result(result, label=None, span=None) -> Flight:
+    """A :class:`Flight` from a :class:`cosim.result.Result` (F1, F2 from u1, u2 when absent)."""
+    from controllers.actuator import MotorLimits
+
+    meta = dict(getattr(result, "metadata", {}) or {})
+    time = np.asarray(result.time, dtype=float)
+    cols = {}
+    for name in ("x", "y", "phi"):
+        cols[name] = _column(result, name)
+        if cols[name] is None:
+            raise AnimationError(f"result {label or ''}: no column {name!r} to animate")
+    if len(time) < 1:
+        raise AnimationError(f"result {label or ''}: no samples")
+    params = _plant_params(meta)
+    if span is None:
+        span = params.L
+    F1, F2 = _column(result, "F1"), _column(result, "F2")
+    if F1 is None or F2 is None:
+        u1, u2 = _column(result, "u1"), _column(result, "u2")
+        if u1 is None or u2 is None:
+            F1 = F2 = np.zeros_like(time)
+        else:  # the actuator's mapping (F1, F2 from u1 = F1 + F2, u2 = L/2 (F1 - F2)), unclipped above
+            mixer = MotorLimits(L=span, f_max=1e12)
+            f = np.array([mixer.step(0.0, (a, b))[2:] for a, b in zip(u1, u2)]).reshape(-1, 2)
+            F1, F2 = f[:, 0], f[:, 1]
+    label = label or str(meta.get("scenario_name") or meta.get("name") or "flight")
+    return Flight(label=label, time=time, x=cols["x"], y=cols["y"], phi=cols["phi"], F1=F1, F2=F2,
+                  x_des=_column(result, "x_des"), y_des=_column(result, "y_des"), span=float(span),
+                  weight=params.hover_thrust)
+
+
+def _plant_params(meta):
+    """The run's PlantParams, from the scenario recorded in the result's metadata."""
+    from fmu_plant.core.params import PlantParams
+
+    scen = meta.get("scenario")
+    params = ((scen or {}).get("plant") or {}).get("params") if isinstance(scen, dict) else None
+    try:
+        return PlantParams.from_mapping(params or {})
+    except (ValueError, TypeError):
+        return PlantParams()
+
+
+def load_flight(result_dir, label=None) -> Flight:
+    """Load the result in ``result_dir`` (written by ``quadcosim run``) as a :class:`Flight`."""
+    from cosim.result import Result
+
+    p = Path(result_dir)
+    if not p.exists():
+        raise AnimationError(f"{p}: no such result folder")
+    try:
+        result = Result.load(p)
+    except (OSError, ValueError, KeyError) as e:
+        raise AnimationError(f"{p}: cannot load the result: {e}") from e
+    return flight_from_result(result, label=label or p.name)
+
+
+def auto_view(flights, margin=None):
+    """A square view (xmin, xmax, ymin, ymax) holding every flight and setpoint."""
+    xs, ys = [], []
+    for f in flights:
+        ok = np.isfinite(f.x) & np.isfinite(f.y)
+        xs += [f.x[ok].min(), f.x[ok].max()]
+        ys += [f.y[ok].min(), f.y[ok].max()]
+        for d, acc in ((f.x_des, xs), (f.y_des, ys)):
+            if d is not None and np.isfinite(d).any():
+                acc += [np.nanmin(d), np.nanmax(d)]
+    span = max(f.span for f in flights)
+    margin = 2.5 * span if margin is None else margin
+    xmin, xmax, ymin, ymax = min(xs) - margin, max(xs) + margin, min(ys) - margin, max(ys) + margin
+    half = 0.5 * max(xmax - xmin, ymax - ymin)
+    cx, cy = 0.5 * (xmin + xmax), 0.5 * (ymin + ymax)
+    return (cx - half, cx + half, cy - half, cy + half)
+
+
+def frame_times(flight: Flight, fps: float, duration: float | None = None, speed: float = 1.0,
+                start: float | None = None):
+    """Simulated times of the frames (see the module docstring)."""
+    if not (isinstance(fps, (int, float)) and math.isfinite(fps) and fps > 0):
+        raise AnimationError(f"--fps: must be > 0, got {fps!r}")
+    if not (math.isfinite(speed) and speed > 0):
+        raise AnimationError(f"--speed: must be > 0, got {speed!r}")
+    t0 = float(flight.time[0]) if start is None else float(start)
+    if duration is None:
+        duration = float(flight.time[-1]) - t0
+    if not (math.isfinite(duration) and duration > 0):
+        raise AnimationError(f"--duration: must be > 0 s, got {duration!r}")
+    n = max(1, int(round(duration * fps / speed)))
+    return t0 + np.arange(n) * (speed / fps)
+
+
+#: thrusts above this many times the weight are drawn at that length (derivative kicks)
+ARROW_CLIP = 3.0
+
+
+def _thrust_scale(flights):
+    """Thrust drawn with an arrow of two spans: the weight m g (a hovering rotor: one span)."""
+    return max(f.weight for f in flights)
+
+
+def render_frame(flights, t, view, size=(480, 480), thrust_max=None, trail=True, stamp=True):
+    """One frame (uint8 H x W x 3) of all ``flights`` at time ``t``."""
+    from PIL import Image, ImageDraw
+
+    from rl.drawing import BACKGROUND, draw_quadrotor
+
+    thrust_max = thrust_max or _thrust_scale(flights)
+    frame = None
+    for i, f in enumerate(flights):
+        state, thrusts, goal = f.at(t)
+        thrusts = tuple(min(v, ARROW_CLIP * thrust_max) for v in thrusts)
+        img = draw_quadrotor(state, f.span, thrusts, thrust_max, goal=goal, view=view, size=size,
+                             trail=f.trail(t) if trail else None, arrow_length=2.0 * f.span)
+        if frame is None:
+            frame = img.copy()
+            continue
+        mask = np.any(img != np.asarray(BACKGROUND, dtype=np.uint8), axis=2)
+        tint = np.asarray(OVERLAY_TINTS[(i - 1) % len(OVERLAY_TINTS)], dtype=float)
+        frame[mask] = (0.45 * img[mask] + 0.55 * tint).astype(np.uint8)
+    if stamp:
+        im = Image.fromarray(frame)
+        d = ImageDraw.Draw(im)
+        d.text((8, 6), f"t = {t:6.2f} s", fill=TEXT)
+        if len(flights) > 1:
+            for i, f in enumerate(flights):
+                color = (40, 40, 40) if i == 0 else OVERLAY_TINTS[(i - 1) % len(OVERLAY_TINTS)]
+                d.text((8, 22 + 14 * i), f"- {f.label}", fill=color)
+        frame = np.asarray(im, dtype=np.uint8)
+    return frame
+
+
+def animate(flights, out, fps=20.0, duration=None, speed=1.0, size=(480, 480), view=None, start=None,
+            trail=True):
+    """Write the animation of ``flights`` (first one sets the time span) to ``out``; return
+    the number of frames. ``.gif`` always works; ``.mp4`` needs imageio-ffmpeg."""
+    import imageio.v3 as iio
+
+    if not flights:
+        raise AnimationError("nothing to animate")
+    out = Path(out)
+    ext = out.suffix.lower()
+    if ext not in (".gif", ".mp4"):
+        raise AnimationError(f"--out: expected a .gif or .mp4 file, got {str(out)!r}")
+    if ext == ".mp4":
+        try:
+            import imageio_ffmpeg  # noqa: F401
+        except ImportError:
+            raise AnimationError("--out: .mp4 needs imageio-ffmpeg (pip install imageio-ffmpeg); "
+                                 "use a .gif") from None
+    times = frame_times(flights[0], fps, duration, speed, start)
+    view = tuple(view) if view is not None else auto_view(flights)
+    if len(view) != 4 or not (view[1] > view[0] and view[3] > view[2]):
+        raise AnimationError(f"--view: expected xmin xmax ymin ymax with max > min, got {view!r}")
+    thrust_max = _thrust_scale(flights)
+    frames = [render_frame(flights, t, view, size, thrust_max, trail) for t in times]
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.stem}.tmp{os.getpid()}{ext}")
+    try:
+        if ext == ".gif":
+            # GIF delays are whole centiseconds; the frame count is exact
+            iio.imwrite(tmp, np.stack(frames), extension=".gif", duration=1000.0 / fps, loop=0)
+        else:
+            iio.imwrite(tmp, np.stack(frames), extension=".mp4", fps=fps)
+        os.replace(tmp, out)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return len(frames)
