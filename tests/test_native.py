@@ -288,21 +288,35 @@ def test_libcosim_runs_the_native_fmu(native_fmu, plant_fmu):
     assert np.abs(got - ref).max() <= 1e-12
 
 
-def test_fmpy_compile_rebuilds_the_binary_from_the_sources(native_fmu, tmp_path):
-    """The sources inside the FMU are complete: fmpy (CMake) compiles them into a working binary."""
+def test_fmpy_compile_rebuilds_the_binary_from_the_sources(native_fmu, c_host, tmp_path):
+    """The sources inside the FMU are complete: fmpy (CMake) compiles them into a working binary.
+
+    fmpy's CMake project links no libm; a Python host has it loaded anyway, a plain C host needs
+    it linked (docs/which-fmu.md), hence CMAKE_C_STANDARD_LIBRARIES=-lm here.
+    """
     if shutil.which("cmake") is None or subprocess.run(["cmake", "--version"], capture_output=True).returncode:
         pytest.skip("cmake is not available")
     from fmpy.build import build_platform_binary
+    from fmpy.util import create_zip_archive
+
+    from fmu_plant.native_build import run_example_host
 
     d = tmp_path / "unzipped"
     with zipfile.ZipFile(native_fmu) as z:
         z.extractall(d)
     shutil.rmtree(d / "binaries")
     (tmp_path / "cmake").mkdir()
-    build_platform_binary(d, build_dir=tmp_path / "cmake")
+    build_platform_binary(d, build_dir=tmp_path / "cmake",
+                          cmake_options={"CMAKE_C_STANDARD_LIBRARIES:STRING": "-lm"})
     assert (d / "binaries" / "linux64" / "PlanarQuadrotorNative.so").exists()
     table = _inputs(1000)
-    assert np.abs(_run(d, table, params=P) - _run(native_fmu, table, params=P)).max() <= 1e-12
+    ref = _run(native_fmu, table, params=P)
+    assert np.abs(_run(d, table, params=P) - ref).max() <= 1e-12  # in fmpy
+    create_zip_archive(str(tmp_path / "recompiled.fmu"), str(d))
+    (tmp_path / "host").mkdir()
+    proc, out, _ = run_example_host(c_host, tmp_path / "recompiled.fmu", table, DT, tmp_path / "host")
+    assert proc.returncode == 0, proc.stderr
+    assert np.abs(out - ref).max() <= 1e-12  # and in the plain C host
 
 
 # --------------------------------------------------------------- reproducibility
