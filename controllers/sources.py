@@ -261,15 +261,15 @@ class Waypoints(Block):
     def step(self, t, u):
         x, y = u
         px, py = self.points[self._i]
-        if math.hypot(x - px, y - py) <= self.tolerance:
-            if self._since is None:
-                self._since = t
-            if t - self._since >= self.hold - 1e-12 and self._i < len(self.points):
-                if len(self.reached_times) <= self._i:
-                    self.reached_times.append(t)
-                if self._i + 1 < len(self.points):
-                    self._i += 1
-                    self._since = None
-        else:
+        if math.hypot(x - px, y - py) > self.tolerance:
             self._since = None
+            return self.points[self._i]
+        if self._since is None:
+            self._since = t
+        if t - self._since >= self.hold - 1e-12:
+            if len(self.reached_times) == self._i:
+                self.reached_times.append(t)
+            if self._i + 1 < len(self.points):
+                self._i += 1
+                self._since = None
         return self.points[self._i]

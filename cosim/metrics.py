@@ -99,7 +99,17 @@ def staying_within(t, deviations, tolerances):
 
 def integral_square(t, u, offset=0.0) -> float:
     d = np.asarray(u, dtype=float) - offset
-    return float(np.trapezoid(d * d, t)) if len(t) > 1 else 0.0
+    with np.errstate(over="ignore", invalid="ignore"):
+        return float(np.trapezoid(d * d, t)) if len(t) > 1 else 0.0
+
+
+def _finite_or_none(obj):
+    """Replace non-finite floats (a diverged run) by None so the metrics stay valid JSON."""
+    if isinstance(obj, dict):
+        return {k: _finite_or_none(v) for k, v in obj.items()}
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
 
 
 def step_metrics(t, v, r, v0, t_step=0.0) -> dict:
@@ -174,7 +184,7 @@ def compute_metrics(result, scenario=None) -> dict:
         out["recovery_tolerance"] = tol
     if want("final_state"):
         out["final_state"] = {s: float(result[s][-1]) for s in ("x", "y", "phi", "vx", "vy", "omega") if s in result}
-    return out
+    return _finite_or_none(out)
 
 
 def metrics_table(metrics: dict) -> str:

@@ -159,6 +159,13 @@ def test_bad_yaml_files(tmp_path, text, fragment):
     assert fragment in str(e.value) and str(f) in str(e.value)
 
 
+def test_yaml_1_2_numbers(tmp_path):
+    """PyYAML alone reads 1e1 as a string; scenarios accept it as a number."""
+    f = tmp_path / "s.yaml"
+    f.write_text("name: s\nduration: 1e1\ncommunication_step: 1.0e-3\ncontroller: {type: pd}\n")
+    assert load_scenario(f).duration == 10.0
+
+
 def test_table_source_file_problems(tmp_path):
     (tmp_path / "t.csv").write_text("time,u1\n0,1.0\n0.5,abc\n0.6,2\n0.4,3\n")
     d = {"name": "t", "duration": 1.0,
