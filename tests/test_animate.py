@@ -104,9 +104,10 @@ def test_frames_are_drawn_by_the_rl_environments_drawing_code(results):
     f = load_flight(results["pd"])
     state, thrusts, goal = f.at(0.0)
     assert state[:2] == pytest.approx((X0, Y0))
-    direct = draw_quadrotor(state, f.span, thrusts, 1.0, goal=goal, view=VIEW, size=(SIZE, SIZE),
+    scale = 10.0 * max(thrusts)  # no arrow capped
+    direct = draw_quadrotor(state, f.span, thrusts, scale, goal=goal, view=VIEW, size=(SIZE, SIZE),
                             arrow_length=2.0 * f.span)
-    ours = render_frame([f], 0.0, VIEW, (SIZE, SIZE), thrust_max=1.0, trail=False, stamp=False)
+    ours = render_frame([f], 0.0, VIEW, (SIZE, SIZE), thrust_max=scale, trail=False, stamp=False)
     assert np.array_equal(ours, direct)
     # thrust arrows follow F1, F2 (here from u1, u2 with L): hover thrust split between the rotors
     assert sum(thrusts) == pytest.approx(f.F1[0] + f.F2[0])
