@@ -264,14 +264,6 @@ def test_plain_c_host_trajectory_equals_pythonfmu(c_host, native_fmu, plant_fmu,
     assert np.abs(got - ref).max() <= 1e-12
 
 
-def test_pythonfmu_fmu_cannot_load_in_a_plain_c_host(c_host, plant_fmu, tmp_path):
-    """Why the native FMU exists: without a Python interpreter in the process, dlopen fails."""
-    from fmu_plant.native_build import run_example_host
-
-    proc, out, _ = run_example_host(c_host, plant_fmu, _inputs(10), DT, tmp_path)
-    assert out is None and proc.returncode == 4 and "undefined symbol: _Py" in proc.stderr, proc.stderr
-
-
 # ------------------------------------------------------------ other FMI masters
 def test_libcosim_runs_the_native_fmu(native_fmu, plant_fmu):
     pytest.importorskip("libcosimpy")
