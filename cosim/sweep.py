@@ -604,12 +604,17 @@ def run_point(base: Mapping, values: Mapping, fmu_path=None, base_dir=None) -> d
 class Journal:
     """Append-only per-point records (JSON lines) keyed by point hash.
 
-    Each record is one ``os.write`` of a whole line on an ``O_APPEND`` descriptor followed
-    by ``fsync``; a line cut by a crash is ignored (and fenced off by a newline) on resume.
+    Each record is one ``os.write`` of a whole line on an ``O_APPEND`` descriptor, so a killed
+    or interrupted sweep keeps every record it reported (the kernel holds the data); the file
+    is fsynced at most every ``sync_every`` seconds and on :meth:`close` (against power loss).
+    A line cut by a crash is ignored on resume, and fenced off by a newline before appending.
     """
 
-    def __init__(self, path):
+    def __init__(self, path, sync_every: float = 1.0):
         self.path = Path(path)
+        self.sync_every = sync_every
+        self._fd = None
+        self._synced = 0.0
 
     def load(self) -> dict:
         done = {}
@@ -627,28 +632,37 @@ class Journal:
                     done[rec["point_hash"]] = rec
         return done
 
-    def _fence(self):
-        if self.path.exists() and self.path.stat().st_size:
-            with open(self.path, "rb") as f:
-                f.seek(-1, os.SEEK_END)
-                if f.read(1) != b"\n":
-                    self._write(b"\n")
-
-    def _write(self, data: bytes):
-        fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
-        try:
-            os.write(fd, data)
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-
     def open(self):
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._fence()
+        self._fd = os.open(self.path, os.O_RDWR | os.O_APPEND | os.O_CREAT, 0o644)
+        size = os.fstat(self._fd).st_size
+        if size and os.pread(self._fd, 1, size - 1) != b"\n":
+            os.write(self._fd, b"\n")
+        self._synced = time.monotonic()
         return self
 
     def append(self, record: dict):
-        self._write((json.dumps(record, allow_nan=True, default=str) + "\n").encode())
+        if self._fd is None:
+            self.open()
+        os.write(self._fd, (json.dumps(record, allow_nan=True, default=str) + "\n").encode())
+        now = time.monotonic()
+        if now - self._synced >= self.sync_every:
+            os.fsync(self._fd)
+            self._synced = now
+
+    def close(self):
+        if self._fd is not None:
+            try:
+                os.fsync(self._fd)
+            finally:
+                os.close(self._fd)
+                self._fd = None
+
+    def __enter__(self):
+        return self.open() if self._fd is None else self
+
+    def __exit__(self, *exc):
+        self.close()
 
 
 # ---------------------------------------------------------------------------- running
@@ -838,6 +852,7 @@ def run_sweep(sweep: Sweep, out_dir, workers=None, scheduler=None, client=None, 
                 if ex is not None:
                     ex.close()
     finally:
+        journal.close()
         if bar is not None:
             bar.close()
     df = build_table(sweep, points, records)
