@@ -39,7 +39,7 @@ def plot_result(result, path, title=None) -> Path:
         if not result.complete:
             name += " (INCOMPLETE: " + str(result.error)[:80] + ")"
         fig.suptitle(name)
-        fig.tight_layout()
+        fig.subplots_adjust(left=0.1, right=0.88, top=0.94, bottom=0.07, hspace=0.12)  # tight_layout costs 0.2 s
         fig.savefig(path, dpi=100, format="png")
     finally:
         plt.close(fig)

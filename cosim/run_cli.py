@@ -25,13 +25,14 @@ PROJECT_ROOT = Path(__file__).resolve().parent.parent
 SCENARIO_DIR = PROJECT_ROOT / "scenarios"
 PAPER_DIR = SCENARIO_DIR / "paper"
 
-#: The paper's published numbers (ERRATA table; rise times corrected to seconds, item 6)
-#: and the paper-mode scenarios that reproduce them: (scenario, axis, overshoot %, rise s).
+#: The paper's published numbers (ERRATA table; rise times corrected to seconds, item 6),
+#: the paper-mode scenario reproducing each and the accurate-mode scenario reported beside
+#: it: (paper-mode scenario, axis, overshoot %, rise s (paper definition), accurate scenario).
 PAPER_TABLE = (
-    ("table2_x_linear", "x", 11.78, 0.315),
-    ("table2_y_linear", "y", 7.78, 0.321),
-    ("table3_xy_nonlinear", "x", 20.83, 0.289),
-    ("table3_xy_nonlinear", "y", 3.16, 0.400),
+    ("table2_x_linear", "x", 11.78, 0.315, "step_x_linear"),
+    ("table2_y_linear", "y", 7.78, 0.321, "step_y_linear"),
+    ("table3_xy_nonlinear", "x", 20.83, 0.289, "step_xy"),
+    ("table3_xy_nonlinear", "y", 3.16, 0.400, "step_xy"),
 )
 
 
@@ -125,14 +126,40 @@ def _cmd_check(args) -> int:
 
 
 def paper_summary(metrics_by_name: dict) -> list[dict]:
-    """Rows comparing the paper-mode metrics with the paper's published tables."""
+    """Rows comparing the paper-mode metrics with the paper's tables, and the accurate mode beside them."""
     rows = []
-    for name, axis, os_paper, rise_paper in PAPER_TABLE:
+    for name, axis, os_paper, rise_paper, accurate in PAPER_TABLE:
         m = metrics_by_name.get(name, {}).get(axis, {})
-        rows.append({"scenario": name, "axis": axis, "overshoot_paper": os_paper, "overshoot": m.get("overshoot"),
-                     "rise_time_paper_def_paper": rise_paper, "rise_time_paper_def": m.get("rise_time_paper"),
-                     "rise_time_10_90": m.get("rise_time_10_90"), "settling_time_2pct": m.get("settling_time_2pct")})
+        a = metrics_by_name.get(accurate, {}).get(axis, {})
+        rows.append({"scenario": name, "axis": axis, "published_overshoot": os_paper,
+                     "overshoot": m.get("overshoot"), "published_rise_time_paper": rise_paper,
+                     "rise_time_paper": m.get("rise_time_paper"), "rise_time_10_90": m.get("rise_time_10_90"),
+                     "settling_time_2pct": m.get("settling_time_2pct"), "accurate_scenario": accurate,
+                     "accurate_overshoot": a.get("overshoot"), "accurate_rise_time_10_90": a.get("rise_time_10_90"),
+                     "accurate_settling_time_2pct": a.get("settling_time_2pct")})
     return rows
+
+
+def _fmt(v, fmt):
+    return f"{v:{fmt}}" if isinstance(v, (int, float)) else "-"
+
+
+def paper_markdown(rows) -> str:
+    """The comparison as a Markdown table."""
+    md = ["Paper mode (explicit Euler, 1 ms, g = 9.81, first step with zero input) against the published tables, "
+          "and accurate mode (RK4, g = 9.8, PD sampled at 1 ms) beside it. Rise times in seconds (ERRATA item 6); "
+          "'paper def.' is the paper's own rise-time definition, t(0.95) - t(0.15).", "",
+          "| paper-mode scenario | axis | overshoot % published | overshoot % | rise s (paper def.) published "
+          "| rise s (paper def.) | rise 10-90 % s | settle 2 % s | accurate scenario | overshoot % | rise 10-90 % s "
+          "| settle 2 % s |",
+          "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        md.append(f"| {r['scenario']} | {r['axis']} | {r['published_overshoot']:.2f} | {_fmt(r['overshoot'], '.2f')} "
+                  f"| {r['published_rise_time_paper']:.3f} | {_fmt(r['rise_time_paper'], '.3f')} "
+                  f"| {_fmt(r['rise_time_10_90'], '.3f')} | {_fmt(r['settling_time_2pct'], '.3f')} "
+                  f"| {r['accurate_scenario']} | {_fmt(r['accurate_overshoot'], '.2f')} "
+                  f"| {_fmt(r['accurate_rise_time_10_90'], '.3f')} | {_fmt(r['accurate_settling_time_2pct'], '.3f')} |")
+    return "\n".join(md) + "\n"
 
 
 def run_paper(out_dir=None, plot=True, quiet=False) -> dict:
@@ -150,19 +177,10 @@ def run_paper(out_dir=None, plot=True, quiet=False) -> dict:
     summary = {"paper_tables": rows, "metrics": metrics_by_name, "simulation_wall_time_s": sim_wall,
                "total_wall_time_s": time.perf_counter() - t0}
     atomic_write_text(out / "summary.json", json.dumps(summary, indent=2))
-    md = ["| scenario | axis | overshoot % (paper) | overshoot % | rise s, paper def. (paper) | rise s, paper def. "
-          "| rise 10-90 s | settle 2 % s |", "|---|---|---|---|---|---|---|---|"]
-
-    def f(v, fmt):
-        return f"{v:{fmt}}" if isinstance(v, (int, float)) else "-"
-
-    for r in rows:
-        md.append(f"| {r['scenario']} | {r['axis']} | {r['overshoot_paper']:.2f} | {f(r['overshoot'], '.2f')} | "
-                  f"{r['rise_time_paper_def_paper']:.3f} | {f(r['rise_time_paper_def'], '.3f')} | "
-                  f"{f(r['rise_time_10_90'], '.3f')} | {f(r['settling_time_2pct'], '.3f')} |")
-    atomic_write_text(out / "summary.md", "\n".join(md) + "\n")
+    md = paper_markdown(rows)
+    atomic_write_text(out / "summary.md", md)
     if not quiet:
-        print("\n".join(md))
+        print(md, end="")
         print(f"{len(metrics_by_name)} paper scenarios: simulation {sim_wall:.2f} s, total "
               f"{summary['total_wall_time_s']:.2f} s; results under {out}")
     return summary

@@ -32,8 +32,8 @@ def _paper(name):
 
 
 # ------------------------------------------------------------ paper mode
-@pytest.mark.parametrize("name, axis, overshoot, rise", PAPER_TABLE)
-def test_paper_mode_reproduces_published_tables(plant_fmu, name, axis, overshoot, rise):
+@pytest.mark.parametrize("name, axis, overshoot, rise, accurate", PAPER_TABLE)
+def test_paper_mode_reproduces_published_tables(plant_fmu, name, axis, overshoot, rise, accurate):
     sc = _paper(name)
     assert sc.plant.integrator == "euler" and sc.plant.params.g == 9.81
     assert sc.controller.first_sample == "zero"
