@@ -7,3 +7,4 @@ bash scripts/bootstrap.sh
 . .venv/bin/activate
 export MPLBACKEND=Agg PYTHONHASHSEED=0 OMP_NUM_THREADS=1
 quadcosim build-fmu --out build/PlanarQuadrotor.fmu
+quadcosim paper --out results/paper          # every paper scenario: results/paper/<name>/, summary.md
