@@ -280,6 +280,36 @@ def test_libcosim_runs_the_native_fmu(native_fmu, plant_fmu):
     assert np.abs(got - ref).max() <= 1e-12
 
 
+def test_libcosim_connects_native_instances_with_a_one_step_lag(native_fmu):
+    """Two native plants in libcosim, A.vx -> B.wind_fx: libcosim's fixed-step algorithm is Jacobi,
+    so during step k instance B sees A's output from before step k (its initial value at k = 0)."""
+    pytest.importorskip("libcosimpy")
+    from cosim.libcosim_runner import LibcosimSystem
+
+    n = 500
+    table = _inputs(n)
+    system = LibcosimSystem.from_step_size(DT)  # libcosim's log output turned down to ERROR
+    system.add_fmu(native_fmu, "A")
+    system.add_fmu(native_fmu, "B")
+    system.set_start("A", {"phi0": 0.1, "vx0": 0.3})
+    system.connect(("A", "vx"), ("B", "wind_fx"))
+    drive_a = system.override("A", list(PLANT_INPUTS))
+    drive_b = system.override("B", ["u1"])
+    res = system.run(n, {"A": ["x", "vx"], "B": ["x"]},
+                     before_step=lambda k, t: (drive_a(table[k]), drive_b([P.hover_thrust])))
+    xa, xb = [], []
+    with PlantFMU(native_fmu, x0=[0, 0, 0.1, 0.3, 0, 0]) as a, PlantFMU(native_fmu, instance_name="b") as b:
+        lagged = a.outputs()[3]
+        for k in range(n):
+            ya = a.step(table[k], k * DT, DT)
+            xb.append(b.step([P.hover_thrust, 0.0, lagged, 0.0, 0.0], k * DT, DT)[0])
+            xa.append(ya[0])
+            lagged = ya[3]
+    assert np.ptp(xb) > 0.05  # the connection carries a real signal
+    assert np.abs(res["A.x"] - xa).max() <= 1e-12
+    assert np.abs(res["B.x"] - xb).max() <= 1e-12
+
+
 def test_fmpy_compile_rebuilds_the_binary_from_the_sources(native_fmu, c_host, tmp_path):
     """The sources inside the FMU are complete: fmpy (CMake) compiles them into a working binary.
 
