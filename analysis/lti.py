@@ -28,11 +28,12 @@ def clean_poly(c, rtol=COEFF_RTOL):
     return c[nz[0]:] if nz.size else np.zeros(1)
 
 
-def siso_tf(sys, output, input):
-    """The (output, input) entry of ``sys`` as a reduced SISO TransferFunction."""
+def siso_tf(sys, output, input, rtol=COEFF_RTOL):
+    """The (output, input) entry of ``sys`` as a reduced SISO TransferFunction (numerator and
+    denominator coefficients below ``rtol`` times their largest are dropped as noise)."""
     sub = sys[sys.output_labels.index(output), sys.input_labels.index(input)]
     g = ct.ss2tf(sub)
-    num, den = clean_poly(g.num[0][0]), clean_poly(g.den[0][0])
+    num, den = clean_poly(g.num[0][0], rtol), clean_poly(g.den[0][0], rtol)
     if not np.any(num):
         return ct.tf([0.0], [1.0], inputs=[input], outputs=[output])
     # cancel common factors s^k exactly (ss2tf keeps the full state order)
@@ -42,9 +43,9 @@ def siso_tf(sys, output, input):
     return ct.tf(tf.num[0][0], tf.den[0][0], inputs=[input], outputs=[output], name=f"{output}/{input}")
 
 
-def transfer_matrix(sys):
+def transfer_matrix(sys, rtol=COEFF_RTOL):
     """{(output, input): reduced SISO TransferFunction} for every entry."""
-    return {(o, i): siso_tf(sys, o, i) for o in sys.output_labels for i in sys.input_labels}
+    return {(o, i): siso_tf(sys, o, i, rtol) for o in sys.output_labels for i in sys.input_labels}
 
 
 def format_tf(tf, digits=6):
@@ -133,10 +134,10 @@ class OpenLoopAnalysis:
         return self.observability_rank == self.n_states
 
 
-def analyse_open_loop(model, control_inputs=("u1", "u2")) -> OpenLoopAnalysis:
+def analyse_open_loop(model, control_inputs=("u1", "u2"), coeff_rtol=COEFF_RTOL) -> OpenLoopAnalysis:
     """Transfer matrix, poles, zeros, controllability/observability and stability of ``model``."""
     sys = model.ss()
-    tfs = transfer_matrix(sys)
+    tfs = transfer_matrix(sys, coeff_rtol)
     iu = [list(model.inputs).index(n) for n in control_inputs]
     n = model.A.shape[0]
     return OpenLoopAnalysis(

@@ -27,6 +27,7 @@ COMMANDS = {
     "run-ssp": "cosim.interop_cli",
     "export-crosscheck": "cosim.interop_cli",
     "compare": "cosim.interop_cli",
+    "report": "analysis.cli",
 }
 
 

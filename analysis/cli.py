@@ -1,0 +1,23 @@
+"""``quadcosim report [--out DIR] [--fmu PATH]``."""
+
+from __future__ import annotations
+
+
+def _report(args) -> int:
+    from .report import DEFAULT_OUT, generate_report
+
+    ctx = generate_report(args.out or DEFAULT_OUT, fmu_path=args.fmu)
+    if not args.quiet:
+        print(f"wrote {ctx.out / 'REPORT.md'}, values.json and {len(ctx.figures)} figures "
+              f"({len(ctx.results)} co-simulation runs)")
+        for name, seconds in ctx.timings.items():
+            print(f"  {name:<20} {seconds:7.2f} s")
+    return 0
+
+
+def register(sub):
+    p = sub.add_parser("report", help="regenerate every figure and table of the paper (REPORT.md)")
+    p.add_argument("--out", metavar="DIR", help="output folder (default results/report/)")
+    p.add_argument("--fmu", metavar="PATH", help="plant FMU to use (default: build/, rebuilt if stale)")
+    p.add_argument("--quiet", action="store_true", help="print nothing on success")
+    p.set_defaults(func=_report)
