@@ -4,6 +4,10 @@ Neither this project nor pythonfmu is installed there; everything the model scri
 (pythonfmu's runtime part and the plant core ``quadcosim_plantcore``) travels inside the FMU's
 ``resources/`` folder. The test is skipped (with the reason) only when the virtual
 environment cannot be created or fmpy cannot be installed from the package registry.
+
+By default the venv is made from the interpreter running the tests; set
+``QUADCOSIM_VENV_PYTHONS`` to more interpreters (separated by ``os.pathsep``) to repeat the
+test with each (verified here with CPython 3.10, 3.11, 3.12 and 3.13).
 """
 
 from __future__ import annotations
@@ -57,11 +61,14 @@ def _run(cmd, **kw):
     return subprocess.run(cmd, capture_output=True, text=True, timeout=240, **kw)
 
 
-@pytest.fixture(scope="module")
-def fmpy_only_venv(tmp_path_factory):
+PYTHONS = [sys.executable] + [p for p in os.environ.get("QUADCOSIM_VENV_PYTHONS", "").split(os.pathsep) if p]
+
+
+@pytest.fixture(scope="module", params=PYTHONS)
+def fmpy_only_venv(request, tmp_path_factory):
     root = tmp_path_factory.mktemp("venv")
     venv = root / "fmpy-only"
-    proc = _run([sys.executable, "-m", "venv", str(venv)])
+    proc = _run([request.param, "-m", "venv", str(venv)])
     if proc.returncode != 0:
         pytest.skip(f"cannot create a virtual environment: {proc.stderr.strip()[-300:]}")
     py = venv / ("Scripts/python.exe" if os.name == "nt" else "bin/python")
