@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fmu_plant.core.errors import SimulationError
 from fmu_plant.runtime import PLANT_OUTPUTS
 
 from .ssp import CONTROLLER, PD_OUTPUTS, PLANT, export_ssp, run_ssp, run_ssp_libcosim
@@ -39,6 +40,8 @@ def compare(scenario, plant_fmu=None, pd_fmu=None, ssp_path=None) -> dict:
     from .scenario import load_scenario
 
     sc = load_scenario(scenario)
+    # every step and every signal is compared, whatever the scenario records
+    sc = sc.with_changes({"output.record_interval": sc.communication_step, "output.signals": None})
     with tempfile.TemporaryDirectory(prefix="quadcosim_compare_") as td:
         ssp = Path(ssp_path) if ssp_path is not None else Path(td) / f"{sc.name}.ssp"
         export_ssp(sc, ssp, plant_fmu=plant_fmu, pd_fmu=pd_fmu)
@@ -63,7 +66,7 @@ def compare(scenario, plant_fmu=None, pd_fmu=None, ssp_path=None) -> dict:
         return _max_diff(lib_cols, cols)
 
     if not np.allclose(lib["time"], in_process.time[1:], rtol=0, atol=1e-12):
-        raise ValueError("libcosim and the master did not run on the same time grid")
+        raise SimulationError(f"{sc.name}: libcosim and the master did not run on the same time grid")
     report = {
         "scenario": sc.name,
         "steps": int(sc.n_steps),
