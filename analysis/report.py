@@ -284,7 +284,9 @@ an input).
 {_table(("scenario", "output", "FMU at the end", "H(s) at the end", "max |FMU - H(s)| / max |.|"), lines)}
 
 With phi = 0 throughout (thrust-only runs) the vertical motion is exactly linear, so FMU and
-H(s) coincide (the paper's "exactly the same for the y-axis"). Under a moment step they part
+H(s) coincide (the paper's "exactly the same for the y-axis"). A relative difference of 1
+means H(s) predicts no motion at all (y under a moment: the FMU loses height as the thrust
+tilts, a second-order effect). Under a moment step they part
 within a few hundredths of a second (Section 3). With the paper's u1 = 0 (ERRATA item 8) the
 FMU's x stays exactly 0 - there is no thrust to tilt - while H(s), linearised at u1 = m g,
 predicts x = -g t^4 / (24 J).
