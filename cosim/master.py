@@ -35,7 +35,7 @@ from fmu_plant.core.errors import FMUBuildError, QuadcosimError, SimulationError
 
 from .plants import LinearPlant, acquire_plant
 from .result import Result, package_versions
-from .scenario import PLANT_INPUT_SIGNALS, STATE_SIGNALS, Scenario, load_scenario
+from .scenario import STATE_SIGNALS, Scenario, load_scenario
 
 #: preferred column order of results (then every other signal in routing order)
 COLUMN_ORDER = (*STATE_SIGNALS, "u1", "u2")
@@ -290,7 +290,9 @@ def run_scenario(scenario, fmu_path=None) -> Result:
     meta = {
         "scenario_name": sc.name,
         "scenario_source": sc.source,
-        "scenario": sc.model_dump(mode="json"),
+        "scenario": sc.to_dict(),  # the keys given: load_scenario() of it gives the same scenario
+        "scenario_resolved": sc.model_dump(mode="json"),  # with every default filled in
+        "hover_thrust": params.hover_thrust,
         "versions": package_versions(),
         "started_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
     }
@@ -319,4 +321,5 @@ def run_scenario(scenario, fmu_path=None) -> Result:
         release(plant, ok)
 
 
-__all__ = ["COLUMN_ORDER", "LinearPlant", "Master", "WiringError", "run_scenario", "PLANT_INPUT_SIGNALS"]
+__all__ = ["COLUMN_ORDER", "LinearPlant", "Master", "WiringError", "default_build_dir", "fmu_sha256",
+           "plant_fmu_path", "run_scenario"]

@@ -151,7 +151,9 @@ def compute_metrics(result, scenario=None) -> dict:
         tol = {"x": rt.x, "y": rt.y, "phi": rt.phi}
         hover = scenario.plant_params().hover_thrust
     if hover is None:
-        hover = result.metadata.get("hover_thrust", 0.18 * 9.8)
+        hover = result.metadata.get("hover_thrust")
+    if hover is None:
+        raise ValueError("compute_metrics: give the scenario (the result's metadata has no hover_thrust)")
     wanted = set(wanted) if wanted is not None else None
 
     def want(name):
