@@ -52,7 +52,7 @@ def test_paper_scenarios_give_the_same_metrics_with_either_fmu(name, plant_fmu, 
 
 
 def test_paper_table3_is_reproduced_through_the_native_fmu(native_fmu):
-    for name, axis, overshoot, rise in PAPER_TABLE:
+    for name, axis, overshoot, rise, *_ in PAPER_TABLE:  # (scenario, axis, published %, published s, ...)
         sc = load_scenario(PAPER_DIR / f"{name}.yaml")
         if sc.plant.kind != "fmu":
             continue
