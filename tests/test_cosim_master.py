@@ -201,7 +201,7 @@ def test_cli_run_writes_result_folder(tmp_path, plant_fmu, capsys):
     assert meta["plant"]["sha256"] == sha256(plant_fmu)
     assert set(meta["versions"]) >= {"quadcosim", "fmpy", "pythonfmu", "numpy"} and meta["versions"]["fmpy"]
     assert meta["wall_time_s"] > 0 and meta["scenario"]["name"] == "step_xy"
-    assert load_scenario(meta["scenario"]) == load_scenario(PAPER_DIR / "step_xy.yaml")  # reproducible
+    assert load_scenario(meta["scenario"]).model_dump() == load_scenario(PAPER_DIR / "step_xy.yaml").model_dump()
     assert set(meta["files"]) == {"result.csv", "metrics.json", "plot.png"}
     assert (out / "plot.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     metrics = json.loads((out / "metrics.json").read_text())
