@@ -135,7 +135,8 @@ def fmu_linearization(fmu_path, params=None, x0=None, u0=None, h=1e-2, eps=1e-4,
             truncation error is O(eps^2) (the dynamics are smooth), the rounding error
             about 1e-16 / (eps h), both far below 1e-5 for the defaults
     """
-    from fmu_plant.runtime import PLANT_INPUTS, PLANT_OUTPUTS, PlantFMU
+    from cosim.plants import acquire_plant
+    from fmu_plant.runtime import PLANT_INPUTS, PLANT_OUTPUTS
 
     if not (h > 0 and eps > 0):
         raise PlantParameterError(f"h and eps must be > 0, got h={h!r}, eps={eps!r}")
@@ -154,7 +155,10 @@ def fmu_linearization(fmu_path, params=None, x0=None, u0=None, h=1e-2, eps=1e-4,
     C_full = np.zeros((n, n))
     Gamma = np.zeros((n, 3))
     D_full = np.zeros((n, 3))
-    with PlantFMU(fmu_path, params=p, x0=x0, integrator=integrator, max_substep=max_substep) as fmu:
+    # the process's pooled FMU instance (re-initialised by fmi2Reset), as the master uses it
+    fmu, release = acquire_plant(fmu_path, p, x0, integrator, max_substep)
+    ok = False
+    try:
         # initial-state perturbations: fmi2Reset + re-initialisation with perturbed x0
         for i in range(n):
             cols = []
@@ -192,6 +196,10 @@ def fmu_linearization(fmu_path, params=None, x0=None, u0=None, h=1e-2, eps=1e-4,
                 Gamma[:, j] = (res[0][1] - res[1][1]) / (2 * eps)
         finally:
             fmu.free_state(saved)
+        fmu.reset(start_values(x0))  # leave it as acquired
+        ok = True
+    finally:
+        release(fmu, ok)
     # the start values x0 set the state, the outputs measure C x: map the measured
     # output responses back to the state (C is the identity for this FMU, but measured)
     Cinv = np.linalg.inv(C_full)
