@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import functools
 import hashlib
 import io
 import json
@@ -35,6 +36,12 @@ class ResultError(QuadcosimError, ValueError):
 
 
 def package_versions() -> dict:
+    """Versions of Python and the packages a result depends on (looked up once per process)."""
+    return dict(_package_versions())
+
+
+@functools.lru_cache(maxsize=1)
+def _package_versions() -> dict:
     from importlib.metadata import PackageNotFoundError, version
 
     out = {"python": platform.python_version()}
