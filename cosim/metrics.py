@@ -1,7 +1,8 @@
 """Step-response and effort metrics, computed from a recorded Result (never by re-running).
 
 Conventions, for a response v(t) stepping from v0 (its value at the step time) to the
-setpoint r:
+setpoint r (for x and y the final x_des / y_des, the step time the last change of the
+setpoint; for any other recorded signal the final value, from the start of the record):
 
 * ``overshoot`` (%): 100 max((v - r) s) / |r - v0| with s = sign(r - v0); for a step from
   0 this is the paper's (max - r) / r.
@@ -166,12 +167,17 @@ def compute_metrics(result, scenario=None) -> dict:
     step_names = [m for m in STEP_METRICS if want(m)]
     if step_names:
         for s in signals:
-            if f"{s}_des" not in result:
-                out[s] = {"note": f"no setpoint column {s}_des"}
+            if s not in result:
+                out[s] = {"note": f"signal {s} was not recorded"}
                 continue
-            sp = result[f"{s}_des"]
-            i = _last_change(t, sp)
-            m = step_metrics(t[i:], result[s][i:], float(sp[-1]), float(result[s][i]), float(t[i]))
+            if f"{s}_des" in result:
+                sp = result[f"{s}_des"]
+                i = _last_change(t, sp)
+                m = step_metrics(t[i:], result[s][i:], float(sp[-1]), float(result[s][i]), float(t[i]))
+            else:  # no setpoint: the response from its start to its final value (as step_info does)
+                v = result[s]
+                m = step_metrics(t, v, float(v[-1]), float(v[0]), float(t[0]))
+                m["note"] = "no setpoint signal: target is the final value"
             out[s] = {k: v for k, v in m.items() if k in step_names or k in ("setpoint", "initial", "step_time", "note")}
     if want("peak_abs_phi") and "phi" in result:
         out["peak_abs_phi"] = float(np.max(np.abs(result["phi"])))

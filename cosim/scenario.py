@@ -260,7 +260,7 @@ class ToleranceConfig(_Model):
 
 
 class MetricsConfig(_Model):
-    signals: list[Literal["x", "y"]] | None = None
+    signals: list[Text] | None = None  # step metrics of these signals (default: those with a setpoint)
     wanted: list[Literal[METRIC_NAMES]] | None = None  # type: ignore[valid-type]
     recovery_tolerance: ToleranceConfig = ToleranceConfig()
 
@@ -595,17 +595,26 @@ def _consistency_problems(raw: Mapping, base_dir: Path) -> list[str]:
                 except ScenarioError as e:
                     problems += e.problems
 
+    known = set(STATE_SIGNALS) | set(PLANT_INPUT_SIGNALS)
+    if isinstance(ctrl, Mapping):
+        if sp is not None or ctrl.get("type") in ("pd", "policy"):
+            known |= set(SETPOINT_SIGNALS)
+        if ctrl.get("motor_limits") is not None:
+            known |= set(ACTUATOR_SIGNALS)
     out = raw.get("output")
+    recorded = None
     if isinstance(out, Mapping) and isinstance(out.get("signals"), list):
-        known = set(STATE_SIGNALS) | set(PLANT_INPUT_SIGNALS)
-        if isinstance(ctrl, Mapping):
-            if sp is not None or ctrl.get("type") in ("pd", "policy"):
-                known |= set(SETPOINT_SIGNALS)
-            if ctrl.get("motor_limits") is not None:
-                known |= set(ACTUATOR_SIGNALS)
+        recorded = {s for s in out["signals"] if isinstance(s, str)}
         for i, s in enumerate(out["signals"]):
             if isinstance(s, str) and s not in known:
                 problems.append(f"output.signals[{i}]: unknown signal {s!r} (known here: {', '.join(sorted(known))})")
+    met = raw.get("metrics")
+    if isinstance(met, Mapping) and isinstance(met.get("signals"), list):
+        for i, s in enumerate(met["signals"]):
+            if isinstance(s, str) and s not in known:
+                problems.append(f"metrics.signals[{i}]: unknown signal {s!r} (known here: {', '.join(sorted(known))})")
+            elif isinstance(s, str) and recorded is not None and s not in recorded:
+                problems.append(f"metrics.signals[{i}]: {s!r} is not recorded (add it to output.signals)")
     return problems
 
 

@@ -316,3 +316,16 @@ def test_waypoints_scenario_visits_every_point(plant_fmu):
     seen = {(round(a, 3), round(b, 3)) for a, b in zip(r["x_des"], r["y_des"])}
     assert seen == {(0.0, 1.0), (1.0, 1.0), (1.0, 2.0), (0.0, 2.0)}
     assert abs(r["x"][-1]) < 0.02 and abs(r["y"][-1] - 2.0) < 0.02
+
+
+def test_step_metrics_on_any_signal():
+    """A signal without a setpoint is measured against its final value (as step_info does)."""
+    sc = load_scenario(SCENARIO_DIR / "open_loop_hover_thrust_step.yaml").with_changes(
+        {"plant": {"kind": "linear"}, "metrics": {"signals": ["u1", "y"]}})
+    r = run_scenario(sc)
+    m = compute_metrics(r, sc)
+    assert m["u1"]["setpoint"] == pytest.approx(1.864) and m["u1"]["overshoot"] == 0.0
+    # u1 steps at 0.5 s; 10 % and 90 % are crossed in the same sample: zero rise time
+    assert m["u1"]["rise_time_10_90"] == pytest.approx(0.0, abs=DT)
+    assert m["u1"]["settling_time_2pct"] == pytest.approx(0.5, abs=DT)
+    assert "final value" in m["y"]["note"]

@@ -110,6 +110,9 @@ def test_defaults_and_derived_values():
         ({"disturbances": [{"signal": "wind_fx", "type": "wobble"}]}, "disturbances[0].type: expected one of"),
         ({"disturbances": {"signal": "wind_fx"}}, "disturbances: expected a list"),
         ({"metrics": {"wanted": ["overshoot", "beauty"]}}, "metrics.wanted[1]: expected one of"),
+        ({"metrics": {"signals": ["x", "height"]}}, "metrics.signals[1]: unknown signal 'height'"),
+        ({"metrics": {"signals": ["vy"]}, "output": {"signals": ["x", "y"]}},
+         "metrics.signals[0]: 'vy' is not recorded (add it to output.signals)"),
         ({"initial_state": {"theta": 1.0}}, "initial_state.theta: unknown key"),
     ],
 )
