@@ -109,7 +109,12 @@ def _finite(v):
 
 
 def _row(df, i, cols):
-    return {c: (_finite(df[c].iloc[i]) if df[c].dtype.kind in "fiu" else df[c].iloc[i]) for c in cols}
+    out = {}
+    for c in cols:
+        v = df[c].iloc[i]
+        kind = df[c].dtype.kind
+        out[c] = int(v) if kind in "iu" else _finite(v) if kind == "f" else (v.item() if hasattr(v, "item") else v)
+    return out
 
 
 def draw(sweep, df, out_dir):
