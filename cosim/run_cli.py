@@ -2,7 +2,8 @@
 
 * ``quadcosim run SCENARIO.yaml [--out DIR]``: run one scenario; print its metrics table;
   write DIR (default results/<scenario name>/): result.csv, metrics.json, plot.png and
-  metadata.json (written last; see :mod:`cosim.result`). ``--all FOLDER`` runs every
+  metadata.json (written last; see :mod:`cosim.result`); results/ is relative to the
+  current folder. ``--all FOLDER`` runs every
   ``*.yaml`` in FOLDER (not its sub-folders) with a progress bar (results under DIR/<scenario name>/).
 * ``quadcosim check SCENARIO.yaml...``: validate only; every problem of every file.
 * ``quadcosim paper [--out DIR]``: run every scenario of scenarios/paper/, write each
@@ -55,7 +56,7 @@ def run_one(path, out_dir=None, plot=True, fmu_path=None, quiet=False):
     from .scenario import load_scenario
 
     sc = load_scenario(path)
-    out = Path(out_dir) if out_dir is not None else PROJECT_ROOT / "results" / sc.name
+    out = Path(out_dir) if out_dir is not None else Path("results") / sc.name
     try:
         result = run_scenario(sc, fmu_path=fmu_path)
     except SimulationError as e:
@@ -87,7 +88,7 @@ def _cmd_run(args) -> int:
         from tqdm import tqdm
 
         files = _scenario_files(Path(args.all))
-        base = Path(args.out) if args.out else PROJECT_ROOT / "results"
+        base = Path(args.out) if args.out else Path("results")
         failures = []
         bar = tqdm(files, unit="scenario", file=sys.stderr)
         for f in bar:
@@ -164,7 +165,7 @@ def paper_markdown(rows) -> str:
 
 def run_paper(out_dir=None, plot=True, quiet=False) -> dict:
     """Run every scenario of scenarios/paper/; write their folders and summary.json/summary.md."""
-    out = Path(out_dir) if out_dir is not None else PROJECT_ROOT / "results" / "paper"
+    out = Path(out_dir) if out_dir is not None else Path("results") / "paper"
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     metrics_by_name = {}
