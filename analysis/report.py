@@ -604,7 +604,7 @@ def section_recovery(ctx: ReportContext):
                 ax.plot(t, r[s], ls=ls, label=f"FMU, {variant}")
             rows.append((f"`{name}`", phi0, variant, _f(m.get("recovery_time"), ".3f", " s"),
                          _f(m["peak_abs_phi"], ".3f"), _f(m["final_state"]["x"], ".2e"), _f(m["final_state"]["phi"], ".2e")))
-            ctx.value(f"{stem}_recovery_time_{variant}", **{"paper_mode" if variant == "paper" else "accurate":
+            ctx.value(f"{stem}_recovery_time", **{"paper_mode" if variant == "paper" else "accurate":
                                                             m.get("recovery_time")}, unit="s")
         for ax, s in zip(axes, ("x (m)", "y (m)", "phi (rad)")):
             ax.set_xlabel("time (s)")
@@ -641,6 +641,72 @@ def section_errata(ctx: ReportContext, model):
 Numbering as in `ERRATA.md` (10: the paper-mode gravity).
 
 {_table(("item", "erratum", "evidence"), rows)}
+""")
+
+
+def section_summary(ctx: ReportContext):
+    """Every number of the paper in one table: published, paper mode, accurate (goes first)."""
+    v = ctx.values
+    pm = analytic_linearization(PlantParams.paper_mode())
+    acc = analytic_linearization(PlantParams())
+    ol_pm, ol_acc = analyse_open_loop(pm), analyse_open_loop(acc)
+
+    def gain(ol, key):
+        g = ol.tf[key]
+        return float(g.num[0][0][-1] / g.den[0][0][0])
+
+    def row(what, where, paper, paper_mode, accurate, fmt=".4g", unit=""):
+        return (what, where, paper if isinstance(paper, str) else _f(paper, fmt, unit),
+                paper_mode if isinstance(paper_mode, str) else _f(paper_mode, fmt, unit),
+                accurate if isinstance(accurate, str) else _f(accurate, fmt, unit))
+
+    rows = [row(f"{k} ({u})", "Table I", PAPER_VALUES[k], v[f"param_{k}"]["paper_mode"], v[f"param_{k}"]["accurate"])
+            for k, u in (("m", "kg"), ("g", "m/s^2"), ("L", "m"), ("J", "kg m^2"))]
+    rows += [
+        row("d xdd / d phi (m/s^2/rad)", "Eq. 8, 11", -9.8, float(pm.A[3, 2]), float(acc.A[3, 2])),
+        row("H x/u2 = -g/(J s^4), gain", "Eq. 14", -39200.0, gain(ol_pm, ("x", "u2")), gain(ol_acc, ("x", "u2")), ".6g"),
+        row("H y/u1 = 1/(m s^2), gain", "Eq. 14", "50/9 = 5.556", gain(ol_pm, ("y", "u1")), gain(ol_acc, ("y", "u1"))),
+        row("H y/g, gain", "Eq. 13", -1.0, gain(ol_pm, ("y", "g")), gain(ol_acc, ("y", "g"))),
+        row("open-loop poles / zeros", "Sec. IV", "all at 0 / none", "all at 0 / none",
+            "6 at 0 / none (unstable, Jordan chain 4)"),
+        row("phi reaches pi under u2 = 1 (s)", "Sec. IV", 0.04,
+            f"{pi_crossing_time(1.0, PlantParams.paper_mode().J):.4g} (sqrt(2 pi J / u2))",
+            v["phi_pi_crossing_time"]["accurate"]),
+        row("gains Kp1, Kd1, Kp2, Kd2, Kp3, Kd3", "Sec. VI", "7.0, 1.42, 2.5, 0.56, 0.04*, 0.008*",
+            "same", "same (* printed as Kp2, Kd2: item 4)"),
+    ]
+    for (plant, axis), pub in PUBLISHED.items():
+        key = f"{plant}_{axis}"
+        tab = "Table II" if plant == "linear" else "Table III"
+        rows.append(row(f"{plant} {axis}: overshoot (%)", tab, pub["overshoot"], v[f"{key}_overshoot"]["paper_mode"],
+                        v[f"{key}_overshoot"]["accurate"], ".3f"))
+        rows.append(row(f"{plant} {axis}: rise time (s, paper def.)", tab,
+                        f"{pub['printed_rise']} (= {pub['rise_time_paper']} s)",
+                        v[f"{key}_rise_time_paper"]["paper_mode"], v[f"{key}_rise_time_paper"]["accurate"], ".3f"))
+    def os_ok(plant):
+        ok = all(v[f"{plant}_{a}_overshoot"]["paper_mode"] < SPEC_MAX_OVERSHOOT for a in ("x", "y"))
+        return f"overshoot {'met' if ok else 'not met'}"
+
+    def spec_ok(plant):
+        return "met" if all(v[f"spec_{plant}_{a}"]["accurate"] for a in ("x", "y")) else "not met"
+
+    rows += [
+        row("spec: overshoot < 16 %, wn > 5 rad/s, linear", "Sec. VII", "met", os_ok("linear"), spec_ok("linear")),
+        row("spec, nonlinear", "Sec. VIII", "not met", os_ok("nonlinear"), spec_ok("nonlinear")),
+        row("recovery from phi_i = -0.5 (s)", "Fig. 15", "returns quickly",
+            v["recover_phi_-0.5_recovery_time"]["paper_mode"], v["recover_phi_-0.5_recovery_time"]["accurate"], ".3f"),
+        row("recovery from phi_i = 1 (s)", "Fig. 16", "returns quickly",
+            v["recover_phi_1_recovery_time"]["paper_mode"], v["recover_phi_1_recovery_time"]["accurate"], ".3f"),
+        row("RL: PPO, 102,400 steps, 8 envs, 0.01 s step, 3 s episodes", "Sec. X", "worse than PD",
+            "not regenerated here", "see `quadcosim train` / `rl/` (training is not part of the report)"),
+    ]
+    ctx.md.insert(0, f"""## Every number of the paper
+
+Published value, the project's *paper mode* (the published tables' conventions: Euler 1 ms,
+g = 9.81, zero first input) and its *accurate* value (RK4, g = 9.8). Details and evidence in
+the sections below.
+
+{_table(("quantity", "where in the paper", "published", "paper mode", "accurate"), rows)}
 """)
 
 
@@ -688,6 +754,7 @@ def generate_report(out=DEFAULT_OUT, fmu_path=None) -> ReportContext:
         _timed(ctx, "closed_loop_runs", section_closed_loop_runs, ctx, lin)
         _timed(ctx, "recovery", section_recovery, ctx)
         _timed(ctx, "errata", section_errata, ctx, model)
+        _timed(ctx, "summary", section_summary, ctx)
     except SimulationError as e:
         raise SimulationError(f"report: a run failed: {e}", time=e.time, signal=e.signal) from e
     ctx.timings["total"] = time.perf_counter() - t_start

@@ -85,6 +85,10 @@ def test_evidence_values(report):
     assert v["paper_mode_overrides_consistency"]["paper_mode"] == v["paper_mode_overrides_consistency"]["accurate"]
     assert v["open_loop_open_loop_moment_step_x_final"]["accurate"] == 0.0  # item 8: u1 = 0, no x motion
     assert v["open_loop_open_loop_moment_step_x_final"]["linear"] == pytest.approx(-p.g / p.J / 24, rel=1e-3)
+    for name in ("recover_phi_-0.5", "recover_phi_1"):  # "quickly comes back to equilibrium"
+        for mode in ("paper_mode", "accurate"):
+            assert 0.0 < v[f"{name}_recovery_time"][mode] < 3.0
+    assert "## Every number of the paper" in md
     for item in range(1, 11):
         assert f"\n| {item} | " in md, f"erratum {item} missing"
     assert meta["fmu_sha256"] == sha256(meta["fmu"])
