@@ -28,6 +28,8 @@ SCRIPT = HERE / "fmu" / "quadcosim_pd_controller.py"
 PACKAGE = "quadcosim_pdcore"
 #: the modules of this package that travel inside the FMU (verbatim)
 PACKAGE_MODULES = ("base.py", "pd.py", "pd_law.py")
+#: the pythonfmu slave helpers shared with the plant FMU (verbatim)
+SLAVE_SUPPORT = HERE.parent / "fmu_plant" / "core" / "slave_support.py"
 DEFAULT_OUT = Path("build") / "PDController.fmu"
 
 PD_UNITS = {
@@ -37,7 +39,8 @@ PD_UNITS = {
     "m": "kg", "g": "m/s2", "sample_period": "s",
 }
 
-_INIT = '"""Copy of controllers/{base,pd,pd_law}.py made by controllers/fmu_build.py (do not edit)."""\n'
+_INIT = ('"""Copies of controllers/{base,pd,pd_law}.py and fmu_plant/core/slave_support.py made by '
+         'controllers/fmu_build.py (do not edit)."""\n')
 
 
 def _stage_package(dest: Path) -> Path:
@@ -46,6 +49,7 @@ def _stage_package(dest: Path) -> Path:
     (pkg / "__init__.py").write_text(_INIT)
     for name in PACKAGE_MODULES:
         (pkg / name).write_bytes((HERE / name).read_bytes())
+    (pkg / SLAVE_SUPPORT.name).write_bytes(SLAVE_SUPPORT.read_bytes())
     return pkg
 
 
@@ -69,7 +73,8 @@ def pd_source_digest() -> str:
     import fmu_plant.build as plant_build
 
     h = hashlib.sha256()
-    for f in (SCRIPT, *(HERE / n for n in PACKAGE_MODULES), Path(__file__), Path(plant_build.__file__)):
+    for f in (SCRIPT, *(HERE / n for n in PACKAGE_MODULES), SLAVE_SUPPORT, Path(__file__),
+              Path(plant_build.__file__)):
         h.update(f.name.encode())
         h.update(f.read_bytes())
     return h.hexdigest()

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 from fmpy.validation import validate_fmu
 
-from controllers.fmu_build import PACKAGE, PACKAGE_MODULES
+from controllers.fmu_build import PACKAGE, PACKAGE_MODULES, SLAVE_SUPPORT
 from controllers.pd import PD_INPUTS, CascadedPD
 from controllers.pd_law import PDLaw
 from fmu_plant.core.errors import SimulationError
@@ -38,6 +38,7 @@ def test_pd_fmu_carries_the_block_code_verbatim(pd_fmu):
     with zipfile.ZipFile(pd_fmu) as z:
         for name in PACKAGE_MODULES:
             assert z.read(f"resources/{PACKAGE}/{name}") == (CONTROLLERS / name).read_bytes()
+        assert z.read(f"resources/{PACKAGE}/{SLAVE_SUPPORT.name}") == SLAVE_SUPPORT.read_bytes()
 
 
 @pytest.mark.parametrize("config", [

@@ -17,7 +17,8 @@ sample one communication step later. The communication step may be a divisor of
 
 A pythonfmu slave must never raise (the wrapper would report fmi2Fatal and destroy the
 instance): a bad value is refused with an error log naming it, and every later
-``fmi2DoStep`` fails with that message until the instance is reset or its state restored.
+``fmi2DoStep`` fails with that message until the instance is reset or its state restored
+(``GuardedSlave``, shared with the plant FMU, from ``fmu_plant/core/slave_support.py``).
 """
 
 import math
@@ -27,6 +28,7 @@ from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
 from quadcosim_pdcore.pd import FIRST_SAMPLE_MODES, PD_INPUTS, CascadedPD
 from quadcosim_pdcore.pd_law import PAPER_GAINS, PHIDOT_DES_MODES, X_LOOP_SIGNS, PDLaw, PDLawError
+from quadcosim_pdcore.slave_support import GuardedSlave
 
 GAIN_DESCRIPTIONS = {
     "kp1": "Altitude loop proportional gain: u1 = m g + kp1 (y_des - y) - kd1 vy",
@@ -51,7 +53,8 @@ LAW_DEFAULTS = {"m": 0.18, "g": 9.8, "sample_period": 1e-3}
 TIME_TOL = 1e-9
 
 
-class PDController(Fmi2Slave):
+class PDController(GuardedSlave, Fmi2Slave):
+    LOG_ERROR = Fmi2Status.error
     author = "quadcosim developers"
     license = "MIT"
     version = "0.1.0"
@@ -77,8 +80,7 @@ class PDController(Fmi2Slave):
         self._block = None
         self._t0 = 0.0
         self._samples = 0
-        self._failed = False
-        self._fail_msg = ""
+        self._init_guard()
 
         for name in PD_INPUTS:
             self.register_variable(Real(name, causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
@@ -117,24 +119,7 @@ class PDController(Fmi2Slave):
                                       setter=self._choice_setter("first_sample", FIRST_SAMPLE_MODES)))
         self._fast_inputs = {v.value_reference: v.name for v in self.vars.values() if v.name in PD_INPUTS}
 
-    # ----------------------------------------------------------------- errors
-    def _error(self, msg):
-        """Refuse a value: log it and fail every later step (never raise out of a callback)."""
-        self.log(msg, Fmi2Status.error)
-        if not self._failed:
-            self._failed = True
-            self._fail_msg = msg
-
     # ---------------------------------------------------------------- setters
-    def _input_setter(self, name):
-        def setter(value):
-            v = float(value)
-            if not math.isfinite(v):
-                self._error(f"input {name} = {v!r} is not finite; value refused")
-                return
-            setattr(self, name, v)
-        return setter
-
     def _law_setter(self, name):
         """Gains, m, g and sample_period, validated by PDLaw itself; a tunable value also
         reaches the running law (fixed ones cannot change after initialisation)."""
@@ -178,12 +163,7 @@ class PDController(Fmi2Slave):
         self._samples = 0
 
     def do_step(self, current_time, step_size):
-        if self._failed:
-            self.log(f"step refused at t = {current_time!r}: {self._fail_msg} "
-                     "(the instance stays failed until fmi2Reset or fmi2SetFMUstate)", Fmi2Status.error)
-            return False
-        if not (step_size > 0.0 and math.isfinite(step_size)):
-            self.log(f"communication step size = {step_size!r} must be finite and > 0", Fmi2Status.error)
+        if self._refuse_step(current_time, step_size):
             return False
         ts = self.sample_period
         t_next = self._t0 + self._samples * ts
@@ -208,25 +188,11 @@ class PDController(Fmi2Slave):
             return False
         return True
 
-    # Fast path for the per-step exchange (same semantics as Fmi2Slave.set_real).
-    def set_real(self, vrs, values):
-        fast = self._fast_inputs
-        for vr, value in zip(vrs, values):
-            name = fast.get(vr)
-            if name is None:
-                super().set_real([vr], [value])
-            elif value - value == 0.0:  # finite
-                setattr(self, name, value)
-            else:
-                self._error(f"input {name} = {value!r} is not finite; value refused")
-
     # ---------------------------------------------------------------- FMU state
     def _get_fmu_state(self):
         state = super()._get_fmu_state()
         state["_samples"] = self._samples
         state["_t0"] = self._t0
-        state["_failed"] = self._failed
-        state["_fail_msg"] = self._fail_msg
         if self._block is not None:
             state["_prev_phi_des"] = self._block.law.prev_phi_des
             state["_skip"] = self._block._skip

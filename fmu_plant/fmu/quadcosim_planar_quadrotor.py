@@ -13,6 +13,7 @@ from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
 from quadcosim_plantcore import INTEGRATORS, PlantParameterError, PlantParams, integrate
 from quadcosim_plantcore.params import DESCRIPTIONS, check_value
+from quadcosim_plantcore.slave_support import GuardedSlave
 
 _isfinite = math.isfinite
 
@@ -35,7 +36,8 @@ INPUT_DESCRIPTIONS = (
 )
 
 
-class PlanarQuadrotor(Fmi2Slave):
+class PlanarQuadrotor(GuardedSlave, Fmi2Slave):
+    LOG_ERROR = Fmi2Status.error
     author = "quadcosim developers"
     license = "MIT"
     version = "0.1.0"
@@ -60,8 +62,7 @@ class PlanarQuadrotor(Fmi2Slave):
             setattr(self, name + "0", 0.0)
             setattr(self, name, 0.0)
         self._time = 0.0
-        self._failed = False
-        self._fail_msg = ""
+        self._init_guard()
 
         for name, desc in zip(STATES, STATE_DESCRIPTIONS):
             self.register_variable(
@@ -101,28 +102,6 @@ class PlanarQuadrotor(Fmi2Slave):
                               if isinstance(v, Real) and v.name in STATES}
 
     # ----------------------------------------------------------------- setters
-    def _error(self, msg):
-        """Reject a value: log it with status error and fail every later step.
-
-        A Python exception must never leave a pythonfmu callback (the wrapper would
-        report fmi2Fatal and destroy the instance), so the bad value is refused, the
-        instance is marked failed and the next fmi2DoStep returns a non-OK status
-        (pythonfmu 0.7 maps a failed step to fmi2Discard) repeating this message.
-        """
-        self.log(msg, Fmi2Status.error)
-        if not self._failed:
-            self._failed = True
-            self._fail_msg = msg
-
-    def _input_setter(self, name):
-        def setter(value):
-            v = float(value)
-            if not math.isfinite(v):
-                self._error(f"input {name} = {v!r} is not finite; value refused")
-                return
-            setattr(self, name, v)
-        return setter
-
     def _param_setter(self, name):
         def setter(value):
             try:
@@ -165,12 +144,7 @@ class PlanarQuadrotor(Fmi2Slave):
             setattr(self, name, getattr(self, name + "0"))
 
     def do_step(self, current_time, step_size):
-        if self._failed:
-            self.log(f"step refused at t = {current_time!r}: {self._fail_msg} "
-                     "(the instance stays failed until fmi2Reset or fmi2SetFMUstate)", Fmi2Status.error)
-            return False
-        if not (step_size > 0.0 and math.isfinite(step_size)):
-            self.log(f"communication step size = {step_size!r} must be finite and > 0", Fmi2Status.error)
+        if self._refuse_step(current_time, step_size):
             return False
         state = (self.x, self.y, self.phi, self.vx, self.vy, self.omega)
         try:
@@ -191,18 +165,7 @@ class PlanarQuadrotor(Fmi2Slave):
         self._time = current_time + step_size
         return True
 
-    # Fast paths for the per-step exchange (same semantics as Fmi2Slave's generic ones).
-    def set_real(self, vrs, values):
-        fast = self._fast_inputs
-        for vr, value in zip(vrs, values):
-            name = fast.get(vr)
-            if name is None:
-                super().set_real([vr], [value])
-            elif value - value == 0.0:  # finite
-                setattr(self, name, value)
-            else:
-                self._error(f"input {name} = {value!r} is not finite; value refused")
-
+    # Fast path for the per-step output exchange (inputs: GuardedSlave.set_real).
     def get_real(self, vrs):
         names = self._fast_outputs
         try:
@@ -214,8 +177,6 @@ class PlanarQuadrotor(Fmi2Slave):
     def _get_fmu_state(self):
         state = super()._get_fmu_state()
         state["_time"] = self._time
-        state["_failed"] = self._failed
-        state["_fail_msg"] = self._fail_msg
         return state
 
     def _set_fmu_state(self, state):
