@@ -137,9 +137,10 @@ class Result:
         buf = io.StringIO()
         names = ["time", *self.columns]
         buf.write(",".join(f'"{n}"' for n in names) + "\n")
-        if len(self):
-            data = np.column_stack([self.time, *self.columns.values()])
-            np.savetxt(buf, data, delimiter=",", fmt="%.17g")
+        if len(self):  # repr: the shortest text that reads back to the same double
+            data = np.column_stack([self.time, *self.columns.values()]).tolist()
+            buf.write("\n".join(",".join(map(repr, row)) for row in data))
+            buf.write("\n")
         return buf.getvalue()
 
     @staticmethod
