@@ -57,15 +57,6 @@ class LinearModel:
                      inputs=list(self.inputs), outputs=list(self.outputs),
                      name=name or f"linear_{self.method}")
 
-    def select(self, inputs=None, outputs=None):
-        """A copy restricted to some inputs and/or outputs (by name)."""
-        inputs = tuple(inputs or self.inputs)
-        outputs = tuple(outputs or self.outputs)
-        iu = [_index(self.inputs, n, "input") for n in inputs]
-        iy = [_index(self.outputs, n, "output") for n in outputs]
-        return LinearModel(self.A, self.B[:, iu], self.C[iy], self.D[np.ix_(iy, iu)], self.states,
-                           inputs, outputs, self.x0, self.u0[iu], self.params, self.method)
-
 
 def _index(names, name, what):
     try:
@@ -127,6 +118,10 @@ def _discrete_to_continuous(Phi, Gamma, h):
 def fmu_linearization(fmu_path, params=None, x0=None, u0=None, h=1e-2, eps=1e-4,
                       outputs=PAPER_OUTPUTS, integrator="rk4", max_substep=1e-3) -> LinearModel:
     """Black-box linearisation of the plant FMU at (x0, u0) (default hover).
+
+    Exact (up to the finite differences) at an equilibrium. Away from one the perturbed
+    steps follow a moving trajectory and the logarithm of their map differs from the
+    Jacobian by O(h): use a short ``h`` there.
 
     Args:
         fmu_path: the plant FMU
