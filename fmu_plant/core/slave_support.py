@@ -36,11 +36,12 @@ class GuardedSlave:
             self._failed = True
             self._fail_msg = msg
 
-    def _input_setter(self, name):
+    def _input_setter(self, name, kind="input"):
+        """Setter of a Real that must be finite (``kind`` names it in the message)."""
         def setter(value):
             v = float(value)
             if not math.isfinite(v):
-                self._error(f"input {name} = {v!r} is not finite; value refused")
+                self._error(f"{kind} {name} = {v!r} is not finite; value refused")
                 return
             setattr(self, name, v)
         return setter

@@ -84,7 +84,7 @@ class PlanarQuadrotor(GuardedSlave, Fmi2Slave):
             self.register_variable(
                 Real(name + "0", causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
                      initial=Fmi2Initial.exact, description="Initial value: " + desc,
-                     setter=self._state0_setter(name + "0"))
+                     setter=self._input_setter(name + "0", "parameter"))
             )
         self.register_variable(
             Real("max_substep", causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
@@ -108,15 +108,6 @@ class PlanarQuadrotor(GuardedSlave, Fmi2Slave):
                 v = check_value(name, value)
             except PlantParameterError as e:
                 self._error(f"parameter {e}; value refused")
-                return
-            setattr(self, name, v)
-        return setter
-
-    def _state0_setter(self, name):
-        def setter(value):
-            v = float(value)
-            if not math.isfinite(v):
-                self._error(f"parameter {name} = {v!r} is not finite; value refused")
                 return
             setattr(self, name, v)
         return setter
