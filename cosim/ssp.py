@@ -40,7 +40,7 @@ from controllers.base import Block
 from controllers.pd import CascadedPD
 from fmu_plant.core.errors import ScenarioError
 from fmu_plant.core.params import PlantParams
-from fmu_plant.runtime import PLANT_INPUTS, PLANT_OUTPUTS, FMUInstance, plant_parameters
+from fmu_plant.runtime import PLANT_INPUTS, PLANT_OUTPUTS, FMUInstance, PlantFMU, plant_parameters
 
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -502,7 +502,6 @@ def run_ssp(ssp, exchange: str = "gauss-seidel", step_size: float | None = None,
     delayed one step (libcosim's order).
     """
     from .master import Master
-    from .plants import acquire_plant
 
     if exchange not in EXCHANGES:
         raise SSPError([f"exchange: expected one of {', '.join(EXCHANGES)}, got {exchange!r}"])
@@ -532,18 +531,16 @@ def run_ssp(ssp, exchange: str = "gauss-seidel", step_size: float | None = None,
         pv = system.components[plant_name].parameters
         params = PlantParams(**{k: pv[k] for k in ("m", "g", "L", "J") if k in pv})
         x0 = [float(pv.get(s + "0", 0.0)) for s in PLANT_OUTPUTS]
-        plant, release = acquire_plant(system.components[plant_name].fmu, params, x0, pv.get("integrator"),
-                                       pv.get("max_substep"), start_time=system.start_time)
-        ok = False
+        # one instance per run (not the process pool: an extracted archive's path is new each time)
+        plant = PlantFMU(system.components[plant_name].fmu, params=params, x0=x0, integrator=pv.get("integrator"),
+                         max_substep=pv.get("max_substep"), instance_name=plant_name, start_time=system.start_time)
         try:
             n_steps = max(1, int(round((stop - system.start_time) / h)))
             meta = {"ssp": system.source, "exchange": exchange, "ssp_name": system.name,
                     "components": {c.name: c.source for c in system.components.values()}}
-            result = Master(plant, run_blocks, h, n_steps, t0=system.start_time).run(meta)
-            ok = True
-            return result
+            return Master(plant, run_blocks, h, n_steps, t0=system.start_time).run(meta)
         finally:
-            release(plant, ok)
+            plant.close()
     finally:
         for b in blocks:
             b.close()
