@@ -24,9 +24,9 @@ import control as ct
 import numpy as np
 
 from controllers.pd_law import PAPER_GAINS, PDLaw
-from fmu_plant.core.errors import QuadcosimError
 from fmu_plant.dynamics import STATE_NAMES
 
+from .errors import AnalysisError
 from .linearize import analytic_linearization
 from .lti import clean_poly, stability
 
@@ -37,10 +37,6 @@ SPEC_MIN_WN = 5.0  # rad/s
 
 #: signals the law reads, in PDLaw.__call__ order (ax supplied explicitly)
 LAW_INPUTS = ("x_des", "y_des", "x", "y", "phi", "vx", "vy", "omega", "ax")
-
-
-class AnalysisError(QuadcosimError, ValueError):
-    """An analysis cannot be done as asked (e.g. a nonlinear law, an unknown variant)."""
 
 
 def _jacobian(fn, n, point=None, h=1.0):

@@ -24,13 +24,8 @@ from dataclasses import dataclass
 import control as ct
 import numpy as np
 
-from fmu_plant.core.errors import QuadcosimError
-
+from .errors import ComparisonError
 from .linearize import LinearModel
-
-
-class ComparisonError(QuadcosimError, ValueError):
-    """Signals cannot be compared (non-uniform time grid, missing input, wrong lengths)."""
 
 
 def uniform_step(t):
@@ -113,7 +108,7 @@ def crossing_time(t, signal, level):
 
 
 @dataclass(frozen=True)
-class AmplitudeError:
+class AmplitudeComparison:
     amplitude: float
     phi_max: float  # rad, the largest |phi| in the window
     rel_error_x: float  # max |x - x_lin| / max |x_lin|
@@ -121,13 +116,13 @@ class AmplitudeError:
     abs_error_y: float  # max |y - y_lin| (m)
 
 
-def amplitude_error(model: LinearModel, amplitude, t, inputs, outputs) -> AmplitudeError:
+def amplitude_error(model: LinearModel, amplitude, t, inputs, outputs) -> AmplitudeComparison:
     """How far the FMU (``outputs``: {state: samples}) is from the linear model under the
     same ``inputs``, and what the second-order theory predicts."""
     lin = linear_response(model, t, inputs, x0=[outputs[s][0] for s in model.states])
     x, xl = np.asarray(outputs["x"]), lin["x"]
     phi_max = float(np.max(np.abs(outputs["phi"])))
-    return AmplitudeError(
+    return AmplitudeComparison(
         amplitude=float(amplitude),
         phi_max=phi_max,
         rel_error_x=float(np.max(np.abs(x - xl)) / max(np.max(np.abs(xl)), 1e-300)),

@@ -23,9 +23,10 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from fmu_plant.core.errors import PlantParameterError
 from fmu_plant.core.params import PlantParams
 from fmu_plant.dynamics import INPUT_NAMES, STATE_NAMES, hover_input, jacobians
+
+from .errors import AnalysisError
 
 #: the paper's inputs: thrust, moment and gravity (Eq. 6)
 PAPER_INPUTS = ("u1", "u2", "g")
@@ -62,7 +63,7 @@ def _index(names, name, what):
     try:
         return tuple(names).index(name)
     except ValueError:
-        raise PlantParameterError(f"unknown {what} {name!r} (has: {', '.join(names)})") from None
+        raise AnalysisError(f"unknown {what} {name!r} (has: {', '.join(names)})") from None
 
 
 def _output_rows(outputs):
@@ -110,7 +111,7 @@ def _discrete_to_continuous(Phi, Gamma, h):
     L = scipy.linalg.logm(M)
     if np.iscomplexobj(L):
         if np.max(np.abs(L.imag)) > 1e-9:
-            raise PlantParameterError("matrix logarithm of the discrete map is not real: step h too long")
+            raise AnalysisError("matrix logarithm of the discrete map is not real: step h too long")
         L = L.real
     return L[:n, :n] / h, L[:n, n:] / h
 
@@ -134,7 +135,7 @@ def fmu_linearization(fmu_path, params=None, x0=None, u0=None, h=1e-2, eps=1e-4,
     from fmu_plant.runtime import PLANT_INPUTS, PLANT_OUTPUTS
 
     if not (h > 0 and eps > 0):
-        raise PlantParameterError(f"h and eps must be > 0, got h={h!r}, eps={eps!r}")
+        raise AnalysisError(f"h and eps must be > 0, got h={h!r}, eps={eps!r}")
     p = PlantParams.from_mapping(params) if params is not None else PlantParams()
     hx, hu = hover_point(p)
     x0 = hx if x0 is None else np.asarray(x0, float)

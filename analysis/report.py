@@ -35,6 +35,7 @@ from fmu_plant.core.params import PAPER_VALUES, PlantParams
 
 from .closed_loop import SPEC_MAX_OVERSHOOT, SPEC_MIN_WN, analyse_closed_loop, closed_loop
 from .compare import amplitude_error, crossing_time, linear_response, pi_crossing_time, tf_response
+from .errors import AnalysisError
 from .linearize import analytic_linearization, fmu_linearization
 from .lti import analyse_open_loop, format_tf
 
@@ -145,7 +146,7 @@ def variant_mapping(name, variant=None, extra=None):
         if base.get("plant", {}).get("kind") == "linear":
             over.update(LINEAR_PAPER)
     elif variant is not None:
-        raise ValueError(f"variant: expected None or 'paper', got {variant!r}")
+        raise AnalysisError(f"variant: expected None or 'paper', got {variant!r}")
     over.update(extra or {})
     return apply_values(base, over)
 

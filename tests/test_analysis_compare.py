@@ -9,7 +9,6 @@ import pytest
 from scipy.integrate import quad
 
 from analysis.compare import (
-    ComparisonError,
     amplitude_error,
     crossing_time,
     linear_response,
@@ -18,6 +17,7 @@ from analysis.compare import (
     tf_response,
     uniform_step,
 )
+from analysis.errors import ComparisonError
 from analysis.linearize import analytic_linearization
 from analysis.lti import analyse_open_loop
 from cosim.master import run_scenario

@@ -5,10 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from analysis.closed_loop import AnalysisError, _jacobian, analyse_closed_loop, closed_loop
+from analysis.closed_loop import _jacobian, analyse_closed_loop, closed_loop
+from analysis.errors import AnalysisError, ComparisonError
 from analysis.linearize import analytic_linearization, fmu_linearization
 from analysis.lti import analyse_open_loop, stability
 from controllers.pd_law import PAPER_GAINS, PDLaw
+from fmu_plant.core.errors import QuadcosimError
 from fmu_plant.core.params import PlantParams
 
 PARAMS = {
@@ -123,3 +125,12 @@ def test_closed_loop_interface_and_errors():
         closed_loop(phidot="bogus")
     with pytest.raises(AnalysisError, match="not affine"):
         _jacobian(lambda v: np.sin(v), 2)
+
+
+def test_analysis_errors_are_in_the_hierarchy(plant_fmu):
+    assert issubclass(AnalysisError, QuadcosimError) and issubclass(AnalysisError, ValueError)
+    assert issubclass(ComparisonError, AnalysisError)
+    with pytest.raises(AnalysisError, match="unknown output 'z'"):
+        analytic_linearization(outputs=("x", "z"))
+    with pytest.raises(AnalysisError, match="h and eps"):
+        fmu_linearization(plant_fmu, h=0.0)
