@@ -203,7 +203,7 @@ def section_linear_model(ctx: ReportContext):
             ctx.value(f"H_{key[0]}_{key[1]}_gain", paper={"x/u2": -39200.0, "y/u1": 50 / 9, "y/g": -1.0}[
                 f"{key[0]}/{key[1]}"], accurate=float(g.num[0][0][-1] / g.den[0][0][0]), unit="-",
                 order=len(g.den[0][0]) - 1)
-    AB = np.hstack([a.A, a.B])
+    AB = np.hstack([a.A, a.B]) + 0.0  # no "-0"
     mat = "\n".join("    " + "  ".join(f"{v:9.4g}" for v in row) for row in AB)
     ctx.md.append(f"""## 1. The linear model (paper Sections II-D, III)
 
