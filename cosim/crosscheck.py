@@ -29,19 +29,12 @@ from fmu_plant.core.errors import SimulationError
 from fmu_plant.core.params import PlantParams
 from fmu_plant.runtime import PLANT_INPUTS, PLANT_OUTPUTS
 
+from .result import atomic_write, atomic_write_text
+
 TOOL = "quadcosim"
 MAX_CSV_BYTES = 1_000_000
 #: the test case: 10 s at a 10 ms communication step (RK4 sub-steps of at most 1 ms inside the FMU)
 START_TIME, STOP_TIME, STEP_SIZE, REL_TOL = 0.0, 10.0, 0.01, 1e-4
-
-
-def _write_atomic(path: Path, data: str | bytes) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    if isinstance(data, str):
-        tmp.write_text(data, encoding="utf-8", newline="\n")
-    else:
-        tmp.write_bytes(data)
-    os.replace(tmp, path)
 
 
 def input_signals(params: PlantParams | None = None) -> np.ndarray:
@@ -152,12 +145,9 @@ def export_crosscheck(out_dir: os.PathLike | str, fmu: os.PathLike | str | None 
     for platform in platforms:
         d = Path(out_dir) / "fmus" / "2.0" / "cs" / platform / TOOL / __version__ / model
         d.mkdir(parents=True, exist_ok=True)
-        tmp = d / f"{model}.fmu.tmp"
-        shutil.copyfile(fmu, tmp)
-        os.replace(tmp, d / f"{model}.fmu")
-        for name, text in files.items():
-            _write_atomic(d / name, text)
-        _write_atomic(d / "ReadMe.md", readme)
+        atomic_write(d / f"{model}.fmu", lambda tmp: shutil.copyfile(fmu, tmp))
+        for name, text in {**files, "ReadMe.md": readme}.items():
+            atomic_write_text(d / name, text)
         written.append(d)
     return written
 

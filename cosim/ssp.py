@@ -42,6 +42,8 @@ from fmu_plant.core.errors import ScenarioError
 from fmu_plant.core.params import PlantParams
 from fmu_plant.runtime import PLANT_INPUTS, PLANT_OUTPUTS, FMUInstance, PlantFMU, plant_parameters
 
+from .result import atomic_write
+
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
     "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
@@ -159,9 +161,7 @@ def _write_zip(out: Path, entries: Mapping[str, bytes]) -> None:
             info.external_attr = 0o644 << 16
             z.writestr(info, entries[name])
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.tmp")
-    tmp.write_bytes(buf.getvalue())
-    os.replace(tmp, out)
+    atomic_write(out, lambda tmp: tmp.write_bytes(buf.getvalue()))
 
 
 def export_ssp(scenario, out: os.PathLike | str, plant_fmu: os.PathLike | str | None = None,
