@@ -329,3 +329,21 @@ def test_step_metrics_on_any_signal():
     assert m["u1"]["rise_time_10_90"] == pytest.approx(0.0, abs=DT)
     assert m["u1"]["settling_time_2pct"] == pytest.approx(0.5, abs=DT)
     assert "final value" in m["y"]["note"]
+
+
+def test_paper_command_runs_every_paper_scenario(tmp_path, plant_fmu, monkeypatch, capsys):
+    """`quadcosim paper`: every scenario of scenarios/paper/ saved complete, plus the comparison."""
+    import cosim.master
+
+    monkeypatch.setattr(cosim.master, "plant_fmu_path", lambda kind="python": plant_fmu)
+    assert main(["paper", "--out", str(tmp_path), "--no-plot"]) == 0
+    assert "table3_xy_nonlinear | x | 20.83 | 20.83" in capsys.readouterr().out
+    names = sorted(p.stem for p in PAPER_DIR.glob("*.yaml"))
+    assert sorted(p.name for p in tmp_path.iterdir() if p.is_dir()) == names
+    for name in names:
+        assert Result.load(tmp_path / name).complete
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    for row in summary["paper_tables"]:
+        assert row["overshoot"] == pytest.approx(row["published_overshoot"], abs=0.05)
+        assert row["rise_time_paper"] == pytest.approx(row["published_rise_time_paper"], abs=2e-3)
+        assert row["accurate_overshoot"] is not None
