@@ -175,7 +175,7 @@ class PlanarQuadrotorEnv(gym.Env):
     up to 0.5 m/s, tilt up to 0.3 rad and rate up to 1 rad/s. ``reset(options=...)``
     accepts ``{"state": [6 values], "goal": [x, y]}`` to fix either.
 
-    ## Episode End
+    ## Episode End (Termination and Truncation)
 
     * Termination: leaving the flight box (|x| or |y| > 3 m) or flipping (|phi| > pi/2).
     * Truncation: the time limit ``episode_time`` (5 s, 250 steps).

@@ -156,3 +156,24 @@ def test_committed_policy_full_criteria(plant_fmu, tmp_path):
 
     rep = evaluate(COMMITTED, episodes=100, seed=12345, out_dir=tmp_path, fmu_path=plant_fmu, plots=False)
     assert rep["criteria"]["all_passed"], rep["criteria"]
+
+
+def test_training_is_reproducible_with_the_same_seed(plant_fmu, tmp_path, smoke_run):
+    """Same seed and settings -> the same trained weights (what makes the committed policy reproducible)."""
+    import torch
+    from stable_baselines3 import PPO
+
+    out, _ = smoke_run
+    cfg = TrainConfig(total_timesteps=256, n_envs=2, n_steps=64, batch_size=64, n_epochs=2, eval_freq=128,
+                      eval_episodes=1, checkpoint_freq=128, seed=7)
+    train(cfg, tmp_path, fmu_path=plant_fmu, progress_bar=False, command="again")
+    a = PPO.load(str(out / "final_model.zip"), device="cpu").policy.state_dict()
+    b = PPO.load(str(tmp_path / "final_model.zip"), device="cpu").policy.state_dict()
+    assert a.keys() == b.keys()
+    for k in a:
+        assert torch.equal(a[k], b[k]), k
+    cfg8 = TrainConfig(total_timesteps=256, n_envs=2, n_steps=64, batch_size=64, n_epochs=2, eval_freq=0,
+                       checkpoint_freq=0, seed=8)
+    train(cfg8, tmp_path / "other", fmu_path=plant_fmu, progress_bar=False, command="other seed")
+    c = PPO.load(str(tmp_path / "other" / "final_model.zip"), device="cpu").policy.state_dict()
+    assert any(not torch.equal(a[k], c[k]) for k in a)
