@@ -56,6 +56,16 @@ def test_export_writes_ssd_fmus_and_scenario_values(ssp, plant_fmu, pd_fmu):
     assert float(step.get("baseStepSize")) == 1e-3
 
 
+def test_ssd_validates_against_the_ssp_1_0_schema(ssp, tmp_path):
+    from fmpy.ssp.ssd import read_ssd
+
+    assert read_ssd(str(ssp), validate=True).system.name == "closed_loop"
+    bad = _rewrite(ssp, tmp_path / "bogus.ssp", edit_ssd=lambda s: s.replace(
+        "<ssd:Connections>", "<ssd:Bogus /><ssd:Connections>"))
+    with pytest.raises(Exception, match="Failed to validate SystemStructure.ssd"):
+        read_ssd(str(bad), validate=True)
+
+
 def test_ssp_loads_and_runs_in_the_master_like_the_scenario(ssp, plant_fmu):
     with load_ssp(ssp) as system:
         assert set(system.components) == {"plant", "pd"} and len(system.connections) == 8
