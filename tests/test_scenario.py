@@ -209,3 +209,18 @@ def test_paths_are_relative_to_the_scenario_file(tmp_path):
                                 "  inputs: {u1: {type: table, file: u.csv}}\n")
     sc = load_scenario(sub / "s.yaml")
     assert sc.resolve("u.csv") == Path(sub.resolve() / "u.csv")
+
+
+def test_readme_examples_are_valid_scenarios():
+    """The key reference in scenarios/README.md loads (so the documentation cannot drift)."""
+    import re
+
+    import yaml
+
+    text = (SCENARIO_DIR / "README.md").read_text()
+    blocks = re.findall(r"```yaml\n(.*?)```", text, flags=re.S)
+    full = load_scenario(yaml.safe_load(blocks[0]))
+    assert full.controller.motor_limits.f_max == 1.2 and len(full.disturbances) == 3
+    open_loop = yaml.safe_load(blocks[1])
+    sc = load_scenario({"name": "ol", "duration": 1.0, **open_loop})
+    assert sc.controller.inputs["u2"].time == 0.5
