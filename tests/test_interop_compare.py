@@ -30,3 +30,25 @@ def test_three_ways_agree(plant_fmu, pd_fmu, controller):
     # Gauss-Seidel master, and the trajectories are not trivial
     assert report["max"][LAG] > 1e-6
     assert report["range"]["x"] > 0.9 and report["range"]["y"] > 0.7 and report["range"]["u2"] > 0
+
+
+def test_cli_export_run_compare(plant_fmu, pd_fmu, tmp_path, capsys):
+    import json
+
+    from cosim.cli import main
+
+    sc = tmp_path / "loop.yaml"
+    sc.write_text("name: loop\nduration: 0.5\ncontroller: {type: pd}\nsetpoint: {x: 0.5, y: 0.5}\n")
+    fmus = ["--plant-fmu", str(plant_fmu), "--pd-fmu", str(pd_fmu)]
+    ssp = tmp_path / "loop.ssp"
+    assert main(["export-ssp", str(sc), "--out", str(ssp), *fmus]) == 0 and ssp.is_file()
+    assert main(["run-ssp", str(ssp), "--engine", "libcosim", "--out", str(tmp_path / "lib")]) == 0
+    assert (tmp_path / "lib" / "result.csv").is_file()
+    capsys.readouterr()
+    assert main(["compare", str(sc), *fmus, "--json", str(tmp_path / "r.json")]) == 0
+    assert "libcosim vs master jacobi" in capsys.readouterr().out
+    assert json.loads((tmp_path / "r.json").read_text())["ok"] is True
+    # a scenario the SSP cannot express: exit code 2 and the key named
+    sc.write_text(sc.read_text() + "disturbances: [{type: constant, signal: wind_fx, value: 0.1}]\n")
+    assert main(["export-ssp", str(sc), "--out", str(ssp), *fmus]) == 2
+    assert "disturbances" in capsys.readouterr().err
