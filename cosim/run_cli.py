@@ -114,7 +114,10 @@ def _cmd_check(args) -> int:
     from .scenario import load_scenario
 
     bad = 0
-    for f in args.scenarios:
+    files = []
+    for f in map(Path, args.scenarios):
+        files += _scenario_files(f) if f.is_dir() else [f]
+    for f in files:
         try:
             sc = load_scenario(f)
         except ScenarioError as e:
@@ -204,7 +207,7 @@ def register(sub) -> None:
     p.set_defaults(func=_cmd_run)
 
     c = sub.add_parser("check", help="validate scenario files without running them")
-    c.add_argument("scenarios", nargs="+", metavar="SCENARIO.yaml")
+    c.add_argument("scenarios", nargs="+", metavar="SCENARIO.yaml", help="scenario files or folders of them")
     c.set_defaults(func=_cmd_check)
 
     q = sub.add_parser("paper", help="run the paper's scenarios and compare with its tables")

@@ -187,6 +187,7 @@ def test_check_command(tmp_path, capsys):
     bad = tmp_path / "bad.yaml"
     bad.write_text("name: bad\nduration: 1\ncontroller: {type: pd, gains: {kp_x: fast}}\n")
     assert main(["check", str(good)]) == 0
+    assert main(["check", str(SCENARIO_DIR), str(SCENARIO_DIR / "paper")]) == 0  # folders too
     assert main(["check", str(good), str(bad)]) == 1
     err = capsys.readouterr().err
     assert "controller.gains.kp_x: expected a number, got 'fast'" in err and str(bad) in err
