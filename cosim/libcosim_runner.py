@@ -176,6 +176,8 @@ class LibcosimSystem:
 
     def override(self, instance: str, names: Sequence[str]) -> Callable[[Sequence[float]], None]:
         """A function ``f(values)`` setting Real ``names`` of ``instance`` before the next step."""
+        if not names:
+            raise SimulationError(f"{self.source}: override of {instance!r}: no variable names given")
         pairs = [self.variable(instance, n) for n in names]
         index = pairs[0][0]
         refs = [v.reference for _, v in pairs]
@@ -189,6 +191,8 @@ class LibcosimSystem:
 
     def reader(self, instance: str, names: Sequence[str]) -> Callable[[], list[float]]:
         """A function returning the last values of Real ``names`` of ``instance``."""
+        if not names:
+            raise SimulationError(f"{self.source}: reader of {instance!r}: no variable names given")
         pairs = [self.variable(instance, n) for n in names]
         index = pairs[0][0]
         refs = [v.reference for _, v in pairs]
