@@ -166,11 +166,18 @@ class Result:
         """
         d = Path(directory)
         d.mkdir(parents=True, exist_ok=True)
+        old_files = set()
+        with contextlib.suppress(OSError, ValueError, AttributeError):
+            old_files = set(json.loads((d / METADATA_JSON).read_text(encoding="utf-8")).get("files") or ())
         with contextlib.suppress(FileNotFoundError):
             (d / METADATA_JSON).unlink()  # from here until the end the folder is not a result
         files = {RESULT_CSV: atomic_write_text(d / RESULT_CSV, self.csv_text())}
         for name, writer in (artifacts or {}).items():
             files[name] = atomic_write(d / name, writer)
+        for name in old_files - set(files):  # e.g. a plot of an earlier run saved with one
+            if Path(name).name == name:
+                with contextlib.suppress(FileNotFoundError):
+                    (d / name).unlink()
         meta = dict(self.metadata)
         meta["files"] = files
         meta["saved_utc"] = datetime.now(timezone.utc).isoformat(timespec="seconds")

@@ -183,7 +183,9 @@ def test_result_save_load_and_interrupted_save(tmp_path):
     with pytest.raises(ResultError, match="no metadata.json"):
         Result.load(d)  # a half-written folder never looks whole
     assert not list(d.glob(".*.tmp"))
+    r.save(d, {"plot.png": lambda p: p.write_bytes(b"png")})
     r.save(d)
+    assert not (d / "plot.png").exists()  # a stale artifact of the earlier save is removed
     (d / "result.csv").write_text('"time","x","u1"\n0,9,9\n')
     with pytest.raises(ResultError, match="does not match the checksum"):
         Result.load(d)
