@@ -67,6 +67,10 @@ def main(argv=None):
 
     fmu_path = ensure_fmu("python")
     envs = {"fmu": PlanarQuadrotorEnv(fmu_path=fmu_path), "direct": PlanarQuadrotorEnv(plant="direct")}
+    try:
+        envs["native"] = PlanarQuadrotorEnv(fmu_path=ensure_fmu("native"))
+    except Exception as e:  # no C compiler: report and go on
+        print(f"(native FMU not available: {e})")
     best = {k: 0.0 for k in envs}
     for _ in range(args.repeat):
         for k, e in envs.items():
@@ -86,6 +90,9 @@ def main(argv=None):
     print(f"  FMU through fmpy        {best['fmu']:10.0f} steps/s  ({step_us:.1f} us/step)")
     print(f"  direct integrate()      {best['direct']:10.0f} steps/s  ({1e6 / best['direct']:.1f} us/step)")
     print(f"  ratio FMU / direct      {best['fmu'] / best['direct']:10.2f}   (target >= 0.5)")
+    if "native" in best:
+        print(f"  native C FMU (fmpy)     {best['native']:10.0f} steps/s  ({1e6 / best['native']:.1f} us/step), "
+              f"{best['native'] / best['direct']:.2f} x direct")
     print("FMU env reset:")
     print(f"  env.reset restoring the saved FMU state               {restore:8.1f} us "
           f"(of which fmi2SetFMUstate {raw_restore:.1f} us)")
@@ -93,14 +100,20 @@ def main(argv=None):
     print(f"  per 250-step episode: {restart / (250 * step_us) * 100:.2f} % of the stepping time")
     if args.ppo_steps:
         fps = {"fmu": 0.0, "direct": 0.0}
+        paths = {"fmu": fmu_path, "direct": None}
+        if "native" in envs:
+            fps["native"], paths["native"] = 0.0, envs["native"].fmu_path
         for _ in range(args.repeat):
-            for plant in fps:
-                fps[plant] = max(fps[plant], ppo_fps(plant, args.ppo_steps, args.n_envs, fmu_path))
+            for kind in fps:
+                plant = "direct" if kind == "direct" else "fmu"
+                fps[kind] = max(fps[kind], ppo_fps(plant, args.ppo_steps, args.n_envs, paths[kind]))
         print(f"PPO training ({args.n_envs} envs in one DummyVecEnv, MlpPolicy, torch 1 thread, "
               f"{args.ppo_steps} steps, best of {args.repeat}):")
         print(f"  FMU env                 {fps['fmu']:10.0f} steps/s")
         print(f"  direct env              {fps['direct']:10.0f} steps/s")
         print(f"  ratio FMU / direct      {fps['fmu'] / fps['direct']:10.2f}")
+        if "native" in fps:
+            print(f"  native C FMU env        {fps['native']:10.0f} steps/s ({fps['native'] / fps['direct']:.2f} x direct)")
     for e in envs.values():
         e.close()
 

@@ -42,6 +42,8 @@ def register(sub):
     t.add_argument("--env", default="", help="environment settings (rl.config.EnvConfig fields) as JSON "
                                              "or a JSON file, e.g. '{\"mass_range\": 0.1}'")
     t.add_argument("--fmu", default=None, help="plant FMU (default: build/PlanarQuadrotor.fmu, built if needed)")
+    t.add_argument("--native", action="store_true",
+                   help="train on the native C plant FMU (same plant, bit-identical, faster)")
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
     t.add_argument("--verbose", type=int, default=0)
     t.set_defaults(func=cmd_train)
@@ -67,7 +69,7 @@ def cmd_train(args):
                       checkpoint_freq=args.checkpoint_freq, env=_json_or_file(args.env))
     command = "quadcosim " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv else None
     r = train(cfg, args.out, fmu_path=args.fmu, progress_bar=not args.no_progress, command=command,
-              verbose=args.verbose)
+              verbose=args.verbose, fmu_kind="native" if args.native else "python")
     print(f"trained {r['timesteps']} steps in {r['wall_time_s']:.0f} s ({r['fps']:.0f} steps/s); "
           f"best eval success {r['best_success_rate']}; policy: {r['policy']}")
     return 0

@@ -186,7 +186,9 @@ class PlanarQuadrotorEnv(gym.Env):
     ## Arguments
 
     ``gymnasium.make("quadcosim/PlanarQuadrotor-v0", render_mode="rgb_array", config=EnvConfig(...),
-    fmu_path=None, plant="fmu")``. ``config`` may also be a mapping of :class:`rl.config.EnvConfig`
+    fmu_path=None, plant="fmu", fmu="python")``. ``fmu`` picks the plant FMU built by
+    :func:`fmu_plant.build.ensure_fmu` when no ``fmu_path`` is given: ``"python"`` (pythonfmu)
+    or ``"native"`` (the same plant compiled to C, bit-identical trajectories, faster). ``config`` may also be a mapping of :class:`rl.config.EnvConfig`
     fields. ``plant="direct"`` steps the same integrator directly instead of the FMU (for
     benchmarks only). Domain randomisation: ``mass_range``, ``inertia_range`` (relative),
     ``wind_max`` (N, constant per episode, through the FMU's wind_fx/wind_fy inputs),
@@ -195,7 +197,8 @@ class PlanarQuadrotorEnv(gym.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
 
-    def __init__(self, config=None, fmu_path=None, plant="fmu", render_mode=None, render_size=(400, 400)):
+    def __init__(self, config=None, fmu_path=None, plant="fmu", render_mode=None, render_size=(400, 400),
+                 fmu="python"):
         super().__init__()
         self.config = cfg = EnvConfig.from_mapping(config)
         if plant not in BACKENDS:
@@ -213,7 +216,7 @@ class PlanarQuadrotorEnv(gym.Env):
         if plant == "fmu" and fmu_path is None:
             from fmu_plant.build import ensure_fmu
 
-            fmu_path = ensure_fmu("python", build_dir=Path(__file__).resolve().parents[1] / "build")
+            fmu_path = ensure_fmu(fmu, build_dir=Path(__file__).resolve().parents[1] / "build")
         self.fmu_path = fmu_path
         self.rest_state = (0.0,) * 6
         self.plant = BACKENDS[plant](fmu_path, self.nominal, self.rest_state, cfg)

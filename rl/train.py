@@ -132,8 +132,19 @@ def metadata(config: TrainConfig, command=None) -> dict:
     }
 
 
-def train(config: TrainConfig, out_dir, fmu_path=None, progress_bar=True, command=None, verbose=0):
-    """Train PPO; return a dict with the output paths and a summary. See the module docstring."""
+def _model_identifier(fmu_path):
+    from fmpy import read_model_description
+
+    return read_model_description(str(fmu_path)).coSimulation.modelIdentifier
+
+
+def train(config: TrainConfig, out_dir, fmu_path=None, progress_bar=True, command=None, verbose=0,
+          fmu_kind="python"):
+    """Train PPO; return a dict with the output paths and a summary. See the module docstring.
+
+    ``fmu_path`` is the plant FMU; by default the up-to-date FMU of ``fmu_kind`` ("python"
+    or "native": the same plant, bit-identical trajectories, the native one faster).
+    """
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
@@ -142,12 +153,13 @@ def train(config: TrainConfig, out_dir, fmu_path=None, progress_bar=True, comman
     if fmu_path is None:
         from fmu_plant.build import ensure_fmu
 
-        fmu_path = ensure_fmu("python", build_dir=Path(__file__).resolve().parents[1] / "build")
+        fmu_path = ensure_fmu(fmu_kind, build_dir=Path(__file__).resolve().parents[1] / "build")
     torch.set_num_threads(config.torch_threads)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     env_cfg = config.env_config
     meta = metadata(config, command)
+    meta["fmu"] = {"path": str(fmu_path), "model_identifier": _model_identifier(fmu_path)}
     atomic_write_text(out / "config.json", json.dumps(meta, indent=2, sort_keys=True) + "\n")
 
     venv = make_vec_env(config.n_envs, env_cfg, config.seed, fmu_path)

@@ -118,12 +118,16 @@ def test_thousands_of_resets_do_not_grow_memory(env):
     for i in range(300):  # warm up allocator pools
         env.reset(seed=i)
         env.reset(seed=i, options={"restore": True})
+    import sys
+
     rss0 = proc.memory_info().rss
+    n_path = len(sys.path)  # each pythonfmu instantiation would add an entry: resets must not
     for i in range(2500):
         env.reset(seed=i)                         # fmi2Reset + initialisation with new start values
         env.step(np.zeros(2))
         env.reset(seed=i, options={"restore": True})  # fmi2SetFMUstate of the saved state
     growth = proc.memory_info().rss - rss0
+    assert len(sys.path) == n_path
     assert growth < 2_000_000, f"RSS grew by {growth / 1e6:.2f} MB over 5000 resets"
 
 
@@ -231,3 +235,27 @@ def test_observer_integral_is_conditional_and_clipped():
     assert o[7] == pytest.approx(1.0) and o[8] == pytest.approx(-1.0)  # clipped at int_limit
     ob.reset()
     assert ob.observe((0, 0, 0, 0, 0, 0), (0.1, 0.0))[7] == 0.0
+
+
+def test_native_fmu_env_gives_the_same_episode(plant_fmu, tmp_path_factory):
+    """The native C plant FMU (same plant) flies the same episode, so training may use either."""
+    from fmu_plant.core.errors import FMUBuildError
+
+    try:
+        from fmu_plant.native_build import build_native_fmu
+
+        native = build_native_fmu(tmp_path_factory.mktemp("native") / "PlanarQuadrotorNative.fmu")
+    except (ImportError, FMUBuildError) as e:
+        pytest.skip(f"native FMU not buildable here: {e}")
+    a = PlanarQuadrotorEnv(fmu_path=plant_fmu)
+    b = PlanarQuadrotorEnv(fmu_path=native)
+    try:
+        _, sa = rollout(a, seed=11, n=120)
+        _, sb = rollout(b, seed=11, n=120)
+        _, ra = rollout(a, seed=12, n=30, options={"restore": True})
+        _, rb = rollout(b, seed=12, n=30, options={"restore": True})
+    finally:
+        a.close()
+        b.close()
+    np.testing.assert_allclose(sa, sb, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(ra, rb, rtol=1e-12, atol=1e-12)
