@@ -174,13 +174,15 @@ class LibcosimSystem:
                 f"{self._last_error()}"
             )
 
+    def _refs(self, instance: str, names: Sequence[str], what: str) -> tuple[int, list[int]]:
+        if not names:
+            raise SimulationError(f"{self.source}: {what} of {instance!r}: no variable names given")
+        pairs = [self.variable(instance, n) for n in names]
+        return pairs[0][0], [v.reference for _, v in pairs]
+
     def override(self, instance: str, names: Sequence[str]) -> Callable[[Sequence[float]], None]:
         """A function ``f(values)`` setting Real ``names`` of ``instance`` before the next step."""
-        if not names:
-            raise SimulationError(f"{self.source}: override of {instance!r}: no variable names given")
-        pairs = [self.variable(instance, n) for n in names]
-        index = pairs[0][0]
-        refs = [v.reference for _, v in pairs]
+        index, refs = self._refs(instance, names, "override")
         man = self._manipulator
 
         def apply(values):
@@ -191,11 +193,7 @@ class LibcosimSystem:
 
     def reader(self, instance: str, names: Sequence[str]) -> Callable[[], list[float]]:
         """A function returning the last values of Real ``names`` of ``instance``."""
-        if not names:
-            raise SimulationError(f"{self.source}: reader of {instance!r}: no variable names given")
-        pairs = [self.variable(instance, n) for n in names]
-        index = pairs[0][0]
-        refs = [v.reference for _, v in pairs]
+        index, refs = self._refs(instance, names, "reader")
         obs = self._observer
         return lambda: obs.last_real_values(index, refs)
 

@@ -24,7 +24,6 @@ as start values of its inputs ``x_des, y_des``) and no disturbances; anything el
 
 from __future__ import annotations
 
-import io
 import os
 import shutil
 import tempfile
@@ -38,11 +37,10 @@ import numpy as np
 
 from controllers.base import Block
 from controllers.pd import CascadedPD
+from fmu_plant.build import write_reproducible_zip
 from fmu_plant.core.errors import ScenarioError
 from fmu_plant.core.params import PlantParams
 from fmu_plant.runtime import PLANT_INPUTS, PLANT_OUTPUTS, FMUInstance, PlantFMU, plant_parameters
-
-from .result import atomic_write
 
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -152,18 +150,6 @@ def ssd_xml(name: str, description: str, plant_source: str, pd_source: str, plan
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
 
 
-def _write_zip(out: Path, entries: Mapping[str, bytes]) -> None:
-    buf = io.BytesIO()
-    with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as z:
-        for name in sorted(entries):
-            info = zipfile.ZipInfo(name, date_time=(1980, 1, 1, 0, 0, 0))
-            info.compress_type = zipfile.ZIP_DEFLATED
-            info.external_attr = 0o644 << 16
-            z.writestr(info, entries[name])
-    out.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write(out, lambda tmp: tmp.write_bytes(buf.getvalue()))
-
-
 def export_ssp(scenario, out: os.PathLike | str, plant_fmu: os.PathLike | str | None = None,
                pd_fmu: os.PathLike | str | None = None) -> Path:
     """Write ``scenario`` (path, mapping or Scenario) as an SSP 1.0 package at ``out`` (``.ssp``)."""
@@ -194,7 +180,7 @@ def export_ssp(scenario, out: os.PathLike | str, plant_fmu: os.PathLike | str | 
         raise ScenarioError([f"plant and controller FMUs have the same file name {plant_fmu.name!r}"], sc.source)
     ssd = ssd_xml(sc.name, sc.description or f"quadcosim scenario {sc.name}: plant + cascaded PD",
                   plant_src, pd_src, plant_values, pd_values, 0.0, sc.duration, sc.communication_step)
-    _write_zip(out, {SSD_NAME: ssd, plant_src: plant_fmu.read_bytes(), pd_src: pd_fmu.read_bytes()})
+    write_reproducible_zip(out, {SSD_NAME: ssd, plant_src: plant_fmu.read_bytes(), pd_src: pd_fmu.read_bytes()})
     return out
 
 

@@ -148,6 +148,12 @@ def reproducible_archive(src: Path, dest: Path, md_transform, guid: str | None =
         root.get("guid").encode(), b"") + digest.digest()).digest()[:16])))
     _indent(root)
     entries["modelDescription.xml"] = ET.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
+    write_reproducible_zip(dest, entries)
+
+
+def write_reproducible_zip(dest: Path, entries: dict) -> None:
+    """Write ``entries`` ({name: bytes}) as a zip at ``dest``: sorted names, fixed timestamps
+    and permissions (the same bytes for the same content), written atomically."""
     buf = io.BytesIO()
     with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as z:
         for name in sorted(entries):
@@ -155,6 +161,7 @@ def reproducible_archive(src: Path, dest: Path, md_transform, guid: str | None =
             info.compress_type = zipfile.ZIP_DEFLATED
             info.external_attr = 0o644 << 16
             z.writestr(info, entries[name])
+    dest = Path(dest)
     dest.parent.mkdir(parents=True, exist_ok=True)
     tmp = dest.with_name(dest.name + ".tmp")
     tmp.write_bytes(buf.getvalue())
