@@ -8,27 +8,30 @@ A sweep file (YAML) names a base scenario and the scenario fields to vary::
     vary:
       initial_state.phi:   {linspace: [-3.0, 3.0, 13]}      # grid: start, stop, count
       initial_state.omega: {values: [-20, 0, 20]}           # grid: explicit values
-      plant.m:             {uniform: [0.7, 1.3], relative: true}   # random: factor of the base value
+      plant.params.m:      {uniform: [0.7, 1.3], relative: true}   # random: factor of the base value
+      disturbances[1].value: {normal: [0.1, 0.02]}          # random; also choice: [a, b, ...]
     samples: 50        # random draws (per grid combination), only with random fields
     seed: 1
-    success: {final_abs_x: {max: 0.02}}       # optional: a 'success' column from metrics
+    success: {recovery_time: {max: 7.0}}      # optional: a 'success' column from the metrics
     plot: {...}                               # optional: the study's plot (cosim.sweep_plots)
 
-Field paths are dotted key paths into the scenario mapping (an integer part indexes a
-list). Each path is checked against the scenario schema when the sweep is loaded, by
+Field paths are dotted key paths into the scenario mapping, list items as ``[i]`` (the
+form of the scenario's own error messages). Grids also take ``range: [start, stop, step]``. Each path is checked against the scenario schema when the sweep is loaded, by
 validating the base scenario with a representative value at that path, so a typo is a
 :class:`ScenarioError` naming ``vary.<path>`` and the sweep file.
 
 Points are generated in the parent process, in a fixed order (grid in the order the fields
 are written, then the random draws of ``numpy.random.default_rng(seed)``), so a sweep is
 the same set of points on any number of workers. Each point gets an id (its index) and a
-hash (of the base scenario, the values and the run-function version); the per-point
-records are appended to ``DIR/journal.jsonl`` as they complete (one line each, written
-with a single ``write`` and fsync), so an interrupted sweep resumes by skipping the hashes
+hash (of the base scenario, the values, the record version and the plant FMU's checksum);
+the per-point records are appended to ``DIR/journal.jsonl`` as they complete (one line
+each, one ``write``; see :class:`Journal`), so an interrupted sweep resumes by skipping the hashes
 already in the journal. The table ``DIR/results.csv`` / ``DIR/results.parquet`` (sorted by
 point id, written atomically) has the point id and hash, the varied values, ``status``
 ('ok' or 'failed'), ``error_type``, ``error`` and the metrics of each run; a failed run
 (invalid value, FMU error, divergence) is recorded and the sweep continues.
+``DIR/metadata.json`` (sweep, points done, ok/failed, versions, FMU checksums, wall time)
+says ``complete: false`` while a sweep runs and ``true`` once the table is written.
 """
 
 from __future__ import annotations
@@ -50,7 +53,7 @@ from fmu_plant.core.errors import QuadcosimError, ScenarioError
 #: Bump when the record produced by :func:`run_point` changes meaning (invalidates journals).
 RECORD_VERSION = 1
 
-SWEEP_KEYS = ("name", "description", "base", "set", "vary", "samples", "seed", "success", "metrics", "plot")
+SWEEP_KEYS = ("name", "description", "base", "set", "vary", "samples", "seed", "success", "plot")
 GRID_KINDS = ("values", "linspace", "range")
 RANDOM_KINDS = ("uniform", "normal", "choice")
 FIELD_KEYS = (*GRID_KINDS, *RANDOM_KINDS, "relative")
@@ -101,7 +104,6 @@ class Sweep:
     samples: int = 1
     seed: int | None = None
     success: dict = field(default_factory=dict)  # metric -> {"min": v, "max": v}
-    metrics: dict | None = None
     plot: dict | None = None
     description: str = ""
     source: str | None = None
@@ -451,9 +453,6 @@ def load_sweep(path_or_mapping, base_dir=None) -> Sweep:
             if not _is_number(v):
                 problems.append(f"success.{metric}.{k}: expected a number, got {v!r}")
 
-    metrics = data.get("metrics")
-    if metrics is not None and not isinstance(metrics, Mapping):
-        problems.append(f"metrics: expected a mapping (the scenario's metrics section), got {metrics!r}")
     plot = data.get("plot")
     if plot is not None:
         from cosim import sweep_plots
@@ -468,18 +467,14 @@ def load_sweep(path_or_mapping, base_dir=None) -> Sweep:
                 value = value * f.base_value
             try:
                 trial = set_path(base, f.path, value)
-                if metrics is not None:
-                    trial = set_path(trial, "metrics", metrics)
                 _validate_scenario(trial, scen_dir)
             except ScenarioError as e:
                 problems.extend(f"vary.{_strip_path(p, f.path)}" for p in e.problems)
 
     if problems:
         raise ScenarioError(problems, source=source)
-    if metrics is not None:
-        base = set_path(base, "metrics", dict(metrics))
     return Sweep(name=name, base=base, fields=tuple(fields_), samples=samples, seed=seed,
-                 success={k: dict(v) for k, v in success.items()}, metrics=metrics, plot=plot,
+                 success={k: dict(v) for k, v in success.items()}, plot=plot,
                  description=description, source=source, base_source=base_source)
 
 
@@ -876,7 +871,7 @@ def _run_on_dask(client, run_fn, sweep, todo, fmu_path, base_dir, done):
                             pure=False)
         futures[fut] = p
     try:
-        for fut in as_completed(futures):
+        for fut in as_completed(futures, loop=client.loop):
             p = futures[fut]
             try:
                 rec = fut.result()

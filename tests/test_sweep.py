@@ -89,6 +89,21 @@ def test_two_dask_workers_give_the_table_of_the_points_run_one_by_one(one_by_one
     assert meta["complete"] and meta["points"] == 12 and meta["ok"] == 3 and meta["failed"] == 9
 
 
+def test_scheduler_address_submits_to_an_existing_cluster(one_by_one, small_sweep, tmp_path):
+    import logging
+
+    from distributed import LocalCluster
+
+    serial, _ = one_by_one
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                      silence_logs=logging.ERROR) as cluster:
+        df = run_sweep(small_sweep, tmp_path, scheduler=cluster.scheduler_address, progress=False)
+        # the sweep closed only its own client: the cluster still runs
+        assert len(cluster.scheduler.workers) == 2
+    pd.testing.assert_frame_equal(df, serial, check_exact=True)
+    assert json.loads((tmp_path / METADATA).read_text())["backend"].startswith("tcp://")
+
+
 def test_the_table_holds_the_metrics_of_each_run(one_by_one, small_sweep):
     """A row equals running that scenario directly through the master and the metrics module."""
     from cosim.master import run_scenario
