@@ -89,6 +89,7 @@ def main(argv=None):
     methods = ["loop", "dask1", "dask2"] + (["inproc"] if args.in_process else [])
     wall = dict.fromkeys(methods, 0.0)
     in_worker = {"dask1": 0.0, "dask2": 0.0}
+    cpu_worker = {"dask1": 0.0, "dask2": 0.0}
     with tempfile.TemporaryDirectory(prefix="quadcosim_bench_") as td:
         try:
             for k, chunk in enumerate(chunks):
@@ -109,7 +110,9 @@ def main(argv=None):
                             raise SystemExit(f"{m}: {(df['status'] != 'ok').sum()} failed points")
                     wall[m] += time.perf_counter() - t0
                     if m in in_worker:
-                        in_worker[m] += sum(r["wall_s"] for r in Journal(out / "journal.jsonl").load().values())
+                        recs = Journal(out / "journal.jsonl").load().values()
+                        in_worker[m] += sum(r["wall_s"] for r in recs)
+                        cpu_worker[m] += sum(r["cpu_s"] for r in recs)
         finally:
             for cluster, client, _, _ in clusters.values():
                 client.close()
@@ -137,7 +140,9 @@ def main(argv=None):
     for w in (1, 2):
         m = f"dask{w}"
         print(f"  {w} worker{'s' if w > 1 else ' '}: mean run time inside a worker {1e3 * in_worker[m] / n:6.1f} ms, "
-              f"workers busy {100 * in_worker[m] / (w * wall[m]):5.1f} % of the sweep's wall time")
+              f"(CPU {1e3 * cpu_worker[m] / n:6.1f} ms), workers busy {100 * in_worker[m] / (w * wall[m]):5.1f} % "
+              "of the sweep's wall time")
+    print("  (run wall time well above its CPU time = the worker waited for a core: other load on the machine)")
     print(f"load average after: {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
 
 

@@ -578,7 +578,7 @@ def run_point(base: Mapping, values: Mapping, fmu_path=None, base_dir=None) -> d
     """
     from cosim.master import run_scenario
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     rec = {"status": "ok", "error_type": "", "error": "", "metrics": {}}
     try:
         scenario = _validate_scenario(apply_values(base, values), base_dir)
@@ -590,8 +590,10 @@ def run_point(base: Mapping, values: Mapping, fmu_path=None, base_dir=None) -> d
         rec.update(status="failed", error_type=type(e).__name__, error=str(e))
     except Exception as e:  # an unexpected error of one point must not stop the sweep
         rec.update(status="failed", error_type=type(e).__name__, error=f"{type(e).__name__}: {e}")
+    # journal only (not in the table, which must not depend on the machine): timing and worker
     rec["wall_s"] = time.perf_counter() - t0
-    rec["pid"] = os.getpid()  # journal only (not in the table): which worker process ran it
+    rec["cpu_s"] = time.process_time() - c0
+    rec["pid"] = os.getpid()
     return rec
 
 
