@@ -479,15 +479,6 @@ def load_sweep(path_or_mapping, base_dir=None) -> Sweep:
 
 
 # ------------------------------------------------------------------------- the points
-def _plain(v):
-    """JSON/YAML-friendly Python scalar (numpy scalars -> float/int)."""
-    if hasattr(v, "item") and not isinstance(v, (list, tuple, dict)):
-        v = v.item()
-    if isinstance(v, float) and v.is_integer() and abs(v) < 2**53:
-        return v  # keep floats as floats
-    return v
-
-
 def canonical_json(obj) -> str:
     return json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=True, default=str)
 
@@ -525,7 +516,7 @@ def generate_points(sweep: Sweep, salt: str = "") -> list[Point]:
                 values[f.path] = v
             applied = {}
             for f in sweep.fields:  # file order
-                v = _plain(values[f.path])
+                v = values[f.path]
                 if f.relative and _is_number(v):
                     v = float(v) * f.base_value
                 applied[f.path] = v
@@ -538,7 +529,7 @@ def _flatten_metrics(metrics, prefix="") -> dict:
     out = {}
     if isinstance(metrics, Mapping):
         for k, v in metrics.items():
-            key = f"{prefix}{k}" if not prefix else f"{prefix}.{k}"
+            key = f"{prefix}.{k}" if prefix else str(k)
             out.update(_flatten_metrics(v, key) if isinstance(v, Mapping) else {key: v})
     return out
 

@@ -91,8 +91,9 @@ def test_two_dask_workers_give_the_table_of_the_points_run_one_by_one(one_by_one
 
 def test_scheduler_address_submits_to_an_existing_cluster(one_by_one, small_sweep, tmp_path):
     import logging
+    import sys
 
-    from distributed import LocalCluster
+    from distributed import Client, LocalCluster
 
     serial, _ = one_by_one
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
@@ -100,6 +101,19 @@ def test_scheduler_address_submits_to_an_existing_cluster(one_by_one, small_swee
         df = run_sweep(small_sweep, tmp_path, scheduler=cluster.scheduler_address, progress=False)
         # the sweep closed only its own client: the cluster still runs
         assert len(cluster.scheduler.workers) == 2
+
+        def fmu_dirs():
+            """pythonfmu adds its extraction folder to sys.path at every instantiation."""
+            import sys
+
+            return [p for p in sys.path if p.endswith("resources") and "quadcosim_fmu_" in p]
+
+        inherited = set(sys.path)  # spawned workers start with this process's sys.path
+        with Client(cluster.scheduler_address) as client:
+            per_worker = {w: [p for p in dirs if p not in inherited] for w, dirs in client.run(fmu_dirs).items()}
+        # 6 points ran the FMU (3 ok, 3 diverged): each worker instantiated it at most once
+        assert all(len(d) <= 1 for d in per_worker.values()), per_worker
+        assert sum(len(d) for d in per_worker.values()) >= 1
     pd.testing.assert_frame_equal(df, serial, check_exact=True)
     assert json.loads((tmp_path / METADATA).read_text())["backend"].startswith("tcp://")
 
