@@ -61,6 +61,15 @@ STEP_SCENARIOS = {
 STEP_DURATION = 8.0
 
 
+def _shown(path) -> str:
+    """A path relative to the working directory when it lies below it (portable records)."""
+    p = Path(path).resolve()
+    try:
+        return str(p.relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(p)
+
+
 def controller_config(kind: str, policy: Path, cfg: EnvConfig) -> dict:
     """Scenario ``controller`` mapping of one compared controller."""
     if kind == "ppo":
@@ -312,8 +321,8 @@ def evaluate(policy, episodes=100, seed=12345, out_dir=None, fmu_path=None, plot
 
         fmu_path = plant_fmu_path("python")
     report = {
-        "policy": str(policy), "policy_sha256": sha256(policy),
-        "fmu": str(fmu_path), "fmu_sha256": fmu_sha256(Path(fmu_path)),
+        "policy": _shown(policy), "policy_sha256": sha256(policy),
+        "fmu": _shown(fmu_path), "fmu_sha256": fmu_sha256(Path(fmu_path)),
         "episodes": episodes, "seed": seed,
         "criterion": {"success_radius_m": cfg.success_radius, "success_tilt_rad": cfg.success_tilt,
                       "success_time_s": cfg.success_time, "episode_time_s": cfg.episode_time,
