@@ -9,9 +9,6 @@ from pathlib import Path
 def _sweep(args) -> int:
     from .sweep import RESULTS_CSV, RESULTS_PARQUET, load_sweep, run_sweep
 
-    if args.workers is not None and args.scheduler:
-        print("quadcosim sweep: error: give --workers or --scheduler, not both", file=sys.stderr)
-        return 2
     if args.workers is not None and args.workers < 0:
         print(f"quadcosim sweep: error: --workers: must be >= 0, got {args.workers}", file=sys.stderr)
         return 2
@@ -49,9 +46,10 @@ def register(sub):
                        description="Run every point of a sweep file on an embedded Dask LocalCluster "
                                    "(or an existing scheduler); resumable; writes results.csv/.parquet.")
     p.add_argument("sweep", help="sweep YAML file (e.g. scenarios/sweeps/region_of_attraction.yaml)")
-    p.add_argument("--workers", type=int, default=None,
-                   help="local worker processes (default: this machine's cores; 0: no Dask, in this process)")
-    p.add_argument("--scheduler", help="address of an existing Dask scheduler (e.g. tcp://host:8786)")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, default=None,
+                       help="local worker processes (default: this machine's cores; 0: no Dask, in this process)")
+    where.add_argument("--scheduler", help="address of an existing Dask scheduler (e.g. tcp://host:8786)")
     p.add_argument("--out", help="output folder (default results/studies/<sweep name>)")
     p.add_argument("--retry-failed", action="store_true", help="run the failed points of a previous run again")
     p.add_argument("--check", action="store_true", help="only validate the sweep file")

@@ -68,6 +68,10 @@ RESULTS_PARQUET = "results.parquet"
 METADATA = "metadata.json"
 
 
+class SweepError(QuadcosimError, RuntimeError):
+    """The sweep could not run (e.g. the Dask scheduler is unreachable)."""
+
+
 # --------------------------------------------------------------------------- the spec
 @dataclass(frozen=True)
 class Field:
@@ -743,12 +747,15 @@ def read_table(out_dir):
 class _Executor:
     """A Dask client on an embedded LocalCluster (processes, 1 thread each) or a scheduler."""
 
-    def __init__(self, workers=None, scheduler=None):
+    def __init__(self, workers=None, scheduler=None, connect_timeout=10):
         from distributed import Client
 
         self.cluster = None
         if scheduler:
-            self.client = Client(scheduler)
+            try:
+                self.client = Client(scheduler, timeout=connect_timeout)
+            except (OSError, TimeoutError, ValueError) as e:
+                raise SweepError(f"--scheduler: cannot connect to {scheduler!r}: {e}") from None
         else:
             import logging
 
