@@ -230,9 +230,9 @@ def test_random_samples_are_reproducible_and_relative(tmp_path):
     assert [p.values for p in other] != [p.values for p in a]
 
 
-def _roa_subset(tmp_path, phis, omegas):
-    """The built-in region-of-attraction study, restricted to a few points."""
-    spec = yaml.safe_load((SWEEPS / "region_of_attraction.yaml").read_text())
+def _roa_subset(tmp_path, phis, omegas, study="region_of_attraction"):
+    """A built-in region-of-attraction study, restricted to a few points."""
+    spec = yaml.safe_load((SWEEPS / f"{study}.yaml").read_text())
     spec["base"] = str((SWEEPS / spec["base"]).resolve())
     spec["vary"] = {"initial_state.phi": {"values": phis}, "initial_state.omega": {"values": omegas}}
     return load_sweep(spec)
@@ -256,6 +256,17 @@ def test_region_of_attraction_classifies_known_cases(tmp_path):
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["recovered"] == 2 and summary["not_recovered"] == 2
     assert (tmp_path / "region_of_attraction.png").stat().st_size > 5000
+
+
+def test_region_of_attraction_with_motor_limits_shows_divergence(tmp_path):
+    sweep = _roa_subset(tmp_path, [1.0, 3.0], [0.0], study="region_of_attraction_motor_limits")
+    df = run_sweep(sweep, tmp_path, workers=0, progress=False).set_index("initial_state.phi")
+    assert (df["status"] == "ok").all()
+    assert df.loc[1.0, "success"] and abs(df.loc[1.0, "final_state.y"]) < 0.02
+    # 3 rad with F1, F2 <= 1.8 N: the saturated moment cannot right the vehicle; it tumbles and falls
+    fell = df.loc[3.0]
+    assert not fell["success"] and math.isnan(fell["recovery_time"])
+    assert fell["final_state.y"] < -100.0 and abs(fell["final_state.phi"]) > 10.0
 
 
 def test_cli_sweep_runs_a_builtin_study_file(tmp_path, capsys):
