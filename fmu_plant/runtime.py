@@ -13,14 +13,31 @@ enter/exitInitializationMode -> doStep... -> terminate -> freeInstance, with ``c
 
 from __future__ import annotations
 
+import atexit
 import ctypes
 import shutil
+import sys
 import tempfile
+import weakref
 from pathlib import Path
 
 from .core.errors import SimulationError
 
 STATUS = ["OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING"]
+
+#: Instances not closed yet. They are freed by an atexit hook, while the interpreter is
+#: still whole: freeing a pythonfmu instance from a finaliser during interpreter shutdown
+#: re-enters a half-torn-down Python from C and can abort the process.
+_LIVE: weakref.WeakSet = weakref.WeakSet()
+
+
+@atexit.register
+def _close_live_instances():
+    for inst in list(_LIVE):
+        try:
+            inst.close()
+        except Exception:
+            pass
 
 
 class FMUInstance:
@@ -75,6 +92,7 @@ class FMUInstance:
                                modelIdentifier=self.md.coSimulation.modelIdentifier,
                                instanceName=instance_name)
         self._instantiated = False
+        _LIVE.add(self)
         self.time = float(start_time)
         self._t0 = float(start_time)
         try:
@@ -246,6 +264,8 @@ class FMUInstance:
         self.close()
 
     def __del__(self):
+        if sys.is_finalizing():  # too late to call into the FMU safely: the OS reclaims it
+            return
         try:
             self.close()
         except Exception:
