@@ -113,22 +113,33 @@ def test_fmu_and_direct_plant_give_the_same_episode(plant_fmu):
 
 
 def test_thousands_of_resets_do_not_grow_memory(env):
+    """5000 resets after a warm-up: no growth beyond noise (a leaked FMU state copy per reset,
+    ~1 kB, would add > 5 MB; a re-instantiation per reset would add sys.path entries)."""
     psutil = pytest.importorskip("psutil")
-    proc = psutil.Process()
-    for i in range(300):  # warm up allocator pools
-        env.reset(seed=i)
-        env.reset(seed=i, options={"restore": True})
+    import gc
     import sys
 
+    proc = psutil.Process()
+
+    def resets(n):
+        for i in range(n):
+            env.reset(seed=i)                         # fmi2Reset + initialisation with new start values
+            env.step(np.zeros(2))
+            env.reset(seed=i, options={"restore": True})  # fmi2SetFMUstate of the saved state
+            env.step(np.zeros(2))
+
+    # warm-up: the first fmi2Reset calls grow the heap once (~1.5-2 MB), then it is flat. pythonfmu's
+    # reset leaves cyclic garbage (the old slave object) that the cyclic GC frees on its own
+    # schedule, so collect before both readings: what remains is memory still referenced.
+    resets(2500)
+    gc.collect()
     rss0 = proc.memory_info().rss
-    n_path = len(sys.path)  # each pythonfmu instantiation would add an entry: resets must not
-    for i in range(2500):
-        env.reset(seed=i)                         # fmi2Reset + initialisation with new start values
-        env.step(np.zeros(2))
-        env.reset(seed=i, options={"restore": True})  # fmi2SetFMUstate of the saved state
+    n_path = len(sys.path)
+    resets(2500)
+    gc.collect()
     growth = proc.memory_info().rss - rss0
     assert len(sys.path) == n_path
-    assert growth < 2_000_000, f"RSS grew by {growth / 1e6:.2f} MB over 5000 resets"
+    assert growth < 1_000_000, f"RSS grew by {growth / 1e6:.2f} MB over 5000 resets"
 
 
 def test_action_mapping_hover_and_limits():
