@@ -1,10 +1,44 @@
 #!/usr/bin/env bash
-# The main job: build the FMU(s), run the paper's scenarios and regenerate results/.
+# The main job: build the FMUs, run the paper's scenarios and regenerate results/.
+#   results/paper/    every paper scenario (per-run folders are git-ignored; summary.md is committed)
+#   results/report/   REPORT.md + every figure and table of the paper (quadcosim report)
+#   results/ppo/      evaluation of the committed PPO policy through the co-simulation master, beside PD
+#   results/studies/  Dask sweeps (region of attraction, gain tuning, robustness) and a flight animation
+#   build/crosscheck/  FMI Cross-Check artefacts of the plant FMU (not committed: they hold the FMU itself)
+# Retraining the policy is not part of the main job (about 25 minutes): see results/ppo/README.md.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/bootstrap.sh
 # shellcheck disable=SC1091
 . .venv/bin/activate
 export MPLBACKEND=Agg PYTHONHASHSEED=0 OMP_NUM_THREADS=1
+step() { printf '\n== %s\n' "$*"; }
+
+step "build the FMUs"
 quadcosim build-fmu --out build/PlanarQuadrotor.fmu
-quadcosim paper --out results/paper          # every paper scenario: results/paper/<name>/, summary.md
+quadcosim build-fmu --native --out build/PlanarQuadrotorNative.fmu
+
+step "the paper's scenarios"
+quadcosim paper --out results/paper
+
+step "the paper regenerated (REPORT.md)"
+quadcosim report --out results/report
+
+step "the committed PPO policy against PD"
+quadcosim evaluate --policy results/ppo/policy.zip --episodes 100 --seed 12345 --out results/ppo
+
+step "studies on Dask"
+for s in region_of_attraction region_of_attraction_motor_limits gain_tuning robustness; do
+    quadcosim sweep "scenarios/sweeps/$s.yaml" --workers 2 --out "results/studies/$s"
+done
+tmp="$(mktemp -d)"
+trap 'rm -rf "$tmp"' EXIT
+quadcosim run scenarios/paper/step_xy.yaml --out "$tmp/step_xy"
+quadcosim run scenarios/thrust_limited_step.yaml --out "$tmp/limited"
+quadcosim animate "$tmp/step_xy" --overlay "$tmp/limited" --label "PD, no limits" --label "PD, F1, F2 <= 1.2 N" \
+    --out results/studies/flight_step_xy.gif --fps 10 --duration 5 --size 320
+
+step "FMI Cross-Check artefacts"
+quadcosim export-crosscheck --out build/crosscheck
+
+step "done: results/ regenerated"
