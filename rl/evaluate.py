@@ -260,13 +260,22 @@ def plot_comparison(results: dict, metrics: dict, out_dir: Path) -> list[str]:
     files = []
     for name, per in results.items():
         fig, axes = plt.subplots(2, 2, figsize=(9, 6), sharex=True)
+        sane = {"x": 5.0, "y": 5.0, "phi": math.pi, "u1": 20.0}  # beyond: the run diverged
         for kind in CONTROLLERS:
             r = per[kind]
+            diverged = any(np.max(np.abs(r[sig])) > lim for sig, lim in sane.items())
+            label = LABELS[kind] + (" (diverges, off scale)" if diverged else "")
             for ax, sig in zip(axes.flat, ("x", "y", "phi", "u1")):
-                ax.plot(r.time, r[sig], color=colors[kind], lw=1.2, label=LABELS[kind])
+                ax.plot(r.time, r[sig], color=colors[kind], lw=1.2, label=label)
         ref = per["ppo"]
         for ax, sig in zip(axes.flat[:2], ("x", "y")):
             ax.plot(ref.time, ref[f"{sig}_des"], "k--", lw=0.8, label="setpoint")
+        for ax, sig in zip(axes.flat, ("x", "y", "phi", "u1")):
+            kept = [per[k][sig] for k in CONTROLLERS if np.max(np.abs(per[k][sig])) <= sane[sig]]
+            if kept:
+                lo, hi = min(float(np.min(v)) for v in kept), max(float(np.max(v)) for v in kept)
+                pad = 0.05 * (hi - lo or 1.0)
+                ax.set_ylim(lo - pad, hi + pad)
         for ax, (sig, unit) in zip(axes.flat, (("x", "m"), ("y", "m"), ("phi", "rad"), ("u1", "N"))):
             ax.set_ylabel(f"{sig} ({unit})")
             ax.grid(alpha=0.3)
