@@ -7,7 +7,7 @@ import shlex
 import sys
 
 
-def _json_or_file(text):
+def _json_or_file(text, option="--env"):
     from pathlib import Path
 
     from .config import EnvConfigError
@@ -19,9 +19,9 @@ def _json_or_file(text):
     try:
         value = json.loads(raw)
     except json.JSONDecodeError as e:
-        raise EnvConfigError(f"--env: expected a JSON object or a JSON file, got {text!r}: {e}") from None
+        raise EnvConfigError(f"{option}: expected a JSON object or a JSON file, got {text!r}: {e}") from None
     if not isinstance(value, dict):
-        raise EnvConfigError(f"--env: expected a JSON object, got {value!r}")
+        raise EnvConfigError(f"{option}: expected a JSON object, got {value!r}")
     return value
 
 
@@ -57,6 +57,8 @@ def register(sub):
     e.add_argument("--out", default=None, help="output folder (default: the policy's folder)")
     e.add_argument("--fmu", default=None, help="plant FMU (default: build/PlanarQuadrotor.fmu)")
     e.add_argument("--no-plots", action="store_true")
+    e.add_argument("--episode-env", default="", help="draw the random episodes with these EnvConfig changes "
+                                                     "(JSON), e.g. '{\"mass_range\": 0.15, \"wind_max\": 0.2}'")
     e.set_defaults(func=cmd_evaluate)
 
 
@@ -79,6 +81,7 @@ def cmd_evaluate(args):
     from .evaluate import evaluate
 
     report = evaluate(args.policy, episodes=args.episodes, seed=args.seed, out_dir=args.out,
-                      fmu_path=args.fmu, plots=not args.no_plots)
+                      fmu_path=args.fmu, plots=not args.no_plots,
+                      episode_env=_json_or_file(args.episode_env, "--episode-env"))
     print(report["summary_text"])
     return 0

@@ -131,10 +131,15 @@ def _run(sc, fmu_path):
         return e.result
 
 
+#: EnvConfig fields that ``episode_env`` may change: how episodes are drawn, not what the policy sees
+EPISODE_FIELDS = ("mass_range", "inertia_range", "wind_max", "torque_dist_max", "start_box", "goal_box",
+                  "rest_start_prob", "v0_max", "phi0_max", "omega0_max")
+
+
 def random_goal_evaluation(policy: Path, cfg: EnvConfig, episodes: int, seed: int, fmu_path=None,
-                           controllers=CONTROLLERS) -> dict:
+                           controllers=CONTROLLERS, draw_cfg: EnvConfig | None = None) -> dict:
     rng = np.random.default_rng(seed)
-    draws = [draw_episode(rng, cfg) for _ in range(episodes)]
+    draws = [draw_episode(rng, draw_cfg or cfg) for _ in range(episodes)]
     out = {}
     for kind in controllers:
         ctrl = controller_config(kind, policy, cfg)
@@ -316,13 +321,23 @@ def summary_text(report: dict) -> str:
 
 
 def evaluate(policy, episodes=100, seed=12345, out_dir=None, fmu_path=None, plots=True, comparisons=True,
-             controllers=CONTROLLERS) -> dict:
-    """Run the evaluation; write ``evaluation.json`` (and plots) to ``out_dir``; return the report."""
+             controllers=CONTROLLERS, episode_env=None) -> dict:
+    """Run the evaluation; write ``evaluation.json`` (and plots) to ``out_dir``; return the report.
+
+    ``episode_env`` changes how the random episodes are drawn (:data:`EPISODE_FIELDS`, e.g.
+    ``{"mass_range": 0.15, "wind_max": 0.2}`` for a robustness test); the policy's own
+    observation and action settings are never changed.
+    """
     policy = Path(policy).resolve()
     if not isinstance(episodes, int) or episodes < 1:
         raise QuadcosimError(f"--episodes: must be an integer >= 1, got {episodes!r}")
     meta = load_policy_config(policy)
     cfg = EnvConfig.from_mapping(meta["env"])
+    episode_env = dict(episode_env or {})
+    bad = sorted(set(episode_env) - set(EPISODE_FIELDS))
+    if bad:
+        raise QuadcosimError(f"--episode-env: only {', '.join(EPISODE_FIELDS)} may change, got {', '.join(bad)}")
+    draw_cfg = EnvConfig.from_mapping({**cfg.as_dict(), **episode_env})
     out = Path(out_dir) if out_dir is not None else policy.parent
     out.mkdir(parents=True, exist_ok=True)
     if fmu_path is None:
@@ -342,7 +357,8 @@ def evaluate(policy, episodes=100, seed=12345, out_dir=None, fmu_path=None, plot
         "versions": package_versions(),
         "training": {k: meta.get(k) for k in ("command", "seed", "train", "result")},
     }
-    rg = random_goal_evaluation(policy, cfg, episodes, seed, fmu_path, controllers)
+    report["episode_env"] = {k: getattr(draw_cfg, k) for k in EPISODE_FIELDS}
+    rg = random_goal_evaluation(policy, cfg, episodes, seed, fmu_path, controllers, draw_cfg)
     report["random_goal"] = rg
     report["success_rate"] = rg["ppo"]["success_rate"] if "ppo" in rg else None
     report["success_rate_2cm"] = rg["ppo"]["success_rate_2cm"] if "ppo" in rg else None
