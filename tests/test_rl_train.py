@@ -177,3 +177,19 @@ def test_training_is_reproducible_with_the_same_seed(plant_fmu, tmp_path, smoke_
     train(cfg8, tmp_path / "other", fmu_path=plant_fmu, progress_bar=False, command="other seed")
     c = PPO.load(str(tmp_path / "other" / "final_model.zip"), device="cpu").policy.state_dict()
     assert any(not torch.equal(a[k], c[k]) for k in a)
+
+
+@needs_committed
+def test_episode_env_changes_only_how_episodes_are_drawn(plant_fmu, tmp_path):
+    from fmu_plant.core.errors import QuadcosimError
+    from rl.evaluate import evaluate
+
+    rep = evaluate(COMMITTED, episodes=2, seed=1, out_dir=tmp_path, fmu_path=plant_fmu, comparisons=False,
+                   controllers=("ppo",), episode_env={"mass_range": 0.15, "wind_max": 0.2})
+    per = rep["random_goal"]["ppo"]["per_episode"]
+    assert all(p["mass"] != 0.18 and any(p["disturbance"]) for p in per)
+    assert rep["episode_env"]["mass_range"] == 0.15
+    assert json.loads((tmp_path / "evaluation.json").read_text())["episodes"] == 2
+    with pytest.raises(QuadcosimError, match="obs_error_clip"):
+        evaluate(COMMITTED, episodes=1, out_dir=tmp_path, fmu_path=plant_fmu, comparisons=False,
+                 episode_env={"obs_error_clip": 3.0})
