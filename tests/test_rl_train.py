@@ -121,7 +121,13 @@ def test_policy_block_errors_name_the_problem(tmp_path):
 
 
 # ------------------------------------------------------- the committed policy
-needs_committed = pytest.mark.skipif(not COMMITTED.exists(), reason="no committed policy")
+def test_policy_is_committed():
+    """results/ppo/policy.zip is part of the project (issue 5); its absence is a failure, not a skip."""
+    assert COMMITTED.exists(), f"{COMMITTED} is missing"
+    assert (COMMITTED.parent / "config.json").exists() and (COMMITTED.parent / "evaluation.json").exists()
+
+
+needs_committed = pytest.mark.skipif(not COMMITTED.exists(), reason="no committed policy (test_policy_is_committed fails)")
 
 
 @needs_committed
