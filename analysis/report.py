@@ -32,6 +32,7 @@ from cosim.scenario import load_scenario, read_yaml
 from cosim.sweep import apply_values
 from fmu_plant.core.errors import SimulationError
 from fmu_plant.core.params import PAPER_VALUES, PlantParams
+from fmu_plant.dynamics import STATE_NAMES, dynamics
 
 from .closed_loop import SPEC_MAX_OVERSHOOT, SPEC_MIN_WN, analyse_closed_loop, closed_loop
 from .compare import amplitude_error, crossing_time, linear_response, pi_crossing_time, tf_response
@@ -332,9 +333,12 @@ def section_linear_failure(ctx: ReportContext, model_state):
     axes[0].set_xlabel("time (s)")
     axes[0].set_ylabel("phi (rad)")
     axes[0].legend(fontsize="small")
-    ax_true = -p.g * np.sin(np.asarray(r["phi"]))
+    # xdd from the one dynamics function on the recorded states and inputs, and from the linear model
+    states = np.column_stack([np.asarray(r[n], float) for n in STATE_NAMES])
+    ax_true = np.array([dynamics(tk, s, (a, b), p)[3] for tk, s, a, b in zip(t, states, ins["u1"], ins["u2"])])
+    ax_lin = model_state.A[model_state.states.index("vx")] @ (states - model_state.x0).T
     axes[1].plot(t, ax_true, lw=2, label="-g sin(phi) (FMU)")
-    axes[1].plot(t, -p.g * np.asarray(r["phi"]), "--", label="-g phi (linear)")
+    axes[1].plot(t, ax_lin, "--", label="-g phi (linear)")
     axes[1].set_ylim(-3 * p.g, 3 * p.g)
     axes[1].set_xlabel("time (s)")
     axes[1].set_ylabel("xdd at u1 = m g (m/s^2)")

@@ -7,6 +7,19 @@ import math
 from .base import Block
 
 
+def inputs_to_thrusts(u1, u2, L):
+    """Motor thrusts (F1, F2) = (u1/2 + u2/L, u1/2 - u2/L), the inverse of :func:`thrusts_to_inputs`
+    (works on floats and numpy arrays)."""
+    half = 0.5 * u1
+    d = u2 / L
+    return half + d, half - d
+
+
+def thrusts_to_inputs(f1, f2, L):
+    """(u1, u2) = (F1 + F2, (L/2)(F1 - F2))."""
+    return f1 + f2, 0.5 * L * (f1 - f2)
+
+
 class MotorLimits(Block):
     """Map commanded (u1, u2) to motor thrusts, clip them to [f_min, f_max], map back.
 
@@ -40,10 +53,8 @@ class MotorLimits(Block):
         self.sample_period = sample_period
 
     def step(self, t, u):
-        u1, u2 = u
-        half = 0.5 * u1
-        d = u2 / self.L
+        f1, f2 = inputs_to_thrusts(u[0], u[1], self.L)
         lo, hi = self.f_min, self.f_max
-        f1 = min(max(half + d, lo), hi)
-        f2 = min(max(half - d, lo), hi)
-        return (f1 + f2, 0.5 * self.L * (f1 - f2), f1, f2)
+        f1 = min(max(f1, lo), hi)
+        f2 = min(max(f2, lo), hi)
+        return (*thrusts_to_inputs(f1, f2, self.L), f1, f2)

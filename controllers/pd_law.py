@@ -32,6 +32,11 @@ X_LOOP_SIGNS = ("corrected", "printed")
 #: The paper's gains (ERRATA item 4): thrust (1), x -> tilt (2), attitude (3).
 PAPER_GAINS = {"kp1": 7.0, "kd1": 1.42, "kp2": 2.5, "kd2": 0.56, "kp3": 0.04, "kd3": 0.008}
 
+#: Defaults of the law's model constants and sample period. m and g are the plant's paper
+#: values (fmu_plant.core.params.PAPER_VALUES, which this dependency-free module cannot
+#: import inside the controller FMU; tests/test_controllers.py checks that they agree).
+MODEL_DEFAULTS = {"m": 0.18, "g": 9.8, "sample_period": 1e-3}
+
 
 class PDLawError(ValueError):
     """An invalid setting of the PD law (the message names the setting and the value)."""
@@ -62,9 +67,10 @@ class PDLaw:
         x_loop_sign: "corrected" (default, stable) or "printed" (the paper's Eq. 17)
     """
 
-    def __init__(self, kp1=7.0, kd1=1.42, kp2=2.5, kd2=0.56, kp3=0.04, kd3=0.008,
-                 m=0.18, g=9.8, sample_period=1e-3, phidot_des="finite_difference",
-                 x_loop_sign="corrected"):
+    def __init__(self, kp1=PAPER_GAINS["kp1"], kd1=PAPER_GAINS["kd1"], kp2=PAPER_GAINS["kp2"],
+                 kd2=PAPER_GAINS["kd2"], kp3=PAPER_GAINS["kp3"], kd3=PAPER_GAINS["kd3"],
+                 m=MODEL_DEFAULTS["m"], g=MODEL_DEFAULTS["g"], sample_period=MODEL_DEFAULTS["sample_period"],
+                 phidot_des="finite_difference", x_loop_sign="corrected"):
         self.kp1 = _finite("kp1", kp1)
         self.kd1 = _finite("kd1", kd1)
         self.kp2 = _finite("kp2", kp2)
@@ -104,11 +110,11 @@ class PDLaw:
     def __call__(self, x_des, y_des, x, y, phi, vx, vy, omega, ax=None):
         """One sample of the law; returns (u1, u2). Updates the derivative memory."""
         u1 = self.m * self.g + self.kp1 * (y_des - y) - self.kd1 * vy
-        phi_des = self._s * (self.kd2 * vx - self.kp2 * (x_des - x))
+        phi_des = self.phi_des(x_des, x, vx)
         if self._analytic:
             if ax is None:
                 ax = -u1 * math.sin(phi) / self.m
-            phidot_des = self._s * (self.kp2 * vx + self.kd2 * ax)
+            phidot_des = self.phidot_des_analytic(vx, ax)
         else:
             phidot_des = (phi_des - self.prev_phi_des) / self.sample_period
         self.prev_phi_des = phi_des

@@ -46,7 +46,7 @@ class Flight:
     x_des: np.ndarray | None
     y_des: np.ndarray | None
     span: float
-    weight: float = 0.18 * 9.8  # m g of the plant: the thrust drawn one span long per rotor x 2
+    weight: float  # m g of the plant: the thrust drawn one span long per rotor x 2
 
     def at(self, t: float):
         """(state (x, y, phi), (F1, F2), goal or None) interpolated at time ``t``."""
@@ -81,7 +81,7 @@ def _column(result, name):
 
 def flight_from_result(result, label=None, span=None) -> Flight:
     """A :class:`Flight` from a :class:`cosim.result.Result` (F1, F2 from u1, u2 when absent)."""
-    from controllers.actuator import MotorLimits
+    from controllers.actuator import inputs_to_thrusts
 
     meta = dict(getattr(result, "metadata", {}) or {})
     time = np.asarray(result.time, dtype=float)
@@ -100,10 +100,8 @@ def flight_from_result(result, label=None, span=None) -> Flight:
         u1, u2 = _column(result, "u1"), _column(result, "u2")
         if u1 is None or u2 is None:
             F1 = F2 = np.zeros_like(time)
-        else:  # the actuator's mapping (F1, F2 from u1 = F1 + F2, u2 = L/2 (F1 - F2)), unclipped above
-            mixer = MotorLimits(L=span, f_max=1e12)
-            f = np.array([mixer.step(0.0, (a, b))[2:] for a, b in zip(u1, u2)]).reshape(-1, 2)
-            F1, F2 = f[:, 0], f[:, 1]
+        else:  # the actuator's mapping, rotors cannot push down
+            F1, F2 = (np.maximum(f, 0.0) for f in inputs_to_thrusts(np.asarray(u1, float), np.asarray(u2, float), span))
     label = label or str(meta.get("scenario_name") or meta.get("name") or "flight")
     return Flight(label=label, time=time, x=cols["x"], y=cols["y"], phi=cols["phi"], F1=F1, F2=F2,
                   x_des=_column(result, "x_des"), y_des=_column(result, "y_des"), span=float(span),

@@ -8,10 +8,11 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 
 from fmu_plant.core.errors import QuadcosimError
 from fmu_plant.core.params import PlantParams
+from fmu_plant.core.params import dataclass_from_mapping as _from_mapping
 
 
 class EnvConfigError(QuadcosimError, ValueError):
@@ -30,13 +31,7 @@ def _non_negative(name, v):
 
 def dataclass_from_mapping(cls, mapping, what="setting"):
     """``cls(**mapping)`` for a frozen settings dataclass; unknown keys are EnvConfigError."""
-    if isinstance(mapping, cls):
-        return mapping
-    mapping = dict(mapping or {})
-    unknown = sorted(set(mapping) - {f.name for f in fields(cls)})
-    if unknown:
-        raise EnvConfigError(f"unknown {what}(s): {', '.join(unknown)}")
-    return cls(**mapping)
+    return _from_mapping(cls, mapping, EnvConfigError, what)
 
 
 @dataclass(frozen=True)

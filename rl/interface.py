@@ -16,6 +16,8 @@ import math
 
 import numpy as np
 
+from controllers.actuator import thrusts_to_inputs as thrusts_to_inputs  # re-exported for rl users
+
 from .config import EnvConfig
 
 #: names of the observation entries, in order
@@ -33,11 +35,6 @@ def action_to_thrusts(action, motor_max: float) -> tuple[float, float]:
     a1 = min(1.0, max(-1.0, float(action[0])))
     a2 = min(1.0, max(-1.0, float(action[1])))
     return 0.5 * motor_max * (a1 + 1.0), 0.5 * motor_max * (a2 + 1.0)
-
-
-def thrusts_to_inputs(f1: float, f2: float, span: float) -> tuple[float, float]:
-    """(u1, u2) = (F1 + F2, (L/2)(F1 - F2))."""
-    return f1 + f2, 0.5 * span * (f1 - f2)
 
 
 class Observer:

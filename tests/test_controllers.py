@@ -29,6 +29,13 @@ def test_pd_law_is_stdlib_only_with_relative_imports():
             assert node.level > 0, node.module
 
 
+def test_law_model_defaults_are_the_plants_paper_values():
+    from controllers.pd_law import MODEL_DEFAULTS
+    from fmu_plant.core.params import PAPER_VALUES
+
+    assert (MODEL_DEFAULTS["m"], MODEL_DEFAULTS["g"]) == (PAPER_VALUES["m"], PAPER_VALUES["g"])
+
+
 def test_hover_gives_hover_thrust_and_no_moment():
     law = PDLaw(m=M, g=G)
     assert law(0.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0) == pytest.approx((M * G, 0.0), abs=1e-15)

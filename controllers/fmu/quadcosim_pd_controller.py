@@ -27,7 +27,14 @@ from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Re
 from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
 from quadcosim_pdcore.pd import FIRST_SAMPLE_MODES, PD_INPUTS, CascadedPD
-from quadcosim_pdcore.pd_law import PAPER_GAINS, PHIDOT_DES_MODES, X_LOOP_SIGNS, PDLaw, PDLawError
+from quadcosim_pdcore.pd_law import (
+    MODEL_DEFAULTS,
+    PAPER_GAINS,
+    PHIDOT_DES_MODES,
+    X_LOOP_SIGNS,
+    PDLaw,
+    PDLawError,
+)
 from quadcosim_pdcore.slave_support import GuardedSlave
 
 GAIN_DESCRIPTIONS = {
@@ -48,7 +55,6 @@ INPUT_DESCRIPTIONS = {
     "vy": "Measured vertical velocity",
     "omega": "Measured angular rate",
 }
-LAW_DEFAULTS = {"m": 0.18, "g": 9.8, "sample_period": 1e-3}
 #: relative tolerance on sample instants (floating-point time)
 TIME_TOL = 1e-9
 
@@ -68,7 +74,7 @@ class PDController(GuardedSlave, Fmi2Slave):
         super().__init__(**kwargs)
         for name, value in PAPER_GAINS.items():
             setattr(self, name, value)
-        for name, value in LAW_DEFAULTS.items():
+        for name, value in MODEL_DEFAULTS.items():
             setattr(self, name, value)
         self.phidot_des = PHIDOT_DES_MODES[0]
         self.x_loop_sign = X_LOOP_SIGNS[0]
@@ -149,7 +155,7 @@ class PDController(GuardedSlave, Fmi2Slave):
         self._t0 = float(start_time or 0.0)
 
     def _make_block(self):
-        law = PDLaw(**{n: getattr(self, n) for n in (*PAPER_GAINS, *LAW_DEFAULTS)},
+        law = PDLaw(**{n: getattr(self, n) for n in (*PAPER_GAINS, *MODEL_DEFAULTS)},
                     phidot_des=self.phidot_des, x_loop_sign=self.x_loop_sign)
         block = CascadedPD(law, name=self.instance_name, first_sample=self.first_sample)
         block.reset(self._t0)

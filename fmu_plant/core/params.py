@@ -19,6 +19,17 @@ DESCRIPTIONS = {
 }
 
 
+def dataclass_from_mapping(cls, mapping, error=PlantParameterError, what="plant parameter"):
+    """``cls(**mapping)`` for a frozen dataclass; unknown keys raise ``error`` naming them."""
+    if isinstance(mapping, cls):
+        return mapping
+    mapping = dict(mapping or {})
+    unknown = sorted(set(mapping) - {f.name for f in fields(cls)})
+    if unknown:
+        raise error(f"unknown {what}(s): {', '.join(unknown)}")
+    return cls(**mapping)
+
+
 def check_value(name, value):
     """Validate one parameter value; return it as float or raise PlantParameterError."""
     try:
@@ -64,13 +75,7 @@ class PlantParams:
     @classmethod
     def from_mapping(cls, mapping):
         """Build from a mapping (e.g. python-control's ``params`` dict); unknown keys are errors."""
-        if isinstance(mapping, cls):
-            return mapping
-        mapping = dict(mapping or {})
-        unknown = sorted(set(mapping) - {f.name for f in fields(cls)})
-        if unknown:
-            raise PlantParameterError(f"unknown plant parameter(s): {', '.join(unknown)}")
-        return cls(**mapping)
+        return dataclass_from_mapping(cls, mapping)
 
     def as_tuple(self):
         """(m, g, L, J), the order the generated functions take."""
