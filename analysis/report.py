@@ -25,11 +25,11 @@ from pathlib import Path
 import numpy as np
 
 from controllers.pd_law import PAPER_GAINS, PDLaw
+from cosim.keypath import apply_values
 from cosim.master import run_scenario
 from cosim.metrics import compute_metrics
 from cosim.result import atomic_write, atomic_write_text, package_versions
 from cosim.scenario import load_scenario, read_yaml
-from cosim.sweep import apply_values
 from fmu_plant.core.errors import SimulationError
 from fmu_plant.core.params import PAPER_VALUES, PlantParams
 from fmu_plant.dynamics import STATE_NAMES, dynamics

@@ -343,16 +343,14 @@ class Scenario(_Model):
         return self.model_dump(mode="json", exclude_unset=True)
 
     def with_changes(self, changes: Mapping[str, Any]) -> Scenario:
-        """A new validated scenario with dotted-key changes, e.g. ``{"controller.gains.kp_x": 3.0}``."""
-        data = self.to_dict()
-        for dotted, value in changes.items():
-            node = data
-            parts = dotted.split(".")
-            for key in parts[:-1]:
-                node = node.setdefault(key, {})
-                if not isinstance(node, dict):
-                    raise ScenarioError([f"{dotted}: {key} is not a mapping"], self.source)
-            node[parts[-1]] = value
+        """A new validated scenario with key-path changes (:mod:`cosim.keypath`), e.g.
+        ``{"controller.gains.kp_x": 3.0, "disturbances[0].value": 0.1}``."""
+        from .keypath import apply_values
+
+        try:
+            data = apply_values(self.to_dict(), changes)
+        except ScenarioError as e:
+            raise ScenarioError(e.problems, self.source) from None
         return load_scenario(data, base_dir=self._base_dir, source=self.source)
 
 

@@ -42,12 +42,14 @@ import itertools
 import json
 import math
 import os
-import re
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from cosim.keypath import apply_values, get_path, set_path, valid_path  # noqa: F401  (re-exported)
+from cosim.keypath import fmt as _fmt
+from cosim.keypath import split as _split
 from fmu_plant.core.errors import QuadcosimError, ScenarioError
 
 #: Bump when the record produced by :func:`run_point` changes meaning (invalidates journals).
@@ -123,82 +125,6 @@ class Sweep:
 
 def _is_number(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
-
-
-_PART = re.compile(r"([^.\[\]]+)|\[(\d+)\]")
-
-
-def _split(path: str) -> list:
-    """``"disturbances[0].value"`` (or ``"disturbances.0.value"``) -> ["disturbances", 0, "value"]."""
-    parts = []
-    for name, index in _PART.findall(path):
-        if index:
-            parts.append(int(index))
-        else:
-            parts.append(int(name) if name.isdigit() else name)
-    return parts
-
-
-def _fmt(parts) -> str:
-    out = ""
-    for p in parts:
-        out += f"[{p}]" if isinstance(p, int) else ("." if out else "") + p
-    return out or "(top level)"
-
-
-_PATH = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(\[\d+\]|\.[A-Za-z_][A-Za-z0-9_]*|\.\d+)*$")
-
-
-def valid_path(path) -> bool:
-    """A dotted key path, list items as ``[i]`` (``disturbances[0].value``) or ``.i``."""
-    return isinstance(path, str) and bool(_PATH.match(path))
-
-
-def get_path(mapping, path: str, default=KeyError):
-    """The value at dotted ``path`` in nested mappings/lists (``default`` if absent)."""
-    node = mapping
-    for part in _split(path):
-        try:
-            node = node[part]
-        except (KeyError, IndexError, TypeError):
-            if default is KeyError:
-                raise KeyError(path) from None
-            return default
-    return node
-
-
-def set_path(mapping: dict, path: str, value) -> dict:
-    """A deep copy of ``mapping`` with ``value`` at dotted ``path`` (missing mappings created)."""
-    out = copy.deepcopy(mapping)
-    parts = _split(path)
-    node = out
-    for i, part in enumerate(parts[:-1]):
-        nxt = parts[i + 1]
-        try:
-            child = node[part]
-        except (KeyError, IndexError):
-            if isinstance(part, int):
-                raise ScenarioError(f"{_fmt(parts[:i + 1])}: index out of range") from None
-            child = node[part] = {} if not isinstance(nxt, int) else []
-        except TypeError:
-            raise ScenarioError(
-                f"{_fmt(parts[:i])}: is a {type(node).__name__}, cannot hold {part!r}"
-            ) from None
-        node = child
-    last = parts[-1]
-    try:
-        node[last] = value
-    except (IndexError, TypeError):
-        where = _fmt(parts[:-1])
-        raise ScenarioError(f"{where}: cannot set {last!r} (is a {type(node).__name__})") from None
-    return out
-
-
-def apply_values(base: Mapping, values: Mapping) -> dict:
-    out = copy.deepcopy(dict(base))
-    for path, value in values.items():
-        out = set_path(out, path, value)
-    return out
 
 
 def _load_yaml(path: Path):

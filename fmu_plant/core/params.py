@@ -7,6 +7,8 @@ from .errors import PlantParameterError
 
 #: Parameter values of the paper (Table I; g = 9.8 m/s^2, its unit misprinted there).
 PAPER_VALUES = {"m": 0.18, "g": 9.8, "L": 0.086, "J": 2.5e-4}
+#: The gravity the paper's published tables were computed with (fmu_plant.paper has the rest).
+PAPER_MODE_G = 9.81
 
 #: Units of the parameters (FMI unit names).
 UNITS = {"m": "kg", "g": "m/s2", "L": "m", "J": "kg.m2"}
@@ -70,7 +72,7 @@ class PlantParams:
     @classmethod
     def paper_mode(cls):
         """Parameters used to produce the paper's published tables (g = 9.81)."""
-        return cls(g=9.81)
+        return cls(g=PAPER_MODE_G)
 
     @classmethod
     def from_mapping(cls, mapping):
