@@ -22,7 +22,7 @@ COMMANDS = {
     "check": "cosim.run_cli",
     "paper": "cosim.run_cli",
     "sweep": "cosim.studies_cli",
-    "animate": "cosim.studies_cli",
+    "animate": "cosim.viz.cli",
     "export-ssp": "cosim.interop_cli",
     "run-ssp": "cosim.interop_cli",
     "export-crosscheck": "cosim.interop_cli",

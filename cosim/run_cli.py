@@ -41,7 +41,7 @@ def save_run(result, metrics: dict, out_dir, plot: bool = True) -> Path:
     """Write a run's folder atomically (metadata.json last)."""
     artifacts = {"metrics.json": lambda p: p.write_text(json.dumps(metrics, indent=2), encoding="utf-8")}
     if plot:
-        from .plotting import plot_result
+        from .viz.plotting import plot_result
 
         artifacts["plot.png"] = lambda p: plot_result(result, p)
     return result.save(out_dir, artifacts)

@@ -1,4 +1,4 @@
-"""``quadcosim sweep`` and ``quadcosim animate``."""
+"""``quadcosim sweep``."""
 
 from __future__ import annotations
 
@@ -29,18 +29,6 @@ def _sweep(args) -> int:
     return 0
 
 
-def _animate(args) -> int:
-    from .animate import animate, load_flight
-
-    labels = args.label or []
-    flights = [load_flight(d, label=labels[i] if i < len(labels) else None)
-               for i, d in enumerate([args.result, *(args.overlay or [])])]
-    n = animate(flights, args.out, fps=args.fps, duration=args.duration, speed=args.speed,
-                size=(args.size, args.size), view=args.view, start=args.start, trail=not args.no_trail)
-    print(f"wrote {args.out} ({n} frames at {args.fps:g} fps)")
-    return 0
-
-
 def register(sub):
     p = sub.add_parser("sweep", help="run a parameter sweep (many co-simulations) on Dask",
                        description="Run every point of a sweep file on an embedded Dask LocalCluster "
@@ -55,20 +43,3 @@ def register(sub):
     p.add_argument("--check", action="store_true", help="only validate the sweep file")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_sweep)
-
-    p = sub.add_parser("animate", help="animate a recorded flight (GIF, or MP4 with imageio-ffmpeg)")
-    p.add_argument("result", help="result folder written by `quadcosim run`")
-    p.add_argument("--overlay", action="append", metavar="RESULT_DIR",
-                   help="another result drawn over the first (repeatable), e.g. the PPO flight")
-    p.add_argument("--label", action="append", help="legend label of each result, in order (repeatable)")
-    p.add_argument("--out", default="flight.gif", help="output .gif or .mp4 (default flight.gif)")
-    p.add_argument("--fps", type=float, default=20.0, help="frames per second (default 20)")
-    p.add_argument("--duration", type=float, default=None,
-                   help="seconds of flight to show (default: the whole first result)")
-    p.add_argument("--start", type=float, default=None, help="first simulated time shown (default: the start)")
-    p.add_argument("--speed", type=float, default=1.0, help="playback speed, x real time (default 1)")
-    p.add_argument("--size", type=int, default=480, help="frame width and height in pixels (default 480)")
-    p.add_argument("--view", type=float, nargs=4, metavar=("XMIN", "XMAX", "YMIN", "YMAX"),
-                   help="fixed view in metres (default: holds the whole flight)")
-    p.add_argument("--no-trail", action="store_true", help="do not draw the trail")
-    p.set_defaults(func=_animate)

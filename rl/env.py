@@ -311,7 +311,7 @@ class PlanarQuadrotorEnv(gym.Env):
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; use render_mode='rgb_array'")
             return None
-        from .drawing import draw_quadrotor, follow_view
+        from cosim.viz.drawing import draw_quadrotor, follow_view
 
         # to scale: a 1 m wide window following the quadrotor (L = 8.6 cm is ~34 px of 400)
         return draw_quadrotor(self.state, self.nominal.L, self.thrusts, self.motor_max, goal=self.goal,

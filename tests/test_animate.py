@@ -98,8 +98,8 @@ def test_overlay_and_speed_options(results, tmp_path):
 
 
 def test_frames_are_drawn_by_the_rl_environments_drawing_code(results):
-    from cosim.animate import load_flight, render_frame
-    from rl.drawing import draw_quadrotor
+    from cosim.viz.animate import load_flight, render_frame
+    from cosim.viz.drawing import draw_quadrotor
 
     f = load_flight(results["pd"])
     state, thrusts, goal = f.at(0.0)

@@ -1,6 +1,6 @@
 """Flight animations (GIF, or MP4 when imageio-ffmpeg is installed) of recorded runs.
 
-Every frame is drawn by :func:`rl.drawing.draw_quadrotor`, the same code as the RL
+Every frame is drawn by :func:`cosim.viz.drawing.draw_quadrotor`, the same code as the RL
 environment's ``rgb_array`` rendering: the quadrotor to scale (body of span L, two rotors,
 thrust arrows scaled by F1 and F2), its trail and the setpoint, in one fixed view that
 holds the whole flight (a thrust of m g is drawn two spans long, so a hovering rotor's
@@ -181,7 +181,7 @@ def render_frame(flights, t, view, size=(480, 480), thrust_max=None, trail=True,
     """One frame (uint8 H x W x 3) of all ``flights`` at time ``t``."""
     from PIL import Image, ImageDraw
 
-    from rl.drawing import BACKGROUND, draw_quadrotor
+    from .drawing import BACKGROUND, draw_quadrotor
 
     thrust_max = thrust_max or _thrust_scale(flights)
     frame = None
