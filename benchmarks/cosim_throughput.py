@@ -36,8 +36,8 @@ def main(argv=None):
     ap.add_argument("--repeat", type=int, default=5)
     args = ap.parse_args(argv)
 
+    from cosim.cli import PAPER_DIR, run_paper
     from cosim.master import plant_fmu_path, run_scenario
-    from cosim.run_cli import PAPER_DIR, run_paper
     from cosim.scenario import load_scenario
 
     path = plant_fmu_path("python")

@@ -1,67 +1,212 @@
-"""The ``quadcosim`` command line.
+"""The engine's subcommands: ``quadcosim run``, ``quadcosim check`` and ``quadcosim paper``.
 
-Each subcommand lives in its own module, which provides ``register(subparsers)``; it adds
-its parser and sets ``func`` (called with the parsed arguments, returns an exit code).
+* ``quadcosim run SCENARIO.yaml [--out DIR]``: run one scenario; print its metrics table;
+  write DIR (default results/<scenario name>/): result.csv, metrics.json, plot.png and
+  metadata.json (written last; see :mod:`cosim.result`); results/ is relative to the
+  current folder. ``--all FOLDER`` runs every
+  ``*.yaml`` in FOLDER (not its sub-folders) with a progress bar (results under DIR/<scenario name>/).
+* ``quadcosim check SCENARIO.yaml...``: validate only; every problem of every file.
+* ``quadcosim paper [--out DIR]``: run every scenario of scenarios/paper/, write each
+  result and a summary comparing the paper-mode numbers with the paper's tables
+  (:data:`fmu_plant.paper.PUBLISHED`, scenarios :data:`fmu_plant.paper.TABLE_SCENARIOS`).
+
+:func:`register` declares them to the console entry point, :mod:`quadcosim.cli`.
 """
 
 from __future__ import annotations
 
-import argparse
-import importlib
+import json
 import sys
+import time
+from pathlib import Path
 
-from fmu_plant.core.errors import QuadcosimError
+from fmu_plant.core.errors import QuadcosimError, ScenarioError, SimulationError
+from fmu_plant.paper import PUBLISHED, TABLE_SCENARIOS
 
-#: subcommand -> module providing ``register(subparsers)``
-COMMANDS = {
-    "build-fmu": "fmu_plant.cli",
-    "codegen": "fmu_plant.cli",
-    "train": "rl.cli",
-    "evaluate": "rl.cli",
-    "run": "cosim.run_cli",
-    "check": "cosim.run_cli",
-    "paper": "cosim.run_cli",
-    "sweep": "cosim.studies_cli",
-    "animate": "cosim.viz.cli",
-    "export-ssp": "cosim.interop_cli",
-    "run-ssp": "cosim.interop_cli",
-    "export-crosscheck": "cosim.interop_cli",
-    "compare": "cosim.interop_cli",
-    "report": "analysis.cli",
-}
+from .metrics import compute_metrics, metrics_table
+from .result import atomic_write_text
+
+PROJECT_ROOT = Path(__file__).resolve().parent.parent
+SCENARIO_DIR = PROJECT_ROOT / "scenarios"
+PAPER_DIR = SCENARIO_DIR / "paper"
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="quadcosim",
-        description="Planar quadrotor FMI co-simulation: build the FMU, run scenarios, analyse, train.",
-    )
-    from fmu_plant import __version__
+def save_run(result, metrics: dict, out_dir, plot: bool = True) -> Path:
+    """Write a run's folder atomically (metadata.json last)."""
+    artifacts = {"metrics.json": lambda p: p.write_text(json.dumps(metrics, indent=2), encoding="utf-8")}
+    if plot:
+        from .viz.plotting import plot_result
 
-    parser.add_argument("--version", action="version", version=f"quadcosim {__version__}")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    sub.required = True
-    seen = set()
-    for module in COMMANDS.values():
-        if module in seen:
-            continue
-        seen.add(module)
-        importlib.import_module(module).register(sub)
-    return parser
+        artifacts["plot.png"] = lambda p: plot_result(result, p)
+    return result.save(out_dir, artifacts)
 
 
-def main(argv=None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+def run_one(path, out_dir=None, plot=True, fmu_path=None, quiet=False):
+    """Run one scenario file and save it; return (result, metrics, folder).
+
+    A failed simulation still saves what was recorded, marked incomplete, then re-raises.
+    """
+    from .master import run_scenario
+    from .scenario import load_scenario
+
+    sc = load_scenario(path)
+    out = Path(out_dir) if out_dir is not None else Path("results") / sc.name
     try:
-        return int(args.func(args) or 0)
-    except QuadcosimError as e:
-        print(f"quadcosim {args.command}: error: {e}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(f"quadcosim {args.command}: interrupted", file=sys.stderr)
-        return 130
+        result = run_scenario(sc, fmu_path=fmu_path)
+    except SimulationError as e:
+        partial = getattr(e, "result", None)
+        if partial is not None:
+            save_run(partial, compute_metrics(partial, sc), out, plot=plot)
+            print(f"partial result (incomplete) written to {out}", file=sys.stderr)
+        raise
+    metrics = compute_metrics(result, sc)
+    save_run(result, metrics, out, plot=plot)
+    if not quiet:
+        print(f"{sc.name}: {result.metadata['steps']} steps in {result.metadata['wall_time_s']:.3f} s "
+              f"({'linear' if sc.plant.kind == 'linear' else sc.plant.fmu + ' FMU'} plant) -> {out}")
+        print(metrics_table(metrics))
+    return result, metrics, out
 
 
-if __name__ == "__main__":
-    sys.exit(main())
+def _scenario_files(folder: Path) -> list[Path]:
+    files = sorted(p for p in folder.glob("*.yaml") if p.is_file())
+    if not files:
+        raise ScenarioError([f"no *.yaml scenario files under {folder}"])
+    return files
+
+
+def _cmd_run(args) -> int:
+    if args.all is not None:
+        if args.scenario is not None:
+            raise ScenarioError(["give either SCENARIO.yaml or --all FOLDER, not both"])
+        from tqdm import tqdm
+
+        files = _scenario_files(Path(args.all))
+        base = Path(args.out) if args.out else Path("results")
+        failures = []
+        bar = tqdm(files, unit="scenario", file=sys.stderr)
+        for f in bar:
+            bar.set_description(f.stem)
+            try:
+                from .scenario import load_scenario
+
+                name = load_scenario(f).name
+                run_one(f, base / name, plot=not args.no_plot, fmu_path=args.fmu, quiet=True)
+            except QuadcosimError as e:
+                failures.append((f, e))
+        for f, e in failures:
+            print(f"{f}: error: {e}", file=sys.stderr)
+        print(f"{len(files) - len(failures)} of {len(files)} scenarios ran; results under {base}")
+        return 1 if failures else 0
+    if args.scenario is None:
+        raise ScenarioError(["give SCENARIO.yaml or --all FOLDER"])
+    run_one(args.scenario, args.out, plot=not args.no_plot, fmu_path=args.fmu)
+    return 0
+
+
+def _cmd_check(args) -> int:
+    from .scenario import load_scenario
+
+    bad = 0
+    files = []
+    for f in map(Path, args.scenarios):
+        files += _scenario_files(f) if f.is_dir() else [f]
+    for f in files:
+        try:
+            sc = load_scenario(f)
+        except ScenarioError as e:
+            bad += 1
+            print(f"{f}: INVALID\n" + "\n".join(f"  - {p}" for p in e.problems), file=sys.stderr)
+        else:
+            print(f"{f}: ok ({sc.name}: {sc.n_steps} steps of {sc.communication_step:g} s, "
+                  f"{sc.controller.type} controller, {sc.plant.kind} plant)")
+    return 1 if bad else 0
+
+
+def paper_summary(metrics_by_name: dict) -> list[dict]:
+    """Rows comparing the paper-mode metrics with the paper's tables, and the accurate mode beside them."""
+    rows = []
+    for (plant, axis), (name, accurate) in TABLE_SCENARIOS.items():
+        published = PUBLISHED[(plant, axis)]
+        os_paper, rise_paper = published["overshoot"], published["rise_time_paper"]
+        m = metrics_by_name.get(name, {}).get(axis, {})
+        a = metrics_by_name.get(accurate, {}).get(axis, {})
+        rows.append({"scenario": name, "axis": axis, "published_overshoot": os_paper,
+                     "overshoot": m.get("overshoot"), "published_rise_time_paper": rise_paper,
+                     "rise_time_paper": m.get("rise_time_paper"), "rise_time_10_90": m.get("rise_time_10_90"),
+                     "settling_time_2pct": m.get("settling_time_2pct"), "accurate_scenario": accurate,
+                     "accurate_overshoot": a.get("overshoot"), "accurate_rise_time_10_90": a.get("rise_time_10_90"),
+                     "accurate_settling_time_2pct": a.get("settling_time_2pct")})
+    return rows
+
+
+def _fmt(v, fmt):
+    return f"{v:{fmt}}" if isinstance(v, (int, float)) else "-"
+
+
+def paper_markdown(rows) -> str:
+    """The comparison as a Markdown table."""
+    md = ["Paper mode (explicit Euler, 1 ms, g = 9.81, first step with zero input) against the published tables, "
+          "and accurate mode (RK4, g = 9.8, PD sampled at 1 ms) beside it. Rise times in seconds (ERRATA item 6); "
+          "'paper def.' is the paper's own rise-time definition, t(0.95) - t(0.15).", "",
+          "| paper-mode scenario | axis | overshoot % published | overshoot % | rise s (paper def.) published "
+          "| rise s (paper def.) | rise 10-90 % s | settle 2 % s | accurate scenario | overshoot % | rise 10-90 % s "
+          "| settle 2 % s |",
+          "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        md.append(f"| {r['scenario']} | {r['axis']} | {r['published_overshoot']:.2f} | {_fmt(r['overshoot'], '.2f')} "
+                  f"| {r['published_rise_time_paper']:.3f} | {_fmt(r['rise_time_paper'], '.3f')} "
+                  f"| {_fmt(r['rise_time_10_90'], '.3f')} | {_fmt(r['settling_time_2pct'], '.3f')} "
+                  f"| {r['accurate_scenario']} | {_fmt(r['accurate_overshoot'], '.2f')} "
+                  f"| {_fmt(r['accurate_rise_time_10_90'], '.3f')} | {_fmt(r['accurate_settling_time_2pct'], '.3f')} |")
+    return "\n".join(md) + "\n"
+
+
+def run_paper(out_dir=None, plot=True, quiet=False) -> dict:
+    """Run every scenario of scenarios/paper/; write their folders and summary.json/summary.md."""
+    out = Path(out_dir) if out_dir is not None else Path("results") / "paper"
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    metrics_by_name = {}
+    sim_wall = 0.0
+    for f in _scenario_files(PAPER_DIR):
+        result, metrics, _ = run_one(f, out / f.stem, plot=plot, quiet=True)
+        metrics_by_name[f.stem] = metrics
+        sim_wall += result.metadata["wall_time_s"]
+    rows = paper_summary(metrics_by_name)
+    summary = {"paper_tables": rows, "metrics": metrics_by_name, "simulation_wall_time_s": sim_wall,
+               "total_wall_time_s": time.perf_counter() - t0}
+    atomic_write_text(out / "summary.json", json.dumps(summary, indent=2))
+    md = paper_markdown(rows)
+    atomic_write_text(out / "summary.md", md)
+    if not quiet:
+        print(md, end="")
+        print(f"{len(metrics_by_name)} paper scenarios: simulation {sim_wall:.2f} s, total "
+              f"{summary['total_wall_time_s']:.2f} s; results under {out}")
+    return summary
+
+
+def _cmd_paper(args) -> int:
+    run_paper(args.out, plot=not args.no_plot)
+    return 0
+
+
+def register(sub) -> None:
+    p = sub.add_parser("run", help="run a scenario (co-simulation of the plant FMU with controller blocks)",
+                       description="Run a YAML scenario and write result.csv, metrics.json, plot.png and "
+                                   "metadata.json to DIR (default results/<scenario name>/).")
+    p.add_argument("scenario", nargs="?", help="scenario YAML file")
+    p.add_argument("--all", metavar="FOLDER", help="run every *.yaml scenario in FOLDER (not its sub-folders)")
+    p.add_argument("--out", metavar="DIR", help="output folder (with --all: the parent of the result folders)")
+    p.add_argument("--fmu", metavar="PATH", help="use this plant FMU instead of the project's build")
+    p.add_argument("--no-plot", action="store_true", help="do not draw plot.png")
+    p.set_defaults(func=_cmd_run)
+
+    c = sub.add_parser("check", help="validate scenario files without running them")
+    c.add_argument("scenarios", nargs="+", metavar="SCENARIO.yaml", help="scenario files or folders of them")
+    c.set_defaults(func=_cmd_check)
+
+    q = sub.add_parser("paper", help="run the paper's scenarios and compare with its tables")
+    q.add_argument("--out", metavar="DIR", help="output folder (default results/paper/)")
+    q.add_argument("--no-plot", action="store_true", help="do not draw the plots")
+    q.set_defaults(func=_cmd_paper)

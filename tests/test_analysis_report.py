@@ -7,9 +7,9 @@ import json
 import pytest
 
 from analysis.report import FIGURE_RUNS, PUBLISHED, TOLERANCE
-from cosim.cli import main
 from fmu_plant.build import sha256
 from fmu_plant.core.params import PlantParams
+from quadcosim.cli import main
 
 FIGURES = [
     "fig_open_loop_thrust_sine.png", "fig_open_sine_u2.png", "fig_open_loop_thrust_step.png",

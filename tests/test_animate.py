@@ -7,7 +7,7 @@ import pytest
 import yaml
 from PIL import Image, ImageSequence
 
-from cosim.cli import main
+from quadcosim.cli import main
 
 X0, Y0 = -0.6, 0.4
 SIZE = 200

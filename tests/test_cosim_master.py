@@ -11,16 +11,16 @@ import pytest
 
 from controllers.base import Block
 from controllers.sources import Constant
-from cosim.cli import main
+from cosim.cli import PAPER_DIR, SCENARIO_DIR
 from cosim.master import Master, WiringError, run_scenario
 from cosim.metrics import compute_metrics
 from cosim.plants import LinearPlant, acquire_plant
 from cosim.result import Result, ResultError
-from cosim.run_cli import PAPER_DIR, SCENARIO_DIR
 from cosim.scenario import load_scenario
 from fmu_plant.build import sha256
 from fmu_plant.core.errors import SimulationError
 from fmu_plant.core.params import PlantParams
+from quadcosim.cli import main
 
 DT = 1e-3
 P = PlantParams()

@@ -16,11 +16,20 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from cosim.cli import PAPER_DIR
 from cosim.master import run_scenario
 from cosim.metrics import compute_metrics, step_metrics
-from cosim.run_cli import PAPER_DIR, PAPER_TABLE
 from cosim.scenario import load_scenario
 from fmu_plant.core._generated import rhs  # the one generated model (no second copy)
+
+#: the published Tables II/III (ERRATA table, rise times in seconds), typed here independently of
+#: fmu_plant.paper: (paper-mode scenario, axis, overshoot %, rise s (paper definition), accurate scenario)
+PAPER_TABLE = (
+    ("table2_x_linear", "x", 11.78, 0.315, "step_x_linear"),
+    ("table2_y_linear", "y", 7.78, 0.321, "step_y_linear"),
+    ("table3_xy_nonlinear", "x", 20.83, 0.289, "step_xy"),
+    ("table3_xy_nonlinear", "y", 3.16, 0.400, "step_xy"),
+)
 
 DT = 1e-3
 P = dict(m=0.18, g=9.8, L=0.086, J=2.5e-4)

@@ -35,7 +35,7 @@ def test_three_ways_agree(plant_fmu, pd_fmu, controller):
 def test_cli_export_run_compare(plant_fmu, pd_fmu, tmp_path, capsys):
     import json
 
-    from cosim.cli import main
+    from quadcosim.cli import main
 
     sc = tmp_path / "loop.yaml"
     sc.write_text("name: loop\nduration: 0.5\ncontroller: {type: pd}\nsetpoint: {x: 0.5, y: 0.5}\n")

@@ -56,7 +56,7 @@ def test_lr_is_annealed(smoke_run):
 
 
 def test_cli_train_smoke(plant_fmu, tmp_path):
-    from cosim.cli import main
+    from quadcosim.cli import main
 
     rc = main(["train", "--out", str(tmp_path), "--timesteps", "64", "--n-envs", "1", "--eval-freq", "0",
                "--checkpoint-freq", "0", "--fmu", str(plant_fmu), "--no-progress", "--seed", "3"])

@@ -270,7 +270,7 @@ def test_region_of_attraction_with_motor_limits_shows_divergence(tmp_path):
 
 
 def test_cli_sweep_runs_a_builtin_study_file(tmp_path, capsys):
-    from cosim.cli import main
+    from quadcosim.cli import main
 
     spec = yaml.safe_load((SWEEPS / "gain_tuning.yaml").read_text())
     spec["base"] = str((SWEEPS / spec["base"]).resolve())

@@ -1,0 +1,59 @@
+"""The ``quadcosim`` command line (the console entry point).
+
+Each package declares its own subcommands in a ``cli`` module providing ``register(subparsers)``:
+it adds its parsers and sets ``func`` (called with the parsed arguments; returns an exit code).
+This module only gathers them (:data:`COMMAND_MODULES`) and turns errors into exit codes: a
+:class:`~fmu_plant.core.errors.QuadcosimError` (a user error) prints one message and exits 2,
+Ctrl-C exits 130.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from fmu_plant.core.errors import QuadcosimError
+
+#: the modules providing ``register(subparsers)``, in the order their subcommands are listed
+COMMAND_MODULES = (
+    "fmu_plant.cli",  # build-fmu, codegen
+    "rl.cli",  # train, evaluate
+    "cosim.cli",  # run, check, paper
+    "cosim.studies_cli",  # sweep
+    "cosim.viz.cli",  # animate
+    "cosim.interop_cli",  # export-ssp, run-ssp, export-crosscheck, compare
+    "analysis.cli",  # report
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from fmu_plant import __version__
+
+    parser = argparse.ArgumentParser(
+        prog="quadcosim",
+        description="Planar quadrotor FMI co-simulation: build the FMU, run scenarios, analyse, train.",
+    )
+    parser.add_argument("--version", action="version", version=f"quadcosim {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    for module in COMMAND_MODULES:
+        importlib.import_module(module).register(sub)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except QuadcosimError as e:
+        print(f"quadcosim {args.command}: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"quadcosim {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
