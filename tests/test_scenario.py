@@ -66,6 +66,42 @@ def test_defaults_and_derived_values():
     assert changed.controller.gains.kp_x == 3.0 and sc.controller.gains.kp_x == 2.5
 
 
+def test_schema_defaults_are_the_papers_gains_and_params():
+    """Literal copies of the paper's Table I and gains (independent of PAPER_GAINS / PAPER_VALUES)."""
+    sc = load_scenario(GOOD)
+    assert sc.controller.gains.law_kwargs() == {"kp1": 7.0, "kd1": 1.42, "kp2": 2.5, "kd2": 0.56,
+                                                 "kp3": 0.04, "kd3": 0.008}
+    g = sc.with_changes({"controller.gains.kd_phi": 0.01, "controller.gains.kp_y": 5.0}).controller.gains
+    assert g.law_kwargs()["kd3"] == 0.01 and g.law_kwargs()["kp1"] == 5.0 and g.law_kwargs()["kp2"] == 2.5
+    assert sc.plant.params.model_dump() == {"m": 0.18, "g": 9.8, "L": 0.086, "J": 2.5e-4}
+
+
+def test_with_changes_list_items_by_key_path():
+    sc = load_scenario(SCENARIO_DIR / "wind_gust_hover.yaml")
+    old = sc.disturbances[0].value
+    changed = sc.with_changes({"disturbances[0].value": 0.2})
+    assert changed.disturbances[0].value == 0.2 and sc.disturbances[0].value == old != 0.2
+    assert changed.source == sc.source and changed.base_dir == sc.base_dir
+    assert sc.with_changes({"disturbances.0.value": 0.2}) == changed  # ``.0`` is the same item
+
+
+@pytest.mark.parametrize(
+    "changes, fragment",
+    [
+        ({"disturbances[5].value": 0.2}, "disturbances[5]: index out of range"),
+        ({"disturbances[0]..value": 0.2}, "'disturbances[0]..value': not a key path"),
+        ({"duration.value": 1.0}, "duration: is a float, cannot hold 'value'"),
+        ({"disturbances[0].bogus": 1.0}, "disturbances[0].bogus: unknown key"),
+    ],
+)
+def test_with_changes_bad_path_is_a_scenario_error_naming_it(changes, fragment):
+    sc = load_scenario(SCENARIO_DIR / "wind_gust_hover.yaml")
+    with pytest.raises(ScenarioError) as e:
+        sc.with_changes(changes)
+    assert any(fragment in p for p in e.value.problems), e.value.problems
+    assert "wind_gust_hover.yaml" in str(e.value)  # the file the scenario came from
+
+
 @pytest.mark.parametrize(
     "changes, expected",
     [

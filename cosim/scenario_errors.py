@@ -1,0 +1,141 @@
+"""Pydantic validation errors -> the scenario's messages, ``key.path: message``.
+
+Each message names the key path in the *raw* data the user wrote (``disturbances[1].value``,
+the discriminated-union tags pydantic inserts dropped) and says what was expected and what
+was given; an unknown key lists the keys allowed at that place.
+"""
+
+from __future__ import annotations
+
+import types
+import typing
+from collections.abc import Mapping
+from typing import Annotated, Union
+
+from pydantic import BaseModel
+
+from .keypath import fmt
+
+_UNION_ORIGINS = (Union, types.UnionType)
+_COMPARISONS = {"greater_than": ">", "greater_than_equal": ">=", "less_than": "<", "less_than_equal": "<="}
+#: pydantic error type -> message (", got <input>" appended)
+_SIMPLE = {
+    **dict.fromkeys(("float_type", "float_parsing", "int_type", "int_parsing"), "expected a number"),
+    "finite_number": "must be a finite number",
+    "string_type": "expected a string",
+    "string_pattern_mismatch": "expected a name of letters, digits and _ . + - (starting with a letter or digit)",
+    "bool_type": "expected true or false",
+    "list_type": "expected a list",
+    **dict.fromkeys(("dict_type", "model_type", "model_attributes_type"), "expected a mapping"),
+}
+_CONTROLLER_TAGS = "pd, open_loop, policy"
+_SOURCE_TAGS = "constant, hover, step, sine, table, gust"
+
+
+def _unwrap(tp):
+    """Strip Annotated/Optional; return the bare type (a model class, list, dict, Union...)."""
+    while True:
+        origin = typing.get_origin(tp)
+        if origin is Annotated:
+            tp = typing.get_args(tp)[0]
+            continue
+        if origin in _UNION_ORIGINS:
+            args = [a for a in typing.get_args(tp) if a is not type(None)]
+            if len(args) == 1:
+                tp = args[0]
+                continue
+        return tp
+
+
+def _tagged_member(union, tag):
+    """The member of a discriminated union whose ``type`` literal is ``tag`` (or None)."""
+    for member in typing.get_args(union):
+        member = _unwrap(member)
+        f = getattr(member, "model_fields", {}).get("type")
+        if f is not None and tag in typing.get_args(f.annotation):
+            return member
+    return None
+
+
+def _child_type(tp, el):
+    """The type one step ``el`` below ``tp`` (a model field, list item, dict value, union member) or None."""
+    tp = _unwrap(tp)
+    if isinstance(tp, type) and issubclass(tp, BaseModel):
+        field = tp.model_fields.get(el) if isinstance(el, str) else None
+        return None if field is None else field.annotation
+    origin = typing.get_origin(tp)
+    if origin is list and isinstance(el, int):
+        return typing.get_args(tp)[0]
+    if origin is dict:
+        return typing.get_args(tp)[1]
+    if origin in _UNION_ORIGINS:
+        return _tagged_member(tp, el)
+    return None
+
+
+def allowed_keys(root: type[BaseModel], loc) -> list[str] | None:
+    """Field names of the model at pydantic location ``loc`` below ``root`` (tags included), or None."""
+    tp = root
+    for el in loc:
+        tp = _child_type(tp, el)
+        if tp is None:
+            return None
+    tp = _unwrap(tp)
+    if isinstance(tp, type) and issubclass(tp, BaseModel):
+        return list(tp.model_fields)
+    return None
+
+
+def path_from_loc(loc, raw) -> list:
+    """Turn a pydantic location into a key path of the raw data (dropping union tags)."""
+    parts, node = [], raw
+    for i, el in enumerate(loc):
+        last = i == len(loc) - 1
+        if el == "[key]":
+            continue
+        if isinstance(node, Mapping) and el in node:
+            parts.append(el)
+            node = node[el]
+        elif isinstance(node, list) and isinstance(el, int) and 0 <= el < len(node):
+            parts.append(el)
+            node = node[el]
+        elif last:
+            parts.append(el)
+        # else: a discriminated-union tag pydantic inserted into the location
+    return parts
+
+
+def _text(err, root) -> str:
+    """The message of one pydantic error (without its key path)."""
+    typ, ctx = err["type"], err.get("ctx") or {}
+    got = f", got {err.get('input')!r}"
+    if typ in _SIMPLE:
+        return _SIMPLE[typ] + got
+    if typ == "missing":
+        return "required key missing"
+    if typ == "extra_forbidden":
+        allowed = allowed_keys(root, err["loc"][:-1])
+        return "unknown key" + (f" (allowed: {', '.join(allowed)})" if allowed else "")
+    if typ in _COMPARISONS:
+        bound = next(iter(ctx.values()), "?")
+        return f"must be {_COMPARISONS[typ]} {bound:g}{got}" if isinstance(bound, (int, float)) else err["msg"] + got
+    if typ == "literal_error":
+        if err["loc"] and err["loc"][-1] == "[key]":
+            return f"unknown key (expected one of {ctx.get('expected', '?')})"
+        return f"expected one of {ctx.get('expected', '?')}{got}"
+    if typ == "too_short":
+        return "must not be empty"
+    if typ == "union_tag_not_found":
+        tags = _CONTROLLER_TAGS if tuple(err["loc"]) == ("controller",) else _SOURCE_TAGS
+        return f"required key missing (one of {tags})"
+    if typ == "union_tag_invalid":
+        return f"expected one of {ctx.get('expected_tags', '?')}, got {ctx.get('tag')!r}"
+    return err["msg"] + got
+
+
+def message(err, raw, root: type[BaseModel]) -> str:
+    """``key.path: message`` for one pydantic error of validating ``raw`` as ``root``."""
+    parts = path_from_loc(err["loc"], raw)
+    if err["type"] in ("union_tag_not_found", "union_tag_invalid"):
+        parts = parts + ["type"]
+    return f"{fmt(parts)}: {_text(err, root)}"

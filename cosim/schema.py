@@ -1,0 +1,235 @@
+"""The scenario schema: pydantic models of every section of a scenario file.
+
+Structural rules only (unknown keys forbidden, numbers strict and finite, ranges); the
+top-level :class:`~cosim.scenario.Scenario`, the loader and the cross-key checks are in
+:mod:`cosim.scenario` and :mod:`cosim.scenario_checks`. Defaults come from the paper's
+constants: plant parameters from :data:`fmu_plant.paper.PAPER_VALUES`, PD gains from
+:data:`controllers.pd_law.PAPER_GAINS` (mapped to the schema's keys by :data:`GAIN_KEYS`).
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, create_model
+
+from controllers.pd_law import PAPER_GAINS
+from fmu_plant.paper import PAPER_VALUES
+
+STATE_SIGNALS = ("x", "y", "phi", "vx", "vy", "omega")
+PLANT_INPUT_SIGNALS = ("u1", "u2", "wind_fx", "wind_fy", "torque_dist")
+DISTURBANCE_SIGNALS = ("wind_fx", "wind_fy", "torque_dist")
+SETPOINT_SIGNALS = ("x_des", "y_des")
+ACTUATOR_SIGNALS = ("u1_cmd", "u2_cmd", "F1", "F2")
+
+#: metric names a scenario may ask for (see :mod:`cosim.metrics`)
+METRIC_NAMES = (
+    "overshoot", "rise_time_10_90", "rise_time_paper", "settling_time_2pct", "steady_state_error",
+    "peak_abs_phi", "control_effort", "recovery_time", "final_state",
+)
+
+Num = Annotated[float, Field(strict=True, allow_inf_nan=False)]
+Pos = Annotated[float, Field(strict=True, allow_inf_nan=False, gt=0.0)]
+NonNeg = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0.0)]
+Name = Annotated[str, Field(strict=True, pattern=r"^[A-Za-z0-9][A-Za-z0-9_.+-]*$", max_length=120)]
+Text = Annotated[str, Field(strict=True)]
+Flag = Annotated[bool, Field(strict=True)]
+
+
+class StrictModel(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+# ------------------------------------------------------------------ plant
+class ParamsConfig(StrictModel):
+    m: Pos = PAPER_VALUES["m"]
+    g: NonNeg = PAPER_VALUES["g"]
+    L: Pos = PAPER_VALUES["L"]
+    J: Pos = PAPER_VALUES["J"]
+
+
+class PlantConfig(StrictModel):
+    kind: Literal["fmu", "linear"] = "fmu"
+    fmu: Literal["python", "native"] = "python"
+    params: ParamsConfig = ParamsConfig()
+    integrator: Literal["rk4", "euler"] = "rk4"
+    max_substep: Pos = 1e-3
+    linear_method: Literal["exact", "integrator"] = "exact"
+
+
+class StateConfig(StrictModel):
+    x: Num = 0.0
+    y: Num = 0.0
+    phi: Num = 0.0
+    vx: Num = 0.0
+    vy: Num = 0.0
+    omega: Num = 0.0
+
+    def as_tuple(self):
+        return tuple(getattr(self, n) for n in STATE_SIGNALS)
+
+
+# ---------------------------------------------------------------- sources
+class _Source(StrictModel):
+    #: the signal written; required in ``disturbances``, not allowed in ``controller.inputs``
+    signal: Literal["wind_fx", "wind_fy", "torque_dist"] | None = None
+
+
+class ConstantSource(_Source):
+    type: Literal["constant"]
+    value: Num
+
+
+class HoverSource(_Source):
+    """The hover thrust m g of the plant plus ``offset``."""
+
+    type: Literal["hover"]
+    offset: Num = 0.0
+
+
+class StepSource(_Source):
+    type: Literal["step"]
+    time: NonNeg
+    value: Num
+    before: Num = 0.0
+
+
+class SineSource(_Source):
+    type: Literal["sine"]
+    amplitude: Num
+    frequency: Pos
+    offset: Num = 0.0
+    phase: Num = 0.0
+    start: NonNeg = 0.0
+
+
+class TableSource(_Source):
+    """Values from a CSV file (relative paths from the scenario's folder)."""
+
+    type: Literal["table"]
+    file: Text
+    column: Text | None = None  # default: the signal's name
+    time_column: Text = "time"
+    interpolation: Literal["linear", "previous"] = "linear"
+
+
+class GustSource(_Source):
+    type: Literal["gust"]
+    start: NonNeg
+    end: Pos
+    value: Num
+    shape: Literal["rect", "one_minus_cosine"] = "rect"
+
+
+SourceConfig = Annotated[
+    ConstantSource | HoverSource | StepSource | SineSource | TableSource | GustSource,
+    Field(discriminator="type"),
+]
+
+
+# ------------------------------------------------------------- controller
+#: the schema's gain keys -> the PD law's (the paper's Kp1/Kd1 = y, Kp2/Kd2 = x, Kp3/Kd3 = phi);
+#: defaults are :data:`controllers.pd_law.PAPER_GAINS`
+GAIN_KEYS = {"kp_y": "kp1", "kd_y": "kd1", "kp_x": "kp2", "kd_x": "kd2", "kp_phi": "kp3", "kd_phi": "kd3"}
+
+
+class _Gains(StrictModel):
+    def law_kwargs(self) -> dict:
+        """The gains under the PD law's names (``kp1`` ... ``kd3``)."""
+        return {law: getattr(self, key) for key, law in GAIN_KEYS.items()}
+
+
+GainsConfig = create_model(
+    "GainsConfig", __base__=_Gains, __module__=__name__,
+    __doc__="Gains of the cascaded PD (the paper's Kp1/Kd1 = y, Kp2/Kd2 = x, Kp3/Kd3 = phi).",
+    **{key: (Num, PAPER_GAINS[law]) for key, law in GAIN_KEYS.items()},
+)
+
+
+class ControllerModelConfig(StrictModel):
+    """The mass and gravity the controller assumes for its hover feed-forward (default: the plant's)."""
+
+    m: Pos | None = None
+    g: NonNeg | None = None
+
+
+class MotorLimitsConfig(StrictModel):
+    f_max: Pos
+    f_min: NonNeg = 0.0
+
+
+class PDController(StrictModel):
+    type: Literal["pd"]
+    gains: GainsConfig = GainsConfig()
+    sample_period: Pos | None = None  # default: the communication step
+    phidot_des: Literal["finite_difference", "analytic"] = "finite_difference"
+    x_loop_sign: Literal["corrected", "printed"] = "corrected"
+    first_sample: Literal["compute", "zero"] = "compute"
+    model: ControllerModelConfig = ControllerModelConfig()
+    motor_limits: MotorLimitsConfig | None = None
+
+
+class OpenLoopController(StrictModel):
+    type: Literal["open_loop"]
+    inputs: dict[Literal["u1", "u2"], SourceConfig] = {}
+    motor_limits: MotorLimitsConfig | None = None
+
+
+class PolicyController(StrictModel):
+    """A trained policy in the pickle-free format (a folder with policy.json and weights.npz, see
+    :mod:`controllers.policy`), run deterministically; a stable-baselines3 zip is refused."""
+
+    type: Literal["policy"]
+    policy: Text
+    sample_period: Pos | None = None
+    options: dict[str, Any] = {}
+    motor_limits: MotorLimitsConfig | None = None
+
+
+ControllerConfig = Annotated[
+    PDController | OpenLoopController | PolicyController, Field(discriminator="type")
+]
+
+
+# --------------------------------------------------------------- setpoint
+class SetpointStepConfig(StrictModel):
+    time: NonNeg
+    x: Num
+    y: Num
+
+
+class PointConfig(StrictModel):
+    x: Num
+    y: Num
+
+
+class WaypointsConfig(StrictModel):
+    points: list[PointConfig] = Field(min_length=1)
+    tolerance: Pos = 0.05
+    hold: NonNeg = 0.0
+
+
+class SetpointConfig(StrictModel):
+    x: Num | None = None
+    y: Num | None = None
+    steps: list[SetpointStepConfig] | None = None
+    waypoints: WaypointsConfig | None = None
+    initial: PointConfig | None = None
+
+
+# ---------------------------------------------------------- output/metrics
+class OutputConfig(StrictModel):
+    record_interval: Pos | None = None  # default: the communication step
+    signals: list[Text] | None = None  # default: every signal
+
+
+class ToleranceConfig(StrictModel):
+    x: Pos = 0.02
+    y: Pos = 0.02
+    phi: Pos = 0.02
+
+
+class MetricsConfig(StrictModel):
+    signals: list[Text] | None = None  # step metrics of these signals (default: those with a setpoint)
+    wanted: list[Literal[METRIC_NAMES]] | None = None  # type: ignore[valid-type]
+    recovery_tolerance: ToleranceConfig = ToleranceConfig()
