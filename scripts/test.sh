@@ -8,6 +8,8 @@ bash scripts/bootstrap.sh || { echo "bootstrap failed"; exit 1; }
 export MPLBACKEND=Agg PYTHONHASHSEED=0 OMP_NUM_THREADS=1
 quadcosim codegen --check || exit 1
 ruff check . || exit 1
+# the layering contract of pyproject.toml ([tool.importlinter]): layers and no import cycles
+lint-imports --no-cache --no-logo || { echo "lint-imports: the import contracts are broken"; exit 1; }
 python -m pytest -m "not slow" -p no:cacheprovider "$@"
 rc=$?
 if [ "$rc" -eq 5 ]; then
