@@ -5,5 +5,6 @@
 * :mod:`analysis.lti`: H(s), poles, zeros, controllability, observability, stability verdicts
 * :mod:`analysis.closed_loop`: the cascaded PD closed around the linear plant (python-control)
 * :mod:`analysis.compare`: FMU versus linear model on the recorded inputs of co-simulation results
-* :mod:`analysis.report`: ``quadcosim report`` (REPORT.md, values.json, the paper's figures)
+* :mod:`analysis.report`: ``quadcosim report`` (REPORT.md, values.json, the paper's figures), a package:
+  runs (which co-simulations), numbers (values from runs and linear models), figures, markdown
 """

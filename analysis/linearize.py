@@ -116,6 +116,54 @@ def _discrete_to_continuous(Phi, Gamma, h):
     return L[:n, :n] / h, L[:n, n:] / h
 
 
+def _state_columns(fmu, start_values, x0, base_inputs, h, eps):
+    """C and Phi columns: fmi2Reset + re-initialisation with each state perturbed by +-eps."""
+    n = len(x0)
+    C, Phi = np.zeros((n, n)), np.zeros((n, n))
+    for i in range(n):
+        cols = []
+        for sign in (1.0, -1.0):
+            xi = np.array(x0, float)
+            xi[i] += sign * eps
+            fmu.reset(start_values(xi))
+            y_init = np.array(fmu.outputs())
+            y_next = np.array(fmu.step(base_inputs, 0.0, h))
+            cols.append((y_init, y_next))
+        C[:, i] = (cols[0][0] - cols[1][0]) / (2 * eps)
+        Phi[:, i] = (cols[0][1] - cols[1][1]) / (2 * eps)
+    return C, Phi
+
+
+def _input_columns(fmu, g0, base_inputs, h, eps):
+    """D and Gamma columns (u1, u2, g): each input perturbed by +-eps from one saved FMU state."""
+    from fmu_plant.runtime import PLANT_INPUTS
+
+    n = len(fmu.outputs())
+    D, Gamma = np.zeros((n, len(PAPER_INPUTS))), np.zeros((n, len(PAPER_INPUTS)))
+    saved = fmu.get_state()
+    try:
+        for j, name in enumerate(PAPER_INPUTS):
+            res = []
+            for sign in (1.0, -1.0):
+                fmu.set_state(saved, time=0.0)
+                ins = list(base_inputs)
+                if name == "g":
+                    fmu.set({"g": g0 + sign * eps})
+                else:
+                    ins[PLANT_INPUTS.index(name)] += sign * eps
+                    fmu.set({name: ins[PLANT_INPUTS.index(name)]})
+                y_now = np.array(fmu.outputs())  # direct feedthrough (before any step)
+                y_next = np.array(fmu.step(ins, 0.0, h))
+                res.append((y_now, y_next))
+                if name == "g":
+                    fmu.set({"g": g0})
+            D[:, j] = (res[0][0] - res[1][0]) / (2 * eps)
+            Gamma[:, j] = (res[0][1] - res[1][1]) / (2 * eps)
+    finally:
+        fmu.free_state(saved)
+    return D, Gamma
+
+
 def fmu_linearization(fmu_path, params=None, x0=None, u0=None, h=1e-2, eps=1e-4,
                       outputs=PAPER_OUTPUTS, integrator="rk4", max_substep=1e-3) -> LinearModel:
     """Black-box linearisation of the plant FMU at (x0, u0) (default hover).
@@ -132,7 +180,7 @@ def fmu_linearization(fmu_path, params=None, x0=None, u0=None, h=1e-2, eps=1e-4,
             about 1e-16 / (eps h), both far below 1e-5 for the defaults
     """
     from cosim.plants import acquire_plant
-    from fmu_plant.runtime import PLANT_INPUTS, PLANT_OUTPUTS
+    from fmu_plant.runtime import PLANT_OUTPUTS
 
     if not (h > 0 and eps > 0):
         raise AnalysisError(f"h and eps must be > 0, got h={h!r}, eps={eps!r}")
@@ -140,58 +188,19 @@ def fmu_linearization(fmu_path, params=None, x0=None, u0=None, h=1e-2, eps=1e-4,
     hx, hu = hover_point(p)
     x0 = hx if x0 is None else np.asarray(x0, float)
     u0 = hu[:2] if u0 is None else np.asarray(u0, float)[:2]
-    n = len(PLANT_OUTPUTS)
     base_inputs = [float(u0[0]), float(u0[1]), 0.0, 0.0, 0.0]
 
     def start_values(x_init):
         return {**p.as_dict(), **{s + "0": float(v) for s, v in zip(PLANT_OUTPUTS, x_init)},
                 "integrator": integrator, "max_substep": float(max_substep)}
 
-    Phi = np.zeros((n, n))
-    C_full = np.zeros((n, n))
-    Gamma = np.zeros((n, 3))
-    D_full = np.zeros((n, 3))
     # the process's pooled FMU instance (re-initialised by fmi2Reset), as the master uses it
     fmu, release = acquire_plant(fmu_path, p, x0, integrator, max_substep)
     ok = False
     try:
-        # initial-state perturbations: fmi2Reset + re-initialisation with perturbed x0
-        for i in range(n):
-            cols = []
-            for sign in (1.0, -1.0):
-                xi = np.array(x0, float)
-                xi[i] += sign * eps
-                fmu.reset(start_values(xi))
-                y_init = np.array(fmu.outputs())
-                y_next = np.array(fmu.step(base_inputs, 0.0, h))
-                cols.append((y_init, y_next))
-            C_full[:, i] = (cols[0][0] - cols[1][0]) / (2 * eps)
-            Phi[:, i] = (cols[0][1] - cols[1][1]) / (2 * eps)
-        # input and gravity perturbations from one saved FMU state
+        C_full, Phi = _state_columns(fmu, start_values, x0, base_inputs, h, eps)
         fmu.reset(start_values(x0))
-        saved = fmu.get_state()
-        try:
-            for j, name in enumerate(PAPER_INPUTS):
-                res = []
-                for sign in (1.0, -1.0):
-                    fmu.set_state(saved, time=0.0)
-                    ins = list(base_inputs)
-                    g = p.g
-                    if name == "g":
-                        g = p.g + sign * eps
-                        fmu.set({"g": g})
-                    else:
-                        ins[PLANT_INPUTS.index(name)] += sign * eps
-                        fmu.set({name: ins[PLANT_INPUTS.index(name)]})
-                    y_now = np.array(fmu.outputs())  # direct feedthrough (before any step)
-                    y_next = np.array(fmu.step(ins, 0.0, h))
-                    res.append((y_now, y_next))
-                    if name == "g":
-                        fmu.set({"g": p.g})
-                D_full[:, j] = (res[0][0] - res[1][0]) / (2 * eps)
-                Gamma[:, j] = (res[0][1] - res[1][1]) / (2 * eps)
-        finally:
-            fmu.free_state(saved)
+        D_full, Gamma = _input_columns(fmu, p.g, base_inputs, h, eps)
         fmu.reset(start_values(x0))  # leave it as acquired
         ok = True
     finally:

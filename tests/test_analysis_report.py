@@ -6,9 +6,11 @@ import json
 
 import pytest
 
-from analysis.report import FIGURE_RUNS, PUBLISHED, TOLERANCE
+from analysis.report.numbers import TOLERANCE
+from analysis.report.runs import FIGURE_RUNS
 from fmu_plant.build import sha256
 from fmu_plant.core.params import PlantParams
+from fmu_plant.paper import PUBLISHED
 from quadcosim.cli import main
 
 FIGURES = [
