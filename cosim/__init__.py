@@ -1,12 +1,28 @@
-"""Co-simulation of the planar quadrotor FMU: scenarios, the master, results and metrics.
+"""The co-simulation engine: scenarios, the master, results and metrics (above :mod:`controllers`).
 
-The main names are importable from here (loaded on first use, so that ``quadcosim``
-subcommands that do not need them start fast): :func:`load_scenario`, :func:`run_scenario`,
-:class:`Master`, :class:`Result`, :func:`compute_metrics`.
+- :mod:`cosim.scenario` -- a YAML scenario loaded and validated into a :class:`Scenario`, every problem
+  named by its key path (the pydantic models in :mod:`cosim.schema`, the cross-key checks in
+  :mod:`cosim.scenario_checks`, the wording in :mod:`cosim.scenario_errors`).
+- :mod:`cosim.keypath` -- the one key-path implementation (``a.b[2].c``) of scenarios, sweeps and the report.
+- :mod:`cosim.blocks` -- the block factory (scenario -> controller blocks), :class:`~cosim.blocks.FMUBlock`.
+- :mod:`cosim.master` -- the fixed-step master (:class:`Master`, :func:`run_scenario`);
+  :mod:`cosim.plants` -- the plant FMU and the linear plant (:class:`LinearPlant`) behind it.
+- :mod:`cosim.result` -- :class:`Result`, saved atomically; :mod:`cosim.metrics` -- :func:`compute_metrics`.
+- :mod:`cosim.cli` -- the subcommands ``run``, ``check`` and ``paper``.
+
+Rooms of their own, built on the engine (nothing above imports them back):
+:mod:`cosim.interop` (SSP, libcosim, FMI Cross-Check), :mod:`cosim.studies` (Dask sweeps and study plots),
+:mod:`cosim.viz` (the quadrotor drawing, plots, animations).
+
+The main names are importable from here, loaded on first use (so that ``quadcosim`` subcommands that
+do not need them start fast): :func:`load_scenario`, :func:`check_scenario`, :class:`Scenario`,
+:func:`run_scenario`, :class:`Master`, :class:`LinearPlant`, :class:`Result`, :func:`compute_metrics`.
+The documented API of the whole project is :mod:`quadcosim`.
 """
 
 _EXPORTS = {
     "load_scenario": "cosim.scenario",
+    "check_scenario": "cosim.scenario",
     "Scenario": "cosim.scenario",
     "run_scenario": "cosim.master",
     "Master": "cosim.master",

@@ -1,4 +1,20 @@
-"""Planar quadrotor plant: parameters, one dynamics function, the FMU and its builder."""
+"""The plant: the planar quadrotor's parameters, its one dynamics function, its FMUs and their builders.
+
+The lowest layer of the project: it imports no other package of it (checked by ``lint-imports``).
+
+- :mod:`fmu_plant.core` -- dependency-free (standard library only) and copied into the FMU: the
+  validated :class:`PlantParams` (Table I), the errors (:class:`QuadcosimError` and its kinds, the
+  base of every error the project raises), the integrators and the generated right-hand side.
+- :mod:`fmu_plant.symbolic` -- the equations of motion, written once in SymPy;
+  :mod:`fmu_plant.codegen` generates the Python and C code from them (``quadcosim codegen``).
+- :mod:`fmu_plant.dynamics` -- :func:`dynamics`, :func:`jacobians`, :func:`step`, :func:`hover_input`:
+  what everything outside the FMU calls.
+- :mod:`fmu_plant.paper` -- the paper's constants in one place (Table I, paper mode, Tables II/III).
+- ``fmu/`` and ``native/`` -- the pythonfmu slave and the native C FMU's sources;
+  :mod:`fmu_plant.build` and :mod:`fmu_plant.native_build` build them (``quadcosim build-fmu``).
+- :mod:`fmu_plant.runtime` -- the fmpy wrapper that instantiates and steps a plant FMU.
+- :mod:`fmu_plant.cli` -- the subcommands ``build-fmu`` and ``codegen``.
+"""
 
 from .core import (
     FMUBuildError,
