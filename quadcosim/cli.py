@@ -22,7 +22,7 @@ COMMAND_MODULES = (
     "cosim.cli",  # run, check, paper
     "cosim.studies_cli",  # sweep
     "cosim.viz.cli",  # animate
-    "cosim.interop_cli",  # export-ssp, run-ssp, export-crosscheck, compare
+    "cosim.interop.cli",  # export-ssp, run-ssp, export-crosscheck, compare
     "analysis.cli",  # report
 )
 

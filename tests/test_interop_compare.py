@@ -6,7 +6,7 @@ import pytest
 
 pytest.importorskip("libcosimpy")
 
-from cosim.interop_cli import TOLERANCE, compare, format_report  # noqa: E402
+from cosim.interop.compare import TOLERANCE, compare, format_report  # noqa: E402
 
 SAME_ORDER = "in_process_pd vs pd_fmu (master, same order)"
 JACOBI = "libcosim vs master jacobi (pd_fmu)"

@@ -9,7 +9,7 @@ import pytest
 
 pytest.importorskip("libcosimpy")
 
-from cosim.libcosim_runner import LibcosimSystem, run_fmu_open_loop, to_nanoseconds  # noqa: E402
+from cosim.interop.libcosim import LibcosimSystem, run_fmu_open_loop, to_nanoseconds  # noqa: E402
 from fmu_plant.core.errors import SimulationError  # noqa: E402
 from fmu_plant.core.params import PlantParams  # noqa: E402
 from fmu_plant.runtime import PLANT_INPUTS, PLANT_OUTPUTS, PlantFMU  # noqa: E402

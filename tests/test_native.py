@@ -267,7 +267,7 @@ def test_plain_c_host_trajectory_equals_pythonfmu(c_host, native_fmu, plant_fmu,
 # ------------------------------------------------------------ other FMI masters
 def test_libcosim_runs_the_native_fmu(native_fmu, plant_fmu):
     pytest.importorskip("libcosimpy")
-    from cosim.libcosim_runner import run_fmu_open_loop  # quiet: libcosim logs at ERROR only
+    from cosim.interop.libcosim import run_fmu_open_loop  # quiet: libcosim logs at ERROR only
 
     table = _inputs(2000)
     start = {"m": 0.2, "y0": 1.0, "phi0": 0.05, "omega0": -0.1}
@@ -284,7 +284,7 @@ def test_libcosim_connects_native_instances_with_a_one_step_lag(native_fmu):
     """Two native plants in libcosim, A.vx -> B.wind_fx: libcosim's fixed-step algorithm is Jacobi,
     so during step k instance B sees A's output from before step k (its initial value at k = 0)."""
     pytest.importorskip("libcosimpy")
-    from cosim.libcosim_runner import LibcosimSystem
+    from cosim.interop.libcosim import LibcosimSystem
 
     n = 500
     table = _inputs(n)

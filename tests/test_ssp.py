@@ -8,8 +8,11 @@ import zipfile
 import numpy as np
 import pytest
 
+from cosim.interop.ssp_export import export_ssp
+from cosim.interop.ssp_format import NS, SSD_NAME, SSPError
+from cosim.interop.ssp_load import load_ssp
+from cosim.interop.ssp_run import run_ssp
 from cosim.master import run_scenario
-from cosim.ssp import NS, SSD_NAME, SSPError, export_ssp, load_ssp, run_ssp
 from fmu_plant.core.errors import ScenarioError
 from fmu_plant.runtime import PLANT_OUTPUTS
 
@@ -79,7 +82,7 @@ def test_ssp_loads_and_runs_in_the_master_like_the_scenario(ssp, plant_fmu):
 
 
 def test_ssp_loads_and_runs_in_libcosim(ssp):
-    from cosim.ssp import run_ssp_libcosim
+    from cosim.interop.ssp_run import run_ssp_libcosim
 
     lib = run_ssp_libcosim(ssp)
     jac = run_ssp(ssp, exchange="jacobi")
@@ -104,7 +107,7 @@ def test_missing_fmu_is_a_clear_error(ssp, tmp_path):
     with pytest.raises(SSPError, match=r"component 'pd': FMU 'resources/PDController.fmu' not found") as e:
         load_ssp(broken)
     assert str(broken) in str(e.value)
-    from cosim.libcosim_runner import LibcosimSystem
+    from cosim.interop.libcosim import LibcosimSystem
     from fmu_plant.core.errors import SimulationError
 
     with pytest.raises(SimulationError, match="could not load the SSP"):

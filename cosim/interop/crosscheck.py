@@ -29,7 +29,7 @@ from fmu_plant.core.errors import SimulationError
 from fmu_plant.core.params import PlantParams
 from fmu_plant.runtime import PLANT_INPUTS, PLANT_OUTPUTS
 
-from .result import atomic_write, atomic_write_text
+from ..result import atomic_write, atomic_write_text
 
 TOOL = "quadcosim"
 MAX_CSV_BYTES = 1_000_000

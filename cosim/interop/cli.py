@@ -1,0 +1,92 @@
+"""The interop subcommands: export-ssp, run-ssp, export-crosscheck, compare.
+
+Each hands the FMUs to other FMI tools or runs them there; the work is done by
+:mod:`.ssp_export`, :mod:`.ssp_run`, :mod:`.crosscheck` and :mod:`.compare`, this module only
+parses the arguments and prints. ``register(subparsers)`` adds the four parsers.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from .compare import compare, format_report
+from .ssp_export import export_ssp
+from .ssp_run import run_ssp, run_ssp_libcosim
+
+
+# ---------------------------------------------------------------- commands
+def _export_ssp(args) -> int:
+    out = export_ssp(args.scenario, args.out, plant_fmu=args.plant_fmu, pd_fmu=args.pd_fmu)
+    print(f"wrote {out}")
+    return 0
+
+
+def _run_ssp(args) -> int:
+    if args.engine == "libcosim":
+        res = run_ssp_libcosim(args.ssp, step_size=args.step, stop_time=args.stop)
+        final = {k: float(v[-1]) for k, v in res.items()}
+        if args.out:
+            Path(args.out).mkdir(parents=True, exist_ok=True)
+            from ..result import Result
+
+            Result(res["time"], {k: v for k, v in res.items() if k != "time"},
+                   {"ssp": str(args.ssp), "engine": "libcosim"}).save(args.out)
+    else:
+        res = run_ssp(args.ssp, exchange=args.exchange, step_size=args.step, stop_time=args.stop)
+        final = {k: float(res[k][-1]) for k in res.names}
+        final["time"] = float(res.time[-1])
+        if args.out:
+            res.save(args.out)
+    print(json.dumps(final, indent=1))
+    return 0
+
+
+def _export_crosscheck(args) -> int:
+    from .crosscheck import export_crosscheck
+
+    for d in export_crosscheck(args.out, fmu=args.fmu):
+        print(f"wrote {d}")
+    return 0
+
+
+def _compare(args) -> int:
+    report = compare(args.scenario, plant_fmu=args.plant_fmu, pd_fmu=args.pd_fmu)
+    print(format_report(report))
+    if args.json:
+        from ..result import atomic_write_text
+
+        atomic_write_text(Path(args.json), json.dumps(report, indent=1) + "\n")
+    return 0 if report["ok"] else 1
+
+
+def register(sub) -> None:
+    p = sub.add_parser("export-ssp", help="write a scenario's closed loop (plant + PD FMU) as an SSP 1.0 package")
+    p.add_argument("scenario", help="scenario YAML (plant fmu, pd controller, constant setpoint, no disturbances)")
+    p.add_argument("--out", required=True, help="the .ssp file to write")
+    p.add_argument("--plant-fmu", default=None, help="plant FMU to embed (default: the up-to-date build)")
+    p.add_argument("--pd-fmu", default=None, help="PD controller FMU to embed (default: the up-to-date build)")
+    p.set_defaults(func=_export_ssp)
+
+    p = sub.add_parser("run-ssp", help="run an SSP package in the project's master or in libcosim")
+    p.add_argument("ssp", help=".ssp archive, folder or SystemStructure.ssd")
+    p.add_argument("--engine", choices=("master", "libcosim"), default="master")
+    p.add_argument("--exchange", choices=("gauss-seidel", "jacobi"), default="gauss-seidel",
+                   help="master only: exchange order (libcosim is always jacobi)")
+    p.add_argument("--step", type=float, default=None, help="communication step (default: from the SSP)")
+    p.add_argument("--stop", type=float, default=None, help="stop time (default: from the SSP)")
+    p.add_argument("--out", default=None, help="save the result (result.csv + metadata.json) in this folder")
+    p.set_defaults(func=_run_ssp)
+
+    p = sub.add_parser("export-crosscheck", help="write FMI Cross-Check artefacts for the plant FMU")
+    p.add_argument("--out", required=True, help="folder to write fmus/2.0/cs/<platform>/... into")
+    p.add_argument("--fmu", default=None, help="plant FMU (default: the up-to-date build)")
+    p.set_defaults(func=_export_crosscheck)
+
+    p = sub.add_parser("compare", help="run a scenario with the in-process PD, the PD FMU and libcosim; "
+                                       "report the max differences")
+    p.add_argument("scenario", help="scenario YAML (exportable to SSP)")
+    p.add_argument("--plant-fmu", default=None)
+    p.add_argument("--pd-fmu", default=None)
+    p.add_argument("--json", default=None, help="also write the report as JSON")
+    p.set_defaults(func=_compare)

@@ -1,0 +1,141 @@
+"""A scenario's closed loop as an SSP 1.0 package: :func:`export_ssp`.
+
+The package (a zip) holds ``SystemStructure.ssd`` describing the plant FMU and the PD controller
+FMU, their connections and the parameter values of the scenario (inline ``ssv:ParameterSet``
+bindings), plus both FMUs under ``resources/``. The communication step travels in the Open
+Simulation Platform's annotation (``osp:FixedStepAlgorithm baseStepSize``) of
+``ssd:DefaultExperiment``, which libcosim reads; libcosim loads the package itself, so no separate
+``OspSystemStructure.xml`` is needed.
+
+Only scenarios that a pair of FMUs can express are exported: the plant as an FMU, the ``pd``
+controller without motor limits, a constant setpoint from t = 0 (given to the controller FMU
+as start values of its inputs ``x_des, y_des``) and no disturbances; anything else is a
+:class:`~fmu_plant.core.errors.ScenarioError` naming the key.
+"""
+
+from __future__ import annotations
+
+import os
+import xml.etree.ElementTree as ET
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+from controllers.pd import CascadedPD
+from fmu_plant.build import write_reproducible_zip
+from fmu_plant.core.errors import ScenarioError
+from fmu_plant.runtime import PLANT_OUTPUTS, plant_parameters
+
+from .ssp_format import CONTROLLER, FMU_TYPE, OSP_ANNOTATION, PD_OUTPUTS, PLANT, SETPOINTS, SSD_NAME, q
+
+
+def pd_fmu_parameters(block: CascadedPD) -> dict:
+    """Start values of the PD controller FMU that make it behave exactly like ``block``."""
+    law = block.law
+    return {**law.gains(), "m": law.m, "g": law.g, "sample_period": law.sample_period,
+            "phidot_des": law.phidot_des_mode, "x_loop_sign": law.x_loop_sign,
+            "first_sample": block.first_sample}
+
+
+def _exportable(sc) -> tuple[list[str], tuple[float, float]]:
+    """Problems that keep ``sc`` from being an SSP of plant + PD FMU, and its constant setpoint."""
+    problems = []
+    if sc.plant.kind != "fmu":
+        problems.append(f"plant.kind: {sc.plant.kind!r} cannot be exported (an SSP holds FMUs; use 'fmu')")
+    if sc.controller.type != "pd":
+        problems.append(f"controller.type: only 'pd' has a controller FMU, got {sc.controller.type!r}")
+    elif sc.controller.motor_limits is not None:
+        problems.append("controller.motor_limits: not exportable (there is no actuator FMU)")
+    if sc.disturbances:
+        problems.append(f"disturbances: {len(sc.disturbances)} given; not exportable (there are no source FMUs)")
+    schedule, initial = sc.setpoint_schedule()
+    setpoint = initial
+    if schedule is None:
+        problems.append("setpoint.waypoints: not exportable (only a constant setpoint from t = 0)")
+    elif len(schedule) > 1 or (schedule and schedule[0][0] != 0.0):
+        problems.append("setpoint.steps: not exportable (only a constant setpoint from t = 0)")
+    elif schedule:
+        setpoint = schedule[0][1:]
+    return problems, setpoint
+
+
+def _parameter_set(parent, name: str, values: Mapping[str, object]) -> None:
+    binding = ET.SubElement(ET.SubElement(parent, q("ssd:ParameterBindings")), q("ssd:ParameterBinding"))
+    pset = ET.SubElement(ET.SubElement(binding, q("ssd:ParameterValues")), q("ssv:ParameterSet"),
+                         {"version": "1.0", "name": name})
+    params = ET.SubElement(pset, q("ssv:Parameters"))
+    for key, value in values.items():
+        p = ET.SubElement(params, q("ssv:Parameter"), {"name": key})
+        if isinstance(value, str):
+            ET.SubElement(p, q("ssv:String"), {"value": value})
+        else:
+            ET.SubElement(p, q("ssv:Real"), {"value": repr(float(value))})
+
+
+def _component(elements, name: str, source: str, connectors: Sequence[tuple[str, str]],
+               parameters: Mapping[str, object]) -> None:
+    comp = ET.SubElement(elements, q("ssd:Component"), {"name": name, "type": FMU_TYPE, "source": source})
+    conns = ET.SubElement(comp, q("ssd:Connectors"))
+    for var, kind in connectors:
+        ET.SubElement(ET.SubElement(conns, q("ssd:Connector"), {"name": var, "kind": kind}), q("ssc:Real"))
+    _parameter_set(comp, name, parameters)
+
+
+def ssd_xml(name: str, description: str, plant_source: str, pd_source: str, plant_values: Mapping,
+            pd_values: Mapping, start_time: float, stop_time: float, step_size: float) -> bytes:
+    """The SystemStructure.ssd of plant + PD controller (both FMUs referenced by ``*_source``)."""
+    root = ET.Element(q("ssd:SystemStructureDescription"), {"version": "1.0", "name": name})
+    system = ET.SubElement(root, q("ssd:System"), {"name": "closed_loop", "description": description})
+    elements = ET.SubElement(system, q("ssd:Elements"))
+    _component(elements, PLANT, plant_source,
+               [(v, "input") for v in PD_OUTPUTS] + [(v, "output") for v in PLANT_OUTPUTS], plant_values)
+    _component(elements, CONTROLLER, pd_source,
+               [(v, "input") for v in (*SETPOINTS, *PLANT_OUTPUTS)] + [(v, "output") for v in PD_OUTPUTS],
+               pd_values)
+    connections = ET.SubElement(system, q("ssd:Connections"))
+    for var in PLANT_OUTPUTS:
+        ET.SubElement(connections, q("ssd:Connection"), {"startElement": PLANT, "startConnector": var,
+                                                         "endElement": CONTROLLER, "endConnector": var})
+    for var in PD_OUTPUTS:
+        ET.SubElement(connections, q("ssd:Connection"), {"startElement": CONTROLLER, "startConnector": var,
+                                                         "endElement": PLANT, "endConnector": var})
+    exp = ET.SubElement(root, q("ssd:DefaultExperiment"),
+                        {"startTime": repr(float(start_time)), "stopTime": repr(float(stop_time))})
+    ann = ET.SubElement(ET.SubElement(exp, q("ssd:Annotations")), q("ssc:Annotation"), {"type": OSP_ANNOTATION})
+    ET.SubElement(ET.SubElement(ann, q("osp:Algorithm")), q("osp:FixedStepAlgorithm"),
+                  {"baseStepSize": repr(float(step_size))})
+    ET.indent(root)
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
+
+
+def export_ssp(scenario, out: os.PathLike | str, plant_fmu: os.PathLike | str | None = None,
+               pd_fmu: os.PathLike | str | None = None) -> Path:
+    """Write ``scenario`` (path, mapping or Scenario) as an SSP 1.0 package at ``out`` (``.ssp``)."""
+    from controllers.fmu_build import ensure_pd_fmu
+
+    from ..blocks import build_blocks
+    from ..master import default_build_dir, plant_fmu_path
+    from ..scenario import load_scenario
+
+    sc = load_scenario(scenario)
+    out = Path(out)
+    problems, setpoint = _exportable(sc)
+    if out.suffix != ".ssp":
+        problems.append(f"--out: an SSP package must end in .ssp, got {str(out)!r}")
+    if problems:
+        raise ScenarioError(problems, sc.source)
+    pd_block = next(b for b in build_blocks(sc) if isinstance(b, CascadedPD))
+    plant_fmu = Path(plant_fmu) if plant_fmu is not None else plant_fmu_path(sc.plant.fmu)
+    pd_fmu = Path(pd_fmu) if pd_fmu is not None else ensure_pd_fmu(default_build_dir())
+    for what, path in (("plant", plant_fmu), ("controller", pd_fmu)):
+        if not path.is_file():
+            raise ScenarioError([f"{what} FMU: no such file {str(path)!r}"], sc.source)
+    plant_values = plant_parameters(sc.plant_params(), sc.initial_state.as_tuple(), sc.plant.integrator,
+                                    sc.plant.max_substep)
+    pd_values = {**pd_fmu_parameters(pd_block), "x_des": setpoint[0], "y_des": setpoint[1]}
+    plant_src, pd_src = f"resources/{plant_fmu.name}", f"resources/{pd_fmu.name}"
+    if plant_src == pd_src:
+        raise ScenarioError([f"plant and controller FMUs have the same file name {plant_fmu.name!r}"], sc.source)
+    ssd = ssd_xml(sc.name, sc.description or f"quadcosim scenario {sc.name}: plant + cascaded PD",
+                  plant_src, pd_src, plant_values, pd_values, 0.0, sc.duration, sc.communication_step)
+    write_reproducible_zip(out, {SSD_NAME: ssd, plant_src: plant_fmu.read_bytes(), pd_src: pd_fmu.read_bytes()})
+    return out

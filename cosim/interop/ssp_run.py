@@ -1,0 +1,126 @@
+"""A loaded SSP system run in the project's master (:func:`run_ssp`) or in libcosim (:func:`run_ssp_libcosim`).
+
+In the master, the component with the plant's interface is the plant, every other component
+becomes a :class:`cosim.blocks.FMUBlock`. ``exchange="jacobi"`` delays every block output by one
+step (:class:`cosim.blocks.OneStepDelay`), the exchange order of libcosim's fixed-step algorithm.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from fmu_plant.core.params import PlantParams
+from fmu_plant.runtime import PLANT_OUTPUTS, PlantFMU
+
+from ..blocks import FMUBlock, OneStepDelay
+from .ssp_format import SSPError
+from .ssp_load import SSPSystem, load_ssp
+
+EXCHANGES = ("gauss-seidel", "jacobi")
+
+
+def _signal_names(system: SSPSystem, plant: str):
+    """(signal written by each output endpoint, signal read by each input endpoint)."""
+    out_sig = {}
+    for c in system.connections:
+        if c.end[0] == plant:
+            out_sig[c.start] = c.end[1]
+    for c in system.connections:
+        if c.start not in out_sig:
+            out_sig[c.start] = c.start[1] if c.start[0] == plant else f"{c.start[0]}.{c.start[1]}"
+    in_sig = {c.end: out_sig[c.start] for c in system.connections}
+    return out_sig, in_sig
+
+
+def _add_component_blocks(system: SSPSystem, plant_name: str, h: float, blocks: list) -> None:
+    """Append an :class:`FMUBlock` for every component but the plant to ``blocks`` (so the caller
+    closes those made before a failure)."""
+    out_sig, in_sig = _signal_names(system, plant_name)
+    for comp in system.components.values():
+        if comp.name == plant_name:
+            continue
+        ins = {con: in_sig[(comp.name, con)] for con in comp.connectors if (comp.name, con) in in_sig}
+        outs = {con: out_sig[(comp.name, con)] for con in comp.connectors if (comp.name, con) in out_sig}
+        blocks.append(FMUBlock(comp.fmu, comp.name, ins, outs, comp.parameters, h))
+
+
+def _plant(system: SSPSystem, plant_name: str) -> PlantFMU:
+    """The plant component as a :class:`PlantFMU` with the SSP's parameter values."""
+    pv = system.components[plant_name].parameters
+    params = PlantParams(**{k: pv[k] for k in ("m", "g", "L", "J") if k in pv})
+    x0 = [float(pv.get(s + "0", 0.0)) for s in PLANT_OUTPUTS]
+    # one instance per run (not the process pool: an extracted archive's path is new each time)
+    return PlantFMU(system.components[plant_name].fmu, params=params, x0=x0, integrator=pv.get("integrator"),
+                    max_substep=pv.get("max_substep"), instance_name=plant_name, start_time=system.start_time)
+
+
+def _step_and_stop(system: SSPSystem, step_size, stop_time) -> tuple[float, float]:
+    h = step_size if step_size is not None else system.step_size
+    stop = stop_time if stop_time is not None else system.stop_time
+    problems = []
+    if h is None:
+        problems.append("no communication step: give step_size or an osp:FixedStepAlgorithm annotation")
+    if stop is None:
+        problems.append("no stop time: give stop_time or ssd:DefaultExperiment stopTime")
+    if problems:
+        raise SSPError(problems, system.source)
+    return h, stop
+
+
+def run_ssp(ssp, exchange: str = "gauss-seidel", step_size: float | None = None,
+            stop_time: float | None = None, fmu_log=None):
+    """Run an SSP system (path or :class:`SSPSystem`) in the project's master; return the Result.
+
+    ``exchange="gauss-seidel"`` (default): at each step the blocks run from the plant outputs
+    at t, then the plant steps (the master's order). ``"jacobi"``: every block output is
+    delayed one step (libcosim's order).
+    """
+    from ..master import Master
+
+    if exchange not in EXCHANGES:
+        raise SSPError([f"exchange: expected one of {', '.join(EXCHANGES)}, got {exchange!r}"])
+    system = ssp if isinstance(ssp, SSPSystem) else load_ssp(ssp)
+    own = system is not ssp
+    blocks = []
+    try:
+        h, stop = _step_and_stop(system, step_size, stop_time)
+        plant_name = system.plant_name()
+        _add_component_blocks(system, plant_name, h, blocks)
+        run_blocks = [OneStepDelay(b, b.initial_outputs()) for b in blocks] if exchange == "jacobi" else blocks
+        plant = _plant(system, plant_name)
+        try:
+            n_steps = max(1, int(round((stop - system.start_time) / h)))
+            meta = {"ssp": system.source, "exchange": exchange, "ssp_name": system.name,
+                    "components": {c.name: c.source for c in system.components.values()}}
+            return Master(plant, run_blocks, h, n_steps, t0=system.start_time).run(meta)
+        finally:
+            plant.close()
+    finally:
+        for b in blocks:
+            b.close()
+        if own:
+            system.close()
+
+
+def run_ssp_libcosim(ssp_path: os.PathLike | str, step_size: float | None = None,
+                     stop_time: float | None = None) -> dict[str, np.ndarray]:
+    """Run an SSP package in libcosim; return ``{"time": t_1..t_n, "<component>.<var>": ...}``
+    for every connected output."""
+    from .libcosim import LibcosimSystem
+
+    with load_ssp(ssp_path) as system:
+        h = step_size if step_size is not None else system.step_size
+        stop = stop_time if stop_time is not None else system.stop_time
+        if h is None or stop is None:
+            raise SSPError(["libcosim needs a communication step and a stop time (give them or put them in "
+                            "the SSP)"], system.source)
+        record = {}
+        for c in system.connections:
+            record.setdefault(c.start[0], [])
+            if c.start[1] not in record[c.start[0]]:
+                record[c.start[0]].append(c.start[1])
+        n_steps = max(1, int(round((stop - system.start_time) / h)))
+    lib = LibcosimSystem.from_ssp(ssp_path, h)
+    return lib.run(n_steps, record)
