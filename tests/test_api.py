@@ -15,7 +15,7 @@ from quadcosim.cli import COMMAND_MODULES, build_parser, main
 ROOT = Path(__file__).resolve().parent.parent
 #: every subcommand of the ``quadcosim`` command, typed here independently of the cli modules
 SUBCOMMANDS = {"build-fmu", "codegen", "train", "evaluate", "run", "check", "paper", "sweep", "animate",
-               "export-ssp", "run-ssp", "export-crosscheck", "compare", "report"}
+               "import-policy", "export-ssp", "run-ssp", "export-crosscheck", "compare", "report"}
 
 
 def test_three_lines_run_a_scenario_and_give_its_metrics(monkeypatch):
@@ -34,7 +34,7 @@ def test_every_public_name_resolves_to_its_home_module():
     homes = {"load_scenario": "cosim.scenario", "Scenario": "cosim.scenario", "run_scenario": "cosim.master",
              "Master": "cosim.master", "Result": "cosim.result", "compute_metrics": "cosim.metrics",
              "PlantParams": "fmu_plant.core.params", "dynamics": "fmu_plant.dynamics",
-             "build_fmu": "fmu_plant.build", "build_native_fmu": "fmu_plant.native_build"}
+             "build_fmu": "fmu_plant.python_build", "build_native_fmu": "fmu_plant.native_build"}
     for name in quadcosim.__all__:
         value = getattr(quadcosim, name)
         assert value is not None, name

@@ -126,14 +126,15 @@ def _module_name_strings(pkg: str) -> list[str]:
 def test_the_scan_finds_a_module_name_string(tmp_path, monkeypatch):
     """The scan below can fail: a string naming rl's module in a cosim file is found."""
     tree = _copy_tree(tmp_path)
+    (tree / "rl" / "_target.py").write_text("", encoding="utf-8")
     (tree / "cosim" / "_probe.py").write_text('"""Doc: rl.env is only mentioned here."""\n\n'
-                                              'import importlib\n\nNAMES = {"policy": "rl.policy_block", "label": "rl"}\n'
+                                              'import importlib\n\nNAMES = {"policy": "rl._target:Policy", "label": "rl"}\n'
                                               'MOD = importlib.import_module("rl")\n',
                                               encoding="utf-8")
     monkeypatch.setattr(sys.modules[__name__], "ROOT", tree)
     hits = _module_name_strings("cosim")
     assert [h for h in hits if h.startswith(os.path.join("cosim", "_probe.py"))] == [
-        f"{os.path.join('cosim', '_probe.py')}:5: 'rl.policy_block'", f"{os.path.join('cosim', '_probe.py')}:6: 'rl'"]
+        f"{os.path.join('cosim', '_probe.py')}:5: 'rl._target:Policy'", f"{os.path.join('cosim', '_probe.py')}:6: 'rl'"]
 
 
 @pytest.mark.parametrize("pkg", PACKAGES[:-1])
