@@ -1,6 +1,10 @@
-"""``quadcosim animate``: frame count from fps and duration, the first frame shows the start."""
+"""``quadcosim animate``: frame count from fps and duration, the first frame shows the start, the scale
+bar and grid are where the view puts them, bad options and a missing extra are exit-2 messages."""
 
 from __future__ import annotations
+
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -106,7 +110,7 @@ def test_frames_are_drawn_by_the_rl_environments_drawing_code(results):
     assert state[:2] == pytest.approx((X0, Y0))
     scale = 10.0 * max(thrusts)  # no arrow capped
     direct = draw_quadrotor(state, f.span, thrusts, scale, goal=goal, view=VIEW, size=(SIZE, SIZE),
-                            arrow_length=2.0 * f.span)
+                            arrow_length=2.0 * f.span, grid=True, scale_bar=True)
     ours = render_frame([f], 0.0, VIEW, (SIZE, SIZE), thrust_max=scale, trail=False, stamp=False)
     assert np.array_equal(ours, direct)
     # thrust arrows follow F1, F2 (here from u1, u2 with L): hover thrust split between the rotors
@@ -121,3 +125,83 @@ def test_bad_options_are_errors(results, tmp_path, capsys):
     assert main(["animate", str(tmp_path / "nowhere"), "--out", str(tmp_path / "y.gif")]) == 2
     assert "no such result folder" in capsys.readouterr().err
     assert not (tmp_path / "x.gif").exists() and not (tmp_path / "y.gif").exists()
+
+
+def runs_of(mask_row):
+    """Lengths of the runs of True in a 1-D boolean array."""
+    out, n = [], 0
+    for v in list(mask_row) + [False]:
+        if v:
+            n += 1
+        elif n:
+            out.append(n)
+            n = 0
+    return out
+
+
+def test_frames_have_a_scale_bar_and_a_metre_grid(results, tmp_path):
+    gif = tmp_path / "scale.gif"
+    assert main(["animate", str(results["pd"]), "--out", str(gif), "--fps", "2", "--duration", "1",
+                 "--size", str(SIZE), "--view", *map(str, VIEW)]) == 0
+    first = frames(gif)[0][0].astype(int)
+    # the view is 2 m wide: the bar is 0.5 m = 50 px long (100 px per metre), a dark bar near the bottom left
+    bottom = first[SIZE - 30:, : SIZE // 2]
+    dark = (np.abs(bottom - 60) <= 25).all(axis=2)
+    longest = max(max(runs_of(row), default=0) for row in dark)
+    assert 49 <= longest <= 51
+    rows = [r for r in range(dark.shape[0]) if max(runs_of(dark[r]), default=0) >= 49]
+    assert 3 <= len(rows) <= 8  # a bar a few pixels thick, not a line across the frame
+    # grid lines every 0.5 m (whole metres darker) far from the flight: right half, lower part of the frame
+    def gray(c, r):
+        p = first[r, c]
+        return int(p.max()) - int(p.min()) <= 6 and 170 <= p.mean() <= 240
+
+    c_half, r_probe = px(0.5, 0)[0], px(0, -0.85)[1]
+    assert gray(c_half, r_probe)
+    assert gray(px(0.75, 0)[0], px(0, -0.5)[1])  # the y = -0.5 m line
+    assert (first[r_probe, px(0.75, 0)[0]] >= 245).all()  # between grid lines: background
+    assert gray(px(0, 0)[0], r_probe)
+    assert first[r_probe, px(0, 0)[0]].mean() < first[r_probe, c_half].mean() - 15  # x = 0 m is darker
+
+
+def test_bad_sizes_and_rates_are_exit_2_with_the_option_named(results, tmp_path, capsys):
+    gif = tmp_path / "bad.gif"
+    for args, name in ((["--size", "0"], "--size"), (["--size", "-5"], "--size"), (["--fps", "-1"], "--fps"),
+                       (["--duration", "0"], "--duration"), (["--duration", "-2"], "--duration"),
+                       (["--speed", "0"], "--speed")):
+        assert main(["animate", str(results["pd"]), "--out", str(gif), *args]) == 2, args
+        err = capsys.readouterr().err
+        assert name in err and args[1] in err, (args, err)
+        assert "Traceback" not in err
+    assert not gif.exists()
+
+
+def run_cli(code):
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+
+
+def test_size_zero_from_the_command_line_is_a_message_not_a_traceback(results, tmp_path):
+    p = run_cli(f"import sys; from {main.__module__} import main; "
+                f"sys.exit(main(['animate', {str(results['pd'])!r}, '--out', {str(tmp_path / 'a.gif')!r}, "
+                f"'--size', '0']))")
+    assert p.returncode == 2, p.stderr
+    assert "--size" in p.stderr and "got 0" in p.stderr and "Traceback" not in p.stderr
+
+
+@pytest.mark.parametrize("missing", ["imageio", "PIL"])
+def test_without_imageio_or_pillow_animate_names_the_extra(results, tmp_path, missing):
+    # a module set to None in sys.modules cannot be imported: as if it were not installed
+    p = run_cli(f"import sys; sys.modules[{missing!r}] = None; from {main.__module__} import main; "
+                f"sys.exit(main(['animate', {str(results['pd'])!r}, '--out', {str(tmp_path / 'a.gif')!r}]))")
+    assert p.returncode == 2, p.stderr
+    assert 'pip install "quadcosim[studies]"' in p.stderr
+    assert ("Pillow" if missing == "PIL" else "imageio") in p.stderr
+    assert "Traceback" not in p.stderr
+    assert not (tmp_path / "a.gif").exists()
+
+
+def test_animate_help_names_its_extra(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["animate", "--help"])
+    assert e.value.code == 0
+    assert 'pip install "quadcosim[studies]"' in " ".join(capsys.readouterr().out.split())

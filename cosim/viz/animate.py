@@ -4,8 +4,12 @@ Every frame is drawn by :func:`cosim.viz.drawing.draw_quadrotor`, the same code 
 environment's ``rgb_array`` rendering: the quadrotor to scale (body of span L, two rotors,
 thrust arrows scaled by F1 and F2), its trail and the setpoint, in one fixed view that
 holds the whole flight (a thrust of m g is drawn two spans long, so a hovering rotor's
-arrow is one span; arrows are capped at 3 m g). A second (third...) result is drawn tinted over the first, with a
-legend; a time stamp is written on every frame.
+arrow is one span; arrows are capped at 3 m g), over a grid every :func:`~cosim.viz.drawing.nice_step`
+metres (whole metres darker) with a labelled scale bar in the bottom left corner. A second (third...)
+result is drawn tinted over the first, with a legend; a time stamp is written on every frame.
+
+Needs imageio and Pillow, the ``studies`` extra (``pip install "quadcosim[studies]"``); without them
+:func:`animate` raises :class:`MissingExtraError` saying so.
 
 Frame ``k`` shows simulated time ``t0 + k * speed / fps``; there are ``round(duration *
 fps / speed)`` frames for ``duration`` seconds of flight (default: the whole first
@@ -28,8 +32,28 @@ OVERLAY_TINTS = ((160, 40, 200), (230, 140, 0), (0, 150, 160))
 TEXT = (20, 20, 20)
 
 
+#: what to install for the animations
+EXTRA_HINT = 'pip install "quadcosim[studies]"'
+#: frame sizes accepted (pixels)
+MIN_SIZE, MAX_SIZE = 32, 4096
+
+
 class AnimationError(QuadcosimError, ValueError):
     """Bad animation options or a result that cannot be animated."""
+
+
+class MissingExtraError(QuadcosimError, ImportError):
+    """An optional dependency of the animations is not installed."""
+
+
+def require_imaging():
+    """Import Pillow and imageio, or raise :class:`MissingExtraError` naming the extra to install."""
+    for module, dist in (("PIL", "Pillow"), ("imageio", "imageio")):
+        try:
+            __import__(module)
+        except ImportError:
+            raise MissingExtraError(f"animations need {dist}, which is not installed: {EXTRA_HINT}",
+                                    name=module) from None
 
 
 @dataclass
@@ -177,11 +201,11 @@ def _thrust_scale(flights):
     return max(f.weight for f in flights)
 
 
-def render_frame(flights, t, view, size=(480, 480), thrust_max=None, trail=True, stamp=True):
-    """One frame (uint8 H x W x 3) of all ``flights`` at time ``t``."""
+def render_frame(flights, t, view, size=(480, 480), thrust_max=None, trail=True, stamp=True, scale=True):
+    """One frame (uint8 H x W x 3) of all ``flights`` at time ``t`` (``scale``: grid and scale bar)."""
     from PIL import Image, ImageDraw
 
-    from .drawing import BACKGROUND, draw_quadrotor
+    from .drawing import BACKGROUND, draw_quadrotor, font
 
     thrust_max = thrust_max or _thrust_scale(flights)
     frame = None
@@ -189,7 +213,8 @@ def render_frame(flights, t, view, size=(480, 480), thrust_max=None, trail=True,
         state, thrusts, goal = f.at(t)
         thrusts = tuple(min(v, ARROW_CLIP * thrust_max) for v in thrusts)
         img = draw_quadrotor(state, f.span, thrusts, thrust_max, goal=goal, view=view, size=size,
-                             trail=f.trail(t) if trail else None, arrow_length=2.0 * f.span)
+                             trail=f.trail(t) if trail else None, arrow_length=2.0 * f.span,
+                             grid=scale and i == 0, scale_bar=scale and i == 0)
         if frame is None:
             frame = img.copy()
             continue
@@ -199,27 +224,50 @@ def render_frame(flights, t, view, size=(480, 480), thrust_max=None, trail=True,
     if stamp:
         im = Image.fromarray(frame)
         d = ImageDraw.Draw(im)
-        d.text((8, 6), f"t = {t:6.2f} s", fill=TEXT)
+        px = max(11, size[1] // 28)
+        fnt = font(px)
+        d.text((8, 6), f"t = {t:6.2f} s", fill=TEXT, font=fnt)
         if len(flights) > 1:
             for i, f in enumerate(flights):
                 color = (40, 40, 40) if i == 0 else OVERLAY_TINTS[(i - 1) % len(OVERLAY_TINTS)]
-                d.text((8, 22 + 14 * i), f"- {f.label}", fill=color)
+                d.text((8, 8 + round(1.3 * px) * (i + 1)), f"- {f.label}", fill=color, font=fnt)
         frame = np.asarray(im, dtype=np.uint8)
     return frame
+
+
+def check_options(out, fps=20.0, duration=None, speed=1.0, size=(480, 480), view=None):
+    """Raise :class:`AnimationError` naming the first bad option (the CLI's names)."""
+    ext = Path(out).suffix.lower()
+    if ext not in (".gif", ".mp4"):
+        raise AnimationError(f"--out: expected a .gif or .mp4 file, got {str(out)!r}")
+    for n in size:
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not MIN_SIZE <= n <= MAX_SIZE:
+            raise AnimationError(f"--size: must be a whole number of pixels from {MIN_SIZE} to {MAX_SIZE}, "
+                                 f"got {n!r}")
+    for name, v in (("--fps", fps), ("--speed", speed), ("--duration", duration)):
+        if v is None and name == "--duration":
+            continue
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
+            raise AnimationError(f"{name}: must be > 0{' s' if name == '--duration' else ''}, got {v!r}")
+    if view is not None:
+        view = tuple(view)
+        if len(view) != 4 or not all(math.isfinite(v) for v in view) or not (view[1] > view[0]
+                                                                             and view[3] > view[2]):
+            raise AnimationError(f"--view: expected xmin xmax ymin ymax with max > min, got {view!r}")
 
 
 def animate(flights, out, fps=20.0, duration=None, speed=1.0, size=(480, 480), view=None, start=None,
             trail=True):
     """Write the animation of ``flights`` (first one sets the time span) to ``out``; return
     the number of frames. ``.gif`` always works; ``.mp4`` needs imageio-ffmpeg."""
-    import imageio.v3 as iio
-
     if not flights:
         raise AnimationError("nothing to animate")
+    check_options(out, fps, duration, speed, size, view)
+    require_imaging()
+    import imageio.v3 as iio
+
     out = Path(out)
     ext = out.suffix.lower()
-    if ext not in (".gif", ".mp4"):
-        raise AnimationError(f"--out: expected a .gif or .mp4 file, got {str(out)!r}")
     if ext == ".mp4":
         try:
             import imageio_ffmpeg  # noqa: F401
@@ -228,8 +276,6 @@ def animate(flights, out, fps=20.0, duration=None, speed=1.0, size=(480, 480), v
                                  "use a .gif") from None
     times = frame_times(flights[0], fps, duration, speed, start)
     view = tuple(view) if view is not None else auto_view(flights)
-    if len(view) != 4 or not (view[1] > view[0] and view[3] > view[2]):
-        raise AnimationError(f"--view: expected xmin xmax ymin ymax with max > min, got {view!r}")
     thrust_max = _thrust_scale(flights)
     frames = [render_frame(flights, t, view, size, thrust_max, trail) for t in times]
     out.parent.mkdir(parents=True, exist_ok=True)

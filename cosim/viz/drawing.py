@@ -1,9 +1,11 @@
 """Draw the planar quadrotor to scale into an RGB image (numpy uint8, H x W x 3).
 
-:func:`draw_quadrotor` is used by the environment's ``render()`` and is meant to be
-reused for flight animations: it draws one frame in world coordinates (metres) with a
+:func:`draw_quadrotor` is used by the RL environment's ``render()`` and by the flight
+animations (:mod:`cosim.viz.animate`): it draws one frame in world coordinates (metres) with a
 uniform scale (pixels per metre are the same on both axes), so the body span ``L``, the
-rotors and the thrust arrows are to scale with the view.
+rotors and the thrust arrows are to scale with the view. Optionally a grid (lines every
+:func:`nice_step` metres, whole metres darker) and a labelled scale bar give the scale.
+Needs numpy and Pillow only.
 """
 
 from __future__ import annotations
@@ -19,6 +21,35 @@ THRUST = (220, 60, 30)
 GOAL = (20, 160, 60)
 TRAIL = (150, 150, 150)
 BOX = (180, 180, 180)
+GRID = (228, 228, 228)
+GRID_METRE = (190, 190, 190)
+SCALE = (60, 60, 60)
+
+
+def nice_step(width_m, divisions=4):
+    """The largest of 1, 2, 5 x 10^k metres not longer than ``width_m / divisions``."""
+    if not (width_m > 0 and math.isfinite(width_m)):
+        raise ValueError(f"view width must be > 0 m, got {width_m!r}")
+    target = width_m / divisions
+    k = math.floor(math.log10(target))
+    for m in (5, 2, 1):
+        if m * 10 ** k <= target * (1 + 1e-9):
+            return m * 10 ** k
+    return 10 ** k  # pragma: no cover - m = 1 always fits
+
+
+def font(size):
+    """Pillow's default font at ``size`` px (a scalable one with Pillow >= 10.1, else the bitmap one)."""
+    from PIL import ImageFont
+
+    try:
+        return ImageFont.load_default(size=size)
+    except TypeError:  # Pillow < 10.1
+        return ImageFont.load_default()
+
+
+def format_metres(v):
+    return f"{v:g} m" if v >= 1 else f"{v * 100:g} cm"
 
 
 def follow_view(x, y, half_width=0.4):
@@ -27,7 +58,8 @@ def follow_view(x, y, half_width=0.4):
 
 
 def draw_quadrotor(state, span, thrusts=(0.0, 0.0), thrust_max=1.0, goal=None, view=(-3, 3, -3, 3),
-                   size=(400, 400), trail=None, flight_box=None, arrow_length=None):
+                   size=(400, 400), trail=None, flight_box=None, arrow_length=None, grid=False,
+                   scale_bar=False):
     """Return one frame as a uint8 array of shape (height, width, 3).
 
     Args:
@@ -40,6 +72,8 @@ def draw_quadrotor(state, span, thrusts=(0.0, 0.0), thrust_max=1.0, goal=None, v
         size: (width, height) in pixels
         trail: optional sequence of (x, y) points drawn as a line
         flight_box: optional half-width of the flight box drawn as a rectangle
+        grid: draw grid lines every :func:`nice_step` metres of the view (whole metres darker)
+        scale_bar: draw a bar of :func:`nice_step` metres, labelled, in the bottom left corner
     """
     from PIL import Image, ImageDraw
 
@@ -53,6 +87,20 @@ def draw_quadrotor(state, span, thrusts=(0.0, 0.0), thrust_max=1.0, goal=None, v
 
     img = Image.new("RGB", (width, height), BACKGROUND)
     d = ImageDraw.Draw(img)
+    step = nice_step(min(width / scale, height / scale)) if (grid or scale_bar) else None
+    if grid:
+        wx0, wx1 = cx - width / (2 * scale), cx + width / (2 * scale)
+        wy0, wy1 = cy - height / (2 * scale), cy + height / (2 * scale)
+        for vertical, lo, hi in ((True, wx0, wx1), (False, wy0, wy1)):
+            for i in range(math.ceil(lo / step - 1e-9), math.floor(hi / step + 1e-9) + 1):
+                v = i * step
+                color = GRID_METRE if abs(v - round(v)) < 1e-9 else GRID
+                if vertical:
+                    c = round(px(v, cy)[0])
+                    d.line([(c, 0), (c, height)], fill=color, width=1)
+                else:
+                    r = round(px(cx, v)[1])
+                    d.line([(0, r), (width, r)], fill=color, width=1)
     if flight_box is not None:
         d.rectangle([px(-flight_box, flight_box), px(flight_box, -flight_box)], outline=BOX, width=2)
     if trail is not None and len(trail) > 1:
@@ -92,4 +140,27 @@ def draw_quadrotor(state, span, thrusts=(0.0, 0.0), thrust_max=1.0, goal=None, v
     cxp, cyp = px(x, y)
     r = max(2.0, 0.06 * span * scale)
     d.ellipse([cxp - r, cyp - r, cxp + r, cyp + r], fill=BODY)
+    if scale_bar:
+        draw_scale_bar(d, step, scale, height)
     return np.asarray(img, dtype=np.uint8)
+
+
+def scale_bar_box(step, scale, height):
+    """Pixel box (left, top, right, bottom) of the scale bar's bar (without ticks and label)."""
+    margin = max(8, height // 40)
+    thick = max(3, height // 120)
+    left, bottom = margin, height - margin
+    return left, bottom - thick + 1, left + round(step * scale) - 1, bottom
+
+
+def draw_scale_bar(d, step, scale, height):
+    """A bar ``step`` metres long with end ticks and its length written above it."""
+    left, top, right, bottom = scale_bar_box(step, scale, height)
+    tick = 2 * (bottom - top + 1)
+    d.rectangle([left, top, right, bottom], fill=SCALE)
+    for c in (left, right):
+        d.line([(c, bottom - tick), (c, bottom)], fill=SCALE, width=2)
+    f = font(max(11, height // 30))
+    label = format_metres(step)
+    _, t0, _, t1 = d.textbbox((0, 0), label, font=f)
+    d.text((left, bottom - tick - 3 - t1), label, fill=SCALE, font=f)

@@ -1,46 +1,213 @@
-"""The standard plot of a run: positions with setpoints, the angle, and the inputs."""
+"""The standard plot of a run (``plot.png`` in every run folder).
+
+One panel per quantity, each with its unit: on the left the state (position with the setpoints, velocity,
+angle, angular rate), on the right the inputs (thrust, moment, disturbances). Only the signals the result
+recorded are drawn (``output.signals`` of the scenario may record a few); a panel without any of its signals
+is left out, and disturbance inputs that are zero throughout are named in the footer instead of drawn.
+
+Readable at its size: 1200 px wide, 11-pt text, legends above the panels (outside the data). The setpoints are
+drawn as staircases with interleaved dashes, so ``x_des`` stays visible where it equals ``y_des``.
+
+Two rules keep the scales about the flight rather than about one sample:
+
+- **robust y-scale** (:func:`robust_limits`): when a few samples lie far outside the bulk of a panel's data
+  (the one-sample derivative kick of ``u2`` at a setpoint step is -20 N m against a flight within +-0.6 N m),
+  the axis is scaled to the bulk, the off-scale samples are marked with triangles at the edge, and the axis
+  label and the legend say so;
+- **time axis fitting the action** (:func:`action_end`): after the last time any drawn signal leaves a 1 % band
+  around its final value the plot shows a margin and stops; the time axis label says where it stopped and why.
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 
-def plot_result(result, path, title=None) -> Path:
-    """Write a PNG with three panels (x, y and setpoints; phi; u1, u2) to ``path``."""
+#: rows of (ylabel with unit, signals in drawing order) panels: the state, then the inputs
+PANELS = (
+    (("position (m)", ("x", "y", "x_des", "y_des")), ("angle phi (rad)", ("phi",))),
+    (("velocity (m/s)", ("vx", "vy")), ("angular rate omega (rad/s)", ("omega",))),
+    (("thrust (N)", ("u1", "u1_cmd", "F1", "F2")), ("moment (N m)", ("u2", "u2_cmd"))),
+    (("disturbance force (N)", ("wind_fx", "wind_fy")), ("disturbance torque (N m)", ("torque_dist",))),
+)
+DISTURBANCES = ("wind_fx", "wind_fy", "torque_dist")
+
+STYLE = {
+    "x": dict(color="C0", lw=2.0), "y": dict(color="C1", lw=2.0),
+    "x_des": dict(color="#0b3d91", lw=1.8, ls=(0, (6, 6)), drawstyle="steps-post"),
+    "y_des": dict(color="#b34700", lw=1.8, ls=(6, (6, 6)), drawstyle="steps-post"),
+    "vx": dict(color="C0"), "vy": dict(color="C1"), "phi": dict(color="C2"), "omega": dict(color="C2"),
+    "u1": dict(color="C3", lw=2.0), "u1_cmd": dict(color="C3", lw=1.0, ls="--"),
+    "F1": dict(color="C0", lw=1.2), "F2": dict(color="C1", lw=1.2),
+    "u2": dict(color="C4", lw=2.0), "u2_cmd": dict(color="C4", lw=1.0, ls="--"),
+    "wind_fx": dict(color="C0"), "wind_fy": dict(color="C1"), "torque_dist": dict(color="C5"),
+}
+
+#: the percentiles bounding the bulk of a panel's data
+PERCENTILE = 99.5
+#: clip when the data span more than this many times the bulk's span
+CLIP_FACTOR = 3.0
+#: a signal is settled within this fraction of its range around its final value
+SETTLE_BAND = 0.01
+WIDTH_IN, DPI, FONT_PT = 12.0, 100, 11
+
+
+def robust_limits(arrays, percentile=PERCENTILE, factor=CLIP_FACTOR):
+    """(low, high, n_off_scale) of a y-axis for the finite values of ``arrays``.
+
+    The bulk is the range between the ``100 - percentile`` and ``percentile`` percentiles (width ``w``). When
+    all the data span at most ``factor * w`` the limits are the data's own (nothing clipped); otherwise they
+    are the extremes of the samples within ``w`` of the bulk, and the samples outside are off scale.
+    Padding is left to the caller. ``(nan, nan, 0)`` without finite values.
+    """
+    v = np.concatenate([np.asarray(a, dtype=float).ravel() for a in arrays]) if len(arrays) else np.array([])
+    v = v[np.isfinite(v)]
+    if v.size == 0:
+        return float("nan"), float("nan"), 0
+    lo_all, hi_all = float(v.min()), float(v.max())
+    lo, hi = np.percentile(v, [100.0 - percentile, percentile])
+    w = float(hi - lo)
+    if w <= 0 or hi_all - lo_all <= factor * w:
+        return lo_all, hi_all, 0
+    inside = v[(v >= lo - w) & (v <= hi + w)]
+    return float(inside.min()), float(inside.max()), int(v.size - inside.size)
+
+
+def action_end(time, arrays, band=SETTLE_BAND):
+    """The last time any of ``arrays`` is farther than ``band`` x its range from its final value."""
+    t = np.asarray(time, dtype=float)
+    end = float(t[0])
+    for a in arrays:
+        a = np.asarray(a, dtype=float)
+        if not np.isfinite(a).all():
+            return float(t[-1])  # a failed run: show all of it
+        lo, hi, _ = robust_limits([a])
+        tol = band * (hi - lo)
+        moving = np.flatnonzero(np.abs(a - a[-1]) > tol) if tol > 0 else np.array([], dtype=int)
+        if moving.size:
+            end = max(end, float(t[min(moving[-1] + 1, len(t) - 1)]))
+    return end
+
+
+def _nice_ceil(v):
+    """The smallest of 1, 2, 2.5, 5 x 10^k (and their multiples on that step) not below ``v``."""
+    if v <= 0:
+        return v
+    step = 10 ** np.floor(np.log10(v)) / 2
+    return float(np.ceil(v / step - 1e-9) * step)
+
+
+def time_window(time, arrays):
+    """(t_start, t_stop, t_settled): the shown time range and the action's end."""
+    t = np.asarray(time, dtype=float)
+    t0, t1 = float(t[0]), float(t[-1])
+    if t1 <= t0:
+        return t0, t0 + 1.0, t0
+    settled = action_end(t, arrays)
+    stop = t0 + _nice_ceil(max(1.3 * (settled - t0), 0.1 * (t1 - t0)))
+    if stop >= t0 + 0.8 * (t1 - t0):
+        stop = t1
+    return t0, min(stop, t1), settled
+
+
+def _fmt(v):
+    return f"{v:.3g}"
+
+
+def draw_result(result, title=None):
+    """The figure of :func:`plot_result` (the caller closes it); matplotlib figure."""
     import matplotlib
 
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
-    t = result.time
-    fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
-    try:
-        ax = axes[0]
-        for s, c in (("x", "C0"), ("y", "C1")):
-            ax.plot(t, result[s], color=c, label=s)
-            if f"{s}_des" in result:
-                ax.plot(t, result[f"{s}_des"], color=c, ls="--", lw=1, label=f"{s}_des")
-        ax.set_ylabel("position (m)")
-        ax.legend(loc="best", fontsize="small")
-        axes[1].plot(t, result["phi"], color="C2", label="phi")
-        axes[1].set_ylabel("phi (rad)")
-        ax = axes[2]
-        ax.plot(t, result["u1"], color="C3", label="u1 (N)")
-        ax.set_ylabel("u1 (N)")
-        ax2 = ax.twinx()
-        ax2.plot(t, result["u2"], color="C4", lw=1, label="u2 (N m)")
-        ax2.set_ylabel("u2 (N m)")
-        ax.set_xlabel("time (s)")
-        lines = ax.get_lines() + ax2.get_lines()
-        ax.legend(lines, [ln.get_label() for ln in lines], loc="best", fontsize="small")
-        for a in axes:
-            a.grid(True, alpha=0.3)
-        name = title or result.metadata.get("scenario_name", "")
+    t = np.asarray(result.time, dtype=float)
+    quiet = [s for s in DISTURBANCES if s in result and not np.any(np.asarray(result[s]) != 0)]
+
+    rows = []
+    for row in PANELS:
+        cells = [(ylabel, [s for s in sigs if s in result and s not in quiet]) for ylabel, sigs in row]
+        cells = [c if c[1] else None for c in cells]
+        if any(cells):
+            rows.append(cells)
+    if not rows and result.names:  # none of the plant's signals: draw what there is
+        rows = [[("value", list(result.names)), None]]
+    drawn = [s for row in rows for c in row if c for s in c[1]]
+    t0, t_stop, settled = time_window(t, [result[s] for s in drawn]) if len(t) else (0.0, 1.0, 0.0)
+    shown = (t >= t0) & (t <= t_stop)
+
+    nrows = max(len(rows), 1)
+    height = 1.1 + 2.3 * nrows
+    with plt.rc_context({"font.size": FONT_PT, "axes.titlesize": FONT_PT, "legend.fontsize": FONT_PT - 1}):
+        fig = plt.figure(figsize=(WIDTH_IN, height), dpi=DPI)
+        gs = fig.add_gridspec(nrows, 2, hspace=0.6, wspace=0.25)
+        axes = []
+        last = {col: max((r for r, row in enumerate(rows) if row[col]), default=-1) for col in (0, 1)}
+        for r, row in enumerate(rows):
+            for col, cell in enumerate(row):
+                if cell is None:
+                    continue
+                ax = fig.add_subplot(gs[r, col], sharex=axes[0] if axes else None)
+                axes.append(ax)
+                _panel(ax, t, shown, result, *cell)
+                if r == last[col]:
+                    ax.set_xlabel("time (s)" + (f", first {t_stop:g} s of {t[-1]:g} s" if t_stop < t[-1] else ""))
+                else:
+                    ax.tick_params(labelbottom=False)
+        if axes:
+            axes[0].set_xlim(t0, t_stop)
+        name = title or str(result.metadata.get("scenario_name", "") or "")
         if not result.complete:
             name += " (INCOMPLETE: " + str(result.error)[:80] + ")"
-        fig.suptitle(name)
-        fig.subplots_adjust(left=0.1, right=0.88, top=0.94, bottom=0.07, hspace=0.12)  # tight_layout costs 0.2 s
-        fig.savefig(path, dpi=100, format="png")
+        fig.suptitle(name, fontsize=FONT_PT + 3)
+        notes = []
+        if len(t) and t_stop < t[-1]:
+            notes.append(f"Every drawn signal stays within {100 * SETTLE_BAND:g} % of its final value after "
+                         f"t = {settled:.2f} s; the rest of the run is not shown.")
+        if quiet:
+            notes.append(f"{', '.join(quiet)}: 0 throughout (not drawn).")
+        if notes:
+            fig.text(0.01, 0.008, "  ".join(notes), fontsize=FONT_PT - 1, color="0.3", va="bottom")
+        fig.subplots_adjust(left=0.07, right=0.98, top=1.0 - 0.8 / height, bottom=0.75 / height)
+    return fig
+
+
+def _panel(ax, t, shown, result, ylabel, sigs):
+    data = {s: np.asarray(result[s], dtype=float) for s in sigs}
+    for s in sigs:
+        ax.plot(t, data[s], label=s, **STYLE.get(s, {}))
+    lo, hi, n_off = robust_limits([data[s][shown] for s in sigs])
+    if np.isfinite(lo):
+        pad = 0.08 * (hi - lo) if hi > lo else max(abs(lo) * 0.1, 1e-3)
+        ymin, ymax = lo - pad, hi + pad
+        ax.set_ylim(ymin, ymax)
+        if n_off:
+            for s in sigs:
+                d = data[s]
+                for mask, edge, marker in ((d > ymax, ymax, 6), (d < ymin, ymin, 7)):
+                    mask &= shown
+                    if not mask.any():
+                        continue
+                    k = int(np.flatnonzero(mask)[np.argmax(np.abs(d[mask]))])
+                    ax.plot(t[mask], np.full(int(mask.sum()), edge), ls="none", marker=marker, ms=9,
+                            color=STYLE.get(s, {}).get("color", "k"), clip_on=False,
+                            label=f"{s} off scale: {_fmt(d[k])} at {t[k]:.3g} s")
+            ylabel = f"{ylabel}\nclipped at {PERCENTILE:g}th pct."
+    ax.set_ylabel(ylabel)
+    ax.grid(True, alpha=0.3)
+    ax.margins(x=0)
+    ax.legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=4, frameon=False, borderaxespad=0.2,
+              handlelength=3.0, columnspacing=1.2)
+
+
+def plot_result(result, path, title=None) -> Path:
+    """Write the run's plot (see the module docstring) as a PNG to ``path``."""
+    import matplotlib.pyplot as plt
+
+    fig = draw_result(result, title)
+    try:
+        fig.savefig(path, dpi=DPI, format="png")
     finally:
         plt.close(fig)
     return Path(path)
