@@ -4,24 +4,27 @@ The FMU runs the in-process block's own code: ``controllers/base.py``, ``pd.py``
 ``pd_law.py`` (standard library only, relative imports) are copied verbatim into the FMU's
 resources as the package ``quadcosim_pdcore``, beside the model script
 ``controllers/fmu/quadcosim_pd_controller.py``. The modelDescription is completed (units,
-ModelStructure) and the archive made reproducible with the plant builder's helpers, then
-validated with fmpy; any problem raises :class:`FMUBuildError`.
+ModelStructure) and the archive made reproducible with the shared helpers of
+:mod:`fmu_plant.fmu_archive`, then validated with fmpy; any problem raises :class:`FMUBuildError`.
+:func:`ensure_pd_fmu` rebuilds it through :func:`fmu_plant.stamp.ensure_built` when its inputs change.
 """
 
 from __future__ import annotations
 
-import hashlib
 import os
 import tempfile
 from pathlib import Path
 
-from fmu_plant.build import (
+from fmu_plant import fmu_archive
+from fmu_plant.fmu_archive import (
+    check_fmu_path,
     complete_model_description,
     pythonfmu_build,
+    pythonfmu_options,
     reproducible_archive,
     validate_or_remove,
 )
-from fmu_plant.core.errors import FMUBuildError
+from fmu_plant.stamp import ensure_built
 
 HERE = Path(__file__).resolve().parent
 SCRIPT = HERE / "fmu" / "quadcosim_pd_controller.py"
@@ -55,9 +58,7 @@ def _stage_package(dest: Path) -> Path:
 
 def build_pd_fmu(out: os.PathLike | str = DEFAULT_OUT, check: bool = True) -> Path:
     """Build the PD controller FMU at ``out`` (validated); return its path."""
-    out = Path(out)
-    if out.suffix != ".fmu":
-        raise FMUBuildError(f"PD FMU output must name a .fmu file, got {str(out)!r}")
+    out = check_fmu_path(out, "PD FMU output")
     with tempfile.TemporaryDirectory(prefix="quadcosim_pdfmu_") as td:
         td = Path(td)
         pkg = _stage_package(td)
@@ -68,26 +69,11 @@ def build_pd_fmu(out: os.PathLike | str = DEFAULT_OUT, check: bool = True) -> Pa
     return out
 
 
-def pd_source_digest() -> str:
-    """Hash of every source file that goes into the PD controller FMU."""
-    import fmu_plant.build as plant_build
-
-    h = hashlib.sha256()
-    for f in (SCRIPT, *(HERE / n for n in PACKAGE_MODULES), SLAVE_SUPPORT, Path(__file__),
-              Path(plant_build.__file__)):
-        h.update(f.name.encode())
-        h.update(f.read_bytes())
-    return h.hexdigest()
+def build_inputs() -> list[Path]:
+    """Every file that goes into the PD controller FMU (the model, the block code, the builders)."""
+    return [SCRIPT, *(HERE / n for n in PACKAGE_MODULES), SLAVE_SUPPORT, Path(__file__), Path(fmu_archive.__file__)]
 
 
 def ensure_pd_fmu(build_dir: os.PathLike | str = "build") -> Path:
     """Path of an up-to-date PD controller FMU in ``build_dir``, (re)built when its sources changed."""
-    path = Path(build_dir) / DEFAULT_OUT.name
-    stamp = path.with_name(path.name + ".src-sha256")
-    digest = pd_source_digest()
-    if not (path.exists() and stamp.exists() and stamp.read_text().strip() == digest):
-        build_pd_fmu(path)
-        tmp = stamp.with_name(stamp.name + ".tmp")
-        tmp.write_text(digest + "\n")
-        os.replace(tmp, stamp)
-    return path
+    return ensure_built(Path(build_dir) / DEFAULT_OUT.name, build_inputs(), build_pd_fmu, pythonfmu_options())

@@ -6,15 +6,16 @@ from pathlib import Path
 
 
 def _build(args) -> int:
-    from .build import DEFAULT_OUT, build_fmu, sha256, validate
+    from .build import sha256
+    from .fmu_archive import validate
 
-    out = Path(args.out) if args.out else DEFAULT_OUT
     if getattr(args, "native", False):
-        from .native_build import build_native_fmu  # provided by the native FMU module
-
-        path = build_native_fmu(out if args.out else out.with_name("PlanarQuadrotorNative.fmu"))
+        from .native_build import DEFAULT_OUT
+        from .native_build import build_native_fmu as build
     else:
-        path = build_fmu(out)
+        from .python_build import DEFAULT_OUT
+        from .python_build import build_fmu as build
+    path = build(Path(args.out) if args.out else DEFAULT_OUT)
     problems = validate(path)
     print(f"built {path} (sha256 {sha256(path)[:16]}); fmpy validation: "
           f"{'no problems' if not problems else problems}")

@@ -38,10 +38,13 @@ import zipfile
 from pathlib import Path
 
 from . import symbolic
-from .build import build_fmu, reproducible_archive, validate_or_remove
 from .core.errors import FMUBuildError, PlantParameterError
 from .core.integrators import substeps
 from .core.params import check_value
+from .fmu_archive import check_fmu_path, reproducible_archive, validate_or_remove
+from .python_build import build_fmu
+from .python_build import build_inputs as python_build_inputs
+from .stamp import source_digest
 
 HERE = Path(__file__).resolve().parent
 NATIVE_DIR = HERE / "native"
@@ -140,11 +143,10 @@ def _c_string(text: str) -> str:
     return f'"{text}"'
 
 
-def variables_header(md: bytes, guid: str) -> str:
-    """``fmu_variables.h``: the C variable table, generated from the native modelDescription."""
-    root = ET.fromstring(md)
+def _interface(root) -> tuple[list, list, dict]:
+    """(Real variables, String variables, value reference by name) of the description, checked
+    against what the C code handles: Reals with value references 0..n-1 and one String."""
     svs = list(root.find("ModelVariables"))
-    by_index = {i + 1: sv for i, sv in enumerate(svs)}
     reals = [sv for sv in svs if sv.find("Real") is not None]
     strings = [sv for sv in svs if sv.find("String") is not None]
     others = [sv.get("name") for sv in svs if sv not in reals and sv not in strings]
@@ -158,8 +160,13 @@ def variables_header(md: bytes, guid: str) -> str:
     for name in (*symbolic.STATE_NAMES, *symbolic.INPUT_NAMES, *symbolic.PARAM_NAMES, MAX_SUBSTEP):
         if name not in vr or name == INTEGRATOR:
             raise FMUBuildError(f"the plant modelDescription has no Real variable {name!r}")
+    return reals, strings, vr
 
-    initial = {}  # output name -> the parameter its initial value is
+
+def _initial_parameters(root) -> dict[str, str]:
+    """Output name -> the start parameter its initial value is (from ModelStructure/InitialUnknowns)."""
+    by_index = {i + 1: sv for i, sv in enumerate(root.find("ModelVariables"))}
+    initial = {}
     iu = root.find("ModelStructure/InitialUnknowns")
     for unk in (iu if iu is not None else []):
         deps = (unk.get("dependencies") or "").split()
@@ -170,29 +177,51 @@ def variables_header(md: bytes, guid: str) -> str:
     missing = [s for s in symbolic.STATE_NAMES if s not in initial]
     if missing:
         raise FMUBuildError(f"no InitialUnknowns entry for the state(s) {missing}")
+    return initial
 
-    kinds, starts = [], []
-    for sv in reals:
-        name, causality = sv.get("name"), sv.get("causality")
-        if causality == "output":
-            kind = "QC_OUTPUT"
-        elif causality == "input":
-            kind = "QC_INPUT"
-        elif name in symbolic.PARAM_NAMES:
-            kind = _rule(lambda v, n=name: check_value(n, v))
-        elif name == MAX_SUBSTEP:
-            kind = _rule(lambda v: substeps(1.0, v))
-        elif name in initial.values():
-            kind = "QC_FINITE"
-        else:
-            raise FMUBuildError(f"no validation rule for the Real variable {name!r} ({causality})")
-        kinds.append(kind)
-        start = sv.find("Real").get("start")
-        starts.append(float(start) if start is not None else 0.0)
 
-    def table(ctype, cname, values, size="QC_NR"):
-        return f"static const {ctype} {cname}[{size}] = {{{', '.join(values)}}};"
+def _kind(sv, initial: dict[str, str]) -> str:
+    """The C validation kind of one Real variable."""
+    name, causality = sv.get("name"), sv.get("causality")
+    if causality == "output":
+        return "QC_OUTPUT"
+    if causality == "input":
+        return "QC_INPUT"
+    if name in symbolic.PARAM_NAMES:
+        return _rule(lambda v: check_value(name, v))
+    if name == MAX_SUBSTEP:
+        return _rule(lambda v: substeps(1.0, v))
+    if name in initial.values():
+        return "QC_FINITE"
+    raise FMUBuildError(f"no validation rule for the Real variable {name!r} ({causality})")
 
+
+def _table(ctype, cname, values, size="QC_NR") -> str:
+    return f"static const {ctype} {cname}[{size}] = {{{', '.join(values)}}};"
+
+
+def _real_tables(reals, initial: dict[str, str], vr: dict[str, int]) -> list[str]:
+    """The per-Real C tables, indexed by value reference."""
+    starts = [sv.find("Real").get("start") for sv in reals]
+    return [
+        f"/* Real variables, indexed by value reference 0..{len(reals) - 1} */",
+        f"#define QC_NR {len(reals)}",
+        _table("char *const", "qc_name", [_c_string(sv.get("name")) for sv in reals]),
+        _table("char *const", "qc_unit", [_c_string(sv.find("Real").get("unit", "")) for sv in reals]),
+        _table("int", "qc_kind", [_kind(sv, initial) for sv in reals]),
+        _table("int", "qc_fixed", ["1" if sv.get("variability") == "fixed" else "0" for sv in reals]),
+        _table("double", "qc_start", [repr(float(v) if v is not None else 0.0) for v in starts]),
+        "/* value reference of the start parameter an output equals before initialization ends, or -1 */",
+        _table("int", "qc_initial_vr", [str(vr[initial[sv.get("name")]]) if sv.get("name") in initial else "-1"
+                                        for sv in reals]),
+    ]
+
+
+def variables_header(md: bytes, guid: str) -> str:
+    """``fmu_variables.h``: the C variable table, generated from the native modelDescription."""
+    root = ET.fromstring(md)
+    reals, strings, vr = _interface(root)
+    initial = _initial_parameters(root)
     integ = next(sv for sv in strings if sv.get("name") == INTEGRATOR).find("String").get("start")
     lines = [
         "/* GENERATED by fmu_plant/native_build.py from the modelDescription of the pythonfmu plant FMU"
@@ -205,22 +234,13 @@ def variables_header(md: bytes, guid: str) -> str:
         "",
         f"enum {{ {', '.join(KINDS)} }};",
         "",
-        f"/* Real variables, indexed by value reference 0..{len(reals) - 1} */",
-        f"#define QC_NR {len(reals)}",
-        table("char *const", "qc_name", [_c_string(sv.get("name")) for sv in reals]),
-        table("char *const", "qc_unit", [_c_string(sv.find("Real").get("unit", "")) for sv in reals]),
-        table("int", "qc_kind", kinds),
-        table("int", "qc_fixed", ["1" if sv.get("variability") == "fixed" else "0" for sv in reals]),
-        table("double", "qc_start", [repr(v) for v in starts]),
-        "/* value reference of the start parameter an output equals before initialization ends, or -1 */",
-        table("int", "qc_initial_vr", [str(vr[initial[sv.get("name")]]) if sv.get("name") in initial else "-1"
-                                       for sv in reals]),
+        *_real_tables(reals, initial, vr),
         "",
         "/* in the argument order of qc_rhs (fmu_plant/symbolic.py) */",
-        table("int", "qc_state_vr", [str(vr[n]) for n in symbolic.STATE_NAMES], "QC_NX"),
-        table("int", "qc_state0_vr", [str(vr[initial[n]]) for n in symbolic.STATE_NAMES], "QC_NX"),
-        table("int", "qc_input_vr", [str(vr[n]) for n in symbolic.INPUT_NAMES], "QC_NU"),
-        table("int", "qc_param_vr", [str(vr[n]) for n in symbolic.PARAM_NAMES], "QC_NP"),
+        _table("int", "qc_state_vr", [str(vr[n]) for n in symbolic.STATE_NAMES], "QC_NX"),
+        _table("int", "qc_state0_vr", [str(vr[initial[n]]) for n in symbolic.STATE_NAMES], "QC_NX"),
+        _table("int", "qc_input_vr", [str(vr[n]) for n in symbolic.INPUT_NAMES], "QC_NU"),
+        _table("int", "qc_param_vr", [str(vr[n]) for n in symbolic.PARAM_NAMES], "QC_NP"),
         "",
         f"#define QC_VR_MAX_SUBSTEP {vr[MAX_SUBSTEP]}",
         f"#define QC_VR_INTEGRATOR {vr[INTEGRATOR]}",
@@ -269,9 +289,7 @@ def compile_binary(sources_dir: Path, out: Path, cc: str | None = None) -> Path:
 
 def build_native_fmu(out: os.PathLike | str = DEFAULT_OUT, check: bool = True, cc: str | None = None) -> Path:
     """Build the native plant FMU at ``out`` (validated with fmpy); return its path."""
-    out = Path(out)
-    if out.suffix != ".fmu":
-        raise FMUBuildError(f"--out must name a .fmu file, got {str(out)!r}")
+    out = check_fmu_path(out)
     platform_dir, suffix = _platform()
     md, sources, guid = native_sources(python_model_description())
     with tempfile.TemporaryDirectory(prefix="quadcosim_native_") as td:
@@ -293,16 +311,21 @@ def build_native_fmu(out: os.PathLike | str = DEFAULT_OUT, check: bool = True, c
     return out
 
 
+def build_inputs() -> list[Path]:
+    """Every file the native FMU is built from: its C sources and headers, the pythonfmu FMU's
+    inputs (its interface comes from that FMU's description), this builder, fmpy's FMI headers."""
+    return [*(NATIVE_DIR / n for n in (*C_SOURCES, *STATIC_HEADERS)), *python_build_inputs(), Path(__file__),
+            HERE / "symbolic.py", *(fmi_include_dir() / n for n in FMI_HEADERS)]
+
+
+def build_options(cc: str | None = None) -> dict:
+    """The build settings besides the files: the C compiler and its flags."""
+    return {"cc": cc or os.environ.get("CC") or "cc", "cflags": list(CFLAGS)}
+
+
 def native_source_digest() -> str:
-    """Hash of everything the native FMU is built from (sources, interface, build scripts)."""
-    h = hashlib.sha256()
-    files = [*(NATIVE_DIR / n for n in (*C_SOURCES, *STATIC_HEADERS)), HERE / "fmu" / "quadcosim_planar_quadrotor.py",
-             *sorted((HERE / "core").glob("*.py")), HERE / "build.py", Path(__file__),
-             *(fmi_include_dir() / n for n in FMI_HEADERS)]
-    for f in files:
-        h.update(f.name.encode())
-        h.update(f.read_bytes())
-    return h.hexdigest()
+    """Digest of everything the native FMU is built from (the stamp of :func:`fmu_plant.build.ensure_fmu`)."""
+    return source_digest(build_inputs(), build_options())
 
 
 # ------------------------------------------------------------- plain C host

@@ -26,7 +26,7 @@ print(quadcosim.compute_metrics(r))
 | `compute_metrics(result, scenario=None)` | step metrics (overshoot %, rise and settling times, ...) of a result | `cosim.metrics` |
 | `PlantParams` | the plant's physical parameters (Table I of the paper by default) | `fmu_plant.core` |
 | `dynamics(t, x, u, params=None)` | dx/dt of the planar quadrotor, the one implementation of its equations | `fmu_plant.dynamics` |
-| `build_fmu(out, check=True)` | build the pythonfmu plant FMU; its path | `fmu_plant.build` |
+| `build_fmu(out, check=True)` | build the pythonfmu plant FMU; its path | `fmu_plant.python_build` |
 | `build_native_fmu(out, check=True, cc=None)` | build the native C plant FMU; its path | `fmu_plant.native_build` |
 | `ENV_ID` | the Gymnasium id `"quadcosim/PlanarQuadrotor-v0"`; asking for it imports `rl`, which registers the env | `rl.env` |
 | `make_env(**kwargs)` | `gymnasium.make(ENV_ID, **kwargs)` | `rl` |
@@ -50,7 +50,7 @@ _EXPORTS = {
     "compute_metrics": "cosim.metrics",
     "PlantParams": "fmu_plant.core",
     "dynamics": "fmu_plant.dynamics",
-    "build_fmu": "fmu_plant.build",
+    "build_fmu": "fmu_plant.python_build",
     "build_native_fmu": "fmu_plant.native_build",
     "ENV_ID": "rl",  # importing rl registers the environment under this id
     "__version__": "fmu_plant",

@@ -8,7 +8,7 @@ import pytest
 @pytest.fixture(scope="session")
 def plant_fmu(tmp_path_factory):
     """Path of the pythonfmu plant FMU, freshly built and validated for this session."""
-    from fmu_plant.build import build_fmu
+    from fmu_plant.python_build import build_fmu
 
     return build_fmu(tmp_path_factory.mktemp("fmu") / "PlanarQuadrotor.fmu")
 

@@ -105,7 +105,8 @@ def test_model_description_is_complete(plant_fmu):
 
 
 def test_build_is_reproducible(plant_fmu, tmp_path):
-    from fmu_plant.build import build_fmu, sha256
+    from fmu_plant.build import sha256
+    from fmu_plant.python_build import build_fmu
 
     assert sha256(build_fmu(tmp_path / "again.fmu")) == sha256(plant_fmu)
 

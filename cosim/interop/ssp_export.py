@@ -21,8 +21,8 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 from controllers.pd import CascadedPD
-from fmu_plant.build import write_reproducible_zip
 from fmu_plant.core.errors import ScenarioError
+from fmu_plant.fmu_archive import write_reproducible_zip
 from fmu_plant.runtime import PLANT_OUTPUTS, plant_parameters
 
 from .ssp_format import CONTROLLER, FMU_TYPE, OSP_ANNOTATION, PD_OUTPUTS, PLANT, SETPOINTS, SSD_NAME, q

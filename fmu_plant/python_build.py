@@ -1,0 +1,65 @@
+"""Build the plant FMU with pythonfmu and complete its modelDescription.
+
+:func:`build_fmu` runs ``pythonfmu build`` (with ``--handle-state --serialize-state``) in a
+subprocess on ``fmu/quadcosim_planar_quadrotor.py`` with the dependency-free ``core/``
+package staged beside it, completes the modelDescription (units, ModelStructure; see
+:mod:`fmu_plant.fmu_archive`), makes the archive reproducible and validates it with fmpy;
+any problem raises :class:`~fmu_plant.core.errors.FMUBuildError`.
+:func:`build_inputs` lists every file the FMU's bytes depend on (for the stamp of
+:func:`fmu_plant.build.ensure_fmu`).
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+from .fmu_archive import (
+    check_fmu_path,
+    complete_model_description,
+    pythonfmu_build,
+    pythonfmu_options,
+    reproducible_archive,
+    validate_or_remove,
+)
+
+HERE = Path(__file__).resolve().parent
+SCRIPT = HERE / "fmu" / "quadcosim_planar_quadrotor.py"
+DEFAULT_OUT = Path("build") / "PlanarQuadrotor.fmu"
+CORE_PACKAGE = "quadcosim_plantcore"
+
+PLANT_UNITS = {
+    "x": "m", "y": "m", "phi": "rad", "vx": "m/s", "vy": "m/s", "omega": "rad/s",
+    "u1": "N", "u2": "N.m", "wind_fx": "N", "wind_fy": "N", "torque_dist": "N.m",
+    "m": "kg", "g": "m/s2", "L": "m", "J": "kg.m2",
+    "x0": "m", "y0": "m", "phi0": "rad", "vx0": "m/s", "vy0": "m/s", "omega0": "rad/s",
+    "max_substep": "s",
+}
+
+#: initial unknown -> the parameters it depends on
+PLANT_INITIAL_DEPENDENCIES = {s: [s + "0"] for s in ("x", "y", "phi", "vx", "vy", "omega")}
+
+
+def build_fmu(out: os.PathLike | str = DEFAULT_OUT, check: bool = True) -> Path:
+    """Build the plant FMU at ``out`` (validated); return its path."""
+    out = check_fmu_path(out)
+    with tempfile.TemporaryDirectory(prefix="quadcosim_fmu_") as td:
+        raw = pythonfmu_build(SCRIPT, {CORE_PACKAGE: HERE / "core"}, Path(td))
+        reproducible_archive(
+            raw, out,
+            lambda md: complete_model_description(md, PLANT_UNITS, PLANT_INITIAL_DEPENDENCIES),
+        )
+    if check:
+        validate_or_remove(out)
+    return out
+
+
+def build_inputs() -> list[Path]:
+    """Every file that goes into the pythonfmu plant FMU (the model, its core, the builders)."""
+    return [SCRIPT, *sorted((HERE / "core").glob("*.py")), Path(__file__), HERE / "fmu_archive.py"]
+
+
+def build_options() -> dict:
+    """The build settings besides the files (pythonfmu's version)."""
+    return pythonfmu_options()
