@@ -20,7 +20,7 @@ COMMAND_MODULES = (
     "fmu_plant.cli",  # build-fmu, codegen
     "rl.cli",  # train, evaluate
     "cosim.cli",  # run, check, paper
-    "cosim.studies_cli",  # sweep
+    "cosim.studies.cli",  # sweep
     "cosim.viz.cli",  # animate
     "cosim.interop.cli",  # export-ssp, run-ssp, export-crosscheck, compare
     "analysis.cli",  # report

@@ -11,17 +11,11 @@ import pandas as pd
 import pytest
 import yaml
 
-from cosim.sweep import (
-    JOURNAL,
-    METADATA,
-    RESULTS_CSV,
-    RESULTS_PARQUET,
-    Journal,
-    load_sweep,
-    read_table,
-    run_point,
-    run_sweep,
-)
+from cosim.studies.common import JOURNAL, METADATA, RESULTS_CSV, RESULTS_PARQUET
+from cosim.studies.journal import Journal
+from cosim.studies.run import run_point, run_sweep
+from cosim.studies.spec import load_sweep
+from cosim.studies.table import read_table
 from fmu_plant.core.errors import ScenarioError
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -1,4 +1,4 @@
-"""``quadcosim sweep``."""
+"""``quadcosim sweep`` (the ``animate`` subcommand is :mod:`cosim.viz.cli`)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,9 @@ from pathlib import Path
 
 
 def _sweep(args) -> int:
-    from .sweep import RESULTS_CSV, RESULTS_PARQUET, load_sweep, run_sweep
+    from .common import RESULTS_CSV, RESULTS_PARQUET, SUMMARY
+    from .run import run_sweep
+    from .spec import load_sweep
 
     if args.workers is not None and args.workers < 0:
         print(f"quadcosim sweep: error: --workers: must be >= 0, got {args.workers}", file=sys.stderr)
@@ -25,7 +27,7 @@ def _sweep(args) -> int:
     if "success" in df:
         print(f"success: {int(df['success'].fillna(False).astype(bool).sum())} of {len(df)}")
     if sweep.plot:
-        print(f"plot: {out / (sweep.name + '.png')}; summary: {out / 'summary.json'}")
+        print(f"plot: {out / (sweep.name + '.png')}; summary: {out / SUMMARY}")
     return 0
 
 

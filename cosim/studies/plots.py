@@ -22,6 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .common import SUMMARY, write_json
+
 KINDS = ("region_of_attraction", "pareto", "robustness")
 KEYS = {
     "region_of_attraction": {"kind", "x", "y", "settling", "title"},
@@ -119,8 +121,6 @@ def _row(df, i, cols):
 
 def draw(sweep, df, out_dir):
     """Draw the sweep's plot and write its summary; return the PNG path."""
-    from cosim.sweep import write_json
-
     out_dir = Path(out_dir)
     kind = sweep.plot["kind"]
     fig, summary = {"region_of_attraction": _roa, "pareto": _pareto, "robustness": _robustness}[kind](
@@ -133,7 +133,7 @@ def draw(sweep, df, out_dir):
     plt.close(fig)
     tmp.replace(png)
     summary = {"sweep": sweep.name, "kind": kind, "points": int(len(df)), **summary}
-    write_json(out_dir / "summary.json", summary)
+    write_json(out_dir / SUMMARY, summary)
     return png
 
 

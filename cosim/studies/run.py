@@ -1,0 +1,315 @@
+"""Running a sweep: every point not yet in the journal, in this process or on Dask; the table
+and the metadata at the end.
+
+``run_sweep(workers=0)`` runs the points one by one in this process. Otherwise the points go
+to Dask (an embedded LocalCluster of single-threaded worker processes, an existing scheduler
+or a given client) in batches of a few points per task, each batch run in a plain loop by
+:func:`run_batch`. A worker runs its tasks in a thread, not in its main thread, and glibc gives
+every thread but the main one its own malloc arena, which returns its free memory to the system
+eagerly (Dask's workers also start with ``MALLOC_TRIM_THRESHOLD_=64 KiB``); a co-simulation
+allocates and frees a few MB per run, so every run paid hundreds of page faults and ~15 % of
+its CPU time more than in the main thread. :func:`tune_worker` (once per worker process, before
+its first run) keeps freed memory in the process instead (``mallopt``: trim threshold 256 MiB,
+top pad 64 MiB): the same runs then cost the same CPU in a worker as in the main thread.
+
+``DIR/metadata.json`` (sweep, points done, ok/failed, versions, FMU checksums, wall time) says
+``complete: false`` while a sweep runs and ``true`` once the table is written.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import time
+from collections.abc import Mapping
+from pathlib import Path
+
+from cosim.keypath import apply_values
+from fmu_plant.core.errors import QuadcosimError, ScenarioError
+
+from .common import JOURNAL, METADATA, RECORD_VERSION, SweepError, write_json
+from .journal import Journal
+from .spec import validate_scenario
+from .table import build_table, write_table
+
+#: at most this many points per Dask task (fewer when there are few points per worker)
+MAX_BATCH = 8
+#: glibc mallopt parameters and the values :func:`tune_worker` sets
+M_TRIM_THRESHOLD, M_TOP_PAD = -1, -2
+TRIM_THRESHOLD, TOP_PAD = 256 << 20, 64 << 20
+
+
+# -------------------------------------------------------------------- one run (worker)
+def _flatten_metrics(metrics, prefix="") -> dict:
+    out = {}
+    if isinstance(metrics, Mapping):
+        for k, v in metrics.items():
+            key = f"{prefix}.{k}" if prefix else str(k)
+            out.update(_flatten_metrics(v, key) if isinstance(v, Mapping) else {key: v})
+    return out
+
+
+def _finite_or_none(v):
+    if hasattr(v, "item"):
+        v = v.item()
+    if isinstance(v, bool) or v is None or isinstance(v, str):
+        return v
+    try:
+        v = float(v)
+    except (TypeError, ValueError):
+        return str(v)
+    return v
+
+
+#: parts of cosim.metrics.compute_metrics that are not per-run numbers (left out of the table)
+_NOT_METRICS = ("complete", "note", "recovery_tolerance")
+
+
+def evaluate(scenario, result) -> dict:
+    """Flat {metric name: number or None} of a finished run (``x.overshoot``, ``recovery_time``...),
+    from the project's metrics module."""
+    from cosim.metrics import compute_metrics
+
+    flat = _flatten_metrics(compute_metrics(result, scenario))
+    return {k: _finite_or_none(v) for k, v in flat.items()
+            if not any(part in _NOT_METRICS for part in k.split("."))}
+
+
+def run_point(base: Mapping, values: Mapping, fmu_path=None, base_dir=None) -> dict:
+    """Run one sweep point; never raises for a bad point: returns its record.
+
+    The record has ``status`` ('ok' or 'failed'), ``error_type``, ``error``, ``metrics``
+    (a flat dict), and for the journal only ``wall_s``, ``cpu_s`` and ``pid``. The master
+    hands out one FMU instance per process (reset between runs), so a worker never
+    re-instantiates per point.
+    """
+    from cosim.master import run_scenario
+
+    t0, c0 = time.perf_counter(), time.process_time()
+    rec = {"status": "ok", "error_type": "", "error": "", "metrics": {}}
+    try:
+        scenario = validate_scenario(apply_values(base, values), base_dir)
+        result = run_scenario(scenario, fmu_path=fmu_path)
+        rec["metrics"] = evaluate(scenario, result)
+    except ScenarioError as e:
+        rec.update(status="failed", error_type="ScenarioError", error="; ".join(e.problems))
+    except QuadcosimError as e:  # SimulationError (divergence, FMU error), FMU build errors...
+        rec.update(status="failed", error_type=type(e).__name__, error=str(e))
+    except Exception as e:  # an unexpected error of one point must not stop the sweep
+        rec.update(status="failed", error_type=type(e).__name__, error=f"{type(e).__name__}: {e}")
+    # journal only (not in the table, which must not depend on the machine): timing and worker
+    rec["wall_s"] = time.perf_counter() - t0
+    rec["cpu_s"] = time.process_time() - c0
+    rec["pid"] = os.getpid()
+    return rec
+
+
+_TUNED: list = []
+
+
+def tune_worker() -> bool:
+    """Keep freed memory in this process (glibc only; once per process). True if it was set."""
+    if _TUNED:
+        return _TUNED[0]
+    ok = False
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        try:
+            libc = ctypes.CDLL(None)
+            ok = bool(libc.mallopt(M_TRIM_THRESHOLD, TRIM_THRESHOLD)) and bool(libc.mallopt(M_TOP_PAD, TOP_PAD))
+        except (OSError, AttributeError):  # not glibc (e.g. musl has no mallopt)
+            ok = False
+    _TUNED.append(ok)
+    return ok
+
+
+def run_batch(run_fn, base: Mapping, values: list, fmu_path=None, base_dir=None) -> list:
+    """The records of a few points run one after the other (a Dask task)."""
+    tune_worker()
+    return [run_fn(base, v, fmu_path, base_dir) for v in values]
+
+
+# ------------------------------------------------------------------------ the executor
+class _Executor:
+    """A Dask client on an embedded LocalCluster (processes, 1 thread each) or a scheduler."""
+
+    def __init__(self, workers=None, scheduler=None, connect_timeout=10):
+        from distributed import Client
+
+        self.cluster = None
+        if scheduler:
+            try:
+                self.client = Client(scheduler, timeout=connect_timeout)
+            except (OSError, TimeoutError, ValueError) as e:
+                raise SweepError(f"--scheduler: cannot connect to {scheduler!r}: {e}") from None
+        else:
+            import logging
+
+            from distributed import LocalCluster
+
+            n = workers or os.cpu_count() or 1
+            self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                        dashboard_address=None, silence_logs=logging.ERROR)
+            self.client = Client(self.cluster)
+
+    def close(self):
+        try:
+            self.client.close()
+        finally:
+            if self.cluster is not None:
+                self.cluster.close()
+
+
+def prepare_fmus(sweep) -> list:
+    """Build (once, in this process) every plant FMU the sweep's points use; return their paths.
+
+    Workers then find them up to date instead of racing to build them."""
+    from cosim.master import plant_fmu_path
+
+    plant = sweep.base.get("plant") or {}
+    if plant.get("kind", "fmu") != "fmu" and "plant.kind" not in sweep.paths:
+        return []
+    kinds = {plant.get("fmu", "python")}
+    for f in sweep.fields:
+        if f.path == "plant.fmu":
+            kinds |= set(f.values or f.args)
+    return [plant_fmu_path(k) for k in sorted(kinds) if k in ("python", "native")]
+
+
+def batches(points: list, n_workers: int) -> list[list]:
+    """``points`` cut into consecutive batches: about four per worker, at most MAX_BATCH points each."""
+    size = max(1, min(MAX_BATCH, math.ceil(len(points) / (4 * max(1, n_workers)))))
+    return [points[i:i + size] for i in range(0, len(points), size)]
+
+
+def _run_on_dask(client, run_fn, sweep, todo, fmu_path, base_dir, done):
+    from distributed import as_completed
+
+    n_workers = max(1, sum(client.nthreads().values()))
+    base = client.scatter(sweep.base, broadcast=True) if len(todo) > 1 else sweep.base
+    futures = {}
+    for batch in batches(todo, n_workers):
+        fut = client.submit(run_batch, run_fn, base, [p.values for p in batch], fmu_path, base_dir,
+                            key=f"{sweep.name}-{batch[0].hash}-{len(batch)}", pure=False)
+        futures[fut] = batch
+    try:
+        for fut in as_completed(futures, loop=client.loop):
+            batch = futures[fut]
+            try:
+                recs = fut.result()
+            except Exception as e:  # the worker died (e.g. a crash in the FMU) or the task failed
+                recs = [{"status": "failed", "error_type": type(e).__name__, "error": f"{type(e).__name__}: {e}",
+                         "metrics": {}, "wall_s": float("nan")}] * len(batch)
+            for p, rec in zip(batch, recs):
+                done(p, dict(rec))
+    except BaseException:
+        for fut in futures:
+            fut.cancel()
+        raise
+
+
+# ---------------------------------------------------------------------------- the sweep
+def _backend(workers, scheduler, client):
+    if client is not None:
+        return str(client.scheduler.address)
+    return "local" if workers == 0 else (scheduler or f"LocalCluster({workers or os.cpu_count()})")
+
+
+def _progress_bar(sweep, points, todo, progress):
+    if not progress:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=len(points), initial=len(points) - len(todo), desc=sweep.name, unit="run",
+                dynamic_ncols=True, leave=True)
+
+
+def run_sweep(sweep, out_dir, workers=None, scheduler=None, client=None, progress=True,
+              retry_failed=False, fmu_path=None, run_fn=None, plot=True):
+    """Run every point of ``sweep`` not yet in ``out_dir``'s journal; write the table.
+
+    Returns the results table (pandas DataFrame). ``client`` uses an existing
+    ``distributed.Client``; otherwise ``scheduler`` (an address) or an embedded
+    LocalCluster of ``workers`` processes (default: this machine's cores). ``workers=0``
+    runs the points one by one in this process (no Dask).
+    """
+    from cosim.master import fmu_sha256
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    run_fn = run_fn or run_point
+    fmus = [Path(fmu_path)] if fmu_path is not None else prepare_fmus(sweep)
+    fmu_path = None if fmu_path is None else str(fmu_path)
+    points = sweep.points(salt=",".join(fmu_sha256(p) for p in fmus))
+    journal = Journal(out_dir / JOURNAL).open()
+    records = journal.load()
+    if retry_failed:
+        records = {h: r for h, r in records.items() if r.get("status") == "ok"}
+    todo = [p for p in points if p.hash not in records]
+    base_dir = str(Path(sweep.base_source).parent) if sweep.base_source else None
+    started = time.time()
+    backend = _backend(workers, scheduler, client)
+    write_json(out_dir / METADATA, _metadata(sweep, points, records, fmus, False, 0.0, backend))
+    bar = _progress_bar(sweep, points, todo, progress)
+
+    def done(p, rec):
+        rec = {"point_id": p.id, "point_hash": p.hash, "values": p.values, **rec}
+        journal.append(rec)
+        records[p.hash] = rec
+        if bar is not None:
+            bar.update(1)
+            if rec["status"] != "ok":
+                bar.set_postfix_str(f"failed: {sum(r['status'] != 'ok' for r in records.values())}")
+
+    try:
+        if todo and workers == 0 and client is None and scheduler is None:
+            for p in todo:
+                done(p, run_fn(sweep.base, p.values, fmu_path, base_dir))
+        elif todo:
+            ex = None if client is not None else _Executor(workers, scheduler)
+            try:
+                _run_on_dask(client if client is not None else ex.client, run_fn, sweep, todo, fmu_path,
+                             base_dir, done)
+            finally:
+                if ex is not None:
+                    ex.close()
+    finally:
+        journal.close()
+        if bar is not None:
+            bar.close()
+    df = build_table(sweep, points, records)
+    write_table(df, out_dir)
+    if plot and sweep.plot:
+        from .plots import draw
+
+        draw(sweep, df, out_dir)
+    write_json(out_dir / METADATA, _metadata(sweep, points, records, fmus, True, time.time() - started, backend))
+    return df
+
+
+def _metadata(sweep, points, records, fmus, complete, wall, backend):
+    from cosim.master import fmu_sha256
+    from cosim.result import package_versions
+
+    recs = [records[p.hash] for p in points if p.hash in records]
+    return {
+        "sweep": sweep.name,
+        "description": sweep.description,
+        "source": sweep.source,
+        "base_scenario": sweep.base_source,
+        "fields": [f.path for f in sweep.fields],
+        "samples": sweep.samples,
+        "seed": sweep.seed,
+        "points": len(points),
+        "done": len(recs),
+        "ok": sum(r["status"] == "ok" for r in recs),
+        "failed": sum(r["status"] != "ok" for r in recs),
+        "complete": bool(complete and len(recs) == len(points)),
+        "wall_time_s": wall,
+        "backend": backend,
+        "versions": package_versions(),
+        "fmus": {str(p): fmu_sha256(Path(p)) for p in fmus},
+        "record_version": RECORD_VERSION,
+    }

@@ -1,0 +1,399 @@
+"""Sweep files: parsing and validation (every problem listed at once, with its key path).
+
+A sweep file (YAML) names a base scenario and the scenario fields to vary::
+
+    name: region_of_attraction
+    base: ../paper/recover_phi_1.yaml        # relative to the sweep file
+    set: {duration: 8.0}                      # optional fixed changes to the base
+    vary:
+      initial_state.phi:   {linspace: [-3.0, 3.0, 13]}      # grid: start, stop, count
+      initial_state.omega: {values: [-20, 0, 20]}           # grid: explicit values
+      plant.params.m:      {uniform: [0.7, 1.3], relative: true}   # random: factor of the base value
+      disturbances[1].value: {normal: [0.1, 0.02]}          # random; also choice: [a, b, ...]
+    samples: 50        # random draws (per grid combination), only with random fields
+    seed: 1
+    success: {recovery_time: {max: 7.0}}      # optional: a 'success' column from the metrics
+    plot: {...}                               # optional: the study's plot (cosim.studies.plots)
+
+Field paths are key paths into the scenario mapping (:mod:`cosim.keypath`), list items as
+``[i]`` (the form of the scenario's own error messages). Grids also take
+``range: [start, stop, step]``. Each path is checked against the scenario schema when the
+sweep is loaded, by validating the base scenario with a representative value at that path,
+so a typo is a :class:`ScenarioError` naming ``vary.<path>`` and the sweep file.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from cosim.keypath import fmt, get_path, set_path, split, valid_path
+from fmu_plant.core.errors import ScenarioError
+
+from .common import is_number
+from .points import Point, generate_points
+
+SWEEP_KEYS = ("name", "description", "base", "set", "vary", "samples", "seed", "success", "plot")
+GRID_KINDS = ("values", "linspace", "range")
+RANDOM_KINDS = ("uniform", "normal", "choice")
+FIELD_KEYS = (*GRID_KINDS, *RANDOM_KINDS, "relative")
+SUCCESS_BOUNDS = ("min", "max")
+
+
+@dataclass(frozen=True)
+class Field:
+    """One varied scenario field.
+
+    ``kind`` is 'grid' (``values`` holds the grid) or 'random' (``dist`` in
+    'uniform' / 'normal' / 'choice' with ``args``). With ``relative`` the values are factors
+    of the base scenario's value ``base_value``.
+    """
+
+    path: str
+    kind: str
+    values: tuple = ()
+    dist: str = ""
+    args: tuple = ()
+    relative: bool = False
+    base_value: float | None = None
+
+
+@dataclass
+class Sweep:
+    """A validated sweep: the base scenario mapping and the fields to vary."""
+
+    name: str
+    base: dict
+    fields: tuple[Field, ...]
+    samples: int = 1
+    seed: int | None = None
+    success: dict = field(default_factory=dict)  # metric -> {"min": v, "max": v}
+    plot: dict | None = None
+    description: str = ""
+    source: str | None = None
+    base_source: str | None = None
+
+    @property
+    def paths(self) -> tuple[str, ...]:
+        return tuple(f.path for f in self.fields)
+
+    def points(self, salt: str = "") -> list[Point]:
+        return generate_points(self, salt)
+
+
+def _load_yaml(path: Path):
+    from cosim.scenario import read_yaml  # safe loader, duplicate keys rejected
+
+    return read_yaml(path)
+
+
+def validate_scenario(mapping, base_dir=None):
+    """Validate a scenario mapping; return the config (ScenarioError on problems)."""
+    from cosim.scenario import load_scenario
+
+    return load_scenario(mapping, base_dir=base_dir)
+
+
+def _config_value(config, path):
+    node = config
+    for part in split(path):
+        if isinstance(part, int) or isinstance(node, (list, tuple, dict)):
+            try:
+                node = node[part]
+                continue
+            except (KeyError, IndexError, TypeError):
+                return None
+        node = getattr(node, part, None)
+        if node is None:
+            return None
+    return node
+
+
+# ------------------------------------------------------------------------ one field
+def _grid_range(kind, arg, w, problems):
+    """The values of a ``linspace`` or ``range`` grid (None after a problem)."""
+    if isinstance(arg, Mapping):
+        keys = ("start", "stop", "num") if kind == "linspace" else ("start", "stop", "step")
+        extra = sorted(set(arg) - set(keys))
+        if extra:
+            problems.append(f"{w}: unknown key(s) {', '.join(map(repr, extra))} (allowed: {', '.join(keys)})")
+        arg = [arg.get(k) for k in keys]
+    if not (isinstance(arg, list) and len(arg) == 3 and all(is_number(a) for a in arg)):
+        form = "[start, stop, count]" if kind == "linspace" else "[start, stop, step]"
+        problems.append(f"{w}: expected {form} numbers, got {arg!r}")
+        return None
+    start, stop, third = arg
+    if kind == "linspace":
+        if not (isinstance(third, int) and third >= 1):
+            problems.append(f"{w}: count must be an integer >= 1, got {third!r}")
+            return None
+        if third == 1:
+            return (float(start),)
+        return tuple(float(start + (stop - start) * i / (third - 1)) for i in range(third))
+    if third <= 0 or stop < start:
+        problems.append(f"{w}: need step > 0 and stop >= start, got {arg!r}")
+        return None
+    n = int(math.floor((stop - start) / third + 1e-9)) + 1
+    if n > 100000:
+        problems.append(f"{w}: {n} values is too many")
+        return None
+    return tuple(round(start + i * third, 12) for i in range(n))
+
+
+def _random_field(path, kind, arg, relative, w, problems):
+    if kind == "choice":
+        if not isinstance(arg, list) or not arg:
+            problems.append(f"{w}: expected a non-empty list, got {arg!r}")
+            return None
+        return Field(path, "random", dist="choice", args=tuple(arg), relative=relative)
+    if not (isinstance(arg, list) and len(arg) == 2 and all(is_number(a) for a in arg)):
+        form = "[low, high]" if kind == "uniform" else "[mean, std]"
+        problems.append(f"{w}: expected {form} numbers, got {arg!r}")
+        return None
+    a, b = float(arg[0]), float(arg[1])
+    if kind == "uniform" and not b > a:
+        problems.append(f"{w}: need high > low, got {arg!r}")
+        return None
+    if kind == "normal" and not b >= 0:
+        problems.append(f"{w}: std must be >= 0, got {arg!r}")
+        return None
+    return Field(path, "random", dist=kind, args=(a, b), relative=relative)
+
+
+def parse_field(path, spec, problems, where):
+    """The :class:`Field` of one ``vary`` entry (None after a problem, appended to ``problems``)."""
+    if not isinstance(spec, Mapping):
+        problems.append(f"{where}: expected a mapping with one of {', '.join(GRID_KINDS + RANDOM_KINDS)}, "
+                        f"got {spec!r}")
+        return None
+    unknown = sorted(set(spec) - set(FIELD_KEYS))
+    if unknown:
+        problems.append(f"{where}: unknown key(s) {', '.join(map(repr, unknown))} "
+                        f"(allowed: {', '.join(FIELD_KEYS)})")
+    kinds = [k for k in (*GRID_KINDS, *RANDOM_KINDS) if k in spec]
+    if len(kinds) != 1:
+        problems.append(f"{where}: give exactly one of {', '.join(GRID_KINDS + RANDOM_KINDS)}, got "
+                        f"{', '.join(kinds) or 'none'}")
+        return None
+    kind = kinds[0]
+    arg = spec[kind]
+    relative = spec.get("relative", False)
+    if not isinstance(relative, bool):
+        problems.append(f"{where}.relative: expected true or false, got {relative!r}")
+        relative = False
+    w = f"{where}.{kind}"
+    if kind in RANDOM_KINDS:
+        return _random_field(path, kind, arg, relative, w, problems)
+    if kind == "values":
+        if not isinstance(arg, list) or not arg:
+            problems.append(f"{w}: expected a non-empty list, got {arg!r}")
+            return None
+        vals = tuple(arg)
+    else:
+        vals = _grid_range(kind, arg, w, problems)
+        if vals is None:
+            return None
+    return Field(path, "grid", values=vals, relative=relative)
+
+
+def _strip_path(problem: str, path: str) -> str:
+    """``"a.b: msg"`` for a problem of the scenario at the field's own path, else ``"a.b: <problem>"``."""
+    canon = fmt(split(path))
+    if problem.startswith(canon + ":"):
+        return path + problem[len(canon):]
+    return f"{path}: {problem}"
+
+
+def _representative(f: Field):
+    if f.kind == "grid":
+        return f.values[0]
+    if f.dist == "choice":
+        return f.args[0]
+    if f.dist == "uniform":
+        return 0.5 * (f.args[0] + f.args[1])
+    return f.args[0]
+
+
+# ----------------------------------------------------------------- the sections
+def _read(path_or_mapping, base_dir):
+    """(data, source, base_dir) of a sweep file or mapping."""
+    if isinstance(path_or_mapping, (str, os.PathLike)):
+        p = Path(path_or_mapping)
+        return _load_yaml(p), str(p), Path(base_dir) if base_dir is not None else p.parent
+    return path_or_mapping, None, Path(base_dir) if base_dir is not None else Path.cwd()
+
+
+def _header(data, source, problems):
+    """(name, description)."""
+    unknown = sorted(set(data) - set(SWEEP_KEYS))
+    if unknown:
+        problems.append(f"(top): unknown key(s) {', '.join(map(repr, unknown))} (allowed: {', '.join(SWEEP_KEYS)})")
+    name = data.get("name")
+    if name is None and source:
+        name = Path(source).stem
+    if not isinstance(name, str) or not name:
+        problems.append(f"name: expected a non-empty string, got {name!r}")
+        name = "sweep"
+    description = data.get("description", "")
+    if not isinstance(description, str):
+        problems.append(f"description: expected a string, got {description!r}")
+        description = ""
+    return name, description
+
+
+def _raw_base(raw_base, base_dir, problems):
+    """(base mapping or None, its source path or None)."""
+    if raw_base is None:
+        problems.append("base: required (path of the base scenario, relative to the sweep file)")
+        return None, None
+    if isinstance(raw_base, Mapping):
+        return copy.deepcopy(dict(raw_base)), None
+    if not isinstance(raw_base, str):
+        problems.append(f"base: expected a scenario path or mapping, got {raw_base!r}")
+        return None, None
+    bp = Path(raw_base)
+    if not bp.is_absolute():
+        bp = base_dir / bp
+    base = None
+    try:
+        base = _load_yaml(bp)
+    except ScenarioError as e:
+        problems.append(f"base: {bp}: {'; '.join(e.problems)}")
+    if base is not None and not isinstance(base, Mapping):
+        problems.append(f"base: {bp}: expected a scenario mapping, got {type(base).__name__}")
+        base = None
+    return base, str(bp)
+
+
+def _base(data, base_dir, problems):
+    """(base mapping with ``set`` applied or None, its source, its config, the scenario folder)."""
+    base, base_source = _raw_base(data.get("base"), base_dir, problems)
+    scen_dir = Path(base_source).parent if base_source else base_dir
+    fixed = data.get("set", {}) or {}
+    if not isinstance(fixed, Mapping):
+        problems.append(f"set: expected a mapping of scenario key paths to values, got {fixed!r}")
+        fixed = {}
+    for path, value in fixed.items():
+        if not valid_path(path):
+            problems.append(f"set: bad key path {path!r} (expected e.g. controller.model.m)")
+        elif base is not None:
+            try:
+                base = set_path(base, path, value)
+            except ScenarioError as e:
+                problems.extend(f"set.{path}: {p}" for p in e.problems)
+    config = None
+    if base is not None:
+        try:
+            config = validate_scenario(base, scen_dir)
+        except ScenarioError as e:
+            problems.extend(f"base: {p}" for p in e.problems)
+            base = None
+    return base, base_source, config, scen_dir
+
+
+def _fields(data, base, base_config, problems):
+    fields_ = []
+    vary = data.get("vary")
+    if not isinstance(vary, Mapping) or not vary:
+        problems.append(f"vary: expected a mapping of scenario key paths to value specs, got {vary!r}")
+        vary = {}
+    for path, spec in vary.items():
+        where = f"vary.{path}"
+        if not valid_path(path):
+            problems.append(f"vary: bad key path {path!r} (expected e.g. initial_state.phi or "
+                            "disturbances[0].value)")
+            continue
+        f = parse_field(path, spec, problems, where)
+        if f is None:
+            continue
+        if f.relative:
+            bv = get_path(base, path, None) if base is not None else None
+            if bv is None and base_config is not None:
+                bv = _config_value(base_config, path)
+            if base is not None and not is_number(bv):
+                problems.append(f"{where}.relative: needs a numeric base value at {path}, got {bv!r}")
+                continue
+            f = Field(**{**f.__dict__, "base_value": float(bv) if bv is not None else None})
+        fields_.append(f)
+    return fields_
+
+
+def _samples_seed(data, has_random, problems):
+    samples = data.get("samples", None)
+    if samples is None:
+        samples = 1
+        if has_random:
+            problems.append("samples: required with random fields (uniform/normal/choice)")
+    elif not (isinstance(samples, int) and not isinstance(samples, bool) and samples >= 1):
+        problems.append(f"samples: expected an integer >= 1, got {samples!r}")
+        samples = 1
+    elif not has_random and samples != 1:
+        problems.append(f"samples: {samples} given but no field is random (use uniform/normal/choice)")
+    seed = data.get("seed", None)
+    if seed is not None and not (isinstance(seed, int) and not isinstance(seed, bool) and seed >= 0):
+        problems.append(f"seed: expected an integer >= 0, got {seed!r}")
+        seed = None
+    if has_random and seed is None and "seed" not in data:
+        problems.append("seed: required with random fields (the sweep must be reproducible)")
+    return samples, seed
+
+
+def _success(data, problems) -> dict:
+    success = data.get("success", {}) or {}
+    if not isinstance(success, Mapping):
+        problems.append(f"success: expected a mapping metric -> {{min/max: value}}, got {success!r}")
+        return {}
+    for metric, bounds in success.items():
+        if not isinstance(bounds, Mapping) or not bounds or set(bounds) - set(SUCCESS_BOUNDS):
+            problems.append(f"success.{metric}: expected a mapping with min and/or max, got {bounds!r}")
+            continue
+        for k, v in bounds.items():
+            if not is_number(v):
+                problems.append(f"success.{metric}.{k}: expected a number, got {v!r}")
+    return success
+
+
+def _check_paths(base, fields_, scen_dir, problems):
+    """Each varied path against the scenario schema, with a representative value."""
+    for f in fields_:
+        value = _representative(f)
+        if f.relative and f.base_value is not None and is_number(value):
+            value = value * f.base_value
+        try:
+            validate_scenario(set_path(base, f.path, value), scen_dir)
+        except ScenarioError as e:
+            problems.extend(f"vary.{_strip_path(p, f.path)}" for p in e.problems)
+
+
+def load_sweep(path_or_mapping, base_dir=None) -> Sweep:
+    """Load and validate a sweep (a YAML file or a mapping); every problem listed at once.
+
+    A mapping's ``base`` may itself be a scenario mapping instead of a path; relative paths
+    are resolved against ``base_dir`` (default: the sweep file's folder, or the cwd).
+    """
+    data, source, base_dir = _read(path_or_mapping, base_dir)
+    if not isinstance(data, Mapping):
+        raise ScenarioError(f"(top): expected a mapping of {', '.join(SWEEP_KEYS)}, got {type(data).__name__}",
+                            source=source)
+    problems = []
+    name, description = _header(data, source, problems)
+    base, base_source, base_config, scen_dir = _base(data, base_dir, problems)
+    fields_ = _fields(data, base, base_config, problems)
+    samples, seed = _samples_seed(data, any(f.kind == "random" for f in fields_), problems)
+    success = _success(data, problems)
+    plot = data.get("plot")
+    if plot is not None:
+        from .plots import check_plot
+
+        problems.extend(check_plot(plot, [f.path for f in fields_]))
+    if base is not None:
+        _check_paths(base, fields_, scen_dir, problems)
+    if problems:
+        raise ScenarioError(problems, source=source)
+    return Sweep(name=name, base=base, fields=tuple(fields_), samples=samples, seed=seed,
+                 success={k: dict(v) for k, v in success.items()}, plot=plot,
+                 description=description, source=source, base_source=base_source)
