@@ -152,7 +152,7 @@ def write_reproducible_zip(dest: Path, entries: dict) -> None:
             z.writestr(info, entries[name])
     dest = Path(dest)
     dest.parent.mkdir(parents=True, exist_ok=True)
-    tmp = dest.with_name(dest.name + ".tmp")
+    tmp = dest.with_name(f"{dest.name}.{os.getpid()}.tmp")  # one per process: concurrent builds do not mix
     tmp.write_bytes(buf.getvalue())
     os.replace(tmp, dest)
 

@@ -134,3 +134,27 @@ def test_builders_do_not_import_each_other():
         imported = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
         imported |= {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
         assert not imported & {"build", "fmu_plant.build"}, name
+
+
+def _write_many(dest, n=150):
+    from fmu_plant.fmu_archive import write_reproducible_zip
+
+    entries = {"modelDescription.xml": b"<fmiModelDescription/>\n", "resources/big.bin": bytes(range(256)) * 2000}
+    for _ in range(n):
+        write_reproducible_zip(dest, entries)
+    return dest.read_bytes()
+
+
+def test_concurrent_archive_writes_do_not_mix(tmp_path):
+    """Two processes (e.g. two sweep workers building the same FMU) write one archive at once."""
+    import multiprocessing
+    import zipfile
+    from concurrent.futures import ProcessPoolExecutor
+
+    dest = tmp_path / "Same.fmu"
+    with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as pool:
+        results = list(pool.map(_write_many, [dest, dest]))
+    with zipfile.ZipFile(dest) as z:
+        assert z.testzip() is None and z.read("resources/big.bin") == bytes(range(256)) * 2000
+    assert results[0] == results[1] == dest.read_bytes()
+    assert [p.name for p in tmp_path.iterdir()] == ["Same.fmu"]
