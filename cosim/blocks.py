@@ -1,21 +1,20 @@
 """Scenario -> blocks: sources, setpoints, disturbances, the controller and the actuator.
 
 The controller-type -> factory table is open: another package registers its own type with
-:func:`register_controller` (``rl/policy_block.py`` registers ``"policy"`` when imported;
-it is imported on first use). A factory takes ``(scenario, outputs)`` where ``outputs``
+:func:`register_controller`. A factory takes ``(scenario, outputs)`` where ``outputs``
 are the names its (u1, u2) commands must be written to (``("u1", "u2")``, or
 ``("u1_cmd", "u2_cmd")`` when motor limits follow), and returns a list of blocks.
 """
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Callable, Mapping, Sequence
 
 from controllers.actuator import MotorLimits
 from controllers.base import Block
 from controllers.pd import CascadedPD
 from controllers.pd_law import PDLaw
+from controllers.policy import PolicyBlock, PolicyFormatError
 from controllers.sources import (
     Constant,
     Gust,
@@ -34,8 +33,6 @@ from .scenario import Scenario
 
 ControllerFactory = Callable[[Scenario, tuple], list]
 _FACTORIES: dict[str, ControllerFactory] = {}
-#: controller types whose factory lives in a module imported on first use
-LAZY_FACTORIES = {"policy": "rl.policy_block"}
 
 
 def register_controller(type_name: str, factory: ControllerFactory) -> None:
@@ -44,12 +41,6 @@ def register_controller(type_name: str, factory: ControllerFactory) -> None:
 
 
 def controller_factory(type_name: str) -> ControllerFactory:
-    if type_name not in _FACTORIES and type_name in LAZY_FACTORIES:
-        module = LAZY_FACTORIES[type_name]
-        try:
-            importlib.import_module(module)
-        except ImportError as e:
-            raise ScenarioError([f"controller.type: {type_name!r} needs the module {module} ({e})"]) from None
     try:
         return _FACTORIES[type_name]
     except KeyError:
@@ -99,8 +90,26 @@ def _open_loop_factory(scenario: Scenario, outputs: tuple) -> list[Block]:
     return blocks
 
 
+def _policy_factory(scenario: Scenario, outputs: tuple) -> list[Block]:
+    """``controller: {type: policy, policy: FOLDER}``: a policy in the pickle-free format
+    (:mod:`controllers.policy`; a stable-baselines3 zip is refused, never opened)."""
+    c = scenario.controller
+    if c.options:
+        raise ScenarioError([f"controller.options: the policy block takes no options, got "
+                             f"{', '.join(sorted(c.options))}"], scenario.source)
+    try:
+        block = PolicyBlock(scenario.resolve(c.policy), outputs=outputs)
+    except PolicyFormatError as e:
+        raise ScenarioError([f"controller.policy: {e}"], scenario.source) from None
+    if c.sample_period is not None and abs(c.sample_period - block.sample_period) > 1e-12:
+        raise ScenarioError([f"controller.sample_period: {c.sample_period!r} s differs from the policy's "
+                             f"sample period {block.sample_period!r} s"], scenario.source)
+    return [block]
+
+
 register_controller("pd", _pd_factory)
 register_controller("open_loop", _open_loop_factory)
+register_controller("policy", _policy_factory)
 
 
 def build_blocks(scenario: Scenario) -> list[Block]:

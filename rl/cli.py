@@ -1,4 +1,4 @@
-"""``quadcosim train`` and ``quadcosim evaluate``."""
+"""``quadcosim train``, ``quadcosim evaluate`` and ``quadcosim import-policy``."""
 
 from __future__ import annotations
 
@@ -15,10 +15,15 @@ def _json_or_file(text, option="--env"):
     if not text:
         return {}
     p = Path(text)
-    raw = p.read_text() if p.exists() else text
+    try:
+        raw = p.read_bytes().decode("utf-8") if p.is_file() else text
+    except UnicodeDecodeError:
+        raise EnvConfigError(f"{option}: {text!r} is not UTF-8 text") from None
+    except OSError as e:
+        raise EnvConfigError(f"{option}: cannot read {text!r}: {e.strerror}") from None
     try:
         value = json.loads(raw)
-    except json.JSONDecodeError as e:
+    except (ValueError, RecursionError) as e:
         raise EnvConfigError(f"{option}: expected a JSON object or a JSON file, got {text!r}: {e}") from None
     if not isinstance(value, dict):
         raise EnvConfigError(f"{option}: expected a JSON object, got {value!r}")
@@ -28,7 +33,10 @@ def _json_or_file(text, option="--env"):
 def register(sub):
     t = sub.add_parser("train", help="train a PPO agent on the plant FMU",
                        description="Train PPO (stable-baselines3 MlpPolicy) on the planar quadrotor FMU "
-                                   "environment; writes policy.zip and config.json to --out.")
+                                   "environment; writes the policy in the pickle-free format to OUT/policy/ "
+                                   "(policy.json + weights.npz), OUT/config.json, and stable-baselines3 "
+                                   "zips for resuming training to OUT/sb3/ (loading those runs code from "
+                                   "them; no quadcosim command reads them).")
     t.add_argument("--out", default="runs/ppo", help="output folder (default: runs/ppo)")
     t.add_argument("--timesteps", type=int, default=2_000_000, help="total environment steps")
     t.add_argument("--n-envs", type=int, default=8, help="environments in one DummyVecEnv (default 8)")
@@ -51,7 +59,10 @@ def register(sub):
     e = sub.add_parser("evaluate", help="evaluate a policy through the co-simulation master, beside PD",
                        description="Random-goal evaluation of a trained policy through the co-simulation "
                                    "master on the FMU (evaluation.json) and PD vs PPO step responses.")
-    e.add_argument("--policy", required=True, help="policy.zip (with config.json beside it)")
+    e.add_argument("--policy", required=True,
+                   help="policy folder in the pickle-free format (policy.json + weights.npz, e.g. "
+                        "results/ppo/policy); a stable-baselines3 zip is refused: convert it with "
+                        "import-policy --trust")
     e.add_argument("--episodes", type=int, default=100)
     e.add_argument("--seed", type=int, default=12345)
     e.add_argument("--out", default=None, help="output folder (default: the policy's folder)")
@@ -60,6 +71,23 @@ def register(sub):
     e.add_argument("--episode-env", default="", help="draw the random episodes with these EnvConfig changes "
                                                      "(JSON), e.g. '{\"mass_range\": 0.15, \"wind_max\": 0.2}'")
     e.set_defaults(func=cmd_evaluate)
+
+    i = sub.add_parser(
+        "import-policy", help="convert a stable-baselines3 policy zip (RUNS CODE FROM THE FILE; needs --trust)",
+        description="Convert a stable-baselines3 PPO zip into the pickle-free policy format (a folder with "
+                    "policy.json and weights.npz) that evaluate and scenarios read. WARNING: a "
+                    "stable-baselines3 zip holds cloudpickle payloads; loading it runs code chosen by whoever "
+                    "wrote the file. This is the only quadcosim command that loads such a zip, and it refuses "
+                    "(exit 2) without --trust. Convert only zips you made yourself or trust. The environment "
+                    "settings come from the training config.json beside the zip (or --config). The converted "
+                    "network is checked against stable-baselines3's deterministic actions on 1000 random "
+                    "observations.")
+    i.add_argument("zip", help="stable-baselines3 PPO .zip (with the training config.json beside it)")
+    i.add_argument("--out", required=True, help="output policy folder")
+    i.add_argument("--config", default=None, help="training config.json (default: beside the zip)")
+    i.add_argument("--trust", action="store_true",
+                   help="I trust this file: load it with stable-baselines3, which runs code stored in it")
+    i.set_defaults(func=cmd_import_policy)
 
 
 def cmd_train(args):
@@ -74,6 +102,15 @@ def cmd_train(args):
               verbose=args.verbose, fmu_kind="native" if args.native else "python")
     print(f"trained {r['timesteps']} steps in {r['wall_time_s']:.0f} s ({r['fps']:.0f} steps/s); "
           f"best eval success {r['best_success_rate']}; policy: {r['policy']}")
+    return 0
+
+
+def cmd_import_policy(args):
+    from .import_policy import import_policy
+
+    r = import_policy(args.zip, args.out, trust=args.trust, config_path=args.config)
+    print(f"imported {args.zip} -> {r['policy']} (policy.json + weights.npz); numpy vs stable-baselines3 "
+          f"actions on {r['samples']} observations: max |difference| {r['max_abs_diff']:.2e}")
     return 0
 
 

@@ -15,8 +15,10 @@
    limits and the paper's unlimited PD; metrics from :func:`cosim.metrics.compute_metrics`,
    overlay plots, and a verdict per metric (which controller is better).
 
-``evaluation.json`` (written atomically) holds everything with the policy's and FMU's
-SHA-256, the library versions and the criteria of issue 5 with pass/fail.
+The policy is a folder in the pickle-free format (:mod:`controllers.policy`; a
+stable-baselines3 zip is refused: convert it with ``quadcosim import-policy --trust``).
+``evaluation.json`` (written atomically) holds everything with the policy's (``policy.json``,
+which records its weights' SHA-256) and FMU's SHA-256, the library versions and the criteria of issue 5 with pass/fail.
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from controllers.policy import load_policy, policy_file
 from cosim.master import fmu_sha256, run_scenario
 from cosim.metrics import compute_metrics
 from cosim.result import atomic_write, atomic_write_text, package_versions
@@ -38,7 +41,7 @@ from fmu_plant.core.errors import QuadcosimError, SimulationError
 
 from .config import EnvConfig
 from .env import draw_episode
-from .train import load_policy_config
+from .import_policy import policy_env_config
 
 CONTROLLERS = ("ppo", "pd_limited", "pd_unlimited")
 LABELS = {"ppo": "PPO (motor limits)", "pd_limited": "paper PD, same motor limits",
@@ -328,24 +331,28 @@ def evaluate(policy, episodes=100, seed=12345, out_dir=None, fmu_path=None, plot
     ``{"mass_range": 0.15, "wind_max": 0.2}`` for a robustness test); the policy's own
     observation and action settings are never changed.
     """
-    policy = Path(policy).resolve()
     if not isinstance(episodes, int) or episodes < 1:
         raise QuadcosimError(f"--episodes: must be an integer >= 1, got {episodes!r}")
-    meta = load_policy_config(policy)
-    cfg = EnvConfig.from_mapping(meta["env"])
+    loaded = load_policy(policy)  # PolicyFormatError naming the file and key; never unpickles
+    policy = loaded.path.resolve()
+    cfg = policy_env_config(loaded)
+    meta = loaded.provenance.get("training", {}) if isinstance(loaded.provenance, dict) else {}
     episode_env = dict(episode_env or {})
     bad = sorted(set(episode_env) - set(EPISODE_FIELDS))
     if bad:
         raise QuadcosimError(f"--episode-env: only {', '.join(EPISODE_FIELDS)} may change, got {', '.join(bad)}")
     draw_cfg = EnvConfig.from_mapping({**cfg.as_dict(), **episode_env})
     out = Path(out_dir) if out_dir is not None else policy.parent
+    if out.exists() and not out.is_dir():
+        raise QuadcosimError(f"--out: {str(out)!r} exists and is not a folder")
     out.mkdir(parents=True, exist_ok=True)
     if fmu_path is None:
         from cosim.master import plant_fmu_path
 
         fmu_path = plant_fmu_path("python")
     report = {
-        "policy": _shown(policy), "policy_sha256": sha256(policy),
+        "policy": _shown(policy), "policy_sha256": sha256(policy_file(policy)),
+        "weights_sha256": loaded.weights_sha256,
         "fmu": _shown(fmu_path), "fmu_sha256": fmu_sha256(Path(fmu_path)),
         "episodes": episodes, "seed": seed,
         "criterion": {"success_radius_m": cfg.success_radius, "success_tilt_rad": cfg.success_tilt,

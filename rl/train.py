@@ -4,13 +4,21 @@
 (DummyVecEnv; on a small machine subprocesses and extra torch threads are slower), with a
 linearly annealed learning rate, periodic deterministic evaluation (EvalCallback keeping
 the best model by mean reward, plus the best by success rate), checkpoints, TensorBoard
-and CSV logs. The output folder holds ``policy.zip`` (the best by success rate, or the
-final model if no evaluation ran) with ``config.json`` beside it: the environment config,
-the training settings, the command, the seed and library versions.
+and CSV logs. The output folder holds
+
+* ``policy/``: the trained policy in the pickle-free format (:mod:`controllers.policy`:
+  ``policy.json`` + ``weights.npz``; the best by success rate, or the final model if no
+  evaluation ran), which ``quadcosim evaluate`` and scenarios read;
+* ``config.json``: the environment config, the training settings, the command, the seed
+  and library versions (also recorded in the policy's ``provenance``);
+* ``sb3/``: stable-baselines3 zips (final, best, checkpoints) for resuming training only.
+  Loading such a zip unpickles code from it: no quadcosim command reads them (``quadcosim
+  import-policy --trust`` converts one explicitly); ``sb3/README.txt`` says so.
 """
 
 from __future__ import annotations
 
+import copy
 import json
 import os
 import platform
@@ -22,10 +30,18 @@ from pathlib import Path
 import numpy as np
 from stable_baselines3.common.callbacks import EvalCallback
 
-from cosim.result import atomic_write, atomic_write_text
+from cosim.result import atomic_write_text
 from fmu_plant.core.errors import QuadcosimError
 
 from .config import EnvConfig, EnvConfigError, dataclass_from_mapping
+from .import_policy import export_sb3_policy
+
+SB3_README = """stable-baselines3 zips of this training run (final model, best models, checkpoints), kept
+for resuming training only. WARNING: loading one of these files with stable-baselines3
+unpickles (runs) code stored in it. Load only zips you made yourself. No quadcosim command
+reads them; the trained policy is ../policy/ (pickle-free: policy.json + weights.npz).
+To convert a zip you trust: quadcosim import-policy ZIP --out DIR --trust
+"""
 
 
 @dataclass(frozen=True)
@@ -156,7 +172,14 @@ def train(config: TrainConfig, out_dir, fmu_path=None, progress_bar=True, comman
         fmu_path = ensure_fmu(fmu_kind, build_dir=Path(__file__).resolve().parents[1] / "build")
     torch.set_num_threads(config.torch_threads)
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    if out.exists() and not out.is_dir():
+        raise QuadcosimError(f"--out: {str(out)!r} exists and is not a folder")
+    sb3 = out / "sb3"
+    try:
+        sb3.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise QuadcosimError(f"--out: cannot create {str(sb3)!r}: {e.strerror}") from None
+    atomic_write_text(sb3 / "README.txt", SB3_README)
     env_cfg = config.env_config
     meta = metadata(config, command)
     meta["fmu"] = {"path": str(fmu_path), "model_identifier": _model_identifier(fmu_path)}
@@ -178,31 +201,30 @@ def train(config: TrainConfig, out_dir, fmu_path=None, progress_bar=True, comman
         eval_env = make_vec_env(1, env_cfg, config.seed + 10_000, fmu_path)
         eval_cb = BestSuccessEvalCallback(
             eval_env, n_eval_episodes=config.eval_episodes,
-            eval_freq=max(1, config.eval_freq // config.n_envs), best_model_save_path=str(out),
+            eval_freq=max(1, config.eval_freq // config.n_envs), best_model_save_path=str(sb3),
             log_path=str(out / "logs"), deterministic=True, verbose=verbose,
         )
         callbacks.append(eval_cb)
     if config.checkpoint_freq:
         callbacks.append(CheckpointCallback(max(1, config.checkpoint_freq // config.n_envs),
-                                            str(out / "checkpoints"), name_prefix="ppo"))
+                                            str(sb3 / "checkpoints"), name_prefix="ppo"))
     t0 = time.perf_counter()
     model.learn(total_timesteps=config.total_timesteps, callback=CallbackList(callbacks),
                 progress_bar=progress_bar)
     wall = time.perf_counter() - t0
-    model.save(str(out / "final_model.zip"))
-    policy = out / "policy.zip"
-    best = out / "best_success_model.zip"
-    src = best if best.exists() else out / "final_model.zip"
-    data = src.read_bytes()
-    atomic_write(policy, lambda p: p.write_bytes(data))
+    model.save(str(sb3 / "final_model.zip"))
+    best_state = None if eval_cb is None else eval_cb.best_state
     summary = {
         "timesteps": int(model.num_timesteps), "wall_time_s": wall, "fps": model.num_timesteps / wall,
-        "policy_from": src.name,
+        "policy_from": "final_model" if best_state is None else "best_success_model",
         "best_success_rate": None if eval_cb is None else eval_cb.best_success,
         "best_mean_reward": None if eval_cb is None else float(eval_cb.best_mean_reward),
     }
     meta["result"] = summary
     atomic_write_text(out / "config.json", json.dumps(meta, indent=2, sort_keys=True) + "\n")
+    policy = export_sb3_policy(model.policy, env_cfg, out / "policy",
+                               {"trained_by": "quadcosim train", "config": "config.json", "training": meta},
+                               state_dict=best_state)
     venv.close()
     if eval_cb is not None:
         eval_cb.eval_env.close()
@@ -211,12 +233,14 @@ def train(config: TrainConfig, out_dir, fmu_path=None, progress_bar=True, comman
 
 class BestSuccessEvalCallback(EvalCallback):
     """EvalCallback that also keeps ``best_success_model.zip``: the highest evaluated
-    success rate, ties broken by the mean reward; and logs ``eval/success_rate``."""
+    success rate, ties broken by the mean reward (and a copy of its policy weights,
+    ``best_state``, exported as the trained policy); and logs ``eval/success_rate``."""
 
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
         self.best_success = -1.0
         self._best_tie_reward = -float("inf")
+        self.best_state = None
 
     def _on_step(self) -> bool:
         n_before = len(self.evaluations_successes)
@@ -227,17 +251,7 @@ class BestSuccessEvalCallback(EvalCallback):
             if rate > self.best_success or (rate == self.best_success and reward > self._best_tie_reward):
                 self.best_success, self._best_tie_reward = rate, reward
                 self.model.save(os.path.join(self.best_model_save_path, "best_success_model.zip"))
+                self.best_state = copy.deepcopy(self.model.policy.state_dict())
             self.logger.record("eval/best_success_rate", self.best_success)
         return cont
 
-
-def load_policy_config(policy_path) -> dict:
-    """The config.json saved beside a policy (raises QuadcosimError if missing or invalid)."""
-    p = Path(policy_path)
-    cfg = p.with_name("config.json")
-    if not cfg.exists():
-        raise QuadcosimError(f"{p}: no config.json beside the policy (needed for its environment settings)")
-    try:
-        return json.loads(cfg.read_text())
-    except json.JSONDecodeError as e:
-        raise QuadcosimError(f"{cfg}: invalid JSON: {e}") from None

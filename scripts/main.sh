@@ -25,7 +25,7 @@ step "the paper regenerated (REPORT.md)"
 quadcosim report --out results/report
 
 step "the committed PPO policy against PD"
-quadcosim evaluate --policy results/ppo/policy.zip --episodes 100 --seed 12345 --out results/ppo
+quadcosim evaluate --policy results/ppo/policy --episodes 100 --seed 12345 --out results/ppo
 
 step "studies on Dask"
 for s in region_of_attraction region_of_attraction_motor_limits gain_tuning robustness; do

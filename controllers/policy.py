@@ -1,0 +1,510 @@
+"""A trained policy as data, and the block that flies it: no pickle, no code from the file.
+
+A policy is a folder holding two files:
+
+* ``policy.json`` (UTF-8 JSON object, validated strictly, see :func:`load_policy`): the
+  format name and version, the network (``layer_sizes``, ``activation``), the observation
+  mapping (the features in order and their scaling, the goal-relative terms), the action
+  mapping (motor thrusts, motor limit, rotor span), the sample period, and two free-form
+  sections that the block never interprets: ``env`` (the training environment's settings,
+  used by ``quadcosim evaluate``) and ``provenance`` (where the weights came from);
+* ``weights.npz``: the MLP's weights ``W0, b0, W1, b1, ...`` (``W`` as (out, in)), read with
+  ``numpy.load(allow_pickle=False)`` after the archive's members, sizes, dtypes, shapes and
+  values were checked; its SHA-256 is recorded in ``policy.json``.
+
+Inference is numpy only (float64 from the stored float32 weights): ``a = clip(W_n h_{n-1} +
+b_n, -1, 1)`` with ``h_k = act(W_k h_{k-1} + b_k)`` and ``h_0`` the observation of
+:class:`Observer`. The observation and action mapping live here, once: the RL environment
+(``rl/interface.py``) imports them, so a policy sees the same signals in the co-simulation
+as in training. A stable-baselines3 zip is never opened here (``quadcosim import-policy
+--trust`` converts one, and is the only place that loads such a file).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import zipfile
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from fmu_plant.core.errors import QuadcosimError
+
+from .actuator import thrusts_to_inputs
+from .base import Block
+
+FORMAT = "quadcosim-policy"
+VERSION = 1
+POLICY_FILE = "policy.json"
+WEIGHTS_FILE = "weights.npz"
+
+#: names of the observation entries, in order
+OBS_NAMES = ("ex", "ey", "vx", "vy", "sin_phi", "cos_phi", "omega", "int_ex", "int_ey", "prev_a1",
+             "prev_a2")
+OBS_DIM = len(OBS_NAMES)
+#: observations are clipped to this magnitude (the observation space's bound)
+OBS_BOUND = 10.0
+V_SCALE = 0.5       # 1/(m/s)
+OMEGA_SCALE = 0.1   # 1/(rad/s)
+#: action dimension: the two motor thrusts
+ACTION_DIM = 2
+
+POLICY_INPUTS = ("x_des", "y_des", "x", "y", "phi", "vx", "vy", "omega")
+ACTIVATIONS = {"tanh": np.tanh, "relu": lambda z: np.maximum(z, 0.0)}
+
+#: bounds of what a policy file may hold
+MAX_JSON_BYTES = 1_000_000
+MAX_WEIGHTS_BYTES = 64_000_000
+MAX_LAYERS = 16
+MAX_WIDTH = 4096
+MAX_PARAMETERS = 4_000_000
+MAX_COMPRESSION_RATIO = 200
+
+
+class PolicyFormatError(QuadcosimError, ValueError):
+    """A policy file is missing, not in the pickle-free format, or invalid (names the file and key)."""
+
+
+# --------------------------------------------------------- the mapping
+def action_to_thrusts(action, motor_max: float) -> tuple[float, float]:
+    """Motor thrusts (F1, F2) in N for an action in [-1, 1]^2 (clipped)."""
+    a1 = min(1.0, max(-1.0, float(action[0])))
+    a2 = min(1.0, max(-1.0, float(action[1])))
+    return 0.5 * motor_max * (a1 + 1.0), 0.5 * motor_max * (a2 + 1.0)
+
+
+@dataclass(frozen=True)
+class ObservationSpec:
+    """Settings of :class:`Observer` (the ``observation`` section of ``policy.json`` plus the sample period)."""
+
+    dt: float
+    error_clip: float = 1.5
+    integral_radius: float = 0.3
+    integral_limit: float = 0.2
+    velocity_scale: float = V_SCALE
+    rate_scale: float = OMEGA_SCALE
+    bound: float = OBS_BOUND
+
+    def __post_init__(self):
+        for k, v in self.__dict__.items():
+            if not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0):
+                raise PolicyFormatError(f"observation.{k}: must be a finite number > 0, got {v!r}")
+
+    def as_json(self) -> dict:
+        d = {k: v for k, v in self.__dict__.items() if k != "dt"}
+        return {"features": list(OBS_NAMES), "dtype": "float32", **d}
+
+
+class Observer:
+    """Observation of the planar quadrotor relative to a goal (see :data:`OBS_NAMES`).
+
+    * ``ex, ey``: goal minus position (m), scaled down to a length of at most
+      ``error_clip`` (1.5 m)
+    * ``vx, vy``: velocity * ``velocity_scale`` (0.5 s/m)
+    * ``sin_phi, cos_phi``: of the roll angle
+    * ``omega``: rate * ``rate_scale`` (0.1 s/rad)
+    * ``int_ex, int_ey``: integral of the position error (m s) over samples of ``dt``,
+      integrated only while within ``integral_radius`` of the goal (not at the first sample
+      after a reset), clipped to +-``integral_limit``, divided by ``integral_limit``
+    * ``prev_a1, prev_a2``: the previous action (0 after a reset)
+
+    Every entry is then clipped to +-``bound``; the result is float32. Callers call
+    ``observe`` once per control step and ``record_action`` after choosing the action.
+    """
+
+    def __init__(self, spec: ObservationSpec):
+        self.spec = spec
+        self._dt = spec.dt
+        self._r_int = spec.integral_radius
+        self._lim = spec.integral_limit
+        self._clip = spec.error_clip
+        self._vs = spec.velocity_scale
+        self._ws = spec.rate_scale
+        self._bound = spec.bound
+        self.reset()
+
+    def reset(self):
+        self.integral = [0.0, 0.0]
+        self.prev_action = (0.0, 0.0)
+        self._first = True
+
+    def observe(self, state, goal) -> np.ndarray:
+        x, y, phi, vx, vy, omega = state[:6]
+        ex, ey = goal[0] - x, goal[1] - y
+        if self._first:
+            self._first = False
+        elif math.hypot(ex, ey) < self._r_int:
+            lim = self._lim
+            self.integral[0] = min(lim, max(-lim, self.integral[0] + ex * self._dt))
+            self.integral[1] = min(lim, max(-lim, self.integral[1] + ey * self._dt))
+        d = math.hypot(ex, ey)
+        if d > self._clip:
+            ex, ey = ex * (self._clip / d), ey * (self._clip / d)
+        obs = np.array(
+            (ex, ey, vx * self._vs, vy * self._vs, math.sin(phi), math.cos(phi), omega * self._ws,
+             self.integral[0] / self._lim, self.integral[1] / self._lim,
+             self.prev_action[0], self.prev_action[1]),
+            dtype=np.float32,
+        )
+        return np.clip(obs, -self._bound, self._bound, out=obs)
+
+    def record_action(self, action):
+        self.prev_action = (min(1.0, max(-1.0, float(action[0]))), min(1.0, max(-1.0, float(action[1]))))
+
+
+@dataclass(frozen=True)
+class ActionSpec:
+    """The ``action`` section: actions in [-1, 1]^2 are motor thrusts F_i = motor_max (a_i + 1) / 2,
+    u1 = F1 + F2, u2 = (arm_length / 2)(F1 - F2) (``arm_length`` is the rotor span L)."""
+
+    motor_max: float
+    arm_length: float
+
+    def __post_init__(self):
+        for k, v in self.__dict__.items():
+            if not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0):
+                raise PolicyFormatError(f"action.{k}: must be a finite number > 0, got {v!r}")
+
+    def as_json(self) -> dict:
+        return {"mapping": "motor_thrusts", "clip": [-1.0, 1.0], "motor_max": self.motor_max,
+                "arm_length": self.arm_length}
+
+
+# --------------------------------------------------------------- the MLP
+class MLP:
+    """A feed-forward network: hidden layers with ``activation``, a linear output layer (numpy, float64)."""
+
+    def __init__(self, weights: Sequence[np.ndarray], biases: Sequence[np.ndarray], activation: str = "tanh"):
+        if activation not in ACTIVATIONS:
+            raise PolicyFormatError(f"network.activation: expected one of {', '.join(ACTIVATIONS)}, "
+                                    f"got {activation!r}")
+        self.weights = [np.asarray(w, dtype=np.float64) for w in weights]
+        self.biases = [np.asarray(b, dtype=np.float64) for b in biases]
+        self.activation = activation
+        self._act = ACTIVATIONS[activation]
+
+    @property
+    def layer_sizes(self) -> list[int]:
+        return [self.weights[0].shape[1]] + [w.shape[0] for w in self.weights]
+
+    def __call__(self, obs) -> np.ndarray:
+        """The network's output for one observation (1-D) or a batch (2-D, one row each)."""
+        h = np.asarray(obs, dtype=np.float64)
+        last = len(self.weights) - 1
+        for i, (w, b) in enumerate(zip(self.weights, self.biases)):
+            h = h @ w.T + b
+            if i < last:
+                h = self._act(h)
+        return h
+
+
+@dataclass(frozen=True)
+class Policy:
+    """A loaded policy: the network, the mappings, and the file's free-form sections."""
+
+    mlp: MLP
+    observation: ObservationSpec
+    action: ActionSpec
+    sample_period: float
+    env: dict
+    provenance: dict
+    path: Path | None = None
+    weights_sha256: str = ""
+
+    def act(self, obs) -> np.ndarray:
+        """The deterministic action in [-1, 1]^2 for an observation (or a batch)."""
+        return np.clip(self.mlp(obs), -1.0, 1.0)
+
+    def to_json(self) -> dict:
+        return {
+            "format": FORMAT, "version": VERSION,
+            "weights": {"file": WEIGHTS_FILE, "sha256": self.weights_sha256},
+            "network": {"layer_sizes": self.mlp.layer_sizes, "activation": self.mlp.activation},
+            "observation": self.observation.as_json(), "action": self.action.as_json(),
+            "sample_period": self.sample_period, "env": self.env, "provenance": self.provenance,
+        }
+
+
+def save_policy(out_dir, weights, biases, activation, observation: ObservationSpec, action: ActionSpec,
+                env: dict, provenance: dict) -> Path:
+    """Write ``policy.json`` and ``weights.npz`` into ``out_dir``; return the folder.
+
+    The weights are stored as float32; the folder is then loaded back with
+    :func:`load_policy` (so what is written is what a reader accepts).
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    arrays = {}
+    for i, (w, b) in enumerate(zip(weights, biases)):
+        arrays[f"W{i}"] = np.ascontiguousarray(w, dtype=np.float32)
+        arrays[f"b{i}"] = np.ascontiguousarray(b, dtype=np.float32)
+    tmp = out / (WEIGHTS_FILE + ".tmp.npz")
+    np.savez(tmp, **arrays)
+    tmp.replace(out / WEIGHTS_FILE)
+    digest = hashlib.sha256((out / WEIGHTS_FILE).read_bytes()).hexdigest()
+    mlp = MLP(list(arrays.values())[0::2], list(arrays.values())[1::2], activation)
+    pol = Policy(mlp, observation, action, observation.dt, dict(env), dict(provenance), out, digest)
+    text = json.dumps(pol.to_json(), indent=1, sort_keys=True, allow_nan=False) + "\n"
+    tmpj = out / (POLICY_FILE + ".tmp")
+    tmpj.write_text(text, encoding="utf-8")
+    tmpj.replace(out / POLICY_FILE)
+    load_policy(out)
+    return out
+
+
+# ----------------------------------------------------------- the reader
+_TOP_KEYS = {"format": str, "version": int, "weights": dict, "network": dict, "observation": dict,
+             "action": dict, "sample_period": float, "env": dict, "provenance": dict}
+_REQUIRED = ("format", "version", "weights", "network", "observation", "action", "sample_period")
+_SECTION_KEYS = {
+    "weights": {"file": str, "sha256": str},
+    "network": {"layer_sizes": list, "activation": str},
+    "observation": {"features": list, "dtype": str, "error_clip": float, "integral_radius": float,
+                    "integral_limit": float, "velocity_scale": float, "rate_scale": float, "bound": float},
+    "action": {"mapping": str, "clip": list, "motor_max": float, "arm_length": float},
+}
+
+
+def _type_ok(v, t) -> bool:
+    if t is float:
+        return isinstance(v, (int, float)) and not isinstance(v, bool)
+    if t is int:
+        return isinstance(v, int) and not isinstance(v, bool)
+    return isinstance(v, t)
+
+
+def _tname(t) -> str:
+    return {float: "a number", int: "an integer", str: "a string", list: "a list", dict: "an object"}[t]
+
+
+def _check_keys(obj: dict, allowed: dict, where: str, problems: list, required=None):
+    for k in obj:
+        if k not in allowed:
+            problems.append(f"{where}{k}: unknown key (known: {', '.join(allowed)})")
+    for k, t in allowed.items():
+        if k in obj and not _type_ok(obj[k], t):
+            problems.append(f"{where}{k}: expected {_tname(t)}, got {type(obj[k]).__name__} {obj[k]!r:.60}")
+    for k in (allowed if required is None else required):
+        if k not in obj:
+            problems.append(f"{where}{k}: missing")
+
+
+def _plain_json(v, where: str, problems: list, depth=0):
+    """Free-form sections hold only JSON scalars, lists and objects (bounded depth)."""
+    if depth > 20:
+        problems.append(f"{where}: nested too deeply")
+    elif isinstance(v, dict):
+        for k, x in v.items():
+            _plain_json(x, f"{where}.{k}", problems, depth + 1)
+    elif isinstance(v, list):
+        for i, x in enumerate(v):
+            _plain_json(x, f"{where}[{i}]", problems, depth + 1)
+    elif isinstance(v, float) and not math.isfinite(v):
+        problems.append(f"{where}: not a finite number")
+
+
+def _reject_constant(name):
+    raise ValueError(f"{name} is not valid JSON")
+
+
+def policy_file(path) -> Path:
+    """The ``policy.json`` of a policy folder (or the file itself); PolicyFormatError if there is none."""
+    p = Path(path)
+    if not p.exists():
+        raise PolicyFormatError(f"policy: {str(p)!r} does not exist")
+    if p.is_dir():
+        f = p / POLICY_FILE
+        if not f.is_file():
+            raise PolicyFormatError(f"policy: {str(p)!r} is a folder without {POLICY_FILE} "
+                                    f"(not a policy in the pickle-free format)")
+        return f
+    if not p.is_file():
+        raise PolicyFormatError(f"policy: {str(p)!r} is not a file or folder")
+    with open(p, "rb") as fh:
+        head = fh.read(4)
+    if head.startswith(b"PK"):
+        raise PolicyFormatError(
+            f"policy: {str(p)!r} is a zip archive (a stable-baselines3 policy?), which may run code when "
+            f"loaded and is never opened here; convert a zip you trust with `quadcosim import-policy "
+            f"{p.name} --out DIR --trust` and give DIR")
+    if p.suffix != ".json":
+        raise PolicyFormatError(f"policy: {str(p)!r} is not a policy folder or its {POLICY_FILE}")
+    return p
+
+
+def read_policy_json(f: Path) -> dict:
+    """Parse and validate ``policy.json`` (structure and types; the weights are checked by :func:`load_policy`)."""
+    size = f.stat().st_size
+    if size > MAX_JSON_BYTES:
+        raise PolicyFormatError(f"{f}: {size} bytes, more than the limit of {MAX_JSON_BYTES}")
+    raw = f.read_bytes()
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise PolicyFormatError(f"{f}: not UTF-8 text (byte {e.start}: {raw[e.start:e.start + 1]!r})") from None
+    try:
+        data = json.loads(text, parse_constant=_reject_constant)
+    except (ValueError, RecursionError) as e:
+        raise PolicyFormatError(f"{f}: invalid JSON: {str(e)[:200]}") from None
+    if not isinstance(data, dict):
+        raise PolicyFormatError(f"{f}: expected a JSON object, got {type(data).__name__}")
+    problems: list[str] = []
+    _check_keys(data, _TOP_KEYS, "", problems, _REQUIRED)
+    if problems:
+        raise PolicyFormatError(f"{f}: " + "; ".join(problems))
+    if data["format"] != FORMAT:
+        problems.append(f"format: expected {FORMAT!r}, got {data['format']!r}")
+    if data["version"] != VERSION:
+        problems.append(f"version: this reader knows version {VERSION}, got {data['version']!r}")
+    for sec, keys in _SECTION_KEYS.items():
+        _check_keys(data[sec], keys, f"{sec}.", problems, () if sec == "observation" else None)
+    for sec in ("env", "provenance"):
+        _plain_json(data.get(sec, {}), sec, problems)
+    if problems:
+        raise PolicyFormatError(f"{f}: " + "; ".join(problems))
+    w, net, obs, act = data["weights"], data["network"], data["observation"], data["action"]
+    if w["file"] != WEIGHTS_FILE:
+        problems.append(f"weights.file: must be {WEIGHTS_FILE!r} (beside {POLICY_FILE}), got {w['file']!r}")
+    if not (len(w["sha256"]) == 64 and all(c in "0123456789abcdef" for c in w["sha256"])):
+        problems.append(f"weights.sha256: expected 64 lower-case hex digits, got {w['sha256']!r:.80}")
+    sizes = net["layer_sizes"]
+    if not (2 <= len(sizes) <= MAX_LAYERS + 1 and all(_type_ok(n, int) and 1 <= n <= MAX_WIDTH for n in sizes)):
+        problems.append(f"network.layer_sizes: expected 2 to {MAX_LAYERS + 1} integers in 1..{MAX_WIDTH}, "
+                        f"got {sizes!r:.120}")
+    else:
+        n_par = sum(a * b + b for a, b in zip(sizes[:-1], sizes[1:]))
+        if n_par > MAX_PARAMETERS:
+            problems.append(f"network.layer_sizes: {n_par} parameters, more than the limit {MAX_PARAMETERS}")
+        if sizes[0] != OBS_DIM:
+            problems.append(f"network.layer_sizes[0]: the observation has {OBS_DIM} entries, got {sizes[0]}")
+        if sizes[-1] != ACTION_DIM:
+            problems.append(f"network.layer_sizes[-1]: the action has {ACTION_DIM} entries, got {sizes[-1]}")
+    if net["activation"] not in ACTIVATIONS:
+        problems.append(f"network.activation: expected one of {', '.join(ACTIVATIONS)}, got {net['activation']!r}")
+    if "features" in obs and list(obs["features"]) != list(OBS_NAMES):
+        problems.append(f"observation.features: this reader implements exactly {list(OBS_NAMES)}, "
+                        f"got {obs['features']!r:.200}")
+    if obs.get("dtype", "float32") != "float32":
+        problems.append(f"observation.dtype: expected 'float32', got {obs['dtype']!r}")
+    if act["mapping"] != "motor_thrusts":
+        problems.append(f"action.mapping: expected 'motor_thrusts', got {act['mapping']!r}")
+    if act["clip"] != [-1.0, 1.0]:
+        problems.append(f"action.clip: expected [-1.0, 1.0], got {act['clip']!r:.80}")
+    if problems:
+        raise PolicyFormatError(f"{f}: " + "; ".join(problems))
+    return data
+
+
+def _read_weights(f: Path, sizes: list[int], sha: str) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Check the archive (members, sizes, compression) before numpy reads it, then every array."""
+    if not f.is_file():
+        raise PolicyFormatError(f"{f}: missing (the weights of the policy beside it)")
+    size = f.stat().st_size
+    if size > MAX_WEIGHTS_BYTES:
+        raise PolicyFormatError(f"{f}: {size} bytes, more than the limit of {MAX_WEIGHTS_BYTES}")
+    raw = f.read_bytes()
+    if hashlib.sha256(raw).hexdigest() != sha:
+        raise PolicyFormatError(f"{f}: SHA-256 differs from weights.sha256 in {POLICY_FILE}")
+    n = len(sizes) - 1
+    expected = {}
+    for i in range(n):
+        expected[f"W{i}"] = (sizes[i + 1], sizes[i])
+        expected[f"b{i}"] = (sizes[i + 1],)
+    try:
+        with zipfile.ZipFile(f) as z:
+            infos = z.infolist()
+            names = [i.filename for i in infos]
+            if sorted(names) != sorted(k + ".npy" for k in expected):
+                raise PolicyFormatError(f"{f}: expected the members {sorted(k + '.npy' for k in expected)}, "
+                                        f"got {names[:20]!r}")
+            for i in infos:
+                limit = 8 * math.prod(expected[i.filename[:-4]]) + 4096
+                if i.file_size > limit or i.file_size > MAX_COMPRESSION_RATIO * max(i.compress_size, 1) + 4096:
+                    raise PolicyFormatError(f"{f}: member {i.filename} declares {i.file_size} bytes, more than "
+                                            f"its shape allows")
+    except zipfile.BadZipFile as e:
+        raise PolicyFormatError(f"{f}: not an .npz archive ({e})") from None
+    try:
+        with np.load(f, allow_pickle=False) as npz:
+            arrays = {k: npz[k] for k in expected}
+    except (ValueError, OSError, EOFError, KeyError) as e:
+        raise PolicyFormatError(f"{f}: cannot read the arrays: {str(e)[:200]}") from None
+    for k, shape in expected.items():
+        a = arrays[k]
+        if a.dtype not in (np.float32, np.float64):
+            raise PolicyFormatError(f"{f}: {k}: dtype {a.dtype}, expected float32 or float64")
+        if a.shape != shape:
+            raise PolicyFormatError(f"{f}: {k}: shape {a.shape}, expected {shape} from network.layer_sizes")
+        if not np.all(np.isfinite(a)):
+            raise PolicyFormatError(f"{f}: {k}: holds non-finite values (NaN or inf)")
+    return [arrays[f"W{i}"] for i in range(n)], [arrays[f"b{i}"] for i in range(n)]
+
+
+def load_policy(path) -> Policy:
+    """Load a policy folder (or its ``policy.json``); PolicyFormatError naming the file and key."""
+    f = policy_file(path)
+    data = read_policy_json(f)
+    weights, biases = _read_weights(f.parent / WEIGHTS_FILE, data["network"]["layer_sizes"],
+                                    data["weights"]["sha256"])
+    obs = {k: v for k, v in data["observation"].items() if k not in ("features", "dtype")}
+    try:
+        spec = ObservationSpec(dt=data["sample_period"], **obs)
+        action = ActionSpec(motor_max=data["action"]["motor_max"], arm_length=data["action"]["arm_length"])
+    except PolicyFormatError as e:
+        raise PolicyFormatError(f"{f}: {e}") from None
+    if not (math.isfinite(data["sample_period"]) and data["sample_period"] > 0):
+        raise PolicyFormatError(f"{f}: sample_period: must be a finite number > 0 s")
+    return Policy(MLP(weights, biases, data["network"]["activation"]), spec, action,
+                  float(data["sample_period"]), data.get("env", {}), data.get("provenance", {}), f.parent,
+                  data["weights"]["sha256"])
+
+
+# ----------------------------------------------------------- the block
+class PolicyBlock(Block):
+    """Maps (x_des, y_des, x, y, phi, vx, vy, omega) to (u1, u2) with a trained policy.
+
+    Args:
+        policy: a policy folder (or its ``policy.json``), or a loaded :class:`Policy`
+        name: block name
+        outputs: names of the (u1, u2) outputs; add "F1", "F2" to also write the thrusts
+
+    It samples every ``sample_period`` of the policy (0.02 s for the committed one); the
+    master holds its outputs in between, as the FMU holds its inputs over one environment step.
+    """
+
+    inputs = POLICY_INPUTS
+
+    def __init__(self, policy, name: str = "policy", outputs: Sequence[str] = ("u1", "u2")):
+        self.policy = policy if isinstance(policy, Policy) else load_policy(policy)
+        outputs = tuple(outputs)
+        if len(outputs) not in (2, 4):
+            raise QuadcosimError(f"policy block outputs: expected (u1, u2[, F1, F2]) names, got {outputs!r}")
+        self.name = name
+        self.outputs = outputs
+        self.sample_period = self.policy.sample_period
+        self.observer = Observer(self.policy.observation)
+        self._motor_max = self.policy.action.motor_max
+        self._span = self.policy.action.arm_length
+        self.last_action = (0.0, 0.0)
+
+    def reset(self, t0: float = 0.0) -> None:
+        self.observer.reset()
+        self.last_action = (0.0, 0.0)
+
+    def act(self, state, goal) -> np.ndarray:
+        """The policy's action for a state and goal (updates the observer's memory)."""
+        obs = self.observer.observe(state, goal)
+        action = self.policy.act(obs)
+        self.observer.record_action(action)
+        return action
+
+    def step(self, t, u):
+        action = self.act(u[2:8], (u[0], u[1]))
+        self.last_action = (float(action[0]), float(action[1]))
+        f1, f2 = action_to_thrusts(action, self._motor_max)
+        u1, u2 = thrusts_to_inputs(f1, f2, self._span)
+        return (u1, u2) if len(self.outputs) == 2 else (u1, u2, f1, f2)
