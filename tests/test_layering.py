@@ -40,6 +40,19 @@ def _copy_tree(dst: Path) -> Path:
     return dst
 
 
+def test_the_contracts_cover_every_package_of_the_tree():
+    """A new top-level package cannot sit outside the contracts: each is a root package, in a layer,
+    and checked for cycles; the layers in pyproject.toml are the ones this test names."""
+    from importlinter.api import read_configuration
+
+    config = read_configuration(str(ROOT / "pyproject.toml"))
+    packages = sorted(p.parent.name for p in ROOT.glob("*/__init__.py"))
+    assert sorted(config["session_options"]["root_packages"]) == packages == sorted(PACKAGES)
+    contracts = {c["id"]: c for c in config["contracts_options"]}
+    assert contracts["layers"]["layers"] == [" | ".join(layer) for layer in reversed(LAYERS)]
+    assert sorted(contracts["acyclic"]["ancestors"]) == packages
+
+
 def test_the_tree_keeps_its_import_contracts():
     run = _lint_imports(ROOT)
     assert run.returncode == 0, run.stdout + run.stderr
