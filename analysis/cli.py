@@ -12,6 +12,8 @@ def _report(args) -> int:
               f"({len(ctx.results)} co-simulation runs)")
         for name, seconds in ctx.timings.items():
             print(f"  {name:<20} {seconds:7.2f} s")
+        if ctx.run_log is not None:
+            print(f"run log (time, paths, timings): {ctx.run_log}")
     return 0
 
 

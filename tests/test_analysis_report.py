@@ -3,28 +3,44 @@
 from __future__ import annotations
 
 import json
+import re
+import struct
+from pathlib import Path
 
 import pytest
 
-from analysis.report.numbers import TOLERANCE
-from analysis.report.runs import FIGURE_RUNS
+from analysis.report import errata_link
 from fmu_plant.build import sha256
 from fmu_plant.core.params import PlantParams
-from fmu_plant.paper import PUBLISHED
 from quadcosim.cli import main
 
+ROOT = Path(__file__).resolve().parent.parent
 FIGURES = [
     "fig_open_loop_thrust_sine.png", "fig_open_sine_u2.png", "fig_open_loop_thrust_step.png",
     "fig_open_loop_moment_step.png", "fig_open_loop_hover_moment_step.png", "fig_open_step_u2.png",
     "fig_linear_failure_x.png", "fig_linear_failure_angle.png", "fig_amplitude_error.png",
-    *[f"fig_{n}.png" for n in FIGURE_RUNS], "fig_recover_phi_-0.5.png", "fig_recover_phi_1.png",
+    "fig_closed_step_x.png", "fig_closed_step_y.png", "fig_closed_step_xy.png",
+    "fig_recover_phi_-0.5.png", "fig_recover_phi_1.png",
 ]
+#: the paper's Tables II and III (overshoot %, rise time in s: its "ms" digits are hundredths of a second)
+PUBLISHED = {
+    ("linear", "x"): {"overshoot": 11.78, "rise_time_paper": 0.315},
+    ("linear", "y"): {"overshoot": 7.78, "rise_time_paper": 0.321},
+    ("nonlinear", "x"): {"overshoot": 20.83, "rise_time_paper": 0.289},
+    ("nonlinear", "y"): {"overshoot": 3.16, "rise_time_paper": 0.400},
+}
+#: the reproduction's tolerances: overshoot in percentage points, rise time in seconds
+TOLERANCE = {"overshoot": 0.05, "rise_time_paper": 0.002}
+
+
+def _generate(out, fmu):
+    assert main(["report", "--out", str(out), "--fmu", str(fmu), "--quiet"]) == 0
 
 
 @pytest.fixture(scope="module")
 def report(tmp_path_factory, plant_fmu):
     out = tmp_path_factory.mktemp("report")
-    assert main(["report", "--out", str(out), "--fmu", str(plant_fmu), "--quiet"]) == 0
+    _generate(out, plant_fmu)
     values = json.loads((out / "values.json").read_text())
     return out, values["values"], values["metadata"], (out / "REPORT.md").read_text()
 
@@ -71,7 +87,7 @@ def test_linear_numbers_agree_with_python_control(report):
     assert not v["spec_nonlinear_x"]["accurate"]  # 21.9 % > 16 %: the paper's conclusion
 
 
-def test_evidence_values(report):
+def test_evidence_values(report, plant_fmu):
     _, v, meta, md = report
     p = PlantParams()
     assert v["linearisation_max_abs_difference"]["accurate"] < 1e-5
@@ -93,5 +109,68 @@ def test_evidence_values(report):
     assert "## Every number of the paper" in md
     for item in range(1, 11):
         assert f"\n| {item} | " in md, f"erratum {item} missing"
-    assert meta["fmu_sha256"] == sha256(meta["fmu"])
-    assert set(meta["timings_s"]) >= {"linear_model", "open_loop", "closed_loop_runs", "total"}
+    assert meta["fmu"] == Path(plant_fmu).name
+    assert meta["fmu_sha256"] == sha256(plant_fmu)
+
+
+def test_outputs_hold_no_paths_no_times_and_regenerate_identically(report, plant_fmu, tmp_path):
+    """What is committed (results/report) leaves git status clean when regenerated."""
+    out, _, meta, md = report
+    for name in ("REPORT.md", "values.json"):
+        text = (out / name).read_text()
+        for path in (out, ROOT, Path(plant_fmu).parent):
+            assert str(path) not in text, f"{name} holds the absolute path {path}"
+        assert not re.search(r"\d{4}-\d\d-\d\dT\d\d:\d\d", text), f"{name} holds a timestamp"
+        assert not re.search(r"timings?|\bin \d+\.\d s\b", text), f"{name} holds timings"
+    assert set(meta) == {"fmu", "fmu_sha256", "versions", "scenario_dir", "paper_mode_overrides", "runs"}
+    again = tmp_path / "again"
+    _generate(again, plant_fmu)
+    names = sorted(p.name for p in out.iterdir())
+    assert names == sorted(p.name for p in again.iterdir())
+    for name in names:
+        assert (out / name).read_bytes() == (again / name).read_bytes(), f"{name} differs between two runs"
+
+
+def test_figures_are_readable_at_their_size(report):
+    out = report[0]
+    for name in FIGURES:
+        width, height = struct.unpack(">II", (out / name).read_bytes()[16:24])  # PNG IHDR
+        assert 1100 <= width <= 1300 and 350 <= height <= 700, (name, width, height)
+
+
+def test_rise_time_wording(report):
+    md = report[3]
+    assert "(= 0.315 s)" not in md and "31.5 ms = 0.315 s" not in md
+    assert "0.315 s; printed 31.5 ms" in md
+    assert "hundredths of a second" in md
+
+
+ERRATA = ROOT / "docs" / "errata.md"
+#: `name.mode` = number (unit) in docs/errata.md
+QUOTE = re.compile(r"`([A-Za-z0-9_\-]+)\.(paper_mode|accurate|linear|theory)` = (-?\d+(?:\.(\d+))?(?:e([-+]\d+))?)")
+
+
+def test_report_links_to_the_errata(report):
+    out, _, _, md = report
+    links = re.findall(r"\]\(([^)]*errata\.md)\)", md)
+    assert len(links) == 2 and "ERRATA.md" not in md
+    assert set(links) == {"docs/errata.md"}  # a report outside the project: the project-relative path
+    committed = ROOT / "results" / "report"
+    link = errata_link(committed)
+    assert link == "../../docs/errata.md" and (committed / link).resolve() == ERRATA.resolve()
+    assert f"]({link})" in (committed / "REPORT.md").read_text()
+
+
+def test_errata_doc_numbers_are_the_reports(report):
+    """Every number docs/errata.md quotes as `name.mode` = value is the report's, to its printed digits."""
+    _, v, _, md = report
+    text = ERRATA.read_text()
+    for item in range(1, 11):
+        assert re.search(rf"^## {item}\. ", text, re.M), f"erratum {item} missing from docs/errata.md"
+    quotes = QUOTE.findall(text)
+    assert len(quotes) >= 20
+    for name, mode, number, decimals, exponent in quotes:
+        tol = 0.5 * 10.0 ** (int(exponent or 0) - len(decimals))
+        assert v[name][mode] == pytest.approx(float(number), abs=tol * (1 + 1e-9)), f"{name}.{mode} = {number}"
+    # the doc's literal rise times, independent of the code's table
+    assert "0.315 s" in text and "hundredths of a second" in text

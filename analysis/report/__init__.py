@@ -22,17 +22,22 @@ from pathlib import Path
 
 import numpy as np
 
+from cosim.master import default_build_dir
 from cosim.result import atomic_write_text, package_versions
 from fmu_plant.core.errors import SimulationError
 from fmu_plant.paper import LINEAR_PAPER, PAPER_MODE, PAPER_MODE_PD
 
 from ..linearize import analytic_linearization
 from . import figures, markdown, numbers
-from .runs import SCENARIO_ROOT, Runs, default_fmu
+from .runs import ROOT, SCENARIO_ROOT, Runs, default_fmu
 
 __all__ = ["DEFAULT_OUT", "ReportContext", "generate_report"]
 
 DEFAULT_OUT = Path("results") / "report"
+#: the project's errata, linked from REPORT.md
+ERRATA_DOC = ROOT / "docs" / "errata.md"
+#: the uncommitted log of a report run (time, absolute paths, timings), under the build folder
+RUN_LOG = "report-run.json"
 
 
 @dataclass
@@ -45,6 +50,7 @@ class ReportContext:
     values: numbers.Values = field(default_factory=numbers.Values)
     figures: list = field(default_factory=list)
     timings: dict = field(default_factory=dict)
+    run_log: Path | None = None
 
     @property
     def results(self):
@@ -75,10 +81,10 @@ def _sections(ctx: ReportContext):
     clr = _timed(t, "closed_loop_tables", numbers.closed_loop_runs, v, runs, cll["corrected"])
     rec = _timed(t, "recovery", numbers.recovery, v, runs)
     ctx.figures += figures.save(ctx.out, figures.recovery(rec))
-    items = sorted(markdown.errata_items(v, params, lin, ol, cll, clr), key=lambda e: e[0])
+    items = sorted(markdown.errata_items(v, ol, cll, clr), key=lambda e: e[0])
     return [markdown.summary(v, numbers.summary()), markdown.parameters(params), markdown.linear_model(lin),
             markdown.open_loop(ol), markdown.linear_failure(fail), markdown.closed_loop_linear(cll),
-            markdown.closed_loop_runs(clr), markdown.recovery(rec), markdown.errata(items)]
+            markdown.closed_loop_runs(clr), markdown.recovery(rec), markdown.errata(items, errata_link(ctx.out))]
 
 
 def generate_report(out=DEFAULT_OUT, fmu_path=None) -> ReportContext:
@@ -110,21 +116,47 @@ def _jsonable(v):
     return v
 
 
+def errata_link(out):
+    """docs/errata.md relative to a report folder inside the project (../../docs/errata.md from
+    results/report); from a folder outside it, the project-relative path (no absolute path)."""
+    out = Path(out).resolve()
+    try:
+        out.relative_to(ROOT)
+    except ValueError:
+        return ERRATA_DOC.relative_to(ROOT).as_posix()
+    return Path(os.path.relpath(ERRATA_DOC, out)).as_posix()
+
+
+def _write_run_log(ctx: ReportContext):
+    """Where, when and how long: kept out of the committed results (build/report-run.json)."""
+    log = {"generated_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+           "out": str(Path(ctx.out).resolve()), "fmu": str(Path(ctx.fmu_path).resolve()),
+           "scenario_dir": str(SCENARIO_ROOT), "timings_s": {k: round(v, 3) for k, v in ctx.timings.items()}}
+    path = default_build_dir() / RUN_LOG
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(path, json.dumps(log, indent=2) + "\n")
+    except OSError:
+        return None  # a read-only build folder costs the log only
+    ctx.run_log = path
+    return path
+
+
 def _write(ctx: ReportContext, md):
     from fmu_plant.build import sha256
 
+    # only what the inputs determine: no absolute paths, no wall-clock times (those go to the run log)
     meta = {
-        "generated_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-        "fmu": str(ctx.fmu_path), "fmu_sha256": sha256(ctx.fmu_path),
-        "versions": package_versions(), "scenario_dir": str(SCENARIO_ROOT),
+        "fmu": ctx.fmu_path.name, "fmu_sha256": sha256(ctx.fmu_path),
+        "versions": package_versions(), "scenario_dir": SCENARIO_ROOT.name,
         "paper_mode_overrides": {**PAPER_MODE, **PAPER_MODE_PD, "linear plants": LINEAR_PAPER},
-        "timings_s": {k: round(v, 3) for k, v in ctx.timings.items()},
         "runs": len(ctx.runs),
     }
-    head = markdown.head(meta, ctx.fmu_path.name, meta["runs"], ctx.timings["total"])
+    head = markdown.head(meta, errata_link(ctx.out))
     text = "\n".join([head, *md, "## Figures\n", markdown.figure_list(ctx.figures), ""])
     atomic_write_text(ctx.out / "values.json",
                       json.dumps({"metadata": meta, "values": _jsonable(ctx.values)}, indent=2, sort_keys=True) + "\n")
     atomic_write_text(ctx.out / "REPORT.md", text)  # last: its presence marks a complete report
     for name in ("values.json", "REPORT.md"):
         os.chmod(ctx.out / name, 0o644)
+    _write_run_log(ctx)

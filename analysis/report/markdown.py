@@ -69,7 +69,7 @@ the two (A, B, C, D): **{d['max_difference']:.2e}**.
 {mat}
 ```
 
-The vertical row is d(ydd) = -dg + du1/m: the paper's Eq. 9 prints du2 (ERRATA item 1).
+The vertical row is d(ydd) = -dg + du1/m: the paper's Eq. 9 prints du2 (erratum 1).
 
 ### Transfer matrix H(s) = C (sI - A)^-1 B (Eq. 13-14)
 
@@ -98,7 +98,7 @@ With phi = 0 throughout (thrust-only runs) the vertical motion is exactly linear
 H(s) coincide (the paper's "exactly the same for the y-axis"). A relative difference of 1
 means H(s) predicts no motion at all (y under a moment: the FMU loses height as the thrust
 tilts, a second-order effect). Under a moment step they part
-within a few hundredths of a second (Section 3). With the paper's u1 = 0 (ERRATA item 8) the
+within a few hundredths of a second (Section 3). With the paper's u1 = 0 (erratum 8) the
 FMU's x stays exactly 0 - there is no thrust to tilt - while H(s), linearised at u1 = m g,
 predicts x = -g t^4 / (24 J).
 """
@@ -148,7 +148,7 @@ def closed_loop_linear(d):
 
 The cascaded PD with the paper's gains (Kp1 = {g['kp1']}, Kd1 = {g['kd1']},
 Kp2 = {g['kp2']}, Kd2 = {g['kd2']}, Kp3 = {g['kp3']}, Kd3 = {g['kd3']};
-ERRATA item 4), the corrected x-loop sign phi_des = -Kp2 (x_des - x) + Kd2 vx (item 3) and
+erratum 4), the corrected x-loop sign phi_des = -Kp2 (x_des - x) + Kd2 vx (item 3) and
 phidot_des = d/dt phi_des (item 5), closed with python-control `feedback` around the state
 space of Section 1 ({d['nstates']} states; the gain matrix is probed from the project's PD law
 itself). DC gains x_des -> x: {dc['x']:.6g}, y_des -> y: {dc['y']:.6g}.
@@ -173,7 +173,7 @@ def _tables_rows(d):
         pub, mp, ma = row["published"], row["paper_mode"], row["accurate"]
         rows.append((row["plant"], row["axis"], f"`{row['runs'][0]}` / `{row['runs'][1]}`",
                      f"{pub['overshoot']} %", f(mp["overshoot"], ".3f", " %"),
-                     f(ma["overshoot"], ".3f", " %"), f"{pub['printed_rise']} = {pub['rise_time_paper']} s",
+                     f(ma["overshoot"], ".3f", " %"), f"{pub['rise_time_paper']:.3f} s; printed {pub['printed_rise']}",
                      f(mp["rise_time_paper"], ".3f", " s"), f(ma["rise_time_paper"], ".3f", " s"),
                      f(ma["rise_time_10_90"], ".3f", " s"), f(ma["settling_time_2pct"], ".3f", " s")))
         spec_rows.append((row["plant"], row["axis"], f(ma["overshoot"], ".3f", " %"),
@@ -190,15 +190,15 @@ Every value from a co-simulation of the scenario named (in `scenarios/`, 10 s, 1
 mode / accurate), through `cosim.metrics`. *Paper mode*: the published tables' conventions (explicit Euler 1 ms,
 g = 9.81, control from the state after each step applied during the next, zero first
 input, phidot_des by finite difference). *Accurate*: the project's defaults (RK4, g = 9.8,
-exact zero-order-hold linear plant). The paper's rise time is its own definition (ERRATA
-item 6: the last samples rounding to 0.1 and 0.9, i.e. t(0.95) - t(0.15)), printed in ms
-but in seconds; the standard 10-90 % rise time and the 2 % settling time are given beside it.
+exact zero-order-hold linear plant). The paper's rise time is its own definition (erratum
+6: the last samples rounding to 0.1 and 0.9, i.e. t(0.95) - t(0.15)), printed as "ms" but in
+hundredths of a second ("31.5 ms" is 0.315 s, ten times the 0.0315 s that 31.5 ms would be); the standard 10-90 % rise time and the 2 % settling time are given beside it.
 Tolerance of the reproduction: overshoot {TOLERANCE['overshoot']} pp, rise time {TOLERANCE['rise_time_paper'] * 1000:.0f} ms.
 
 {table(("plant", "axis", "run", "overshoot: paper", "paper mode", "accurate", "rise (paper def.): paper",
          "paper mode", "accurate", "rise 10-90 % accurate", "settling 2 % accurate"), rows)}
 
-Table III (nonlinear) comes from the combined step to (1, 1) (ERRATA item 7): the separate
+Table III (nonlinear) comes from the combined step to (1, 1) (erratum 7): the separate
 nonlinear steps give x overshoot {sep['x']:.3f} % and y overshoot {sep['y']:.3f} % in paper mode. The
 linear loops are decoupled: the combined linear step gives {lin_xy['x']:.3f} % and
 {lin_xy['y']:.3f} %, the same as the separate ones.
@@ -208,7 +208,7 @@ linear loops are decoupled: the combined linear step gives {lin_xy['x']:.3f} % a
 {table(("plant", "axis", "overshoot", "wn (rad/s)", "verdict"), spec_rows)}
 
 The nonlinear FMU misses the overshoot specification on x in the combined step, as the paper
-says; the reason is not "sin(phi) < phi" (ERRATA item 9): the loop tilts to
+says; the reason is not "sin(phi) < phi" (erratum 9): the loop tilts to
 {peaks['xy']:.2f} rad in the combined step and {peaks['x']:.2f} rad in the x step (paper mode),
 far outside any small-angle range, and the thrust u1 (driven by the y loop) multiplies the tilt in xdd.
 """
@@ -229,17 +229,17 @@ Holding the origin from an initial tilt. Recovery time: after it |x|, |y| < 2 cm
 """
 
 
-def errata_items(values, params, lin, ol, cll, clr):
-    """[(item, title, evidence)] from the values and the dicts of the linear model (``lin``), the
-    open loop (``ol``), the closed linear loop (``cll``) and the closed-loop runs (``clr``)."""
-    p, pm = params["accurate"], params["paper_mode"]
-    b, e8 = lin["model"].B, ol["erratum_8"]
+def errata_items(values, ol, cll, clr):
+    """[(item, title, evidence)] from the values and the dicts of the open loop (``ol``), the closed
+    linear loop (``cll``) and the closed-loop runs (``clr``)."""
+    e8 = ol["erratum_8"]
     good, printed, zero, swapped = cll["corrected"], cll["printed"], cll["phidot_zero"], cll["swapped"]
     sep, peaks = clr["separate_overshoot"], clr["peak_abs_phi"]
     v = values
     items = [
         (1, "Eq. 9: the vertical equation has du1, not du2",
-         f"B[vy, u1] = {b[4, 0]:.6g} = 1/m, B[vy, u2] = {b[4, 1]:.3g} (both linearisations)."),
+         f"B[vy, u1] = {v['B_vy_u1']['accurate']:.6g} = 1/m, B[vy, u2] = {v['B_vy_u2']['accurate']:.3g} "
+         f"(both linearisations)."),
         (2, "H(s) is right as printed",
          f"x/u2 = {v['H_x_u2_gain']['accurate']:.6g}/s^4, y/u1 = "
          f"{v['H_y_u1_gain']['accurate']:.6g}/s^2 (50/9 = {50 / 9:.6g}), y/g = -1/s^2."),
@@ -256,9 +256,10 @@ def errata_items(values, params, lin, ol, cll, clr):
         (5, "phidot_des must be d/dt phi_des",
          f"with phidot_des = 0 the poles {_unstable(zero.poles, strict=True)} are in "
          f"the right half-plane ({zero.stability.verdict})."),
-        (6, "Rise times are in seconds and not 10-90 %",
+        (6, "The rise times' \"ms\" digits are hundredths of a second, and the definition is not 10-90 %",
          f"linear x: the paper's definition gives {v['linear_x_rise_time_paper']['paper_mode']:.3f} s "
-         f"in paper mode (printed \"31.5 ms\"); the 10-90 % rise time of the same run is "
+         f"in paper mode, printed \"31.5 ms\" (31.5 hundredths of a second; 31.5 ms would be 10 times "
+         f"shorter); the 10-90 % rise time of the same run is "
          f"{v['linear_x_rise_time_10_90']['paper_mode']:.4f} s."),
         (7, "Table III comes from the combined step",
          f"nonlinear x overshoot: combined step (1, 1) {v['nonlinear_x_overshoot']['paper_mode']:.3f} % "
@@ -273,16 +274,17 @@ def errata_items(values, params, lin, ol, cll, clr):
          f"(combined step), paper mode; accurate x step {clr['peak_abs_phi_x_accurate']:.3f} rad."),
         (10, "The tables used g = 9.81, the paper states 9.8",
          f"linear x overshoot with g = 9.81 (paper mode) {v['linear_x_overshoot']['paper_mode']:.3f} % reproduces "
-         f"11.78 %; hover thrust m g = {pm.hover_thrust:.4f} N vs {p.hover_thrust:.4f} N; "
+         f"11.78 %; hover thrust m g = {v['hover_thrust']['paper_mode']:.4f} N vs {v['hover_thrust']['accurate']:.4f} N; "
          f"Table I's unit of g (\"m/s\") is a misprint for m/s^2."),
     ]
     return items
 
 
-def errata(items):
+def errata(items, errata_link):
     return f"""## 7. Errata, each with the evidence computed here
 
-Numbering as in `ERRATA.md` (10: the paper-mode gravity).
+Numbering as in the project's errata, [`docs/errata.md`]({errata_link}) (what the paper prints, the
+correction and why; 10: the paper-mode gravity). The evidence below is computed by this run.
 
 {table(("item", "erratum", "evidence"), items)}
 """
@@ -314,7 +316,7 @@ def _summary_rows(v, s):
         rows.append(_row(f"{plant} {axis}: overshoot (%)", tab, pub["overshoot"], v[f"{key}_overshoot"]["paper_mode"],
                          v[f"{key}_overshoot"]["accurate"], ".3f"))
         rows.append(_row(f"{plant} {axis}: rise time (s, paper def.)", tab,
-                         f"{pub['printed_rise']} (= {pub['rise_time_paper']} s)",
+                         f"{pub['rise_time_paper']:.3f} s; printed {pub['printed_rise']}",
                          v[f"{key}_rise_time_paper"]["paper_mode"], v[f"{key}_rise_time_paper"]["accurate"], ".3f"))
     return rows
 
@@ -348,15 +350,14 @@ the sections below.
 """
 
 
-def head(meta, fmu_name, runs, total_s):
+def head(meta, errata_link):
     return f"""# The paper "Analysis and Control of a Planar Quadrotor", regenerated
 
-Generated by `quadcosim report` on {meta['generated_utc']} from the plant FMU
-(`{fmu_name}`, sha256 {meta['fmu_sha256'][:16]}...) with {runs} co-simulation runs
-in {total_s:.1f} s. Read this instead of the paper: every number of the paper
-is here beside the project's paper-mode value (the published tables' conventions) and its
-accurate value; corrections are listed in Section 7 with the evidence. Machine-readable
-values: `values.json`.
+Generated by `quadcosim report` from the plant FMU (`{meta['fmu']}`, sha256
+{meta['fmu_sha256'][:16]}...) with {meta['runs']} co-simulation runs. Read this instead of the paper: every
+number of the paper is here beside the project's paper-mode value (the published tables' conventions) and its
+accurate value; corrections are listed in Section 7 with the evidence (explained in
+[`docs/errata.md`]({errata_link})). Machine-readable values: `values.json`.
 """
 
 

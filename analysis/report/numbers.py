@@ -56,6 +56,7 @@ def parameters(values: Values):
     p, pm = PlantParams(), PlantParams.paper_mode()
     for k in "mgLJ":
         values.set(f"param_{k}", paper=PAPER_VALUES[k], paper_mode=getattr(pm, k), accurate=getattr(p, k), unit="SI")
+    values.set("hover_thrust", paper_mode=pm.hover_thrust, accurate=p.hover_thrust, unit="N", note="m g; erratum 10")
     return {"accurate": p, "paper_mode": pm}
 
 
@@ -73,6 +74,9 @@ def linear_model(values: Values, fmu_path):
             values.set(f"H_{key[0]}_{key[1]}_gain", paper=PAPER_H_GAINS[key], accurate=_dc_gain(g), unit="-",
                        order=len(g.den[0][0]) - 1)
     values.set("open_loop_stable", accurate=bool(ol.stability.stable), paper=False, unit="-")
+    vy = a.states.index("vy")
+    values.set("B_vy_u1", accurate=float(a.B[vy, 0]), unit="1/kg", note="erratum 1: Eq. 9 prints du2 here")
+    values.set("B_vy_u2", accurate=float(a.B[vy, 1]), unit="1/(kg m)", note="erratum 1")
     return {"params": p, "model": a, "analysis": ol, "analysis_fmu": ol_f, "max_difference": diff,
             "AB": np.hstack([a.A, a.B]) + 0.0}  # + 0.0: no "-0"
 
@@ -154,6 +158,9 @@ def closed_loop_linear(values: Values, runs, model):
     values.set("closed_loop_stable_corrected", accurate=good.stable, unit="-")
     values.set("closed_loop_max_real_pole_printed_sign", accurate=float(np.max(printed.poles.real)), unit="1/s")
     values.set("closed_loop_max_real_pole_phidot_zero", accurate=float(np.max(zero.poles.real)), unit="1/s")
+    values.set("closed_loop_max_real_pole_corrected", accurate=float(np.max(good.poles.real)), unit="1/s")
+    values.set("closed_loop_min_real_pole_attitude_kp2_kd2", accurate=float(np.min(swapped.poles.real)), unit="1/s",
+               note="erratum 4: the attitude gains read as (Kp2, Kd2)")
     values.set("closed_loop_min_wn", accurate=float(np.min(good.wn)), unit="rad/s", spec=f"> {SPEC_MIN_WN}")
     cl = closed_loop(model)
     dc = {axis: float(np.asarray(good.T[axis](0)).real) for axis in ("x", "y")}

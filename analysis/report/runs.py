@@ -28,7 +28,7 @@ OPEN_LOOP_RUNS = (
     ("paper/open_loop_thrust_step", "Step u = (1 N, 0) (the paper's inputs)",
      "Paper Figs. 3 and 6: open-loop step of the thrust, FMU and H(s)"),
     ("paper/open_loop_moment_step", "Step u2 = 1 N m with u1 = 0 (the paper's inputs)",
-     "Paper Figs. 4 and 5: open-loop step of the moment as the paper ran it (u1 = 0, ERRATA item 8)"),
+     "Paper Figs. 4 and 5: open-loop step of the moment as the paper ran it (u1 = 0, erratum 8)"),
     ("open_loop_hover_moment_step", "Step u2 = 1e-5 N m at 0.5 s, u1 = m g",
      "Open-loop step of the moment about hover, small amplitude: FMU and H(s) agree"),
     ("report/open_step_u2", "Step u2 = 1 N m at u1 = m g",
