@@ -1,4 +1,7 @@
-"""Reinforcement learning on the plant FMU: a Gymnasium environment, PPO training, a policy block.
+"""Reinforcement learning on the plant FMU: a Gymnasium environment, PPO training, evaluation.
+
+Trained policies are saved in the pickle-free format of :mod:`controllers.policy` (whose block
+flies them in the co-simulation master); :mod:`rl.import_policy` converts a stable-baselines3 zip.
 
 Importing this package registers the environment ``quadcosim/PlanarQuadrotor-v0``.
 """

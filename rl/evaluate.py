@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import sys
 from datetime import datetime, timezone
 from pathlib import Path
@@ -345,7 +346,12 @@ def evaluate(policy, episodes=100, seed=12345, out_dir=None, fmu_path=None, plot
     out = Path(out_dir) if out_dir is not None else policy.parent
     if out.exists() and not out.is_dir():
         raise QuadcosimError(f"--out: {str(out)!r} exists and is not a folder")
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise QuadcosimError(f"--out: cannot create {str(out)!r}: {e.strerror}") from None
+    if not os.access(out, os.W_OK | os.X_OK):
+        raise QuadcosimError(f"--out: {str(out)!r} is not writable")
     if fmu_path is None:
         from cosim.master import plant_fmu_path
 

@@ -179,6 +179,8 @@ def train(config: TrainConfig, out_dir, fmu_path=None, progress_bar=True, comman
         sb3.mkdir(parents=True, exist_ok=True)
     except OSError as e:
         raise QuadcosimError(f"--out: cannot create {str(sb3)!r}: {e.strerror}") from None
+    if not os.access(out, os.W_OK | os.X_OK):
+        raise QuadcosimError(f"--out: {str(out)!r} is not writable")
     atomic_write_text(sb3 / "README.txt", SB3_README)
     env_cfg = config.env_config
     meta = metadata(config, command)

@@ -276,3 +276,11 @@ def test_the_committed_policies_load(tmp_path):
         pol = load_policy(folder)
         assert pol.mlp.layer_sizes == [OBS_DIM, 64, 64, 2] and pol.mlp.activation == "tanh"
     assert not list(root.rglob("*.zip")), "stable-baselines3 zips are not committed (regenerable by training)"
+
+
+def test_evaluate_out_that_is_a_file_is_a_message(tmp_path, capsys):
+    pol = random_policy(tmp_path / "pol")
+    (tmp_path / "file").write_text("x")
+    rc = main(["evaluate", "--policy", str(pol), "--episodes", "1", "--out", str(tmp_path / "file")])
+    assert rc == 2 and "is not a folder" in capsys.readouterr().err
+    assert (tmp_path / "file").read_text() == "x"
