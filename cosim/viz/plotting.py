@@ -176,7 +176,7 @@ def draw_result(result, title=None):
 def _panel(ax, t, shown, result, ylabel, sigs):
     data = {s: np.asarray(result[s], dtype=float) for s in sigs}
     for s in sigs:
-        ax.plot(t, data[s], label=s, **STYLE.get(s, {}))
+        ax.plot(t[shown], data[s][shown], label=s, **STYLE.get(s, {}))  # what is not shown is not drawn
     lo, hi, n_off = robust_limits([data[s][shown] for s in sigs])
     if np.isfinite(lo):
         pad = 0.08 * (hi - lo) if hi > lo else max(abs(lo) * 0.1, 1e-3)
