@@ -37,18 +37,17 @@ from __future__ import annotations
 
 import copy
 import os
-import re
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-import yaml
 from pydantic import PrivateAttr, ValidationError
 
 from fmu_plant.core.errors import ScenarioError
 from fmu_plant.core.params import PlantParams
 
 from .keypath import apply_values
+from .safe_yaml import read_yaml
 from .scenario_checks import consistency_problems, ratio
 from .scenario_errors import message
 from .schema import (
@@ -161,51 +160,6 @@ class Scenario(StrictModel):
 
 
 # ------------------------------------------------------------- loading
-class _UniqueKeyLoader(yaml.SafeLoader):
-    """yaml.SafeLoader that rejects duplicate keys (safe_load silently keeps the last)."""
-
-
-def _construct_mapping(loader, node, deep=False):
-    seen = {}
-    for key_node, _ in node.value:
-        key = loader.construct_object(key_node, deep=deep)
-        if key in seen:
-            loader._dup_problems.append(
-                f"line {key_node.start_mark.line + 1}: duplicate key {key!r} (first at line {seen[key]})")
-        else:
-            seen[key] = key_node.start_mark.line + 1
-    return yaml.SafeLoader.construct_mapping(loader, node, deep=deep)
-
-
-_UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
-# YAML 1.1 (PyYAML) reads 1e-3 as a float but 1e5 or 1.0e307 as strings; accept them as
-# numbers as YAML 1.2 does.
-_UniqueKeyLoader.add_implicit_resolver(
-    "tag:yaml.org,2002:float", re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
-    list("-+0123456789"))
-
-
-def read_yaml(path: Path):
-    """Read one YAML document safely; syntax errors and duplicate keys become ScenarioError."""
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except OSError as e:
-        raise ScenarioError([f"cannot read the file: {e.strerror}"], str(path)) from None
-    loader = _UniqueKeyLoader(text)
-    loader._dup_problems = []
-    try:
-        data = loader.get_single_data()
-    except yaml.YAMLError as e:
-        mark = getattr(e, "problem_mark", None)
-        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
-        raise ScenarioError([f"{where}invalid YAML: {getattr(e, 'problem', None) or e}"], str(path)) from None
-    finally:
-        loader.dispose()
-    if loader._dup_problems:
-        raise ScenarioError(loader._dup_problems, str(path))
-    return data
-
-
 def load_scenario(path_or_mapping, base_dir=None, source=None) -> Scenario:
     """Validate a scenario file (YAML) or mapping; return a frozen :class:`Scenario`.
 
