@@ -4,13 +4,23 @@ and the metadata at the end.
 ``run_sweep(workers=0)`` runs the points one by one in this process. Otherwise the points go
 to Dask (an embedded LocalCluster of single-threaded worker processes, an existing scheduler
 or a given client) in batches of a few points per task, each batch run in a plain loop by
-:func:`run_batch`. A worker runs its tasks in a thread, not in its main thread, and glibc gives
-every thread but the main one its own malloc arena, which returns its free memory to the system
-eagerly (Dask's workers also start with ``MALLOC_TRIM_THRESHOLD_=64 KiB``); a co-simulation
-allocates and frees a few MB per run, so every run paid hundreds of page faults and ~15 % of
-its CPU time more than in the main thread. :func:`tune_worker` (once per worker process, before
-its first run) keeps freed memory in the process instead (``mallopt``: trim threshold 256 MiB,
-top pad 64 MiB): the same runs then cost the same CPU in a worker as in the main thread.
+:func:`run_batch`. Why a run cost ~15-20 % more CPU in a worker than in a plain loop, and what
+is done about it (measured with ``benchmarks/sweep_scaling.py``, see benchmarks/RESULTS.md):
+
+* a worker runs its tasks in a thread while its event loop (the main thread) wakes up ~170
+  times a second: the statistical profiler every 10 ms, the memory monitor every 100 ms, the
+  event-loop tick every 20 ms, the system monitor every 500 ms. Each wake-up takes the GIL
+  from the running co-simulation (about 50 ms of the event loop's CPU per 250 ms run, plus
+  the cost of the hand-over in the task thread). The embedded cluster's workers are started
+  with :data:`QUIET_WORKERS` (profiler off, the monitors and the tick once a second or
+  slower): the event loop then uses ~5 ms per run. A cluster given by ``--scheduler`` or
+  ``client`` keeps its own settings.
+* glibc gives each thread but the main one its own malloc arena, which hands freed memory back
+  to the system eagerly (and Dask starts workers with ``MALLOC_TRIM_THRESHOLD_=64 KiB``): every
+  run re-faulted hundreds of pages. :func:`tune_worker` (once per worker process, before its
+  first run) keeps freed memory in the process (trim threshold 256 MiB, top pad 64 MiB).
+* one task per point became a batch of up to :data:`MAX_BATCH` points (fewer scheduler round
+  trips); the base scenario is scattered once to every worker.
 
 ``DIR/metadata.json`` (sweep, points done, ok/failed, versions, FMU checksums, wall time) says
 ``complete: false`` while a sweep runs and ``true`` once the table is written.
@@ -38,6 +48,13 @@ MAX_BATCH = 8
 #: glibc mallopt parameters and the values :func:`tune_worker` sets
 M_TRIM_THRESHOLD, M_TOP_PAD = -1, -2
 TRIM_THRESHOLD, TOP_PAD = 256 << 20, 64 << 20
+#: Dask settings of the embedded LocalCluster's workers: fewer event-loop wake-ups during a run
+QUIET_WORKERS = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.admin.system-monitor.interval": "2s",
+}
 
 
 # -------------------------------------------------------------------- one run (worker)
@@ -132,6 +149,18 @@ def run_batch(run_fn, base: Mapping, values: list, fmu_path=None, base_dir=None)
 
 
 # ------------------------------------------------------------------------ the executor
+def local_cluster(n_workers: int):
+    """A LocalCluster of ``n_workers`` single-threaded processes started with :data:`QUIET_WORKERS`."""
+    import logging
+
+    import dask
+    from distributed import LocalCluster
+
+    with dask.config.set(QUIET_WORKERS):  # the nannies hand this configuration to their workers
+        return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
+                            dashboard_address=None, silence_logs=logging.ERROR)
+
+
 class _Executor:
     """A Dask client on an embedded LocalCluster (processes, 1 thread each) or a scheduler."""
 
@@ -145,13 +174,7 @@ class _Executor:
             except (OSError, TimeoutError, ValueError) as e:
                 raise SweepError(f"--scheduler: cannot connect to {scheduler!r}: {e}") from None
         else:
-            import logging
-
-            from distributed import LocalCluster
-
-            n = workers or os.cpu_count() or 1
-            self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                        dashboard_address=None, silence_logs=logging.ERROR)
+            self.cluster = local_cluster(workers or os.cpu_count() or 1)
             self.client = Client(self.cluster)
 
     def close(self):
