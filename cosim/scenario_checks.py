@@ -24,6 +24,19 @@ from .schema import (
     STATE_SIGNALS,
 )
 
+#: the most communication steps of one run (about 35 us each on the linear plant, more on an FMU)
+MAX_STEPS = 10_000_000
+#: the most values one run records (rows x columns, the time column included)
+MAX_RECORDED_VALUES = 10_000_000
+#: the memory one recorded value takes while a run records and saves it (measured: about 60 bytes,
+#: Python floats in lists, then the columns); used to say what a refused scenario would take
+BYTES_PER_RECORDED_VALUE = 60
+#: the most plant sub-steps in one communication step (the plant FMUs refuse more:
+#: fmu_plant.core.integrators.MAX_SUBSTEPS, QC_MAX_SUBSTEPS in the native FMU)
+MAX_SUBSTEPS_PER_STEP = 1_000_000
+#: the most plant sub-steps of one run (duration / max_substep)
+MAX_SUBSTEPS = 1_000_000_000
+
 
 def ratio(value: float, step: float) -> int:
     """How many ``step`` make ``value`` (at least 1)."""
@@ -68,6 +81,46 @@ def _step_problems(raw) -> list[str]:
         v = _positive(_get(raw, *path))
         if v is not None and not is_multiple(v, h):
             problems.append(f"{'.'.join(path)}: {v!r} s is not a multiple of communication_step {h!r} s")
+    return problems
+
+
+def _size(n_bytes: float) -> str:
+    for unit, scale in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6)):
+        if n_bytes >= scale:
+            return f"{n_bytes / scale:.3g} {unit}"
+    return f"{n_bytes / 1e3:.3g} kB"
+
+
+def _work_problems(raw) -> list[str]:
+    """The number of steps, recorded values and plant sub-steps against the limits above."""
+    h, duration = _positive(raw.get("communication_step", 1e-3)), _positive(raw.get("duration"))
+    if h is None or duration is None:
+        return []
+    problems = []
+    steps = duration / h
+    if steps > MAX_STEPS:
+        problems.append(f"duration: {duration!r} s / communication_step {h!r} s is {steps:.3g} steps, above the "
+                        f"limit of {MAX_STEPS} steps per run")
+    interval = _positive(_get(raw, "output", "record_interval")) or h
+    signals = _get(raw, "output", "signals")
+    columns = 1 + (len(signals) if isinstance(signals, list) else len(known_signals(raw)))
+    values = (duration / max(interval, h) + 1) * columns
+    if values > MAX_RECORDED_VALUES:
+        problems.append(f"output.record_interval: recording {columns} columns every {max(interval, h)!r} s for "
+                        f"duration {duration!r} s is {values:.3g} values (about "
+                        f"{_size(values * BYTES_PER_RECORDED_VALUE)} of memory), above the limit of "
+                        f"{MAX_RECORDED_VALUES} values: record less often (output.record_interval) or fewer "
+                        "signals (output.signals)")
+    plant = raw.get("plant") if isinstance(raw.get("plant"), Mapping) else {}
+    sub = _positive(plant.get("max_substep", 1e-3))
+    if sub is not None and not (plant.get("kind") == "linear" and plant.get("linear_method", "exact") == "exact"):
+        per_step = max(1.0, h / sub * (1.0 - 1e-9))  # a float: h / 5e-324 is inf, not an OverflowError
+        if per_step > MAX_SUBSTEPS_PER_STEP:
+            problems.append(f"plant.max_substep: {sub!r} s needs {per_step:.3g} sub-steps per communication_step "
+                            f"{h!r} s, above the limit of {MAX_SUBSTEPS_PER_STEP}")
+        elif steps * math.ceil(per_step) > MAX_SUBSTEPS:
+            problems.append(f"plant.max_substep: {sub!r} s over duration {duration!r} s is "
+                            f"{steps * math.ceil(per_step):.3g} plant sub-steps, above the limit of {MAX_SUBSTEPS} per run")
     return problems
 
 
@@ -194,6 +247,7 @@ def _signal_problems(raw) -> list[str]:
 def consistency_problems(raw: Mapping, base_dir: Path) -> list[str]:
     """Every cross-key problem of the raw scenario mapping (file paths relative to ``base_dir``)."""
     problems = _step_problems(raw)
+    problems += _work_problems(raw)
     problems += _plant_problems(raw.get("plant"))
     problems += _controller_problems(raw.get("controller"), base_dir)
     problems += _setpoint_problems(raw.get("setpoint"), _positive(raw.get("duration")))
