@@ -13,6 +13,7 @@ import math
 from collections.abc import Mapping
 from pathlib import Path
 
+from controllers.policy import PolicyFormatError, load_policy
 from controllers.sources import Table
 from fmu_plant.core.errors import ScenarioError
 
@@ -148,6 +149,11 @@ def _controller_problems(ctrl, base_dir: Path) -> list[str]:
         p = _resolve(base_dir, ctrl["policy"])
         if not p.exists():
             problems.append(f"controller.policy: file {str(p)!r} does not exist")
+        else:  # the pickle-free format, validated without running anything (a zip is refused unopened)
+            try:
+                load_policy(p)
+            except PolicyFormatError as e:
+                problems.append(f"controller.policy: {e}")
     lim = ctrl.get("motor_limits")
     if isinstance(lim, Mapping) and _isnum(lim.get("f_max")) and _isnum(lim.get("f_min", 0.0)):
         if not lim.get("f_min", 0.0) < lim["f_max"]:

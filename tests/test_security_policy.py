@@ -92,6 +92,14 @@ def test_run_with_a_crafted_zip_never_unpickles(attack, tmp_path, capsys):
     assert not (tmp_path / "out" / "result.csv").exists()
 
 
+def test_check_refuses_a_crafted_zip_without_opening_it(attack, tmp_path, capsys):
+    z, marker = attack
+    rc = main(["check", str(scenario_with(tmp_path, z))])
+    err = capsys.readouterr().err
+    assert rc in (1, 2) and not marker.exists()  # check: INVALID (its exit code for invalid files)
+    assert "controller.policy" in err and "zip archive" in err
+
+
 def test_evaluate_with_a_crafted_zip_never_unpickles(attack, tmp_path, capsys):
     z, marker = attack
     rc = main(["evaluate", "--policy", str(z), "--episodes", "1", "--out", str(tmp_path / "ev"), "--no-plots"])
