@@ -13,7 +13,12 @@ or :class:`cosim.plants.LinearPlant`) together with blocks
 * the name routing is resolved once into integer indices before the loop;
 * a non-finite plant input or output, a block error or an FMU error stops the run with a
   :class:`SimulationError` naming the time and the signal; the error carries the result
-  recorded up to there (``error.result``, marked incomplete).
+  recorded up to there (``error.result``, marked incomplete);
+* Ctrl-C (SIGINT) never interrupts an FMU call (a KeyboardInterrupt inside the pythonfmu
+  FMU's Python code would end in fmi2Fatal): while a run is in progress (:func:`deferred_sigint`)
+  SIGINT only sets a flag, the master checks it between steps, stops and raises
+  :class:`RunInterrupted` (a KeyboardInterrupt) carrying the partial result (``.result``,
+  marked incomplete and ``interrupted``); the previous handler is restored afterwards.
 
 :func:`run_scenario` builds everything from a scenario (plant, blocks, recording) and
 returns the :class:`~cosim.result.Result` with its metadata.
@@ -21,9 +26,12 @@ returns the :class:`~cosim.result.Result` with its metadata.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import re
+import signal
+import threading
 import time as _time
 from collections.abc import Sequence
 from datetime import datetime, timezone
@@ -43,6 +51,57 @@ COLUMN_ORDER = (*STATE_SIGNALS, "u1", "u2")
 
 class WiringError(QuadcosimError, ValueError):
     """Blocks and plant cannot be connected (a signal read but never written, written twice, ...)."""
+
+
+class RunInterrupted(KeyboardInterrupt):
+    """Ctrl-C stopped a run between two steps; ``result`` holds what was recorded (incomplete)."""
+
+    def __init__(self, message, result=None, time=None):
+        super().__init__(message)
+        self.result = result
+        self.time = time
+
+
+class _Interrupt:
+    """The flag a deferred SIGINT sets."""
+
+    def __init__(self):
+        self.hit = False
+
+    def handler(self, signum, frame):
+        self.hit = True
+
+
+_NEVER = _Interrupt()  # for runs that cannot take SIGINT over (not the main thread, a custom handler)
+_ACTIVE: _Interrupt | None = None
+
+
+@contextlib.contextmanager
+def deferred_sigint():
+    """While inside, SIGINT sets ``.hit`` on the yielded flag instead of raising KeyboardInterrupt.
+
+    Only Python's default handler is replaced, only in the main thread; nested uses share the
+    outer flag. On leaving, the previous handler is restored, and an interrupt that nobody
+    acted on (``.hit`` still set, no exception on the way out) is raised as KeyboardInterrupt.
+    """
+    global _ACTIVE
+    if _ACTIVE is not None:
+        yield _ACTIVE
+        return
+    if threading.current_thread() is not threading.main_thread() \
+            or signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
+        yield _NEVER
+        return
+    flag = _Interrupt()
+    previous = signal.signal(signal.SIGINT, flag.handler)
+    _ACTIVE = flag
+    try:
+        yield flag
+    finally:
+        _ACTIVE = None
+        signal.signal(signal.SIGINT, previous)
+    if flag.hit:
+        raise KeyboardInterrupt
 
 
 def _getter(indices):
@@ -148,7 +207,11 @@ class Master:
 
     # ---------------------------------------------------------------- run
     def run(self, metadata: dict | None = None) -> Result:
-        """Run from t0 to t0 + N h; return the Result (raise SimulationError with ``.result``)."""
+        """Run from t0 to t0 + N h; return the Result (raise SimulationError or RunInterrupted with ``.result``)."""
+        with deferred_sigint() as intr:
+            return self._run(metadata, intr)
+
+    def _run(self, metadata, intr):
         h, t0, N, r = self.h, self.t0, self.n_steps, self.record_every
         plant = self.plant
         sig = [0.0] * len(self.signal_names)
@@ -168,10 +231,14 @@ class Master:
         t = t0
         stage = "start"
         error = None
+        interrupted = False
         wall0 = _time.perf_counter()
         try:
             while True:
                 t = t0 + n * h
+                if intr.hit:  # Ctrl-C arrived (deferred_sigint): stop between two steps
+                    interrupted = True
+                    break
                 for fn, k, gi, oi in plain:
                     if n % k == 0:
                         stage = fn
@@ -212,6 +279,13 @@ class Master:
                                     time=t, signal=None)
             error.__cause__ = e
         wall = _time.perf_counter() - wall0
+        if interrupted:
+            intr.hit = False  # acted on here
+            stop = SimulationError(f"interrupted (SIGINT) at t = {t:.6g} s after {n} of {N} steps",
+                                   time=t, signal=None)
+            result = self._result(rows, steps_recorded, n, wall, stop, metadata)
+            result.metadata["interrupted"] = True
+            raise RunInterrupted(str(stop), result, t)
         result = self._result(rows, steps_recorded, n, wall, error, metadata)
         if error is not None:
             error.result = result
@@ -296,30 +370,32 @@ def run_scenario(scenario, fmu_path=None) -> Result:
         "versions": package_versions(),
         "started_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
     }
-    if sc.plant.kind == "linear":
-        method = "exact" if sc.plant.linear_method == "exact" else sc.plant.integrator
-        plant = LinearPlant(params, x0, method=method, max_substep=sc.plant.max_substep)
-        meta["plant"] = {"kind": "linear", "method": method, "about": "hover (phi = 0, u1 = m g)",
-                         "source": "fmu_plant.dynamics.jacobians"}
+    # Ctrl-C waits until no FMU call is in progress (instantiate, reset, step; see Master.run)
+    with deferred_sigint():
+        if sc.plant.kind == "linear":
+            method = "exact" if sc.plant.linear_method == "exact" else sc.plant.integrator
+            plant = LinearPlant(params, x0, method=method, max_substep=sc.plant.max_substep)
+            meta["plant"] = {"kind": "linear", "method": method, "about": "hover (phi = 0, u1 = m g)",
+                             "source": "fmu_plant.dynamics.jacobians"}
 
-        def release(p, ok):
-            return None
-    else:
-        path = Path(fmu_path) if fmu_path is not None else plant_fmu_path(sc.plant.fmu)
-        plant, release = acquire_plant(path, params, x0, sc.plant.integrator, sc.plant.max_substep)
-        meta["plant"] = {"kind": "fmu", "fmu": sc.plant.fmu, "path": str(path), "sha256": fmu_sha256(path),
-                         "model_name": plant.md.modelName, "guid": plant.md.guid,
-                         "generation_tool": plant.md.generationTool}
-    ok = False
-    try:
-        master = Master(plant, blocks, sc.communication_step, sc.n_steps, record_every=sc.record_every,
-                        record=sc.output.signals)
-        result = master.run(meta)
-        ok = True
-        return result
-    finally:
-        release(plant, ok)
+            def release(p, ok):
+                return None
+        else:
+            path = Path(fmu_path) if fmu_path is not None else plant_fmu_path(sc.plant.fmu)
+            plant, release = acquire_plant(path, params, x0, sc.plant.integrator, sc.plant.max_substep)
+            meta["plant"] = {"kind": "fmu", "fmu": sc.plant.fmu, "path": str(path), "sha256": fmu_sha256(path),
+                             "model_name": plant.md.modelName, "guid": plant.md.guid,
+                             "generation_tool": plant.md.generationTool}
+        ok = False
+        try:
+            master = Master(plant, blocks, sc.communication_step, sc.n_steps, record_every=sc.record_every,
+                            record=sc.output.signals)
+            result = master.run(meta)
+            ok = True
+            return result
+        finally:
+            release(plant, ok)
 
 
-__all__ = ["COLUMN_ORDER", "LinearPlant", "Master", "WiringError", "default_build_dir", "fmu_sha256",
-           "plant_fmu_path", "run_scenario"]
+__all__ = ["COLUMN_ORDER", "LinearPlant", "Master", "RunInterrupted", "WiringError", "default_build_dir",
+           "deferred_sigint", "fmu_sha256", "plant_fmu_path", "run_scenario"]

@@ -20,6 +20,7 @@ from sympy.printing.c import C99CodePrinter
 from sympy.printing.pycode import PythonCodePrinter
 
 from . import symbolic
+from .core.integrators import MAX_SUBSTEPS
 
 HERE = Path(__file__).resolve().parent
 PY_TARGET = HERE / "core" / "_generated.py"
@@ -100,6 +101,8 @@ def c_source() -> str:
         f"#define QC_NX {len(state)}",
         f"#define QC_NU {len(inputs)}",
         f"#define QC_NP {len(params)}",
+        "/* Most sub-steps in one communication step (fmu_plant.core.integrators.MAX_SUBSTEPS). */",
+        f"#define QC_MAX_SUBSTEPS {MAX_SUBSTEPS}.0",
         "",
         "/* Time derivative of the state: out[0..5] = d/dt (x, y, phi, vx, vy, omega). */",
         f"static void qc_rhs({args}, double *out) {{",

@@ -9,6 +9,13 @@ log message. :class:`PlantFMU` adds the planar quadrotor's variable names.
 Lifecycle (as fmpy's ``simulate_fmu``): instantiate -> setupExperiment ->
 enter/exitInitializationMode -> doStep... -> terminate -> freeInstance, with ``close()``
 (or the context manager) always freeing the instance.
+
+Exit: every instance still open is terminated and freed by an atexit hook, while the
+interpreter is whole (never from a finaliser during interpreter shutdown: a pythonfmu
+instance releases Python objects from C). A pythonfmu FMU's binary is never unloaded
+(``dlclose``): it runs Python code and holds Python state; glibc keeps it mapped anyway
+(its C++ unique symbols make it NODELETE), so the unload would only run its static
+destructors while Python objects it created may still be in use.
 """
 
 from __future__ import annotations
@@ -17,7 +24,6 @@ import atexit
 import ctypes
 import shutil
 import sys
-import tempfile
 import weakref
 from pathlib import Path
 
@@ -38,6 +44,88 @@ def _close_live_instances():
             inst.close()
         except Exception:
             pass
+    release_pythonfmu_binaries()
+
+
+def release_pythonfmu_binaries() -> int:
+    """Release the process-wide state of every pythonfmu binary loaded in this process (before exit).
+
+    pythonfmu 0.7's binary frees its static ``std::shared_ptr<PyState>`` twice when the process
+    exits: once as a C++ static object (``__cxa_atexit``) and once more in its ELF destructor
+    (``finalizePythonInterpreter``, run by ``_dl_fini`` later), on the already freed control
+    block. That corrupts the heap ("corrupted double-linked list", exit 134, now and then, after
+    everything else worked). Calling the exported ``finalizePythonInterpreter()`` ourselves while
+    the interpreter is whole resets the pointer properly (with Python as the host its PyState
+    holds nothing: the interpreter is not the binary's to finalise); both exit-time releases then
+    find it empty. Every loaded copy is found in /proc/self/maps (also FMUs loaded by plain
+    fmpy); returns how many were released. Idempotent; later instantiations still work.
+    """
+    import os
+
+    libs = dict(_PYTHONFMU_LIBS)
+    try:
+        with open("/proc/self/maps") as f:
+            fields = [line.split(None, 5) for line in f]
+    except OSError:
+        fields = []
+    for parts in fields:
+        # an extraction folder already removed shows as "... (deleted)": dlopen(RTLD_NOLOAD) still
+        # finds the loaded object by its name
+        p = parts[5].strip().removesuffix(" (deleted)") if len(parts) == 6 else ""
+        if p in libs or not (p.endswith(".so") and "/binaries/" in p):
+            continue
+        try:
+            libs[p] = ctypes.CDLL(p, mode=os.RTLD_NOLOAD | os.RTLD_LAZY)
+        except OSError:
+            continue
+    done = 0
+    for lib in libs.values():
+        fn = getattr(lib, "finalizePythonInterpreter", None)
+        if fn is None or not hasattr(lib, "fmi2Instantiate"):  # a pythonfmu FMU binary, nothing else
+            continue
+        fn.restype = None
+        fn.argtypes = []
+        fn()
+        done += 1
+    return done
+
+
+#: pythonfmu binaries loaded by FMUInstance ({path: ctypes.CDLL}), released before exit
+_PYTHONFMU_LIBS: dict = {}
+
+
+def _open_fmu(path: Path, unzip_dir=None):
+    """(extracted folder, the folder if it is ours to remove, model description) of an FMU.
+
+    A ``.fmu`` file is checked and extracted by :func:`fmu_plant.archive.safe_extract` into a new
+    folder with a safe path (fmpy never extracts it); a folder is used as it is if its path is
+    safe for the FMU's resource URI. Every refusal is a :class:`SimulationError`.
+    """
+    from .archive import ArchiveError, is_safe_path, read_model_description, safe_extract
+
+    if not path.exists():
+        raise SimulationError(f"{path}: no such FMU")
+    own = None
+    try:
+        if unzip_dir is None and not path.is_dir():
+            own = safe_extract(path, kind="fmu")
+        folder = Path(unzip_dir) if unzip_dir is not None else (own or path)
+        if not is_safe_path(folder.resolve()):
+            raise SimulationError(f"{folder}: the FMU folder's path holds characters other than A-Z a-z 0-9 . _ "
+                                  "- ~ / and spaces; the FMU gets it as a file URI and pythonfmu's wrapper crashes "
+                                  "on escapes: give the .fmu file or move the folder")
+        md = read_model_description(folder)
+        if md.coSimulation is None:
+            raise SimulationError(f"{path}: the FMU does not support co-simulation")
+    except ArchiveError as e:
+        if own:
+            shutil.rmtree(own, ignore_errors=True)
+        raise SimulationError(f"FMU {e}") from None
+    except BaseException:
+        if own:
+            shutil.rmtree(own, ignore_errors=True)
+        raise
+    return str(folder), (str(own) if own else None), md
 
 
 class FMUInstance:
@@ -54,22 +142,13 @@ class FMUInstance:
 
     def __init__(self, path, instance_name="instance", inputs=(), outputs=(), parameters=None,
                  start_time=0.0, unzip_dir=None, logging_on=True):
-        from fmpy import extract, read_model_description
         from fmpy.fmi2 import FMU2Slave, defaultCallbacks, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 
         path = Path(path)
         self.path = path
-        self.md = read_model_description(str(path))
-        if self.md.coSimulation is None:
-            raise SimulationError(f"{path}: the FMU does not support co-simulation")
         self._own_dir = None
-        if unzip_dir is not None:
-            self.unzip_dir = str(unzip_dir)
-        elif path.is_dir():
-            self.unzip_dir = str(path)
-        else:
-            self._own_dir = tempfile.mkdtemp(prefix="quadcosim_fmu_")
-            self.unzip_dir = extract(str(path), unzipdir=self._own_dir)
+        self._instantiated = False
+        self.unzip_dir, self._own_dir, self.md = _open_fmu(path, unzip_dir)
         self.variables = {v.name: v for v in self.md.modelVariables}
         self.log = []  # (status name, category, message)
         self.instance_name = instance_name
@@ -88,10 +167,14 @@ class FMUInstance:
         self._callbacks.allocateMemory = defaultCallbacks.allocateMemory
         self._callbacks.freeMemory = defaultCallbacks.freeMemory
 
+        #: pythonfmu binaries are never unloaded (see the module docstring)
+        self._keep_library = (self.md.generationTool or "").startswith("PythonFMU") or \
+            (Path(self.unzip_dir) / "resources" / "slavemodule.txt").exists()
         self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzip_dir,
                                modelIdentifier=self.md.coSimulation.modelIdentifier,
                                instanceName=instance_name)
-        self._instantiated = False
+        if self._keep_library:
+            _PYTHONFMU_LIBS.setdefault(self.slave.dll._name, self.slave.dll)
         _LIVE.add(self)
         self.time = float(start_time)
         self._t0 = float(start_time)
@@ -250,9 +333,15 @@ class FMUInstance:
             except Exception:
                 pass
             try:
-                slave.freeInstance()
+                slave.fmi2FreeInstance(slave.component)
             except Exception:
                 pass
+            slave.component = None
+            if not self._keep_library:
+                try:
+                    slave.freeLibrary()
+                except Exception:
+                    pass
         if self._own_dir:
             shutil.rmtree(self._own_dir, ignore_errors=True)
             self._own_dir = None

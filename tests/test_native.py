@@ -194,7 +194,7 @@ def test_misuse_is_refused_not_crashing(native_fmu):
         with pytest.raises(SimulationError, match="communication step size = -0.001 must be finite and > 0"):
             fmu.step([1.0, 0, 0, 0, 0], 0.0, -1e-3)
     with PlantFMU(native_fmu, params=P, max_substep=1e-9) as fmu:
-        with pytest.raises(SimulationError, match="needs more than 100000000 sub-steps"):
+        with pytest.raises(SimulationError, match="needs more than 1000000 sub-steps"):
             fmu.step([1.0, 0, 0, 0, 0], 0.0, 1.0)
     with pytest.raises(SimulationError, match="non-finite|not finite"):
         PlantFMU(native_fmu, x0=[0.0, float("inf"), 0, 0, 0, 0])  # fails in initialisation, instance freed

@@ -124,16 +124,21 @@ class PDController(GuardedSlave, Fmi2Slave):
                                       description="'compute' the law at t0, or output 'zero' at t0 (the paper's code)",
                                       setter=self._choice_setter("first_sample", FIRST_SAMPLE_MODES)))
         self._fast_inputs = {v.value_reference: v.name for v in self.vars.values() if v.name in PD_INPUTS}
+        # a restored FMU state must hold what the setters accept (GuardedSlave._set_fmu_state)
+        self._state_checks = {name: _law_check(name) for name in (*PAPER_GAINS, *MODEL_DEFAULTS)}
+        self._state_checks.update(phidot_des=_choice_check(PHIDOT_DES_MODES), x_loop_sign=_choice_check(X_LOOP_SIGNS),
+                                  first_sample=_choice_check(FIRST_SAMPLE_MODES), _samples=_count_check)
 
     # ---------------------------------------------------------------- setters
     def _law_setter(self, name):
         """Gains, m, g and sample_period, validated by PDLaw itself; a tunable value also
         reaches the running law (fixed ones cannot change after initialisation)."""
+        check = _law_check(name)
+
         def setter(value):
-            try:
-                PDLaw(**{name: value})
-            except PDLawError as e:
-                self._error(f"parameter {e}; value refused")
+            problem = check(value)
+            if problem:
+                self._error(f"parameter {problem}; value refused")
                 return
             v = float(value)
             setattr(self, name, v)
@@ -199,18 +204,37 @@ class PDController(GuardedSlave, Fmi2Slave):
         state = super()._get_fmu_state()
         state["_samples"] = self._samples
         state["_t0"] = self._t0
-        if self._block is not None:
-            state["_prev_phi_des"] = self._block.law.prev_phi_des
-            state["_skip"] = self._block._skip
+        block = self._block
+        state["_prev_phi_des"] = None if block is None else block.law.prev_phi_des
+        state["_skip"] = None if block is None else block._skip
         return state
 
-    def _set_fmu_state(self, state):
+    def _apply_fmu_state(self, state):  # a state that passed GuardedSlave's checks
         state = dict(state)
         prev = state.pop("_prev_phi_des", None)
         skip = state.pop("_skip", None)
-        super()._set_fmu_state(state)
+        super()._apply_fmu_state(state)
         if prev is not None:
             if self._block is None:
                 self._block = self._make_block()
             self._block.law.prev_phi_des = prev
             self._block._skip = skip
+
+
+def _law_check(name):
+    """Problem text of a gain, m, g or sample_period value (PDLaw's own validation), or None."""
+    def check(value):
+        try:
+            PDLaw(**{name: value})
+        except PDLawError as e:
+            return str(e)
+        return None
+    return check
+
+
+def _choice_check(choices):
+    return lambda value: None if value in choices else f"must be one of {', '.join(choices)}"
+
+
+def _count_check(value):
+    return None if value >= 0 else "must be >= 0"

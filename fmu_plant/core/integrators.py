@@ -12,6 +12,12 @@ from .errors import PlantParameterError
 
 INTEGRATORS = ("rk4", "euler")
 
+#: Most sub-steps one communication step may take; a step that needs more is refused (a
+#: tiny ``max_substep`` or a huge step would otherwise spin for hours in the pythonfmu FMU).
+#: The native FMU uses the same number: ``QC_MAX_SUBSTEPS`` in the generated
+#: ``fmu_plant/native/plant_generated.h`` is written from this constant by fmu_plant/codegen.py.
+MAX_SUBSTEPS = 1_000_000
+
 
 def euler_step(s, u, p, h):
     d = rhs(*s, *u, *p)
@@ -37,11 +43,16 @@ def substeps(step_size, max_substep):
     """Number of equal sub-steps so that none is longer than ``max_substep``.
 
     A relative slack of 1e-9 keeps e.g. a 1 ms step with a 1 ms ``max_substep`` at one
-    sub-step despite floating-point noise in the step size.
+    sub-step despite floating-point noise in the step size. More than :data:`MAX_SUBSTEPS`
+    is refused with a :class:`PlantParameterError` (the native FMU's message, word for word).
     """
     if not (max_substep > 0.0 and math.isfinite(max_substep)):
         raise PlantParameterError(f"max_substep: must be a finite number > 0 s, got {max_substep!r}")
-    return max(1, math.ceil(step_size / max_substep * (1.0 - 1e-9)))
+    n = step_size / max_substep * (1.0 - 1e-9)
+    if not n <= MAX_SUBSTEPS:  # also NaN; compared before ceil() so that inf cannot raise OverflowError
+        raise PlantParameterError(f"a step of {step_size!r} s needs more than {MAX_SUBSTEPS} sub-steps of "
+                                  f"max_substep = {max_substep!r} s")
+    return max(1, math.ceil(n))
 
 
 def integrate(state, inputs, params, step_size, max_substep=1e-3, method="rk4"):

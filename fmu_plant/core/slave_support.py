@@ -1,33 +1,192 @@
-"""What every pythonfmu slave of this project shares: refusing bad values without raising.
+"""What every pythonfmu slave of this project shares: nothing a host does can crash it.
 
-A Python exception must never leave a pythonfmu callback (the wrapper would report
-fmi2Fatal and destroy the instance). So a bad value is refused, logged with status error,
-the instance is marked failed and the next ``fmi2DoStep`` returns a non-OK status (pythonfmu
-0.7 maps a failed step to fmi2Discard) repeating the message, until ``fmi2Reset`` or
-``fmi2SetFMUstate``.
+pythonfmu 0.7's C wrapper (``libpythonfmu-export.so``) has four traps, each handled here:
+
+* **A Python exception leaving a callback** makes the wrapper report fmi2Fatal and release
+  the instance's Python objects without forgetting them: the next exception, ``fmi2Terminate``
+  or ``fmi2FreeInstance`` releases them again (a double free: a segfault or glibc's "corrupted
+  double-linked list"). So every callback the wrapper calls is guarded (:class:`GuardedSlave`
+  wraps them when a slave class is defined): an exception, even ``KeyboardInterrupt``, becomes
+  an ERROR log message and a failed instance, and the next ``fmi2DoStep`` returns a non-OK
+  status (pythonfmu maps a failed step to fmi2Discard) repeating the message, until
+  ``fmi2Reset`` or ``fmi2SetFMUstate``. A bad value is refused the same way.
+* **FMU state bytes** from the host are validated before anything touches the instance: a
+  magic word, the slave's kind, the payload length and a CRC-32 (:func:`state_to_bytes`,
+  :func:`state_from_bytes`), then every key, type and value of the state (a crafted state
+  with m = -1 is refused like ``fmi2SetReal`` refuses it). pythonfmu gives
+  ``fmi2DeSerializeFMUstate`` no way to fail without fmi2Fatal, so bad bytes deserialize
+  to a *refused state*: setting it logs the reason and fails the instance.
+* **Every fmi2Instantiate re-executes the model script** (to find the slave class) in the
+  cached module's namespace, keeps a list holding the new class forever (~30 KB per instance)
+  and drops one reference to the module's ``__dict__`` that it never took. The slave classes'
+  metaclass (:class:`OncePerProcess`) returns the class already defined instead of a new one
+  and gives the module dict back the reference the wrapper takes away.
+* **Each instantiation inserts the resources folder into sys.path** again: the duplicates are
+  removed when the instance is created (one entry per extraction folder remains).
 
 Standard library only: this module travels inside each FMU (in the plant's
 ``quadcosim_plantcore`` and in the controller's ``quadcosim_pdcore``), beside pythonfmu's
 runtime, which the slave classes import themselves.
 """
 
+import abc
+import functools
+import json
 import math
+import struct
+import sys
+import zlib
+
+#: A serialized state: MAGIC, the payload length and its CRC-32 (little-endian uint32 each), then the
+#: payload, UTF-8 JSON {"kind": slave class name, "state": {...}}.
+STATE_MAGIC = b"QCPYST01"
+_HEADER = struct.Struct("<8sII")
+#: The key of a refused state (what fmi2DeSerializeFMUstate returns for bad bytes).
+REFUSED = "__quadcosim_refused__"
 
 
-class GuardedSlave:
+def state_to_bytes(kind, state) -> bytes:
+    payload = json.dumps({"kind": kind, "state": state}, allow_nan=False, separators=(",", ":")).encode("utf-8")
+    return _HEADER.pack(STATE_MAGIC, len(payload), zlib.crc32(payload)) + payload
+
+
+def state_from_bytes(kind, data) -> dict:
+    """The state dict of ``kind`` in ``data``; ValueError naming the problem otherwise."""
+    data = bytes(data)
+    if len(data) < _HEADER.size:
+        raise ValueError(f"{len(data)} bytes is too short for a serialized {kind} state")
+    magic, length, crc = _HEADER.unpack_from(data)
+    if magic != STATE_MAGIC:
+        raise ValueError(f"the bytes are not a serialized {kind} state (magic {magic!r})")
+    payload = data[_HEADER.size:]
+    if len(payload) != length:
+        raise ValueError(f"the state holds {len(payload)} payload bytes, its header says {length}")
+    if zlib.crc32(payload) != crc:
+        raise ValueError("checksum mismatch, the state bytes were altered")
+    try:
+        doc = json.loads(payload.decode("utf-8"), parse_constant=_no_constant)
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as e:
+        raise ValueError(f"the state payload is not JSON ({e})") from None
+    if not isinstance(doc, dict) or doc.get("kind") != kind or not isinstance(doc.get("state"), dict):
+        raise ValueError(f"the bytes are not a state of {kind}")
+    return doc["state"]
+
+
+def _no_constant(name):
+    raise ValueError(f"{name} in the state")
+
+
+# --------------------------------------------------------- the class re-execution
+def _give_back_reference(namespace) -> bool:
+    """Py_IncRef the module dict once (see the module docstring); False if not possible."""
+    try:
+        import ctypes
+
+        ctypes.pythonapi.Py_IncRef(ctypes.py_object(namespace))
+        return True
+    except Exception:
+        return False
+
+
+class OncePerProcess(abc.ABCMeta):
+    """Metaclass of the slave classes: one class per process, however often pythonfmu re-runs the script.
+
+    pythonfmu 0.7 runs the model script again at every ``fmi2Instantiate`` with the cached module's
+    dict as globals and a fresh dict as locals (a normal import runs it with locals = globals). Then
+    the class statement returns the class defined by the import (the wrapper looks the class up on
+    the module by name anyway), and the module dict gets the reference back that the wrapper
+    decrements; without this the wrapper's leaked list keeps every new class (and the module dict
+    alive by accident).
+    """
+
+    def __new__(mcls, name, bases, namespace, **kw):
+        try:
+            frame = sys._getframe(1)  # the module body executing the class statement
+            glob = frame.f_globals
+            reexecuted = frame.f_locals is not glob and frame.f_code.co_name == "<module>"
+        except (AttributeError, ValueError):
+            reexecuted, glob = False, None
+        if reexecuted:
+            old = glob.get(name)
+            if isinstance(old, mcls) and old.__qualname__ == namespace.get("__qualname__") \
+                    and _give_back_reference(glob):
+                cell = namespace.get("__classcell__")  # the discarded body's super() cell
+                if cell is not None:
+                    cell.cell_contents = old
+                return old
+        return super().__new__(mcls, name, bases, namespace, **kw)
+
+
+# ------------------------------------------------------------------ the guard
+def _fallback_values(default):
+    return lambda args: [default] * len(args[0]) if args else []
+
+
+#: The callbacks pythonfmu's wrapper calls on an instance, and what a guarded one returns on failure.
+_CALLBACKS = {
+    "setup_experiment": lambda args: None,
+    "enter_initialization_mode": lambda args: None,
+    "exit_initialization_mode": lambda args: None,
+    "terminate": lambda args: None,
+    "do_step": lambda args: False,
+    "set_real": lambda args: None,
+    "set_integer": lambda args: None,
+    "set_boolean": lambda args: None,
+    "set_string": lambda args: None,
+    "get_real": _fallback_values(float("nan")),
+    "get_integer": _fallback_values(0),
+    "get_boolean": _fallback_values(False),
+    "get_string": _fallback_values(""),
+    "_get_fmu_state": None,  # returns a refused state, filled in by _guard
+    "_set_fmu_state": lambda args: None,
+}
+
+
+def _guard(name, fn, fallback):
+    @functools.wraps(fn)
+    def guarded(self, *args):
+        try:
+            return fn(self, *args)
+        except BaseException as e:  # noqa: B036 - nothing may reach the C wrapper, not even Ctrl-C
+            msg = f"{name} failed: {type(e).__name__}: {e}"
+            try:
+                self._error(msg)
+            except BaseException:  # noqa: B036
+                pass
+            if fallback is None:
+                return {REFUSED: msg}
+            return fallback(args)
+
+    guarded._quadcosim_guarded = True
+    return guarded
+
+
+class GuardedSlave(metaclass=OncePerProcess):
     """Mixin placed before ``Fmi2Slave`` in a slave's bases.
 
     The slave sets ``LOG_ERROR`` (pythonfmu's ``Fmi2Status.error``), calls
-    :meth:`_init_guard` in ``__init__`` and fills ``_fast_inputs`` ({value reference: input
-    name}) after registering its variables.
+    :meth:`_init_guard` in ``__init__``, fills ``_fast_inputs`` ({value reference: input
+    name}) after registering its variables and may add checks of restored state values to
+    ``_state_checks`` ({name: function(value) -> problem text or None}). A slave whose state
+    holds more than its variables extends ``_get_fmu_state`` and ``_apply_fmu_state`` (called
+    with a state that passed every check).
     """
 
     LOG_ERROR = None
+
+    def __init_subclass__(cls, **kw):
+        super().__init_subclass__(**kw)
+        for name, fallback in _CALLBACKS.items():
+            fn = getattr(cls, name, None)
+            if fn is not None and not getattr(fn, "_quadcosim_guarded", False):
+                setattr(cls, name, _guard(name, fn, fallback))
 
     def _init_guard(self):
         self._failed = False
         self._fail_msg = ""
         self._fast_inputs = {}
+        self._state_checks = {}
+        _dedupe_sys_path(getattr(self, "resources", None))
 
     def _error(self, msg):
         """Refuse a value: log it and fail every later step."""
@@ -69,8 +228,87 @@ class GuardedSlave:
             else:
                 self._error(f"input {name} = {value!r} is not finite; value refused")
 
+    # ------------------------------------------------------------ FMU state
     def _get_fmu_state(self):
         state = super()._get_fmu_state()
         state["_failed"] = self._failed
         state["_fail_msg"] = self._fail_msg
         return state
+
+    def _set_fmu_state(self, state):
+        """Restore a state only if every key, type and value in it is valid; otherwise refuse it whole."""
+        problem = self._state_problem(state)
+        if problem is not None:
+            self._error(f"fmi2SetFMUstate: {problem}; state refused, the instance is unchanged")
+            return
+        self._apply_fmu_state(state)
+
+    def _apply_fmu_state(self, state):
+        """Set a validated state (a slave with extra state entries extends this)."""
+        super()._set_fmu_state(state)
+
+    def _state_problem(self, state):
+        if not isinstance(state, dict):
+            return f"expected a state dict, got {type(state).__name__}"
+        if REFUSED in state:
+            return str(state[REFUSED])
+        current = self._get_fmu_state()
+        missing = [k for k in current if k not in state]
+        unknown = [str(k) for k in state if k not in current]
+        if missing or unknown:
+            return (f"the state does not fit this FMU (missing: {', '.join(missing) or '-'}; "
+                    f"unknown: {', '.join(unknown) or '-'})")
+        for key, value in state.items():
+            problem = _type_problem(current[key], value)
+            if problem is None:
+                check = self._state_checks.get(key)
+                problem = check(value) if check is not None else None
+            if problem is not None:
+                return f"the state holds {key} = {value!r}: {problem}"
+        return None
+
+    @classmethod
+    def _fmu_state_to_bytes(cls, state):
+        try:
+            return state_to_bytes(cls.__name__, state)
+        except BaseException as e:  # noqa: B036 - a refused state cannot be serialized: empty bytes
+            return state_to_bytes(cls.__name__, {REFUSED: f"fmi2SerializeFMUstate failed: {e}"})
+
+    @classmethod
+    def _fmu_state_from_bytes(cls, data):
+        try:
+            state = state_from_bytes(cls.__name__, data)
+            if REFUSED in state:
+                return {REFUSED: str(state[REFUSED])}
+            return state
+        except BaseException as e:  # noqa: B036 - never raise into the C wrapper
+            return {REFUSED: f"fmi2DeSerializeFMUstate: {e}"}
+
+
+def _type_problem(current, value):
+    """None when ``value`` may replace ``current`` in a state (same kind; a Real must be finite)."""
+    if current is None:  # an entry not set yet: None, a flag or a finite number
+        if value is None or isinstance(value, bool) or (isinstance(value, (int, float)) and math.isfinite(value)):
+            return None
+        return "expected nothing, a flag or a finite number"
+    if isinstance(current, bool):
+        return None if isinstance(value, bool) else "expected true or false"
+    if isinstance(current, (int, float)):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            return "expected a number"
+        if isinstance(current, int) and not isinstance(value, int):
+            return "expected an integer"
+        if not math.isfinite(value):
+            return "not finite"
+        return None
+    if isinstance(current, str):
+        return None if isinstance(value, str) else "expected a string"
+    return None if type(value) is type(current) else f"expected {type(current).__name__}"
+
+
+def _dedupe_sys_path(folder):
+    """Keep one sys.path entry for ``folder`` (pythonfmu inserts it again at every instantiation)."""
+    if not folder or sys.path.count(folder) < 2:
+        return
+    first = sys.path.index(folder)
+    sys.path[:] = [p for i, p in enumerate(sys.path) if p != folder or i == first]

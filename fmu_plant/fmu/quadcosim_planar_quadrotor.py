@@ -1,7 +1,9 @@
 """PythonFMU model script of the planar quadrotor (FMI 2.0 co-simulation).
 
 The file name is unique to this project on purpose: pythonfmu caches the model module
-by file name inside a host process. The physics comes from ``quadcosim_plantcore``, a
+by file name inside a host process (and re-runs this script at every fmi2Instantiate:
+``GuardedSlave``'s metaclass then hands back the class defined by the first import, see
+``slave_support``). The physics comes from ``quadcosim_plantcore``, a
 verbatim copy of ``fmu_plant/core`` that the builder puts beside this script inside the
 FMU's resources, so the FMU needs nothing from this project at run time.
 """
@@ -100,6 +102,10 @@ class PlanarQuadrotor(GuardedSlave, Fmi2Slave):
                              if v.name in INPUTS}
         self._fast_outputs = {v.value_reference: v.name for v in self.vars.values()
                               if isinstance(v, Real) and v.name in STATES}
+        # a restored FMU state must hold what the setters accept (GuardedSlave._set_fmu_state)
+        self._state_checks = {name: _check(name) for name in ("m", "g", "L", "J")}
+        self._state_checks["max_substep"] = _check_substep
+        self._state_checks["integrator"] = _check_integrator
 
     # ----------------------------------------------------------------- setters
     def _param_setter(self, name):
@@ -114,15 +120,17 @@ class PlanarQuadrotor(GuardedSlave, Fmi2Slave):
 
     def _substep_setter(self, value):
         v = float(value)
-        if not (math.isfinite(v) and v > 0.0):
-            self._error(f"parameter max_substep = {v!r} must be a finite number > 0 s; value refused")
+        problem = _check_substep(v)
+        if problem:
+            self._error(f"parameter max_substep = {v!r} {problem}; value refused")
             return
         self.max_substep = v
 
     def _integrator_setter(self, value):
         v = str(value)
-        if v not in INTEGRATORS:
-            self._error(f"parameter integrator = {v!r} must be one of {', '.join(INTEGRATORS)}; value refused")
+        problem = _check_integrator(v)
+        if problem:
+            self._error(f"parameter integrator = {v!r} {problem}; value refused")
             return
         self.integrator = v
 
@@ -165,10 +173,26 @@ class PlanarQuadrotor(GuardedSlave, Fmi2Slave):
             return super().get_real(vrs)
 
     # ---------------------------------------------------------------- FMU state
+    # (restoring: GuardedSlave._set_fmu_state checks every entry, then sets them, _time included)
     def _get_fmu_state(self):
         state = super()._get_fmu_state()
         state["_time"] = self._time
         return state
 
-    def _set_fmu_state(self, state):
-        super()._set_fmu_state(state)
+
+def _check(name):
+    def check(value):
+        try:
+            check_value(name, value)
+        except PlantParameterError as e:
+            return str(e)
+        return None
+    return check
+
+
+def _check_substep(value):
+    return None if math.isfinite(value) and value > 0.0 else "must be a finite number > 0 s"
+
+
+def _check_integrator(value):
+    return None if value in INTEGRATORS else f"must be one of {', '.join(INTEGRATORS)}"

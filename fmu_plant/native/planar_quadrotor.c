@@ -32,8 +32,8 @@
 #endif
 
 #define QC_MSG_LEN 512
-/* More sub-steps than this in one communication step is refused (the Python FMU would spin). */
-#define QC_MAX_SUBSTEPS 100000000.0
+/* QC_MAX_SUBSTEPS (plant_generated.h, from fmu_plant.core.integrators.MAX_SUBSTEPS): more sub-steps than
+ * this in one communication step are refused, by this FMU and by the pythonfmu FMU alike. */
 #define QC_STATE_MAGIC "QCPQNAT1"
 
 enum { PHASE_INSTANTIATED = 0, PHASE_INITIALIZATION = 1, PHASE_STEPPING = 2, PHASE_TERMINATED = 3 };
@@ -403,11 +403,56 @@ fmi2Status fmi2SetString(fmi2Component comp, const fmi2ValueReference vr[], size
 }
 
 /* ----------------------------------------------------------------- FMU state */
+/* A serialized state is this header followed by the qc_model bytes. The checksum (32-bit FNV-1a of the
+ * model bytes) refuses truncated or altered bytes; qc_check_model then refuses a well-formed state
+ * that holds values fmi2SetReal would refuse (m = -1, a NaN state, ...), before the instance is touched. */
 typedef struct {
     char magic[8];
     char guid[40];
     unsigned int size;
+    unsigned int checksum;
 } qc_state_header;
+
+static unsigned int qc_checksum(const unsigned char *p, size_t n) {
+    unsigned int h = 2166136261u;
+    size_t i;
+    for (i = 0; i < n; i++) {
+        h ^= p[i];
+        h *= 16777619u;
+    }
+    return h;
+}
+
+/* 0 if the model holds only values this FMU accepts; otherwise 1 with the reason in why. */
+static int qc_check_model(const qc_model *m, char *why, size_t n) {
+    char val[48];
+    int i;
+    if (m->integrator < 0 || m->integrator >= QC_N_STEPPERS || m->phase < 0 || m->phase > PHASE_TERMINATED ||
+        (m->failed != 0 && m->failed != 1) || memchr(m->fail_msg, '\0', sizeof m->fail_msg) == NULL) {
+        snprintf(why, n, "corrupt state (integrator %d, phase %d, failed %d)", m->integrator, m->phase, m->failed);
+        return 1;
+    }
+    if (!isfinite(m->time)) {
+        qc_repr(m->time, val, sizeof val);
+        snprintf(why, n, "corrupt state (time %s)", val);
+        return 1;
+    }
+    for (i = 0; i < QC_NR; i++) {
+        double v = m->r[i];
+        if (!isfinite(v)) {
+            qc_repr(v, val, sizeof val);
+            snprintf(why, n, "corrupt state (%s = %s is not finite)", qc_name[i], val);
+            return 1;
+        }
+        if ((qc_kind[i] == QC_POSITIVE && !(v > 0.0)) || (qc_kind[i] == QC_NONNEGATIVE && v < 0.0)) {
+            qc_repr(v, val, sizeof val);
+            snprintf(why, n, "the state holds parameter %s = %s, which must be %s 0 %s", qc_name[i], val,
+                     qc_kind[i] == QC_POSITIVE ? ">" : ">=", qc_unit[i]);
+            return 1;
+        }
+    }
+    return 0;
+}
 
 fmi2Status fmi2GetFMUstate(fmi2Component comp, fmi2FMUstate *state) {
     qc_instance *c = (qc_instance *)comp;
@@ -423,8 +468,11 @@ fmi2Status fmi2GetFMUstate(fmi2Component comp, fmi2FMUstate *state) {
 
 fmi2Status fmi2SetFMUstate(fmi2Component comp, fmi2FMUstate state) {
     qc_instance *c = (qc_instance *)comp;
+    char why[QC_MSG_LEN / 2];
     QC_CHECK(c);
     if (!state) return qc_error(c, "fmi2SetFMUstate: null FMU state");
+    if (qc_check_model((const qc_model *)state, why, sizeof why))
+        return qc_error(c, "fmi2SetFMUstate: %s; state refused, the instance is unchanged", why);
     memcpy(&c->m, state, sizeof(qc_model));
     return fmi2OK;
 }
@@ -461,6 +509,7 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component comp, fmi2FMUstate state, fmi2Byt
     memcpy(h.magic, QC_STATE_MAGIC, sizeof h.magic);
     strncpy(h.guid, QC_GUID, sizeof h.guid - 1);
     h.size = (unsigned int)sizeof(qc_model);
+    h.checksum = qc_checksum((const unsigned char *)state, sizeof(qc_model));
     memcpy(serializedState, &h, sizeof h);
     memcpy(serializedState + sizeof h, state, sizeof(qc_model));
     return fmi2OK;
@@ -471,7 +520,7 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component comp, const fmi2Byte serialized
     qc_instance *c = (qc_instance *)comp;
     qc_state_header h;
     qc_model m;
-    int i;
+    char why[QC_MSG_LEN / 2];
     QC_CHECK(c);
     if (!serializedState || !state) return qc_error(c, "fmi2DeSerializeFMUstate: null pointer argument");
     if (size != sizeof h + sizeof(qc_model))
@@ -482,14 +531,11 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component comp, const fmi2Byte serialized
     if (memcmp(h.magic, QC_STATE_MAGIC, sizeof h.magic) != 0 || strcmp(h.guid, QC_GUID) != 0 ||
         h.size != sizeof(qc_model))
         return qc_error(c, "fmi2DeSerializeFMUstate: the bytes are not a state of this FMU (GUID %s)", QC_GUID);
+    if (qc_checksum((const unsigned char *)serializedState + sizeof h, sizeof m) != h.checksum)
+        return qc_error(c, "fmi2DeSerializeFMUstate: checksum mismatch, the state bytes were altered or cut");
     memcpy(&m, serializedState + sizeof h, sizeof m);
-    if (m.integrator < 0 || m.integrator >= QC_N_STEPPERS || m.phase < 0 || m.phase > PHASE_TERMINATED)
-        return qc_error(c, "fmi2DeSerializeFMUstate: corrupt state (integrator %d, phase %d)", m.integrator,
-                        m.phase);
-    m.fail_msg[QC_MSG_LEN - 1] = '\0';
-    for (i = 0; i < QC_NR; i++)
-        if (!isfinite(m.r[i])) return qc_error(c, "fmi2DeSerializeFMUstate: corrupt state (%s not finite)",
-                                               qc_name[i]);
+    if (qc_check_model(&m, why, sizeof why))
+        return qc_error(c, "fmi2DeSerializeFMUstate: %s; state refused", why);
     if (!*state) {
         *state = calloc(1, sizeof(qc_model));
         if (!*state) return qc_error(c, "fmi2DeSerializeFMUstate: out of memory");

@@ -6,6 +6,8 @@
 #define QC_NX 6
 #define QC_NU 5
 #define QC_NP 4
+/* Most sub-steps in one communication step (fmu_plant.core.integrators.MAX_SUBSTEPS). */
+#define QC_MAX_SUBSTEPS 1000000.0
 
 /* Time derivative of the state: out[0..5] = d/dt (x, y, phi, vx, vy, omega). */
 static void qc_rhs(double x, double y, double phi, double vx, double vy, double omega, double u1, double u2, double wind_fx, double wind_fy, double torque_dist, double m, double g, double L, double J, double *out) {
