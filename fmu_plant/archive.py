@@ -19,7 +19,8 @@ Extraction goes into a fresh folder under :func:`extraction_root`, a per-user fo
 holds only ``A-Z a-z 0-9 . _ - ~ /`` and spaces: FMI hands the FMU its resource folder as a
 ``file:`` URI, and pythonfmu's wrapper crashes (segfault in ``fmi2Instantiate``) on any
 percent-escape but ``%20``, so a temporary folder such as ``/tmp/é#%`` is never used (the next
-candidate is, or an error says why none fits). Folders of processes that were killed are
+candidate is, or an error says why none fits). Each process holds a lock file there for as
+long as it runs; the folders of processes that ended without removing them (killed runs) are
 removed when the next process creates its first folder.
 
 XML from an archive (``modelDescription.xml``, ``SystemStructure.ssd``) is read by
@@ -55,6 +56,7 @@ MAX_XML_BYTES = 16 * 1024 * 1024
 _SAFE_PATH = re.compile(r"^[A-Za-z0-9._~/ -]*$")
 _DRIVE = re.compile(r"^[A-Za-z]:")
 _DEAD_SWEPT = False
+_OWNER = None
 
 
 class ArchiveError(QuadcosimError, ValueError):
@@ -115,37 +117,72 @@ def extraction_root() -> Path:
                        + "; ".join(tried) + ". Set TMPDIR to such a folder")
 
 
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except (PermissionError, OSError):
-        return True
-    return True
+def _owner_token(root: Path) -> str:
+    """This process's token: ``owner_<token>.lock`` in ``root`` stays locked (flock) while it runs.
+
+    The lock file is locked before it is renamed into place, so a visible lock file that can be
+    locked belongs to a process that ended (flock works across PID namespaces, PIDs do not).
+    """
+    global _OWNER
+    if _OWNER is not None and _OWNER[0] == root:
+        return _OWNER[1]
+    import fcntl
+
+    fd, tmp = tempfile.mkstemp(prefix=".owner_", dir=root)
+    fcntl.flock(fd, fcntl.LOCK_EX)
+    token = Path(tmp).name[len(".owner_"):].replace("_", "")
+    os.rename(tmp, root / f"owner_{token}.lock")
+    _OWNER = (root, token, fd)  # the descriptor stays open (and locked) until the process ends
+    return token
 
 
 def remove_dead_extractions(root: Path | None = None) -> int:
-    """Remove the folders that processes no longer running left in :func:`extraction_root`."""
+    """Remove the folders that ended processes left in :func:`extraction_root`; return how many."""
+    import fcntl
+
     root = root or extraction_root()
+    mine = _owner_token(root)
+    dead = set()
+    for lock in root.glob("owner_*.lock"):
+        token = lock.name[len("owner_"):-len(".lock")]
+        if token == mine:
+            continue
+        try:
+            fd = os.open(lock, os.O_RDWR | getattr(os, "O_NOFOLLOW", 0))
+        except OSError:
+            continue
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)
+            continue
+        dead.add((token, lock, fd))
     removed = 0
     for d in root.iterdir():
-        m = re.match(r"^[a-z]+_(\d+)_", d.name)
-        if m and d.is_dir() and not d.is_symlink() and int(m.group(1)) != os.getpid() \
-                and not _pid_alive(int(m.group(1))):
+        m = re.match(r"^[a-z]+_([A-Za-z0-9]+)_", d.name)
+        if m and any(m.group(1) == t for t, _, _ in dead) and d.is_dir() and not d.is_symlink():
             shutil.rmtree(d, ignore_errors=True)
             removed += 1
+    for _, lock, fd in dead:
+        lock.unlink(missing_ok=True)
+        os.close(fd)
     return removed
 
 
 def new_extraction_dir(kind: str = "fmu") -> Path:
-    """A fresh empty folder ``<root>/<kind>_<pid>_<random>`` (the caller removes it)."""
+    """A fresh empty folder ``<root>/<kind>_<owner token>_<random>`` (the caller removes it).
+
+    The first call of a process removes what ended processes left behind (killed runs).
+    """
     global _DEAD_SWEPT
     root = extraction_root()
-    if not _DEAD_SWEPT:
-        _DEAD_SWEPT = True
-        remove_dead_extractions(root)
-    return Path(tempfile.mkdtemp(prefix=f"{kind}_{os.getpid()}_", dir=root))
+    token = "x"
+    if hasattr(os, "fork"):  # flock: POSIX only
+        token = _owner_token(root)
+        if not _DEAD_SWEPT:
+            _DEAD_SWEPT = True
+            remove_dead_extractions(root)
+    return Path(tempfile.mkdtemp(prefix=f"{kind}_{token}_", dir=root))
 
 
 # ---------------------------------------------------------------- members

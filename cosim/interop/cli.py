@@ -8,11 +8,14 @@ parses the arguments and prints. ``register(subparsers)`` adds the four parsers.
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 from .compare import compare, format_report
 from .ssp_export import export_ssp
-from .ssp_run import run_ssp, run_ssp_libcosim
+from .ssp_format import SSPError
+from .ssp_load import load_ssp
+from .ssp_run import check_step_and_stop, run_ssp, run_ssp_libcosim
 
 
 # ---------------------------------------------------------------- commands
@@ -23,8 +26,20 @@ def _export_ssp(args) -> int:
 
 
 def _run_ssp(args) -> int:
+    # the flags first (finite, step > 0), then the stop time against the SSP's start time
+    problems = check_step_and_stop(args.step, args.stop, -math.inf, "--step", "--stop")
+    if problems:
+        raise SSPError(problems, "run-ssp")
+    with load_ssp(args.ssp) as system:
+        problems = check_step_and_stop(None, args.stop, system.start_time, "--step", "--stop")
+        if problems:
+            raise SSPError(problems, "run-ssp")
+        return _run_loaded_ssp(args, system)
+
+
+def _run_loaded_ssp(args, system) -> int:
     if args.engine == "libcosim":
-        res = run_ssp_libcosim(args.ssp, step_size=args.step, stop_time=args.stop)
+        res = run_ssp_libcosim(system, step_size=args.step, stop_time=args.stop)
         final = {k: float(v[-1]) for k, v in res.items()}
         if args.out:
             Path(args.out).mkdir(parents=True, exist_ok=True)
@@ -33,7 +48,7 @@ def _run_ssp(args) -> int:
             Result(res["time"], {k: v for k, v in res.items() if k != "time"},
                    {"ssp": str(args.ssp), "engine": "libcosim"}).save(args.out)
     else:
-        res = run_ssp(args.ssp, exchange=args.exchange, step_size=args.step, stop_time=args.stop)
+        res = run_ssp(system, exchange=args.exchange, step_size=args.step, stop_time=args.stop)
         final = {k: float(res[k][-1]) for k in res.names}
         final["time"] = float(res.time[-1])
         if args.out:

@@ -21,13 +21,26 @@ libcosim's own last error message.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
+import shutil
+import weakref
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
 
+from fmu_plant.archive import (
+    ArchiveError,
+    check_archive,
+    check_xml,
+    new_extraction_dir,
+    parse_xml,
+    read_member,
+    read_xml_file,
+    safe_extract,
+)
 from fmu_plant.core.errors import SimulationError
 
 NS_PER_S = 1_000_000_000
@@ -65,6 +78,81 @@ def to_nanoseconds(seconds: float, what: str = "step size") -> int:
     if ns < 1 or abs(ns - s * NS_PER_S) > 1e-3:
         raise SimulationError(f"libcosim {what} = {seconds!r} s is not a whole number of nanoseconds")
     return ns
+
+
+def _check_fmu(fmu: Path, source: str | None = None) -> None:
+    """Refuse an FMU archive libcosim would extract unsafely (see :func:`fmu_plant.archive.check_archive`)."""
+    try:
+        check_archive(fmu)
+        check_xml(read_member(fmu, "modelDescription.xml"), f"{fmu}: modelDescription.xml")
+    except ArchiveError as e:
+        raise SimulationError(f"{source + ': ' if source else ''}FMU {e}") from None
+
+
+def _checked_ssp(path: Path) -> tuple[Path, str | None]:
+    """(what libcosim loads, folder to remove afterwards) for an SSP archive, folder or ``.ssd``.
+
+    libcosim extracts archives itself without refusing traversal or bombs: an ``.ssp`` archive is
+    extracted by :func:`fmu_plant.archive.safe_extract` instead and libcosim gets the folder; its
+    ``SystemStructure.ssd`` is read without DTD and every FMU it names inside the folder is
+    checked (member names, links, sizes) before libcosim extracts it.
+    """
+    from .ssp_format import NS, SSD_NAME
+
+    tmp = None
+    try:
+        if path.is_file() and path.suffix == ".ssp":
+            tmp = str(safe_extract(path, kind="ssp"))
+            folder, ssd = Path(tmp), Path(tmp) / SSD_NAME
+        elif path.is_dir():
+            folder, ssd = path, path / SSD_NAME
+        else:
+            folder, ssd = path, path
+        if ssd.is_file():
+            root = parse_xml(read_xml_file(ssd), f"{path}: {SSD_NAME}")
+            base = ssd.parent.resolve()
+            for el in root.iterfind("ssd:System/ssd:Elements/ssd:Component", NS):
+                src = el.get("source") or ""
+                fmu = (base / src).resolve()
+                if base not in fmu.parents:
+                    raise SimulationError(f"{path}: component {el.get('name')!r}: source {src!r} leaves the "
+                                          "SSP's folder")
+                if fmu.is_file():
+                    _check_fmu(fmu, str(path))
+    except ArchiveError as e:
+        if tmp:
+            shutil.rmtree(tmp, ignore_errors=True)
+        raise SimulationError(f"SSP {e}") from None
+    except BaseException:
+        if tmp:
+            shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return folder, tmp
+
+
+@contextlib.contextmanager
+def _safe_tmpdir():
+    """TMPDIR pointed at a new folder under the project's extraction root (a path safe for
+    pythonfmu's resource URI) while libcosim extracts FMUs; yields the folder (the caller
+    removes it when the execution is gone: :func:`_remove_with`)."""
+    folder = new_extraction_dir("libcosim")
+    old = os.environ.get("TMPDIR")
+    os.environ["TMPDIR"] = str(folder)
+    try:
+        yield folder
+    except BaseException:
+        shutil.rmtree(folder, ignore_errors=True)
+        raise
+    finally:
+        if old is None:
+            os.environ.pop("TMPDIR", None)
+        else:
+            os.environ["TMPDIR"] = old
+
+
+def _remove_with(obj, folder) -> None:
+    """Remove ``folder`` when ``obj`` is collected or the interpreter exits."""
+    weakref.finalize(obj, shutil.rmtree, str(folder), True)
 
 
 class LibcosimSystem:
@@ -107,10 +195,17 @@ class LibcosimSystem:
         path = Path(path)
         if not path.exists():
             raise SimulationError(f"{path}: no such SSP file or folder")
+        step_ns = to_nanoseconds(step_size)
+        folder, tmp = _checked_ssp(path)
         try:
-            ex = lib[0].CosimExecution.from_ssp_file(str(path), step_size=to_nanoseconds(step_size))
+            with _safe_tmpdir() as cache:
+                ex = lib[0].CosimExecution.from_ssp_file(str(folder), step_size=step_ns)
+                _remove_with(ex, cache)
         except AssertionError:
             raise SimulationError(f"{path}: libcosim could not load the SSP: {lib[5]()}") from None
+        finally:
+            if tmp is not None:
+                shutil.rmtree(tmp, ignore_errors=True)
         return cls(ex, step_size, str(path))
 
     def _refresh(self):
@@ -123,8 +218,11 @@ class LibcosimSystem:
         fmu = Path(fmu)
         if not fmu.exists():
             raise SimulationError(f"{fmu}: no such FMU (instance {instance!r})")
-        slave = self._Slave.CosimLocalSlave(fmu_path=str(fmu.resolve()), instance_name=instance)
-        index = self.execution.add_local_slave(slave)
+        _check_fmu(fmu)
+        with _safe_tmpdir() as cache:
+            slave = self._Slave.CosimLocalSlave(fmu_path=str(fmu.resolve()), instance_name=instance)
+            index = self.execution.add_local_slave(slave)
+            _remove_with(self.execution, cache)
         if index < 0:
             raise SimulationError(f"{fmu}: libcosim could not load the FMU as {instance!r}: {self._last_error()}")
         self._slaves.append(slave)

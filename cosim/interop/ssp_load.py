@@ -7,14 +7,14 @@ all end in one :class:`~.ssp_format.SSPError` listing every problem with the fil
 
 from __future__ import annotations
 
+import math
 import os
 import shutil
-import tempfile
 import xml.etree.ElementTree as ET
-import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from fmu_plant.archive import ArchiveError, parse_xml, read_model_description, read_xml_file, safe_extract
 from fmu_plant.runtime import PLANT_INPUTS, PLANT_OUTPUTS
 
 from .ssp_format import NS, OSP_ANNOTATION, SSD_NAME, VALUE_TYPES, SSPError, q
@@ -73,22 +73,22 @@ class SSPSystem:
 
 
 def load_ssp(path: os.PathLike | str) -> SSPSystem:
-    """Parse and validate an SSP (``.ssp`` archive, folder or ``.ssd``); raise :class:`SSPError`."""
-    from fmpy import read_model_description
+    """Parse and validate an SSP (``.ssp`` archive, folder or ``.ssd``); raise :class:`SSPError`.
 
+    An archive is checked and extracted by :func:`fmu_plant.archive.safe_extract` (a refused
+    member names the archive and the member); every FMU it names is checked the same way
+    before its modelDescription (without DTD) is read.
+    """
     path = Path(path)
     source = str(path)
     tmp = None
     if not path.exists():
         raise SSPError(["no such file or folder"], source)
     if path.is_file() and path.suffix == ".ssp":
-        tmp = tempfile.mkdtemp(prefix="quadcosim_ssp_")
         try:
-            with zipfile.ZipFile(path) as z:
-                z.extractall(tmp)
-        except zipfile.BadZipFile as e:
-            shutil.rmtree(tmp, ignore_errors=True)
-            raise SSPError([f"not a zip archive ({e})"], source) from None
+            tmp = str(safe_extract(path, kind="ssp"))
+        except ArchiveError as e:
+            raise SSPError([_archive_problem(e)], source) from None
         ssd = Path(tmp) / SSD_NAME
     elif path.is_dir():
         ssd = path / SSD_NAME
@@ -100,6 +100,11 @@ def load_ssp(path: os.PathLike | str) -> SSPSystem:
         if tmp:
             shutil.rmtree(tmp, ignore_errors=True)
         raise
+
+
+def _archive_problem(e: ArchiveError) -> str:
+    """An :class:`ArchiveError` as one problem line: ``member 'x': problem`` (or the problem)."""
+    return f"member {e.member!r}: {e.problem}" if e.member is not None else e.problem
 
 
 def _parse(ssd: Path, source: str, tmp, read_model_description) -> SSPSystem:
@@ -123,20 +128,38 @@ def _read_root(ssd: Path, source: str) -> ET.Element:
     if not ssd.is_file():
         raise SSPError([f"{SSD_NAME} is missing"], source)
     try:
-        root = ET.parse(ssd).getroot()
-    except ET.ParseError as e:
-        raise SSPError([f"{SSD_NAME}: not well-formed XML ({e})"], source) from None
+        root = parse_xml(read_xml_file(ssd), SSD_NAME)
+    except ArchiveError as e:
+        raise SSPError([f"{SSD_NAME}: {e.problem}"], source) from None
     if root.tag != q("ssd:SystemStructureDescription"):
         raise SSPError([f"{SSD_NAME}: the root element is {root.tag!r}, not ssd:SystemStructureDescription"], source)
     return root
 
 
 def _float(text, what, problems):
+    """``text`` as a finite float; anything else (also inf and NaN) is a problem naming ``what``."""
     try:
-        return float(text)
+        v = float(text)
     except (TypeError, ValueError):
         problems.append(f"{what}: expected a number, got {text!r}")
         return None
+    if not math.isfinite(v):
+        problems.append(f"{what}: expected a finite number, got {text!r}")
+        return None
+    return v
+
+
+def _integer(text, what, problems):
+    """``text`` as an FMI Integer (a whole number in the 32-bit range); else a problem naming ``what``."""
+    try:
+        v = int(str(text).strip())
+    except (TypeError, ValueError):
+        problems.append(f"{what}: expected an integer, got {text!r}")
+        return None
+    if not -2**31 <= v < 2**31:
+        problems.append(f"{what}: {v} is outside the 32-bit range of an FMI Integer")
+        return None
+    return v
 
 
 def _parse_parameters(comp_el, cname, problems) -> dict:
@@ -155,14 +178,22 @@ def _parse_parameters(comp_el, cname, problems) -> dict:
                 continue
             t, el = typed[0]
             raw = el.get("value")
-            if t == "String":
+            what = f"component {cname!r}: parameter {pname!r} (ssv:{t} value)"
+            if not pname:
+                problems.append(f"component {cname!r}: an ssv:Parameter without a name")
+            elif raw is None:
+                problems.append(f"{what}: no value attribute")
+            elif t == "String":
                 values[pname] = raw
             elif t == "Boolean":
-                values[pname] = raw in ("true", "1")
+                if raw not in ("true", "false", "1", "0"):
+                    problems.append(f"{what}: expected true or false, got {raw!r}")
+                else:
+                    values[pname] = raw in ("true", "1")
             else:
-                v = _float(raw, f"component {cname!r}: parameter {pname!r}", problems)
+                v = (_integer if t == "Integer" else _float)(raw, what, problems)
                 if v is not None:
-                    values[pname] = int(v) if t == "Integer" else v
+                    values[pname] = v
     return values
 
 
@@ -177,22 +208,58 @@ def _parse_components(system: ET.Element, base: Path, problems: list, read_model
         if cname in components:
             problems.append(f"component {cname!r}: the name is used twice")
             continue
+        if not cname:
+            problems.append(f"element {len(components) + 1}: an ssd:Component without a name")
+            continue
         src = el.get("source") or ""
-        fmu = (base / src).resolve()
-        connectors = {c.get("name"): c.get("kind") for c in el.iterfind("ssd:Connectors/ssd:Connector", NS)}
-        comp = SSPComponent(cname, src, fmu, connectors, _parse_parameters(el, cname, problems))
+        fmu = _component_file(base, src, cname, problems)
+        connectors = _parse_connectors(el, cname, problems)
+        comp = SSPComponent(cname, src, fmu or base / "?", connectors, _parse_parameters(el, cname, problems))
         components[cname] = comp
-        if not src or not fmu.is_file():
+        if fmu is None:
+            continue
+        if not fmu.is_file():
             problems.append(f"component {cname!r}: FMU {src!r} not found (looked for {fmu})")
             continue
         try:
-            md = read_model_description(str(fmu))
-        except Exception as e:  # fmpy raises plain exceptions for broken FMUs
-            problems.append(f"component {cname!r}: cannot read the modelDescription of {src!r}: {e}")
+            md = read_model_description(fmu)
+        except ArchiveError as e:
+            problems.append(f"component {cname!r}: FMU {src!r}: {_archive_problem(e)}")
             continue
         comp.variables = {v.name: v for v in md.modelVariables}
         _check_variables(comp, problems)
     return components
+
+
+def _component_file(base: Path, src: str, cname: str, problems: list) -> Path | None:
+    """The FMU file ``src`` names, a relative path inside the SSP's folder; else a problem and None."""
+    where = f"component {cname!r}: source {src!r}"
+    if not src:
+        problems.append(f"component {cname!r}: no source (the FMU file)")
+        return None
+    if "\\" in src or src.startswith("/") or ":" in src or any(ord(c) < 32 for c in src):
+        problems.append(f"{where}: must be a relative path inside the SSP (no '/', '\\', ':' or URI scheme)")
+        return None
+    root = base.resolve()
+    fmu = (root / src).resolve()
+    if ".." in src.split("/") or root not in fmu.parents:
+        problems.append(f"{where}: leaves the SSP's folder")
+        return None
+    return fmu
+
+
+def _parse_connectors(el: ET.Element, cname: str, problems: list) -> dict:
+    """``{name: kind}`` of a component's ``ssd:Connectors``; unnamed or repeated connectors are problems."""
+    connectors = {}
+    for c in el.iterfind("ssd:Connectors/ssd:Connector", NS):
+        name = c.get("name")
+        if not name:
+            problems.append(f"component {cname!r}: an ssd:Connector without a name")
+        elif name in connectors:
+            problems.append(f"component {cname!r}: connector {name!r} is declared twice")
+        else:
+            connectors[name] = c.get("kind")
+    return connectors
 
 
 def _check_variables(comp: SSPComponent, problems: list) -> None:
@@ -251,10 +318,18 @@ def _parse_experiment(root: ET.Element, problems: list) -> tuple[float, float | 
     start_time, stop_time, step = 0.0, None, None
     exp = root.find("ssd:DefaultExperiment", NS)
     if exp is not None:
-        start_time = _float(exp.get("startTime", "0"), "DefaultExperiment startTime", problems) or 0.0
+        where = f"{SSD_NAME}: ssd:DefaultExperiment"
+        start_time = _float(exp.get("startTime", "0"), f"{where} startTime", problems) or 0.0
         if exp.get("stopTime") is not None:
-            stop_time = _float(exp.get("stopTime"), "DefaultExperiment stopTime", problems)
+            stop_time = _float(exp.get("stopTime"), f"{where} stopTime", problems)
+            if stop_time is not None and stop_time <= start_time:
+                problems.append(f"{where} stopTime: {exp.get('stopTime')!r} must be after startTime {start_time!r}")
+                stop_time = None
         for alg in exp.iterfind(f"ssd:Annotations/ssc:Annotation[@type='{OSP_ANNOTATION}']/osp:Algorithm/"
                                 "osp:FixedStepAlgorithm", NS):
-            step = _float(alg.get("baseStepSize"), "osp:FixedStepAlgorithm baseStepSize", problems)
+            what = f"{where}/ssd:Annotations/osp:FixedStepAlgorithm baseStepSize"
+            step = _float(alg.get("baseStepSize"), what, problems)
+            if step is not None and step <= 0.0:
+                problems.append(f"{what}: {alg.get('baseStepSize')!r} must be > 0")
+                step = None
     return start_time, stop_time, step

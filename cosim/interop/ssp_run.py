@@ -7,7 +7,7 @@ step (:class:`cosim.blocks.OneStepDelay`), the exchange order of libcosim's fixe
 
 from __future__ import annotations
 
-import os
+import math
 
 import numpy as np
 
@@ -56,14 +56,46 @@ def _plant(system: SSPSystem, plant_name: str) -> PlantFMU:
                     max_substep=pv.get("max_substep"), instance_name=plant_name, start_time=system.start_time)
 
 
-def _step_and_stop(system: SSPSystem, step_size, stop_time) -> tuple[float, float]:
-    h = step_size if step_size is not None else system.step_size
-    stop = stop_time if stop_time is not None else system.stop_time
+#: most communication steps a run of an SSP may take
+MAX_SSP_STEPS = 10_000_000
+
+
+def check_step_and_stop(step_size, stop_time, start_time: float = 0.0, step_name: str = "step_size",
+                        stop_name: str = "stop_time") -> list[str]:
+    """Problems of a given communication step / stop time (None = not given): each names the argument."""
     problems = []
+    if step_size is not None:
+        h = _number(step_size)
+        if h is None or not h > 0.0:
+            problems.append(f"{step_name}: {step_size!r} must be a finite number > 0")
+    if stop_time is not None:
+        stop = _number(stop_time)
+        if stop is None:
+            problems.append(f"{stop_name}: {stop_time!r} must be a finite number")
+        elif not stop > start_time:
+            problems.append(f"{stop_name}: {stop_time!r} must be after the start time {start_time!r} s")
+    return problems
+
+
+def _number(value) -> float | None:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        return None
+    return v if math.isfinite(v) else None
+
+
+def _step_and_stop(system: SSPSystem, step_size, stop_time) -> tuple[float, float]:
+    problems = check_step_and_stop(step_size, stop_time, system.start_time)
+    h = float(step_size) if step_size is not None else system.step_size
+    stop = float(stop_time) if stop_time is not None else system.stop_time
     if h is None:
         problems.append("no communication step: give step_size or an osp:FixedStepAlgorithm annotation")
     if stop is None:
         problems.append("no stop time: give stop_time or ssd:DefaultExperiment stopTime")
+    if not problems and (stop - system.start_time) / h > MAX_SSP_STEPS:
+        problems.append(f"({stop!r} - {system.start_time!r}) s / {h!r} s is more than {MAX_SSP_STEPS} "
+                        "communication steps")
     if problems:
         raise SSPError(problems, system.source)
     return h, stop
@@ -104,23 +136,28 @@ def run_ssp(ssp, exchange: str = "gauss-seidel", step_size: float | None = None,
             system.close()
 
 
-def run_ssp_libcosim(ssp_path: os.PathLike | str, step_size: float | None = None,
+def run_ssp_libcosim(ssp, step_size: float | None = None,
                      stop_time: float | None = None) -> dict[str, np.ndarray]:
-    """Run an SSP package in libcosim; return ``{"time": t_1..t_n, "<component>.<var>": ...}``
-    for every connected output."""
+    """Run an SSP package (path or :class:`SSPSystem`) in libcosim; return ``{"time": t_1..t_n,
+    "<component>.<var>": ...}`` for every connected output."""
+    system = ssp if isinstance(ssp, SSPSystem) else load_ssp(ssp)
+    try:
+        return _run_libcosim(system, step_size, stop_time)
+    finally:
+        if system is not ssp:
+            system.close()
+
+
+def _run_libcosim(system: SSPSystem, step_size, stop_time) -> dict[str, np.ndarray]:
     from .libcosim import LibcosimSystem
 
-    with load_ssp(ssp_path) as system:
-        h = step_size if step_size is not None else system.step_size
-        stop = stop_time if stop_time is not None else system.stop_time
-        if h is None or stop is None:
-            raise SSPError(["libcosim needs a communication step and a stop time (give them or put them in "
-                            "the SSP)"], system.source)
-        record = {}
-        for c in system.connections:
-            record.setdefault(c.start[0], [])
-            if c.start[1] not in record[c.start[0]]:
-                record[c.start[0]].append(c.start[1])
-        n_steps = max(1, int(round((stop - system.start_time) / h)))
-    lib = LibcosimSystem.from_ssp(ssp_path, h)
+    h, stop = _step_and_stop(system, step_size, stop_time)
+    record = {}
+    for c in system.connections:
+        record.setdefault(c.start[0], [])
+        if c.start[1] not in record[c.start[0]]:
+            record[c.start[0]].append(c.start[1])
+    n_steps = max(1, int(round((stop - system.start_time) / h)))
+    # libcosim loads the folder load_ssp extracted safely (it never extracts the archive itself)
+    lib = LibcosimSystem.from_ssp(system._tmp or system.source, h)
     return lib.run(n_steps, record)
