@@ -7,6 +7,7 @@ was given; an unknown key lists the keys allowed at that place.
 
 from __future__ import annotations
 
+import reprlib
 import types
 import typing
 from collections.abc import Mapping
@@ -28,6 +29,17 @@ _SIMPLE = {
     "list_type": "expected a list",
     **dict.fromkeys(("dict_type", "model_type", "model_attributes_type"), "expected a mapping"),
 }
+_REPR = reprlib.Repr()
+_REPR.maxstring = _REPR.maxother = 60
+_REPR.maxlist = _REPR.maxdict = _REPR.maxtuple = 6
+_REPR.maxlevel = 3
+
+
+def short_repr(value) -> str:
+    """``repr`` cut to a readable length (a 3 MB string or a list of 10^5 items in a message is no help)."""
+    return _REPR.repr(value)
+
+
 _CONTROLLER_TAGS = "pd, open_loop, policy"
 _SOURCE_TAGS = "constant, hover, step, sine, table, gust"
 
@@ -108,7 +120,7 @@ def path_from_loc(loc, raw) -> list:
 def _text(err, root) -> str:
     """The message of one pydantic error (without its key path)."""
     typ, ctx = err["type"], err.get("ctx") or {}
-    got = f", got {err.get('input')!r}"
+    got = f", got {short_repr(err.get('input'))}"
     if typ in _SIMPLE:
         return _SIMPLE[typ] + got
     if typ == "missing":

@@ -9,14 +9,17 @@ from pathlib import Path
 def _sweep(args) -> int:
     from .common import RESULTS_CSV, RESULTS_PARQUET, SUMMARY
     from .run import run_sweep
-    from .spec import load_sweep
+    from .spec import MAX_POINTS, load_sweep
 
     if args.workers is not None and args.workers < 0:
         print(f"quadcosim sweep: error: --workers: must be >= 0, got {args.workers}", file=sys.stderr)
         return 2
-    sweep = load_sweep(args.sweep)
+    if args.max_points is not None and args.max_points < 1:
+        print(f"quadcosim sweep: error: --max-points: must be >= 1, got {args.max_points}", file=sys.stderr)
+        return 2
+    sweep = load_sweep(args.sweep, max_points=args.max_points or MAX_POINTS)
     if args.check:
-        print(f"{args.sweep}: ok ({len(sweep.points())} points over {', '.join(sweep.paths)})")
+        print(f"{args.sweep}: ok ({sweep.n_points} points over {', '.join(sweep.paths)})")
         return 0
     out = Path(args.out) if args.out else Path("results") / "studies" / sweep.name
     df = run_sweep(sweep, out, workers=args.workers, scheduler=args.scheduler, progress=not args.quiet,
@@ -43,5 +46,7 @@ def register(sub):
     p.add_argument("--out", help="output folder (default results/studies/<sweep name>)")
     p.add_argument("--retry-failed", action="store_true", help="run the failed points of a previous run again")
     p.add_argument("--check", action="store_true", help="only validate the sweep file")
+    p.add_argument("--max-points", type=int, default=None, metavar="N",
+                   help="refuse a sweep of more than N points (default 100000; counted before any is generated)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_sweep)

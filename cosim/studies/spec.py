@@ -20,18 +20,26 @@ Field paths are key paths into the scenario mapping (:mod:`cosim.keypath`), list
 ``range: [start, stop, step]``. Each path is checked against the scenario schema when the
 sweep is loaded, by validating the base scenario with a representative value at that path,
 so a typo is a :class:`ScenarioError` naming ``vary.<path>`` and the sweep file.
+
+Bounded work: the number of points (the product of the grid sizes times ``samples``) is
+counted from the field specs before any value is generated and refused above
+:data:`MAX_POINTS` (``load_sweep(..., max_points=N)``, ``quadcosim sweep --max-points N``);
+every number of a field spec must be finite (NaN and inf are refused with the key path).
 """
 
 from __future__ import annotations
 
 import copy
 import math
+import operator
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from functools import reduce
 from pathlib import Path
 
 from cosim.keypath import fmt, get_path, set_path, split, valid_path
+from cosim.scenario_errors import short_repr
 from fmu_plant.core.errors import ScenarioError
 
 from .common import is_number
@@ -42,6 +50,9 @@ GRID_KINDS = ("values", "linspace", "range")
 RANDOM_KINDS = ("uniform", "normal", "choice")
 FIELD_KEYS = (*GRID_KINDS, *RANDOM_KINDS, "relative")
 SUCCESS_BOUNDS = ("min", "max")
+#: the most points of one sweep unless ``max_points`` says otherwise (each point is a
+#: co-simulation of about a second: 10^5 points are a day on two cores)
+MAX_POINTS = 100_000
 
 
 @dataclass(frozen=True)
@@ -81,6 +92,11 @@ class Sweep:
     def paths(self) -> tuple[str, ...]:
         return tuple(f.path for f in self.fields)
 
+    @property
+    def n_points(self) -> int:
+        """The number of points, counted without generating them."""
+        return count_points(self.fields, self.samples)
+
     def points(self, salt: str = "") -> list[Point]:
         return generate_points(self, salt)
 
@@ -114,8 +130,19 @@ def _config_value(config, path):
 
 
 # ------------------------------------------------------------------------ one field
-def _grid_range(kind, arg, w, problems):
-    """The values of a ``linspace`` or ``range`` grid (None after a problem)."""
+def _finite(v) -> bool:
+    return is_number(v) and math.isfinite(v)
+
+
+def count_points(fields_, samples: int) -> int:
+    """Points of a sweep with these fields: the product of the grid sizes, times ``samples`` if a field is random."""
+    grid = reduce(operator.mul, (len(f.values) for f in fields_ if f.kind == "grid"), 1)
+    return grid * (samples if any(f.kind == "random" for f in fields_) else 1)
+
+
+def _grid_range(kind, arg, w, problems, max_values=MAX_POINTS):
+    """The values of a ``linspace`` or ``range`` grid (None after a problem); the number of
+    values is checked against ``max_values`` before they are generated."""
     if isinstance(arg, Mapping):
         keys = ("start", "stop", "num") if kind == "linspace" else ("start", "stop", "step")
         extra = sorted(set(arg) - set(keys))
@@ -124,51 +151,74 @@ def _grid_range(kind, arg, w, problems):
         arg = [arg.get(k) for k in keys]
     if not (isinstance(arg, list) and len(arg) == 3 and all(is_number(a) for a in arg)):
         form = "[start, stop, count]" if kind == "linspace" else "[start, stop, step]"
-        problems.append(f"{w}: expected {form} numbers, got {arg!r}")
+        problems.append(f"{w}: expected {form} numbers, got {short_repr(arg)}")
+        return None
+    bad = [i for i, a in enumerate(arg) if not math.isfinite(a)]
+    if bad:
+        problems.append(f"{w}[{bad[0]}]: must be a finite number, got {short_repr(arg[bad[0]])}")
         return None
     start, stop, third = arg
     if kind == "linspace":
         if not (isinstance(third, int) and third >= 1):
-            problems.append(f"{w}: count must be an integer >= 1, got {third!r}")
+            problems.append(f"{w}: count must be an integer >= 1, got {short_repr(third)}")
+            return None
+        if third > max_values:
+            problems.append(f"{w}: count {third} is above the limit of {max_values} points (--max-points)")
             return None
         if third == 1:
             return (float(start),)
         return tuple(float(start + (stop - start) * i / (third - 1)) for i in range(third))
     if third <= 0 or stop < start:
-        problems.append(f"{w}: need step > 0 and stop >= start, got {arg!r}")
+        problems.append(f"{w}: need step > 0 and stop >= start, got {short_repr(arg)}")
         return None
-    n = int(math.floor((stop - start) / third + 1e-9)) + 1
-    if n > 100000:
-        problems.append(f"{w}: {n} values is too many")
+    n = (stop - start) / third + 1e-9 + 1  # a float: 1e300 / 1e-300 is inf, not an OverflowError
+    if not n <= max_values:
+        problems.append(f"{w}: {n:.3g} values, above the limit of {max_values} points (--max-points)")
         return None
+    n = int(math.floor(n))
     return tuple(round(start + i * third, 12) for i in range(n))
 
 
 def _random_field(path, kind, arg, relative, w, problems):
     if kind == "choice":
         if not isinstance(arg, list) or not arg:
-            problems.append(f"{w}: expected a non-empty list, got {arg!r}")
+            problems.append(f"{w}: expected a non-empty list, got {short_repr(arg)}")
+            return None
+        if _non_finite(arg, w, problems):
             return None
         return Field(path, "random", dist="choice", args=tuple(arg), relative=relative)
     if not (isinstance(arg, list) and len(arg) == 2 and all(is_number(a) for a in arg)):
         form = "[low, high]" if kind == "uniform" else "[mean, std]"
-        problems.append(f"{w}: expected {form} numbers, got {arg!r}")
+        problems.append(f"{w}: expected {form} numbers, got {short_repr(arg)}")
+        return None
+    bad = [i for i, a in enumerate(arg) if not math.isfinite(a)]
+    if bad:
+        problems.append(f"{w}[{bad[0]}]: must be a finite number, got {short_repr(arg[bad[0]])}")
         return None
     a, b = float(arg[0]), float(arg[1])
     if kind == "uniform" and not b > a:
-        problems.append(f"{w}: need high > low, got {arg!r}")
+        problems.append(f"{w}: need high > low, got {short_repr(arg)}")
         return None
     if kind == "normal" and not b >= 0:
-        problems.append(f"{w}: std must be >= 0, got {arg!r}")
+        problems.append(f"{w}: std must be >= 0, got {short_repr(arg)}")
         return None
     return Field(path, "random", dist=kind, args=(a, b), relative=relative)
 
 
-def parse_field(path, spec, problems, where):
-    """The :class:`Field` of one ``vary`` entry (None after a problem, appended to ``problems``)."""
+def _non_finite(values, w, problems) -> bool:
+    """True (and a problem naming the item) if a number of ``values`` is NaN or inf."""
+    bad = next((i for i, v in enumerate(values) if is_number(v) and not math.isfinite(v)), None)
+    if bad is not None:
+        problems.append(f"{w}[{bad}]: must be a finite number, got {values[bad]!r}")
+    return bad is not None
+
+
+def parse_field(path, spec, problems, where, max_values=MAX_POINTS):
+    """The :class:`Field` of one ``vary`` entry (None after a problem, appended to ``problems``);
+    a grid of more than ``max_values`` values is refused before it is generated."""
     if not isinstance(spec, Mapping):
         problems.append(f"{where}: expected a mapping with one of {', '.join(GRID_KINDS + RANDOM_KINDS)}, "
-                        f"got {spec!r}")
+                        f"got {short_repr(spec)}")
         return None
     unknown = sorted(set(spec) - set(FIELD_KEYS))
     if unknown:
@@ -183,18 +233,20 @@ def parse_field(path, spec, problems, where):
     arg = spec[kind]
     relative = spec.get("relative", False)
     if not isinstance(relative, bool):
-        problems.append(f"{where}.relative: expected true or false, got {relative!r}")
+        problems.append(f"{where}.relative: expected true or false, got {short_repr(relative)}")
         relative = False
     w = f"{where}.{kind}"
     if kind in RANDOM_KINDS:
         return _random_field(path, kind, arg, relative, w, problems)
     if kind == "values":
         if not isinstance(arg, list) or not arg:
-            problems.append(f"{w}: expected a non-empty list, got {arg!r}")
+            problems.append(f"{w}: expected a non-empty list, got {short_repr(arg)}")
+            return None
+        if _non_finite(arg, w, problems):
             return None
         vals = tuple(arg)
     else:
-        vals = _grid_range(kind, arg, w, problems)
+        vals = _grid_range(kind, arg, w, problems, max_values)
         if vals is None:
             return None
     return Field(path, "grid", values=vals, relative=relative)
@@ -236,11 +288,11 @@ def _header(data, source, problems):
     if name is None and source:
         name = Path(source).stem
     if not isinstance(name, str) or not name:
-        problems.append(f"name: expected a non-empty string, got {name!r}")
+        problems.append(f"name: expected a non-empty string, got {short_repr(name)}")
         name = "sweep"
     description = data.get("description", "")
     if not isinstance(description, str):
-        problems.append(f"description: expected a string, got {description!r}")
+        problems.append(f"description: expected a string, got {short_repr(description)}")
         description = ""
     return name, description
 
@@ -253,7 +305,7 @@ def _raw_base(raw_base, base_dir, problems):
     if isinstance(raw_base, Mapping):
         return copy.deepcopy(dict(raw_base)), None
     if not isinstance(raw_base, str):
-        problems.append(f"base: expected a scenario path or mapping, got {raw_base!r}")
+        problems.append(f"base: expected a scenario path or mapping, got {short_repr(raw_base)}")
         return None, None
     bp = Path(raw_base)
     if not bp.is_absolute():
@@ -275,7 +327,7 @@ def _base(data, base_dir, problems):
     scen_dir = Path(base_source).parent if base_source else base_dir
     fixed = data.get("set", {}) or {}
     if not isinstance(fixed, Mapping):
-        problems.append(f"set: expected a mapping of scenario key paths to values, got {fixed!r}")
+        problems.append(f"set: expected a mapping of scenario key paths to values, got {short_repr(fixed)}")
         fixed = {}
     for path, value in fixed.items():
         if not valid_path(path):
@@ -295,11 +347,11 @@ def _base(data, base_dir, problems):
     return base, base_source, config, scen_dir
 
 
-def _fields(data, base, base_config, problems):
+def _fields(data, base, base_config, problems, max_points=MAX_POINTS):
     fields_ = []
     vary = data.get("vary")
     if not isinstance(vary, Mapping) or not vary:
-        problems.append(f"vary: expected a mapping of scenario key paths to value specs, got {vary!r}")
+        problems.append(f"vary: expected a mapping of scenario key paths to value specs, got {short_repr(vary)}")
         vary = {}
     for path, spec in vary.items():
         where = f"vary.{path}"
@@ -307,7 +359,7 @@ def _fields(data, base, base_config, problems):
             problems.append(f"vary: bad key path {path!r} (expected e.g. initial_state.phi or "
                             "disturbances[0].value)")
             continue
-        f = parse_field(path, spec, problems, where)
+        f = parse_field(path, spec, problems, where, max_points)
         if f is None:
             continue
         if f.relative:
@@ -315,7 +367,7 @@ def _fields(data, base, base_config, problems):
             if bv is None and base_config is not None:
                 bv = _config_value(base_config, path)
             if base is not None and not is_number(bv):
-                problems.append(f"{where}.relative: needs a numeric base value at {path}, got {bv!r}")
+                problems.append(f"{where}.relative: needs a numeric base value at {path}, got {short_repr(bv)}")
                 continue
             f = Field(**{**f.__dict__, "base_value": float(bv) if bv is not None else None})
         fields_.append(f)
@@ -329,13 +381,13 @@ def _samples_seed(data, has_random, problems):
         if has_random:
             problems.append("samples: required with random fields (uniform/normal/choice)")
     elif not (isinstance(samples, int) and not isinstance(samples, bool) and samples >= 1):
-        problems.append(f"samples: expected an integer >= 1, got {samples!r}")
+        problems.append(f"samples: expected an integer >= 1, got {short_repr(samples)}")
         samples = 1
     elif not has_random and samples != 1:
         problems.append(f"samples: {samples} given but no field is random (use uniform/normal/choice)")
     seed = data.get("seed", None)
     if seed is not None and not (isinstance(seed, int) and not isinstance(seed, bool) and seed >= 0):
-        problems.append(f"seed: expected an integer >= 0, got {seed!r}")
+        problems.append(f"seed: expected an integer >= 0, got {short_repr(seed)}")
         seed = None
     if has_random and seed is None and "seed" not in data:
         problems.append("seed: required with random fields (the sweep must be reproducible)")
@@ -345,15 +397,15 @@ def _samples_seed(data, has_random, problems):
 def _success(data, problems) -> dict:
     success = data.get("success", {}) or {}
     if not isinstance(success, Mapping):
-        problems.append(f"success: expected a mapping metric -> {{min/max: value}}, got {success!r}")
+        problems.append(f"success: expected a mapping metric -> {{min/max: value}}, got {short_repr(success)}")
         return {}
     for metric, bounds in success.items():
         if not isinstance(bounds, Mapping) or not bounds or set(bounds) - set(SUCCESS_BOUNDS):
-            problems.append(f"success.{metric}: expected a mapping with min and/or max, got {bounds!r}")
+            problems.append(f"success.{metric}: expected a mapping with min and/or max, got {short_repr(bounds)}")
             continue
         for k, v in bounds.items():
             if not is_number(v):
-                problems.append(f"success.{metric}.{k}: expected a number, got {v!r}")
+                problems.append(f"success.{metric}.{k}: expected a number, got {short_repr(v)}")
     return success
 
 
@@ -369,8 +421,22 @@ def _check_paths(base, fields_, scen_dir, problems):
             problems.extend(f"vary.{_strip_path(p, f.path)}" for p in e.problems)
 
 
-def load_sweep(path_or_mapping, base_dir=None) -> Sweep:
+def _count_problem(fields_, samples, max_points) -> list[str]:
+    n = count_points(fields_, samples)
+    if n <= max_points:
+        return []
+    sizes = [f"{len(f.values)} ({f.path})" for f in fields_ if f.kind == "grid"]
+    if any(f.kind == "random" for f in fields_):
+        sizes.append(f"{samples} (samples)")
+    key = "samples" if any(f.kind == "random" for f in fields_) else "vary"
+    return [f"{key}: {' x '.join(sizes)} = {n} points, above the limit of {max_points} points "
+            "(raise it with --max-points)"]
+
+
+def load_sweep(path_or_mapping, base_dir=None, max_points: int = MAX_POINTS) -> Sweep:
     """Load and validate a sweep (a YAML file or a mapping); every problem listed at once.
+
+    More than ``max_points`` points (counted before any is generated) is a problem.
 
     A mapping's ``base`` may itself be a scenario mapping instead of a path; relative paths
     are resolved against ``base_dir`` (default: the sweep file's folder, or the cwd).
@@ -382,8 +448,9 @@ def load_sweep(path_or_mapping, base_dir=None) -> Sweep:
     problems = []
     name, description = _header(data, source, problems)
     base, base_source, base_config, scen_dir = _base(data, base_dir, problems)
-    fields_ = _fields(data, base, base_config, problems)
+    fields_ = _fields(data, base, base_config, problems, max_points)
     samples, seed = _samples_seed(data, any(f.kind == "random" for f in fields_), problems)
+    problems.extend(_count_problem(fields_, samples, max_points))
     success = _success(data, problems)
     plot = data.get("plot")
     if plot is not None:
