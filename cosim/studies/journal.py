@@ -1,6 +1,9 @@
 """The journal of a sweep: one JSON line per finished point, keyed by the point hash.
 
-An interrupted sweep resumes by skipping the hashes already in ``DIR/journal.jsonl``.
+An interrupted sweep resumes by skipping the hashes already in ``DIR/journal.jsonl``. A line
+that is JSON but not a point record (no ``point_hash`` or ``status``, a list, ...) is not a
+journal this project wrote: :meth:`Journal.load` stops with a :class:`SweepError` naming the
+file and the line instead of guessing; so does a journal path that is a folder.
 """
 
 from __future__ import annotations
@@ -9,6 +12,25 @@ import json
 import os
 import time
 from pathlib import Path
+
+from .common import SweepError
+
+#: the statuses a point record may have
+STATUSES = ("ok", "failed")
+
+
+def record_problem(rec) -> str | None:
+    """What makes ``rec`` (one parsed journal line) not a point record, or None."""
+    if not isinstance(rec, dict):
+        return f"expected a record (a JSON object), got a {type(rec).__name__}"
+    if not isinstance(rec.get("point_hash"), str):
+        return "a record without a point_hash string"
+    if rec.get("status") not in STATUSES:
+        return f"a record without a status ({' or '.join(STATUSES)}), got {str(rec.get('status'))[:40]!r}"
+    for key, typ in (("metrics", dict), ("error_type", str), ("error", str)):
+        if key in rec and not isinstance(rec[key], typ):
+            return f"{key}: expected a {typ.__name__}, got a {type(rec[key]).__name__}"
+    return None
 
 
 class Journal:
@@ -26,25 +48,41 @@ class Journal:
         self._fd = None
         self._synced = 0.0
 
+    def _refuse_folder(self):
+        if self.path.is_dir():
+            raise SweepError(f"{self.path}: is a folder, not a sweep journal (move it away or use another --out)")
+
     def load(self) -> dict:
+        """{point hash: record} of every complete line (a line cut by a crash is skipped)."""
         done = {}
+        self._refuse_folder()
         if not self.path.exists():
             return done
-        with open(self.path, "rb") as f:
-            for line in f:
-                if not line.endswith(b"\n"):
-                    break  # cut line (interrupted write)
-                try:
-                    rec = json.loads(line)
-                except ValueError:
-                    continue
-                if isinstance(rec, dict) and "point_hash" in rec:
+        try:
+            with open(self.path, "rb") as f:
+                for number, line in enumerate(f, 1):
+                    if not line.endswith(b"\n"):
+                        break  # cut line (interrupted write)
+                    try:
+                        rec = json.loads(line)
+                    except ValueError:
+                        continue  # a cut line fenced off by the newline written before appending
+                    problem = record_problem(rec)
+                    if problem is not None:
+                        raise SweepError(f"{self.path}: line {number}: {problem}; not a journal of quadcosim "
+                                         "sweep (move it away or use another --out)")
                     done[rec["point_hash"]] = rec
+        except OSError as e:
+            raise SweepError(f"{self.path}: cannot read the journal: {e.strerror}") from None
         return done
 
     def open(self):
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._fd = os.open(self.path, os.O_RDWR | os.O_APPEND | os.O_CREAT, 0o644)
+        self._refuse_folder()
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._fd = os.open(self.path, os.O_RDWR | os.O_APPEND | os.O_CREAT, 0o644)
+        except OSError as e:
+            raise SweepError(f"{self.path}: cannot open the journal: {e.strerror}") from None
         size = os.fstat(self._fd).st_size
         if size and os.pread(self._fd, 1, size - 1) != b"\n":
             os.write(self._fd, b"\n")
