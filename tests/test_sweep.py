@@ -287,3 +287,41 @@ def test_cli_sweep_runs_a_builtin_study_file(tmp_path, capsys):
     assert main(["sweep", str(f), "--workers", "0", "--quiet", "--out", str(tmp_path / "out2")]) == 2
     assert "vary.controller.gains.kp_z" in capsys.readouterr().err
     assert not (tmp_path / "out2").exists()
+
+
+def test_points_go_to_dask_in_batches_that_cover_every_point_once_in_order():
+    from cosim.studies.run import MAX_BATCH, batches
+
+    pts = list(range(37))
+    for n_workers in (1, 2, 3, 8, 64):
+        b = batches(pts, n_workers)
+        assert [p for batch in b for p in batch] == pts
+        assert all(1 <= len(batch) <= MAX_BATCH for batch in b)
+    assert [len(x) for x in batches(list(range(12)), 2)] == [2] * 6  # about four batches per worker
+    assert [len(x) for x in batches(pts, 1)] == [8, 8, 8, 8, 5]  # at most MAX_BATCH (8) points each
+    assert batches([], 2) == []
+
+
+def _periodic_callbacks(dask_worker):
+    return {name: pc.callback_time for name, pc in dask_worker.periodic_callbacks.items()}
+
+
+def test_embedded_workers_wake_their_event_loop_at_most_once_a_second():
+    """By default a worker's event loop wakes every 10 ms (profiler), 20 ms (tick) and 100 ms (memory
+    monitor), each time taking the GIL from the co-simulation running in the task thread."""
+    import logging
+
+    from distributed import Client, LocalCluster
+
+    from cosim.studies.run import local_cluster
+
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None,
+                      silence_logs=logging.ERROR) as plain, Client(plain) as client:
+        (default,) = client.run(_periodic_callbacks).values()
+    assert default["profile"] == 10 and default["tick"] == 20 and default["memory_monitor"] == 100
+    with local_cluster(2) as cluster, Client(cluster) as client:
+        quiet = list(client.run(_periodic_callbacks).values())
+    assert len(quiet) == 2
+    for callbacks in quiet:
+        assert "profile" not in callbacks
+        assert min(callbacks.values()) >= 1000, callbacks
