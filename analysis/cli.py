@@ -4,9 +4,11 @@ from __future__ import annotations
 
 
 def _report(args) -> int:
+    from fmu_plant.out_paths import check_out_folder
+
     from .report import DEFAULT_OUT, generate_report
 
-    ctx = generate_report(args.out or DEFAULT_OUT, fmu_path=args.fmu)
+    ctx = generate_report(check_out_folder(args.out or DEFAULT_OUT), fmu_path=args.fmu)
     if not args.quiet:
         print(f"wrote {ctx.out / 'REPORT.md'}, values.json and {len(ctx.figures)} figures "
               f"({len(ctx.results)} co-simulation runs)")

@@ -21,6 +21,7 @@ import time
 from pathlib import Path
 
 from fmu_plant.core.errors import QuadcosimError, ScenarioError, SimulationError
+from fmu_plant.out_paths import check_out_folder
 from fmu_plant.paper import PUBLISHED, TABLE_SCENARIOS
 
 from .metrics import compute_metrics, metrics_table
@@ -50,7 +51,7 @@ def run_one(path, out_dir=None, plot=True, fmu_path=None, quiet=False):
     from .scenario import load_scenario
 
     sc = load_scenario(path)
-    out = Path(out_dir) if out_dir is not None else Path("results") / sc.name
+    out = check_out_folder(Path(out_dir) if out_dir is not None else Path("results") / sc.name)
     try:
         result = run_scenario(sc, fmu_path=fmu_path)
     except SimulationError as e:
@@ -82,7 +83,7 @@ def _cmd_run(args) -> int:
         from tqdm import tqdm
 
         files = _scenario_files(Path(args.all))
-        base = Path(args.out) if args.out else Path("results")
+        base = check_out_folder(Path(args.out) if args.out else Path("results"))
         failures = []
         bar = tqdm(files, unit="scenario", file=sys.stderr)
         for f in bar:
@@ -164,7 +165,7 @@ def paper_markdown(rows) -> str:
 
 def run_paper(out_dir=None, plot=True, quiet=False) -> dict:
     """Run every scenario of scenarios/paper/; write their folders and summary.json/summary.md."""
-    out = Path(out_dir) if out_dir is not None else Path("results") / "paper"
+    out = check_out_folder(Path(out_dir) if out_dir is not None else Path("results") / "paper")
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     metrics_by_name = {}

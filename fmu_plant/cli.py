@@ -8,6 +8,7 @@ from pathlib import Path
 def _build(args) -> int:
     from .build import sha256
     from .fmu_archive import validate
+    from .out_paths import check_out_file
 
     if getattr(args, "native", False):
         from .native_build import DEFAULT_OUT
@@ -15,7 +16,7 @@ def _build(args) -> int:
     else:
         from .python_build import DEFAULT_OUT
         from .python_build import build_fmu as build
-    path = build(Path(args.out) if args.out else DEFAULT_OUT)
+    path = build(check_out_file(Path(args.out) if args.out else DEFAULT_OUT))
     problems = validate(path)
     print(f"built {path} (sha256 {sha256(path)[:16]}); fmpy validation: "
           f"{'no problems' if not problems else problems}")

@@ -58,9 +58,11 @@ def _run_loaded_ssp(args, system) -> int:
 
 
 def _export_crosscheck(args) -> int:
+    from fmu_plant.out_paths import check_out_folder
+
     from .crosscheck import export_crosscheck
 
-    for d in export_crosscheck(args.out, fmu=args.fmu):
+    for d in export_crosscheck(check_out_folder(args.out), fmu=args.fmu):
         print(f"wrote {d}")
     return 0
 
