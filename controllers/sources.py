@@ -12,6 +12,7 @@ Event times are compared with a small tolerance (1e-9 s relative) so that an eve
 from __future__ import annotations
 
 import csv
+import io
 import math
 from bisect import bisect_right
 from collections.abc import Sequence
@@ -20,6 +21,9 @@ from pathlib import Path
 from fmu_plant.core.errors import ScenarioError
 
 from .base import Block
+
+#: the largest CSV table read (bytes); ``/dev/zero`` or a huge file is refused, not read into memory
+MAX_TABLE_BYTES = 64 * 1024 * 1024
 
 
 def _reached(t: float, event: float) -> bool:
@@ -136,10 +140,23 @@ class Table(Source):
         """
         path = Path(path)
         try:
-            with path.open(newline="") as f:
-                rows = list(csv.reader(f))
+            with path.open("rb") as f:
+                data = f.read(MAX_TABLE_BYTES + 1)
         except OSError as e:
             raise ScenarioError([f"{key}.file: cannot read {str(path)!r}: {e.strerror}"]) from None
+        if len(data) > MAX_TABLE_BYTES:
+            raise ScenarioError([f"{key}.file: {str(path)!r} is larger than {MAX_TABLE_BYTES // 2**20} MiB "
+                                 "(the limit for a table)"])
+        try:
+            text = data.decode("utf-8-sig")
+        except UnicodeDecodeError as e:
+            line = data.count(b"\n", 0, e.start) + 1
+            raise ScenarioError([f"{key}.file: {str(path)!r} line {line}: not UTF-8 text (byte "
+                                 f"0x{data[e.start]:02x}); save the table as UTF-8"]) from None
+        try:
+            rows = list(csv.reader(io.StringIO(text, newline="")))
+        except csv.Error as e:
+            raise ScenarioError([f"{key}.file: {str(path)!r}: not a CSV table ({e})"]) from None
         problems = []
         if not rows:
             raise ScenarioError([f"{key}.file: {str(path)!r} is empty"])
