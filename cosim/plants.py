@@ -6,8 +6,9 @@ Both offer the same small interface: ``input_names``, ``output_names``,
 hover (the generated Jacobians of the one symbolic model, never a hand-written model).
 
 :func:`acquire_plant` hands out one plant FMU instance per (FMU file, content) and process,
-re-initialised with ``fmi2Reset`` for every run: each pythonfmu instantiation leaves a
-``sys.path`` entry behind, so runs and sweeps must not instantiate per run.
+re-initialised with ``fmi2Reset`` for every run: each pythonfmu instantiation re-runs the
+model script and leaves about 10 KB behind in pythonfmu's wrapper (README, known
+limitations), so runs and sweeps must not instantiate per run.
 """
 
 from __future__ import annotations

@@ -85,7 +85,7 @@ def test_malloc_check_finds_no_invalid_free_at_exit(plant_fmu, native_fmu, pd_fm
     env = {"MALLOC_CHECK_": "3", "MALLOC_PERTURB_": "165"}
     if debug.exists():  # glibc >= 2.34 honours MALLOC_CHECK_ only with its debug library preloaded
         env["LD_PRELOAD"] = str(debug)
-    for _ in range(3):
+    for _ in range(5):
         p = _run(CYCLE, plant_fmu, native_fmu, pd_fmu, **env)
         assert p.returncode == 0 and "cycle ok" in p.stdout, p.stderr[-1500:]
         assert "free()" not in p.stderr and "corrupted" not in p.stderr
@@ -268,29 +268,36 @@ def test_a_step_needing_too_many_sub_steps_is_refused_quickly_by_both_fmus(plant
 
 
 # ------------------------------------------------------------- 4. the leak
-def test_instantiating_the_pythonfmu_fmu_reuses_its_class_and_keeps_sys_path(plant_fmu):
+@pytest.mark.parametrize("which", ["plant", "pd"])
+def test_instantiating_a_pythonfmu_fmu_reuses_its_class_and_keeps_sys_path(plant_fmu, pd_fmu, which):
     """pythonfmu re-runs the model script at each instantiation and keeps every class it defines
-    (~30 KB per instance); now one class per process, one sys.path entry per folder, and the
-    module dict's reference count (which the wrapper decrements each time) stays put."""
+    (measured before: 37 KB and 35 objects per instance); now one class per process, one sys.path
+    entry per folder, and the module dict's reference count (which the wrapper decrements each
+    time) stays put."""
+    fmu, module, cls, inp, out = {"plant": (plant_fmu, "quadcosim_planar_quadrotor", "PlanarQuadrotor", "u1", "y"),
+                                  "pd": (pd_fmu, "quadcosim_pd_controller", "PDController", "x_des", "u1")}[which]
     p = _run("""
         import gc, json, sys, tempfile
         from fmpy import extract
-        from fmu_plant.runtime import PlantFMU
-        d = extract(sys.argv[1], unzipdir=tempfile.mkdtemp())
-        PlantFMU(d).close()
-        mod = sys.modules["quadcosim_planar_quadrotor"]
+        from fmu_plant.runtime import FMUInstance
+        fmu, module, cls, inp, out = sys.argv[1:6]
+        d = extract(fmu, unzipdir=tempfile.mkdtemp())
+        def cycle():
+            FMUInstance(d, inputs=(inp,), outputs=(out,)).close()
+        cycle()
+        mod = sys.modules[module]
         def rss():
             return int(open("/proc/self/statm").read().split()[1]) * 4096
         gc.collect()
         r0, c0, n0, o0 = rss(), sys.getrefcount(mod.__dict__), len(sys.path), len(gc.get_objects())
         for _ in range(400):
-            PlantFMU(d).close()
+            cycle()
         gc.collect()
-        classes = [o for o in gc.get_objects() if isinstance(o, type) and o.__name__ == "PlanarQuadrotor"]
+        classes = [o for o in gc.get_objects() if isinstance(o, type) and o.__name__ == cls]
         print(json.dumps({"rss_per_instance": (rss() - r0) / 400, "dict_refs": [c0, sys.getrefcount(mod.__dict__)],
                           "sys_path": [n0, len(sys.path)], "objects_per_instance": (len(gc.get_objects()) - o0) / 400,
-                          "classes": len(classes), "same": mod.PlanarQuadrotor is classes[0]}))
-    """, plant_fmu, timeout=300)
+                          "classes": len(classes), "same": getattr(mod, cls) is classes[0]}))
+    """, fmu, module, cls, inp, out, timeout=300)
     assert p.returncode == 0, p.stderr[-1500:]
     r = json.loads(p.stdout)
     assert r["classes"] == 1 and r["same"]
