@@ -21,9 +21,12 @@ destructors while Python objects it created may still be in use.
 from __future__ import annotations
 
 import atexit
+import contextlib
 import ctypes
 import shutil
+import signal
 import sys
+import threading
 import weakref
 from pathlib import Path
 
@@ -94,6 +97,51 @@ def release_pythonfmu_binaries() -> int:
 _PYTHONFMU_LIBS: dict = {}
 
 
+class SigintGuard:
+    """Ctrl-C never lands inside an FMU call made through this module.
+
+    A KeyboardInterrupt raised inside the pythonfmu FMU's Python code (the eval loop checks for
+    signals at the first instruction of every Python function, before any ``try`` of the slave
+    can catch it) is an fmi2Fatal, after which the wrapper frees the instance's objects twice: a
+    crash. Once a pythonfmu FMU is opened in the main thread, and only while Python's default
+    SIGINT handler is installed, :meth:`handler` replaces it: outside FMU calls it *is* the
+    default handler (KeyboardInterrupt at once); during a call it records the signal and the
+    call raises KeyboardInterrupt when it has returned from the FMU.
+    """
+
+    def __init__(self):
+        self.depth = 0
+        self.pending = False
+
+    def handler(self, signum, frame):
+        if self.depth:
+            self.pending = True
+        else:
+            signal.default_int_handler(signum, frame)
+
+    def install(self):
+        if threading.current_thread() is threading.main_thread() \
+                and signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+            signal.signal(signal.SIGINT, self.handler)
+
+    def fire(self):
+        self.pending = False
+        raise KeyboardInterrupt
+
+    @contextlib.contextmanager
+    def call(self):
+        self.depth += 1
+        try:
+            yield
+        finally:
+            self.depth -= 1
+            if self.pending and not self.depth:
+                self.fire()
+
+
+SIGINT_GUARD = SigintGuard()
+
+
 def _open_fmu(path: Path, unzip_dir=None):
     """(extracted folder, the folder if it is ours to remove, model description) of an FMU.
 
@@ -120,7 +168,8 @@ def _open_fmu(path: Path, unzip_dir=None):
     except ArchiveError as e:
         if own:
             shutil.rmtree(own, ignore_errors=True)
-        raise SimulationError(f"FMU {e}") from None
+        member = f"member {e.member!r}: " if e.member is not None else ""
+        raise SimulationError(f"FMU {path}: {member}{e.problem}") from None
     except BaseException:
         if own:
             shutil.rmtree(own, ignore_errors=True)
@@ -175,11 +224,13 @@ class FMUInstance:
                                instanceName=instance_name)
         if self._keep_library:
             _PYTHONFMU_LIBS.setdefault(self.slave.dll._name, self.slave.dll)
+            SIGINT_GUARD.install()
         _LIVE.add(self)
         self.time = float(start_time)
         self._t0 = float(start_time)
         try:
-            self.slave.instantiate(callbacks=self._callbacks, loggingOn=logging_on)
+            with SIGINT_GUARD.call():
+                self.slave.instantiate(callbacks=self._callbacks, loggingOn=logging_on)
             self._instantiated = True
             self._set_inout(inputs, outputs)
             self.initialize(parameters or {}, start_time)
@@ -231,7 +282,8 @@ class FMUInstance:
         from fmpy.fmi1 import FMICallException
 
         try:
-            return fn(*args)
+            with SIGINT_GUARD.call():
+                return fn(*args)
         except FMICallException as e:
             self._fail(call, e.status, signal)
 
@@ -284,22 +336,30 @@ class FMUInstance:
         for i in range(self._n_in):
             buf[i] = inputs[i]
         comp = self.slave.component
-        if self._n_in:
-            st = self._fmi2SetReal(comp, self._in_vr, self._n_in, buf)
+        guard = SIGINT_GUARD  # (inline SigintGuard.call: this is the per-step path)
+        guard.depth += 1
+        try:
+            if self._n_in:
+                st = self._fmi2SetReal(comp, self._in_vr, self._n_in, buf)
+                if st > 1:
+                    self._fail(f"fmi2SetReal({', '.join(self.input_names)})", st)
+            self.time = t
+            st = self._fmi2DoStep(comp, t, h, 1)
             if st > 1:
-                self._fail(f"fmi2SetReal({', '.join(self.input_names)})", st)
-        self.time = t
-        st = self._fmi2DoStep(comp, t, h, 1)
-        if st > 1:
-            self._fail("fmi2DoStep", st)
-        self.time = t + h
-        st = self._fmi2GetReal(comp, self._out_vr, self._n_out, self._out_buf)
-        if st > 1:
-            self._fail("fmi2GetReal", st)
-        return self._out_buf[:]
+                self._fail("fmi2DoStep", st)
+            self.time = t + h
+            st = self._fmi2GetReal(comp, self._out_vr, self._n_out, self._out_buf)
+            if st > 1:
+                self._fail("fmi2GetReal", st)
+            return self._out_buf[:]
+        finally:
+            guard.depth -= 1
+            if guard.pending and not guard.depth:
+                guard.fire()
 
     def outputs(self):
-        st = self._fmi2GetReal(self.slave.component, self._out_vr, self._n_out, self._out_buf)
+        with SIGINT_GUARD.call():
+            st = self._fmi2GetReal(self.slave.component, self._out_vr, self._n_out, self._out_buf)
         if st > 1:
             self._fail("fmi2GetReal", st)
         return self._out_buf[:]
@@ -328,15 +388,16 @@ class FMUInstance:
         slave = getattr(self, "slave", None)
         if slave is not None and self._instantiated:
             self._instantiated = False
-            try:
-                slave.terminate()
-            except Exception:
-                pass
-            try:
-                slave.fmi2FreeInstance(slave.component)
-            except Exception:
-                pass
-            slave.component = None
+            with SIGINT_GUARD.call():
+                try:
+                    slave.terminate()
+                except Exception:
+                    pass
+                try:
+                    slave.fmi2FreeInstance(slave.component)
+                except Exception:
+                    pass
+                slave.component = None
             if not self._keep_library:
                 try:
                     slave.freeLibrary()

@@ -359,8 +359,8 @@ def test_an_interrupted_run_stops_between_steps_and_carries_its_partial_result(p
                 os.kill(os.getpid(), signal.SIGINT)
             return (P.m * P.g, 0.0)
 
-    before = signal.getsignal(signal.SIGINT)
     plant, release = acquire_plant(plant_fmu, P, [0.0] * 6, "rk4", 1e-3)
+    before = signal.getsignal(signal.SIGINT)  # (the runtime's SIGINT_GUARD once a pythonfmu FMU is open)
     try:
         with pytest.raises(RunInterrupted) as e:
             Master(plant, [CtrlC()], 1e-3, 1000).run({"scenario_name": "ctrl_c"})
@@ -374,9 +374,36 @@ def test_an_interrupted_run_stops_between_steps_and_carries_its_partial_result(p
     assert meta["steps_done"] == 51 and meta["steps"] == 1000
     assert "interrupted (SIGINT) at t = 0.051 s after 51 of 1000 steps" in meta["error"]
     assert len(res.time) == 51 and res.time[-1] == pytest.approx(0.05)
-    assert signal.getsignal(signal.SIGINT) is before  # the previous handler is back
+    assert signal.getsignal(signal.SIGINT) == before  # the previous handler is back
     plant, release = acquire_plant(plant_fmu, P, [0.0] * 6, "rk4", 1e-3)  # the pooled FMU still works
     try:
         assert plant.step(HOVER, 0.0, 1e-3)[PLANT_OUTPUTS.index("y")] == pytest.approx(0.0, abs=1e-12)
     finally:
         release(plant, True)
+
+
+@pytest.mark.parametrize("kind", ["python", "native"])
+def test_ctrl_c_in_a_plain_stepping_loop_never_crashes_the_host(plant_fmu, native_fmu, kind):
+    """Without the master's deferral (a user's own fmpy loop) Ctrl-C may land inside the pythonfmu
+    FMU's Python code: the guarded callback turns it into a failed step, never fmi2Fatal + SIGSEGV."""
+    code = """
+        import sys
+        from fmu_plant.runtime import PlantFMU
+        f = PlantFMU(sys.argv[1])
+        print("stepping", flush=True)
+        n = 0
+        while True:
+            f.step([1.764, 0, 0, 0, 0], n * 1e-3, 1e-3)
+            n += 1
+    """
+    for _ in range(3):
+        proc = subprocess.Popen([sys.executable, "-c", textwrap.dedent(code), str(plant_fmu if kind == "python"
+                                                                              else native_fmu)],
+                                cwd=ROOT, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        assert proc.stdout.readline().strip() == "stepping"
+        time.sleep(1.0)
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=60)
+        assert proc.returncode in (1, -signal.SIGINT, 130), (proc.returncode, err[-1500:])
+        assert "Segmentation" not in err and "Fatal Python error" not in err and "fmi2Fatal" not in err
+        assert "KeyboardInterrupt" in err  # raised in the loop, or the failed step names it
