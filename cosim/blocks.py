@@ -12,8 +12,11 @@ from collections.abc import Callable, Mapping, Sequence
 
 from controllers.actuator import MotorLimits
 from controllers.base import Block
+from controllers.lqr import LQR, LQRError
+from controllers.mpc import MPC, MPCError
 from controllers.pd import CascadedPD
 from controllers.pd_law import PDLaw
+from controllers.pid import CascadedPID, PIDError
 from controllers.policy import PolicyBlock, PolicyFormatError
 from controllers.sources import (
     Constant,
@@ -26,10 +29,13 @@ from controllers.sources import (
     Table,
     Waypoints,
 )
+from controllers.trajectory import Trajectory
 from fmu_plant.core.errors import ScenarioError
+from fmu_plant.core.params import PlantParams
 from fmu_plant.runtime import FMUInstance
 
 from .scenario import Scenario
+from .schema import SETPOINT_CONTROLLERS
 
 ControllerFactory = Callable[[Scenario, tuple], list]
 _FACTORIES: dict[str, ControllerFactory] = {}
@@ -107,9 +113,62 @@ def _policy_factory(scenario: Scenario, outputs: tuple) -> list[Block]:
     return [block]
 
 
+def _model_params(scenario: Scenario) -> PlantParams:
+    """The plant as the controller assumes it: controller.model's m, g, J, else the plant's."""
+    p, mod = scenario.plant_params(), scenario.controller.model
+    return PlantParams(m=p.m if mod.m is None else mod.m, g=p.g if mod.g is None else mod.g, L=p.L,
+                       J=p.J if mod.J is None else mod.J)
+
+
+def _feed_forward(scenario: Scenario) -> bool:
+    sp = scenario.setpoint
+    return bool(sp is not None and sp.trajectory is not None and sp.trajectory.feed_forward)
+
+
+def _pid_factory(scenario: Scenario, outputs: tuple) -> list[Block]:
+    c = scenario.controller
+    m = _model_params(scenario)
+    lim = c.motor_limits
+    try:
+        law = PDLaw(**c.gains.law_kwargs(), m=m.m, g=m.g, sample_period=scenario.sample_period,
+                    phidot_des=c.phidot_des)
+        return [CascadedPID(law, c.ki_x, c.ki_y, c.i_max_x, c.i_max_y,
+                            None if lim is None else (lim.f_min, lim.f_max, m.L), _feed_forward(scenario),
+                            outputs=outputs)]
+    except (PIDError, ValueError) as e:
+        raise ScenarioError([f"controller: {e}"], scenario.source) from None
+
+
+def _lqr_factory(scenario: Scenario, outputs: tuple) -> list[Block]:
+    c = scenario.controller
+    n = 8 if c.integral else 6
+    if c.Q is not None and len(c.Q) != n:
+        raise ScenarioError([f"controller.Q: expected {n} weights (x, y, phi, vx, vy, omega"
+                             f"{', I_x, I_y' if c.integral else ''}), got {len(c.Q)}"], scenario.source)
+    try:
+        return [LQR(_model_params(scenario), scenario.sample_period, c.Q, c.R, c.integral, _feed_forward(scenario),
+                    outputs=outputs, integral_radius=c.integral_radius)]
+    except (LQRError, ValueError, ArithmeticError) as e:
+        raise ScenarioError([f"controller: LQR design failed: {e}"], scenario.source) from None
+
+
+def _mpc_factory(scenario: Scenario, outputs: tuple) -> list[Block]:
+    c = scenario.controller
+    lim = c.motor_limits
+    try:
+        return [MPC(_model_params(scenario), scenario.sample_period, c.horizon, c.Q, c.R, c.terminal,
+                    None if lim is None else (lim.f_min, lim.f_max), dict(c.soft_limits), tuple(c.slack_weight),
+                    _feed_forward(scenario), c.eps, c.max_iter, outputs=outputs)]
+    except (MPCError, ValueError, ArithmeticError) as e:
+        raise ScenarioError([f"controller: MPC setup failed: {e}"], scenario.source) from None
+
+
 register_controller("pd", _pd_factory)
 register_controller("open_loop", _open_loop_factory)
 register_controller("policy", _policy_factory)
+register_controller("pid", _pid_factory)
+register_controller("lqr", _lqr_factory)
+register_controller("mpc", _mpc_factory)
 
 
 def build_blocks(scenario: Scenario) -> list[Block]:
@@ -119,7 +178,11 @@ def build_blocks(scenario: Scenario) -> list[Block]:
     if scenario.setpoint is not None and scenario.setpoint.waypoints is not None:
         w = scenario.setpoint.waypoints
         blocks.append(Waypoints([(p.x, p.y) for p in w.points], w.tolerance, w.hold))
-    elif scenario.setpoint is not None or scenario.controller.type in ("pd", "policy"):
+    elif scenario.setpoint is not None and scenario.setpoint.trajectory is not None:
+        tr = scenario.setpoint.trajectory
+        blocks.append(Trajectory(tr.type, tr.period, tr.size, (tr.center.x, tr.center.y), tr.start,
+                                 tr.feed_forward))
+    elif scenario.setpoint is not None or scenario.controller.type in SETPOINT_CONTROLLERS:
         blocks.append(SetpointSteps(schedule, initial))
     by_signal: dict[str, list[Source]] = {}
     for i, d in enumerate(scenario.disturbances):

@@ -139,7 +139,7 @@ class Scenario(StrictModel):
     def signal_names(self) -> tuple[str, ...]:
         """Every signal a run of this scenario produces, in result-column order."""
         names = list(STATE_SIGNALS) + list(PLANT_INPUT_SIGNALS)
-        if self.setpoint is not None or self.controller.type in ("pd", "policy"):
+        if self.setpoint is not None or self.controller.type in ("pd", "pid", "lqr", "mpc", "policy"):
             names += SETPOINT_SIGNALS
         if self.controller.motor_limits is not None:
             names += ACTUATOR_SIGNALS

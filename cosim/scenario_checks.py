@@ -166,11 +166,11 @@ def _setpoint_problems(sp, duration) -> list[str]:
     if not isinstance(sp, Mapping):
         return []
     problems = []
-    forms = [k for k in ("steps", "waypoints") if k in sp] + (["x/y"] if ("x" in sp or "y" in sp) else [])
+    forms = [k for k in ("steps", "waypoints", "trajectory") if k in sp] + (["x/y"] if ("x" in sp or "y" in sp) else [])
     if len(forms) > 1:
-        problems.append(f"setpoint: give one of x/y, steps or waypoints, not {' and '.join(forms)}")
+        problems.append(f"setpoint: give one of x/y, steps, waypoints or trajectory, not {' and '.join(forms)}")
     if not forms:
-        problems.append("setpoint: give x/y, steps or waypoints")
+        problems.append("setpoint: give x/y, steps, waypoints or trajectory")
     steps = sp.get("steps")
     if isinstance(steps, list):
         times = [(i, s.get("time")) for i, s in enumerate(steps) if isinstance(s, Mapping)]
@@ -223,7 +223,7 @@ def known_signals(raw) -> set[str]:
     known = set(STATE_SIGNALS) | set(PLANT_INPUT_SIGNALS)
     ctrl = raw.get("controller")
     if isinstance(ctrl, Mapping):
-        if raw.get("setpoint") is not None or ctrl.get("type") in ("pd", "policy"):
+        if raw.get("setpoint") is not None or ctrl.get("type") in ("pd", "pid", "lqr", "mpc", "policy"):
             known |= set(SETPOINT_SIGNALS)
         if ctrl.get("motor_limits") is not None:
             known |= set(ACTUATOR_SIGNALS)

@@ -147,10 +147,12 @@ GainsConfig = create_model(
 
 
 class ControllerModelConfig(StrictModel):
-    """The mass and gravity the controller assumes for its hover feed-forward (default: the plant's)."""
+    """The mass and gravity the controller assumes for its hover feed-forward (default: the plant's);
+    ``J`` the inertia the model-based controllers (LQR, MPC) design with (default: the plant's)."""
 
     m: Pos | None = None
     g: NonNeg | None = None
+    J: Pos | None = None
 
 
 class MotorLimitsConfig(StrictModel):
@@ -186,9 +188,65 @@ class PolicyController(StrictModel):
     motor_limits: MotorLimitsConfig | None = None
 
 
+class PIDController(StrictModel):
+    """The cascaded PD plus integral action on x and y (:mod:`controllers.pid`); anti-windup by
+    clamping against ``motor_limits`` and the bounds ``i_max_x``, ``i_max_y`` (m s)."""
+
+    type: Literal["pid"]
+    gains: GainsConfig = GainsConfig()
+    ki_x: Num = 0.6
+    ki_y: Num = 6.0
+    i_max_x: Pos | None = 0.5
+    i_max_y: Pos | None = 0.5
+    sample_period: Pos | None = None
+    phidot_des: Literal["finite_difference", "analytic"] = "finite_difference"
+    model: ControllerModelConfig = ControllerModelConfig()
+    motor_limits: MotorLimitsConfig | None = None
+
+
+Weights6 = Annotated[list[NonNeg], Field(min_length=6, max_length=8)]
+Weights2 = Annotated[list[Pos], Field(min_length=2, max_length=2)]
+
+
+class LQRController(StrictModel):
+    """Discrete LQR on the hover linearisation (:mod:`controllers.lqr`): diagonal ``Q`` (x, y, phi,
+    vx, vy, omega [, I_x, I_y]) and ``R`` (u1, u2); default weights in :data:`controllers.lqr.DEFAULT_Q`."""
+
+    type: Literal["lqr"]
+    Q: Weights6 | None = None
+    R: Weights2 | None = None
+    integral: Flag = False
+    integral_radius: Pos | None = None
+    sample_period: Pos | None = None
+    model: ControllerModelConfig = ControllerModelConfig()
+    motor_limits: MotorLimitsConfig | None = None
+
+
+class MPCController(StrictModel):
+    """Constrained linear MPC solved with OSQP (:mod:`controllers.mpc`): the motor limits are hard
+    constraints, ``soft_limits`` ({state: bound}) soft ones."""
+
+    type: Literal["mpc"]
+    horizon: Annotated[int, Field(strict=True, ge=1, le=200)] = 20
+    Q: Annotated[list[NonNeg], Field(min_length=6, max_length=6)] | None = None
+    R: Weights2 | None = None
+    terminal: Literal["dare", "q"] = "dare"
+    soft_limits: dict[Literal["x", "y", "phi", "vx", "vy", "omega"], Pos] = {"phi": 0.6}
+    slack_weight: Annotated[list[NonNeg], Field(min_length=2, max_length=2)] = [1e4, 1e3]
+    eps: Annotated[float, Field(strict=True, gt=0.0, lt=1.0)] = 1e-4
+    max_iter: Annotated[int, Field(strict=True, ge=1, le=100000)] = 4000
+    sample_period: Pos | None = 0.02
+    model: ControllerModelConfig = ControllerModelConfig()
+    motor_limits: MotorLimitsConfig | None = None
+
+
 ControllerConfig = Annotated[
-    PDController | OpenLoopController | PolicyController, Field(discriminator="type")
+    PDController | OpenLoopController | PolicyController | PIDController | LQRController | MPCController,
+    Field(discriminator="type"),
 ]
+
+#: controller types that read the setpoint (x_des, y_des)
+SETPOINT_CONTROLLERS = ("pd", "pid", "lqr", "mpc", "policy")
 
 
 # --------------------------------------------------------------- setpoint
@@ -209,11 +267,25 @@ class WaypointsConfig(StrictModel):
     hold: NonNeg = 0.0
 
 
+class TrajectoryConfig(StrictModel):
+    """A periodic reference (:mod:`controllers.trajectory`): a circle of radius ``size`` or a figure
+    eight (lemniscate of Gerono) of half-width ``size`` around ``center``, one lap per ``period``
+    from ``start``; ``feed_forward`` also writes its velocity (vx_des, vy_des) for PID, LQR and MPC."""
+
+    type: Literal["circle", "lemniscate"]
+    period: Pos
+    size: Pos
+    center: PointConfig = PointConfig(x=0.0, y=0.0)
+    start: NonNeg = 0.0
+    feed_forward: Flag = False
+
+
 class SetpointConfig(StrictModel):
     x: Num | None = None
     y: Num | None = None
     steps: list[SetpointStepConfig] | None = None
     waypoints: WaypointsConfig | None = None
+    trajectory: TrajectoryConfig | None = None
     initial: PointConfig | None = None
 
 

@@ -118,7 +118,7 @@ def test_with_changes_bad_path_is_a_scenario_error_naming_it(changes, fragment):
         ({"plant": {"integrator": "rk45"}}, "plant.integrator: expected one of 'rk4' or 'euler', got 'rk45'"),
         ({"plant": {"kind": "linear", "fmu": "native"}}, "plant.fmu: only for kind fmu"),
         ({"plant": {"linear_method": "exact"}}, "plant.linear_method: only for kind linear"),
-        ({"controller": {"type": "fuzzy"}}, "controller.type: expected one of 'pd', 'open_loop', 'policy', got 'fuzzy'"),
+        ({"controller": {"type": "fuzzy"}}, "controller.type: expected one of 'pd', 'open_loop', 'policy', 'pid', 'lqr', 'mpc', got 'fuzzy'"),
         ({"controller": {}}, "controller.type: required key missing"),
         ({"controller": {"type": "pd", "inputs": {}}}, "controller.inputs: unknown key"),
         ({"controller": {"type": "pd", "phidot_des": "zero"}}, "controller.phidot_des: expected one of"),

@@ -1,0 +1,226 @@
+"""Constrained linear MPC on the hover model, solved with OSQP.
+
+Model: the hover linearisation of :mod:`controllers.lqr` (states z = (x, y, phi, vx, vy, omega),
+input deviations du = (u1 - m g, u2)), discretised with a zero-order hold at the MPC's
+sample period T. At every sample the QP over the horizon N is::
+
+    min  sum_{k<N} (z_k - r_k)' Q (z_k - r_k) + du_k' R du_k  +  (z_N - r_N)' P (z_N - r_N)
+         + sum_k  w2 |s_k|^2 + w1 sum(s_k)
+    s.t. z_0 = measured state,   z_{k+1} = Ad z_k + Bd du_k
+         f_min <= (m g + du1_k)/2 +- du2_k / L <= f_max          (hard, per motor; if limits are given)
+         -b_j - s_{k,j} <= z_k[j] <= b_j + s_{k,j},  s >= 0      (soft state limits, e.g. |phi| <= 0.6)
+
+with the reference r_k = (x_des + k T vx_des, y_des + k T vy_des, 0, vx_des, vy_des, 0)
+(vx_des = vy_des = 0 without feed-forward). P is the discrete Riccati solution of (Q, R)
+(``terminal: dare``, so the unconstrained MPC is the LQR) or Q (``terminal: q``).
+
+The sparse QP (OSQP's P and A) is built and factorised once; per step only the initial
+state (the bounds of the first equality rows) and the reference (the linear cost q) are
+updated, and OSQP warm-starts from the previous solution.
+
+**Safe command**: when OSQP does not return ``solved`` (infeasible, iteration limit, an
+exception), the block applies the next input of the last feasible plan (shifted by the
+samples since it was computed); when that plan is used up, hover thrust m g and zero moment
+(clipped to the motor limits). Such a sample is counted (``stats['fallbacks']``, and the
+output ``mpc_fallbacks``); the block never raises during a run. The output ``mpc_solve_time``
+is the wall time (s) of the last update + solve.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+import scipy.linalg
+import scipy.sparse as sparse
+
+from fmu_plant.core.params import PlantParams
+
+from .base import Block
+from .lqr import DEFAULT_Q, DEFAULT_R, FF_INPUTS, LQR_INPUTS, discretize, hover_model
+
+STATE_NAMES = ("x", "y", "phi", "vx", "vy", "omega")
+MPC_OUTPUTS = ("mpc_solve_time", "mpc_fallbacks")
+DEFAULT_SOFT_LIMITS = {"phi": 0.6}
+TERMINALS = ("dare", "q")
+
+
+class MPCError(ValueError):
+    """An invalid MPC setting (the message names the setting and the value)."""
+
+
+def _diag(name, values, n):
+    v = np.asarray(values, float).ravel()
+    if v.shape != (n,) or not np.all(np.isfinite(v)) or np.any(v < 0):
+        raise MPCError(f"{name}: expected {n} finite values >= 0, got {values!r}")
+    return np.diag(v)
+
+
+class MPC(Block):
+    """Linear MPC with hard per-motor thrust limits and soft state limits (see the module docstring).
+
+    Args:
+        params: the controller's model (m, g, L, J; nominal by default)
+        sample_period: T (s)
+        horizon: N samples
+        Q, R: diagonal weights (6 and 2)
+        terminal: ``"dare"`` or ``"q"``
+        motor_limits: (f_min, f_max) per motor (N), or None for no input constraint
+        soft_limits: {state name: bound} of the soft state constraints
+        slack_weight: (quadratic, linear) penalty of the slacks
+        feed_forward: read ``vx_des, vy_des`` and extrapolate the reference with them
+        eps: OSQP's absolute and relative tolerance; max_iter: its iteration limit
+        A, B: a continuous-time hover model instead of the analytic one
+    """
+
+    def __init__(self, params: PlantParams | None = None, sample_period: float = 0.02, horizon: int = 20,
+                 Q=None, R=None, terminal: str = "dare", motor_limits: tuple[float, float] | None = None,
+                 soft_limits: Mapping[str, float] | None = None, slack_weight=(1e4, 1e3),
+                 feed_forward: bool = False, eps: float = 1e-4, max_iter: int = 4000, name: str = "mpc",
+                 outputs: Sequence[str] = ("u1", "u2"), A=None, B=None):
+        import osqp
+
+        if not (isinstance(horizon, int) and 1 <= horizon <= 500):
+            raise MPCError(f"horizon: expected an integer in 1..500, got {horizon!r}")
+        if not (math.isfinite(sample_period) and sample_period > 0):
+            raise MPCError(f"sample_period: must be > 0 s, got {sample_period!r}")
+        if terminal not in TERMINALS:
+            raise MPCError(f"terminal: expected one of {', '.join(TERMINALS)}, got {terminal!r}")
+        self.params = p = params if params is not None else PlantParams()
+        self.sample_period = T = float(sample_period)
+        self.N = N = horizon
+        self.name = name
+        self.feed_forward = bool(feed_forward)
+        self.inputs = LQR_INPUTS + (FF_INPUTS if self.feed_forward else ())
+        self.outputs = (*outputs, *MPC_OUTPUTS)
+        if A is None or B is None:
+            A, B = hover_model(p)
+        self.Ad, self.Bd = Ad, Bd = discretize(A, B, T)
+        nx, nu = Bd.shape
+        self.Q = Qm = _diag("Q", DEFAULT_Q if Q is None else Q, nx)
+        self.R = Rm = _diag("R", DEFAULT_R if R is None else R, nu)
+        if np.any(np.diag(Rm) <= 0):
+            raise MPCError(f"R: must be > 0, got {R!r}")
+        self.P = Qm if terminal == "q" else scipy.linalg.solve_discrete_are(Ad, Bd, Qm, Rm)
+        soft = dict(DEFAULT_SOFT_LIMITS if soft_limits is None else soft_limits)
+        for k, v in soft.items():
+            if k not in STATE_NAMES or not (math.isfinite(v) and v > 0):
+                raise MPCError(f"soft_limits.{k}: expected a state name and a bound > 0, got {v!r}")
+        self.soft = [(STATE_NAMES.index(k), float(v)) for k, v in soft.items()]
+        ns = len(self.soft)
+        self.u_hover = np.array([p.hover_thrust, 0.0])
+        if motor_limits is not None:
+            f_min, f_max = float(motor_limits[0]), float(motor_limits[1])
+            if not 0.0 <= f_min < f_max:
+                raise MPCError(f"motor_limits: need 0 <= f_min < f_max, got {motor_limits!r}")
+            motor_limits = (f_min, f_max)
+        self.motor_limits = motor_limits
+        w2, w1 = (float(v) for v in slack_weight)
+
+        # ---- the QP, built once: v = [z_0..z_N, du_0..du_{N-1}, s_1..s_N]
+        self._nz, self._nu, self._ns = nz, nuv, nsv = nx * (N + 1), nu * N, ns * N
+        Pq = sparse.block_diag([sparse.kron(sparse.eye(N), Qm), self.P, sparse.kron(sparse.eye(N), Rm),
+                                w2 * sparse.eye(nsv)], format="csc")
+        self._q_slack = np.full(nsv, w1)
+        Ax = sparse.kron(sparse.eye(N + 1), -sparse.eye(nx)) + sparse.kron(sparse.eye(N + 1, k=-1), Ad)
+        Bu = sparse.kron(sparse.vstack([sparse.csc_matrix((1, N)), sparse.eye(N)]), Bd)
+        rows = [sparse.hstack([Ax, Bu, sparse.csc_matrix((nz, nsv))])]
+        lo, hi = [np.zeros(nz)], [np.zeros(nz)]
+        if motor_limits is not None:
+            M = np.array([[0.5, 1.0 / p.L], [0.5, -1.0 / p.L]])
+            rows.append(sparse.hstack([sparse.csc_matrix((2 * N, nz)), sparse.kron(sparse.eye(N), M),
+                                       sparse.csc_matrix((2 * N, nsv))]))
+            half = 0.5 * p.hover_thrust
+            lo.append(np.full(2 * N, f_min - half))
+            hi.append(np.full(2 * N, f_max - half))
+        if ns:
+            S = np.zeros((ns, nx))
+            for i, (j, _) in enumerate(self.soft):
+                S[i, j] = 1.0
+            bound = np.tile([b for _, b in self.soft], N)
+            sel = sparse.hstack([sparse.csc_matrix((N * ns, nx)), sparse.kron(sparse.eye(N), S)])
+            eye_s = sparse.eye(nsv)
+            zero_u = sparse.csc_matrix((nsv, nuv))
+            rows += [sparse.hstack([sel, zero_u, -eye_s]), sparse.hstack([sel, zero_u, eye_s]),
+                     sparse.hstack([sparse.csc_matrix((nsv, nz + nuv)), eye_s])]
+            lo += [np.full(nsv, -np.inf), -bound, np.zeros(nsv)]
+            hi += [bound, np.full(nsv, np.inf), np.full(nsv, np.inf)]
+        Acon = sparse.vstack(rows, format="csc")
+        self._l, self._u = np.concatenate(lo), np.concatenate(hi)
+        self._Qdiag = np.diag(Qm)
+        self._Pterm = self.P
+        self._solver = osqp.OSQP()
+        self._solver.setup(P=Pq, q=np.zeros(Pq.shape[0]), A=Acon, l=self._l, u=self._u, verbose=False,
+                           eps_abs=eps, eps_rel=eps, max_iter=int(max_iter), warm_starting=True, polishing=False)
+        self._solved = osqp.SolverStatus.OSQP_SOLVED
+        self._k = np.arange(N + 1)[:, None]
+        self.stats = {"solves": 0, "fallbacks": 0, "fallback_plan": 0, "fallback_hover": 0, "solve_times": []}
+        self.reset()
+
+    def reset(self, t0: float = 0.0) -> None:
+        self._plan = None
+        self._plan_age = 0
+        self.stats = {"solves": 0, "fallbacks": 0, "fallback_plan": 0, "fallback_hover": 0, "solve_times": []}
+
+    # ------------------------------------------------------------------ the QP
+    def reference(self, x_des, y_des, vx_des=0.0, vy_des=0.0) -> np.ndarray:
+        """(N + 1, 6) reference states over the horizon."""
+        tk = self._k[:, 0] * self.sample_period
+        r = np.zeros((self.N + 1, 6))
+        r[:, 0] = x_des + vx_des * tk
+        r[:, 1] = y_des + vy_des * tk
+        r[:, 3] = vx_des
+        r[:, 4] = vy_des
+        return r
+
+    def linear_cost(self, r: np.ndarray) -> np.ndarray:
+        qz = -(r[:-1] * self._Qdiag).ravel()
+        qN = -(self._Pterm @ r[-1])
+        return np.concatenate([qz, qN, np.zeros(self._nu), self._q_slack])
+
+    def solve(self, z0, r):
+        """(du plan of shape (N, 2) or None, OSQP status string) for the state z0 and reference r."""
+        nx = 6
+        lo, hi = self._l, self._u
+        lo[:nx] = -np.asarray(z0, float)
+        hi[:nx] = lo[:nx]
+        self._solver.update(q=self.linear_cost(r), l=lo, u=hi)
+        res = self._solver.solve(raise_error=False)
+        if res.info.status_val != self._solved or res.x is None or not np.all(np.isfinite(res.x)):
+            return None, res.info.status
+        return res.x[self._nz:self._nz + self._nu].reshape(self.N, 2), res.info.status
+
+    def _safe(self):
+        """The fallback command (du) and which one was used."""
+        if self._plan is not None and self._plan_age < self.N:
+            self.stats["fallback_plan"] += 1
+            return self._plan[self._plan_age]
+        self.stats["fallback_hover"] += 1
+        du = np.zeros(2)
+        if self.motor_limits is not None:  # hover thrust clipped into the limits, zero moment
+            u1 = min(max(self.u_hover[0], 2 * self.motor_limits[0]), 2 * self.motor_limits[1])
+            du[0] = u1 - self.u_hover[0]
+        return du
+
+    def step(self, t, u):
+        x_des, y_des = u[0], u[1]
+        z0 = u[2:8]
+        vxd, vyd = (u[8], u[9]) if self.feed_forward else (0.0, 0.0)
+        t0 = time.perf_counter()
+        try:
+            plan, _ = self.solve(z0, self.reference(x_des, y_des, vxd, vyd))
+        except Exception:  # never raise mid-run: fall back and count it
+            plan = None
+        dt = time.perf_counter() - t0
+        self.stats["solves"] += 1
+        self.stats["solve_times"].append(dt)
+        self._plan_age += 1
+        if plan is None:
+            self.stats["fallbacks"] += 1
+            du = self._safe()
+        else:
+            self._plan, self._plan_age = plan, 0
+            du = plan[0]
+        return (float(self.u_hover[0] + du[0]), float(du[1]), dt, float(self.stats["fallbacks"]))
