@@ -128,7 +128,10 @@ _IN_USE: set[tuple] = set()
 
 
 def _pool_key(path: Path):
-    st = path.stat()
+    try:
+        st = path.stat()
+    except OSError as e:
+        raise SimulationError(f"{path}: no such FMU ({e.strerror})") from None
     return (str(path.resolve()), st.st_size, st.st_mtime_ns)
 
 

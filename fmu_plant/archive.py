@@ -349,11 +349,12 @@ def _write_members(zf, infos, out: Path, archive) -> None:
 
 
 # ---------------------------------------------------------------- XML
-def check_xml(data: bytes, where: str) -> None:
-    """Refuse a document type declaration or entity declaration in ``data`` (XXE, entity bombs)."""
+def check_xml(data: bytes, where, member: str | None = None) -> None:
+    """Refuse a document type declaration or entity declaration in ``data`` (XXE, entity bombs);
+    errors name ``where`` (the file or archive) and ``member``."""
 
     def refuse(*_args):
-        raise ArchiveError(where, None, "XML with a document type declaration (DTD/entities) is refused")
+        raise ArchiveError(where, member, "XML with a document type declaration (DTD/entities) is refused")
 
     parser = xml.parsers.expat.ParserCreate()
     parser.StartDoctypeDeclHandler = refuse
@@ -362,18 +363,18 @@ def check_xml(data: bytes, where: str) -> None:
     try:
         parser.Parse(data, True)
     except xml.parsers.expat.ExpatError as e:
-        raise ArchiveError(where, None, f"not well-formed XML ({e})") from None
+        raise ArchiveError(where, member, f"not well-formed XML ({e})") from None
 
 
-def parse_xml(data: bytes, where: str) -> ET.Element:
+def parse_xml(data: bytes, where, member: str | None = None) -> ET.Element:
     """The root element of the XML document ``data`` (no DTD, at most :data:`MAX_XML_BYTES`)."""
     if len(data) > MAX_XML_BYTES:
-        raise ArchiveError(where, None, f"{len(data)} bytes of XML, more than the limit of {MAX_XML_BYTES}")
-    check_xml(data, where)
+        raise ArchiveError(where, member, f"{len(data)} bytes of XML, more than the limit of {MAX_XML_BYTES}")
+    check_xml(data, where, member)
     try:
         return ET.fromstring(data)
     except ET.ParseError as e:
-        raise ArchiveError(where, None, f"not well-formed XML ({e})") from None
+        raise ArchiveError(where, member, f"not well-formed XML ({e})") from None
 
 
 def read_xml_file(path: os.PathLike | str) -> bytes:
@@ -401,10 +402,13 @@ def read_model_description(fmu: os.PathLike | str):
 
     fmu = Path(fmu)
     if fmu.is_dir():
-        data = read_xml_file(fmu / "modelDescription.xml")
+        try:
+            data = read_xml_file(fmu / "modelDescription.xml")
+        except ArchiveError as e:
+            raise ArchiveError(fmu, "modelDescription.xml", e.problem) from None
     else:
         data = read_member(fmu, "modelDescription.xml")
-    check_xml(data, f"{fmu}: modelDescription.xml")
+    check_xml(data, fmu, "modelDescription.xml")
     try:
         return fmpy_read(str(fmu))
     except Exception as e:  # fmpy raises plain exceptions (schema, attributes)

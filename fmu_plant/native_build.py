@@ -356,9 +356,10 @@ def run_example_host(host: Path, fmu: os.PathLike | str, inputs, step_size: floa
 
     fmu, work = Path(fmu), Path(workdir)
     unzipped = work / fmu.stem
-    with zipfile.ZipFile(fmu) as z:
-        z.extractall(unzipped)
-        root = ET.fromstring(z.read("modelDescription.xml"))
+    from .archive import parse_xml, read_member, safe_extract
+
+    safe_extract(fmu, unzipped)
+    root = parse_xml(read_member(fmu, "modelDescription.xml"), fmu, "modelDescription.xml")
     ident = root.find("CoSimulation").get("modelIdentifier")
     vr = {sv.get("name"): sv.get("valueReference") for sv in root.find("ModelVariables")}
     table = np.ascontiguousarray(inputs, dtype="<f8")

@@ -149,9 +149,9 @@ def metadata(config: TrainConfig, command=None) -> dict:
 
 
 def _model_identifier(fmu_path):
-    from fmpy import read_model_description
+    from fmu_plant.archive import read_model_description
 
-    return read_model_description(str(fmu_path)).coSimulation.modelIdentifier
+    return read_model_description(fmu_path).coSimulation.modelIdentifier
 
 
 def train(config: TrainConfig, out_dir, fmu_path=None, progress_bar=True, command=None, verbose=0,

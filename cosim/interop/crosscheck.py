@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fmu_plant.archive import read_model_description, safe_extract
 from fmu_plant.core.errors import SimulationError
 from fmu_plant.core.params import PlantParams
 from fmu_plant.runtime import PLANT_INPUTS, PLANT_OUTPUTS
@@ -73,12 +74,17 @@ def opt_text() -> str:
 
 
 def simulate_reference(fmu: os.PathLike | str, signals: np.ndarray) -> np.ndarray:
-    """The FMU simulated by fmpy with ``signals`` under the _ref.opt settings."""
+    """The FMU simulated by fmpy with ``signals`` under the _ref.opt settings (fmpy gets the folder
+    :func:`fmu_plant.archive.safe_extract` extracted, never the archive)."""
     import fmpy
 
-    return fmpy.simulate_fmu(str(fmu), start_time=START_TIME, stop_time=STOP_TIME, step_size=STEP_SIZE,
-                             output_interval=STEP_SIZE, relative_tolerance=REL_TOL, input=signals,
-                             output=list(PLANT_OUTPUTS))
+    folder = safe_extract(fmu, kind="fmu")
+    try:
+        return fmpy.simulate_fmu(str(folder), start_time=START_TIME, stop_time=STOP_TIME, step_size=STEP_SIZE,
+                                 output_interval=STEP_SIZE, relative_tolerance=REL_TOL, input=signals,
+                                 output=list(PLANT_OUTPUTS))
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 def _platforms(fmu: Path) -> list[str]:
@@ -118,7 +124,6 @@ agrees to about 1e-12 (the test of this project asserts 1e-9).
 def export_crosscheck(out_dir: os.PathLike | str, fmu: os.PathLike | str | None = None) -> list[Path]:
     """Write the cross-check artefacts under ``out_dir``; return the model folders written."""
     from fmpy import __version__ as fmpy_version
-    from fmpy import read_model_description
 
     from fmu_plant import __version__
     from fmu_plant.build import ensure_fmu
@@ -126,7 +131,7 @@ def export_crosscheck(out_dir: os.PathLike | str, fmu: os.PathLike | str | None 
     fmu = Path(fmu) if fmu is not None else ensure_fmu("python")
     if not fmu.exists():
         raise SimulationError(f"{fmu}: no such FMU")
-    md = read_model_description(str(fmu))
+    md = read_model_description(fmu)
     model = md.coSimulation.modelIdentifier
     signals = input_signals()
     ref = simulate_reference(fmu, signals)

@@ -84,7 +84,7 @@ def _check_fmu(fmu: Path, source: str | None = None) -> None:
     """Refuse an FMU archive libcosim would extract unsafely (see :func:`fmu_plant.archive.check_archive`)."""
     try:
         check_archive(fmu)
-        check_xml(read_member(fmu, "modelDescription.xml"), f"{fmu}: modelDescription.xml")
+        check_xml(read_member(fmu, "modelDescription.xml"), fmu, "modelDescription.xml")
     except ArchiveError as e:
         raise SimulationError(f"{source + ': ' if source else ''}FMU {e}") from None
 
@@ -109,7 +109,7 @@ def _checked_ssp(path: Path) -> tuple[Path, str | None]:
         else:
             folder, ssd = path, path
         if ssd.is_file():
-            root = parse_xml(read_xml_file(ssd), f"{path}: {SSD_NAME}")
+            root = parse_xml(read_xml_file(ssd), path, SSD_NAME)
             base = ssd.parent.resolve()
             for el in root.iterfind("ssd:System/ssd:Elements/ssd:Component", NS):
                 src = el.get("source") or ""
