@@ -28,11 +28,18 @@ def split(path: str) -> list:
     return parts
 
 
+_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+
+
 def fmt(parts) -> str:
     """The inverse of :func:`split`: ["a", 0, "b"] -> ``a[0].b`` (``(top level)`` when empty)."""
     out = ""
     for p in parts:
-        out += f"[{p}]" if isinstance(p, int) else ("." if out else "") + str(p)
+        if isinstance(p, int) and not isinstance(p, bool):
+            out += f"[{p}]"
+        else:  # a key that is not a plain name (a number, spaces, empty) is quoted: '0', 'a b'
+            key = str(p) if isinstance(p, str) and _NAME.match(p) else repr(p if len(str(p)) <= 40 else f"{p!s:.37}...")
+            out += ("." if out else "") + key
     return out or "(top level)"
 
 

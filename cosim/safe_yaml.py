@@ -156,9 +156,10 @@ def _read_text(path: Path) -> str:
     return text[1:] if text.startswith("\ufeff") else text
 
 
-def _yaml_problem(e: yaml.YAMLError) -> str:
+def _yaml_problem(e: yaml.YAMLError, text: str) -> str:
     if isinstance(e, yaml.reader.ReaderError):
-        return f"character {e.position}: invalid YAML: unacceptable character #x{e.character:04x}"
+        line = text.count("\n", 0, e.position) + 1
+        return f"line {line}: invalid YAML: unacceptable character #x{e.character:04x} (a control character)"
     mark = getattr(e, "problem_mark", None)
     where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
     return f"{where}invalid YAML: {_short(str(getattr(e, 'problem', None) or e), 160)}"
@@ -168,18 +169,20 @@ def read_yaml(path):
     """Read one YAML document safely and with bounded work (see the module); every problem is a
     ScenarioError naming ``path``. An empty document is None."""
     text = _read_text(Path(path))
-    loader = _BoundedLoader(text)
+    loader = None
     try:
+        loader = _BoundedLoader(text)  # the reader checks the characters here
         node = loader.get_single_node()
         expanded_size(node)
         data = loader.construct_document(node) if node is not None else None
     except yaml.YAMLError as e:
-        raise ScenarioError([_yaml_problem(e)], str(path)) from None
+        raise ScenarioError([_yaml_problem(e, text)], str(path)) from None
     except RecursionError:  # not expected within the bounds above; never a traceback
         raise ScenarioError([f"invalid YAML: nested too deeply (limit {MAX_YAML_DEPTH} levels)"], str(path)) \
             from None
     finally:
-        loader.dispose()
+        if loader is not None:
+            loader.dispose()
     if loader.dup_problems:
         raise ScenarioError(loader.dup_problems, str(path))
     return data

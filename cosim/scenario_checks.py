@@ -45,7 +45,10 @@ def ratio(value: float, step: float) -> int:
 
 
 def is_multiple(value: float, step: float) -> bool:
-    k = round(value / step)
+    q = value / step
+    if not math.isfinite(q):  # 1e305 / 1e-3: not a multiple we can check (and far beyond MAX_STEPS)
+        return False
+    k = round(q)
     return k >= 1 and abs(k * step - value) <= 1e-9 * max(abs(value), step)
 
 
@@ -76,7 +79,7 @@ def _step_problems(raw) -> list[str]:
     if h is None:
         return []
     problems = []
-    if duration is not None and not is_multiple(duration, h):
+    if duration is not None and duration / h <= MAX_STEPS and not is_multiple(duration, h):
         problems.append(f"duration: {duration!r} s is not a multiple of communication_step {h!r} s")
     for path in (("controller", "sample_period"), ("output", "record_interval")):
         v = _positive(_get(raw, *path))
