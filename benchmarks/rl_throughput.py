@@ -78,7 +78,7 @@ def main(argv=None):
     restore = min(reset_us(envs["fmu"], args.resets, True) for _ in range(args.repeat))
     restart = min(reset_us(envs["fmu"], args.resets, False) for _ in range(args.repeat))
     fmu = envs["fmu"].plant.fmu
-    snap = envs["fmu"]._snapshot[0]
+    snap = envs["fmu"].plant.snapshot
     t0 = time.perf_counter()
     for _ in range(args.resets):
         fmu.set_state(snap)

@@ -30,6 +30,7 @@ print(quadcosim.compute_metrics(r))
 | `build_native_fmu(out, check=True, cc=None)` | build the native C plant FMU; its path | `fmu_plant.native_build` |
 | `ENV_ID` | the Gymnasium id `"quadcosim/PlanarQuadrotor-v0"`; asking for it imports `rl`, which registers the env | `rl.env` |
 | `make_env(**kwargs)` | `gymnasium.make(ENV_ID, **kwargs)` | `rl` |
+| `FMUEnv(fmu_path, actions=..., observations=..., ...)` | a Gymnasium env over any FMI 2.0 co-simulation FMU by variable names, or `FMUEnv(config="env.yaml")` (docs/rl.md) | `rl.fmu_env` |
 | `__version__` | the package version | `fmu_plant` |
 
 Errors the project raises derive from `fmu_plant.core.errors.QuadcosimError`.
@@ -53,6 +54,7 @@ _EXPORTS = {
     "build_fmu": "fmu_plant.python_build",
     "build_native_fmu": "fmu_plant.native_build",
     "ENV_ID": "rl",  # importing rl registers the environment under this id
+    "FMUEnv": "rl",
     "__version__": "fmu_plant",
 }
 

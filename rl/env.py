@@ -1,4 +1,9 @@
-"""Gymnasium environment: fly the planar quadrotor FMU to a goal."""
+"""Gymnasium environment: fly the planar quadrotor FMU to a goal.
+
+The task (observation features, reward, goal and episode sampling, motor mixing, rendering) on
+top of :class:`rl.fmu_env.FMUEnv`, which runs the FMU (one instance, value references resolved
+once, resets by FMU state restore or fmi2Reset).
+"""
 
 from __future__ import annotations
 
@@ -11,81 +16,34 @@ from gymnasium import spaces
 
 from fmu_plant.core.integrators import integrate
 from fmu_plant.core.params import PlantParams
+from fmu_plant.runtime import PLANT_INPUTS, PLANT_OUTPUTS, plant_parameters
 
 from .config import EnvConfig, EnvConfigError
+from .fmu_env import FMUEnv
 from .interface import OBS_BOUND, OBS_DIM, Observer, action_to_thrusts, thrusts_to_inputs
 
 ENV_ID = "quadcosim/PlanarQuadrotor-v0"
 
 
-class FMUPlantBackend:
-    """The plant FMU stepped through fmpy (:class:`fmu_plant.runtime.PlantFMU`).
-
-    One FMU instance for the backend's whole life. ``restart`` with a new initial state
-    uses fmi2Reset + initialisation with new start values (FMI-legal, no
-    re-instantiation); ``restore`` sets a saved FMU state (fmi2SetFMUstate, faster).
-    """
-
-    kind = "fmu"
-
-    def __init__(self, fmu_path, params: PlantParams, x0, config: EnvConfig):
-        from fmu_plant.runtime import PlantFMU
-
-        self._base = {"max_substep": config.max_substep, "integrator": config.integrator}
-        self.fmu = PlantFMU(fmu_path, params=params, x0=x0, integrator=config.integrator,
-                            max_substep=config.max_substep, instance_name="rl_env")
-        self._params = params  # the parameters the FMU holds now
-
-    def restart(self, params: PlantParams, x0):
-        from fmu_plant.runtime import plant_parameters
-
-        self.fmu.reset(plant_parameters(params, x0, self._base["integrator"], self._base["max_substep"]),
-                       start_time=0.0)
-        self._params = params
-        return self.fmu.outputs()
-
-    def snapshot(self):
-        """(FMU state, the parameters in it)."""
-        return (self.fmu.get_state(), self._params)
-
-    def restore(self, snap, params: PlantParams | None = None):
-        state, self._params = snap
-        self.fmu.set_state(state, time=0.0)
-        if params is not None and params != self._params:  # m, g, L, J are tunable after initialisation
-            self.fmu.set(params.as_dict())
-            self._params = params
-        return self.fmu.outputs()
-
-    def step(self, inputs, t, h):
-        return self.fmu.step(inputs, t, h)
-
-    def close(self):
-        self.fmu.close()
-
-
-class DirectPlantBackend:
+class DirectPlant:
     """The same integrator the FMU runs (``fmu_plant.core.integrators.integrate``), called
-    directly; only for benchmarking the cost of the FMU boundary."""
+    directly in place of :class:`rl.fmu_env.FMUSession`; only for benchmarking the cost of the
+    FMU boundary. ``start`` takes the FMU's start values (m, g, L, J, x0 ... omega0)."""
 
     kind = "direct"
 
-    def __init__(self, fmu_path, params: PlantParams, x0, config: EnvConfig):
+    def __init__(self, base: dict, config: EnvConfig):
         self._h_max, self._method = config.max_substep, config.integrator
-        self.restart(params, x0)
+        self.base = dict(base)
+        self.counts = {"direct": 0}
+        self.start({})
 
-    def restart(self, params, x0):
-        self._p = params.as_tuple()
-        self._s = tuple(float(v) for v in x0)
-        return list(self._s)
-
-    def snapshot(self):
-        return (self._p, self._s)
-
-    def restore(self, snap, params=None):
-        self._p, self._s = snap
-        if params is not None:
-            self._p = params.as_tuple()
-        return list(self._s)
+    def start(self, values):
+        v = {**self.base, **values}
+        self._p = PlantParams(m=v["m"], g=v["g"], L=v["L"], J=v["J"]).as_tuple()
+        self._s = tuple(float(v[n + "0"]) for n in PLANT_OUTPUTS)
+        self.counts["direct"] += 1
+        return list(self._s), "direct"
 
     def step(self, inputs, t, h):
         self._s = integrate(self._s, inputs, self._p, h, self._h_max, self._method)
@@ -95,7 +53,7 @@ class DirectPlantBackend:
         pass
 
 
-BACKENDS = {"fmu": FMUPlantBackend, "direct": DirectPlantBackend}
+PLANTS = ("fmu", "direct")
 
 
 def draw_episode(rng: np.random.Generator, cfg: EnvConfig):
@@ -129,7 +87,7 @@ def draw_episode(rng: np.random.Generator, cfg: EnvConfig):
     return params, (float(fx), float(fy), float(tau)), state, goal
 
 
-class PlanarQuadrotorEnv(gym.Env):
+class PlanarQuadrotorEnv(FMUEnv):
     """
     ## Description
 
@@ -199,48 +157,45 @@ class PlanarQuadrotorEnv(gym.Env):
 
     def __init__(self, config=None, fmu_path=None, plant="fmu", render_mode=None, render_size=(400, 400),
                  fmu="python"):
-        super().__init__()
         self.config = cfg = EnvConfig.from_mapping(config)
-        if plant not in BACKENDS:
-            raise EnvConfigError(f"plant: expected one of {', '.join(BACKENDS)}, got {plant!r}")
+        if plant not in PLANTS:
+            raise EnvConfigError(f"plant: expected one of {', '.join(PLANTS)}, got {plant!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise EnvConfigError(f"render_mode: expected None or 'rgb_array', got {render_mode!r}")
+        if plant == "fmu" and fmu_path is None:
+            from fmu_plant.build import ensure_fmu
+
+            fmu_path = ensure_fmu(fmu, build_dir=Path(__file__).resolve().parents[1] / "build")
+        self.nominal = cfg.params
+        self.rest_state = (0.0,) * 6
+        # the start values of the FMU's saved state: at rest at the origin, nominal plant. An
+        # episode from rest restores it (fmi2SetFMUstate; m and J are tunable), any other fmi2Reset
+        base = plant_parameters(self.nominal, self.rest_state, cfg.integrator, cfg.max_substep)
+        super().__init__(None if plant == "direct" else fmu_path, inputs=PLANT_INPUTS, observations=PLANT_OUTPUTS,
+                         step_size=cfg.dt, episode_time=cfg.episode_time, base_start_values=base,
+                         instance_name="rl_env", plant=DirectPlant(base, cfg) if plant == "direct" else None)
         self.render_mode = render_mode
         self.render_size = tuple(render_size)
         self.metadata = {**self.metadata, "render_fps": int(round(1.0 / cfg.dt))}
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
         self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, shape=(OBS_DIM,), dtype=np.float32)
         self.observer = Observer(cfg)
-        self.nominal = cfg.params
         self.motor_max = cfg.motor_max
-        if plant == "fmu" and fmu_path is None:
-            from fmu_plant.build import ensure_fmu
-
-            fmu_path = ensure_fmu(fmu, build_dir=Path(__file__).resolve().parents[1] / "build")
-        self.fmu_path = fmu_path
-        self.rest_state = (0.0,) * 6
-        self.plant = BACKENDS[plant](fmu_path, self.nominal, self.rest_state, cfg)
-        # the FMU state right after initialisation at rest at the origin: restored by
-        # reset(options={"restore": True}) and whenever an episode starts from it
-        self._snapshot = self.plant.snapshot()
         self._dist = (0.0, 0.0, 0.0)
         self.params = self.nominal
         self.state = list(self.rest_state)
         self.goal = (0.0, 0.0)
-        self.t = 0.0
-        self.steps = 0
         self.thrusts = (0.5 * self.motor_max, 0.5 * self.motor_max)
+        self._prev = (0.0, 0.0)
+        self._recent_ok = 0
         self._trail = []
 
-    # --------------------------------------------------------------- reset
-    def reset(self, *, seed=None, options=None):
-        super().reset(seed=seed)
-        options = dict(options or {})
+    # ------------------------------------------------------- FMUEnv hooks
+    def episode_start_values(self, options):
         unknown = sorted(set(options) - {"state", "goal", "restore"})
         if unknown:
             raise EnvConfigError(f"reset options: unknown key(s) {', '.join(unknown)}")
-        cfg = self.config
-        params, dist, state, goal = draw_episode(self.np_random, cfg)
+        params, dist, state, goal = draw_episode(self.np_random, self.config)
         if options.get("restore"):
             state = self.rest_state
         if "state" in options:
@@ -251,44 +206,43 @@ class PlanarQuadrotorEnv(gym.Env):
             goal = tuple(float(v) for v in options["goal"])
             if len(goal) != 2 or not all(math.isfinite(v) for v in goal):
                 raise EnvConfigError(f"reset options: 'goal' must be 2 finite numbers, got {options['goal']!r}")
-        if state == self.rest_state:
-            out = self.plant.restore(self._snapshot, params)
-        else:
-            out = self.plant.restart(params, state)
         self.params, self._dist, self.goal = params, dist, goal
-        self.state = list(out)
-        self.t = 0.0
-        self.steps = 0
-        self.thrusts = (0.5 * self.motor_max, 0.5 * self.motor_max)
-        self._recent_ok = 0
-        self._trail = [(self.state[0], self.state[1])]
-        self.observer.reset()
-        obs = self.observer.observe(self.state, self.goal)
-        return obs, self._info()
+        return plant_parameters(params, state)
 
-    # ---------------------------------------------------------------- step
-    def step(self, action):
-        cfg = self.config
+    def action_to_inputs(self, action):
         a = np.clip(np.asarray(action, dtype=np.float64).reshape(2), -1.0, 1.0)
         if not np.all(np.isfinite(a)):
             raise EnvConfigError(f"action: must be finite, got {action!r}")
-        prev = self.observer.prev_action
+        self._prev = self.observer.prev_action
         f1, f2 = action_to_thrusts(a, self.motor_max)
         u1, u2 = thrusts_to_inputs(f1, f2, self.nominal.L)
         self.thrusts = (f1, f2)
-        out = self.plant.step((u1, u2, *self._dist), self.t, cfg.dt)
-        self.steps += 1
-        self.t = self.steps * cfg.dt
-        self.state = out
-        self.observer.record_action(a)
-        obs = self.observer.observe(out, self.goal)
-        self._trail.append((out[0], out[1]))
+        return a, (u1, u2, *self._dist)
 
-        x, y, phi, vx, vy, omega = out
+    def observe(self, values, action=None):
+        if action is None:  # a new episode
+            self.state = list(values)
+            self.thrusts = (0.5 * self.motor_max, 0.5 * self.motor_max)
+            self._recent_ok = 0
+            self._trail = [(self.state[0], self.state[1])]
+            self.observer.reset()
+        else:
+            self.state = values
+            self.observer.record_action(action)
+            self._trail.append((values[0], values[1]))
+        return self.observer.observe(values, self.goal)
+
+    def is_terminated(self, obs, action, info):
+        cfg = self.config
+        x, y, phi = self.state[:3]
+        return bool(abs(x) > cfg.flight_box or abs(y) > cfg.flight_box or abs(phi) > cfg.max_tilt)
+
+    def step_reward(self, obs, a, info, terminated):
+        cfg = self.config
+        x, y, phi, vx, vy, omega = self.state
+        prev = self._prev
         ex, ey = self.goal[0] - x, self.goal[1] - y
         dist = math.hypot(ex, ey)
-        terminated = bool(abs(x) > cfg.flight_box or abs(y) > cfg.flight_box or abs(phi) > cfg.max_tilt)
-        truncated = (not terminated) and self.steps >= cfg.max_steps
         da0, da1 = a[0] - prev[0], a[1] - prev[1]
         r = (cfg.w_alive - cfg.w_dist * dist + cfg.w_precision * math.exp(-dist / cfg.precision_scale)
              - cfg.w_tilt * phi * phi - cfg.w_rate * omega * omega - cfg.w_vel * (vx * vx + vy * vy)
@@ -297,12 +251,12 @@ class PlanarQuadrotorEnv(gym.Env):
             r -= cfg.crash_penalty
         ok = dist < cfg.success_radius and abs(phi) < cfg.success_tilt
         self._recent_ok = self._recent_ok + 1 if ok else 0
-        info = self._info()
-        if terminated or truncated:
-            info["is_success"] = bool(truncated and self._recent_ok >= cfg.success_steps)
-        return obs, float(r * cfg.reward_scale), terminated, truncated, info
+        return float(r * cfg.reward_scale)
 
-    def _info(self):
+    def end_info(self, info, terminated, truncated):
+        info["is_success"] = bool(truncated and self._recent_ok >= self.config.success_steps)
+
+    def step_info(self):
         return {"state": np.array(self.state, dtype=np.float64), "goal": np.array(self.goal),
                 "t": self.t, "thrusts": self.thrusts, "mass": self.params.m}
 
@@ -317,9 +271,3 @@ class PlanarQuadrotorEnv(gym.Env):
         return draw_quadrotor(self.state, self.nominal.L, self.thrusts, self.motor_max, goal=self.goal,
                               view=follow_view(self.state[0], self.state[1], 0.5), size=self.render_size,
                               trail=self._trail, flight_box=self.config.flight_box)
-
-    def close(self):
-        plant = getattr(self, "plant", None)
-        if plant is not None:
-            plant.close()
-            self.plant = None
