@@ -14,7 +14,9 @@ the journal, the table and the metadata are all included:
 
 The methods take turns (``--rounds`` rounds, the order rotated each round) so a change of the
 machine's load hits all of them alike; the figures are the median over the rounds, printed with
-the load average. Targets (issue 11): 1 worker >= 0.95x and 2 workers >= 1.8x the loop's runs/s.
+the load average. Beside the wall time, the CPU time of each method's processes (the process and
+its worker processes, from ``getrusage(RUSAGE_CHILDREN)``) per run: on a loaded machine the wall
+times mostly measure the share of the cores each method got, the CPU time per run what it costs. Targets (issue 11): 1 worker >= 0.95x and 2 workers >= 1.8x the loop's runs/s.
 
     python benchmarks/sweep_scaling.py [--points 200] [--rounds 2]
 """
@@ -23,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -83,6 +86,7 @@ def main(argv=None):
     env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
     methods = ["loop", *(f"sweep:{w}" for w in args.workers)]
     wall = {m: [] for m in methods}
+    cpu = {m: [] for m in methods}
     print(f"{args.points} runs of step_xy (10 s at 1 ms, PD, plant FMU) per method; {os.cpu_count()} cores; "
           f"load average {_load()}")
     with tempfile.TemporaryDirectory(prefix="quadcosim_bench_") as td:
@@ -92,23 +96,30 @@ def main(argv=None):
             order = methods[r % len(methods):] + methods[:r % len(methods)]
             for m in order:
                 out = Path(td) / f"{m.replace(':', '')}-{r}"
+                r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
                 t0 = time.perf_counter()
                 proc = subprocess.run(_command(m, sweep_file, out), env=env, capture_output=True, text=True)
                 wall[m].append(time.perf_counter() - t0)
+                r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+                cpu[m].append(r1.ru_utime + r1.ru_stime - r0.ru_utime - r0.ru_stime)
                 if proc.returncode != 0:
                     raise SystemExit(f"{m} failed ({proc.returncode}):\n{proc.stderr[-2000:]}")
                 if m != "loop" and f"{args.points} ok, 0 failed" not in proc.stdout:
                     raise SystemExit(f"{m}: not every point ran ok:\n{proc.stdout}")
-                print(f"  round {r + 1} {m:10} {wall[m][-1]:7.2f} s   load average {_load()}", flush=True)
+                print(f"  round {r + 1} {m:10} {wall[m][-1]:7.2f} s (CPU {cpu[m][-1]:7.2f} s)   "
+                      f"load average {_load()}", flush=True)
 
     names = {"loop": "plain loop of run_scenario, in process"}
     names.update({f"sweep:{w}": f"quadcosim sweep --workers {w}" + (" (no Dask)" if w == 0 else "")
                   for w in args.workers})
     ref = args.points / statistics.median(wall["loop"])
-    print(f"\n{'':42} {'wall s':>8} {'runs/s':>8} {'x loop':>8}   (median of {args.rounds} rounds)")
+    ref_cpu = statistics.median(cpu["loop"]) / args.points
+    print(f"\n{'':42} {'wall s':>8} {'runs/s':>8} {'x loop':>8} {'CPU ms/run':>11} {'x loop':>7}"
+          f"   (median of {args.rounds} rounds)")
     for m in methods:
-        w = statistics.median(wall[m])
-        print(f"{names[m]:42} {w:8.2f} {args.points / w:8.2f} {args.points / w / ref:8.3f}")
+        w, c = statistics.median(wall[m]), statistics.median(cpu[m]) / args.points
+        print(f"{names[m]:42} {w:8.2f} {args.points / w:8.2f} {args.points / w / ref:8.3f} {1e3 * c:11.1f} "
+              f"{c / ref_cpu:7.3f}")
     print("targets: --workers 1 >= 0.95x, --workers 2 >= 1.8x the loop")
     print(f"load average after: {_load()}")
 
