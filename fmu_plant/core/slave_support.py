@@ -6,8 +6,9 @@ pythonfmu 0.7's C wrapper (``libpythonfmu-export.so``) has four traps, each hand
   the instance's Python objects without forgetting them: the next exception, ``fmi2Terminate``
   or ``fmi2FreeInstance`` releases them again (a double free: a segfault or glibc's "corrupted
   double-linked list"). So every callback the wrapper calls is guarded (:class:`GuardedSlave`
-  wraps them when a slave class is defined): an exception, even ``KeyboardInterrupt``, becomes
-  an ERROR log message and a failed instance, and the next ``fmi2DoStep`` returns a non-OK
+  wraps them when a slave class is defined): an exception, ``KeyboardInterrupt`` included, becomes
+  an ERROR log message and a failed instance (a signal handled at the very first instruction of
+  a callback, before the guard, remains the host's to defer: fmu_plant/runtime.py does), and the next ``fmi2DoStep`` returns a non-OK
   status (pythonfmu maps a failed step to fmi2Discard) repeating the message, until
   ``fmi2Reset`` or ``fmi2SetFMUstate``. A bad value is refused the same way.
 * **FMU state bytes** from the host are validated before anything touches the instance: a
