@@ -45,6 +45,8 @@ STATE_NAMES = ("x", "y", "phi", "vx", "vy", "omega")
 MPC_OUTPUTS = ("mpc_solve_time", "mpc_fallbacks")
 DEFAULT_SOFT_LIMITS = {"phi": 0.6}
 TERMINALS = ("dare", "q")
+#: OSQP settings (besides the tolerances and the iteration limit)
+OSQP_SETTINGS = {"warm_starting": True, "polishing": False}
 
 
 class MPCError(ValueError):
@@ -73,13 +75,14 @@ class MPC(Block):
         feed_forward: read ``vx_des, vy_des`` and extrapolate the reference with them
         eps: OSQP's absolute and relative tolerance; max_iter: its iteration limit
         A, B: a continuous-time hover model instead of the analytic one
+        osqp_settings: further OSQP settings (override :data:`OSQP_SETTINGS`)
     """
 
     def __init__(self, params: PlantParams | None = None, sample_period: float = 0.02, horizon: int = 20,
                  Q=None, R=None, terminal: str = "dare", motor_limits: tuple[float, float] | None = None,
                  soft_limits: Mapping[str, float] | None = None, slack_weight=(1e4, 1e3),
                  feed_forward: bool = False, eps: float = 1e-4, max_iter: int = 4000, name: str = "mpc",
-                 outputs: Sequence[str] = ("u1", "u2"), A=None, B=None):
+                 outputs: Sequence[str] = ("u1", "u2"), A=None, B=None, osqp_settings: Mapping | None = None):
         import osqp
 
         if not (isinstance(horizon, int) and 1 <= horizon <= 500):
@@ -153,7 +156,8 @@ class MPC(Block):
         self._Pterm = self.P
         self._solver = osqp.OSQP()
         self._solver.setup(P=Pq, q=np.zeros(Pq.shape[0]), A=Acon, l=self._l, u=self._u, verbose=False,
-                           eps_abs=eps, eps_rel=eps, max_iter=int(max_iter), warm_starting=True, polishing=False)
+                           **{**OSQP_SETTINGS, "eps_abs": eps, "eps_rel": eps, "max_iter": int(max_iter),
+                              **(osqp_settings or {})})
         self._solved = osqp.SolverStatus.OSQP_SOLVED
         self._k = np.arange(N + 1)[:, None]
         self.stats = {"solves": 0, "fallbacks": 0, "fallback_plan": 0, "fallback_hover": 0, "solve_times": []}

@@ -21,7 +21,9 @@ thrusts F1 = u1/2 + u2/L, F2 = u1/2 - u2/L. The y integral is frozen at a sample
 thrust is saturated in the direction its error pushes: e_y > 0 and the achieved u1 (clipped
 thrusts) is below the command, or e_y < 0 and it is above. The x integral (whose growth with
 e_x > 0 lowers phi_des and so u2) is frozen when e_x > 0 and the achieved u2 is above the
-command, or e_x < 0 and below. ``i_max`` bounds each integral in any case.
+command, or e_x < 0 and below. ``i_max`` bounds each integral in any case, and with
+``integral_radius`` an axis integrates only while its error is below that radius (conditional
+integration: a large setpoint step does not wind the integral up).
 """
 
 from __future__ import annotations
@@ -61,11 +63,13 @@ class CascadedPID(Block):
         motor_limits: (f_min, f_max, L) for the clamping anti-windup, or None (no saturation known)
         feed_forward: read ``vx_des, vy_des`` and damp the velocity error instead of the velocity
         outputs: names of the (u1, u2) outputs
+        integral_radius: integrate an axis only while its error is below this (m), None for always
     """
 
     def __init__(self, law: PDLaw, ki_x: float = 0.0, ki_y: float = 0.0, i_max_x: float | None = None,
                  i_max_y: float | None = None, motor_limits: tuple[float, float, float] | None = None,
-                 feed_forward: bool = False, name: str = "pid", outputs: Sequence[str] = ("u1", "u2")):
+                 feed_forward: bool = False, name: str = "pid", outputs: Sequence[str] = ("u1", "u2"),
+                 integral_radius: float | None = None):
         if law.x_loop_sign != "corrected":
             raise PIDError("x_loop_sign: the PID uses the corrected (stable) sign")
         if law.kp1 == 0.0 or law.kp2 == 0.0:
@@ -75,6 +79,7 @@ class CascadedPID(Block):
         self.ki_y = _num("ki_y", ki_y)
         self.i_max_x = math.inf if i_max_x is None else _num("i_max_x", i_max_x, 0.0)
         self.i_max_y = math.inf if i_max_y is None else _num("i_max_y", i_max_y, 0.0)
+        self.integral_radius = math.inf if integral_radius is None else _num("integral_radius", integral_radius, 0.0)
         if motor_limits is not None:
             f_min, f_max, L = (float(v) for v in motor_limits)
             if not (0.0 <= f_min < f_max and L > 0.0):
@@ -112,11 +117,12 @@ class CascadedPID(Block):
             ys += law.kd1 * vy_des / law.kp1  # u1 = ... - kd_y (vy - vy_des)
         u1, u2 = law(xs, ys, x, y, phi, vx, vy, omega)
         ex, ey = x_des - x, y_des - y
-        hold_x = hold_y = False
+        hold_x = abs(ex) >= self.integral_radius
+        hold_y = abs(ey) >= self.integral_radius
         if self.motor_limits is not None:
             a1, a2 = self._achieved(u1, u2)
-            hold_y = (ey > 0.0 and a1 < u1) or (ey < 0.0 and a1 > u1)
-            hold_x = (ex > 0.0 and a2 > u2) or (ex < 0.0 and a2 < u2)
+            hold_y = hold_y or (ey > 0.0 and a1 < u1) or (ey < 0.0 and a1 > u1)
+            hold_x = hold_x or (ex > 0.0 and a2 > u2) or (ex < 0.0 and a2 < u2)
         T = law.sample_period
         if not hold_x:
             self.ix = min(max(self.ix + T * ex, -self.i_max_x), self.i_max_x)

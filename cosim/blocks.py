@@ -28,6 +28,7 @@ from controllers.sources import (
     Sum,
     Table,
     Waypoints,
+    table_file,
 )
 from controllers.trajectory import Trajectory
 from fmu_plant.core.errors import ScenarioError
@@ -69,7 +70,7 @@ def make_source(cfg, output: str, scenario: Scenario, key: str) -> Source:
         return Gust(output, cfg.start, cfg.end, cfg.value, cfg.shape)
     if t == "table":
         try:
-            return Table.from_csv(scenario.resolve(cfg.file), cfg.column or output, output=output,
+            return Table.from_csv(table_file(scenario.base_dir, cfg.file, key), cfg.column or output, output=output,
                                   time_column=cfg.time_column, interpolation=cfg.interpolation, key=key)
         except ScenarioError as e:
             raise ScenarioError(e.problems, scenario.source) from None
@@ -134,7 +135,7 @@ def _pid_factory(scenario: Scenario, outputs: tuple) -> list[Block]:
                     phidot_des=c.phidot_des)
         return [CascadedPID(law, c.ki_x, c.ki_y, c.i_max_x, c.i_max_y,
                             None if lim is None else (lim.f_min, lim.f_max, m.L), _feed_forward(scenario),
-                            outputs=outputs)]
+                            outputs=outputs, integral_radius=c.integral_radius)]
     except (PIDError, ValueError) as e:
         raise ScenarioError([f"controller: {e}"], scenario.source) from None
 

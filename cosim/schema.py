@@ -198,6 +198,7 @@ class PIDController(StrictModel):
     ki_y: Num = 6.0
     i_max_x: Pos | None = 0.5
     i_max_y: Pos | None = 0.5
+    integral_radius: Pos | None = None
     sample_period: Pos | None = None
     phidot_des: Literal["finite_difference", "analytic"] = "finite_difference"
     model: ControllerModelConfig = ControllerModelConfig()

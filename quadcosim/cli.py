@@ -21,6 +21,7 @@ COMMAND_MODULES = (
     "rl.cli",  # train, evaluate, import-policy
     "cosim.cli",  # run, check, paper
     "cosim.studies.cli",  # sweep
+    "cosim.studies.benchmark_cli",  # benchmark-controllers
     "cosim.viz.cli",  # animate
     "cosim.interop.cli",  # export-ssp, run-ssp, export-crosscheck, compare
     "analysis.cli",  # report

@@ -1,0 +1,29 @@
+"""``quadcosim benchmark-controllers``: PD, PID, LQR, MPC and PPO side by side (issue 15)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def _benchmark(args) -> int:
+    from .controllers_benchmark import BenchmarkError, run_benchmark
+
+    if args.workers < 0:
+        raise BenchmarkError(f"--workers: must be >= 0, got {args.workers}")
+    if not 1 <= args.episodes <= 100:
+        raise BenchmarkError(f"--episodes: must be in 1..100 (the committed random goals), got {args.episodes}")
+    controllers = args.controllers.split(",") if args.controllers else None
+    run_benchmark(Path(args.out), workers=args.workers, n_episodes=args.episodes, controllers=controllers)
+    return 0
+
+
+def register(sub):
+    p = sub.add_parser("benchmark-controllers", help="PD, PID, LQR, MPC and the PPO policy on the same tasks",
+                       description="Random goals (nominal, motor limits, wind gusts, +-30 %% mass and inertia), "
+                                   "the step to (1, 1), circle and figure-eight tracking, through the master on "
+                                   "the plant FMU; writes README.md (tables, summary), results.json, figures.")
+    p.add_argument("--out", default="results/controllers", help="output folder (default results/controllers)")
+    p.add_argument("--workers", type=int, default=2, help="Dask worker processes (0: in this process; default 2)")
+    p.add_argument("--episodes", type=int, default=100, help="random goals per set (default 100)")
+    p.add_argument("--controllers", help="comma-separated subset of PD,PID,LQR,MPC,PPO (default all)")
+    p.set_defaults(func=_benchmark)

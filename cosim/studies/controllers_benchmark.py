@@ -1,0 +1,298 @@
+"""The controller benchmark (issue 15): PD, PID, LQR, MPC and the committed PPO policy side by side.
+
+Every run goes through :func:`cosim.master.run_scenario` on the plant FMU (1 ms communication
+step, RK4). The controllers (:data:`CONTROLLERS`) assume the nominal plant (m = 0.18 kg,
+J = 2.5e-4 kg m^2). The sets:
+
+* ``nominal``: the 100 random goals of the PPO evaluation (``results/ppo/evaluation.json``: the
+  initial states and goals drawn as in training, seed 12345; 5 s each) without motor limits;
+* ``motor_limits``: the same with per-motor thrust limits 0..1.764 N (the policy's own limits,
+  thrust-to-weight 2) -- these limits also hold in every set below;
+* ``wind_gusts``: the same with a 1 - cos gust from 1 s to 2 s, amplitudes drawn uniformly in
+  +-0.3 N (x) and +-0.2 N (y) per episode (seed 2026);
+* ``mass_inertia``: the same with the plant's mass and inertia drawn uniformly within +-30 %
+  (seed 2027), the controllers keeping the nominal values;
+* ``step_1_1``: the step to (1, 1) from rest (8 s): overshoot, 2 % settling, peak |phi|, effort;
+* ``circle`` (radius 0.5 m, 4 s per lap, two laps) and ``figure_eight`` (lemniscate of half-width
+  1 m, 8 s per lap, two laps) with the reference's velocity as feed-forward for PID, LQR and MPC
+  (the PD and the policy read only the position): tracking RMSE and maximum error over the
+  second lap.
+
+Success (random goals): within 5 cm (and 2 cm) of the goal with |phi| < 0.1 rad over the last
+second, as in the PPO evaluation. The random-goal runs go to Dask workers (an embedded
+LocalCluster, :func:`cosim.studies.run.local_cluster`) in batches; ``workers=0`` runs them here.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from fmu_plant.core.errors import QuadcosimError, SimulationError
+
+ROOT = Path(__file__).resolve().parents[2]
+EVALUATION = ROOT / "results" / "ppo" / "evaluation.json"
+POLICY = ROOT / "results" / "ppo" / "policy"
+M, G, J = 0.18, 9.8, 0.00025
+F_MAX = 1.764
+LIMITS = {"f_max": F_MAX}
+MODEL = {"m": M, "g": G}
+EPISODE_TIME = 5.0
+SUCCESS_TILT, SUCCESS_TIME = 0.1, 1.0
+
+#: the compared controllers (scenario ``controller`` mappings without motor limits)
+CONTROLLERS = {
+    "PD": {"type": "pd", "model": MODEL},
+    "PID": {"type": "pid", "integral_radius": 0.2, "model": MODEL},
+    "LQR": {"type": "lqr", "integral": True, "integral_radius": 0.2, "model": {**MODEL, "J": J}},
+    "MPC": {"type": "mpc", "model": {**MODEL, "J": J}},
+    "PPO": {"type": "policy", "policy": str(POLICY)},
+}
+RANDOM_SETS = {
+    "nominal": "100 random goals, no motor limits (the policy keeps its own 0..1.764 N)",
+    "motor_limits": "100 random goals, motors 0..1.764 N",
+    "wind_gusts": "100 random goals, motors limited, 1 - cos gust 1-2 s of up to 0.3 N (x), 0.2 N (y)",
+    "mass_inertia": "100 random goals, motors limited, mass and inertia within +-30 % (controllers nominal)",
+}
+TRACKING = {
+    "circle": ({"type": "circle", "period": 4.0, "size": 0.5, "center": {"x": 0.0, "y": 1.0},
+                "feed_forward": True}, (0.5, 1.0), 8.0),
+    "figure_eight": ({"type": "lemniscate", "period": 8.0, "size": 1.0, "center": {"x": 0.0, "y": 1.0},
+                      "feed_forward": True}, (0.0, 1.0), 16.0),
+}
+STEP_TIME = 8.0
+
+
+class BenchmarkError(QuadcosimError, ValueError):
+    """The benchmark cannot run (a missing committed file, a bad output folder)."""
+
+
+# ------------------------------------------------------------------ scenarios
+def episodes(path: Path = EVALUATION, n: int = 100) -> list[dict]:
+    """The random-goal episodes (initial state, goal) of the committed PPO evaluation."""
+    try:
+        data = json.loads(Path(path).read_text())
+        per = data["random_goal"]["ppo"]["per_episode"]
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        raise BenchmarkError(f"episodes: cannot read the random goals from {str(path)!r}: {e}") from None
+    return [{"initial_state": list(map(float, p["initial_state"])), "goal": list(map(float, p["goal"]))}
+            for p in per[:n]]
+
+
+def _controller(name: str, limited: bool) -> dict:
+    c = json.loads(json.dumps(CONTROLLERS[name]))
+    if limited and c["type"] != "policy":
+        c["motor_limits"] = dict(LIMITS)
+    return c
+
+
+def random_scenarios(set_name: str, name: str, eps: list[dict]) -> list[dict]:
+    """The scenario mappings of one set and controller, in episode order."""
+    if set_name == "wind_gusts":
+        amp = np.random.default_rng(2026).uniform(-1, 1, (len(eps), 2)) * [0.3, 0.2]
+    if set_name == "mass_inertia":
+        scale = np.random.default_rng(2027).uniform(0.7, 1.3, (len(eps), 2))
+    out = []
+    for k, ep in enumerate(eps):
+        sc = {"name": f"{set_name}_{name}_{k:03d}", "duration": EPISODE_TIME,
+              "initial_state": dict(zip(("x", "y", "phi", "vx", "vy", "omega"), ep["initial_state"])),
+              "controller": _controller(name, set_name != "nominal"),
+              "setpoint": {"x": ep["goal"][0], "y": ep["goal"][1]},
+              "output": {"record_interval": 0.001}}
+        if set_name == "wind_gusts":
+            sc["disturbances"] = [
+                {"type": "gust", "signal": s, "start": 1.0, "end": 2.0, "value": float(a), "shape": "one_minus_cosine"}
+                for s, a in zip(("wind_fx", "wind_fy"), amp[k])]
+        if set_name == "mass_inertia":
+            sc["plant"] = {"params": {"m": float(M * scale[k, 0]), "J": float(J * scale[k, 1])}}
+        out.append(sc)
+    return out
+
+
+# ------------------------------------------------------------------ one run
+def _run(sc: dict):
+    from cosim.master import run_scenario
+
+    try:
+        return run_scenario(sc)
+    except SimulationError as e:
+        if getattr(e, "result", None) is None:
+            raise
+        return e.result
+
+
+def _effort(r, hover):
+    t = r.time
+    with np.errstate(over="ignore", invalid="ignore"):
+        return (float(np.trapezoid((r["u1"] - hover) ** 2, t)), float(np.trapezoid(r["u2"] ** 2, t)))
+
+
+def _solve_times(r) -> list[float]:
+    if "mpc_solve_time" not in r:
+        return []
+    v = np.asarray(r["mpc_solve_time"])
+    return [float(x) for x in v[::20]]  # one value per 20 ms MPC sample (1 ms recording)
+
+
+def random_record(sc: dict) -> dict:
+    """Outcome of one random-goal run (never raises for a failing controller)."""
+    try:
+        r = _run(sc)
+    except QuadcosimError as e:
+        return {"success": False, "success_2cm": False, "error": str(e)}
+    gx, gy = sc["setpoint"]["x"], sc["setpoint"]["y"]
+    t = r.time
+    err = np.hypot(r["x"] - gx, r["y"] - gy)
+    last = t >= t[-1] - SUCCESS_TIME - 1e-9
+    ok_tilt = bool(r.complete and np.all(np.abs(r["phi"][last]) < SUCCESS_TILT))
+    m = sc.get("plant", {}).get("params", {}).get("m", M)
+    e1, e2 = _effort(r, m * G)
+    return {"success": bool(ok_tilt and np.all(err[last] < 0.05)),
+            "success_2cm": bool(ok_tilt and np.all(err[last] < 0.02)),
+            "final_error": float(err[-1]), "peak_abs_phi": float(np.nanmax(np.abs(r["phi"]))),
+            "effort_u1": e1, "effort_u2": e2, "complete": bool(r.complete),
+            "fallbacks": float(r["mpc_fallbacks"][-1]) if "mpc_fallbacks" in r else None,
+            "solve_times": _solve_times(r)}
+
+
+def run_batch(scenarios: list[dict]) -> list[dict]:
+    from .run import tune_worker
+
+    tune_worker()
+    return [random_record(sc) for sc in scenarios]
+
+
+def _run_all(tasks: list[dict], workers: int) -> list[dict]:
+    if workers == 0:
+        return run_batch(tasks)
+    from distributed import Client
+
+    from .run import local_cluster
+
+    size = 10
+    chunks = [tasks[i:i + size] for i in range(0, len(tasks), size)]
+    with local_cluster(workers) as cluster, Client(cluster) as client:
+        futures = [client.submit(run_batch, c, pure=False) for c in chunks]
+        return [rec for f in futures for rec in f.result()]
+
+
+# ------------------------------------------------------------------ the benchmark
+def _summary(recs: list[dict]) -> dict:
+    n = len(recs)
+    fin = [r["final_error"] for r in recs if "final_error" in r]
+    out = {"runs": n, "success_5cm": sum(r["success"] for r in recs), "success_2cm": sum(r["success_2cm"] for r in recs),
+           "median_final_error": float(np.median(fin)) if fin else None,
+           "median_peak_abs_phi": float(np.median([r["peak_abs_phi"] for r in recs if "peak_abs_phi" in r] or [np.nan])),
+           "mean_effort_u1": float(np.mean([r["effort_u1"] for r in recs if "effort_u1" in r] or [np.nan])),
+           "mean_effort_u2": float(np.mean([r["effort_u2"] for r in recs if "effort_u2" in r] or [np.nan]))}
+    st = [s for r in recs for s in r.get("solve_times", [])]
+    if st:
+        out["solve_time_median_ms"] = 1e3 * float(np.median(st))
+        out["solve_time_p99_ms"] = 1e3 * float(np.percentile(st, 99))
+        out["fallbacks"] = int(sum(r.get("fallbacks") or 0 for r in recs))
+    return out
+
+
+def step_scenario(name: str) -> dict:
+    return {"name": f"step_1_1_{name}", "duration": STEP_TIME, "controller": _controller(name, True),
+            "setpoint": {"x": 1.0, "y": 1.0}}
+
+
+def tracking_scenario(task: str, name: str) -> dict:
+    traj, start, duration = TRACKING[task]
+    return {"name": f"{task}_{name}", "duration": duration, "initial_state": {"x": start[0], "y": start[1]},
+            "controller": _controller(name, True), "setpoint": {"trajectory": dict(traj)}}
+
+
+def step_record(r) -> dict:
+    from cosim.metrics import compute_metrics
+
+    m = compute_metrics(r)
+    e1, e2 = _effort(r, M * G)
+    st = _solve_times(r)
+    out = {"overshoot_x_pct": m["x"]["overshoot"], "overshoot_y_pct": m["y"]["overshoot"],
+           "settling_x_s": m["x"]["settling_time_2pct"], "settling_y_s": m["y"]["settling_time_2pct"],
+           "peak_abs_phi": m.get("peak_abs_phi"), "effort_u1": e1, "effort_u2": e2,
+           "final_error": float(math.hypot(1.0 - r["x"][-1], 1.0 - r["y"][-1]))}
+    if st:
+        out["solve_time_median_ms"] = 1e3 * float(np.median(st))
+        out["solve_time_p99_ms"] = 1e3 * float(np.percentile(st, 99))
+    return out
+
+
+def tracking_record(task: str, r) -> dict:
+    period = TRACKING[task][0]["period"]
+    t = r.time
+    e = np.hypot(r["x"] - r["x_des"], r["y"] - r["y_des"])
+    lap2 = t >= period - 1e-9
+    e1, e2 = _effort(r, M * G)
+    out = {"rmse": float(np.sqrt(np.mean(e[lap2] ** 2))), "max_error": float(np.max(e[lap2])),
+           "peak_abs_phi": float(np.max(np.abs(r["phi"]))), "effort_u1": e1, "effort_u2": e2,
+           "complete": bool(r.complete)}
+    st = _solve_times(r)
+    if st:
+        out["solve_time_median_ms"] = 1e3 * float(np.median(st))
+        out["solve_time_p99_ms"] = 1e3 * float(np.percentile(st, 99))
+    return out
+
+
+def run_benchmark(out_dir, workers: int = 2, n_episodes: int = 100, controllers=None, progress=print) -> dict:
+    """Run every set; write ``results.json``, ``README.md`` and the figures to ``out_dir``."""
+    from cosim.master import plant_fmu_path
+
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise BenchmarkError(f"--out: {str(out)!r} is a file, not a folder")
+    names = list(controllers or CONTROLLERS)
+    unknown = [n for n in names if n not in CONTROLLERS]
+    if unknown:
+        raise BenchmarkError(f"controllers: unknown {', '.join(unknown)} (known: {', '.join(CONTROLLERS)})")
+    eps = episodes(n=n_episodes)
+    plant_fmu_path("python")  # built once here, before the workers start
+    wall0 = time.perf_counter()
+    tasks, keys = [], []
+    for s in RANDOM_SETS:
+        for n in names:
+            scs = random_scenarios(s, n, eps)
+            tasks += scs
+            keys += [(s, n)] * len(scs)
+    progress(f"benchmark-controllers: {len(tasks)} random-goal runs on {workers or 'no'} Dask workers")
+    recs = _run_all(tasks, workers)
+    per: dict = {}
+    for (s, n), rec in zip(keys, recs):
+        per.setdefault(s, {}).setdefault(n, []).append(rec)
+    results = {"random": {s: {n: _summary(per[s][n]) for n in names} for s in RANDOM_SETS},
+               "per_episode": {s: {n: [{k: v for k, v in r.items() if k != "solve_times"} for r in per[s][n]]
+                                   for n in names} for s in RANDOM_SETS}}
+    progress("benchmark-controllers: step and tracking runs")
+    series = {}
+    results["step_1_1"] = {}
+    for n in names:
+        r = _run(step_scenario(n))
+        series[("step_1_1", n)] = r
+        results["step_1_1"][n] = step_record(r)
+    for task in TRACKING:
+        results[task] = {}
+        for n in names:
+            r = _run(tracking_scenario(task, n))
+            series[(task, n)] = r
+            results[task][n] = tracking_record(task, r)
+    results["wall_time_s"] = time.perf_counter() - wall0
+    results["episodes"] = len(eps)
+    results["controllers"] = {n: CONTROLLERS[n] for n in names}
+    out.mkdir(parents=True, exist_ok=True)
+    from .controllers_report import figures, markdown
+
+    figs = figures(results, series, out, names)
+    (out / "README.md").write_text(markdown(results, names, figs))
+    stored = json.loads(json.dumps(results, default=float))
+    if "PPO" in names:  # no absolute path in the committed record
+        stored["controllers"]["PPO"] = {"type": "policy", "policy": "results/ppo/policy"}
+    (out / "results.json").write_text(json.dumps(stored, indent=1, sort_keys=True) + "\n")
+    progress(f"benchmark-controllers: wrote {out}/README.md, results.json and {len(figs)} figures "
+             f"in {results['wall_time_s']:.0f} s")
+    return results

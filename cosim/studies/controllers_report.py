@@ -1,0 +1,159 @@
+"""Figures and the Markdown page of the controller benchmark (:mod:`cosim.studies.controllers_benchmark`)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+COLORS = {"PD": "tab:gray", "PID": "tab:blue", "LQR": "tab:green", "MPC": "tab:red", "PPO": "tab:purple"}
+
+
+def _fig(ncols=1, width=6.0, height=4.2):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    plt.rcParams.update({"font.size": 11})
+    fig, axes = plt.subplots(1, ncols, figsize=(width * ncols, height), dpi=100, squeeze=False)
+    return plt, fig, axes[0]
+
+
+def figures(results: dict, series: dict, out: Path, names) -> list[str]:
+    """One figure per task with every controller; returns the file names."""
+    files = []
+    for s, per in results["per_episode"].items():
+        plt, fig, (ax,) = _fig()
+        for n in names:
+            err = np.sort([r.get("final_error", np.inf) for r in per[n]])
+            err = np.where(np.isfinite(err), np.maximum(err, 1e-6), 1e3)
+            ax.step(np.arange(1, len(err) + 1), err, where="post", color=COLORS[n],
+                    label=f"{n} ({results['random'][s][n]['success_5cm']}/{len(err)})")
+        for level in (0.05, 0.02):
+            ax.axhline(level, color="k", lw=0.8, ls="--")
+        ax.set_yscale("log")
+        ax.set_ylim(1e-6, 1e3)
+        ax.set_xlabel("episode (sorted by final error)")
+        ax.set_ylabel("final distance to the goal (m)")
+        ax.set_title(f"random goals: {s} (success at 5 cm in the legend)")
+        ax.legend(loc="upper left", fontsize=9)
+        fig.tight_layout()
+        f = f"fig_random_{s}.png"
+        fig.savefig(out / f)
+        plt.close(fig)
+        files.append(f)
+    plt, fig, axes = _fig(3, width=4.6)
+    for n in names:
+        r = series[("step_1_1", n)]
+        for ax, sig in zip(axes, ("x", "y", "phi")):
+            ax.plot(r.time, r[sig], color=COLORS[n], label=n)
+    for ax, sig, unit in zip(axes, ("x", "y", "phi"), ("m", "m", "rad")):
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel(f"{sig} ({unit})")
+        ax.set_xlim(0, 4)
+    axes[0].legend(fontsize=9)
+    fig.suptitle("step to (1, 1), motors 0..1.764 N")
+    fig.tight_layout()
+    fig.savefig(out / "fig_step_1_1.png")
+    plt.close(fig)
+    files.append("fig_step_1_1.png")
+    for task in ("circle", "figure_eight"):
+        plt, fig, (ax,) = _fig(width=6.5, height=5.0)
+        ref = series[(task, names[0])]
+        ax.plot(ref["x_des"], ref["y_des"], color="k", lw=2, ls="--", label="reference")
+        for n in names:
+            r = series[(task, n)]
+            ax.plot(r["x"], r["y"], color=COLORS[n], lw=1.2,
+                    label=f"{n} (RMSE {100 * results[task][n]['rmse']:.1f} cm)")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)")
+        ax.set_title(f"{task.replace('_', ' ')} tracking, motors limited (RMSE over the 2nd lap)")
+        ax.legend(fontsize=9, loc="center left", bbox_to_anchor=(1.02, 0.5))
+        fig.tight_layout()
+        f = f"fig_{task}.png"
+        fig.savefig(out / f)
+        plt.close(fig)
+        files.append(f)
+    return files
+
+
+def _fmt(v, scale=1.0, digits=3):
+    if v is None or (isinstance(v, float) and not np.isfinite(v)):
+        return "-"
+    return f"{v * scale:.{digits}g}"
+
+
+def _best(results_task: dict, key: str, names, lower=True):
+    vals = {n: results_task[n].get(key) for n in names}
+    vals = {n: v for n, v in vals.items() if v is not None and np.isfinite(v)}
+    if not vals:
+        return "-"
+    return (min if lower else max)(vals, key=vals.get)
+
+
+def markdown(results: dict, names, figs) -> str:
+    from .controllers_benchmark import RANDOM_SETS
+
+    L = ["# Controller benchmark: PD, PID, LQR, MPC and PPO on the plant FMU", "",
+         "Regenerate with `quadcosim benchmark-controllers --out results/controllers` (scripts/main.sh); the "
+         "sets and the success criterion are described in `cosim/studies/controllers_benchmark.py` and "
+         "`docs/controllers.md`. Every run goes through the co-simulation master on the pythonfmu plant FMU "
+         "(1 ms step, RK4); the controllers assume the nominal plant. MPC solve times are wall times of this "
+         "machine (2 shared cores), median and 99th percentile over the 50 Hz samples.", "",
+         "## Random goals (100 episodes each: success at 5 cm / 2 cm over the last second, |phi| < 0.1 rad)", "",
+         "| set | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
+    for s in RANDOM_SETS:
+        row = [f"{results['random'][s][n]['success_5cm']} / {results['random'][s][n]['success_2cm']}" for n in names]
+        L.append(f"| {s} | " + " | ".join(row) + " |")
+    L += ["", "Median final error (mm), median peak |phi| (rad), mean effort int (u1 - m g)^2 dt (N^2 s):", "",
+          "| set | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
+    for s in RANDOM_SETS:
+        row = [f"{_fmt(results['random'][s][n]['median_final_error'], 1e3)} mm, "
+               f"{_fmt(results['random'][s][n]['median_peak_abs_phi'])}, "
+               f"{_fmt(results['random'][s][n]['mean_effort_u1'])}" for n in names]
+        L.append(f"| {s} | " + " | ".join(row) + " |")
+    if "MPC" in names:
+        L += ["", "MPC solve time per 50 Hz sample (ms, median / p99) and fallbacks (unsolved QPs):", ""]
+        for s in RANDOM_SETS:
+            m = results["random"][s]["MPC"]
+            L.append(f"- {s}: {_fmt(m.get('solve_time_median_ms'))} / {_fmt(m.get('solve_time_p99_ms'))} ms, "
+                     f"{m.get('fallbacks', 0)} fallbacks")
+    L += ["", "## Step to (1, 1), motors 0..1.764 N", "",
+          "| metric | " + " | ".join(names) + " | best |", "|---|" + "---|" * (len(names) + 1)]
+    st = results["step_1_1"]
+    for key, label in (("overshoot_x_pct", "overshoot x %"), ("overshoot_y_pct", "overshoot y %"),
+                       ("settling_x_s", "2 % settling x (s)"), ("settling_y_s", "2 % settling y (s)"),
+                       ("peak_abs_phi", "peak abs(phi) (rad)"), ("effort_u1", "int (u1 - m g)^2 dt (N^2 s)"),
+                       ("effort_u2", "int u2^2 dt (N^2 m^2 s)"), ("final_error", "final error (m)")):
+        L.append(f"| {label} | " + " | ".join(_fmt(st[n].get(key)) for n in names) + f" | {_best(st, key, names)} |")
+    L += ["", "## Tracking (motors limited; RMSE and max error over the second lap)", "",
+          "| task | metric | " + " | ".join(names) + " | best |", "|---|---|" + "---|" * (len(names) + 1)]
+    for task in ("circle", "figure_eight"):
+        tr = results[task]
+        for key, label, sc in (("rmse", "RMSE (cm)", 100), ("max_error", "max error (cm)", 100),
+                               ("peak_abs_phi", "peak abs(phi) (rad)", 1)):
+            L.append(f"| {task} | {label} | " + " | ".join(_fmt(tr[n].get(key), sc) for n in names)
+                     + f" | {_best(tr, key, names)} |")
+    L += ["", "## Figures", ""] + [f"![{f}]({f})" for f in figs]
+    L += ["", "## Who wins where, and why", "", *summary_lines(results, names), ""]
+    return "\n".join(L)
+
+
+def summary_lines(results: dict, names) -> list[str]:
+    """The summary, written from the numbers of this run."""
+    out = []
+    for s in results["random"]:
+        r = results["random"][s]
+        best = max(names, key=lambda n: (r[n]["success_5cm"], r[n]["success_2cm"]))
+        out.append(f"- **{s}**: most successes {best} ({r[best]['success_5cm']}/{r[best]['runs']} at 5 cm, "
+                   f"{r[best]['success_2cm']} at 2 cm); " + ", ".join(
+                       f"{n} {r[n]['success_5cm']}/{r[n]['success_2cm']}" for n in names if n != best) + ".")
+    st = results["step_1_1"]
+    out.append(f"- **step to (1, 1)**: least overshoot in x {_best(st, 'overshoot_x_pct', names)}, fastest x settling "
+               f"{_best(st, 'settling_x_s', names)}, smallest peak tilt {_best(st, 'peak_abs_phi', names)}.")
+    for task in ("circle", "figure_eight"):
+        out.append(f"- **{task}**: lowest RMSE {_best(results[task], 'rmse', names)} ("
+                   + ", ".join(f"{n} {100 * results[task][n]['rmse']:.1f} cm" for n in names) + ").")
+    return out
