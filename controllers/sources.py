@@ -26,6 +26,26 @@ from .base import Block
 MAX_TABLE_BYTES = 64 * 1024 * 1024
 
 
+def table_file(base_dir, file: str, key: str = "table") -> Path:
+    """The table ``file`` of a scenario whose folder is ``base_dir``, resolved and kept inside it.
+
+    A relative path is taken from the scenario's folder; the result (links resolved) must lie in
+    that folder or a sub-folder, so a scenario cannot read (and echo parts of) ``/etc/passwd``
+    or ``../../secret.csv``. Anything else is a :class:`ScenarioError` naming ``key.file``.
+    """
+    base = Path(base_dir).resolve()
+    p = Path(file)
+    resolved = (p if p.is_absolute() else base / p).resolve()
+    if base != resolved and base not in resolved.parents:
+        raise ScenarioError([f"{key}.file: {file!r} is outside the scenario's folder {str(base)!r}; tables are "
+                             "read only from the scenario's folder and its sub-folders"])
+    return resolved
+
+
+def _clip(text: str, n: int = 40) -> str:
+    return text if len(text) <= n else text[:n] + "..."
+
+
 def _reached(t: float, event: float) -> bool:
     return t >= event - 1e-9 * max(1.0, abs(event))
 
@@ -163,7 +183,8 @@ class Table(Source):
         header = [h.strip() for h in rows[0]]
         for col in (time_column, column):
             if col not in header:
-                problems.append(f"{key}: {path.name} has no column {col!r} (has: {', '.join(header)})")
+                shown = ", ".join(_clip(h) for h in header[:20]) + (", ..." if len(header) > 20 else "")
+                problems.append(f"{key}: {path.name} has no column {col!r} (has: {shown})")
         if problems:
             raise ScenarioError(problems)
         it, iv = header.index(time_column), header.index(column)
@@ -181,7 +202,7 @@ class Table(Source):
                     pair.append(v)
                 except ValueError:
                     problems.append(f"{key}: {path.name} line {lineno}, column {col!r}: "
-                                    f"expected a finite number, got {cell!r}")
+                                    f"expected a finite number, got {_clip(cell)!r}")
             if len(pair) == 2:
                 if times and pair[0] <= times[-1]:
                     problems.append(f"{key}: {path.name} line {lineno}: time {pair[0]!r} is not after "

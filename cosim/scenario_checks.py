@@ -14,7 +14,7 @@ from collections.abc import Mapping
 from pathlib import Path
 
 from controllers.policy import PolicyFormatError, load_policy
-from controllers.sources import Table
+from controllers.sources import Table, table_file
 from fmu_plant.core.errors import ScenarioError
 
 from .schema import (
@@ -215,7 +215,7 @@ def _source_problems(key: str, src: Mapping, signal, base_dir: Path) -> list[str
         column, time_column = src.get("column", signal), src.get("time_column", "time")
         if isinstance(column, str) and isinstance(time_column, str):
             try:
-                Table.from_csv(_resolve(base_dir, src["file"]), column, time_column=time_column, key=key)
+                Table.from_csv(table_file(base_dir, src["file"], key), column, time_column=time_column, key=key)
             except ScenarioError as e:
                 problems += e.problems
     return problems

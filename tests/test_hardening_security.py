@@ -438,3 +438,78 @@ def test_folders_of_ended_processes_are_removed_not_those_of_running_ones(tmp_pa
     finally:
         running.communicate("", timeout=30)
     assert stat.S_IMODE(dead_dir.parent.stat().st_mode) == 0o700
+
+
+# ---------------------------------------------------------------- paths from data
+SWEEP = "base: {base}\nvary:\n  initial_state.phi: {{values: [0.1, 0.2]}}\n"
+
+
+@pytest.mark.parametrize("name", ["/abs/dir", "../x", "a/b", "..", ".hidden", "x\\y", "é"])
+def test_a_sweep_name_is_one_safe_folder_name(tmp_path, name):
+    from cosim.studies.spec import load_sweep
+
+    base = ROOT / "scenarios" / "paper" / "step_x.yaml"
+    f = tmp_path / "s.yaml"
+    f.write_text(f"name: {name!r}\n" + SWEEP.format(base=base))
+    with pytest.raises(QuadcosimError, match=r"name: .* must be one folder name") as e:
+        load_sweep(f)
+    assert str(f) in str(e.value)
+    r = cli("sweep", f, "--workers", "1", "--quiet", cwd=tmp_path)
+    assert r.returncode == 2 and "must be one folder name" in r.stderr and "Traceback" not in r.stderr, r.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.yaml"]  # nothing written anywhere near
+
+
+def test_a_sweep_name_from_the_file_stem_becomes_safe(tmp_path):
+    from cosim.studies.spec import load_sweep
+
+    f = tmp_path / "my sweep#1 é.yaml"
+    f.write_text(SWEEP.format(base=ROOT / "scenarios" / "paper" / "step_x.yaml"))
+    assert load_sweep(f).name == "my_sweep_1__"
+
+
+def _table_scenario(folder: Path, file: str) -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    s = folder / "s.yaml"
+    s.write_text(f"name: s\nduration: 1\ncontroller:\n  type: open_loop\n"
+                 f"  inputs: {{u1: {{type: table, file: {file!r}, column: u1}}}}\n")
+    return s
+
+
+def test_table_files_outside_the_scenario_folder_are_refused_without_echo(tmp_path):
+    from cosim.scenario import load_scenario
+    from fmu_plant.core.errors import ScenarioError
+
+    secret = tmp_path / "secret.csv"
+    secret.write_text("TOPSECRET,u1\n0,1\n")
+    sub = tmp_path / "sc"
+    (sub / "data").mkdir(parents=True)
+    (sub / "data" / "link.csv").symlink_to(secret)
+    (sub / "data" / "zero.csv").symlink_to("/dev/zero")
+    for file in ("/etc/passwd", "../secret.csv", str(secret), "data/link.csv", "data/zero.csv", "data/../../secret.csv"):
+        s = _table_scenario(sub, file)
+        with pytest.raises(ScenarioError, match=r"controller.inputs.u1.file: .* is outside the scenario's folder") as e:
+            load_scenario(s)
+        assert "TOPSECRET" not in str(e.value) and "root:" not in str(e.value)
+        r = cli("run", s, "--out", tmp_path / "out", "--no-plot")
+        assert r.returncode == 2 and "outside the scenario's folder" in r.stderr, r.stderr
+        assert not (tmp_path / "out").exists()
+        assert "TOPSECRET" not in r.stderr and "root:" not in r.stderr and "Traceback" not in r.stderr
+
+
+def test_table_files_inside_load_and_bad_encodings_are_messages(tmp_path):
+    from cosim.scenario import load_scenario
+    from fmu_plant.core.errors import ScenarioError
+
+    sub = tmp_path / "sc"
+    (sub / "data").mkdir(parents=True)
+    (sub / "data" / "t.csv").write_text("time,u1\n0,1.5\n1,2.5\n")
+    sc = load_scenario(_table_scenario(sub, "data/t.csv"))
+    assert sc.controller.inputs["u1"].file == "data/t.csv"
+    (sub / "data" / "latin.csv").write_bytes("time,u1\n0,1\n# d\xe9j\xe0\n".encode("latin-1"))
+    with pytest.raises(ScenarioError, match=r"line 3: not UTF-8 text \(byte 0xe9\)"):
+        load_scenario(_table_scenario(sub, "data/latin.csv"))
+    (sub / "data" / "wide.csv").write_text("time," + ",".join(f"c{i}" * 30 for i in range(50)) + "\n0," + "1," * 50
+                                           + "\n")
+    with pytest.raises(ScenarioError) as e:
+        load_scenario(_table_scenario(sub, "data/wide.csv"))
+    assert len(str(e.value)) < 1500  # the header is shown shortened, not echoed whole

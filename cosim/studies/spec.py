@@ -33,6 +33,7 @@ import copy
 import math
 import operator
 import os
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import reduce
@@ -50,6 +51,8 @@ GRID_KINDS = ("values", "linspace", "range")
 RANDOM_KINDS = ("uniform", "normal", "choice")
 FIELD_KEYS = (*GRID_KINDS, *RANDOM_KINDS, "relative")
 SUCCESS_BOUNDS = ("min", "max")
+#: a sweep's name: one folder name (its default output folder is results/studies/<name>)
+SAFE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+-]{0,119}$")
 #: the most points of one sweep unless ``max_points`` says otherwise (each point is a
 #: co-simulation of about a second: 10^5 points are a day on two cores)
 MAX_POINTS = 100_000
@@ -285,10 +288,15 @@ def _header(data, source, problems):
     if unknown:
         problems.append(f"(top): unknown key(s) {', '.join(map(repr, unknown))} (allowed: {', '.join(SWEEP_KEYS)})")
     name = data.get("name")
-    if name is None and source:
-        name = Path(source).stem
+    if name is None and source:  # the file's stem, made one safe path component
+        name = re.sub(r"[^A-Za-z0-9_.+-]", "_", Path(source).stem).lstrip("_.+-")[:120] or "sweep"
     if not isinstance(name, str) or not name:
         problems.append(f"name: expected a non-empty string, got {short_repr(name)}")
+        name = "sweep"
+    elif not SAFE_NAME.match(name):
+        # the default output folder is results/studies/<name>: one path component, never '..' or '/abs'
+        problems.append(f"name: {short_repr(name)} must be one folder name: letters, digits and _ . + - "
+                        "(starting with a letter or digit, at most 120)")
         name = "sweep"
     description = data.get("description", "")
     if not isinstance(description, str):
