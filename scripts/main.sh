@@ -3,6 +3,7 @@
 #   results/paper/    every paper scenario (per-run folders are git-ignored; summary.md is committed)
 #   results/report/   REPORT.md + every figure and table of the paper (quadcosim report)
 #   results/ppo/      evaluation of the committed PPO policy through the co-simulation master, beside PD
+#   results/controllers/  PD, PID, LQR, MPC and PPO on the same tasks (quadcosim benchmark-controllers)
 #   results/studies/  Dask sweeps (region of attraction, gain tuning, robustness) and a flight animation
 #   build/crosscheck/  FMI Cross-Check artefacts of the plant FMU (not committed: they hold the FMU itself)
 # Retraining the policy is not part of the main job (about 25 minutes): see results/ppo/README.md.
@@ -26,6 +27,9 @@ quadcosim report --out results/report
 
 step "the committed PPO policy against PD"
 quadcosim evaluate --policy results/ppo/policy --episodes 100 --seed 12345 --out results/ppo
+
+step "controller benchmark: PD, PID, LQR, MPC and PPO"
+quadcosim benchmark-controllers --out results/controllers --workers 2
 
 step "studies on Dask"
 for s in region_of_attraction region_of_attraction_motor_limits gain_tuning robustness; do

@@ -15,7 +15,8 @@ from quadcosim.cli import COMMAND_MODULES, build_parser, main
 ROOT = Path(__file__).resolve().parent.parent
 #: every subcommand of the ``quadcosim`` command, typed here independently of the cli modules
 SUBCOMMANDS = {"build-fmu", "codegen", "train", "evaluate", "run", "check", "paper", "sweep", "animate",
-               "import-policy", "export-ssp", "run-ssp", "export-crosscheck", "compare", "report"}
+               "import-policy", "export-ssp", "run-ssp", "export-crosscheck", "compare", "report",
+               "benchmark-controllers"}
 
 
 def test_three_lines_run_a_scenario_and_give_its_metrics(monkeypatch):
