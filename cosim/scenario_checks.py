@@ -16,6 +16,7 @@ from pathlib import Path
 from controllers.policy import PolicyFormatError, load_policy
 from controllers.sources import Table, table_file
 from fmu_plant.core.errors import ScenarioError
+from fmu_plant.core.integrators import MAX_SUBSTEPS as INTEGRATOR_MAX_SUBSTEPS
 
 from .schema import (
     ACTUATOR_SIGNALS,
@@ -32,9 +33,9 @@ MAX_RECORDED_VALUES = 10_000_000
 #: the memory one recorded value takes while a run records and saves it (measured: about 60 bytes,
 #: Python floats in lists, then the columns); used to say what a refused scenario would take
 BYTES_PER_RECORDED_VALUE = 60
-#: the most plant sub-steps in one communication step (the plant FMUs refuse more:
-#: fmu_plant.core.integrators.MAX_SUBSTEPS, QC_MAX_SUBSTEPS in the native FMU)
-MAX_SUBSTEPS_PER_STEP = 1_000_000
+#: the most plant sub-steps in one communication step: the plant FMUs' own cap
+#: (fmu_plant.core.integrators.MAX_SUBSTEPS, QC_MAX_SUBSTEPS in the native FMU), checked up front
+MAX_SUBSTEPS_PER_STEP = INTEGRATOR_MAX_SUBSTEPS
 #: the most plant sub-steps of one run (duration / max_substep)
 MAX_SUBSTEPS = 1_000_000_000
 
