@@ -74,6 +74,11 @@ def build_inputs() -> list[Path]:
     return [SCRIPT, *(HERE / n for n in PACKAGE_MODULES), SLAVE_SUPPORT, Path(__file__), Path(fmu_archive.__file__)]
 
 
-def ensure_pd_fmu(build_dir: os.PathLike | str = "build") -> Path:
-    """Path of an up-to-date PD controller FMU in ``build_dir``, (re)built when its sources changed."""
+def ensure_pd_fmu(build_dir: os.PathLike | str | None = None) -> Path:
+    """Path of an up-to-date PD controller FMU in ``build_dir`` (default
+    :func:`fmu_plant.locations.default_build_dir`), (re)built when its sources changed."""
+    if build_dir is None:
+        from fmu_plant.locations import default_build_dir
+
+        build_dir = default_build_dir()
     return ensure_built(Path(build_dir) / DEFAULT_OUT.name, build_inputs(), build_pd_fmu, pythonfmu_options())

@@ -1,9 +1,10 @@
 """The engine's subcommands: ``quadcosim run``, ``quadcosim check`` and ``quadcosim paper``.
 
 * ``quadcosim run SCENARIO.yaml [--out DIR]``: run one scenario; print its metrics table;
-  write DIR (default results/<scenario name>/): result.csv, metrics.json, plot.png and
-  metadata.json (written last; see :mod:`cosim.result`); results/ is relative to the
-  current folder. ``--all FOLDER`` runs every
+  write DIR (default runs/<scenario name>/): result.csv, metrics.json, plot.png and
+  metadata.json (written last; see :mod:`cosim.result`); runs/ is relative to the
+  current folder. A SCENARIO path ``scenarios/...`` that does not exist there is read from the
+  shipped scenarios (:mod:`cosim.resources`). ``--all FOLDER`` runs every
   ``*.yaml`` in FOLDER (not its sub-folders) with a progress bar (results under DIR/<scenario name>/).
 * ``quadcosim check SCENARIO.yaml...``: validate only; every problem of every file.
 * ``quadcosim paper [--out DIR]``: run every scenario of scenarios/paper/, write each
@@ -21,14 +22,15 @@ import time
 from pathlib import Path
 
 from fmu_plant.core.errors import QuadcosimError, ScenarioError, SimulationError
+from fmu_plant.locations import RUNS
 from fmu_plant.out_paths import check_out_folder
 from fmu_plant.paper import PUBLISHED, TABLE_SCENARIOS
 
 from .metrics import compute_metrics, metrics_table
+from .resources import resolve_input, scenario_root
 from .result import atomic_write_text
 
-PROJECT_ROOT = Path(__file__).resolve().parent.parent
-SCENARIO_DIR = PROJECT_ROOT / "scenarios"
+SCENARIO_DIR = scenario_root()  # the checkout's scenarios/ or the wheel's copy (cosim.resources)
 PAPER_DIR = SCENARIO_DIR / "paper"
 
 
@@ -50,8 +52,8 @@ def run_one(path, out_dir=None, plot=True, fmu_path=None, quiet=False):
     from .master import run_scenario
     from .scenario import load_scenario
 
-    sc = load_scenario(path)
-    out = check_out_folder(Path(out_dir) if out_dir is not None else Path("results") / sc.name)
+    sc = load_scenario(resolve_input(path))
+    out = check_out_folder(Path(out_dir) if out_dir is not None else RUNS / sc.name)
     try:
         result = run_scenario(sc, fmu_path=fmu_path)
     except SimulationError as e:
@@ -80,12 +82,12 @@ def _cmd_run(args) -> int:
     if args.all is not None:
         if args.scenario is not None:
             raise ScenarioError(["give either SCENARIO.yaml or --all FOLDER, not both"])
-        from tqdm import tqdm
+        from .progress import progress
 
-        files = _scenario_files(Path(args.all))
-        base = check_out_folder(Path(args.out) if args.out else Path("results"))
+        files = _scenario_files(resolve_input(args.all))
+        base = check_out_folder(Path(args.out) if args.out else RUNS)
         failures = []
-        bar = tqdm(files, unit="scenario", file=sys.stderr)
+        bar = progress(files, unit="scenario", file=sys.stderr)
         for f in bar:
             bar.set_description(f.stem)
             try:
@@ -110,7 +112,7 @@ def _cmd_check(args) -> int:
 
     bad = 0
     files = []
-    for f in map(Path, args.scenarios):
+    for f in map(resolve_input, args.scenarios):
         files += _scenario_files(f) if f.is_dir() else [f]
     for f in files:
         try:
@@ -165,7 +167,7 @@ def paper_markdown(rows) -> str:
 
 def run_paper(out_dir=None, plot=True, quiet=False) -> dict:
     """Run every scenario of scenarios/paper/; write their folders and summary.json/summary.md."""
-    out = check_out_folder(Path(out_dir) if out_dir is not None else Path("results") / "paper")
+    out = check_out_folder(Path(out_dir) if out_dir is not None else RUNS / "paper")
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     metrics_by_name = {}
@@ -177,7 +179,9 @@ def run_paper(out_dir=None, plot=True, quiet=False) -> dict:
     rows = paper_summary(metrics_by_name)
     summary = {"paper_tables": rows, "metrics": metrics_by_name, "simulation_wall_time_s": sim_wall,
                "total_wall_time_s": time.perf_counter() - t0}
-    atomic_write_text(out / "summary.json", json.dumps(summary, indent=2))
+    # the committed summary holds only what the scenarios determine: the wall times stay in the returned dict
+    committed = {k: v for k, v in summary.items() if not k.endswith("wall_time_s")}
+    atomic_write_text(out / "summary.json", json.dumps(committed, indent=2))
     md = paper_markdown(rows)
     atomic_write_text(out / "summary.md", md)
     if not quiet:
@@ -195,7 +199,7 @@ def _cmd_paper(args) -> int:
 def register(sub) -> None:
     p = sub.add_parser("run", help="run a scenario (co-simulation of the plant FMU with controller blocks)",
                        description="Run a YAML scenario and write result.csv, metrics.json, plot.png and "
-                                   "metadata.json to DIR (default results/<scenario name>/).")
+                                   "metadata.json to DIR (default runs/<scenario name>/).")
     p.add_argument("scenario", nargs="?", help="scenario YAML file")
     p.add_argument("--all", metavar="FOLDER", help="run every *.yaml scenario in FOLDER (not its sub-folders)")
     p.add_argument("--out", metavar="DIR", help="output folder (with --all: the parent of the result folders)")
@@ -208,6 +212,6 @@ def register(sub) -> None:
     c.set_defaults(func=_cmd_check)
 
     q = sub.add_parser("paper", help="run the paper's scenarios and compare with its tables")
-    q.add_argument("--out", metavar="DIR", help="output folder (default results/paper/)")
+    q.add_argument("--out", metavar="DIR", help="output folder (default runs/paper/)")
     q.add_argument("--no-plot", action="store_true", help="do not draw the plots")
     q.set_defaults(func=_cmd_paper)

@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import contextlib
 import math
-import os
 import re
 import signal
 import threading
@@ -332,13 +331,11 @@ def fmu_sha256(path: Path) -> str:
 
 
 def default_build_dir() -> Path:
-    """Where FMUs are built: $QUADCOSIM_BUILD_DIR, else the project's build/ folder."""
-    env = os.environ.get("QUADCOSIM_BUILD_DIR")
-    if env:
-        return Path(env)
-    import fmu_plant
+    """Where FMUs are built: :func:`fmu_plant.locations.default_build_dir` ($QUADCOSIM_BUILD_DIR, the
+    checkout's build/, or a per-user cache for an installed wheel)."""
+    from fmu_plant.locations import default_build_dir as build_dir
 
-    return Path(fmu_plant.__file__).resolve().parent.parent / "build"
+    return build_dir()
 
 
 def plant_fmu_path(kind: str = "python") -> Path:

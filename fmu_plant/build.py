@@ -28,9 +28,13 @@ def sha256(path: os.PathLike | str) -> str:
     return h.hexdigest()
 
 
-def ensure_fmu(kind: str = "python", build_dir: os.PathLike | str = "build") -> Path:
-    """Path of an up-to-date plant FMU of ``kind`` ('python' or 'native') in ``build_dir``,
-    building it if missing or built from other sources."""
+def ensure_fmu(kind: str = "python", build_dir: os.PathLike | str | None = None) -> Path:
+    """Path of an up-to-date plant FMU of ``kind`` ('python' or 'native') in ``build_dir``
+    (default :func:`fmu_plant.locations.default_build_dir`), building it if missing or built from other sources."""
+    if build_dir is None:
+        from .locations import default_build_dir
+
+        build_dir = default_build_dir()
     if kind == "python":
         from .python_build import build_fmu as build
         from .python_build import build_inputs, build_options

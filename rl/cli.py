@@ -59,13 +59,13 @@ def register(sub):
     e = sub.add_parser("evaluate", help="evaluate a policy through the co-simulation master, beside PD",
                        description="Random-goal evaluation of a trained policy through the co-simulation "
                                    "master on the FMU (evaluation.json) and PD vs PPO step responses.")
-    e.add_argument("--policy", required=True,
-                   help="policy folder in the pickle-free format (policy.json + weights.npz, e.g. "
-                        "results/ppo/policy); a stable-baselines3 zip is refused: convert it with "
-                        "import-policy --trust")
+    e.add_argument("--policy", default="results/ppo/policy",
+                   help="policy folder in the pickle-free format (policy.json + weights.npz; default "
+                        "results/ppo/policy, the committed policy, also shipped in the wheel); a "
+                        "stable-baselines3 zip is refused: convert it with import-policy --trust")
     e.add_argument("--episodes", type=int, default=100)
     e.add_argument("--seed", type=int, default=12345)
-    e.add_argument("--out", default=None, help="output folder (default: the policy's folder)")
+    e.add_argument("--out", default=None, help="output folder (default: runs/evaluation)")
     e.add_argument("--fmu", default=None, help="plant FMU (default: build/PlanarQuadrotor.fmu)")
     e.add_argument("--no-plots", action="store_true")
     e.add_argument("--episode-env", default="", help="draw the random episodes with these EnvConfig changes "
@@ -115,10 +115,12 @@ def cmd_import_policy(args):
 
 
 def cmd_evaluate(args):
+    from cosim.resources import resolve_input
+
     from .evaluate import evaluate
 
-    report = evaluate(args.policy, episodes=args.episodes, seed=args.seed, out_dir=args.out,
+    report = evaluate(resolve_input(args.policy), episodes=args.episodes, seed=args.seed, out_dir=args.out,
                       fmu_path=args.fmu, plots=not args.no_plots,
-                      episode_env=_json_or_file(args.episode_env, "--episode-env"))
+                      episode_env=_json_or_file(args.episode_env, "--episode-env"), show_progress=True)
     print(report["summary_text"])
     return 0

@@ -8,7 +8,6 @@ once, resets by FMU state restore or fmi2Reset).
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -165,7 +164,7 @@ class PlanarQuadrotorEnv(FMUEnv):
         if plant == "fmu" and fmu_path is None:
             from fmu_plant.build import ensure_fmu
 
-            fmu_path = ensure_fmu(fmu, build_dir=Path(__file__).resolve().parents[1] / "build")
+            fmu_path = ensure_fmu(fmu)  # in default_build_dir(): $QUADCOSIM_BUILD_DIR honoured
         self.nominal = cfg.params
         self.rest_state = (0.0,) * 6
         # the start values of the FMU's saved state: at rest at the origin, nominal plant. An

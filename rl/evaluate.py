@@ -27,7 +27,6 @@ import json
 import math
 import os
 import sys
-from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
@@ -35,10 +34,12 @@ import numpy as np
 from controllers.policy import load_policy, policy_file
 from cosim.master import fmu_sha256, run_scenario
 from cosim.metrics import compute_metrics
+from cosim.progress import progress
 from cosim.result import atomic_write, atomic_write_text, package_versions
 from cosim.scenario import load_scenario
 from fmu_plant.build import sha256
 from fmu_plant.core.errors import QuadcosimError, SimulationError
+from fmu_plant.locations import RUNS
 
 from .config import EnvConfig
 from .env import draw_episode
@@ -113,8 +114,8 @@ def episode_outcome(result, goal, cfg: EnvConfig) -> dict:
     left = bool(np.any(np.abs(x) > cfg.flight_box) or np.any(np.abs(y) > cfg.flight_box)
                 or np.any(np.abs(phi) > cfg.max_tilt))
     tilt_ok = bool(result.complete and np.all(np.abs(phi[last]) < cfg.success_tilt))
-    # success by the last second alone (the criterion); leaving the flight box or flipping
-    # (which ends a training episode) is reported beside it
+    # success by the last second alone (the criterion); leaving the flight box or |phi| > max_tilt at any
+    # instant (which ends a training episode, even when the flight recovers) is reported beside it
     return {
         "success": bool(tilt_ok and np.all(err[last] < cfg.success_radius)),
         "success_2cm": bool(tilt_ok and np.all(err[last] < 0.02)),
@@ -122,7 +123,7 @@ def episode_outcome(result, goal, cfg: EnvConfig) -> dict:
         "max_error_last_s": float(err[last].max()),
         "max_abs_phi_last_s": float(np.abs(phi[last]).max()),
         "peak_abs_phi": float(np.abs(phi).max()),
-        "left_flight_box_or_flipped": left,
+        "left_box_or_exceeded_max_tilt": left,
     }
 
 
@@ -141,15 +142,21 @@ EPISODE_FIELDS = ("mass_range", "inertia_range", "wind_max", "torque_dist_max", 
 
 
 def random_goal_evaluation(policy: Path, cfg: EnvConfig, episodes: int, seed: int, fmu_path=None,
-                           controllers=CONTROLLERS, draw_cfg: EnvConfig | None = None) -> dict:
+                           controllers=CONTROLLERS, draw_cfg: EnvConfig | None = None,
+                           show_progress: bool = False) -> dict:
     rng = np.random.default_rng(seed)
     draws = [draw_episode(rng, draw_cfg or cfg) for _ in range(episodes)]
     out = {}
+    bar = progress(total=len(controllers) * episodes, desc="episodes", unit="episode") if show_progress else None
     for kind in controllers:
         ctrl = controller_config(kind, policy, cfg)
         per = []
+        if bar is not None:
+            bar.set_description(f"episodes ({LABELS.get(kind, kind)})")
         for k, (params, dist, state, goal) in enumerate(draws):
             r = _run(episode_scenario(k, params, dist, state, goal, cfg, ctrl), fmu_path)
+            if bar is not None:
+                bar.update(1)
             per.append({"episode": k, "initial_state": list(state), "goal": list(goal), "mass": params.m,
                         "disturbance": list(dist), **episode_outcome(r, goal, cfg)})
         out[kind] = {
@@ -158,9 +165,11 @@ def random_goal_evaluation(policy: Path, cfg: EnvConfig, episodes: int, seed: in
             "mean_final_error": float(np.mean([p["final_error"] for p in per])),
             "median_final_error": float(np.median([p["final_error"] for p in per])),
             "mean_peak_abs_phi": float(np.mean([p["peak_abs_phi"] for p in per])),
-            "left_flight_box_or_flipped": int(sum(p["left_flight_box_or_flipped"] for p in per)),
+            "left_box_or_exceeded_max_tilt": int(sum(p["left_box_or_exceeded_max_tilt"] for p in per)),
             "per_episode": per,
         }
+    if bar is not None:
+        bar.close()
     return out
 
 
@@ -308,8 +317,9 @@ def summary_text(report: dict) -> str:
         if kind in rg:
             lines.append(f"  {LABELS[kind]:<30} success {rg[kind]['success_rate']:.2%} at 5 cm, "
                          f"{rg[kind]['success_rate_2cm']:.2%} at 2 cm, median final error "
-                         f"{rg[kind]['median_final_error'] * 100:.2f} cm, left the box or flipped in "
-                         f"{rg[kind]['left_flight_box_or_flipped']}")
+                         f"{rg[kind]['median_final_error'] * 100:.2f} cm, out of the flight box or past "
+                         f"the tilt limit (at any instant, recovered or not) in "
+                         f"{rg[kind]['left_box_or_exceeded_max_tilt']}")
     lines.append("")
     for name, rows in report["verdicts"].items():
         lines.append(f"{name}: {report['step_metrics'][name]['description']}")
@@ -325,7 +335,7 @@ def summary_text(report: dict) -> str:
 
 
 def evaluate(policy, episodes=100, seed=12345, out_dir=None, fmu_path=None, plots=True, comparisons=True,
-             controllers=CONTROLLERS, episode_env=None) -> dict:
+             controllers=CONTROLLERS, episode_env=None, show_progress=False) -> dict:
     """Run the evaluation; write ``evaluation.json`` (and plots) to ``out_dir``; return the report.
 
     ``episode_env`` changes how the random episodes are drawn (:data:`EPISODE_FIELDS`, e.g.
@@ -343,7 +353,7 @@ def evaluate(policy, episodes=100, seed=12345, out_dir=None, fmu_path=None, plot
     if bad:
         raise QuadcosimError(f"--episode-env: only {', '.join(EPISODE_FIELDS)} may change, got {', '.join(bad)}")
     draw_cfg = EnvConfig.from_mapping({**cfg.as_dict(), **episode_env})
-    out = Path(out_dir) if out_dir is not None else policy.parent
+    out = Path(out_dir) if out_dir is not None else RUNS / "evaluation"
     if out.exists() and not out.is_dir():
         raise QuadcosimError(f"--out: {str(out)!r} exists and is not a folder")
     try:
@@ -366,12 +376,11 @@ def evaluate(policy, episodes=100, seed=12345, out_dir=None, fmu_path=None, plot
                       "motor_max_N": cfg.motor_max, "thrust_to_weight": cfg.thrust_to_weight},
         "through": "cosim.master.run_scenario on the plant FMU (fmpy), controller type 'policy'",
         "command": "quadcosim " + " ".join(sys.argv[1:]) if sys.argv and "evaluate" in sys.argv else None,
-        "created_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "versions": package_versions(),
         "training": {k: meta.get(k) for k in ("command", "seed", "train", "result")},
     }
     report["episode_env"] = {k: getattr(draw_cfg, k) for k in EPISODE_FIELDS}
-    rg = random_goal_evaluation(policy, cfg, episodes, seed, fmu_path, controllers, draw_cfg)
+    rg = random_goal_evaluation(policy, cfg, episodes, seed, fmu_path, controllers, draw_cfg, show_progress)
     report["random_goal"] = rg
     report["success_rate"] = rg["ppo"]["success_rate"] if "ppo" in rg else None
     report["success_rate_2cm"] = rg["ppo"]["success_rate_2cm"] if "ppo" in rg else None

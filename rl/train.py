@@ -169,7 +169,7 @@ def train(config: TrainConfig, out_dir, fmu_path=None, progress_bar=True, comman
     if fmu_path is None:
         from fmu_plant.build import ensure_fmu
 
-        fmu_path = ensure_fmu(fmu_kind, build_dir=Path(__file__).resolve().parents[1] / "build")
+        fmu_path = ensure_fmu(fmu_kind)  # in default_build_dir(): $QUADCOSIM_BUILD_DIR honoured
     torch.set_num_threads(config.torch_threads)
     out = Path(out_dir)
     if out.exists() and not out.is_dir():

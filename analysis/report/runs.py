@@ -11,13 +11,14 @@ from pathlib import Path
 
 from cosim.keypath import apply_values
 from cosim.master import run_scenario
+from cosim.resources import scenario_root
 from cosim.scenario import load_scenario, read_yaml
 from fmu_plant.paper import LINEAR_PAPER, PAPER_MODE, PAPER_MODE_PD
 
 from ..errors import AnalysisError
 
 ROOT = Path(__file__).resolve().parents[2]
-SCENARIO_ROOT = ROOT / "scenarios"
+SCENARIO_ROOT = scenario_root()  # the checkout's scenarios/ or the wheel's copy (cosim.resources)
 
 #: the open-loop runs (Section 2): (scenario, figure title, figure caption)
 OPEN_LOOP_RUNS = (
@@ -85,10 +86,10 @@ def variant_mapping(name, variant=None, extra=None):
 
 
 def default_fmu():
-    """The plant FMU under build/ (rebuilt if stale)."""
+    """The plant FMU in the default build folder (rebuilt if stale)."""
     from fmu_plant.build import ensure_fmu
 
-    return ensure_fmu("python", ROOT / "build")
+    return ensure_fmu("python")
 
 
 class Runs:

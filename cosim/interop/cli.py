@@ -11,6 +11,7 @@ import json
 import math
 from pathlib import Path
 
+from ..resources import resolve_input
 from .compare import compare, format_report
 from .ssp_export import export_ssp
 from .ssp_format import SSPError
@@ -20,7 +21,7 @@ from .ssp_run import check_step_and_stop, run_ssp, run_ssp_libcosim
 
 # ---------------------------------------------------------------- commands
 def _export_ssp(args) -> int:
-    out = export_ssp(args.scenario, args.out, plant_fmu=args.plant_fmu, pd_fmu=args.pd_fmu)
+    out = export_ssp(resolve_input(args.scenario), args.out, plant_fmu=args.plant_fmu, pd_fmu=args.pd_fmu)
     print(f"wrote {out}")
     return 0
 
@@ -68,7 +69,7 @@ def _export_crosscheck(args) -> int:
 
 
 def _compare(args) -> int:
-    report = compare(args.scenario, plant_fmu=args.plant_fmu, pd_fmu=args.pd_fmu)
+    report = compare(resolve_input(args.scenario), plant_fmu=args.plant_fmu, pd_fmu=args.pd_fmu)
     print(format_report(report))
     if args.json:
         from ..result import atomic_write_text

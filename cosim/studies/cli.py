@@ -5,6 +5,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from fmu_plant.locations import RUNS
+
 
 def _sweep(args) -> int:
     from .common import RESULTS_CSV, RESULTS_PARQUET, SUMMARY
@@ -17,11 +19,13 @@ def _sweep(args) -> int:
     if args.max_points is not None and args.max_points < 1:
         print(f"quadcosim sweep: error: --max-points: must be >= 1, got {args.max_points}", file=sys.stderr)
         return 2
-    sweep = load_sweep(args.sweep, max_points=args.max_points or MAX_POINTS)
+    from ..resources import resolve_input
+
+    sweep = load_sweep(resolve_input(args.sweep), max_points=args.max_points or MAX_POINTS)
     if args.check:
         print(f"{args.sweep}: ok ({sweep.n_points} points over {', '.join(sweep.paths)})")
         return 0
-    out = Path(args.out) if args.out else Path("results") / "studies" / sweep.name
+    out = Path(args.out) if args.out else RUNS / "studies" / sweep.name
     df = run_sweep(sweep, out, workers=args.workers, scheduler=args.scheduler, progress=not args.quiet,
                    retry_failed=args.retry_failed)
     n_ok = int((df["status"] == "ok").sum())
@@ -43,7 +47,7 @@ def register(sub):
     where.add_argument("--workers", type=int, default=None,
                        help="local worker processes (default: this machine's cores; 0: no Dask, in this process)")
     where.add_argument("--scheduler", help="address of an existing Dask scheduler (e.g. tcp://host:8786)")
-    p.add_argument("--out", help="output folder (default results/studies/<sweep name>)")
+    p.add_argument("--out", help="output folder (default runs/studies/<sweep name>)")
     p.add_argument("--retry-failed", action="store_true", help="run the failed points of a previous run again")
     p.add_argument("--check", action="store_true", help="only validate the sweep file")
     p.add_argument("--max-points", type=int, default=None, metavar="N",

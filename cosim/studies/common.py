@@ -17,6 +17,8 @@ JOURNAL = "journal.jsonl"
 RESULTS_CSV = "results.csv"
 RESULTS_PARQUET = "results.parquet"
 METADATA = "metadata.json"
+#: the run's wall time and FMU paths (not committed: results/studies/.gitignore)
+RUN_LOG = "run-log.json"
 SUMMARY = "summary.json"
 
 

@@ -22,7 +22,8 @@ is done about it (measured with ``benchmarks/sweep_scaling.py``, see benchmarks/
 * one task per point became a batch of up to :data:`MAX_BATCH` points (fewer scheduler round
   trips); the base scenario is scattered once to every worker.
 
-``DIR/metadata.json`` (sweep, points done, ok/failed, versions, FMU checksums, wall time) says
+``DIR/metadata.json`` (sweep, points done, ok/failed, versions, FMU checksums; the wall time is in
+``DIR/run-log.json``, not committed) says
 ``complete: false`` while a sweep runs and ``true`` once the table is written.
 """
 
@@ -38,7 +39,7 @@ from pathlib import Path
 from cosim.keypath import apply_values
 from fmu_plant.core.errors import QuadcosimError, ScenarioError
 
-from .common import JOURNAL, METADATA, RECORD_VERSION, SweepError, write_json
+from .common import JOURNAL, METADATA, RECORD_VERSION, RUN_LOG, SweepError, write_json
 from .journal import Journal
 from .spec import validate_scenario
 from .table import build_table, write_table
@@ -241,12 +242,16 @@ def _backend(workers, scheduler, client):
 
 
 def _progress_bar(sweep, points, todo, progress):
+    from ..progress import progress as progress_bar
+
+    done = len(points) - len(todo)
+    if done:  # said even with --quiet: a resumed sweep does not jump to 100 % without a word
+        print(f"{sweep.name}: resumed: {done} of {len(points)} points from the journal"
+              + (f", {len(todo)} to run" if todo else ", nothing left to run"), file=sys.stderr)
     if not progress:
         return None
-    from tqdm import tqdm
-
-    return tqdm(total=len(points), initial=len(points) - len(todo), desc=sweep.name, unit="run",
-                dynamic_ncols=True, leave=True)
+    return progress_bar(total=len(points), initial=done, desc=sweep.name, unit="run",
+                        dynamic_ncols=True, leave=True)
 
 
 def run_sweep(sweep, out_dir, workers=None, scheduler=None, client=None, progress=True,
@@ -309,6 +314,10 @@ def run_sweep(sweep, out_dir, workers=None, scheduler=None, client=None, progres
 
         draw(sweep, df, out_dir)
     write_json(out_dir / METADATA, _metadata(sweep, points, records, fmus, True, time.time() - started, backend))
+    # where and how long: in an uncommitted run log beside the journal (git-ignored), not in metadata.json
+    write_json(out_dir / RUN_LOG, {"wall_time_s": round(time.time() - started, 3), "backend": backend,
+                                   "fmus": [str(Path(p).resolve()) for p in fmus],
+                                   "points_run": len(todo), "points_from_journal": len(points) - len(todo)})
     return df
 
 
@@ -330,9 +339,9 @@ def _metadata(sweep, points, records, fmus, complete, wall, backend):
         "ok": sum(r["status"] == "ok" for r in recs),
         "failed": sum(r["status"] != "ok" for r in recs),
         "complete": bool(complete and len(recs) == len(points)),
-        "wall_time_s": wall,
         "backend": backend,
         "versions": package_versions(),
-        "fmus": {str(p): fmu_sha256(Path(p)) for p in fmus},
+        # no wall time and no absolute path (a clean regeneration leaves the committed file as it is): RUN_LOG
+        "fmus": {Path(p).name: fmu_sha256(Path(p)) for p in fmus},
         "record_version": RECORD_VERSION,
     }

@@ -1,0 +1,85 @@
+"""The project's data files, in a source checkout and in an installed wheel alike.
+
+The scenarios (``scenarios/``: the paper's cases, the report's, the sweeps, the examples and their CSV tables) and
+the committed PPO policies (``results/ppo/policy``, ``results/ppo/robust/policy``) are shipped in the wheel as
+package data under ``cosim/data/`` (copied there by ``setup.py`` at build time) and read with
+:mod:`importlib.resources`. In a source checkout (editable install) there is no ``cosim/data/``: the files are read
+where they are committed.
+
+:func:`resolve_input` lets the documented command lines work from any folder: a path the user gave that does not
+exist, relative and starting with ``scenarios/`` or one of the committed policy folders, is taken from the
+shipped data (``quadcosim sweep scenarios/sweeps/gain_tuning.yaml`` from an empty folder runs the shipped sweep).
+"""
+
+from __future__ import annotations
+
+import os
+from importlib import resources
+from pathlib import Path
+
+from fmu_plant.locations import source_root
+
+#: committed policy folders: path in the source tree -> name under cosim/data/policies/
+POLICIES = {"results/ppo/policy": "ppo", "results/ppo/robust/policy": "ppo_robust"}
+
+
+def _packaged(*parts: str) -> Path | None:
+    try:
+        base = resources.files("cosim") / "data"
+    except (ModuleNotFoundError, TypeError):  # pragma: no cover - cosim is always importable here
+        return None
+    path = Path(str(base.joinpath(*parts)))
+    return path if path.exists() else None
+
+
+def scenario_root() -> Path:
+    """The folder of the scenarios (``scenarios/`` of the checkout, or the wheel's copy)."""
+    packaged = _packaged("scenarios")
+    if packaged is not None:
+        return packaged
+    root = source_root()
+    if root is not None and (root / "scenarios").is_dir():
+        return root / "scenarios"
+    raise FileNotFoundError("the quadcosim scenarios are neither installed (cosim/data/scenarios) nor in a "
+                            "source checkout: reinstall the package")
+
+
+def scenario_path(name: str) -> Path:
+    """A shipped scenario by its path relative to ``scenarios/`` (e.g. ``'paper/step_xy.yaml'``)."""
+    return scenario_root() / name
+
+
+def policy_dir(source_path: str = "results/ppo/policy") -> Path:
+    """A committed policy folder by its path in the source tree (the checkout's, or the wheel's copy)."""
+    packaged = _packaged("policies", POLICIES[source_path])
+    if packaged is not None:
+        return packaged
+    root = source_root()
+    if root is not None:
+        return root / source_path
+    raise FileNotFoundError(f"the committed policy {source_path} is not installed: reinstall the package")
+
+
+def resolve_input(path: os.PathLike | str) -> Path:
+    """``path`` if it exists (or is absolute, or names no shipped file); else the shipped copy it names."""
+    p = Path(path)
+    if p.exists() or p.is_absolute():
+        return p
+    posix = p.as_posix().rstrip("/")
+    for source, _name in sorted(POLICIES.items(), key=lambda kv: -len(kv[0])):
+        if posix == source or posix.startswith(source + "/"):
+            try:
+                shipped = policy_dir(source) / posix[len(source):].lstrip("/")
+            except FileNotFoundError:
+                return p
+            return shipped if shipped.exists() else p
+    if p.parts and p.parts[0] == "scenarios":
+        try:
+            shipped = scenario_root().joinpath(*p.parts[1:])
+        except FileNotFoundError:
+            return p
+        return shipped if shipped.exists() else p
+    return p
+
+
+__all__ = ["POLICIES", "policy_dir", "resolve_input", "scenario_path", "scenario_root"]
