@@ -9,7 +9,9 @@ worded by :mod:`cosim.scenario_errors`; the consistency checks of
 :mod:`cosim.scenario_checks` (steps that are not multiples of the communication step, key
 combinations that do not fit the controller type, missing files, unknown signal names) run
 on the raw mapping as well, so that they are reported together with the structural ones.
-The schema's names are re-exported here.
+The schema's names are re-exported here. Files are read by :func:`cosim.safe_yaml.read_yaml`
+(bounded size, depth and alias expansion, UTF-8 only), and a run's work is bounded in the checks
+(steps, recorded values, plant sub-steps): the limits are listed in docs/security.md.
 
 A minimal scenario::
 
