@@ -38,6 +38,7 @@ import tempfile
 import xml.etree.ElementTree as ET
 import xml.parsers.expat
 import zipfile
+import zlib
 from pathlib import Path, PurePosixPath
 
 from .core.errors import QuadcosimError
@@ -56,6 +57,9 @@ MAX_XML_BYTES = 16 * 1024 * 1024
 _SAFE_PATH = re.compile(r"^[A-Za-z0-9._~/ -]*$")
 _DRIVE = re.compile(r"^[A-Za-z]:")
 _DEAD_SWEPT = False
+#: what zipfile raises on a corrupt archive (headers, compression, CRC)
+_ZIP_ERRORS = (zipfile.BadZipFile, zipfile.LargeZipFile, zlib.error, EOFError, ValueError, NotImplementedError,
+               OverflowError, UnicodeDecodeError)
 _OWNER = None
 
 
@@ -201,6 +205,8 @@ def _member_problem(info: zipfile.ZipInfo) -> str | None:
     parts = name.rstrip("/").split("/")
     if ".." in parts:
         return "'..' in the path (it would leave the extraction folder)"
+    if len(name.encode("utf-8", "replace")) > 1024 or any(len(p.encode("utf-8", "replace")) > 255 for p in parts):
+        return "name too long (more than 255 bytes in a folder or file name, or 1024 in all)"
     if info.flag_bits & 0x1:
         return "encrypted member"
     mode = (info.external_attr >> 16) & 0xFFFF
@@ -265,7 +271,7 @@ def _open_zip(archive) -> zipfile.ZipFile:
         raise ArchiveError(archive, None, "is a folder, not a zip archive")
     try:
         return zipfile.ZipFile(path)
-    except zipfile.BadZipFile as e:
+    except _ZIP_ERRORS as e:
         raise ArchiveError(archive, None, f"not a zip archive ({e})") from None
     except OSError as e:
         raise ArchiveError(archive, None, f"cannot be read ({e.strerror or e})") from None
@@ -290,7 +296,7 @@ def read_member(archive, member: str, limit: int = MAX_XML_BYTES) -> bytes:
         try:
             with zf.open(info) as f:
                 return f.read(limit + 1)[:limit]
-        except (zipfile.BadZipFile, OSError, EOFError, NotImplementedError) as e:
+        except (*_ZIP_ERRORS, OSError) as e:
             raise ArchiveError(archive, member, f"cannot be read ({e})") from None
 
 
@@ -319,33 +325,40 @@ def _write_members(zf, infos, out: Path, archive) -> None:
     out.mkdir(parents=True, exist_ok=True)
     base = out.resolve()
     for info in infos:
-        parts = [p for p in info.filename.split("/") if p not in ("", ".")]
-        if not parts:
-            continue
-        target = base.joinpath(*parts)
-        if base not in target.parents:
-            raise ArchiveError(archive, info.filename, "would be written outside the extraction folder")
-        if info.is_dir():
-            target.mkdir(parents=True, exist_ok=True)
-            continue
-        target.parent.mkdir(parents=True, exist_ok=True)
-        if target.parent.resolve() != target.parent:
-            raise ArchiveError(archive, info.filename, "its folder resolves elsewhere (a link?)")
-        flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0)
-        mode = (info.external_attr >> 16) & 0o777 if info.create_system == 3 else 0
-        fd = os.open(target, flags, (mode | 0o600) & 0o755 if mode else 0o644)
-        written = 0
         try:
-            with os.fdopen(fd, "wb") as f, zf.open(info) as src:
-                while chunk := src.read(1 << 20):
-                    written += len(chunk)
-                    if written > info.file_size:
-                        raise ArchiveError(archive, info.filename, "holds more bytes than it declares")
-                    f.write(chunk)
-        except (zipfile.BadZipFile, EOFError, NotImplementedError, zipfile.LargeZipFile) as e:
-            raise ArchiveError(archive, info.filename, f"cannot be extracted ({e})") from None
+            _write_member(zf, info, base, archive)
         except OSError as e:
             raise ArchiveError(archive, info.filename, f"cannot be extracted ({e.strerror or e})") from None
+
+
+def _write_member(zf, info, base: Path, archive) -> None:
+    parts = [p for p in info.filename.split("/") if p not in ("", ".")]
+    if not parts:
+        return
+    target = base.joinpath(*parts)
+    if base not in target.parents:
+        raise ArchiveError(archive, info.filename, "would be written outside the extraction folder")
+    if info.is_dir():
+        target.mkdir(parents=True, exist_ok=True)
+        return
+    target.parent.mkdir(parents=True, exist_ok=True)
+    if target.parent.resolve() != target.parent:
+        raise ArchiveError(archive, info.filename, "its folder resolves elsewhere (a link?)")
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0)
+    mode = (info.external_attr >> 16) & 0o777 if info.create_system == 3 else 0
+    fd = os.open(target, flags, (mode | 0o600) & 0o755 if mode else 0o644)
+    written = 0
+    try:
+        with os.fdopen(fd, "wb") as f, zf.open(info) as src:
+            while chunk := src.read(1 << 20):
+                written += len(chunk)
+                if written > info.file_size:
+                    raise ArchiveError(archive, info.filename, "holds more bytes than it declares")
+                f.write(chunk)
+    except _ZIP_ERRORS as e:
+        raise ArchiveError(archive, info.filename, f"cannot be extracted ({e})") from None
+    except OSError as e:
+        raise ArchiveError(archive, info.filename, f"cannot be extracted ({e.strerror or e})") from None
 
 
 # ---------------------------------------------------------------- XML
