@@ -15,6 +15,14 @@ first) reproduces the in-process block exactly; a Jacobi master (libcosim) appli
 sample one communication step later. The communication step may be a divisor of
 ``sample_period`` but must not jump over a sample instant.
 
+Sample instants are found robustly under floating-point time: the next sample is the instant
+``t0 + j * sample_period`` of the sample counter ``j``, and a communication point within
+``TIME_REL_TOL * sample_period`` of it counts as that instant (masters that add up ``t += h``
+in floats drift by ~1e-10 s over 60 s at 1 ms). A step that starts after the instant or would
+end beyond it is refused (fmi2Error with a log message naming both times), never a silent
+freeze of the outputs. The native PD FMU (``controllers/native/pd_controller.c``) decides the
+same way.
+
 A pythonfmu slave must never raise (the wrapper would report fmi2Fatal and destroy the
 instance): a bad value is refused with an error log naming it, and every later
 ``fmi2DoStep`` fails with that message until the instance is reset or its state restored
@@ -55,8 +63,8 @@ INPUT_DESCRIPTIONS = {
     "vy": "Measured vertical velocity",
     "omega": "Measured angular rate",
 }
-#: relative tolerance on sample instants (floating-point time)
-TIME_TOL = 1e-9
+#: tolerance on sample instants, relative to sample_period (floating-point time of the master)
+TIME_REL_TOL = 1e-6
 
 
 class PDController(GuardedSlave, Fmi2Slave):
@@ -178,7 +186,7 @@ class PDController(GuardedSlave, Fmi2Slave):
             return False
         ts = self.sample_period
         t_next = self._t0 + self._samples * ts
-        tol = TIME_TOL * ts
+        tol = TIME_REL_TOL * ts
         if abs(current_time - t_next) <= tol:
             u = self._block.step(current_time, [getattr(self, n) for n in PD_INPUTS])
             u1, u2 = float(u[0]), float(u[1])

@@ -1,0 +1,32 @@
+"""``quadcosim build-controller-fmu``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def _build_controller(args) -> int:
+    from fmu_plant.build import sha256
+    from fmu_plant.fmu_archive import validate
+    from fmu_plant.out_paths import check_out_file
+
+    if args.native:
+        from .native_build import DEFAULT_PD_OUT as default
+        from .native_build import build_native_pd_fmu as build
+    else:
+        from .fmu_build import DEFAULT_OUT as default
+        from .fmu_build import build_pd_fmu as build
+    path = build(check_out_file(Path(args.out) if args.out else default))
+    problems = validate(path)
+    print(f"built {path} (sha256 {sha256(path)[:16]}); fmpy validation: "
+          f"{'no problems' if not problems else problems}")
+    return 0
+
+
+def register(sub):
+    p = sub.add_parser("build-controller-fmu", help="build and validate the PD controller FMU")
+    p.add_argument("--out", help="output .fmu path (default build/PDController.fmu, "
+                                 "build/PDControllerNative.fmu with --native)")
+    p.add_argument("--native", action="store_true",
+                   help="build the native (C) PD FMU, for FMI hosts without Python")
+    p.set_defaults(func=_build_controller)

@@ -1,0 +1,292 @@
+"""Native (C) FMI 2.0 co-simulation FMUs of the controllers, for hosts without Python.
+
+:func:`build_native_pd_fmu` builds ``PDControllerNative.fmu``, the cascaded PD controller of
+``controllers/native/pd_controller.c``. Its interface is the pythonfmu PD FMU's own completed
+modelDescription (built on the fly by :func:`controllers.fmu_build.build_pd_fmu`): this module changes
+only the model identifier, declares that no execution tool is needed, lists the C sources and writes
+start values as the law's own Python values (``controllers.pd_law.PAPER_GAINS``/``MODEL_DEFAULTS``;
+pythonfmu prints 0.56 as 0.5600000000000001). The C variable table ``pd_variables.h`` is generated
+from that description, the validation rule of each parameter is read off :class:`PDLaw` by probing
+it, and the String choices come from ``pd_law``/``pd``. The law in the C file repeats
+``PDLaw.__call__`` operation for operation; tests/test_native_loop.py fails on any drift.
+
+Every native FMU of this project ships ``sources/buildDescription.xml`` (the FMI 3.0 build
+description, which lists libm) and is compiled here with ``-lm``; ``fmpy compile`` of an FMI 2.0
+FMU ignores build descriptions, so rebuild with the documented line
+``fmpy compile --cmake-options CMAKE_SHARED_LINKER_FLAGS=-lm X.fmu`` (see
+docs/using-the-fmu-in-other-tools.md; tests/test_native_loop.py runs it and loads the result in a plain
+C host).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+import uuid
+import xml.etree.ElementTree as ET
+import zipfile
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+from fmu_plant.core.errors import FMUBuildError
+from fmu_plant.fmu_archive import check_fmu_path, pythonfmu_options, reproducible_archive, validate_or_remove
+from fmu_plant.native_build import CFLAGS, FMI_HEADERS, _platform, fmi_include_dir
+from fmu_plant.stamp import ensure_built
+
+from .pd import FIRST_SAMPLE_MODES, PD_INPUTS
+from .pd_law import MODEL_DEFAULTS, PAPER_GAINS, PHIDOT_DES_MODES, X_LOOP_SIGNS, PDLaw, PDLawError
+
+HERE = Path(__file__).resolve().parent
+NATIVE_DIR = HERE / "native"
+PD_IDENTIFIER = "PDControllerNative"
+PD_SOURCE = "pd_controller.c"
+PD_HEADER = "pd_variables.h"
+DEFAULT_PD_OUT = Path("build") / f"{PD_IDENTIFIER}.fmu"
+GUID_PLACEHOLDER = "{00000000-0000-0000-0000-000000000000}"
+#: relative tolerance on sample instants, the same number as the pythonfmu PD FMU's
+TIME_REL_TOL = 1e-6
+#: the String parameters of the PD FMU and their choices (index = the C code's choice number)
+PD_STRINGS = {"phidot_des": PHIDOT_DES_MODES, "x_loop_sign": X_LOOP_SIGNS, "first_sample": FIRST_SAMPLE_MODES}
+#: the Real parameters of the law, in the order the C code names them (QC_VR_<NAME>)
+LAW_REALS = (*PAPER_GAINS, *MODEL_DEFAULTS)
+PD_OUTPUTS = ("u1", "u2")
+
+
+# ------------------------------------------------------------------ shared helpers
+def build_description(model_identifier: str, sources: Sequence[str]) -> bytes:
+    """``sources/buildDescription.xml`` (FMI 3.0 schema): the C sources, C99, and libm."""
+    root = ET.Element("fmiBuildDescription", fmiVersion="3.0")
+    bc = ET.SubElement(root, "BuildConfiguration", modelIdentifier=model_identifier)
+    sfs = ET.SubElement(bc, "SourceFileSet", language="C99")
+    for name in sources:
+        ET.SubElement(sfs, "SourceFile", name=name)
+    ET.SubElement(bc, "Library", name="m", description="libm (sin, cos): link with -lm")
+    ET.indent(root)
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
+
+
+def c_string(text: str) -> str:
+    if not all(c.isalnum() or c in "_./ -'(),:=+*" for c in text):
+        raise FMUBuildError(f"{text!r} cannot be written as a plain C string")
+    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def compile_shared(sources_dir: Path, c_sources: Sequence[str], out: Path, cc: str | None = None) -> Path:
+    """Compile ``c_sources`` (in ``sources_dir``) into the shared library ``out`` with -lm."""
+    cc = cc or os.environ.get("CC") or "cc"
+    if shutil.which(cc) is None:
+        raise FMUBuildError(f"C compiler {cc!r} not found (set $CC)")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    cmd = [cc, *CFLAGS, "-I.", "-o", str(out.resolve()), *c_sources, "-lm"]
+    proc = subprocess.run(cmd, cwd=sources_dir, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise FMUBuildError(f"compiling {out.name} failed ({' '.join(cmd)}):\n{proc.stdout}{proc.stderr}")
+    return out
+
+
+def guid_of(md0: bytes, files: Mapping[str, bytes]) -> str:
+    """A GUID derived from the description (with the placeholder GUID) and every source."""
+    h = hashlib.sha256(md0)
+    for name in sorted(files):
+        h.update(name.encode())
+        h.update(files[name])
+    return f"{{{uuid.UUID(bytes=h.digest()[:16])}}}"
+
+
+def package_native(out: Path, model_identifier: str, md: bytes, sources: Mapping[str, bytes],
+                   c_sources: Sequence[str], guid: str, what: str, check: bool = True,
+                   cc: str | None = None, resources: Mapping[str, bytes] | None = None) -> Path:
+    """Compile ``sources`` and write the FMU at ``out`` (reproducible, validated with fmpy)."""
+    platform_dir, suffix = _platform()
+    with tempfile.TemporaryDirectory(prefix="quadcosim_native_ctl_") as td:
+        stage = Path(td)
+        (stage / "sources").mkdir()
+        for name, data in sources.items():
+            (stage / "sources" / name).write_bytes(data)
+        binary = compile_shared(stage / "sources", c_sources,
+                                stage / "binaries" / platform_dir / (model_identifier + suffix), cc)
+        raw = stage / "raw.fmu"
+        with zipfile.ZipFile(raw, "w") as z:
+            z.writestr("modelDescription.xml", md)
+            z.write(binary, f"binaries/{platform_dir}/{binary.name}")
+            for name, data in sources.items():
+                z.writestr(f"sources/{name}", data)
+            for name, data in (resources or {}).items():
+                z.writestr(f"resources/{name}", data)
+        reproducible_archive(raw, out, lambda b: b, guid=guid)
+    if check:
+        validate_or_remove(out, what)
+    return out
+
+
+def fmi_headers() -> dict[str, bytes]:
+    inc = fmi_include_dir()
+    return {name: (inc / name).read_bytes() for name in FMI_HEADERS}
+
+
+def native_description(md_python: bytes, model_identifier: str, c_sources: Sequence[str], guid: str,
+                       starts: Mapping[str, float] | None = None) -> bytes:
+    """A pythonfmu description turned into a native FMU's: same variables and structure, another
+    model identifier, no execution tool, C sources listed, ``starts`` written as Python's repr."""
+    root = ET.fromstring(md_python)
+    root.set("guid", guid)
+    root.set("modelName", model_identifier)
+    root.set("generationTool", f"quadcosim controllers.native_build (interface of "
+                               f"{root.get('generationTool', '?')})")
+    root.set("description", "Native C build of the same controller. " + root.get("description", ""))
+    cs = root.find("CoSimulation")
+    if cs is None:
+        raise FMUBuildError("the pythonfmu modelDescription has no CoSimulation element")
+    cs.set("modelIdentifier", model_identifier)
+    cs.set("needsExecutionTool", "false")
+    for flag in ("canHandleVariableCommunicationStepSize", "canGetAndSetFMUstate", "canSerializeFMUstate",
+                 "canNotUseMemoryManagementFunctions"):
+        cs.set(flag, "true")
+    cs.set("canInterpolateInputs", "false")
+    cs.set("canBeInstantiatedOnlyOncePerProcess", "false")
+    for old in cs.findall("SourceFiles"):
+        cs.remove(old)
+    sf = ET.SubElement(cs, "SourceFiles")
+    for name in c_sources:
+        ET.SubElement(sf, "File", name=name)
+    for sv in root.find("ModelVariables"):
+        real = sv.find("Real")
+        if real is not None and starts and sv.get("name") in starts:
+            real.set("start", repr(float(starts[sv.get("name")])))
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
+
+
+# ---------------------------------------------------------------------- PD FMU
+def _law_rule(name: str) -> str:
+    """QC_FINITE or QC_POSITIVE, read off PDLaw's validation of ``name``."""
+    def rejects(v):
+        try:
+            PDLaw(**{name: v})
+        except PDLawError:
+            return True
+        return False
+
+    if not (rejects(float("nan")) and rejects(float("inf"))) or rejects(1.0):
+        raise FMUBuildError(f"unexpected validation rule of {name!r}: the C code knows finite and > 0 only")
+    return "QC_POSITIVE" if rejects(0.0) else "QC_FINITE"
+
+
+def _table(ctype: str, cname: str, values, size: str) -> str:
+    return f"static const {ctype} {cname}[{size}] = {{{', '.join(values)}}};"
+
+
+def pd_variables_header(md: bytes, guid: str) -> str:
+    """``pd_variables.h``: the C variable table of the native PD FMU, from its modelDescription."""
+    root = ET.fromstring(md)
+    svs = list(root.find("ModelVariables"))
+    reals = [sv for sv in svs if sv.find("Real") is not None]
+    strings = [sv for sv in svs if sv.find("String") is not None]
+    vrs = [int(sv.get("valueReference")) for sv in reals]
+    if vrs != list(range(len(reals))):
+        raise FMUBuildError(f"Real value references must be 0..{len(reals) - 1} in order, got {vrs}")
+    if [sv.get("name") for sv in strings] != list(PD_STRINGS):
+        raise FMUBuildError(f"the PD FMU's Strings must be {list(PD_STRINGS)}, got {[sv.get('name') for sv in strings]}")
+    vr = {sv.get("name"): int(sv.get("valueReference")) for sv in svs}
+    missing = [n for n in (*PD_INPUTS, *PD_OUTPUTS, *LAW_REALS) if n not in vr]
+    if missing or len(reals) != len(PD_INPUTS) + len(PD_OUTPUTS) + len(LAW_REALS):
+        raise FMUBuildError(f"the PD modelDescription lacks {missing} or has other Real variables")
+
+    def kind(sv):
+        c = sv.get("causality")
+        return {"input": "QC_INPUT", "output": "QC_OUTPUT"}.get(c) or _law_rule(sv.get("name"))
+
+    starts = [repr(float(sv.find("Real").get("start", "0"))) for sv in reals]
+    choices = list(PD_STRINGS.values())
+    width = max(len(c) for c in choices)
+    s_start = [str(PD_STRINGS[sv.get("name")].index(sv.find("String").get("start"))) for sv in strings]
+    lines = [
+        "/* GENERATED by controllers/native_build.py from the PD FMU's modelDescription and controllers/pd_law.py"
+        " -- do not edit. */",
+        "#ifndef QUADCOSIM_PD_VARIABLES_H",
+        "#define QUADCOSIM_PD_VARIABLES_H",
+        "",
+        f"#define QC_MODEL_IDENTIFIER {c_string(PD_IDENTIFIER)}",
+        f'#define QC_GUID "{guid}"',
+        f"#define QC_TIME_REL_TOL {TIME_REL_TOL!r}",
+        "",
+        "enum { QC_OUTPUT, QC_INPUT, QC_FINITE, QC_POSITIVE };",
+        f"#define QC_NR {len(reals)}",
+        _table("char *const", "qc_name", [c_string(sv.get("name")) for sv in reals], "QC_NR"),
+        _table("int", "qc_kind", [kind(sv) for sv in reals], "QC_NR"),
+        _table("int", "qc_fixed", ["1" if sv.get("variability") == "fixed" else "0" for sv in reals], "QC_NR"),
+        _table("double", "qc_start", starts, "QC_NR"),
+        "",
+        f"/* the law's inputs in the order of PDLaw.__call__: {', '.join(PD_INPUTS)} */",
+        f"#define QC_NIN {len(PD_INPUTS)}",
+        _table("int", "qc_in_vr", [str(vr[n]) for n in PD_INPUTS], "QC_NIN"),
+        *(f"#define QC_VR_{n.upper()} {vr[n]}" for n in (*PD_OUTPUTS, *LAW_REALS)),
+        "",
+        f"#define QC_NS {len(strings)}",
+        _table("unsigned int", "qc_svr", [str(vr[n]) for n in PD_STRINGS], "QC_NS"),
+        _table("char *const", "qc_sname", [c_string(n) for n in PD_STRINGS], "QC_NS"),
+        _table("int", "qc_nchoice", [str(len(c)) for c in choices], "QC_NS"),
+        f"static const char *const qc_choice[QC_NS][{width}] = {{"
+        + ", ".join("{" + ", ".join(c_string(x) for x in c) + "}" for c in choices) + "};",
+        _table("char *const", "qc_choice_text", [c_string(", ".join(c)) for c in choices], "QC_NS"),
+        _table("int", "qc_sstart", s_start, "QC_NS"),
+        *(f"#define QC_S_{n.upper()} {i}" for i, n in enumerate(PD_STRINGS)),
+        f"#define QC_PHIDOT_ANALYTIC {PHIDOT_DES_MODES.index('analytic')}",
+        f"#define QC_SIGN_PRINTED {X_LOOP_SIGNS.index('printed')}",
+        f"#define QC_FIRST_ZERO {FIRST_SAMPLE_MODES.index('zero')}",
+        "",
+        "#endif",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def pd_python_description() -> bytes:
+    """The completed modelDescription.xml of the pythonfmu PD FMU (built in a temporary folder)."""
+    from .fmu_build import build_pd_fmu
+
+    with tempfile.TemporaryDirectory(prefix="quadcosim_pd_md_") as td:
+        fmu = build_pd_fmu(Path(td) / "PDController.fmu", check=False)
+        with zipfile.ZipFile(fmu) as z:
+            return z.read("modelDescription.xml")
+
+
+def pd_native_sources(md_python: bytes) -> tuple[bytes, dict[str, bytes], str]:
+    """(modelDescription, {sources/ name: bytes}, GUID) of the native PD FMU."""
+    starts = {**PAPER_GAINS, **MODEL_DEFAULTS}
+    static = {PD_SOURCE: (NATIVE_DIR / PD_SOURCE).read_bytes(), **fmi_headers(),
+              "buildDescription.xml": build_description(PD_IDENTIFIER, [PD_SOURCE])}
+    md0 = native_description(md_python, PD_IDENTIFIER, [PD_SOURCE], GUID_PLACEHOLDER, starts)
+    guid = guid_of(md0 + pd_variables_header(md0, GUID_PLACEHOLDER).encode(), static)
+    md = native_description(md_python, PD_IDENTIFIER, [PD_SOURCE], guid, starts)
+    return md, {**static, PD_HEADER: pd_variables_header(md, guid).encode()}, guid
+
+
+def build_native_pd_fmu(out: os.PathLike | str = DEFAULT_PD_OUT, check: bool = True,
+                        cc: str | None = None) -> Path:
+    """Build the native PD controller FMU at ``out`` (validated with fmpy); return its path."""
+    out = check_fmu_path(out, "native PD FMU output")
+    md, sources, guid = pd_native_sources(pd_python_description())
+    return package_native(out, PD_IDENTIFIER, md, sources, [PD_SOURCE], guid, "native PD controller FMU",
+                          check, cc)
+
+
+def pd_build_inputs() -> list[Path]:
+    from . import fmu_build
+
+    return [NATIVE_DIR / PD_SOURCE, *fmu_build.build_inputs(), Path(__file__),
+            *(fmi_include_dir() / n for n in FMI_HEADERS)]
+
+
+def build_options(cc: str | None = None) -> dict:
+    """The build settings besides the files: compiler, flags, libm, and pythonfmu's (the interface)."""
+    return {"cc": cc or os.environ.get("CC") or "cc", "cflags": list(CFLAGS), "libs": ["-lm"],
+            **pythonfmu_options()}
+
+
+def ensure_native_pd_fmu(build_dir: os.PathLike | str = "build") -> Path:
+    """Path of an up-to-date native PD controller FMU in ``build_dir``, (re)built when its sources changed."""
+    return ensure_built(Path(build_dir) / DEFAULT_PD_OUT.name, pd_build_inputs(), build_native_pd_fmu,
+                        build_options())
