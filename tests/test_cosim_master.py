@@ -180,9 +180,9 @@ def test_result_save_load_and_interrupted_save(tmp_path):
 
     with pytest.raises(KeyboardInterrupt):
         Result([0.0], {"x": [5.0]}).save(d, {"plot.png": crash})
-    with pytest.raises(ResultError, match="no metadata.json"):
-        Result.load(d)  # a half-written folder never looks whole
-    assert not list(d.glob(".*.tmp"))
+    back = Result.load(d)  # an interrupted save leaves the older result whole
+    np.testing.assert_array_equal(back["x"], r["x"])
+    assert not list(d.parent.glob("r.tmp-*")) and not list(d.glob(".*.tmp"))
     r.save(d, {"plot.png": lambda p: p.write_bytes(b"png")})
     r.save(d)
     assert not (d / "plot.png").exists()  # a stale artifact of the earlier save is removed
