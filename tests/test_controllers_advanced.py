@@ -226,3 +226,41 @@ def test_figure_eight_lqr_and_mpc_beat_the_paper_pd():
         e = np.hypot(r["x"] - r["x_des"], r["y"] - r["y_des"])
         rmse[kind] = math.sqrt(float(np.mean(e[len(e) // 2:] ** 2)))
     assert rmse["lqr"] < rmse["pd"] and rmse["mpc"] < rmse["pd"], rmse
+
+
+@pytest.mark.slow
+def test_with_motor_limits_mpc_reaches_98_of_the_100_random_goals_where_the_pd_reaches_89():
+    """The 100 committed random goals (results/ppo/evaluation.json) with motors 0..1.764 N, 5 s each,
+    through the master on the plant FMU (~80 s on a quiet 2-core machine; the benchmark runs the same)."""
+    from cosim.studies.controllers_benchmark import episodes, random_record, random_scenarios
+
+    eps = episodes()
+    assert len(eps) == 100
+    pd = sum(random_record(sc)["success"] for sc in random_scenarios("motor_limits", "PD", eps))
+    assert pd == 89  # the PPO evaluation's figure for the limited PD
+    mpc = [random_record(sc) for sc in random_scenarios("motor_limits", "MPC", eps)]
+    assert sum(r["success"] for r in mpc) >= 98
+    assert all(r["complete"] for r in mpc)  # no run stopped (the MPC never raises mid-run)
+
+
+def test_scenario_keys_of_the_new_controllers_and_trajectories():
+    from cosim.blocks import build_blocks
+    from cosim.scenario import check_scenario, load_scenario
+
+    base = {"name": "t", "duration": 1.0, "output": {"signals": ["x", "vx_des", "mpc_fallbacks"]},
+            "setpoint": {"trajectory": {"type": "circle", "period": 2.0, "size": 0.5, "feed_forward": True}}}
+    for ctrl in ({"type": "mpc", "horizon": 10}, {"type": "lqr", "integral": True}, {"type": "pid", "ki_x": 0.1}):
+        sc = {**base, "controller": ctrl}
+        if ctrl["type"] != "mpc":
+            sc["output"] = {"signals": ["x", "vx_des"]}
+        assert check_scenario(sc) == []
+        blocks = build_blocks(load_scenario(sc))
+        assert blocks[0].outputs == ("x_des", "y_des", "vx_des", "vy_des")
+        assert blocks[-1].inputs[-2:] == ("vx_des", "vy_des")  # the controller reads the feed-forward
+    assert check_scenario({**base, "controller": {"type": "pd"}, "output": {"signals": ["mpc_fallbacks"]}}) == [
+        "output.signals[0]: unknown signal 'mpc_fallbacks' (known here: omega, phi, torque_dist, u1, u2, vx, "
+        "vx_des, vy, vy_des, wind_fx, wind_fy, x, x_des, y, y_des)"]
+    problems = check_scenario({"name": "t", "duration": 1.0, "controller": {"type": "mpc", "horizon": 0},
+                               "setpoint": {"x": 1.0, "trajectory": {"type": "circle", "period": 2.0, "size": 1.0}}})
+    assert any(p.startswith("controller.horizon") for p in problems)
+    assert "setpoint: give one of x/y, steps, waypoints or trajectory, not trajectory and x/y" in problems
