@@ -94,8 +94,7 @@ def _best(results_task: dict, key: str, names, lower=True):
 
 
 def markdown(results: dict, names, figs) -> str:
-    from .controllers_benchmark import RANDOM_SETS
-
+    sets = list(results["random"])
     L = ["# Controller benchmark: PD, PID, LQR, MPC and PPO on the plant FMU", "",
          "Regenerate with `quadcosim benchmark-controllers --out results/controllers` (scripts/main.sh); the "
          "sets and the success criterion are described in `cosim/studies/controllers_benchmark.py` and "
@@ -104,19 +103,19 @@ def markdown(results: dict, names, figs) -> str:
          "machine (2 shared cores), median and 99th percentile over the 50 Hz samples.", "",
          "## Random goals (100 episodes each: success at 5 cm / 2 cm over the last second, |phi| < 0.1 rad)", "",
          "| set | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
-    for s in RANDOM_SETS:
+    for s in sets:
         row = [f"{results['random'][s][n]['success_5cm']} / {results['random'][s][n]['success_2cm']}" for n in names]
         L.append(f"| {s} | " + " | ".join(row) + " |")
     L += ["", "Median final error (mm), median peak |phi| (rad), mean effort int (u1 - m g)^2 dt (N^2 s):", "",
           "| set | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
-    for s in RANDOM_SETS:
+    for s in sets:
         row = [f"{_fmt(results['random'][s][n]['median_final_error'], 1e3)} mm, "
                f"{_fmt(results['random'][s][n]['median_peak_abs_phi'])}, "
                f"{_fmt(results['random'][s][n]['mean_effort_u1'])}" for n in names]
         L.append(f"| {s} | " + " | ".join(row) + " |")
     if "MPC" in names:
         L += ["", "MPC solve time per 50 Hz sample (ms, median / p99) and fallbacks (unsolved QPs):", ""]
-        for s in RANDOM_SETS:
+        for s in sets:
             m = results["random"][s]["MPC"]
             L.append(f"- {s}: {_fmt(m.get('solve_time_median_ms'))} / {_fmt(m.get('solve_time_p99_ms'))} ms, "
                      f"{m.get('fallbacks', 0)} fallbacks")
