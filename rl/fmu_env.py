@@ -43,6 +43,7 @@ from .fmu_env_config import ActionVariable, ObservationVariable, StartSampler, p
 
 FMU_ENV_ID = "quadcosim/FMU-v0"
 RESET_MODES = ("auto", "restore", "reset", "reinstantiate")
+_isfinite = math.isfinite
 _MISSING = object()
 
 
@@ -321,6 +322,8 @@ class FMUEnv(gym.Env):
             self._act_low = np.array([v.low for v in self.action_vars])
             self._act_high = np.array([v.high for v in self.action_vars])
             self._act_norm = np.array(norm)
+            self._act_map = tuple((v.low, v.high, v.normalized) for v in self.action_vars)
+            self._n_act = len(self.action_vars)
             self.action_space = spaces.Box(np.where(norm, -1.0, self._act_low).astype(np.float32),
                                            np.where(norm, 1.0, self._act_high).astype(np.float32), dtype=np.float32)
         self.observation_space = spaces.Box(
@@ -354,12 +357,15 @@ class FMUEnv(gym.Env):
     def action_to_inputs(self, action):
         """(the checked action as float64, the FMU input values): clipped to the bounds, scaled when
         normalized. The first is what reward and termination get."""
-        a = np.asarray(action, dtype=np.float64).reshape(len(self.action_vars))
-        if not np.all(np.isfinite(a)):
-            raise EnvConfigError(f"action: must be finite, got {action!r}")
-        low, high = self._act_low, self._act_high
-        u = np.where(self._act_norm, low + (np.clip(a, -1.0, 1.0) + 1.0) * 0.5 * (high - low), a)
-        return a, np.clip(u, low, high).tolist()
+        a = np.asarray(action, dtype=np.float64).reshape(self._n_act)
+        inputs = []
+        for x, (lo, hi, norm) in zip(a.tolist(), self._act_map):
+            if not _isfinite(x):
+                raise EnvConfigError(f"action: must be finite, got {action!r}")
+            if norm:
+                x = lo + ((-1.0 if x < -1.0 else 1.0 if x > 1.0 else x) + 1.0) * 0.5 * (hi - lo)
+            inputs.append(lo if x < lo else hi if x > hi else x)
+        return a, inputs
 
     def observe(self, values, action=None) -> np.ndarray:
         """The observation from the FMU's values (``action``: the step's action, None at reset)."""
