@@ -6,6 +6,9 @@
   current folder. A SCENARIO path ``scenarios/...`` that does not exist there is read from the
   shipped scenarios (:mod:`cosim.resources`). ``--all FOLDER`` runs every
   ``*.yaml`` in FOLDER (not its sub-folders) with a progress bar (results under DIR/<scenario name>/).
+  DIR is replaced atomically and only if it holds nothing but an earlier result (foreign files: exit 2).
+  Ctrl-C stops between two steps: exit 130, DIR unchanged, the partial result (marked incomplete, no
+  plot) in ``DIR.interrupted-<UTC time>`` beside it, named on stderr.
 * ``quadcosim check SCENARIO.yaml...``: validate only; every problem of every file.
 * ``quadcosim paper [--out DIR]``: run every scenario of scenarios/paper/, write each
   result and a summary comparing the paper-mode numbers with the paper's tables
@@ -28,7 +31,7 @@ from fmu_plant.paper import PUBLISHED, TABLE_SCENARIOS
 
 from .metrics import compute_metrics, metrics_table
 from .resources import resolve_input, scenario_root
-from .result import atomic_write_text
+from .result import atomic_write_text, check_result_folder
 
 SCENARIO_DIR = scenario_root()  # the checkout's scenarios/ or the wheel's copy (cosim.resources)
 PAPER_DIR = SCENARIO_DIR / "paper"
@@ -44,18 +47,43 @@ def save_run(result, metrics: dict, out_dir, plot: bool = True) -> Path:
     return result.save(out_dir, artifacts)
 
 
+def interrupted_folder(out: Path) -> Path:
+    """Where an interrupted run's partial result goes: ``<out>.interrupted-<UTC time>`` beside ``out``."""
+    out = Path(out)
+    stamp = time.strftime("%Y%m%dT%H%M%SZ", time.gmtime())
+    where = out.parent / f"{out.name}.interrupted-{stamp}"
+    n = 2
+    while where.exists() or where.is_symlink():
+        where = out.parent / f"{out.name}.interrupted-{stamp}-{n}"
+        n += 1
+    return where
+
+
 def run_one(path, out_dir=None, plot=True, fmu_path=None, quiet=False):
     """Run one scenario file and save it; return (result, metrics, folder).
 
-    A failed simulation still saves what was recorded, marked incomplete, then re-raises.
+    A failed simulation still saves what was recorded, marked incomplete, then re-raises. Ctrl-C
+    (:class:`~cosim.master.RunInterrupted`) saves the partial result marked incomplete in a new
+    folder beside the output (:func:`interrupted_folder`, without a plot: quick), leaves the output
+    folder as it was and re-raises (exit 130). Foreign files in the output folder are refused before
+    the run.
     """
-    from .master import run_scenario
+    from .master import RunInterrupted, run_scenario
     from .scenario import load_scenario
 
     sc = load_scenario(resolve_input(path))
     out = check_out_folder(Path(out_dir) if out_dir is not None else RUNS / sc.name)
+    check_result_folder(out)  # foreign files at --out: said before the run, not after it
     try:
         result = run_scenario(sc, fmu_path=fmu_path)
+    except RunInterrupted as e:  # Ctrl-C: the partial result goes to a new folder, the older one stays
+        partial = e.result
+        if partial is not None:
+            where = interrupted_folder(out)
+            save_run(partial, compute_metrics(partial, sc), where, plot=False)
+            print(f"interrupted at t = {e.time:.6g} s: the partial result (incomplete) is in {where}; "
+                  f"{out} is unchanged", file=sys.stderr)
+        raise
     except SimulationError as e:
         partial = getattr(e, "result", None)
         if partial is not None:
