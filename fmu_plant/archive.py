@@ -124,18 +124,28 @@ def extraction_root() -> Path:
 def _owner_token(root: Path) -> str:
     """This process's token: ``owner_<token>.lock`` in ``root`` stays locked (flock) while it runs.
 
-    The lock file is locked before it is renamed into place, so a visible lock file that can be
+    The lock file is locked before it is linked into place, so a visible lock file that can be
     locked belongs to a process that ended (flock works across PID namespaces, PIDs do not).
     """
     global _OWNER
     if _OWNER is not None and _OWNER[0] == root:
         return _OWNER[1]
     import fcntl
+    import secrets
 
-    fd, tmp = tempfile.mkstemp(prefix=".owner_", dir=root)
-    fcntl.flock(fd, fcntl.LOCK_EX)
-    token = Path(tmp).name[len(".owner_"):].replace("_", "")
-    os.rename(tmp, root / f"owner_{token}.lock")
+    while True:
+        token = secrets.token_hex(6)
+        tmp = root / f".owner_{token}.tmp"
+        fd = os.open(tmp, os.O_CREAT | os.O_EXCL | os.O_RDWR | getattr(os, "O_NOFOLLOW", 0), 0o600)
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        try:
+            os.link(tmp, root / f"owner_{token}.lock")  # never replaces another process's lock file
+        except FileExistsError:
+            os.close(fd)
+            continue
+        finally:
+            os.unlink(tmp)
+        break
     _OWNER = (root, token, fd)  # the descriptor stays open (and locked) until the process ends
     return token
 

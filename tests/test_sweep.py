@@ -99,8 +99,13 @@ def test_scheduler_address_submits_to_an_existing_cluster(one_by_one, small_swee
         def fmu_dirs():
             """pythonfmu adds its extraction folder to sys.path at every instantiation."""
             import sys
+            from pathlib import Path
 
-            return [p for p in sys.path if p.endswith("resources") and "quadcosim_fmu_" in p]
+            from fmu_plant.archive import extraction_root
+
+            root = str(extraction_root())
+            return [p for p in sys.path if p.endswith("resources") and str(Path(p).parent.parent) == root
+                    and Path(p).parent.name.startswith("fmu_")]
 
         inherited = set(sys.path)  # spawned workers start with this process's sys.path
         with Client(cluster.scheduler_address) as client:
