@@ -253,7 +253,16 @@ def sweep_bytes(draw):
     if draw(st.booleans()):
         sweep["seed"] = draw(st.one_of(st.integers(-2, 2**70), st.sampled_from([1.5, "s"])))
     if draw(st.booleans()):
-        sweep["set"] = draw(st.sampled_from([{"duration": 0.02}, {"duration": math.nan}, [], {"no.such": 1}]))
+        sweep["set"] = draw(st.sampled_from([{"duration": 0.02}, {"duration": math.nan}, [], {"no.such": 1},
+                                             {"duration": 1e300}, {"output.signals": ["x"]}]))
+    if draw(st.integers(0, 3)) == 0:
+        sweep["success"] = draw(st.one_of(WEIRD, st.dictionaries(st.sampled_from(["overshoot", "x", ""]), WEIRD,
+                                                                 max_size=2)))
+    if draw(st.integers(0, 3)) == 0:
+        sweep["plot"] = draw(st.one_of(WEIRD, st.fixed_dictionaries(
+            {"kind": st.sampled_from(["region_of_attraction", "robustness", "pareto", "heatmap", [], None])},
+            optional={"x": st.one_of(FIELD_PATHS, WEIRD), "y": st.one_of(FIELD_PATHS, WEIRD), "metric": WEIRD,
+                      "color": WEIRD})))
     text = yaml.safe_dump(sweep, sort_keys=False).encode()
     if draw(st.integers(0, 9)) == 0:
         text = text.replace(b"base:", b"base: &b", 1) + b"x: [*b, *b]\n" if b"base:" in text else text + b"\xe9"

@@ -409,11 +409,11 @@ def _success(data, problems) -> dict:
         return {}
     for metric, bounds in success.items():
         if not isinstance(bounds, Mapping) or not bounds or set(bounds) - set(SUCCESS_BOUNDS):
-            problems.append(f"success.{metric}: expected a mapping with min and/or max, got {short_repr(bounds)}")
+            problems.append(f"{fmt(['success', metric])}: expected a mapping with min and/or max, got {short_repr(bounds)}")
             continue
         for k, v in bounds.items():
             if not is_number(v):
-                problems.append(f"success.{metric}.{k}: expected a number, got {short_repr(v)}")
+                problems.append(f"{fmt(['success', metric, k])}: expected a number, got {short_repr(v)}")
     return success
 
 
