@@ -1,4 +1,4 @@
-"""``quadcosim build-controller-fmu``."""
+"""``quadcosim build-controller-fmu`` and ``quadcosim export-policy-fmu``."""
 
 from __future__ import annotations
 
@@ -23,6 +23,17 @@ def _build_controller(args) -> int:
     return 0
 
 
+def _export_policy(args) -> int:
+    from fmu_plant.build import sha256
+    from fmu_plant.out_paths import check_out_file
+
+    from .policy_fmu import export_policy_fmu
+
+    path = export_policy_fmu(args.policy, check_out_file(Path(args.out)))
+    print(f"built {path} (sha256 {sha256(path)[:16]}) from the policy {args.policy}")
+    return 0
+
+
 def register(sub):
     p = sub.add_parser("build-controller-fmu", help="build and validate the PD controller FMU")
     p.add_argument("--out", help="output .fmu path (default build/PDController.fmu, "
@@ -30,3 +41,8 @@ def register(sub):
     p.add_argument("--native", action="store_true",
                    help="build the native (C) PD FMU, for FMI hosts without Python")
     p.set_defaults(func=_build_controller)
+    p = sub.add_parser("export-policy-fmu", help="export a trained policy as a native (C) FMI 2.0 CS FMU")
+    p.add_argument("--policy", required=True, help="policy folder in the pickle-free format (policy.json + "
+                                                   "weights.npz), e.g. results/ppo/<run>/policy")
+    p.add_argument("--out", required=True, help="output .fmu path")
+    p.set_defaults(func=_export_policy)

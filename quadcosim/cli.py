@@ -19,7 +19,7 @@ from fmu_plant.core.errors import QuadcosimError
 #: the modules providing ``register(subparsers)``, in the order their subcommands are listed
 COMMAND_MODULES = (
     "fmu_plant.cli",  # build-fmu, codegen
-    "controllers.cli",  # build-controller-fmu
+    "controllers.cli",  # build-controller-fmu, export-policy-fmu
     "rl.cli",  # train, evaluate, import-policy
     "cosim.cli",  # run, check, paper
     "cosim.studies.cli",  # sweep

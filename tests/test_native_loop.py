@@ -243,3 +243,79 @@ def test_native_pd_fmu_refuses_bad_values_and_round_trips_state(native_pd_fmu):
         third = [fmu.step(seq[k], k * 1e-3, 1e-3) for k in range(10, 20)]
         fmu.free_state(state)
     assert first == again == third
+
+
+# ------------------------------------------------------------------------- the policy FMU
+POLICY = ROOT / "results" / "ppo" / "policy"
+
+
+@pytest.fixture(scope="session")
+def policy_fmu(tmp_path_factory):
+    from controllers.policy_fmu import export_policy_fmu
+
+    return export_policy_fmu(POLICY, tmp_path_factory.mktemp("policy_fmu") / "ppo.fmu")
+
+
+def _policy_scenario(x0=(0.0,) * 6, goal=(1.0, 1.0), duration=5.0):
+    return load_scenario({"name": "policy_step", "duration": duration, "communication_step": 0.001,
+                          "plant": {"kind": "fmu", "fmu": "native", "integrator": "rk4", "max_substep": 0.001},
+                          "initial_state": dict(zip(PLANT_OUTPUTS, x0)),
+                          "controller": {"type": "policy", "policy": str(POLICY)},
+                          "setpoint": {"x": goal[0], "y": goal[1]}})
+
+
+def test_policy_fmu_validates_and_embeds_the_policy(policy_fmu):
+    from controllers.policy import load_policy
+
+    assert not validate_fmu(str(policy_fmu))
+    pol = load_policy(POLICY)
+    with zipfile.ZipFile(policy_fmu) as z:
+        header = z.read("sources/policy_data.h").decode()
+        md = ET.fromstring(z.read("modelDescription.xml"))
+    assert not any(n.startswith("resources/") for n in z.namelist())
+    names = [sv.get("name") for sv in md.find("ModelVariables")]
+    assert names == [*PD_INPUTS, "u1", "u2", "F1", "F2"]
+    assert f"#define QC_SAMPLE_PERIOD {pol.sample_period!r}" in header
+    w0 = pol.mlp.weights[0].ravel()
+    assert ", ".join(repr(float(v)) for v in w0[:5]) in header
+
+
+def test_c_host_policy_loop_matches_the_in_process_policy(host, policy_fmu, tmp_path):
+    sc = _policy_scenario()
+    ref = run_scenario(sc)
+    proc, rows, _ = run_closed_loop(host, plant_fmu_path("native"), policy_fmu, 5000, 1e-3, tmp_path,
+                                    _plant_values(sc), {"x_des": 1.0, "y_des": 1.0})
+    assert proc.returncode == 0, proc.stderr
+    for i, n in enumerate(PLANT_OUTPUTS):
+        np.testing.assert_allclose(rows[:, 1 + i], np.asarray(ref[n])[1:], rtol=0, atol=1e-6, err_msg=n)
+    np.testing.assert_allclose(rows[:, 7:9], np.column_stack([ref["u1"], ref["u2"]])[:-1], rtol=0, atol=1e-6)
+    assert np.hypot(rows[-1, 1] - 1.0, rows[-1, 2] - 1.0) < 0.05  # it flew to the goal
+
+
+def test_policy_fmu_equals_the_policy_block_on_the_100_evaluation_episodes(host, policy_fmu, tmp_path):
+    """Every sample of the committed evaluation's 100 random-goal episodes (results/ppo/evaluation.json):
+    the FMU's outputs in the C host equal PolicyBlock's for the same measured states to 1e-6."""
+    import json
+
+    from controllers.policy import PolicyBlock
+
+    episodes = json.loads((ROOT / "results" / "ppo" / "evaluation.json").read_text())["random_goal"]["ppo"][
+        "per_episode"]
+    assert len(episodes) == 100
+    block = PolicyBlock(POLICY)
+    every = round(block.sample_period / 1e-3)
+    worst, samples = 0.0, 0
+    for ep in episodes:
+        sc = _policy_scenario(ep["initial_state"], ep["goal"])
+        proc, rows, _ = run_closed_loop(host, plant_fmu_path("native"), policy_fmu, 5000, 1e-3,
+                                        tmp_path / str(ep["episode"]), {**_plant_values(sc), "m": ep["mass"]},
+                                        {"x_des": ep["goal"][0], "y_des": ep["goal"][1]})
+        assert proc.returncode == 0, proc.stderr
+        states = np.vstack([ep["initial_state"], rows[:-1, 1:7]])  # the state at t_k, before step k
+        block.reset(0.0)
+        for k in range(0, 5000, every):
+            u = block.step(k * 1e-3, [*ep["goal"], *states[k]])
+            worst = max(worst, abs(u[0] - rows[k, 7]), abs(u[1] - rows[k, 8]))
+            samples += 1
+    assert samples == 100 * 250
+    assert worst <= 1e-6, worst
