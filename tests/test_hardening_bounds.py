@@ -292,3 +292,18 @@ def test_journal_still_skips_cut_lines(tmp_path):
     j.write_bytes(b'{"point_hash": "h1", "status": "ok"}\n{"point_ha\n{"point_hash": "h2", "status": "failed"}\n'
                   b'{"point_hash": "h3", "sta')
     assert sorted(Journal(j).load()) == ["h1", "h2"]
+
+
+def test_sweep_workers_are_bounded_by_the_cores(tmp_path, capsys):
+    import os
+
+    from cosim.studies.cli import MAX_WORKERS_PER_CORE
+
+    f = tmp_path / "s.yaml"
+    f.write_text(yaml.safe_dump({"name": "s", "base": BASE, "vary": {"initial_state.phi": {"values": [0.0]}}}),
+                 encoding="utf-8")
+    too_many = MAX_WORKERS_PER_CORE * (os.cpu_count() or 1) + 1
+    assert main(["sweep", str(f), "--workers", str(too_many), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert f"--workers: {too_many} is more than {MAX_WORKERS_PER_CORE} per core" in err
+    assert not (tmp_path / "o").exists()

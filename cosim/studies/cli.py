@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
 from fmu_plant.locations import RUNS
+
+#: local worker processes per core at most (each is a Python process holding an FMU instance)
+MAX_WORKERS_PER_CORE = 4
 
 
 def _sweep(args) -> int:
@@ -15,6 +19,11 @@ def _sweep(args) -> int:
 
     if args.workers is not None and args.workers < 0:
         print(f"quadcosim sweep: error: --workers: must be >= 0, got {args.workers}", file=sys.stderr)
+        return 2
+    cores = os.cpu_count() or 1
+    if args.workers is not None and args.workers > MAX_WORKERS_PER_CORE * cores:
+        print(f"quadcosim sweep: error: --workers: {args.workers} is more than {MAX_WORKERS_PER_CORE} per core "
+              f"({cores} cores here); each worker is a process with its own FMU", file=sys.stderr)
         return 2
     if args.max_points is not None and args.max_points < 1:
         print(f"quadcosim sweep: error: --max-points: must be >= 1, got {args.max_points}", file=sys.stderr)
