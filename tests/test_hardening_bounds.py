@@ -307,3 +307,13 @@ def test_sweep_workers_are_bounded_by_the_cores(tmp_path, capsys):
     err = capsys.readouterr().err
     assert f"--workers: {too_many} is more than {MAX_WORKERS_PER_CORE} per core" in err
     assert not (tmp_path / "o").exists()
+
+
+def test_journal_line_nested_too_deeply_is_refused(tmp_path):
+    j = tmp_path / "journal.jsonl"
+    j.write_text("[" * 100000 + "]" * 100000 + "\n", encoding="utf-8")
+    with pytest.raises(SweepError, match=r"journal.jsonl: line 1: a value nested too deeply; not a journal"):
+        Journal(j).load()
+    j.write_text('"a string"\n', encoding="utf-8")
+    with pytest.raises(SweepError, match=r"line 1: expected a record \(a JSON object\), got a str"):
+        Journal(j).load()

@@ -67,6 +67,9 @@ class Journal:
                         rec = json.loads(line)
                     except ValueError:
                         continue  # a cut line fenced off by the newline written before appending
+                    except RecursionError:
+                        raise SweepError(f"{self.path}: line {number}: a value nested too deeply; not a journal of "
+                                         "quadcosim sweep (move it away or use another --out)") from None
                     problem = record_problem(rec)
                     if problem is not None:
                         raise SweepError(f"{self.path}: line {number}: {problem}; not a journal of quadcosim "
