@@ -8,7 +8,8 @@ are resolved once, the inputs and observations go through the pre-allocated buff
   the FMU can get and set its state and the episode's start values equal the saved ones (tunable
   parameters that differ are then set after the restore);
 * ``reset``: ``fmi2Reset`` and initialisation with the episode's start values;
-* ``reinstantiate``: a new instance (only when ``fmi2Reset`` fails, or forced), counted.
+* ``reinstantiate``: a new instance (only when ``fmi2Reset`` fails, or forced), counted. After a
+  failed ``fmi2Reset`` every later episode re-instantiates (the saved state went with the old instance).
 
 ``info`` of every reset names the way taken (``info["fmu_reset"]``) and the counts so far
 (``info["fmu_resets"]``). Example::
@@ -35,8 +36,6 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
-
-from fmu_plant.core.errors import SimulationError
 
 from .config import EnvConfigError
 from .fmu_env_config import ActionVariable, ObservationVariable, StartSampler, parse_list, read_config
@@ -125,6 +124,9 @@ class FMUSession:
             raise EnvConfigError(f"fmu_path: {e}") from None
         if self.md.coSimulation is None:
             raise EnvConfigError(f"fmu_path: {path} does not support co-simulation")
+        if self.md.fmiVersion != "2.0":
+            raise EnvConfigError(f"fmu_path: {path} is an FMI {self.md.fmiVersion} FMU; FMUEnv runs FMI 2.0 "
+                                 "co-simulation FMUs")
         self.path = path
         self.variables = {v.name: v for v in self.md.modelVariables}
         self.can_restore = bool(self.md.coSimulation.canGetAndSetFMUstate)
@@ -137,6 +139,7 @@ class FMUSession:
         self.start_time = float(start_time)
         self.instance_name = instance_name
         self.counts = {"restore": 0, "reset": 0, "reinstantiate": 0}
+        self.reset_failure = None  # why fmi2Reset was given up, if it was
         self._dir = None
         try:
             self._dir = safe_extract(path, kind="fmu") if not path.is_dir() else None
@@ -172,33 +175,39 @@ class FMUSession:
                 return self.fmu.outputs(), "restore"
         full = {**self.base, **values}
         if self.mode != "reinstantiate":
+            from fmpy.fmi1 import FMICallException
+
             try:
-                self.fmu.reset(full, start_time=self.start_time)
+                self.fmu.slave.reset()  # fmi2Reset (fmpy raises on a status above warning)
+            except FMICallException as e:
+                self.reset_failure = f"fmi2Reset returned status {e.status}: {self.fmu.last_message()}"
+                self._drop_snapshot()
+                self.mode = "reinstantiate"  # from now on: fmi2Reset does not work with this FMU
+            else:
+                self.fmu.initialize(full, self.start_time)
                 self.counts["reset"] += 1
                 return self.fmu.outputs(), "reset"
-            except SimulationError:
-                if self.mode == "reset" and self.counts["reset"] == 0 and self.counts["reinstantiate"] == 0:
-                    self.mode = "reinstantiate"  # fmi2Reset does not work here: re-instantiate from now on
-                else:
-                    raise
         self.fmu.close()
         self.fmu = None
         self.fmu = self._new_instance(full)
         self.counts["reinstantiate"] += 1
         return self.fmu.outputs(), "reinstantiate"
 
+    def _drop_snapshot(self):
+        if self.snapshot is not None and self.fmu is not None:
+            try:
+                self.fmu.free_state(self.snapshot)
+            except Exception:
+                pass
+        self.snapshot = None
+
     def step(self, inputs, t, h):
         return self.fmu.step(inputs, t, h)
 
     def close(self):
-        fmu, self.fmu = getattr(self, "fmu", None), None
-        if fmu is not None:
-            if self.snapshot is not None:
-                try:
-                    fmu.free_state(self.snapshot)
-                except Exception:
-                    pass
-                self.snapshot = None
+        if getattr(self, "fmu", None) is not None:
+            self._drop_snapshot()
+            fmu, self.fmu = self.fmu, None
             fmu.close()
         if getattr(self, "_dir", None):
             shutil.rmtree(self._dir, ignore_errors=True)

@@ -269,6 +269,36 @@ def test_reset_ways_are_exact_and_reported(pendulum_fmu, pendulum_fmu_stateless)
     np.testing.assert_array_equal(runs["auto"][1][1][0], runs["auto"][1][2][0])
 
 
+@pytest.mark.parametrize("fmu", ["pendulum_fmu", "pendulum_fmu_stateless"])
+def test_a_failing_fmi2reset_falls_back_to_reinstantiation(request, fmu):
+    """fmi2Reset returning an error (made to here) -> a new instance, counted; the episode is the same."""
+    from fmpy.fmi1 import FMICallException
+
+    path = request.getfixturevalue(fmu)
+    ref_env = pendulum_env(path)
+    env = pendulum_env(path)
+    try:
+        ref = [rollout(ref_env, seed, n=15)[0] for seed in (1, 2, 3)]
+
+        def broken_reset():
+            raise FMICallException("fmi2Reset", 3)
+
+        env.plant.fmu.slave.reset = broken_reset
+        got, ways = [], []
+        for seed in (1, 2, 3):
+            obs, _, info = rollout(env, seed, n=15)
+            got.append(obs)
+            ways.append(info["fmu_reset"])
+        assert ways == ["reinstantiate"] * 3
+        assert env.plant.counts == {"restore": 0, "reset": 0, "reinstantiate": 3}
+        assert "fmi2Reset returned status 3" in env.plant.reset_failure
+    finally:
+        ref_env.close()
+        env.close()
+    for a, b in zip(ref, got):
+        np.testing.assert_array_equal(a, b)
+
+
 def test_restore_is_refused_without_state_get_set(pendulum_fmu_stateless):
     with pytest.raises(EnvConfigError, match="canGetAndSetFMUstate"):
         pendulum_env(pendulum_fmu_stateless, reset_mode="restore")
