@@ -9,8 +9,10 @@ truncation, empty files. Hypothesis runs derandomized (the same files on every r
 
 from __future__ import annotations
 
+import atexit
 import math
 import re
+import shutil
 import tempfile
 from pathlib import Path
 
@@ -36,7 +38,8 @@ _KEY = rf"(?:[A-Za-z_][\w]*|\[\d+\]|{_QUOTED})(?:\.(?:[A-Za-z_][\w]*|\d+|{_QUOTE
 PROBLEM = re.compile(rf"^(?:\(top level\)|\(top\)|{_KEY}|line \d+(?:, column \d+)?|character \d+|"
                      r"the file|cannot read the file|invalid YAML)[:\s]")
 
-WORK = Path(tempfile.mkdtemp(prefix="quadcosim-fuzz-"))
+WORK = Path(tempfile.mkdtemp(prefix="quadcosim-fuzz-"))  # one file per test, rewritten for each example
+atexit.register(shutil.rmtree, WORK, ignore_errors=True)
 
 
 def _paths(node, prefix=()):
@@ -176,13 +179,10 @@ def _assert_outcome(loader, path):
     return result
 
 
-_counter = iter(range(10**9))
-
-
 @settings(max_examples=2000, **SETTINGS)
 @given(scenario_bytes())
 def test_generated_scenario_files_validate_or_name_a_key_path(content):
-    path = WORK / f"s{next(_counter)}.yaml"
+    path = WORK / "scenario.yaml"
     path.write_bytes(content)
     outcome = _assert_outcome(load_scenario, path)
     assert outcome == "error" or isinstance(outcome, Scenario)
@@ -276,7 +276,7 @@ def _load_sweep_500(path):
 @settings(max_examples=400, **SETTINGS)
 @given(sweep_bytes())
 def test_generated_sweep_files_validate_or_name_a_key_path(content):
-    path = WORK / f"w{next(_counter)}.yaml"
+    path = WORK / "sweep.yaml"
     path.write_bytes(content)
     outcome = _assert_outcome(_load_sweep_500, path)
     if outcome != "error":
