@@ -44,10 +44,16 @@ def _params(root, component):
 
 def test_export_writes_ssd_fmus_and_scenario_values(ssp, plant_fmu, pd_fmu):
     with zipfile.ZipFile(ssp) as z:
-        assert sorted(z.namelist()) == [SSD_NAME, "resources/PDController.fmu", "resources/PlanarQuadrotor.fmu"]
+        assert sorted(z.namelist()) == [SSD_NAME, "resources/PDController.fmu", "resources/PlanarQuadrotor.fmu",
+                                        "resources/default.ssv"]
         assert z.read("resources/PDController.fmu") == pd_fmu.read_bytes()
         root = ET.fromstring(z.read(SSD_NAME))
+        ssv = ET.fromstring(z.read("resources/default.ssv"))
     assert root.get("version") == "1.0"
+    # one parameter set, the same name on every component (ecos applies one named set per run)
+    assert [ps.get("name") for ps in root.iterfind(".//ssv:ParameterSet", NS)] == ["default", "default"]
+    qualified = {p.get("name"): p[0].get("value") for p in ssv.iterfind("ssv:Parameters/ssv:Parameter", NS)}
+    assert float(qualified["plant.m"]) == 0.2 and float(qualified["pd.x_des"]) == 1.0  # for fmpy's simulate_ssp
     plant, pd = _params(root, "plant"), _params(root, "pd")
     assert plant["m"] == 0.2 and plant["x0"] == 0.1 and plant["phi0"] == 0.02 and plant["integrator"] == "rk4"
     assert pd["kp2"] == 3.0 and pd["kd3"] == 0.009 and pd["m"] == 0.19 and pd["phidot_des"] == "analytic"

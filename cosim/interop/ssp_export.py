@@ -1,16 +1,25 @@
 """A scenario's closed loop as an SSP 1.0 package: :func:`export_ssp`.
 
-The package (a zip) holds ``SystemStructure.ssd`` describing the plant FMU and the PD controller
-FMU, their connections and the parameter values of the scenario (inline ``ssv:ParameterSet``
-bindings), plus both FMUs under ``resources/``. The communication step travels in the Open
-Simulation Platform's annotation (``osp:FixedStepAlgorithm baseStepSize``) of
-``ssd:DefaultExperiment``, which libcosim reads; libcosim loads the package itself, so no separate
-``OspSystemStructure.xml`` is needed.
+The package (a zip) holds ``SystemStructure.ssd`` describing the plant FMU and the controller FMU
+(the PD controller, or a trained policy exported by :mod:`controllers.policy_fmu`), their
+connections and the parameter values of the scenario, plus both FMUs under ``resources/``. The
+communication step travels in the Open Simulation Platform's annotation (``osp:FixedStepAlgorithm
+baseStepSize``) of ``ssd:DefaultExperiment``, which libcosim reads; libcosim loads the package
+itself, so no separate ``OspSystemStructure.xml`` is needed.
+
+``fmu="native"`` embeds the native plant and the native controller (``PDControllerNative`` or the
+policy FMU): a package every FMI host runs without Python. The parameter values are ONE parameter
+set, named :data:`~.ssp_format.PARAMETER_SET` on every component (inline ``ssv:ParameterSet``
+bindings): libcosim and the project's master apply the bindings as they are, ecos applies the one
+named set it is given (``ecos simulate --parameterSet default``; ``quadcosim run-ssp --engine ecos``
+passes it), and fmpy's ``simulate_ssp``, which applies no binding of an SSD, takes the same values
+with qualified names from :data:`~.ssp_format.PARAMETER_FILE`
+(``simulate_ssp(ssp, parameter_set=read_ssv(ssp, resource="resources/default.ssv"))``).
 
 Only scenarios that a pair of FMUs can express are exported: the plant as an FMU, the ``pd``
-controller without motor limits, a constant setpoint from t = 0 (given to the controller FMU
-as start values of its inputs ``x_des, y_des``) and no disturbances; anything else is a
-:class:`~fmu_plant.core.errors.ScenarioError` naming the key.
+controller without motor limits (or a policy), a constant setpoint from t = 0 (given to the
+controller FMU as start values of its inputs ``x_des, y_des``) and no disturbances; anything else
+is a :class:`~fmu_plant.core.errors.ScenarioError` naming the key.
 """
 
 from __future__ import annotations
@@ -25,7 +34,22 @@ from fmu_plant.core.errors import ScenarioError
 from fmu_plant.fmu_archive import write_reproducible_zip
 from fmu_plant.runtime import PLANT_OUTPUTS, plant_parameters
 
-from .ssp_format import CONTROLLER, FMU_TYPE, OSP_ANNOTATION, PD_OUTPUTS, PLANT, SETPOINTS, SSD_NAME, q
+from .ssp_format import (
+    CONTROLLER,
+    FMU_TYPE,
+    OSP_ANNOTATION,
+    PARAMETER_FILE,
+    PARAMETER_SET,
+    PD_OUTPUTS,
+    PLANT,
+    POLICY,
+    SETPOINTS,
+    SSD_NAME,
+    q,
+)
+
+CONTROLLERS = ("pd", "policy")
+FMU_KINDS = ("python", "native")
 
 
 def pd_fmu_parameters(block: CascadedPD) -> dict:
@@ -36,13 +60,17 @@ def pd_fmu_parameters(block: CascadedPD) -> dict:
             "first_sample": block.first_sample}
 
 
-def _exportable(sc) -> tuple[list[str], tuple[float, float]]:
-    """Problems that keep ``sc`` from being an SSP of plant + PD FMU, and its constant setpoint."""
+def _exportable(sc, controller: str = "pd", policy_given: bool = False) -> tuple[list[str], tuple[float, float]]:
+    """Problems that keep ``sc`` from being an SSP of plant + controller FMU, and its constant setpoint."""
     problems = []
     if sc.plant.kind != "fmu":
         problems.append(f"plant.kind: {sc.plant.kind!r} cannot be exported (an SSP holds FMUs; use 'fmu')")
-    if sc.controller.type != "pd":
-        problems.append(f"controller.type: only 'pd' has a controller FMU, got {sc.controller.type!r}")
+    if controller == "policy":
+        if sc.controller.type != "policy" and not policy_given:
+            problems.append(f"--controller policy: the scenario's controller is {sc.controller.type!r}; "
+                            "give the policy folder with --policy")
+    elif sc.controller.type != "pd":
+        problems.append(f"controller.type: only 'pd' and 'policy' have controller FMUs, got {sc.controller.type!r}")
     elif sc.controller.motor_limits is not None:
         problems.append("controller.motor_limits: not exportable (there is no actuator FMU)")
     if sc.disturbances:
@@ -58,17 +86,31 @@ def _exportable(sc) -> tuple[list[str], tuple[float, float]]:
     return problems, setpoint
 
 
-def _parameter_set(parent, name: str, values: Mapping[str, object]) -> None:
-    binding = ET.SubElement(ET.SubElement(parent, q("ssd:ParameterBindings")), q("ssd:ParameterBinding"))
-    pset = ET.SubElement(ET.SubElement(binding, q("ssd:ParameterValues")), q("ssv:ParameterSet"),
-                         {"version": "1.0", "name": name})
-    params = ET.SubElement(pset, q("ssv:Parameters"))
+def _parameters(params, values: Mapping[str, object], prefix: str = "") -> None:
     for key, value in values.items():
-        p = ET.SubElement(params, q("ssv:Parameter"), {"name": key})
+        p = ET.SubElement(params, q("ssv:Parameter"), {"name": prefix + key})
         if isinstance(value, str):
             ET.SubElement(p, q("ssv:String"), {"value": value})
         else:
             ET.SubElement(p, q("ssv:Real"), {"value": repr(float(value))})
+
+
+def parameter_file(components: Mapping[str, Mapping[str, object]]) -> bytes:
+    """The package's parameter set as a stand-alone ``.ssv`` with qualified names (``plant.m``), for fmpy."""
+    root = ET.Element(q("ssv:ParameterSet"), {"version": "1.0", "name": PARAMETER_SET})
+    params = ET.SubElement(root, q("ssv:Parameters"))
+    for comp, values in components.items():
+        _parameters(params, values, f"{comp}.")
+    ET.indent(root)
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
+
+
+def _parameter_set(parent, name: str, values: Mapping[str, object]) -> None:
+    """The component's binding: the package's one parameter set (:data:`PARAMETER_SET`), inline."""
+    binding = ET.SubElement(ET.SubElement(parent, q("ssd:ParameterBindings")), q("ssd:ParameterBinding"))
+    pset = ET.SubElement(ET.SubElement(binding, q("ssd:ParameterValues")), q("ssv:ParameterSet"),
+                         {"version": "1.0", "name": PARAMETER_SET})
+    _parameters(ET.SubElement(pset, q("ssv:Parameters")), values)
 
 
 def _component(elements, name: str, source: str, connectors: Sequence[tuple[str, str]],
@@ -81,22 +123,23 @@ def _component(elements, name: str, source: str, connectors: Sequence[tuple[str,
 
 
 def ssd_xml(name: str, description: str, plant_source: str, pd_source: str, plant_values: Mapping,
-            pd_values: Mapping, start_time: float, stop_time: float, step_size: float) -> bytes:
-    """The SystemStructure.ssd of plant + PD controller (both FMUs referenced by ``*_source``)."""
+            pd_values: Mapping, start_time: float, stop_time: float, step_size: float,
+            controller_name: str = CONTROLLER) -> bytes:
+    """The SystemStructure.ssd of plant + controller (both FMUs referenced by ``*_source``)."""
     root = ET.Element(q("ssd:SystemStructureDescription"), {"version": "1.0", "name": name})
     system = ET.SubElement(root, q("ssd:System"), {"name": "closed_loop", "description": description})
     elements = ET.SubElement(system, q("ssd:Elements"))
     _component(elements, PLANT, plant_source,
                [(v, "input") for v in PD_OUTPUTS] + [(v, "output") for v in PLANT_OUTPUTS], plant_values)
-    _component(elements, CONTROLLER, pd_source,
+    _component(elements, controller_name, pd_source,
                [(v, "input") for v in (*SETPOINTS, *PLANT_OUTPUTS)] + [(v, "output") for v in PD_OUTPUTS],
                pd_values)
     connections = ET.SubElement(system, q("ssd:Connections"))
     for var in PLANT_OUTPUTS:
         ET.SubElement(connections, q("ssd:Connection"), {"startElement": PLANT, "startConnector": var,
-                                                         "endElement": CONTROLLER, "endConnector": var})
+                                                         "endElement": controller_name, "endConnector": var})
     for var in PD_OUTPUTS:
-        ET.SubElement(connections, q("ssd:Connection"), {"startElement": CONTROLLER, "startConnector": var,
+        ET.SubElement(connections, q("ssd:Connection"), {"startElement": controller_name, "startConnector": var,
                                                          "endElement": PLANT, "endConnector": var})
     exp = ET.SubElement(root, q("ssd:DefaultExperiment"),
                         {"startTime": repr(float(start_time)), "stopTime": repr(float(stop_time))})
@@ -107,35 +150,72 @@ def ssd_xml(name: str, description: str, plant_source: str, pd_source: str, plan
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
 
 
-def export_ssp(scenario, out: os.PathLike | str, plant_fmu: os.PathLike | str | None = None,
-               pd_fmu: os.PathLike | str | None = None) -> Path:
-    """Write ``scenario`` (path, mapping or Scenario) as an SSP 1.0 package at ``out`` (``.ssp``)."""
+def _controller_fmu(sc, controller: str, kind: str, policy, pd_fmu, build: Path) -> Path:
+    if pd_fmu is not None:
+        return Path(pd_fmu)
+    if controller == "policy":
+        from controllers.policy_fmu import ensure_policy_fmu
+
+        return ensure_policy_fmu(policy if policy is not None else sc.controller.policy, build)
+    if kind == "native":
+        from controllers.native_build import ensure_native_pd_fmu
+
+        return ensure_native_pd_fmu(build)
     from controllers.fmu_build import ensure_pd_fmu
 
+    return ensure_pd_fmu(build)
+
+
+def export_ssp(scenario, out: os.PathLike | str, plant_fmu: os.PathLike | str | None = None,
+               pd_fmu: os.PathLike | str | None = None, fmu: str | None = None, controller: str | None = None,
+               policy: os.PathLike | str | None = None) -> Path:
+    """Write ``scenario`` (path, mapping or Scenario) as an SSP 1.0 package at ``out`` (``.ssp``).
+
+    ``fmu``: ``"native"`` or ``"python"`` (default: the scenario's ``plant.fmu``) chooses the plant and,
+    for the PD, the controller FMU; ``controller``: ``"pd"`` or ``"policy"`` (default: the scenario's);
+    ``policy``: the policy folder (default: the scenario's ``controller.policy``); ``plant_fmu`` and
+    ``pd_fmu`` (the controller FMU) override the built ones.
+    """
     from ..blocks import build_blocks
     from ..master import default_build_dir, plant_fmu_path
     from ..scenario import load_scenario
 
     sc = load_scenario(scenario)
     out = Path(out)
-    problems, setpoint = _exportable(sc)
+    kind = fmu or sc.plant.fmu
+    ctrl = controller or ("policy" if sc.controller.type == "policy" else "pd")
+    problems = []
+    if kind not in FMU_KINDS:
+        problems.append(f"--fmu: expected one of {', '.join(FMU_KINDS)}, got {kind!r}")
+    if ctrl not in CONTROLLERS:
+        problems.append(f"--controller: expected one of {', '.join(CONTROLLERS)}, got {ctrl!r}")
+    if policy is not None and ctrl != "policy":
+        problems.append("--policy: given without --controller policy")
+    more, setpoint = _exportable(sc, ctrl, policy is not None)
+    problems += more
     if out.suffix != ".ssp":
         problems.append(f"--out: an SSP package must end in .ssp, got {str(out)!r}")
     if problems:
         raise ScenarioError(problems, sc.source)
-    pd_block = next(b for b in build_blocks(sc) if isinstance(b, CascadedPD))
-    plant_fmu = Path(plant_fmu) if plant_fmu is not None else plant_fmu_path(sc.plant.fmu)
-    pd_fmu = Path(pd_fmu) if pd_fmu is not None else ensure_pd_fmu(default_build_dir())
-    for what, path in (("plant", plant_fmu), ("controller", pd_fmu)):
+    plant_fmu = Path(plant_fmu) if plant_fmu is not None else plant_fmu_path(kind)
+    ctrl_fmu = _controller_fmu(sc, ctrl, kind, policy, pd_fmu, default_build_dir())
+    for what, path in (("plant", plant_fmu), ("controller", ctrl_fmu)):
         if not path.is_file():
             raise ScenarioError([f"{what} FMU: no such file {str(path)!r}"], sc.source)
     plant_values = plant_parameters(sc.plant_params(), sc.initial_state.as_tuple(), sc.plant.integrator,
                                     sc.plant.max_substep)
-    pd_values = {**pd_fmu_parameters(pd_block), "x_des": setpoint[0], "y_des": setpoint[1]}
-    plant_src, pd_src = f"resources/{plant_fmu.name}", f"resources/{pd_fmu.name}"
-    if plant_src == pd_src:
+    if ctrl == "pd":
+        pd_block = next(b for b in build_blocks(sc) if isinstance(b, CascadedPD))
+        ctrl_values = {**pd_fmu_parameters(pd_block), "x_des": setpoint[0], "y_des": setpoint[1]}
+        name, what = CONTROLLER, "cascaded PD"
+    else:
+        ctrl_values = {"x_des": setpoint[0], "y_des": setpoint[1]}
+        name, what = POLICY, "trained policy"
+    plant_src, ctrl_src = f"resources/{plant_fmu.name}", f"resources/{ctrl_fmu.name}"
+    if plant_src == ctrl_src:
         raise ScenarioError([f"plant and controller FMUs have the same file name {plant_fmu.name!r}"], sc.source)
-    ssd = ssd_xml(sc.name, sc.description or f"quadcosim scenario {sc.name}: plant + cascaded PD",
-                  plant_src, pd_src, plant_values, pd_values, 0.0, sc.duration, sc.communication_step)
-    write_reproducible_zip(out, {SSD_NAME: ssd, plant_src: plant_fmu.read_bytes(), pd_src: pd_fmu.read_bytes()})
+    ssd = ssd_xml(sc.name, sc.description or f"quadcosim scenario {sc.name}: plant + {what}",
+                  plant_src, ctrl_src, plant_values, ctrl_values, 0.0, sc.duration, sc.communication_step, name)
+    write_reproducible_zip(out, {SSD_NAME: ssd, plant_src: plant_fmu.read_bytes(), ctrl_src: ctrl_fmu.read_bytes(),
+                                 PARAMETER_FILE: parameter_file({PLANT: plant_values, name: ctrl_values})})
     return out

@@ -24,6 +24,14 @@ SSD_NAME = "SystemStructure.ssd"
 FMU_TYPE = "application/x-fmu-sharedlibrary"
 OSP_ANNOTATION = "com.opensimulationplatform"
 PLANT, CONTROLLER = "plant", "pd"
+#: the component name of a policy controller
+POLICY = "policy"
+#: the name of the one parameter set every component of an exported package binds (ecos applies one named
+#: set per run, ``--parameterSet default``; libcosim and the project's master apply the bindings as they are)
+PARAMETER_SET = "default"
+#: the same values with qualified names (``plant.m``) for fmpy's simulate_ssp(parameter_set=read_ssv(...)),
+#: which applies no binding of the SSD
+PARAMETER_FILE = "resources/default.ssv"
 PD_OUTPUTS = ("u1", "u2")
 SETPOINTS = ("x_des", "y_des")
 #: the value elements of an ssv:Parameter

@@ -1,0 +1,217 @@
+"""Ecos (ecospy) as a third SSP engine, beside the project's master and libcosim.
+
+Ecos's fixed-step algorithm is Jacobi (every instance steps from the values transferred after the
+previous step, then all connections are transferred), like libcosim's, and it adds up time as
+``t += h`` in floats. It applies SSP parameter values only from the one named parameter set given
+to ``init`` (``ecos simulate --parameterSet NAME``; without a name no binding at all is applied:
+ecos ``simulation::init``), so :func:`run_ssp_ecos` passes the package's set name, read from the
+SSD (the project's exports have exactly one, :data:`~.ssp_format.PARAMETER_SET`, on every component).
+
+Setup that ecospy 0.7 needs and that is done here, not by the user:
+
+* its ``libecosc.so`` and ``ecos`` link ``libtbb.so.12`` (the ``tbb`` pip package, a dev
+  dependency): the library is preloaded from the ``tbb`` distribution before ``ecospy`` is
+  imported, and the CLI gets that folder on ``LD_LIBRARY_PATH``;
+* the bundled ``ecos`` and ``proxyfmu`` executables lack the exec bit: they are copied into a
+  per-user cache folder and made executable there (the installed package is never changed).
+
+The ``ecos`` CLI has no Python in its process: it runs native FMUs only (a pythonfmu FMU makes it
+segfault, rc 139). Its CSV prints values with ``std::to_string`` (six decimals).
+"""
+
+from __future__ import annotations
+
+import csv
+import ctypes
+import os
+import shutil
+import stat
+import subprocess
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+
+from .ssp_format import SSPError
+from .ssp_load import SSPSystem, load_ssp
+
+ENGINE = "ecos"
+
+
+class EcosUnavailable(SSPError):
+    """ecospy or its tbb runtime is not installed (names what is missing and how to install it)."""
+
+
+def tbb_library_dir() -> Path:
+    """Folder holding ``libtbb.so.12`` from the ``tbb`` pip distribution."""
+    try:
+        files = metadata.files("tbb") or []
+    except metadata.PackageNotFoundError:
+        raise EcosUnavailable(["the ecos engine needs the 'tbb' package (pip install tbb; in the dev extra)"],
+                              "ecos") from None
+    for f in files:
+        if f.name == "libtbb.so.12":
+            return Path(f.locate()).resolve().parent
+    raise EcosUnavailable(["the 'tbb' package holds no libtbb.so.12"], "ecos")
+
+
+_LOADED = {}
+
+
+def ecospy():
+    """The ``ecospy`` module, importable once ``libtbb.so.12`` is preloaded."""
+    if "ecospy" not in _LOADED:
+        ctypes.CDLL(str(tbb_library_dir() / "libtbb.so.12"), mode=ctypes.RTLD_GLOBAL)
+        try:
+            import ecospy as module
+        except ImportError as e:
+            raise EcosUnavailable([f"the ecos engine needs ecospy (pip install ecospy; in the dev extra): {e}"],
+                                  "ecos") from None
+        _LOADED["ecospy"] = module
+    return _LOADED["ecospy"]
+
+
+def _binaries_dir() -> Path:
+    import importlib.util
+
+    spec = importlib.util.find_spec("ecospy")
+    if spec is None or not spec.origin:
+        raise EcosUnavailable(["ecospy is not installed (pip install ecospy; in the dev extra)"], "ecos")
+    return Path(spec.origin).resolve().parent / "binaries"
+
+
+def ecos_cli() -> Path:
+    """An executable copy of ecospy's bundled ``ecos`` CLI (with ``proxyfmu`` beside it)."""
+    src = _binaries_dir()
+    cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "quadcosim" / "ecos"
+    cache.mkdir(parents=True, exist_ok=True)
+    for name in ("ecos", "proxyfmu"):
+        dst = cache / name
+        if not dst.exists() or dst.stat().st_size != (src / name).stat().st_size:
+            tmp = cache / f"{name}.{os.getpid()}.tmp"
+            shutil.copyfile(src / name, tmp)
+            tmp.chmod(tmp.stat().st_mode | stat.S_IXUSR | stat.S_IXGRP | stat.S_IXOTH)
+            os.replace(tmp, dst)
+    return cache / "ecos"
+
+
+def cli_environment() -> dict:
+    """A minimal environment for the ``ecos`` CLI: tbb on LD_LIBRARY_PATH, nothing of Python's."""
+    return {"PATH": f"{ecos_cli().parent}:/usr/bin:/bin", "LD_LIBRARY_PATH": str(tbb_library_dir()),
+            "HOME": str(Path.home())}
+
+
+def parameter_set_name(system: SSPSystem) -> str | None:
+    """The one parameter set name of the package (ecos applies one named set), or None if it has none."""
+    names = getattr(system, "parameter_sets", None)
+    if names is None:
+        names = _read_set_names(system)
+    if len(names) > 1:
+        raise SSPError([f"ecos applies one named parameter set per run; the package has {len(names)}: "
+                        f"{', '.join(sorted(names))} (export it again: one set for every component)"],
+                       system.source)
+    return next(iter(names), None)
+
+
+def _read_set_names(system: SSPSystem) -> set:
+    from fmu_plant.archive import parse_xml, read_xml_file
+
+    from .ssp_format import NS, SSD_NAME
+
+    ssd = Path(_folder(system)) / SSD_NAME
+    root = parse_xml(read_xml_file(ssd), system.source, SSD_NAME)
+    return {ps.get("name") for ps in root.iterfind(".//ssv:ParameterSet", NS)}
+
+
+def _recorded(system: SSPSystem) -> dict[str, list[str]]:
+    record = {}
+    for c in system.connections:
+        record.setdefault(c.start[0], [])
+        if c.start[1] not in record[c.start[0]]:
+            record[c.start[0]].append(c.start[1])
+    return record
+
+
+def _steps(system: SSPSystem, step_size, stop_time):
+    from .ssp_run import _step_and_stop
+
+    h, stop = _step_and_stop(system, step_size, stop_time)
+    return h, max(1, int(round((stop - system.start_time) / h)))
+
+
+def _folder(system: SSPSystem) -> str:
+    """The folder holding SystemStructure.ssd: ecos loads the one load_ssp extracted and checked (it
+    never extracts the archive itself), or the folder given."""
+    if system._tmp:
+        return str(system._tmp)
+    src = Path(system.source)
+    return str(src if src.is_dir() else src.parent)
+
+
+def run_ssp_ecos(ssp, step_size: float | None = None, stop_time: float | None = None,
+                 record: bool = True) -> dict[str, np.ndarray]:
+    """Run an SSP package (path or :class:`SSPSystem`) in ecospy, in this process.
+
+    Returns ``{"time": t_1..t_n, "<component>.<var>": ...}`` for every connected output (the keys of
+    :func:`~.ssp_run.run_ssp_libcosim`); with ``record=False`` only the last values (one row).
+    """
+    system = ssp if isinstance(ssp, SSPSystem) else load_ssp(ssp)
+    try:
+        return _run(system, step_size, stop_time, record)
+    finally:
+        if system is not ssp:
+            system.close()
+
+
+def _run(system: SSPSystem, step_size, stop_time, record: bool) -> dict[str, np.ndarray]:
+    if system.start_time != 0.0:
+        raise SSPError([f"startTime = {system.start_time!r}: the ecos engine runs from t = 0 only"], system.source)
+    eco = ecospy()
+    h, n = _steps(system, step_size, stop_time)
+    names = [f"{comp}::{var}" for comp, vars_ in _recorded(system).items() for var in vars_]
+    keys = [n_.replace("::", ".") for n_ in names]
+    rows = n if record else 1
+    data = np.empty((rows, len(names)))
+    times = np.empty(rows)
+    pset = parameter_set_name(system)
+    with eco.EcosSimulation(step_size=h, ssp_path=_folder(system)) as sim:
+        if not sim.init(0, pset):
+            raise SSPError([f"ecos could not initialise the system: {eco.EcosLib.get_last_error()}"], system.source)
+        if record:
+            for k in range(n):
+                times[k] = sim.step(1)
+                data[k] = [sim.get_real(v) for v in names]
+        else:
+            times[0] = sim.step(n)
+            data[0] = [sim.get_real(v) for v in names]
+        sim.terminate()
+    return {"time": times, **{k: data[:, i] for i, k in enumerate(keys)}}
+
+
+def run_ssp_ecos_cli(ssp_path, workdir, step_size: float, stop_time: float,
+                     parameter_set: str | None = None, timeout: float = 600.0):
+    """Run ``ecos simulate`` (a separate process without Python) on an SSP; return
+    ``(completed process, {"time": ..., "<component>.<var>": ...} or None)`` read from its CSV."""
+    work = Path(workdir)
+    work.mkdir(parents=True, exist_ok=True)
+    # ecos adds t += h in floats and stops once t + h would pass the stop time: at 5 s of 1 ms steps it
+    # ends after 4999 steps; half a step more makes it take exactly round(stop / h) steps
+    stop = float(stop_time) + 0.5 * float(step_size)
+    cmd = [str(ecos_cli()), "simulate", "--path", str(Path(ssp_path).resolve()), "--stepSize", repr(float(step_size)),
+           "--stopTime", repr(stop), "--noParallel", "-l", "warn"]
+    if parameter_set:
+        cmd += ["--parameterSet", parameter_set]
+    proc = subprocess.run(cmd, cwd=work, capture_output=True, text=True, env=cli_environment(), timeout=timeout)
+    csv_files = sorted(work.glob("*.csv"))
+    if proc.returncode != 0 or not csv_files:
+        return proc, None
+    with open(csv_files[0], newline="") as f:
+        rows = list(csv.reader(f))
+    header = [h.strip() for h in rows[0]]
+    out = {}
+    body = rows[2:]  # rows[1] is the state after initialisation (t = 0)
+    for i, name in enumerate(header):
+        if name.endswith("[REAL]") or name == "time":
+            key = "time" if name == "time" else name[:-len("[REAL]")].replace("::", ".")
+            out[key] = np.array([float(r[i]) for r in body])
+    return proc, out
