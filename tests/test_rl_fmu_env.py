@@ -12,12 +12,11 @@ import subprocess
 import sys
 from pathlib import Path
 
+import gymnasium as gym  # a core dependency: imported, never skipped
 import numpy as np
 import pytest
 
-gym = pytest.importorskip("gymnasium")
-
-from rl import EnvConfigError, FMUEnv, PlanarQuadrotorEnv  # noqa: E402
+from rl import EnvConfigError, FMUEnv, PlanarQuadrotorEnv
 
 HERE = Path(__file__).resolve().parent
 PENDULUM_SCRIPT = HERE / "fmus" / "quadcosim_test_pendulum.py"
@@ -348,8 +347,9 @@ def test_unknown_fmu_and_bad_reset_options(pendulum_fmu, tmp_path):
 def test_thousands_of_resets_do_not_grow_memory(pendulum_fmu):
     """5,000 resets of FMUEnv over a pythonfmu FMU (every other one a state restore, the others
     fmi2Reset with new start values) after a warm-up: RSS grows < 1 MB, no re-instantiation."""
-    psutil = pytest.importorskip("psutil")
     import gc
+
+    import psutil  # the dev extra
 
     env = pendulum_env(pendulum_fmu)
     proc = psutil.Process()
