@@ -164,6 +164,7 @@ class FMUSession:
 
     def start(self, values: Mapping):
         """Begin an episode with start ``values`` (over the base); (outputs, way taken)."""
+        del self.fmu.log[:]  # the FMU's log messages are kept for one episode (a chatty FMU cannot fill memory)
         if self.mode == "restore":
             snap = self._snap_values
             diff = {k: v for k, v in values.items() if snap.get(k, _MISSING) != v}
