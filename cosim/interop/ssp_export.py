@@ -43,7 +43,6 @@ from .ssp_format import (
     PD_OUTPUTS,
     PLANT,
     POLICY,
-    SETPOINTS,
     SSD_NAME,
     q,
 )
@@ -96,11 +95,14 @@ def _parameters(params, values: Mapping[str, object], prefix: str = "") -> None:
 
 
 def parameter_file(components: Mapping[str, Mapping[str, object]]) -> bytes:
-    """The package's parameter set as a stand-alone ``.ssv`` with qualified names (``plant.m``), for fmpy."""
+    """The package's parameter set as a stand-alone ``.ssv`` with qualified names (``plant.m``), for fmpy.
+
+    Reals only: fmpy 0.3's simulate_ssp cannot set a String ("Unsupported type: String"); the Strings
+    (integrator, phidot_des, ...) stay at the FMUs' start values there (named in the docs)."""
     root = ET.Element(q("ssv:ParameterSet"), {"version": "1.0", "name": PARAMETER_SET})
     params = ET.SubElement(root, q("ssv:Parameters"))
     for comp, values in components.items():
-        _parameters(params, values, f"{comp}.")
+        _parameters(params, {k: v for k, v in values.items() if not isinstance(v, str)}, f"{comp}.")
     ET.indent(root)
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
 
@@ -131,9 +133,10 @@ def ssd_xml(name: str, description: str, plant_source: str, pd_source: str, plan
     elements = ET.SubElement(system, q("ssd:Elements"))
     _component(elements, PLANT, plant_source,
                [(v, "input") for v in PD_OUTPUTS] + [(v, "output") for v in PLANT_OUTPUTS], plant_values)
+    # the setpoints are start values of the inputs x_des, y_des (in the parameter set), not connectors: fmpy's
+    # simulate_ssp sets every input connector of a component in each step, an unconnected one to 0
     _component(elements, controller_name, pd_source,
-               [(v, "input") for v in (*SETPOINTS, *PLANT_OUTPUTS)] + [(v, "output") for v in PD_OUTPUTS],
-               pd_values)
+               [(v, "input") for v in PLANT_OUTPUTS] + [(v, "output") for v in PD_OUTPUTS], pd_values)
     connections = ET.SubElement(system, q("ssd:Connections"))
     for var in PLANT_OUTPUTS:
         ET.SubElement(connections, q("ssd:Connection"), {"startElement": PLANT, "startConnector": var,
