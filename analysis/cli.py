@@ -21,7 +21,7 @@ def _report(args) -> int:
 
 def register(sub):
     p = sub.add_parser("report", help="regenerate every figure and table of the paper (REPORT.md)")
-    p.add_argument("--out", metavar="DIR", help="output folder (default results/report/)")
+    p.add_argument("--out", metavar="DIR", help="output folder (default runs/report/)")
     p.add_argument("--fmu", metavar="PATH", help="plant FMU to use (default: build/, rebuilt if stale)")
     p.add_argument("--quiet", action="store_true", help="print nothing on success")
     p.set_defaults(func=_report)

@@ -98,10 +98,13 @@ def cmd_train(args):
                       eval_freq=args.eval_freq, eval_episodes=args.eval_episodes,
                       checkpoint_freq=args.checkpoint_freq, env=_json_or_file(args.env))
     command = "quadcosim " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv else None
-    r = train(cfg, args.out, fmu_path=args.fmu, progress_bar=not args.no_progress, command=command,
+    # no bar into a log file or pipe (SB3's rich bar floods it with carriage returns)
+    r = train(cfg, args.out, fmu_path=args.fmu, progress_bar=not args.no_progress and sys.stderr.isatty(),
+              command=command,
               verbose=args.verbose, fmu_kind="native" if args.native else "python")
     print(f"trained {r['timesteps']} steps in {r['wall_time_s']:.0f} s ({r['fps']:.0f} steps/s); "
-          f"best eval success {r['best_success_rate']}; policy: {r['policy']}")
+          + (f"best eval success {r['best_success_rate']:.0%}" if r["best_success_rate"] is not None
+             else "no evaluation (--eval-freq 0)") + f"; policy: {r['policy']}")
     return 0
 
 

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import copy
 import json
+import math
 import os
 import platform
 import sys
@@ -154,6 +155,12 @@ def _model_identifier(fmu_path):
     return read_model_description(fmu_path).coSimulation.modelIdentifier
 
 
+def trained_steps(config: TrainConfig) -> int:
+    """The steps PPO trains for ``config.total_timesteps``: whole rollouts of ``n_steps * n_envs`` (rounded up)."""
+    rollout = config.n_steps * config.n_envs
+    return -(-config.total_timesteps // rollout) * rollout
+
+
 def train(config: TrainConfig, out_dir, fmu_path=None, progress_bar=True, command=None, verbose=0,
           fmu_kind="python"):
     """Train PPO; return a dict with the output paths and a summary. See the module docstring.
@@ -210,17 +217,28 @@ def train(config: TrainConfig, out_dir, fmu_path=None, progress_bar=True, comman
     if config.checkpoint_freq:
         callbacks.append(CheckpointCallback(max(1, config.checkpoint_freq // config.n_envs),
                                             str(sb3 / "checkpoints"), name_prefix="ppo"))
+    total = trained_steps(config)
+    if total != config.total_timesteps:
+        # PPO updates after full rollouts of n_steps per environment: say so rather than overshoot silently
+        print(f"train: PPO collects {config.n_steps * config.n_envs:,} steps per update (n_steps {config.n_steps} x "
+              f"{config.n_envs} envs): {config.total_timesteps:,} steps asked, training {total:,} "
+              f"({total // (config.n_steps * config.n_envs)} updates)", file=sys.stderr)
     t0 = time.perf_counter()
-    model.learn(total_timesteps=config.total_timesteps, callback=CallbackList(callbacks),
-                progress_bar=progress_bar)
+    model.learn(total_timesteps=total, callback=CallbackList(callbacks), progress_bar=progress_bar)
+    if eval_cb is not None and not eval_cb.evaluations_successes:
+        # the interval was longer than the run: evaluate once at the end, so the result is a measured one
+        eval_cb.n_calls = eval_cb.eval_freq
+        eval_cb._on_step()
     wall = time.perf_counter() - t0
     model.save(str(sb3 / "final_model.zip"))
     best_state = None if eval_cb is None else eval_cb.best_state
     summary = {
         "timesteps": int(model.num_timesteps), "wall_time_s": wall, "fps": model.num_timesteps / wall,
         "policy_from": "final_model" if best_state is None else "best_success_model",
-        "best_success_rate": None if eval_cb is None else eval_cb.best_success,
-        "best_mean_reward": None if eval_cb is None else float(eval_cb.best_mean_reward),
+        "best_success_rate": None if eval_cb is None or eval_cb.best_success < 0 else eval_cb.best_success,
+        # strict JSON: null, never -Infinity, when no evaluation ran
+        "best_mean_reward": None if eval_cb is None or not math.isfinite(eval_cb.best_mean_reward)
+        else float(eval_cb.best_mean_reward),
     }
     meta["result"] = summary
     atomic_write_text(out / "config.json", json.dumps(meta, indent=2, sort_keys=True) + "\n")

@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import math
 
+import gymnasium as gym  # a core dependency: imported, never skipped
 import numpy as np
 import pytest
-
-gym = pytest.importorskip("gymnasium")
 
 from rl import ENV_ID, EnvConfig, EnvConfigError, PlanarQuadrotorEnv  # noqa: E402
 from rl.interface import OBS_DIM, Observer, action_to_thrusts, thrusts_to_inputs  # noqa: E402
@@ -115,9 +114,10 @@ def test_fmu_and_direct_plant_give_the_same_episode(plant_fmu):
 def test_thousands_of_resets_do_not_grow_memory(env):
     """5000 resets after a warm-up: no growth beyond noise (a leaked FMU state copy per reset,
     ~1 kB, would add > 5 MB; a re-instantiation per reset would add sys.path entries)."""
-    psutil = pytest.importorskip("psutil")
     import gc
     import sys
+
+    import psutil  # the dev extra
 
     proc = psutil.Process()
 
@@ -248,16 +248,10 @@ def test_observer_integral_is_conditional_and_clipped():
     assert ob.observe((0, 0, 0, 0, 0, 0), (0.1, 0.0))[7] == 0.0
 
 
-def test_native_fmu_env_gives_the_same_episode(plant_fmu, tmp_path_factory):
-    """The native C plant FMU (same plant) flies the same episode, so training may use either."""
-    from fmu_plant.core.errors import FMUBuildError
-
-    try:
-        from fmu_plant.native_build import build_native_fmu
-
-        native = build_native_fmu(tmp_path_factory.mktemp("native") / "PlanarQuadrotorNative.fmu")
-    except (ImportError, FMUBuildError) as e:
-        pytest.skip(f"native FMU not buildable here: {e}")
+def test_native_fmu_env_gives_the_same_episode(plant_fmu, native_fmu):
+    """The native C plant FMU (same plant) flies the same episode, so training may use either.
+    A native build failure fails the test (the fixture builds it), it is not a skip."""
+    native = native_fmu
     a = PlanarQuadrotorEnv(fmu_path=plant_fmu)
     b = PlanarQuadrotorEnv(fmu_path=native)
     try:

@@ -8,11 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-pytest.importorskip("stable_baselines3")
-
-from controllers.policy import PolicyBlock, load_policy  # noqa: E402
-from rl import PlanarQuadrotorEnv  # noqa: E402
-from rl.train import TrainConfig, train  # noqa: E402
+# stable-baselines3 (the rl extra) is needed by the training tests only: they skip without it, with the reason;
+# the committed policy's tests run (and fail) regardless
+from controllers.policy import PolicyBlock, load_policy
+from rl import PlanarQuadrotorEnv
+from rl.train import TrainConfig, train, trained_steps
 
 ROOT = Path(__file__).resolve().parents[1]
 COMMITTED = ROOT / "results" / "ppo" / "policy"
@@ -20,6 +20,7 @@ COMMITTED = ROOT / "results" / "ppo" / "policy"
 
 @pytest.fixture(scope="module")
 def smoke_run(plant_fmu, tmp_path_factory):
+    pytest.importorskip("stable_baselines3", reason="needs the rl extra: pip install \"quadcosim[rl]\"")
     out = tmp_path_factory.mktemp("ppo_smoke")
     cfg = TrainConfig(total_timesteps=256, n_envs=2, n_steps=64, batch_size=64, n_epochs=2, eval_freq=128,
                       eval_episodes=1, checkpoint_freq=128, seed=7)
@@ -60,14 +61,36 @@ def test_lr_is_annealed(smoke_run):
 
 
 def test_cli_train_smoke(plant_fmu, tmp_path):
+    pytest.importorskip("stable_baselines3", reason="needs the rl extra: pip install \"quadcosim[rl]\"")
     from quadcosim.cli import main
 
     rc = main(["train", "--out", str(tmp_path), "--timesteps", "64", "--n-envs", "1", "--eval-freq", "0",
                "--checkpoint-freq", "0", "--fmu", str(plant_fmu), "--no-progress", "--seed", "3"])
     assert rc == 0
     meta = json.loads((tmp_path / "config.json").read_text())
-    assert meta["command"].startswith("quadcosim") or meta["command"]
+    assert meta["command"].startswith("quadcosim ")  # the command line as typed (None would fail)
     assert (tmp_path / "policy" / "policy.json").exists() and (tmp_path / "sb3" / "final_model.zip").exists()
+
+
+def test_train_runs_whole_rollouts_evaluates_at_the_end_and_writes_strict_json(plant_fmu, tmp_path, capsys):
+    """100 steps asked with rollouts of 2 x 32: 128 trained, and said; an evaluation interval longer than the run
+    still gives one evaluation at the end (a measured success rate, not -1); config.json has no -Infinity."""
+    pytest.importorskip("stable_baselines3", reason="needs the rl extra: pip install \"quadcosim[rl]\"")
+    cfg = TrainConfig(total_timesteps=100, n_envs=2, n_steps=32, batch_size=64, n_epochs=1, eval_freq=10**6,
+                      eval_episodes=1, checkpoint_freq=0, seed=5)
+    assert trained_steps(cfg) == 128 and trained_steps(TrainConfig(total_timesteps=20_000)) == 24_576
+    r = train(cfg, tmp_path, fmu_path=plant_fmu, progress_bar=False, command="quadcosim train (test)")
+    assert r["timesteps"] == 128
+    assert "100 steps asked, training 128 (2 updates)" in capsys.readouterr().err
+
+    def no_constants(name):
+        raise AssertionError(f"config.json holds {name}, which strict JSON parsers reject")
+
+    meta = json.loads((tmp_path / "config.json").read_text(), parse_constant=no_constants)
+    assert meta["result"]["best_success_rate"] in (0.0, 1.0)  # one episode evaluated
+    assert isinstance(meta["result"]["best_mean_reward"], float)
+    rows = (tmp_path / "logs" / "progress.csv").read_text().splitlines()
+    assert "eval/mean_reward" in rows[0]
 
 
 def test_invalid_training_settings_are_refused():
@@ -169,6 +192,7 @@ def test_import_policy_equals_sb3_deterministic_actions(smoke_run, tmp_path, cap
 
 def test_import_policy_with_trust_does_run_the_files_code(tmp_path):
     """What --trust means: SB3 unpickles the crafted payload (the marker appears)."""
+    pytest.importorskip("stable_baselines3", reason="needs the rl extra: pip install \"quadcosim[rl]\"")
     from test_security_policy import crafted_zip
 
     from rl.import_policy import import_policy
@@ -233,6 +257,7 @@ def _sb3_from_weights(policy):
 def test_committed_policy_scores_as_before(plant_fmu, tmp_path, monkeypatch):
     """The first episodes of the committed evaluation (seed 12345): numpy inference gives the same
     outcomes as the recorded evaluation.json and as SB3's predict (the old path) recomputed here."""
+    pytest.importorskip("stable_baselines3", reason="needs the rl extra: pip install \"quadcosim[rl]\"")
     from controllers.policy import Policy
     from rl.evaluate import evaluate
 

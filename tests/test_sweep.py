@@ -7,16 +7,17 @@ import math
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 import pytest
 import yaml
 
-from cosim.studies.common import JOURNAL, METADATA, RESULTS_CSV, RESULTS_PARQUET
-from cosim.studies.journal import Journal
-from cosim.studies.run import run_point, run_sweep
-from cosim.studies.spec import load_sweep
-from cosim.studies.table import read_table
-from fmu_plant.core.errors import ScenarioError
+pd = pytest.importorskip("pandas", reason="the sweeps need the studies extra: pip install \"quadcosim[studies]\"")
+
+from cosim.studies.common import JOURNAL, METADATA, RESULTS_CSV, RESULTS_PARQUET  # noqa: E402
+from cosim.studies.journal import Journal  # noqa: E402
+from cosim.studies.run import run_point, run_sweep  # noqa: E402
+from cosim.studies.spec import load_sweep  # noqa: E402
+from cosim.studies.table import read_table  # noqa: E402
+from fmu_plant.core.errors import ScenarioError  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SWEEPS = ROOT / "scenarios" / "sweeps"

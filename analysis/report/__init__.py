@@ -7,7 +7,7 @@ python-control) -> :mod:`.figures` and :mod:`.markdown`. The linear-model curves
 from the *recorded* inputs of the runs (:mod:`analysis.compare`). Nothing is hard-coded but
 the paper's published numbers, which are quoted for comparison.
 
-Output (``DIR``, default ``results/report``): ``REPORT.md``, ``values.json`` (every
+Output (``DIR``, default ``runs/report``): ``REPORT.md``, ``values.json`` (every
 reproduced number with the published one and the metadata of the run) and the PNG figures.
 """
 
@@ -25,6 +25,7 @@ import numpy as np
 from cosim.master import default_build_dir
 from cosim.result import atomic_write_text, package_versions
 from fmu_plant.core.errors import SimulationError
+from fmu_plant.locations import RUNS
 from fmu_plant.paper import LINEAR_PAPER, PAPER_MODE, PAPER_MODE_PD
 
 from ..linearize import analytic_linearization
@@ -33,7 +34,7 @@ from .runs import ROOT, SCENARIO_ROOT, Runs, default_fmu
 
 __all__ = ["DEFAULT_OUT", "ReportContext", "generate_report"]
 
-DEFAULT_OUT = Path("results") / "report"
+DEFAULT_OUT = RUNS / "report"  # scripts/main.sh writes the committed results/report with --out
 #: the project's errata, linked from REPORT.md
 ERRATA_DOC = ROOT / "docs" / "errata.md"
 #: the uncommitted log of a report run (time, absolute paths, timings), under the build folder

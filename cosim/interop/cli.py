@@ -29,6 +29,9 @@ def _export_ssp(args) -> int:
 def _run_ssp(args) -> int:
     # the flags first (finite, step > 0), then the stop time against the SSP's start time
     problems = check_step_and_stop(args.step, args.stop, -math.inf, "--step", "--stop")
+    if args.engine == "libcosim" and args.exchange == "gauss-seidel":
+        problems.append("--exchange gauss-seidel: libcosim always exchanges in Jacobi order (every slave steps "
+                        "from t_k with the values of the previous step); drop the flag or use --engine master")
     if problems:
         raise SSPError(problems, "run-ssp")
     with load_ssp(args.ssp) as system:
@@ -40,7 +43,7 @@ def _run_ssp(args) -> int:
 
 def _run_loaded_ssp(args, system) -> int:
     if args.engine == "libcosim":
-        res = run_ssp_libcosim(system, step_size=args.step, stop_time=args.stop)
+        res = _bare_names(run_ssp_libcosim(system, step_size=args.step, stop_time=args.stop))
         final = {k: float(v[-1]) for k, v in res.items()}
         if args.out:
             Path(args.out).mkdir(parents=True, exist_ok=True)
@@ -49,13 +52,40 @@ def _run_loaded_ssp(args, system) -> int:
             Result(res["time"], {k: v for k, v in res.items() if k != "time"},
                    {"ssp": str(args.ssp), "engine": "libcosim"}).save(args.out)
     else:
-        res = run_ssp(system, exchange=args.exchange, step_size=args.step, stop_time=args.stop)
-        final = {k: float(res[k][-1]) for k in res.names}
-        final["time"] = float(res.time[-1])
+        res = run_ssp(system, exchange=args.exchange or "gauss-seidel", step_size=args.step, stop_time=args.stop)
+        # the same keys as libcosim's: the time and the connected outputs (not the recorded unconnected inputs)
+        connected = {c.start[1] for c in system.connections}
+        final = {"time": float(res.time[-1]), **{k: float(res[k][-1]) for k in res.names if k in connected}}
         if args.out:
             res.save(args.out)
-    print(json.dumps(final, indent=1))
+    if args.json:
+        print(json.dumps(final, indent=1))
+    else:
+        order = "jacobi" if args.engine == "libcosim" else (args.exchange or "gauss-seidel")
+        print(final_table(final, f"{args.ssp} in {args.engine} ({order} exchange)"))
     return 0
+
+
+#: units of the closed loop's signals (the FMUs' declared units)
+UNITS = {"time": "s", "x": "m", "y": "m", "phi": "rad", "vx": "m/s", "vy": "m/s", "omega": "rad/s", "u1": "N",
+         "u2": "N.m"}
+
+
+def _bare_names(res: dict) -> dict:
+    """libcosim's ``component.variable`` keys as the master's variable names where they are unambiguous."""
+    short = [k.rsplit(".", 1)[-1] for k in res]
+    return {(s if short.count(s) == 1 else k): v for k, s, v in zip(res, short, res.values())}
+
+
+def final_table(final: dict, title: str) -> str:
+    """The final values as a labelled table (time first)."""
+    t = final.get("time")
+    lines = [f"{title}: final values" + (f" at t = {t:g} s" if t is not None else ""),
+             f"  {'signal':<11} {'value':>16}  unit"]
+    for k, v in final.items():
+        if k != "time":
+            lines.append(f"  {k:<11} {v:>16.9g}  {UNITS.get(k, '')}".rstrip())
+    return "\n".join(lines)
 
 
 def _export_crosscheck(args) -> int:
@@ -89,11 +119,14 @@ def register(sub) -> None:
     p = sub.add_parser("run-ssp", help="run an SSP package in the project's master or in libcosim")
     p.add_argument("ssp", help=".ssp archive, folder or SystemStructure.ssd")
     p.add_argument("--engine", choices=("master", "libcosim"), default="master")
-    p.add_argument("--exchange", choices=("gauss-seidel", "jacobi"), default="gauss-seidel",
-                   help="master only: exchange order (libcosim is always jacobi)")
+    p.add_argument("--exchange", choices=("gauss-seidel", "jacobi"), default=None,
+                   help="master only: exchange order (default gauss-seidel; libcosim is always jacobi, and "
+                        "refuses gauss-seidel)")
     p.add_argument("--step", type=float, default=None, help="communication step (default: from the SSP)")
     p.add_argument("--stop", type=float, default=None, help="stop time (default: from the SSP)")
     p.add_argument("--out", default=None, help="save the result (result.csv + metadata.json) in this folder")
+    p.add_argument("--json", action="store_true",
+                   help="print the final values as JSON (the same keys for both engines) instead of a table")
     p.set_defaults(func=_run_ssp)
 
     p = sub.add_parser("export-crosscheck", help="write FMI Cross-Check artefacts for the plant FMU")

@@ -63,6 +63,12 @@ def compare(scenario, plant_fmu=None, pd_fmu=None, ssp_path=None) -> dict:
         cols.update({s: result[s][1:n] for s in PD_OUTPUTS})
         return _max_diff(lib_cols, cols)
 
+    def vs_lib_lag_aligned(result):
+        """libcosim one communication step later than the master: its sample at t_(k+1) against t_k."""
+        cols = {s: result[s][0:n] for s in PLANT_OUTPUTS}
+        cols.update({s: result[s][0:n - 1] for s in PD_OUTPUTS})
+        return _max_diff(lib_cols, cols)
+
     if not np.allclose(lib["time"], in_process.time[1:], rtol=0, atol=1e-12):
         raise SimulationError(f"{sc.name}: libcosim and the master did not run on the same time grid")
     report = {
@@ -80,18 +86,27 @@ def compare(scenario, plant_fmu=None, pd_fmu=None, ssp_path=None) -> dict:
         "range": {s: float(np.ptp(in_process[s])) for s in signals},
     }
     report["max"] = {k: max(v.values()) for k, v in report["pairs"].items()}
+    # beside the raw difference of the information row: the same pair with libcosim shifted back one step
+    lag = vs_lib_lag_aligned(in_process)
+    report["lag_aligned"] = {"libcosim vs master gauss-seidel (in-process pd)": {
+        "pairs": lag, "max": max(lag.values()), "worst": max(lag, key=lag.get)}}
     report["ok"] = all(report["max"][k] <= TOLERANCE for k in report["checked"])
     return report
 
 
 def format_report(report: dict) -> str:
     lines = [f"scenario {report['scenario']}: {report['steps']} steps of {report['communication_step']:g} s",
-             f"{'comparison':52s} {'max |diff|':>11s}  {'worst signal':12s}  checked"]
+             f"{'comparison':52s} {'max |diff|':>11s}  {'worst signal':12s}  {'lag-aligned':>11s}  checked"]
     for name, diffs in report["pairs"].items():
         worst = max(diffs, key=diffs.get)
+        lag = report.get("lag_aligned", {}).get(name)
+        lagged = f"{lag['max']:11.3e}" if lag else f"{'-':>11s}"
         if name not in report["checked"]:
-            mark = "info (one-step lag)"
+            mark = f"info (one-step lag; aligned worst: {lag['worst']})" if lag else "info (one-step lag)"
         else:
             mark = f"<= {report['tolerance']:.0e}" if report["max"][name] <= report["tolerance"] else "EXCEEDS"
-        lines.append(f"{name:52s} {report['max'][name]:11.3e}  {worst:12s}  {mark}")
+        lines.append(f"{name:52s} {report['max'][name]:11.3e}  {worst:12s}  {lagged}  {mark}")
+    if report.get("lag_aligned"):
+        lines.append("lag-aligned: libcosim's sample at t_(k+1) against the master's at t_k (its one-step lag "
+                     "removed); what remains is the effect of the late control on the trajectory")
     return "\n".join(lines)

@@ -34,6 +34,10 @@ def _sweep(args) -> int:
     if args.check:
         print(f"{args.sweep}: ok ({sweep.n_points} points over {', '.join(sweep.paths)})")
         return 0
+    # the studies extra's table libraries before any point runs (not after a long sweep)
+    import pandas  # noqa: F401
+    import pyarrow  # noqa: F401
+
     out = Path(args.out) if args.out else RUNS / "studies" / sweep.name
     df = run_sweep(sweep, out, workers=args.workers, scheduler=args.scheduler, progress=not args.quiet,
                    retry_failed=args.retry_failed)
