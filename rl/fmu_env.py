@@ -165,6 +165,8 @@ class FMUSession:
     def start(self, values: Mapping):
         """Begin an episode with start ``values`` (over the base); (outputs, way taken)."""
         del self.fmu.log[:]  # the FMU's log messages are kept for one episode (a chatty FMU cannot fill memory)
+        for name, v in values.items():
+            self._check_value(name, v)
         if self.mode == "restore":
             snap = self._snap_values
             diff = {k: v for k, v in values.items() if snap.get(k, _MISSING) != v}
@@ -193,6 +195,18 @@ class FMUSession:
         self.fmu = self._new_instance(full)
         self.counts["reinstantiate"] += 1
         return self.fmu.outputs(), "reinstantiate"
+
+    def _check_value(self, name, v):
+        var = self.variables.get(name)
+        if var is None:
+            raise EnvConfigError(f"start value {name!r}: {self.path.name} has no variable of that name")
+        t = var.type
+        ok = (isinstance(v, str) if t == "String" else isinstance(v, (bool, np.bool_)) if t == "Boolean" else
+              isinstance(v, (int, np.integer)) and not isinstance(v, bool) if t in ("Integer", "Enumeration") else
+              isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool) and _isfinite(v))
+        if not ok:
+            raise EnvConfigError(f"start value {name!r}: expected a {'finite ' if t == 'Real' else ''}{t} value "
+                                 f"for {self.path.name}, got {v!r}")
 
     def _drop_snapshot(self):
         if self.snapshot is not None and self.fmu is not None:

@@ -337,6 +337,10 @@ def test_unknown_fmu_and_bad_reset_options(pendulum_fmu, tmp_path):
             env.reset(options={"bogus": 1})
         with pytest.raises(EnvConfigError, match="thetaO"):
             env.reset(options={"start_values": {"thetaO": 1.0}})
+        with pytest.raises(EnvConfigError, match="'theta0': expected a finite Real value .* got nan"):
+            env.reset(options={"start_values": {"theta0": float("nan")}})
+        with pytest.raises(EnvConfigError, match="'damping': expected a finite Real value .* got 'high'"):
+            env.reset(options={"start_values": {"damping": "high"}})
         env.reset(seed=0)
         with pytest.raises(EnvConfigError, match="finite"):
             env.step(np.array([np.nan], dtype=np.float32))
