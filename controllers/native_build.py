@@ -290,3 +290,30 @@ def ensure_native_pd_fmu(build_dir: os.PathLike | str = "build") -> Path:
     """Path of an up-to-date native PD controller FMU in ``build_dir``, (re)built when its sources changed."""
     return ensure_built(Path(build_dir) / DEFAULT_PD_OUT.name, pd_build_inputs(), build_native_pd_fmu,
                         build_options())
+
+
+# ------------------------------------------------------------------ rebuilding elsewhere
+#: what ``fmpy compile`` needs to link libm (fmpy 0.3's CLI drops --cmake-options, so use the Python API):
+#: the libraries CMake appends after the objects (flags in CMAKE_SHARED_LINKER_FLAGS come before the
+#: objects, where --as-needed drops libm)
+FMPY_CMAKE_OPTIONS = {"CMAKE_C_STANDARD_LIBRARIES:STRING": "-lm"}
+
+
+def rebuild_with_fmpy(fmu: os.PathLike | str, out: os.PathLike | str) -> Path:
+    """Rebuild the platform binary of a native FMU from its ``sources/`` with fmpy's CMake build, linking
+    libm, and write the FMU to ``out``: the documented compile line for another platform
+    (``fmpy.build.build_platform_binary(unzipdir, cmake_options=FMPY_CMAKE_OPTIONS)``)."""
+    from fmpy.build import build_platform_binary
+    from fmpy.util import create_zip_archive
+
+    from fmu_plant.archive import safe_extract
+
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="quadcosim_rebuild_") as td:
+        unzipped = safe_extract(fmu, Path(td) / "fmu")
+        build_dir = Path(td) / "build"
+        build_dir.mkdir()
+        build_platform_binary(unzipdir=unzipped, build_dir=build_dir, cmake_options=dict(FMPY_CMAKE_OPTIONS))
+        create_zip_archive(str(out), str(unzipped))
+    return out

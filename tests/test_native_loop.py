@@ -319,3 +319,26 @@ def test_policy_fmu_equals_the_policy_block_on_the_100_evaluation_episodes(host,
             samples += 1
     assert samples == 100 * 250
     assert worst <= 1e-6, worst
+
+
+# --------------------------------------------------------------- rebuilt elsewhere: libm
+def test_fmpy_rebuild_links_libm_and_loads_in_the_plain_c_host(host, native_pd_fmu, tmp_path):
+    """The native FMUs rebuilt from their sources/ by fmpy's CMake build with the documented option link
+    libm and run in the C host (which links no libm itself); fmpy's plain build leaves sin undefined."""
+    import subprocess
+
+    from controllers.native_build import rebuild_with_fmpy
+
+    plant = rebuild_with_fmpy(plant_fmu_path("native"), tmp_path / "plant" / "PlanarQuadrotorNative.fmu")
+    pd = rebuild_with_fmpy(native_pd_fmu, tmp_path / "pd" / "PDControllerNative.fmu")
+    for fmu in (plant, pd):
+        with zipfile.ZipFile(fmu) as z:
+            assert any(n.startswith("binaries/linux64/") for n in z.namelist())
+    sc = _scenario("step_xy")
+    ref = run_scenario(sc)
+    proc, rows, _ = run_closed_loop(host, plant, pd, 10000, 1e-3, tmp_path / "run", _plant_values(sc),
+                                    _controller_values(sc))
+    assert proc.returncode == 0, proc.stderr
+    assert max(np.max(np.abs(rows[:, 1 + i] - np.asarray(ref[n])[1:])) for i, n in enumerate(PLANT_OUTPUTS)) <= 1e-9
+    nm = subprocess.run(["nm", "-D", str(host)], capture_output=True, text=True).stdout
+    assert " U sin" not in nm and " U cos" not in nm  # the host itself brings no libm
