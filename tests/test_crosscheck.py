@@ -20,7 +20,9 @@ def model_dirs(plant_fmu, tmp_path_factory):
 
 
 def test_layout_and_rules(model_dirs):
-    assert [d.parts[-6:-3] for d in model_dirs] == [("2.0", "cs", "linux64"), ("2.0", "cs", "win64")]
+    # only the platform the reference was simulated on (the FMU's win64 binary was never run here)
+    assert [d.parts[-6:-3] for d in model_dirs] == [("2.0", "cs", "linux64")]
+    assert "win64" in (model_dirs[0] / "ReadMe.md").read_text()  # named as not run
     for d in model_dirs:
         names = sorted(p.name for p in d.iterdir())
         assert names == ["PlanarQuadrotor.fmu", "PlanarQuadrotor_in.csv", "PlanarQuadrotor_ref.csv",

@@ -1,8 +1,10 @@
 """FMI Cross-Check artefacts for the plant FMU, so another tool's user can verify their import.
 
 :func:`export_crosscheck` writes, in the layout of https://github.com/modelica/fmi-cross-check
-(``fmus/2.0/cs/<platform>/<tool>/<version>/<model>/``, one folder per platform the FMU has
-binaries for):
+(``fmus/2.0/cs/<platform>/<tool>/<version>/<model>/``), for the platform the reference was
+actually simulated on (fmpy's, here linux64) and only if the FMU has binaries for it: a reference
+of another platform's binary (the pythonfmu FMU also ships win64) would be a claim nobody ran. The
+ReadMe names the FMU's other binaries as not run.
 
 * ``<model>.fmu`` - the plant FMU;
 * ``<model>_in.csv`` - the inputs, one row at every communication point (so holding each row
@@ -100,7 +102,8 @@ Planar Quadrotor" (corrected): inputs `u1` (N), `u2` (N.m), `wind_fx`, `wind_fy`
 
 ## Needs
 A Python 3 interpreter inside the importing process (pythonfmu FMU, `needsExecutionTool="true"`);
-binaries: {platforms}. Tools without an embedded Python can preload `libpython3.x.so` (see the
+the reference was simulated on {platform}; the FMU's other binaries ({others}) were not run for
+this test. Tools without an embedded Python can preload `libpython3.x.so` (see the
 project's docs/using-the-fmu-in-other-tools.md).
 
 ## Test
@@ -143,11 +146,18 @@ def export_crosscheck(out_dir: os.PathLike | str, fmu: os.PathLike | str | None 
     for name, text in files.items():
         if name.endswith(".csv") and len(text.encode()) >= MAX_CSV_BYTES:
             raise SimulationError(f"{name}: {len(text.encode())} bytes, the cross-check rules allow < 1 MB")
+    import fmpy
+
     platforms = _platforms(fmu)
-    readme = README.format(model=model, version=__version__, platforms=", ".join(platforms), start=START_TIME,
+    if fmpy.platform not in platforms:
+        raise SimulationError(f"{fmu}: no {fmpy.platform} binary, the platform the reference is simulated on "
+                              f"(it has {', '.join(platforms) or 'none'})")
+    others = [p for p in platforms if p != fmpy.platform]
+    readme = README.format(model=model, version=__version__, platform=fmpy.platform,
+                           others=", ".join(others) or "none", start=START_TIME,
                            stop=STOP_TIME, step=STEP_SIZE, rtol=REL_TOL, fmpy_version=fmpy_version)
     written = []
-    for platform in platforms:
+    for platform in [fmpy.platform]:  # only the platform that was run
         d = Path(out_dir) / "fmus" / "2.0" / "cs" / platform / TOOL / __version__ / model
         d.mkdir(parents=True, exist_ok=True)
         atomic_write(d / f"{model}.fmu", lambda tmp: shutil.copyfile(fmu, tmp))
