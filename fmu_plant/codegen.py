@@ -5,7 +5,8 @@ Outputs (committed, checked for being up to date by the tests and by
 
 * ``fmu_plant/core/_generated.py``: ``rhs``, ``jac_state``, ``jac_input``, ``jac_param``
   as pure-Python functions of scalars (``math`` only);
-* ``fmu_plant/native/plant_generated.h``: the same right-hand side in C99.
+* ``fmu_plant/native/plant_generated.h``: the same right-hand side and its three Jacobians in C99
+  (the native FMUs' derivatives and directional derivatives).
 
 The output is deterministic: regenerating gives byte-identical files.
 """
@@ -110,7 +111,24 @@ def c_source() -> str:
     ]
     for i, e in enumerate(rhs):
         lines.append(f"    out[{i}] = {pr.doprint(e)};")
-    lines += ["}", "", "#endif", ""]
+    lines.append("}")
+    A, B, G = symbolic.jacobians()
+    for name, what, mat, cols in (("qc_jac_state", "state", A, "QC_NX"), ("qc_jac_input", "inputs", B, "QC_NU"),
+                                  ("qc_jac_param", "params", G, "QC_NP")):
+        used = {s.name for s in mat.free_symbols}
+        unused = "".join(f" (void){n};" for n in _args() if n not in used)
+        lines += [
+            "",
+            f"/* d rhs / d {what} (symbolic.jacobians): out[i * {cols} + j] = d out_i / d {what}_j; zeros included. */",
+            f"static void {name}({args}, double *out) {{",
+        ]
+        if unused:
+            lines.append("   " + unused)
+        for i in range(mat.shape[0]):
+            for j in range(mat.shape[1]):
+                lines.append(f"    out[{i * mat.shape[1] + j}] = {pr.doprint(mat[i, j])};")
+        lines.append("}")
+    lines += ["", "#endif", ""]
     return "\n".join(lines)
 
 

@@ -55,12 +55,20 @@ def test_native_fmu_validates(native_fmu):
 def test_interface_is_the_pythonfmu_ones(native_fmu, plant_fmu):
     nat, py = _md(native_fmu), _md(plant_fmu)
     nat_vars, py_vars = list(nat.find("ModelVariables")), list(py.find("ModelVariables"))
-    assert len(nat_vars) == len(py_vars) == 23
+    assert len(py_vars) == 23 and len(nat_vars) == 23 + 6  # + der(x) ... der(omega) for Model Exchange
     for a, b in zip(nat_vars, py_vars):  # names, value refs, causality, variability, descriptions, ...
         assert a.attrib == b.attrib
         assert [(c.tag, c.attrib) for c in a] == [(c.tag, c.attrib) for c in b]  # ... units and start values
-    for tag in ("ModelStructure", "UnitDefinitions", "LogCategories", "DefaultExperiment"):
-        assert ET.tostring(nat.find(tag)) == ET.tostring(py.find(tag)), tag
+    assert [v.get("name") for v in nat_vars[23:]] == [f"der({n})" for n in PLANT_OUTPUTS]
+    assert [v.find("Real").get("derivative") for v in nat_vars[23:]] == ["1", "2", "3", "4", "5", "6"]
+
+    def canon(e):
+        return [(c.tag, c.attrib, canon(c)) for c in e]
+
+    for tag in ("LogCategories", "DefaultExperiment", "ModelStructure/Outputs"):
+        assert canon(nat.find(tag)) == canon(py.find(tag)), tag
+    assert canon(nat.find("ModelStructure/InitialUnknowns"))[:6] == canon(py.find("ModelStructure/InitialUnknowns"))
+    assert set(map(str, canon(py.find("UnitDefinitions")))) <= set(map(str, canon(nat.find("UnitDefinitions"))))
     cs = nat.find("CoSimulation")
     assert cs.get("modelIdentifier") == "PlanarQuadrotorNative"
     assert cs.get("needsExecutionTool") == "false"

@@ -20,4 +20,109 @@ static void qc_rhs(double x, double y, double phi, double vx, double vy, double 
     out[5] = (torque_dist + u2)/J;
 }
 
+/* d rhs / d state (symbolic.jacobians): out[i * QC_NX + j] = d out_i / d state_j; zeros included. */
+static void qc_jac_state(double x, double y, double phi, double vx, double vy, double omega, double u1, double u2, double wind_fx, double wind_fy, double torque_dist, double m, double g, double L, double J, double *out) {
+    (void)x; (void)y; (void)vx; (void)vy; (void)omega; (void)u2; (void)wind_fx; (void)wind_fy; (void)torque_dist; (void)g; (void)L; (void)J;
+    out[0] = 0;
+    out[1] = 0;
+    out[2] = 0;
+    out[3] = 1;
+    out[4] = 0;
+    out[5] = 0;
+    out[6] = 0;
+    out[7] = 0;
+    out[8] = 0;
+    out[9] = 0;
+    out[10] = 1;
+    out[11] = 0;
+    out[12] = 0;
+    out[13] = 0;
+    out[14] = 0;
+    out[15] = 0;
+    out[16] = 0;
+    out[17] = 1;
+    out[18] = 0;
+    out[19] = 0;
+    out[20] = -u1*cos(phi)/m;
+    out[21] = 0;
+    out[22] = 0;
+    out[23] = 0;
+    out[24] = 0;
+    out[25] = 0;
+    out[26] = -u1*sin(phi)/m;
+    out[27] = 0;
+    out[28] = 0;
+    out[29] = 0;
+    out[30] = 0;
+    out[31] = 0;
+    out[32] = 0;
+    out[33] = 0;
+    out[34] = 0;
+    out[35] = 0;
+}
+
+/* d rhs / d inputs (symbolic.jacobians): out[i * QC_NU + j] = d out_i / d inputs_j; zeros included. */
+static void qc_jac_input(double x, double y, double phi, double vx, double vy, double omega, double u1, double u2, double wind_fx, double wind_fy, double torque_dist, double m, double g, double L, double J, double *out) {
+    (void)x; (void)y; (void)vx; (void)vy; (void)omega; (void)u1; (void)u2; (void)wind_fx; (void)wind_fy; (void)torque_dist; (void)g; (void)L;
+    out[0] = 0;
+    out[1] = 0;
+    out[2] = 0;
+    out[3] = 0;
+    out[4] = 0;
+    out[5] = 0;
+    out[6] = 0;
+    out[7] = 0;
+    out[8] = 0;
+    out[9] = 0;
+    out[10] = 0;
+    out[11] = 0;
+    out[12] = 0;
+    out[13] = 0;
+    out[14] = 0;
+    out[15] = -sin(phi)/m;
+    out[16] = 0;
+    out[17] = 1.0/m;
+    out[18] = 0;
+    out[19] = 0;
+    out[20] = cos(phi)/m;
+    out[21] = 0;
+    out[22] = 0;
+    out[23] = 1.0/m;
+    out[24] = 0;
+    out[25] = 0;
+    out[26] = 1.0/J;
+    out[27] = 0;
+    out[28] = 0;
+    out[29] = 1.0/J;
+}
+
+/* d rhs / d params (symbolic.jacobians): out[i * QC_NP + j] = d out_i / d params_j; zeros included. */
+static void qc_jac_param(double x, double y, double phi, double vx, double vy, double omega, double u1, double u2, double wind_fx, double wind_fy, double torque_dist, double m, double g, double L, double J, double *out) {
+    (void)x; (void)y; (void)vx; (void)vy; (void)omega; (void)g; (void)L;
+    out[0] = 0;
+    out[1] = 0;
+    out[2] = 0;
+    out[3] = 0;
+    out[4] = 0;
+    out[5] = 0;
+    out[6] = 0;
+    out[7] = 0;
+    out[8] = 0;
+    out[9] = 0;
+    out[10] = 0;
+    out[11] = 0;
+    out[12] = -(-u1*sin(phi) + wind_fx)/pow(m, 2);
+    out[13] = 0;
+    out[14] = 0;
+    out[15] = 0;
+    out[16] = -(u1*cos(phi) + wind_fy)/pow(m, 2);
+    out[17] = -1;
+    out[18] = 0;
+    out[19] = 0;
+    out[20] = 0;
+    out[21] = 0;
+    out[22] = 0;
+    out[23] = -(torque_dist + u2)/pow(J, 2);
+}
+
 #endif
