@@ -121,3 +121,19 @@ def test_fmpy_simulate_ssp_runs_60s_of_float_time(tmp_path, which):
     # fmpy records the connectors after the exchange of step k: the master's values after step k
     np.testing.assert_allclose(res["plant.x"][:n], ref["x"][:n], rtol=0, atol=1e-9)
     np.testing.assert_allclose(u2[:n], ref["u2"][:n], rtol=0, atol=1e-9)
+
+
+def test_fmu_manipulation_toolbox_container_matches_the_master(native_pd_ssp, tmp_path):
+    """fmucontainer builds one FMU from the package (its SSP import drops the bindings, so the description
+    carries the parameter set as start values); fmpy runs it; parallel mode = Jacobi = the master's."""
+    from fmpy import simulate_fmu
+
+    from cosim.interop.toolbox import build_container
+
+    fmu = build_container(native_pd_ssp, tmp_path / "container")
+    res = simulate_fmu(str(fmu), stop_time=10.0, step_size=1e-3, output_interval=1e-3)
+    ref = _master_jacobi(native_pd_ssp)
+    # the container records t_0..t_N; the master's rows after t_0
+    for s in PLANT_OUTPUTS:
+        np.testing.assert_allclose(res[f"plant.{s}"][1:], ref[s], rtol=0, atol=1e-9, err_msg=s)
+    assert abs(res["plant.x"][-1] - 1.0) < 0.05

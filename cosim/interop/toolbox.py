@@ -1,0 +1,69 @@
+"""An exported SSP as one container FMU of fmu-manipulation-toolbox (``fmucontainer``).
+
+The toolbox's SSP import ignores parameter bindings (a container built from the ``.ssp`` keeps every
+FMU at its start values: the vehicle stays at the origin). :func:`container_description` therefore
+writes the toolbox's JSON description from the checked package instead: the FMUs (copied beside it),
+the SSP's connections as ``link``, the connected outputs as container outputs named
+``<component>.<variable>``, and the package's one parameter set as ``start`` values.
+:func:`build_container` runs ``fmucontainer -container NAME.json`` on it. The container steps its FMUs
+in parallel mode (Jacobi, like libcosim and ecos); fmpy then simulates the container as one FMU.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+from .ssp_format import SSPError
+from .ssp_load import load_ssp
+
+
+def container_description(ssp, out_dir: os.PathLike | str, name: str = "closed_loop",
+                          step_size: float | None = None) -> Path:
+    """Write ``<name>.json`` and the package's FMUs into ``out_dir``; return the JSON path."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    with load_ssp(ssp) as system:
+        h = step_size if step_size is not None else system.step_size
+        if h is None:
+            raise SSPError(["no communication step: give step_size or an osp:FixedStepAlgorithm annotation"],
+                           system.source)
+        files = {}
+        for comp in system.components.values():
+            files[comp.name] = comp.fmu.name
+            shutil.copyfile(comp.fmu, out / comp.fmu.name)
+        if len(set(files.values())) != len(files):
+            raise SSPError([f"two components share an FMU file name: {sorted(files.values())}"], system.source)
+        outputs = []
+        for c in system.connections:
+            entry = [files[c.start[0]], c.start[1], f"{c.start[0]}.{c.start[1]}"]
+            if entry not in outputs:
+                outputs.append(entry)
+        doc = {
+            "name": f"{name}.fmu", "step_size": h, "auto_input": False, "auto_output": False, "auto_link": False,
+            "fmu": list(files.values()),
+            "link": [[files[c.start[0]], c.start[1], files[c.end[0]], c.end[1]] for c in system.connections],
+            "output": outputs,
+            "start": [[files[comp.name], key, value if isinstance(value, str) else repr(float(value))]
+                      for comp in system.components.values() for key, value in comp.parameters.items()],
+        }
+    path = out / f"{name}.json"
+    path.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
+    return path
+
+
+def build_container(ssp, out_dir: os.PathLike | str, name: str = "closed_loop") -> Path:
+    """The container FMU ``<out_dir>/<name>.fmu`` built by ``fmucontainer`` from the package."""
+    desc = container_description(ssp, out_dir, name)
+    exe = Path(sys.executable).with_name("fmucontainer")
+    cmd = [str(exe) if exe.exists() else "fmucontainer", "-container", desc.name]
+    proc = subprocess.run(cmd, cwd=desc.parent, capture_output=True, text=True)
+    fmu = desc.parent / f"{name}.fmu"
+    if proc.returncode != 0 or not fmu.exists():
+        raise SSPError([f"fmucontainer failed (rc {proc.returncode}): {(proc.stdout + proc.stderr)[-500:]}"],
+                       str(ssp))
+    return fmu
