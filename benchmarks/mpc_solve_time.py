@@ -5,7 +5,8 @@ limits 0..1.764 N, soft |phi| <= 0.6 rad) flies closed loop on the plant's own i
 (:func:`fmu_plant.dynamics.step`, 1 ms RK4, no FMU: only the controller is timed) from the
 first ``--episodes`` random goals of results/ppo/evaluation.json (5 s each, 250 solves per
 episode), then the step to (1, 1). Each solve is timed by the block itself (update of the
-initial state and reference + OSQP solve, ``time.perf_counter``). Targets: median <= 1 ms,
+initial state and reference + OSQP solve, wall time ``time.perf_counter`` and the thread's
+CPU time ``time.thread_time``, which leaves out the time spent waiting for a core). Targets: median <= 1 ms,
 p99 <= 5 ms (real time at 50 Hz with a wide margin).
 
     python benchmarks/mpc_solve_time.py [--episodes 20]
@@ -50,11 +51,12 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     per = json.loads((ROOT / "results/ppo/evaluation.json").read_text())["random_goal"]["ppo"]["per_episode"]
     mpc = MPC(sample_period=T, horizon=20, motor_limits=(0.0, F_MAX))
-    times, fallbacks = [], 0
+    times, cpu, fallbacks = [], [], 0
     cases = [(p["initial_state"], p["goal"]) for p in per[:args.episodes]] + [((0.0,) * 6, (1.0, 1.0))]
     for x0, goal in cases:
         fly(mpc, x0, goal)
         times += mpc.stats["solve_times"]
+        cpu += mpc.stats["solve_cpu_times"]
         fallbacks += mpc.stats["fallbacks"]
     ms = np.array(times) * 1e3
     med, p99 = float(np.median(ms)), float(np.percentile(ms, 99))
@@ -62,6 +64,9 @@ def main(argv=None) -> int:
           f"(load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)")
     print(f"  solve time median {med:.3f} ms (target <= 1 ms: {'met' if med <= 1 else 'missed'}), "
           f"p99 {p99:.3f} ms (target <= 5 ms: {'met' if p99 <= 5 else 'missed'}), max {ms.max():.2f} ms")
+    c = np.array(cpu) * 1e3
+    print(f"  CPU time of the solving thread: median {np.median(c):.3f} ms, p99 {np.percentile(c, 99):.3f} ms, "
+          f"max {c.max():.2f} ms (wall minus CPU: waiting for a core on a busy machine)")
     return 0
 
 

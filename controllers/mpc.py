@@ -23,7 +23,8 @@ exception), the block applies the next input of the last feasible plan (shifted 
 samples since it was computed); when that plan is used up, hover thrust m g and zero moment
 (clipped to the motor limits). Such a sample is counted (``stats['fallbacks']``, and the
 output ``mpc_fallbacks``); the block never raises during a run. The output ``mpc_solve_time``
-is the wall time (s) of the last update + solve.
+is the wall time (s) of the last update + solve, ``mpc_solve_cpu_time`` its CPU time in this
+thread (which leaves out waiting for a core on a busy machine); ``stats`` keeps both for every solve.
 """
 
 from __future__ import annotations
@@ -42,7 +43,7 @@ from .base import Block
 from .lqr import DEFAULT_Q, DEFAULT_R, FF_INPUTS, LQR_INPUTS, discretize, hover_model
 
 STATE_NAMES = ("x", "y", "phi", "vx", "vy", "omega")
-MPC_OUTPUTS = ("mpc_solve_time", "mpc_fallbacks")
+MPC_OUTPUTS = ("mpc_solve_time", "mpc_solve_cpu_time", "mpc_fallbacks")
 DEFAULT_SOFT_LIMITS = {"phi": 0.6}
 TERMINALS = ("dare", "q")
 #: OSQP settings (besides the tolerances and the iteration limit)
@@ -160,13 +161,15 @@ class MPC(Block):
                               **(osqp_settings or {})})
         self._solved = osqp.SolverStatus.OSQP_SOLVED
         self._k = np.arange(N + 1)[:, None]
-        self.stats = {"solves": 0, "fallbacks": 0, "fallback_plan": 0, "fallback_hover": 0, "solve_times": []}
+        self.stats = {"solves": 0, "fallbacks": 0, "fallback_plan": 0, "fallback_hover": 0, "solve_times": [],
+                      "solve_cpu_times": []}
         self.reset()
 
     def reset(self, t0: float = 0.0) -> None:
         self._plan = None
         self._plan_age = 0
-        self.stats = {"solves": 0, "fallbacks": 0, "fallback_plan": 0, "fallback_hover": 0, "solve_times": []}
+        self.stats = {"solves": 0, "fallbacks": 0, "fallback_plan": 0, "fallback_hover": 0, "solve_times": [],
+                      "solve_cpu_times": []}
 
     # ------------------------------------------------------------------ the QP
     def reference(self, x_des, y_des, vx_des=0.0, vy_des=0.0) -> np.ndarray:
@@ -212,7 +215,7 @@ class MPC(Block):
         x_des, y_des = u[0], u[1]
         z0 = u[2:8]
         vxd, vyd = (u[8], u[9]) if self.feed_forward else (0.0, 0.0)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         try:
             plan, _ = self.solve(z0, self.reference(x_des, y_des, vxd, vyd))
         except Exception:  # never raise mid-run: fall back and count it
@@ -220,6 +223,8 @@ class MPC(Block):
         dt = time.perf_counter() - t0
         self.stats["solves"] += 1
         self.stats["solve_times"].append(dt)
+        cpu = time.thread_time() - c0
+        self.stats["solve_cpu_times"].append(cpu)
         self._plan_age += 1
         if plan is None:
             self.stats["fallbacks"] += 1
@@ -227,4 +232,4 @@ class MPC(Block):
         else:
             self._plan, self._plan_age = plan, 0
             du = plan[0]
-        return (float(self.u_hover[0] + du[0]), float(du[1]), dt, float(self.stats["fallbacks"]))
+        return (float(self.u_hover[0] + du[0]), float(du[1]), dt, cpu, float(self.stats["fallbacks"]))

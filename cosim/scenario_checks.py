@@ -232,7 +232,7 @@ def known_signals(raw) -> set[str]:
         if ctrl.get("motor_limits") is not None:
             known |= set(ACTUATOR_SIGNALS)
         if ctrl.get("type") == "mpc":  # controllers.mpc.MPC_OUTPUTS
-            known |= {"mpc_solve_time", "mpc_fallbacks"}
+            known |= {"mpc_solve_time", "mpc_solve_cpu_time", "mpc_fallbacks"}
     if _get(raw, "setpoint", "trajectory", "feed_forward") is True:
         known |= {"vx_des", "vy_des"}
     return known

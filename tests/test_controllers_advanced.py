@@ -155,7 +155,7 @@ def test_mpc_with_active_limits_never_commands_thrust_outside_them():
     active = 0
     for _ in range(40):
         z0 = rng.uniform(-1, 1, 6) * [2.0, 2.0, 0.5, 1.0, 1.0, 3.0]
-        u1, u2, _, fallbacks = mpc.step(0.0, (0.0, 0.0, *z0))
+        u1, u2, _, _, fallbacks = mpc.step(0.0, (0.0, 0.0, *z0))
         f1, f2 = inputs_to_thrusts(u1, u2, L)
         tol = 1e-3  # OSQP's primal tolerance (eps 1e-4, scaled)
         assert f_min - tol <= f1 <= f_max + tol and f_min - tol <= f2 <= f_max + tol
@@ -169,7 +169,7 @@ def test_mpc_unsolved_falls_back_to_the_plan_then_hover_and_counts():
     u = mpc.step(0.0, (1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
     # one ADMM iteration does not converge: no plan yet -> hover thrust, zero moment
     assert u[:2] == (pytest.approx(M * G), 0.0)
-    assert mpc.stats["fallbacks"] == 1 and mpc.stats["fallback_hover"] == 1 and u[3] == 1.0
+    assert mpc.stats["fallbacks"] == 1 and mpc.stats["fallback_hover"] == 1 and u[4] == 1.0
     good = MPC(PlantParams(), 0.02, 5, motor_limits=(0.0, 1.764))
     good.step(0.0, (1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
     plan = good._plan.copy()

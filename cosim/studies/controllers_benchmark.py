@@ -131,11 +131,18 @@ def _effort(r, hover):
         return (float(np.trapezoid((r["u1"] - hover) ** 2, t)), float(np.trapezoid(r["u2"] ** 2, t)))
 
 
-def _solve_times(r) -> list[float]:
-    if "mpc_solve_time" not in r:
+def _solve_times(r, signal="mpc_solve_time") -> list[float]:
+    if signal not in r:
         return []
-    v = np.asarray(r["mpc_solve_time"])
+    v = np.asarray(r[signal])
     return [float(x) for x in v[::20]]  # one value per 20 ms MPC sample (1 ms recording)
+
+
+def _solve_stats(times: list[float], cpu: list[float]) -> dict:
+    if not times:
+        return {}
+    return {"solve_time_median_ms": 1e3 * float(np.median(times)), "solve_time_p99_ms": 1e3 * float(np.percentile(times, 99)),
+            "solve_cpu_median_ms": 1e3 * float(np.median(cpu)), "solve_cpu_p99_ms": 1e3 * float(np.percentile(cpu, 99))}
 
 
 def random_record(sc: dict) -> dict:
@@ -156,7 +163,7 @@ def random_record(sc: dict) -> dict:
             "final_error": float(err[-1]), "peak_abs_phi": float(np.nanmax(np.abs(r["phi"]))),
             "effort_u1": e1, "effort_u2": e2, "complete": bool(r.complete),
             "fallbacks": float(r["mpc_fallbacks"][-1]) if "mpc_fallbacks" in r else None,
-            "solve_times": _solve_times(r)}
+            "solve_times": _solve_times(r), "solve_cpu_times": _solve_times(r, "mpc_solve_cpu_time")}
 
 
 def run_batch(scenarios: list[dict]) -> list[dict]:
@@ -187,12 +194,11 @@ def _summary(recs: list[dict]) -> dict:
     out = {"runs": n, "success_5cm": sum(r["success"] for r in recs), "success_2cm": sum(r["success_2cm"] for r in recs),
            "median_final_error": float(np.median(fin)) if fin else None,
            "median_peak_abs_phi": float(np.median([r["peak_abs_phi"] for r in recs if "peak_abs_phi" in r] or [np.nan])),
-           "mean_effort_u1": float(np.mean([r["effort_u1"] for r in recs if "effort_u1" in r] or [np.nan])),
-           "mean_effort_u2": float(np.mean([r["effort_u2"] for r in recs if "effort_u2" in r] or [np.nan]))}
+           "median_effort_u1": float(np.median([r["effort_u1"] for r in recs if "effort_u1" in r] or [np.nan])),
+           "median_effort_u2": float(np.median([r["effort_u2"] for r in recs if "effort_u2" in r] or [np.nan]))}
     st = [s for r in recs for s in r.get("solve_times", [])]
     if st:
-        out["solve_time_median_ms"] = 1e3 * float(np.median(st))
-        out["solve_time_p99_ms"] = 1e3 * float(np.percentile(st, 99))
+        out.update(_solve_stats(st, [s for r in recs for s in r.get("solve_cpu_times", [])]))
         out["fallbacks"] = int(sum(r.get("fallbacks") or 0 for r in recs))
     return out
 
@@ -213,15 +219,11 @@ def step_record(r) -> dict:
 
     m = compute_metrics(r)
     e1, e2 = _effort(r, M * G)
-    st = _solve_times(r)
     out = {"overshoot_x_pct": m["x"]["overshoot"], "overshoot_y_pct": m["y"]["overshoot"],
            "settling_x_s": m["x"]["settling_time_2pct"], "settling_y_s": m["y"]["settling_time_2pct"],
            "peak_abs_phi": m.get("peak_abs_phi"), "effort_u1": e1, "effort_u2": e2,
            "final_error": float(math.hypot(1.0 - r["x"][-1], 1.0 - r["y"][-1]))}
-    if st:
-        out["solve_time_median_ms"] = 1e3 * float(np.median(st))
-        out["solve_time_p99_ms"] = 1e3 * float(np.percentile(st, 99))
-    return out
+    return {**out, **_solve_stats(_solve_times(r), _solve_times(r, "mpc_solve_cpu_time"))}
 
 
 def tracking_record(task: str, r) -> dict:
@@ -233,11 +235,7 @@ def tracking_record(task: str, r) -> dict:
     out = {"rmse": float(np.sqrt(np.mean(e[lap2] ** 2))), "max_error": float(np.max(e[lap2])),
            "peak_abs_phi": float(np.max(np.abs(r["phi"]))), "effort_u1": e1, "effort_u2": e2,
            "complete": bool(r.complete)}
-    st = _solve_times(r)
-    if st:
-        out["solve_time_median_ms"] = 1e3 * float(np.median(st))
-        out["solve_time_p99_ms"] = 1e3 * float(np.percentile(st, 99))
-    return out
+    return {**out, **_solve_stats(_solve_times(r), _solve_times(r, "mpc_solve_cpu_time"))}
 
 
 def run_benchmark(out_dir, workers: int = 2, n_episodes: int = 100, controllers=None, progress=print) -> dict:
@@ -266,7 +264,8 @@ def run_benchmark(out_dir, workers: int = 2, n_episodes: int = 100, controllers=
     for (s, n), rec in zip(keys, recs):
         per.setdefault(s, {}).setdefault(n, []).append(rec)
     results = {"random": {s: {n: _summary(per[s][n]) for n in names} for s in RANDOM_SETS},
-               "per_episode": {s: {n: [{k: v for k, v in r.items() if k != "solve_times"} for r in per[s][n]]
+               "per_episode": {s: {n: [{k: v for k, v in r.items() if k not in ("solve_times", "solve_cpu_times")}
+                                       for r in per[s][n]]
                                    for n in names} for s in RANDOM_SETS}}
     progress("benchmark-controllers: step and tracking runs")
     series = {}

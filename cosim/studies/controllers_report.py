@@ -99,25 +99,28 @@ def markdown(results: dict, names, figs) -> str:
          "Regenerate with `quadcosim benchmark-controllers --out results/controllers` (scripts/main.sh); the "
          "sets and the success criterion are described in `cosim/studies/controllers_benchmark.py` and "
          "`docs/controllers.md`. Every run goes through the co-simulation master on the pythonfmu plant FMU "
-         "(1 ms step, RK4); the controllers assume the nominal plant. MPC solve times are wall times of this "
-         "machine (2 shared cores), median and 99th percentile over the 50 Hz samples.", "",
+         "(1 ms step, RK4); the controllers assume the nominal plant. MPC solve times are wall and CPU times on "
+         "this machine (2 cores shared with other jobs), median and 99th percentile over the 50 Hz samples.", "",
          "## Random goals (100 episodes each: success at 5 cm / 2 cm over the last second, |phi| < 0.1 rad)", "",
          "| set | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
     for s in sets:
         row = [f"{results['random'][s][n]['success_5cm']} / {results['random'][s][n]['success_2cm']}" for n in names]
         L.append(f"| {s} | " + " | ".join(row) + " |")
-    L += ["", "Median final error (mm), median peak |phi| (rad), mean effort int (u1 - m g)^2 dt (N^2 s):", "",
+    L += ["", "Median final error (mm), median peak |phi| (rad), median effort int (u1 - m g)^2 dt (N^2 s):", "",
           "| set | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
     for s in sets:
         row = [f"{_fmt(results['random'][s][n]['median_final_error'], 1e3)} mm, "
                f"{_fmt(results['random'][s][n]['median_peak_abs_phi'])}, "
-               f"{_fmt(results['random'][s][n]['mean_effort_u1'])}" for n in names]
+               f"{_fmt(results['random'][s][n]['median_effort_u1'])}" for n in names]
         L.append(f"| {s} | " + " | ".join(row) + " |")
     if "MPC" in names:
-        L += ["", "MPC solve time per 50 Hz sample (ms, median / p99) and fallbacks (unsolved QPs):", ""]
+        L += ["", "MPC solve time per 50 Hz sample, median / p99 in ms, as wall time and as CPU time of the "
+              "solving thread (wall minus CPU is waiting for a core on the shared machine), and fallbacks "
+              "(unsolved QPs):", ""]
         for s in sets:
             m = results["random"][s]["MPC"]
-            L.append(f"- {s}: {_fmt(m.get('solve_time_median_ms'))} / {_fmt(m.get('solve_time_p99_ms'))} ms, "
+            L.append(f"- {s}: wall {_fmt(m.get('solve_time_median_ms'))} / {_fmt(m.get('solve_time_p99_ms'))} ms, "
+                     f"CPU {_fmt(m.get('solve_cpu_median_ms'))} / {_fmt(m.get('solve_cpu_p99_ms'))} ms, "
                      f"{m.get('fallbacks', 0)} fallbacks")
     L += ["", "## Step to (1, 1), motors 0..1.764 N", "",
           "| metric | " + " | ".join(names) + " | best |", "|---|" + "---|" * (len(names) + 1)]
@@ -136,8 +139,33 @@ def markdown(results: dict, names, figs) -> str:
             L.append(f"| {task} | {label} | " + " | ".join(_fmt(tr[n].get(key), sc) for n in names)
                      + f" | {_best(tr, key, names)} |")
     L += ["", "## Figures", ""] + [f"![{f}]({f})" for f in figs]
-    L += ["", "## Who wins where, and why", "", *summary_lines(results, names), ""]
+    L += ["", "## Who wins where", "", *summary_lines(results, names), "", "## Why", "", *WHY, ""]
     return "\n".join(L)
+
+
+#: the reasons behind the numbers, from the controllers' design (see docs/controllers.md)
+WHY = [
+    "- **PD and PID fail the same random goals** (nominal and with motor limits): the PID is the paper's PD with "
+    "the same gains plus a slow integral, so the fast transient that loses them (large tilt and rate at the "
+    "start, saturated motors) is the PD's. The integral only matters near the goal.",
+    "- **LQR and MPC weigh tilt against position** (Q, R) instead of commanding a tilt proportional to the "
+    "position error, so the peak |phi| is smaller and the PD's losing transient does not occur. The MPC also plans with the per-motor "
+    "limits as hard constraints and |phi| <= 0.6 rad as a soft one, so it never asks for thrust it cannot get; "
+    "the fallback count of its unsolved QPs is listed above.",
+    "- **Mass and inertia +-30 %**: a mass error dm needs a thrust offset dm g. Only integral action supplies "
+    "it: the PID and the LQR with integral states remove the altitude offset; the PD keeps dm g / kp_y, and "
+    "the MPC (no integral state or disturbance model here) and the policy (trained on the nominal mass) keep "
+    "an offset, mostly beyond 2 cm.",
+    "- **Wind gusts** are over by 2 s; what is left at the end is the controller's own convergence: the "
+    "LQR's integral states (integrated only within 0.2 m) are still settling at 5 s in some episodes, hence "
+    "its 2 cm rate.",
+    "- **Tracking**: PID, LQR and MPC get the reference velocity as feed-forward (the PD and the policy see "
+    "only the position and lag most). None has acceleration feed-forward, so the remaining error is the lag "
+    "behind the reference's acceleration, smallest for the stiffest loop: the PID with the paper's gains. "
+    "The LQR/MPC weights were tuned for the step (small tilt), which makes them softer trackers.",
+    "- **The policy** wins the step metrics it was trained for (step to a goal with these motor limits), but "
+    "was never trained on moving goals: it tracks worst.",
+]
 
 
 def summary_lines(results: dict, names) -> list[str]:
