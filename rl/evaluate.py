@@ -166,6 +166,9 @@ def random_goal_evaluation(policy: Path, cfg: EnvConfig, episodes: int, seed: in
             "median_final_error": float(np.median([p["final_error"] for p in per])),
             "mean_peak_abs_phi": float(np.mean([p["peak_abs_phi"] for p in per])),
             "left_box_or_exceeded_max_tilt": int(sum(p["left_box_or_exceeded_max_tilt"] for p in per)),
+            # a momentary |phi| > max_tilt that recovers is counted above: how many of those still succeeded
+            "left_box_or_exceeded_max_tilt_then_succeeded": int(sum(p["left_box_or_exceeded_max_tilt"]
+                                                                    and p["success"] for p in per)),
             "per_episode": per,
         }
     if bar is not None:
@@ -317,9 +320,11 @@ def summary_text(report: dict) -> str:
         if kind in rg:
             lines.append(f"  {LABELS[kind]:<30} success {rg[kind]['success_rate']:.2%} at 5 cm, "
                          f"{rg[kind]['success_rate_2cm']:.2%} at 2 cm, median final error "
-                         f"{rg[kind]['median_final_error'] * 100:.2f} cm, out of the flight box or past "
-                         f"the tilt limit (at any instant, recovered or not) in "
-                         f"{rg[kind]['left_box_or_exceeded_max_tilt']}")
+                         f"{rg[kind]['median_final_error'] * 100:.2f} cm, out of the flight box or tilted "
+                         f"past {math.degrees(report['criterion'].get('max_tilt_rad', math.pi / 2)):.0f} deg "
+                         f"at some instant in {rg[kind]['left_box_or_exceeded_max_tilt']} "
+                         f"({rg[kind].get('left_box_or_exceeded_max_tilt_then_succeeded', 0)} of them "
+                         f"recovered and succeeded)")
     lines.append("")
     for name, rows in report["verdicts"].items():
         lines.append(f"{name}: {report['step_metrics'][name]['description']}")
@@ -373,7 +378,8 @@ def evaluate(policy, episodes=100, seed=12345, out_dir=None, fmu_path=None, plot
         "episodes": episodes, "seed": seed,
         "criterion": {"success_radius_m": cfg.success_radius, "success_tilt_rad": cfg.success_tilt,
                       "success_time_s": cfg.success_time, "episode_time_s": cfg.episode_time,
-                      "motor_max_N": cfg.motor_max, "thrust_to_weight": cfg.thrust_to_weight},
+                      "motor_max_N": cfg.motor_max, "thrust_to_weight": cfg.thrust_to_weight,
+                      "flight_box_m": cfg.flight_box, "max_tilt_rad": cfg.max_tilt},
         "through": "cosim.master.run_scenario on the plant FMU (fmpy), controller type 'policy'",
         "command": "quadcosim " + " ".join(sys.argv[1:]) if sys.argv and "evaluate" in sys.argv else None,
         "versions": package_versions(),
@@ -395,4 +401,5 @@ def evaluate(policy, episodes=100, seed=12345, out_dir=None, fmu_path=None, plot
     else:
         report["summary_text"] = f"success rate {report['success_rate']} over {episodes} episodes"
     atomic_write_text(out / "evaluation.json", json.dumps(report, indent=1, default=float) + "\n")
+    atomic_write_text(out / "evaluation.txt", report["summary_text"] + "\n")  # what the command printed
     return report

@@ -88,6 +88,29 @@ def _label(spec):
     return spec if isinstance(spec, str) else "max(" + ", ".join(spec) + ")"
 
 
+#: axis labels (with units) of the key paths and metrics the studies plot; a plot spec's x_label/y_label wins
+AXIS_LABELS = {
+    "initial_state.x": "initial x (m)", "initial_state.y": "initial y (m)",
+    "initial_state.phi": "initial angle phi (rad)", "initial_state.vx": "initial vx (m/s)",
+    "initial_state.vy": "initial vy (m/s)", "initial_state.omega": "initial rate omega (rad/s)",
+    "plant.params.m": "mass m (kg)", "plant.params.J": "inertia J (kg m²)", "plant.params.L": "arm length L (m)",
+    "plant.params.g": "gravity g (m/s²)",
+    "recovery_time": "recovery time (s)", "peak_abs_phi": "peak |phi| (rad)",
+    "settling_time_2pct": "2 % settling time (s)", "overshoot": "overshoot (%)",
+}
+
+
+def axis_label(key, spec=None, which=None) -> str:
+    """A human label with units for a key path or metric (the spec's ``x_label``/``y_label`` first)."""
+    if spec is not None and which and spec.get(f"{which}_label"):
+        return spec[f"{which}_label"]
+    if isinstance(key, str) and key in AXIS_LABELS:
+        return AXIS_LABELS[key]
+    if isinstance(key, str) and key.startswith("controller.gains."):
+        return f"gain {key.rsplit('.', 1)[-1]}"
+    return _label(key)
+
+
 def pareto_front(x, y):
     """Indices of the non-dominated points (both minimised), sorted by x."""
     x = np.asarray(x, dtype=float)
@@ -179,12 +202,20 @@ def _roa(sweep, df, spec):
     cmap = ListedColormap([(0.35, 0.35, 0.35), (0.85, 0.25, 0.2), (0.2, 0.65, 0.3)])
     a1.pcolormesh(_edges(xs), _edges(ys), zo, cmap=cmap, vmin=-0.5, vmax=2.5)
     a1.set_title("recovered (green) / not (red) / run failed (grey)")
-    m = a2.pcolormesh(_edges(xs), _edges(ys), zs, cmap="viridis")
-    fig.colorbar(m, ax=a2, label=f"{spec['settling']} (s)")
-    a2.set_title("settling time of the recovered points")
+    # the colour scale spans the recovered points that had to recover: a point that starts settled (the origin,
+    # 0 s) is drawn in light grey below the scale instead of stretching it down to zero
+    import matplotlib
+
+    cmap_s = matplotlib.colormaps["viridis"].copy()
+    cmap_s.set_under("0.85")
+    pos = zs[np.isfinite(zs) & (zs > 0)]
+    scale = {"vmin": float(pos.min()), "vmax": float(pos.max())} if pos.size else {}
+    m = a2.pcolormesh(_edges(xs), _edges(ys), zs, cmap=cmap_s, **scale)
+    fig.colorbar(m, ax=a2, label=axis_label(spec["settling"]), extend="min" if pos.size else "neither")
+    a2.set_title("time to recover (light grey: starts settled, 0 s)")
     for a in (a1, a2):
-        a.set_xlabel(xk)
-        a.set_ylabel(yk)
+        a.set_xlabel(axis_label(xk, spec, "x"))
+        a.set_ylabel(axis_label(yk, spec, "y"))
     fig.suptitle(spec.get("title", sweep.description or sweep.name))
     fig.tight_layout()
     return fig, {"recovered": int(rec.sum()), "not_recovered": int((ok & ~rec).sum()),
@@ -236,12 +267,12 @@ def _robustness(sweep, df, spec):
     xv, yv = df[xk].to_numpy(dtype=float), df[yk].to_numpy(dtype=float)
     a1.scatter(xv[succ], yv[succ], s=12, c="tab:green", label="success")
     a1.scatter(xv[~succ], yv[~succ], s=18, c="tab:red", marker="x", label="failure")
-    a1.set_xlabel(xk)
-    a1.set_ylabel(yk)
+    a1.set_xlabel(axis_label(xk, spec, "x"))
+    a1.set_ylabel(axis_label(yk, spec, "y"))
     a1.legend(fontsize=8)
     a1.set_title(f"success rate {succ.mean():.0%} of {len(df)}")
     a2.hist(worst_v[np.isfinite(worst_v)], bins=20, color="tab:blue")
-    a2.set_xlabel(spec["worst"])
+    a2.set_xlabel(axis_label(spec["worst"]))
     a2.set_ylabel("runs")
     summary = {"success_rate": float(succ.mean()) if len(df) else 0.0, "successes": int(succ.sum()),
                "failed_runs": int((~ok).sum())}
@@ -251,7 +282,7 @@ def _robustness(sweep, df, spec):
         a2.legend(fontsize=8)
         summary["worst_case"] = {**_row(df, i, ["point_id", *sweep.paths]), spec["worst"]: _finite(worst_v[i]),
                                  "success": bool(succ[i])}
-    a2.set_title(f"worst {spec['worst']}")
+    a2.set_title(f"worst case: largest {axis_label(spec['worst']).split(' (')[0]}")
     fig.suptitle(spec.get("title", sweep.description or sweep.name))
     fig.tight_layout()
     return fig, summary
