@@ -41,7 +41,7 @@ class Unpacked:
 
     def __init__(self, fmu: os.PathLike | str, workdir: os.PathLike | str):
         fmu = Path(fmu)
-        self.dir = Path(workdir) / fmu.stem
+        self.dir = Path(workdir).resolve() / fmu.stem
         if not self.dir.exists():
             safe_extract(fmu, self.dir)
         root = parse_xml(read_member(fmu, "modelDescription.xml"), fmu, "modelDescription.xml")
@@ -69,8 +69,9 @@ def run_closed_loop(host: Path, plant_fmu, controller_fmu, steps: int, step_size
     ``rows`` (None on failure) is an array with columns t, ``state``..., ``commands``... after each step."""
     import numpy as np
 
-    work = Path(workdir)
+    work = Path(workdir).resolve()
     work.mkdir(parents=True, exist_ok=True)
+    host = Path(host).resolve()
     plant, ctrl = Unpacked(plant_fmu, work), Unpacked(controller_fmu, work)
     reals = {k: float(v) for k, v in (controller_values or {}).items() if not isinstance(v, str)}
     strings = {k: v for k, v in (controller_values or {}).items() if isinstance(v, str)}
