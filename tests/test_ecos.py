@@ -137,3 +137,21 @@ def test_fmu_manipulation_toolbox_container_matches_the_master(native_pd_ssp, tm
     for s in PLANT_OUTPUTS:
         np.testing.assert_allclose(res[f"plant.{s}"][1:], ref[s], rtol=0, atol=1e-9, err_msg=s)
     assert abs(res["plant.x"][-1] - 1.0) < 0.05
+
+
+def test_run_ssp_engine_ecos_has_the_keys_of_libcosim_and_compare_checks_it(native_pd_ssp, capsys):
+    import json
+
+    from cosim.interop.compare import compare
+    from quadcosim.cli import main
+
+    finals = {}
+    for engine in ("ecos", "libcosim"):
+        assert main(["run-ssp", str(native_pd_ssp), "--engine", engine, "--json"]) == 0
+        finals[engine] = json.loads(capsys.readouterr().out)
+    assert finals["ecos"].keys() == finals["libcosim"].keys()
+    assert all(abs(finals["ecos"][k] - finals["libcosim"][k]) < 1e-9 for k in finals["ecos"])
+    assert main(["run-ssp", str(native_pd_ssp), "--engine", "ecos", "--exchange", "gauss-seidel"]) == 2
+    report = compare(_step_xy(duration=2.0))
+    assert "ecos vs master jacobi (native fmus)" in report["checked"]
+    assert report["max"]["ecos vs master jacobi (native fmus)"] <= 1e-9 and report["ok"]

@@ -1,4 +1,4 @@
-"""The interop subcommands: export-ssp, run-ssp, export-crosscheck, compare.
+"""The interop subcommands: export-ssp, run-ssp (master, libcosim, ecos), export-crosscheck, compare.
 
 Each hands the FMUs to other FMI tools or runs them there; the work is done by
 :mod:`.ssp_export`, :mod:`.ssp_run`, :mod:`.crosscheck` and :mod:`.compare`, this module only
@@ -21,7 +21,9 @@ from .ssp_run import check_step_and_stop, run_ssp, run_ssp_libcosim
 
 # ---------------------------------------------------------------- commands
 def _export_ssp(args) -> int:
-    out = export_ssp(resolve_input(args.scenario), args.out, plant_fmu=args.plant_fmu, pd_fmu=args.pd_fmu)
+    out = export_ssp(resolve_input(args.scenario), args.out, plant_fmu=args.plant_fmu, pd_fmu=args.pd_fmu,
+                     fmu=args.fmu, controller=args.controller,
+                     policy=resolve_input(args.policy) if args.policy else None)
     print(f"wrote {out}")
     return 0
 
@@ -29,6 +31,9 @@ def _export_ssp(args) -> int:
 def _run_ssp(args) -> int:
     # the flags first (finite, step > 0), then the stop time against the SSP's start time
     problems = check_step_and_stop(args.step, args.stop, -math.inf, "--step", "--stop")
+    if args.engine == "ecos" and args.exchange == "gauss-seidel":
+        problems.append("--exchange gauss-seidel: ecos always exchanges in Jacobi order; drop the flag or use "
+                        "--engine master")
     if args.engine == "libcosim" and args.exchange == "gauss-seidel":
         problems.append("--exchange gauss-seidel: libcosim always exchanges in Jacobi order (every slave steps "
                         "from t_k with the values of the previous step); drop the flag or use --engine master")
@@ -42,15 +47,20 @@ def _run_ssp(args) -> int:
 
 
 def _run_loaded_ssp(args, system) -> int:
-    if args.engine == "libcosim":
-        res = _bare_names(run_ssp_libcosim(system, step_size=args.step, stop_time=args.stop))
+    if args.engine in ("libcosim", "ecos"):
+        if args.engine == "ecos":
+            from .ecos import run_ssp_ecos
+
+            res = _bare_names(run_ssp_ecos(system, step_size=args.step, stop_time=args.stop))
+        else:
+            res = _bare_names(run_ssp_libcosim(system, step_size=args.step, stop_time=args.stop))
         final = {k: float(v[-1]) for k, v in res.items()}
         if args.out:
             Path(args.out).mkdir(parents=True, exist_ok=True)
             from ..result import Result
 
             Result(res["time"], {k: v for k, v in res.items() if k != "time"},
-                   {"ssp": str(args.ssp), "engine": "libcosim"}).save(args.out)
+                   {"ssp": str(args.ssp), "engine": args.engine}).save(args.out)
     else:
         res = run_ssp(system, exchange=args.exchange or "gauss-seidel", step_size=args.step, stop_time=args.stop)
         # the same keys as libcosim's: the time and the connected outputs (not the recorded unconnected inputs)
@@ -61,7 +71,7 @@ def _run_loaded_ssp(args, system) -> int:
     if args.json:
         print(json.dumps(final, indent=1))
     else:
-        order = "jacobi" if args.engine == "libcosim" else (args.exchange or "gauss-seidel")
+        order = "jacobi" if args.engine in ("libcosim", "ecos") else (args.exchange or "gauss-seidel")
         print(final_table(final, f"{args.ssp} in {args.engine} ({order} exchange)"))
     return 0
 
@@ -113,12 +123,21 @@ def register(sub) -> None:
     p.add_argument("scenario", help="scenario YAML (plant fmu, pd controller, constant setpoint, no disturbances)")
     p.add_argument("--out", required=True, help="the .ssp file to write")
     p.add_argument("--plant-fmu", default=None, help="plant FMU to embed (default: the up-to-date build)")
-    p.add_argument("--pd-fmu", default=None, help="PD controller FMU to embed (default: the up-to-date build)")
+    p.add_argument("--pd-fmu", default=None, help="controller FMU to embed (default: the up-to-date build)")
+    p.add_argument("--fmu", choices=("python", "native"), default=None,
+                   help="native: the native plant and controller FMUs, a package any FMI host runs without "
+                        "Python (default: the scenario's plant.fmu)")
+    p.add_argument("--controller", choices=("pd", "policy"), default=None,
+                   help="the controller FMU: the PD or a trained policy (default: the scenario's controller)")
+    p.add_argument("--policy", default=None, help="with --controller policy: the policy folder (policy.json + "
+                                                  "weights.npz; default: the scenario's controller.policy)")
     p.set_defaults(func=_export_ssp)
 
-    p = sub.add_parser("run-ssp", help="run an SSP package in the project's master or in libcosim")
+    p = sub.add_parser("run-ssp", help="run an SSP package in the project's master, libcosim or ecos")
     p.add_argument("ssp", help=".ssp archive, folder or SystemStructure.ssd")
-    p.add_argument("--engine", choices=("master", "libcosim"), default="master")
+    p.add_argument("--engine", choices=("master", "libcosim", "ecos"), default="master",
+                   help="ecos: ecospy in this process (Jacobi like libcosim; the package's one parameter set "
+                        "is applied by name)")
     p.add_argument("--exchange", choices=("gauss-seidel", "jacobi"), default=None,
                    help="master only: exchange order (default gauss-seidel; libcosim is always jacobi, and "
                         "refuses gauss-seidel)")

@@ -2,13 +2,16 @@
 
 1. the project's master with the in-process PD block (:func:`cosim.master.run_scenario`);
 2. the project's master with the PD controller FMU (the exported SSP run by :func:`.ssp_run.run_ssp`);
-3. libcosim on the exported SSP (:func:`.ssp_run.run_ssp_libcosim`).
+3. libcosim on the exported SSP (:func:`.ssp_run.run_ssp_libcosim`);
+4. ecos (ecospy, :func:`.ecos.run_ssp_ecos`) on the same scenario exported with the native FMUs.
 
 1 and 2 use the same exchange order and must agree to :data:`TOLERANCE` (1e-9). libcosim's
 fixed-step algorithm is Jacobi: a value crossing a connection arrives one communication step
 later. So 3 is compared with the master running the same SSP in the Jacobi order
 (``exchange="jacobi"``), to the same tolerance; its difference from 1 (the effect of the
-one-step lag, large for the paper's derivative kick) is reported for information only.
+one-step lag, large for the paper's derivative kick) is reported for information only. Ecos's
+fixed-step algorithm is Jacobi too: 4 is compared with the same master run, to the same tolerance
+(the native FMUs are bit-identical to the pythonfmu ones).
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ import numpy as np
 from fmu_plant.core.errors import SimulationError
 from fmu_plant.runtime import PLANT_OUTPUTS
 
+from .ecos import run_ssp_ecos
 from .ssp_export import export_ssp
 from .ssp_format import CONTROLLER, PD_OUTPUTS, PLANT
 from .ssp_run import run_ssp, run_ssp_libcosim
@@ -47,6 +51,9 @@ def compare(scenario, plant_fmu=None, pd_fmu=None, ssp_path=None) -> dict:
         pd_fmu_gs = run_ssp(ssp)
         pd_fmu_jacobi = run_ssp(ssp, exchange="jacobi")
         lib = run_ssp_libcosim(ssp)
+        native = Path(td) / f"{sc.name}_native.ssp"
+        export_ssp(sc, native, fmu="native")
+        eco = run_ssp_ecos(native)
     signals = (*PLANT_OUTPUTS, *PD_OUTPUTS)
     n = len(lib["time"])
 
@@ -58,10 +65,14 @@ def compare(scenario, plant_fmu=None, pd_fmu=None, ssp_path=None) -> dict:
     lib_cols = {s: lib[f"{PLANT}.{s}"] for s in PLANT_OUTPUTS}
     lib_cols.update({s: lib[f"{CONTROLLER}.{s}"][:-1] for s in PD_OUTPUTS})
 
-    def vs_lib(result):
+    def vs_lib(result, other=lib_cols):
         cols = {s: result[s][1:n + 1] for s in PLANT_OUTPUTS}
         cols.update({s: result[s][1:n] for s in PD_OUTPUTS})
-        return _max_diff(lib_cols, cols)
+        return _max_diff(other, cols)
+
+    # ecos records like libcosim (after each step, the same keys)
+    eco_cols = {s: eco[f"{PLANT}.{s}"] for s in PLANT_OUTPUTS}
+    eco_cols.update({s: eco[f"{CONTROLLER}.{s}"][:-1] for s in PD_OUTPUTS})
 
     def vs_lib_lag_aligned(result):
         """libcosim one communication step later than the master: its sample at t_(k+1) against t_k."""
@@ -81,8 +92,10 @@ def compare(scenario, plant_fmu=None, pd_fmu=None, ssp_path=None) -> dict:
                 _max_diff(master_cols(in_process), master_cols(pd_fmu_gs)),
             "libcosim vs master jacobi (pd_fmu)": vs_lib(pd_fmu_jacobi),
             "libcosim vs master gauss-seidel (in-process pd)": vs_lib(in_process),
+            "ecos vs master jacobi (native fmus)": vs_lib(pd_fmu_jacobi, eco_cols),
         },
-        "checked": ["in_process_pd vs pd_fmu (master, same order)", "libcosim vs master jacobi (pd_fmu)"],
+        "checked": ["in_process_pd vs pd_fmu (master, same order)", "libcosim vs master jacobi (pd_fmu)",
+                    "ecos vs master jacobi (native fmus)"],
         "range": {s: float(np.ptp(in_process[s])) for s in signals},
     }
     report["max"] = {k: max(v.values()) for k, v in report["pairs"].items()}
