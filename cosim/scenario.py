@@ -21,7 +21,8 @@ A minimal scenario::
     setpoint: {x: 1.0, y: 1.0}
 
 Keys (defaults in brackets): ``name``, ``description``; ``plant``: ``kind`` (fmu | linear
-[fmu]), ``fmu`` (python | native [python], kind fmu only), ``params`` (m, g, L, J [paper
+[fmu]), ``fmu`` (python | native [python], kind fmu only), ``fmi`` (2 | 3 [2]: 3 is the native
+FMI 3.0 FMU, fmu native only), ``params`` (m, g, L, J [paper
 values, g = 9.8]), ``integrator`` (rk4 | euler [rk4]), ``max_substep`` [1e-3 s],
 ``linear_method`` (exact | integrator [exact], kind linear only: exact zero-order-hold
 discretisation or the plant's own integrator); ``initial_state`` (x, y, phi, vx, vy, omega

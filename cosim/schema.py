@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, create_model
+from pydantic import BaseModel, ConfigDict, Field, create_model, field_validator
 
 from controllers.pd_law import PAPER_GAINS
 from fmu_plant.paper import PAPER_VALUES
@@ -51,10 +51,19 @@ class ParamsConfig(StrictModel):
 class PlantConfig(StrictModel):
     kind: Literal["fmu", "linear"] = "fmu"
     fmu: Literal["python", "native"] = "python"
+    #: FMI version of the plant FMU: 3 is the native FMI 3.0 FMU (same trajectories bit for bit)
+    fmi: Literal[2, 3] = 2
     params: ParamsConfig = ParamsConfig()
     integrator: Literal["rk4", "euler"] = "rk4"
     max_substep: Pos = 1e-3
     linear_method: Literal["exact", "integrator"] = "exact"
+
+    @field_validator("fmi")
+    @classmethod
+    def _fmi3_is_native(cls, v, info):
+        if v == 3 and info.data.get("fmu") != "native":
+            raise ValueError("FMI 3.0 is offered by the native FMU only: set plant.fmu: native")
+        return v
 
 
 class StateConfig(StrictModel):

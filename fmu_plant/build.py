@@ -1,7 +1,8 @@
 """The plant FMUs in a build folder, built when missing or stale.
 
-:func:`ensure_fmu` returns an up-to-date plant FMU of either kind: ``python`` (pythonfmu,
-:mod:`fmu_plant.python_build`) or ``native`` (C, :mod:`fmu_plant.native_build`), each
+:func:`ensure_fmu` returns an up-to-date plant FMU of each kind: ``python`` (pythonfmu,
+:mod:`fmu_plant.python_build`), ``native`` (C, :mod:`fmu_plant.native_build`) or ``native-fmi3``
+(the same C as FMI 3.0, :mod:`fmu_plant.native_fmi3`), each
 (re)built through :func:`fmu_plant.stamp.ensure_built` when the digest of its inputs no
 longer matches the ``.src-sha256`` stamp beside it. :func:`sha256` is the checksum results
 record of the FMU they ran.
@@ -17,7 +18,8 @@ from .core.errors import FMUBuildError
 from .stamp import ensure_built
 
 #: FMU file name in the build folder of each kind
-FMU_NAMES = {"python": "PlanarQuadrotor.fmu", "native": "PlanarQuadrotorNative.fmu"}
+FMU_NAMES = {"python": "PlanarQuadrotor.fmu", "native": "PlanarQuadrotorNative.fmu",
+             "native-fmi3": "PlanarQuadrotorNative3.fmu"}
 
 
 def sha256(path: os.PathLike | str) -> str:
@@ -41,6 +43,9 @@ def ensure_fmu(kind: str = "python", build_dir: os.PathLike | str | None = None)
     elif kind == "native":
         from .native_build import build_inputs, build_options
         from .native_build import build_native_fmu as build
+    elif kind == "native-fmi3":
+        from .native_fmi3 import build_inputs, build_options
+        from .native_fmi3 import build_native_fmi3_fmu as build
     else:
-        raise FMUBuildError(f"fmu: expected 'python' or 'native', got {kind!r}")
+        raise FMUBuildError(f"fmu: expected 'python', 'native' or 'native-fmi3', got {kind!r}")
     return ensure_built(Path(build_dir) / FMU_NAMES[kind], build_inputs(), build, build_options())

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 
@@ -10,7 +11,13 @@ def _build(args) -> int:
     from .fmu_archive import validate
     from .out_paths import check_out_file
 
-    if getattr(args, "native", False):
+    if getattr(args, "fmi", 2) == 3:
+        if not getattr(args, "native", False):
+            print("build-fmu: --fmi 3 builds the native FMU only: add --native", file=sys.stderr)
+            return 2
+        from .native_fmi3 import DEFAULT_OUT
+        from .native_fmi3 import build_native_fmi3_fmu as build
+    elif getattr(args, "native", False):
         from .native_build import DEFAULT_OUT
         from .native_build import build_native_fmu as build
     else:
@@ -41,7 +48,10 @@ def register(sub):
     p = sub.add_parser("build-fmu", help="build and validate the plant FMU")
     p.add_argument("--out", help="output .fmu path (default build/PlanarQuadrotor.fmu)")
     p.add_argument("--native", action="store_true",
-                   help="build the native (C) FMU instead of the pythonfmu one")
+                   help="build the native (C) FMU instead of the pythonfmu one (FMI 2.0: Co-Simulation and "
+                        "Model Exchange)")
+    p.add_argument("--fmi", type=int, choices=(2, 3), default=2,
+                   help="FMI version (default 2; 3 with --native: the native FMI 3.0 FMU, CS + ME)")
     p.set_defaults(func=_build)
     p = sub.add_parser("codegen", help="regenerate the plant code from fmu_plant/symbolic.py")
     p.add_argument("--check", action="store_true", help="only check that the generated files are current")

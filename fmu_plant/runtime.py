@@ -1,6 +1,7 @@
-"""Run an FMI 2.0 co-simulation FMU through fmpy, fast and safely.
+"""Run an FMI 2.0 or FMI 3.0 co-simulation FMU through fmpy, fast and safely.
 
-:class:`FMUInstance` wraps ``fmpy.fmi2.FMU2Slave``: the FMU is extracted once, value
+:class:`FMUInstance` wraps ``fmpy.fmi2.FMU2Slave`` (an FMI 3.0 FMU: ``fmpy.fmi3.FMU3Slave`` behind
+:class:`_FMU3Slave`, which offers the FMI 2.0 method names the wrapper calls): the FMU is extracted once, value
 references are resolved once, the real-valued inputs/outputs exchanged every step use
 pre-allocated ctypes buffers, log messages are captured per instance, and every non-OK
 FMI status becomes a :class:`SimulationError` naming the call, the time and the FMU's own
@@ -33,6 +34,59 @@ from pathlib import Path
 from .core.errors import SimulationError
 
 STATUS = ["OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING"]
+
+
+def _fmu3_slave_class():
+    """fmpy's FMU3Slave with the FMI 2.0 method names FMUInstance uses (Float64 for Real)."""
+    from fmpy.fmi3 import FMU3Slave
+
+    class _FMU3Slave(FMU3Slave):
+        #: the FMI 2.0-style Python logger (component, name, status, category, message) set by FMUInstance
+        py_logger = None
+
+        def instantiate(self, callbacks=None, loggingOn=False):
+            log = self.py_logger
+            super().instantiate(loggingOn=loggingOn, logMessage=None if log is None else (
+                lambda env, status, category, message: log(None, None, status, category, message)))
+
+        def setupExperiment(self, tolerance=None, startTime=0.0, stopTime=None):
+            self._experiment = (tolerance, startTime, stopTime)
+
+        def enterInitializationMode(self):
+            tolerance, start, stop = getattr(self, "_experiment", (None, 0.0, None))
+            super().enterInitializationMode(tolerance=tolerance, startTime=start, stopTime=stop)
+
+        def setReal(self, vr, values):
+            return self.setFloat64(vr, values)
+
+        def getReal(self, vr):
+            return self.getFloat64(vr)
+
+        def setInteger(self, vr, values):
+            return self.setInt32(vr, values)
+
+        def getFMUstate(self):
+            return self.getFMUState()
+
+        def setFMUstate(self, state):
+            return self.setFMUState(state)
+
+        def freeFMUstate(self, state):
+            return self.freeFMUState(state)
+
+        def serializeFMUstate(self, state):
+            return self.serializeFMUState(state)
+
+        def deSerializeFMUstate(self, data):
+            return self.deserializeFMUState(data)
+
+        def getString(self, vr):  # bytes, as fmpy's FMU2Slave gives
+            return [v.encode() if isinstance(v, str) else v for v in super().getString(vr)]
+
+        def fmi2FreeInstance(self, component):
+            return self.fmi3FreeInstance(component)
+
+    return _FMU3Slave
 
 #: Instances not closed yet. They are freed by an atexit hook, while the interpreter is
 #: still whole: freeing a pythonfmu instance from a finaliser during interpreter shutdown
@@ -219,9 +273,13 @@ class FMUInstance:
         #: pythonfmu binaries are never unloaded (see the module docstring)
         self._keep_library = (self.md.generationTool or "").startswith("PythonFMU") or \
             (Path(self.unzip_dir) / "resources" / "slavemodule.txt").exists()
-        self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzip_dir,
-                               modelIdentifier=self.md.coSimulation.modelIdentifier,
-                               instanceName=instance_name)
+        #: FMI 3.0 FMUs run through fmpy's FMU3Slave (Float64 for Real, the same interface here)
+        self.fmi3 = self.md.fmiVersion.startswith("3.")
+        self.slave = (_fmu3_slave_class() if self.fmi3 else FMU2Slave)(
+            guid=self.md.guid, unzipDirectory=self.unzip_dir, modelIdentifier=self.md.coSimulation.modelIdentifier,
+            instanceName=instance_name)
+        if self.fmi3:
+            self.slave.py_logger = _logger
         if self._keep_library:
             _PYTHONFMU_LIBS.setdefault(self.slave.dll._name, self.slave.dll)
             SIGINT_GUARD.install()
@@ -256,6 +314,10 @@ class FMUInstance:
         self._out_vr = (ctypes.c_uint * no)(*[self.vr(n) for n in self.output_names])
         self._out_buf = (ctypes.c_double * no)()
         self._n_in, self._n_out = ni, no
+        if self.fmi3:
+            self._set_inout_fmi3()
+            return
+        self._names = ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal")
         self._fmi2SetReal = self.slave.dll.fmi2SetReal
         self._fmi2GetReal = self.slave.dll.fmi2GetReal
         self._fmi2DoStep = self.slave.dll.fmi2DoStep
@@ -264,6 +326,24 @@ class FMUInstance:
         for f in (self._fmi2SetReal, self._fmi2GetReal):
             f.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p]
             f.restype = ctypes.c_int
+
+    def _set_inout_fmi3(self):
+        """The per-step calls of an FMI 3.0 FMU behind the FMI 2.0-shaped fast path of :meth:`step`."""
+        dll = self.slave.dll
+        set64, get64, do_step = dll.fmi3SetFloat64, dll.fmi3GetFloat64, dll.fmi3DoStep
+        for f in (set64, get64):
+            f.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p, ctypes.c_size_t]
+            f.restype = ctypes.c_int
+        do_step.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_bool, ctypes.c_void_p,
+                            ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
+        do_step.restype = ctypes.c_int
+        flags, last = (ctypes.c_bool * 3)(), ctypes.c_double()
+        p_event, p_term, p_early = (ctypes.byref(flags, i * ctypes.sizeof(ctypes.c_bool)) for i in range(3))
+        p_last = ctypes.byref(last)
+        self._names = ("fmi3SetFloat64", "fmi3DoStep", "fmi3GetFloat64")
+        self._fmi2SetReal = lambda c, vr, n, buf: set64(c, vr, n, buf, n)
+        self._fmi2GetReal = lambda c, vr, n, buf: get64(c, vr, n, buf, n)
+        self._fmi2DoStep = lambda c, t, h, no_set: do_step(c, t, h, no_set, p_event, p_term, p_early, p_last)
 
     def last_message(self):
         for status, _, msg in reversed(self.log):
@@ -298,12 +378,12 @@ class FMUInstance:
             by_type.setdefault(v.type, ([], []))
             by_type[v.type][0].append(v.valueReference)
             by_type[v.type][1].append(value)
-        setters = {"Real": self.slave.setReal, "Integer": self.slave.setInteger,
+        setters = {"Real": self.slave.setReal, "Float64": self.slave.setReal, "Integer": self.slave.setInteger,
                    "Boolean": self.slave.setBoolean, "String": self.slave.setString}
         for typ, (vrs, vals) in by_type.items():
-            if typ == "Real":
+            if typ in ("Real", "Float64"):
                 vals = [float(x) for x in vals]
-            self._call(f"fmi2Set{typ}({', '.join(values)})", setters[typ], vrs, vals)
+            self._call(f"fmi{3 if self.fmi3 else 2}Set{typ}({', '.join(values)})", setters[typ], vrs, vals)
 
     def get(self, names):
         """Get Real variables by name as a list of floats."""
@@ -342,15 +422,15 @@ class FMUInstance:
             if self._n_in:
                 st = self._fmi2SetReal(comp, self._in_vr, self._n_in, buf)
                 if st > 1:
-                    self._fail(f"fmi2SetReal({', '.join(self.input_names)})", st)
+                    self._fail(f"{self._names[0]}({', '.join(self.input_names)})", st)
             self.time = t
             st = self._fmi2DoStep(comp, t, h, 1)
             if st > 1:
-                self._fail("fmi2DoStep", st)
+                self._fail(self._names[1], st)
             self.time = t + h
             st = self._fmi2GetReal(comp, self._out_vr, self._n_out, self._out_buf)
             if st > 1:
-                self._fail("fmi2GetReal", st)
+                self._fail(self._names[2], st)
             return self._out_buf[:]
         finally:
             guard.depth -= 1
@@ -361,7 +441,7 @@ class FMUInstance:
         with SIGINT_GUARD.call():
             st = self._fmi2GetReal(self.slave.component, self._out_vr, self._n_out, self._out_buf)
         if st > 1:
-            self._fail("fmi2GetReal", st)
+            self._fail(self._names[2], st)
         return self._out_buf[:]
 
     # ------------------------------------------------------------ FMU state
