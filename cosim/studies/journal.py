@@ -4,10 +4,18 @@ An interrupted sweep resumes by skipping the hashes already in ``DIR/journal.jso
 that is JSON but not a point record (no ``point_hash`` or ``status``, a list, ...) is not a
 journal this project wrote: :meth:`Journal.load` stops with a :class:`SweepError` naming the
 file and the line instead of guessing; so does a journal path that is a folder.
+
+One sweep at a time per output folder: :class:`JournalLock` (``DIR/journal.lock``, holding the
+owner's PID) is taken before anything is read or written; a second sweep on the same folder stops at
+once with a :class:`SweepError` naming the PID that holds it (exit 2). The lock is an ``flock`` on
+that file, which the kernel releases however the owner ends (``kill -9`` too): a lock file left by
+a process that is gone (a stale PID) is simply taken over. Where ``flock`` is not available the
+file is created exclusively and a stale PID (no such process) is taken over.
 """
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 import time
@@ -17,6 +25,8 @@ from .common import SweepError
 
 #: the statuses a point record may have
 STATUSES = ("ok", "failed")
+#: the lock file of a sweep's output folder
+LOCK = "journal.lock"
 
 
 def record_problem(rec) -> str | None:
@@ -114,3 +124,110 @@ class Journal:
 
     def __exit__(self, *exc):
         self.close()
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:  # EPERM: another user's live process
+        return True
+    return True
+
+
+class JournalLock:
+    """The exclusive right of one sweep to an output folder: ``DIR/journal.lock`` with its PID."""
+
+    def __init__(self, folder):
+        self.folder = Path(folder)
+        self.path = self.folder / LOCK
+        self._fd = None
+
+    def _busy(self, pid) -> SweepError:
+        who = f"PID {pid}" if pid else "another process"
+        return SweepError(f"{self.folder}: another sweep ({who}) is running with this output folder "
+                          f"(lock {self.path}); wait for it to end or use another --out")
+
+    def _read_pid(self, fd=None):
+        try:
+            if fd is not None:
+                text = os.pread(fd, 32, 0)
+            else:
+                with open(self.path, "rb") as f:
+                    text = f.read(32)
+            return int(text.split()[0])
+        except (OSError, ValueError, IndexError):
+            return None
+
+    def acquire(self):
+        """Take the lock or raise :class:`SweepError` (held by a live sweep)."""
+        import fcntl
+
+        if self.path.is_dir() or self.path.is_symlink():
+            raise SweepError(f"{self.path}: is not a lock file of quadcosim sweep (move it away or use "
+                             "another --out)")
+        for _ in range(20):
+            try:
+                fd = os.open(self.path, os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0), 0o644)
+            except OSError as e:
+                raise SweepError(f"{self.path}: cannot create the sweep's lock file: {e.strerror}") from None
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError as e:
+                if e.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+                    pid = self._read_pid(fd)
+                    os.close(fd)
+                    raise self._busy(pid) from None
+                os.close(fd)  # no flock here (some network file systems): exclusive creation instead
+                return self._acquire_by_pid()
+            # the owner that just released it may have removed the file: hold the file at the path
+            try:
+                same = os.stat(self.path).st_ino == os.fstat(fd).st_ino
+            except FileNotFoundError:
+                same = False
+            if not same:
+                os.close(fd)
+                continue
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+            self._fd = fd
+            return self
+        raise self._busy(self._read_pid())
+
+    def _acquire_by_pid(self):
+        for _ in range(20):
+            try:
+                fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_EXCL, 0o644)
+            except FileExistsError:
+                pid = self._read_pid()
+                if pid is not None and pid != os.getpid() and _pid_alive(pid):
+                    raise self._busy(pid) from None
+                try:  # a stale PID (or a file being written right now: then the next try sees its PID)
+                    if pid is not None:
+                        self.path.unlink()
+                    else:
+                        time.sleep(0.05)
+                except FileNotFoundError:
+                    pass
+                continue
+            os.write(fd, f"{os.getpid()}\n".encode())
+            self._fd = fd
+            return self
+        raise self._busy(self._read_pid())
+
+    def release(self):
+        if self._fd is not None:
+            try:
+                self.path.unlink()  # while still holding it (see acquire: the path is checked)
+            except FileNotFoundError:
+                pass
+            finally:
+                os.close(self._fd)
+                self._fd = None
+
+    def __enter__(self):
+        return self.acquire()
+
+    def __exit__(self, *exc):
+        self.release()

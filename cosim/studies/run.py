@@ -29,6 +29,7 @@ is done about it (measured with ``benchmarks/sweep_scaling.py``, see benchmarks/
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import sys
@@ -40,7 +41,7 @@ from cosim.keypath import apply_values
 from fmu_plant.core.errors import QuadcosimError, ScenarioError
 
 from .common import JOURNAL, METADATA, RECORD_VERSION, RUN_LOG, SweepError, write_json
-from .journal import Journal
+from .journal import Journal, JournalLock
 from .spec import validate_scenario
 from .table import build_table, write_table
 
@@ -56,6 +57,12 @@ QUIET_WORKERS = {
     "distributed.worker.memory.monitor-interval": "1s",
     "distributed.admin.system-monitor.interval": "2s",
 }
+
+#: a preload (the text of a module) run in each embedded worker process: it ignores SIGINT. A terminal
+#: sends Ctrl-C to every process of the group; the sweep's own process stops the sweep and closes the
+#: cluster, instead of each worker dying with a KeyboardInterrupt traceback (and its running batch lost)
+IGNORE_SIGINT = ("import signal\n\n\ndef dask_setup(worker):\n"
+                 "    signal.signal(signal.SIGINT, signal.SIG_IGN)  # quadcosim: the sweep handles Ctrl-C\n")
 
 
 # -------------------------------------------------------------------- one run (worker)
@@ -157,7 +164,8 @@ def local_cluster(n_workers: int):
     import dask
     from distributed import LocalCluster
 
-    with dask.config.set(QUIET_WORKERS):  # the nannies hand this configuration to their workers
+    # the nannies hand this configuration to their workers; the workers ignore Ctrl-C (IGNORE_SIGINT)
+    with dask.config.set(QUIET_WORKERS), dask.config.set({"distributed.worker.preload": [IGNORE_SIGINT]}):
         return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
                             dashboard_address=None, silence_logs=logging.ERROR)
 
@@ -175,15 +183,41 @@ class _Executor:
             except (OSError, TimeoutError, ValueError) as e:
                 raise SweepError(f"--scheduler: cannot connect to {scheduler!r}: {e}") from None
         else:
-            self.cluster = local_cluster(workers or os.cpu_count() or 1)
-            self.client = Client(self.cluster)
+            self.client = None
+            try:
+                with _sigint_blocked():  # the workers (and their loop thread) inherit the blocked Ctrl-C
+                    self.cluster = local_cluster(workers or os.cpu_count() or 1)
+                    self.client = Client(self.cluster)
+            except BaseException:  # a Ctrl-C during the start arrives here, once unblocked
+                self.close()
+                raise
 
     def close(self):
         try:
-            self.client.close()
+            if self.client is not None:
+                self.client.close()
         finally:
             if self.cluster is not None:
                 self.cluster.close()
+
+
+@contextlib.contextmanager
+def _sigint_blocked():
+    """SIGINT blocked in this thread while inside; a Ctrl-C that came meanwhile is delivered on leaving.
+
+    The embedded cluster is started inside: a Ctrl-C during its start then arrives once the cluster
+    and its client exist, and closes them (not a half-started cluster left to the garbage collector)."""
+    import signal
+    import threading
+
+    if not hasattr(signal, "pthread_sigmask") or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 def prepare_fmus(sweep) -> list:
@@ -262,11 +296,22 @@ def run_sweep(sweep, out_dir, workers=None, scheduler=None, client=None, progres
     ``distributed.Client``; otherwise ``scheduler`` (an address) or an embedded
     LocalCluster of ``workers`` processes (default: this machine's cores). ``workers=0``
     runs the points one by one in this process (no Dask).
-    """
-    from cosim.master import fmu_sha256
 
+    One sweep at a time per ``out_dir`` (:class:`~cosim.studies.journal.JournalLock`, held to the
+    end; a second one is a :class:`SweepError`). Ctrl-C stops the sweep (KeyboardInterrupt, exit
+    130): a point is journaled only once its run returned, so an interrupt is never a point's result
+    and the resumed sweep gives the table of an uninterrupted one.
+    """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    with JournalLock(out_dir):
+        return _run_sweep(sweep, out_dir, workers, scheduler, client, progress, retry_failed, fmu_path, run_fn,
+                          plot)
+
+
+def _run_sweep(sweep, out_dir, workers, scheduler, client, progress, retry_failed, fmu_path, run_fn, plot):
+    from cosim.master import fmu_sha256
+
     run_fn = run_fn or run_point
     fmus = [Path(fmu_path)] if fmu_path is not None else prepare_fmus(sweep)
     fmu_path = None if fmu_path is None else str(fmu_path)
