@@ -178,7 +178,7 @@ def _fmt(v, fmt):
 def paper_markdown(rows) -> str:
     """The comparison as a Markdown table."""
     md = ["Paper mode (explicit Euler, 1 ms, g = 9.81, first step with zero input) against the published tables, "
-          "and accurate mode (RK4, g = 9.8, PD sampled at 1 ms) beside it. Rise times in seconds (ERRATA item 6); "
+          "and accurate mode (RK4, g = 9.8, PD sampled at 1 ms) beside it. Rise times in seconds (docs/errata.md, item 6); "
           "'paper def.' is the paper's own rise-time definition, t(0.95) - t(0.15).", "",
           "| paper-mode scenario | axis | overshoot % published | overshoot % | rise s (paper def.) published "
           "| rise s (paper def.) | rise 10-90 % s | settle 2 % s | accurate scenario | overshoot % | rise 10-90 % s "

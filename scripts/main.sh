@@ -46,3 +46,9 @@ step "FMI Cross-Check artefacts"
 quadcosim export-crosscheck --out build/crosscheck
 
 step "done: results/ regenerated"
+# committed results hold no timestamps, wall times or absolute paths (run logs: build/, results/studies/*/run-log.json):
+# from a clean clone this lists nothing unless the code or the FMU's sources changed what they compute
+if git rev-parse --git-dir >/dev/null 2>&1; then
+    changed="$(git status --porcelain -- results)"
+    if [ -z "$changed" ]; then echo "results/: unchanged"; else printf 'results/ changed:\n%s\n' "$changed"; fi
+fi
