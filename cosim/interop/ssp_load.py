@@ -238,7 +238,7 @@ def _component_file(base: Path, src: str, cname: str, problems: list) -> Path | 
         problems.append(f"component {cname!r}: no source (the FMU file)")
         return None
     if "\\" in src or src.startswith("/") or ":" in src or any(ord(c) < 32 for c in src):
-        problems.append(f"{where}: must be a relative path inside the SSP (no '/', '\\', ':' or URI scheme)")
+        problems.append(f"{where}: must be a relative path inside the SSP (no leading '/', no '\\', ':' or URI scheme)")
         return None
     root = base.resolve()
     fmu = (root / src).resolve()
