@@ -286,8 +286,13 @@ def build_options(cc: str | None = None) -> dict:
             **pythonfmu_options()}
 
 
-def ensure_native_pd_fmu(build_dir: os.PathLike | str = "build") -> Path:
-    """Path of an up-to-date native PD controller FMU in ``build_dir``, (re)built when its sources changed."""
+def ensure_native_pd_fmu(build_dir: os.PathLike | str | None = None) -> Path:
+    """Path of an up-to-date native PD controller FMU in ``build_dir`` (default
+    :func:`fmu_plant.locations.default_build_dir`), (re)built when its sources changed."""
+    if build_dir is None:
+        from fmu_plant.locations import default_build_dir
+
+        build_dir = default_build_dir()
     return ensure_built(Path(build_dir) / DEFAULT_PD_OUT.name, pd_build_inputs(), build_native_pd_fmu,
                         build_options())
 

@@ -176,8 +176,13 @@ def policy_build_inputs(policy) -> list[Path]:
             Path(native_build.__file__), Path(policy_module.__file__)]
 
 
-def ensure_policy_fmu(policy, build_dir: os.PathLike | str = "build") -> Path:
-    """An up-to-date policy FMU for ``policy`` in ``build_dir`` (named by the digest of its inputs)."""
+def ensure_policy_fmu(policy, build_dir: os.PathLike | str | None = None) -> Path:
+    """An up-to-date policy FMU for ``policy`` in ``build_dir`` (default
+    :func:`fmu_plant.locations.default_build_dir`; named by the digest of its inputs)."""
+    if build_dir is None:
+        from fmu_plant.locations import default_build_dir
+
+        build_dir = default_build_dir()
     inputs = policy_build_inputs(policy)
     digest = source_digest(inputs, build_options())[:12]
     target = Path(build_dir) / f"Policy-{digest}.fmu"
