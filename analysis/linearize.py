@@ -1,4 +1,4 @@
-"""Linearisation of the plant about hover, two independent ways.
+"""Linearisation of the plant about hover, three ways.
 
 * :func:`analytic_linearization` evaluates the Jacobians generated from the one sympy
   definition (:func:`fmu_plant.dynamics.jacobians`); gravity becomes the paper's third
@@ -11,14 +11,19 @@
   logarithm of the block matrix [[Phi, Gamma], [0, I]] divided by ``h`` (exact for a
   zero-order hold; the FMU's RK4 reproduces exp(M h) exactly here because the hover
   linearisation is nilpotent, M^5 = 0). C and D are read from the outputs before any step.
+* :func:`directional_linearization` asks the native FMU (FMI 2.0 or 3.0, Co-Simulation) for its
+  directional derivatives (``fmi2GetDirectionalDerivative``: exact, from the C Jacobians generated
+  from the sympy model) of the derivatives der(x).. and the outputs with respect to the states, the
+  inputs and g, at the operating point set as start values: no differences, no step, no logarithm.
 
-Both return a :class:`LinearModel` with the paper's inputs (u1, u2, g) and, by default,
+All three return a :class:`LinearModel` with the paper's inputs (u1, u2, g) and, by default,
 the paper's outputs (x, y); ``outputs="state"`` gives the full state instead.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import scipy.linalg
@@ -213,3 +218,49 @@ def fmu_linearization(fmu_path, params=None, x0=None, u0=None, h=1e-2, eps=1e-4,
     rows = [PLANT_OUTPUTS.index(o) for o in outs]
     return LinearModel(A, B, C_full[rows], D_full[rows], tuple(STATE_NAMES), PAPER_INPUTS, outs, x0,
                        np.array([*u0, p.g]), p, "fmu")
+
+
+def directional_linearization(fmu_path, params=None, x0=None, u0=None, outputs=PAPER_OUTPUTS) -> LinearModel:
+    """A, B, C, D from the FMU's directional derivatives at (x0, u0) (default hover); inputs (u1, u2, g).
+
+    The FMU must provide directional derivatives (the native FMUs, FMI 2.0 or 3.0) and declare the
+    state derivatives ``der(x)``..; the pythonfmu FMU does neither (an AnalysisError says so).
+    """
+    from fmu_plant.archive import read_model_description
+    from fmu_plant.runtime import PLANT_OUTPUTS, PlantFMU
+
+    md = read_model_description(fmu_path)
+    provides = md.coSimulation.providesDirectionalDerivative
+    if md.fmiVersion.startswith("3."):  # fmpy 0.3 does not read FMI 3.0's providesDirectionalDerivatives
+        from fmu_plant.archive import parse_xml, read_member
+
+        path = Path(fmu_path)
+        xml = (path / "modelDescription.xml").read_bytes() if path.is_dir() else read_member(path, "modelDescription.xml")
+        cs = parse_xml(xml, path, "modelDescription.xml").find("CoSimulation")
+        provides = cs is not None and cs.get("providesDirectionalDerivatives") in ("true", "1")
+    if not provides:
+        raise AnalysisError(f"{fmu_path}: the FMU provides no directional derivatives "
+                            "(providesDirectionalDerivative is false): use the native FMU")
+    p = PlantParams.from_mapping(params) if params is not None else PlantParams()
+    hx, hu = hover_point(p)
+    x0 = hx if x0 is None else np.asarray(x0, float)
+    u0 = hu[:2] if u0 is None else np.asarray(u0, float)[:2]
+    ders = [f"der({n})" for n in STATE_NAMES]
+    with PlantFMU(fmu_path, params=p, x0=x0) as fmu:
+        missing = [n for n in ders if n not in fmu.variables]
+        if missing:
+            raise AnalysisError(f"{fmu_path}: no state derivative variables {missing}")
+        fmu.set({"u1": float(u0[0]), "u2": float(u0[1])})
+        unknowns = [fmu.vr(n) for n in (*ders, *PLANT_OUTPUTS)]
+
+        def column(name):
+            return np.array(fmu._call("GetDirectionalDerivative", fmu.slave.getDirectionalDerivative, unknowns,
+                                      [fmu.vr(name)], [1.0]))
+
+        states = np.column_stack([column(n) for n in PLANT_OUTPUTS])
+        inputs = np.column_stack([column(n) for n in PAPER_INPUTS])
+    n = len(STATE_NAMES)
+    outs = _output_rows(outputs)
+    rows = [n + PLANT_OUTPUTS.index(o) for o in outs]
+    return LinearModel(states[:n], inputs[:n], states[rows], inputs[rows], tuple(STATE_NAMES), PAPER_INPUTS, outs,
+                       x0, np.array([*u0, p.g]), p, "directional")

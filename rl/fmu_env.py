@@ -52,7 +52,7 @@ def _start_of(v):
     if s is None:
         return None
     try:
-        if v.type == "Real":
+        if v.type in ("Real", "Float64"):  # Float64: an FMI 3.0 FMU
             return float(s)
         if v.type in ("Integer", "Enumeration"):
             return int(s)
@@ -83,11 +83,11 @@ def check_variables(md, inputs=(), observations=(), start_names=(), where="FMU")
                     "output": "an output", "local": "a local variable"}.get(v.causality, v.causality)
             hint = " (set it per episode in start_values)" if v.causality == "parameter" else ""
             raise EnvConfigError(f"action {name!r}: is {what} of {where}, not an input{hint}")
-        if v.type != "Real":
+        if v.type not in ("Real", "Float64"):
             raise EnvConfigError(f"action {name!r}: is a {v.type} input; actions set Real inputs")
     for name in observations:
         v = get(name, "observation")
-        if v.type != "Real":
+        if v.type not in ("Real", "Float64"):
             raise EnvConfigError(f"observation {name!r}: is a {v.type} variable; observations read Real variables")
     for name in start_names:
         v = get(name, "start value")
@@ -124,9 +124,9 @@ class FMUSession:
             raise EnvConfigError(f"fmu_path: {e}") from None
         if self.md.coSimulation is None:
             raise EnvConfigError(f"fmu_path: {path} does not support co-simulation")
-        if self.md.fmiVersion != "2.0":
+        if self.md.fmiVersion not in ("2.0", "3.0"):
             raise EnvConfigError(f"fmu_path: {path} is an FMI {self.md.fmiVersion} FMU; FMUEnv runs FMI 2.0 "
-                                 "co-simulation FMUs")
+                                 "and 3.0 co-simulation FMUs")
         self.path = path
         self.variables = {v.name: v for v in self.md.modelVariables}
         self.can_restore = bool(self.md.coSimulation.canGetAndSetFMUstate)

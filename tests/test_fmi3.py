@@ -337,3 +337,33 @@ def test_plain_c_host_runs_the_fmi3_fmu_cs_and_me(fmi3_fmu, tmp_path):
     assert cs == expected  # bit for bit
     assert me == expected  # the host's Euler on der(x) is the FMU's own Euler step, operation for operation
     assert abs(cs[1] - 0.5 * (u1 / P.m - P.g) * (n * h) ** 2) < 1e-3  # it climbed (u1 > m g), nearly uprightly
+
+
+# --------------------------------------------------------- RL env and sweeps
+def test_rl_env_on_the_fmi3_fmu_equals_the_fmi2_one(fmi3_fmu, native_fmu):
+    from rl.env import PlanarQuadrotorEnv
+
+    runs = []
+    for fmu in (native_fmu, fmi3_fmu):
+        env = PlanarQuadrotorEnv(fmu_path=fmu)
+        rng = np.random.default_rng(7)
+        obs, _ = env.reset(seed=5)
+        rows = [obs]
+        for _ in range(400):
+            obs, reward, term, trunc, _info = env.step(rng.uniform(-1, 1, env.action_space.shape))
+            rows.append(np.append(obs, [reward, term, trunc]))
+            if term or trunc:
+                rows.append(env.reset()[0])
+        env.close()
+        runs.append(rows)
+    assert all(np.array_equal(a, b) for a, b in zip(*runs)) and len(runs[0]) == len(runs[1])
+
+
+def test_sweep_points_with_plant_fmi_3_equal_fmi_2(fmi3_fmu, native_fmu):
+    from cosim.studies.run import run_point
+
+    base = {"name": "sw", "duration": 2.0, "plant": {"fmu": "native"}, "controller": {"type": "pd"},
+            "setpoint": {"x": 0.5, "y": 0.5}}
+    recs = [run_point(base, {"plant.fmi": fmi}, fmu_path=fmu) for fmi, fmu in ((2, native_fmu), (3, fmi3_fmu))]
+    assert recs[0]["status"] == recs[1]["status"] == "ok", recs
+    assert recs[0]["metrics"] == recs[1]["metrics"] and recs[0]["metrics"]

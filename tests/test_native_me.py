@@ -290,3 +290,28 @@ def test_model_exchange_misuse_is_an_error_naming_the_problem(native_fmu):
         assert list(_derivatives(inst)) == [0.0, 0.0, 0.0, 0.0, -G, 0.0]  # reset recovers: free fall, no thrust
     finally:
         inst.freeInstance()
+
+
+# ------------------------------------------------- the third linearisation (analysis)
+def test_directional_linearisation_equals_the_other_two(native_fmu):
+    from analysis.linearize import analytic_linearization, directional_linearization, fmu_linearization
+
+    a, d = analytic_linearization(outputs="state"), directional_linearization(native_fmu, outputs="state")
+    for X in "ABCD":
+        assert np.max(np.abs(getattr(d, X) - getattr(a, X))) <= 1e-12, X
+    assert d.B[4, 2] == -1.0 and d.B[4, 0] == pytest.approx(1 / M)  # d(vy')/dg = -1, d(vy')/du1 = 1/m
+    f = fmu_linearization(native_fmu)  # the black box, paper outputs (x, y)
+    d2 = directional_linearization(native_fmu)
+    assert max(np.max(np.abs(getattr(d2, X) - getattr(f, X))) for X in "ABCD") < 1e-5
+    s, u = [0.1, 0.2, 0.3, 0.4, 0.5, 0.6], [2.0, 0.01]  # away from hover: A, B still exact
+    A, B = jacobians(s, [*u, 0, 0, 0])
+    away = directional_linearization(native_fmu, x0=s, u0=u, outputs="state")
+    assert np.max(np.abs(away.A - A)) <= 1e-12 and np.max(np.abs(away.B[:, :2] - B[:, :2])) <= 1e-12
+
+
+def test_directional_linearisation_refuses_an_fmu_without_them(plant_fmu):
+    from analysis.errors import AnalysisError
+    from analysis.linearize import directional_linearization
+
+    with pytest.raises(AnalysisError, match="provides no directional derivatives"):
+        directional_linearization(plant_fmu)
