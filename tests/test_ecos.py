@@ -155,3 +155,18 @@ def test_run_ssp_engine_ecos_has_the_keys_of_libcosim_and_compare_checks_it(nati
     report = compare(_step_xy(duration=2.0))
     assert "ecos vs master jacobi (native fmus)" in report["checked"]
     assert report["max"]["ecos vs master jacobi (native fmus)"] <= 1e-9 and report["ok"]
+
+
+def test_an_fmu_error_in_ecos_is_not_silent(tmp_path):
+    """Ecos steps on after a failed fmi2DoStep (the PD's outputs would stay frozen): both runners read its
+    debug log and refuse the run, naming the FMU and its message."""
+    from cosim.interop.ecos import EcosFMUError, fmu_errors
+
+    ssp = export_ssp(_step_xy(duration=0.03, controller={"type": "pd", "sample_period": 0.002}),
+                     tmp_path / "skips.ssp", fmu="native")
+    with pytest.raises(EcosFMUError, match="PDControllerNative.fmu returned fmi2Error: the step from t = 0.0 of "
+                                           "0.003 s jumps over the sample instant t = 0.002"):
+        run_ssp_ecos(ssp, step_size=0.003)
+    proc, got = run_ssp_ecos_cli(ssp, tmp_path / "cli", 0.003, 0.03, parameter_set=PARAMETER_SET)
+    assert got is None and fmu_errors(proc.stdout)[0][:2] == ("PDControllerNative.fmu", "fmi2Error")
+    assert run_ssp_ecos(ssp, step_size=0.002)["plant.x"].size == 15  # a step that divides the period runs

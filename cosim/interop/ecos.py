@@ -17,20 +17,31 @@ Setup that ecospy 0.7 needs and that is done here, not by the user:
 
 The ``ecos`` CLI has no Python in its process: it runs native FMUs only (a pythonfmu FMU makes it
 segfault, rc 139). Its CSV prints values with ``std::to_string`` (six decimals).
+
+Ecos ignores a failed ``fmi2DoStep`` and steps on (a PD FMU refusing a step that jumps over its sample
+instant would leave its outputs frozen); it reports FMU log messages only at its debug log level, on
+stdout. Both runners therefore run ecos at debug level, read what it printed, and refuse the run when an
+FMU logged ``fmi2Error`` or ``fmi2Fatal`` (:class:`EcosFMUError` names the FMU and its message).
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import ctypes
 import os
+import re
 import shutil
 import stat
 import subprocess
+import sys
+import tempfile
 from importlib import metadata
 from pathlib import Path
 
 import numpy as np
+
+from fmu_plant.core.errors import SimulationError
 
 from .ssp_format import SSPError
 from .ssp_load import SSPSystem, load_ssp
@@ -40,6 +51,45 @@ ENGINE = "ecos"
 
 class EcosUnavailable(SSPError):
     """ecospy or its tbb runtime is not installed (names what is missing and how to install it)."""
+
+
+class EcosFMUError(SimulationError):
+    """An FMU logged an error during an ecos run (which ecos itself ignores)."""
+
+
+_FMU_ERROR = re.compile(r"\[([^\]]*\.fmu)\] (fmi2Error|fmi2Fatal) (.*)")
+
+
+def fmu_errors(log_text: str) -> list[tuple[str, str, str]]:
+    """(FMU file name, status, message) of every FMU error in ecos's debug log text."""
+    return [(Path(m.group(1)).name, m.group(2), m.group(3).strip()) for m in _FMU_ERROR.finditer(log_text)]
+
+
+def _raise_fmu_errors(log_text: str, source: str) -> None:
+    errors = fmu_errors(log_text)
+    if errors:
+        fmu, status, msg = errors[0]
+        more = f" (and {len(errors) - 1} more FMU errors)" if len(errors) > 1 else ""
+        raise EcosFMUError(f"ecos run of {source}: {fmu} returned {status}: {msg}{more}; ecos steps on after an "
+                           "FMU error, so the run is refused")
+
+
+@contextlib.contextmanager
+def _captured_stdout():
+    """Capture what native code writes to file descriptor 1 (ecos's log); yields a list that receives the text."""
+    out: list[str] = []
+    sys.stdout.flush()
+    saved = os.dup(1)
+    with tempfile.TemporaryFile() as tf:
+        os.dup2(tf.fileno(), 1)
+        try:
+            yield out
+        finally:
+            ctypes.CDLL(None).fflush(None)
+            os.dup2(saved, 1)
+            os.close(saved)
+            tf.seek(0)
+            out.append(tf.read().decode("utf-8", errors="replace"))
 
 
 def tbb_library_dir() -> Path:
@@ -174,36 +224,44 @@ def _run(system: SSPSystem, step_size, stop_time, record: bool) -> dict[str, np.
     data = np.empty((rows, len(names)))
     times = np.empty(rows)
     pset = parameter_set_name(system)
-    with eco.EcosSimulation(step_size=h, ssp_path=_folder(system)) as sim:
-        if not sim.init(0, pset):
-            raise SSPError([f"ecos could not initialise the system: {eco.EcosLib.get_last_error()}"], system.source)
-        if record:
-            for k in range(n):
-                times[k] = sim.step(1)
-                data[k] = [sim.get_real(v) for v in names]
-        else:
-            times[0] = sim.step(n)
-            data[0] = [sim.get_real(v) for v in names]
-        sim.terminate()
+    eco.EcosLib.set_log_level("debug")  # the only level at which ecos reports FMU errors
+    with contextlib.ExitStack() as stack:
+        stack.callback(eco.EcosLib.set_log_level, "warn")
+        log = stack.enter_context(_captured_stdout())
+        with eco.EcosSimulation(step_size=h, ssp_path=_folder(system)) as sim:
+            if not sim.init(0, pset):
+                raise SSPError([f"ecos could not initialise the system: {eco.EcosLib.get_last_error()}"],
+                               system.source)
+            if record:
+                for k in range(n):
+                    times[k] = sim.step(1)
+                    data[k] = [sim.get_real(v) for v in names]
+            else:
+                times[0] = sim.step(n)
+                data[0] = [sim.get_real(v) for v in names]
+            sim.terminate()
+    _raise_fmu_errors(log[0], system.source)
     return {"time": times, **{k: data[:, i] for i, k in enumerate(keys)}}
 
 
 def run_ssp_ecos_cli(ssp_path, workdir, step_size: float, stop_time: float,
                      parameter_set: str | None = None, timeout: float = 600.0):
     """Run ``ecos simulate`` (a separate process without Python) on an SSP; return
-    ``(completed process, {"time": ..., "<component>.<var>": ...} or None)`` read from its CSV."""
+    ``(completed process, {"time": ..., "<component>.<var>": ...} or None)`` read from its CSV.
+
+    None also when an FMU logged an error (ecos's debug log on stdout; :func:`fmu_errors` lists them)."""
     work = Path(workdir)
     work.mkdir(parents=True, exist_ok=True)
     # ecos adds t += h in floats and stops once t + h would pass the stop time: at 5 s of 1 ms steps it
     # ends after 4999 steps; half a step more makes it take exactly round(stop / h) steps
     stop = float(stop_time) + 0.5 * float(step_size)
     cmd = [str(ecos_cli()), "simulate", "--path", str(Path(ssp_path).resolve()), "--stepSize", repr(float(step_size)),
-           "--stopTime", repr(stop), "--noParallel", "-l", "warn"]
+           "--stopTime", repr(stop), "--noParallel", "-l", "debug"]
     if parameter_set:
         cmd += ["--parameterSet", parameter_set]
     proc = subprocess.run(cmd, cwd=work, capture_output=True, text=True, env=cli_environment(), timeout=timeout)
     csv_files = sorted(work.glob("*.csv"))
-    if proc.returncode != 0 or not csv_files:
+    if proc.returncode != 0 or not csv_files or fmu_errors(proc.stdout):
         return proc, None
     with open(csv_files[0], newline="") as f:
         rows = list(csv.reader(f))
