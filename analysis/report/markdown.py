@@ -56,12 +56,15 @@ def linear_model(d):
     return f"""## 1. The linear model (paper Sections II-D, III)
 
 Linearised about hover (phi = 0, u1 = m g, u2 = 0) with the paper's parameters (m = {p.m} kg,
-g = {p.g} m/s^2, L = {p.L} m, J = {p.J} kg m^2) and gravity as the third input, two
-independent ways: the Jacobians generated from the one symbolic model, and the plant FMU
+g = {p.g} m/s^2, L = {p.L} m, J = {p.J} kg m^2) and gravity as the third input, three
+ways: the Jacobians generated from the one symbolic model, the plant FMU
 as a black box (central differences of its outputs after one 10 ms step, input
 perturbations from a saved FMU state, initial-state perturbations through fmi2Reset,
-continuous A, B from the matrix logarithm of the discrete map). Largest difference between
-the two (A, B, C, D): **{d['max_difference']:.2e}**.
+continuous A, B from the matrix logarithm of the discrete map), and the native FMU's own
+directional derivatives (fmi2GetDirectionalDerivative of der(x).. and the outputs, exact: C code
+generated from the same symbolic Jacobians). Largest difference from the generated Jacobians
+(A, B, C, D): black box **{d['max_difference']:.2e}**, directional derivatives
+**{d['max_difference_directional']:.2e}**.
 
 [A | B] (states x, y, phi, vx, vy, omega; inputs u1, u2, g):
 

@@ -20,7 +20,7 @@ from fmu_plant.paper import PAPER_VALUES, PUBLISHED
 
 from ..closed_loop import SPEC_MAX_OVERSHOOT, SPEC_MIN_WN, analyse_closed_loop, closed_loop
 from ..compare import amplitude_error, crossing_time, linear_response, pi_crossing_time, tf_response
-from ..linearize import analytic_linearization, fmu_linearization
+from ..linearize import analytic_linearization, directional_linearization, fmu_linearization
 from ..lti import analyse_open_loop
 from .runs import FAILURE_RUN, FIGURE_RUNS, OPEN_LOOP_RUNS, RECOVERY_RUNS, SWEEP_AMPLITUDES, TABLE_RUNS
 
@@ -61,11 +61,18 @@ def parameters(values: Values):
 
 
 def linear_model(values: Values, fmu_path):
-    """Linearisation two ways (generated Jacobians, FMU black box) and the open-loop analysis."""
+    """Linearisation three ways (generated Jacobians, FMU black box, the native FMU's directional
+    derivatives) and the open-loop analysis."""
+    from fmu_plant.build import ensure_fmu
+
     p = PlantParams()
     a = analytic_linearization(p)
     f = fmu_linearization(fmu_path, p)
+    dd = directional_linearization(ensure_fmu("native"), p)
     diff = max(float(np.max(np.abs(getattr(f, M) - getattr(a, M)))) for M in "ABCD")
+    diff_dd = max(float(np.max(np.abs(getattr(dd, M) - getattr(a, M)))) for M in "ABCD")
+    values.set("linearisation_directional_max_abs_difference", accurate=diff_dd, unit="-",
+               note="native FMU's directional derivatives vs generated Jacobians")
     ol = analyse_open_loop(a)
     ol_f = analyse_open_loop(f, coeff_rtol=FMU_COEFF_RTOL)
     values.set("linearisation_max_abs_difference", accurate=diff, unit="-", note="FMU black box vs generated Jacobians")
@@ -78,6 +85,7 @@ def linear_model(values: Values, fmu_path):
     values.set("B_vy_u1", accurate=float(a.B[vy, 0]), unit="1/kg", note="erratum 1: Eq. 9 prints du2 here")
     values.set("B_vy_u2", accurate=float(a.B[vy, 1]), unit="1/(kg m)", note="erratum 1")
     return {"params": p, "model": a, "analysis": ol, "analysis_fmu": ol_f, "max_difference": diff,
+            "max_difference_directional": diff_dd,
             "AB": np.hstack([a.A, a.B]) + 0.0}  # + 0.0: no "-0"
 
 
