@@ -7,4 +7,7 @@
 - :mod:`controllers.sources` -- open-loop inputs, setpoint schedules and disturbances.
 - :mod:`controllers.policy` -- a trained policy stored as data (JSON + weights) and the block that flies it.
 - ``fmu/`` and :mod:`controllers.fmu_build` -- the PD controller as an FMI 2.0 co-simulation FMU.
+- ``native/`` -- C sources: the PD controller and the policy as native FMUs (:mod:`controllers.native_build`,
+  :mod:`controllers.policy_fmu`) and a plain closed-loop FMI host (:mod:`controllers.native_host`).
+- :mod:`controllers.cli` -- ``build-controller-fmu [--native]`` and ``export-policy-fmu``.
 """
