@@ -367,3 +367,28 @@ def test_sweep_points_with_plant_fmi_3_equal_fmi_2(fmi3_fmu, native_fmu):
     recs = [run_point(base, {"plant.fmi": fmi}, fmu_path=fmu) for fmi, fmu in ((2, native_fmu), (3, fmi3_fmu))]
     assert recs[0]["status"] == recs[1]["status"] == "ok", recs
     assert recs[0]["metrics"] == recs[1]["metrics"] and recs[0]["metrics"]
+
+
+def test_ecos_runs_the_fmi3_fmu_like_the_fmi2_one(fmi3_fmu, native_fmu):
+    """An independent engine: ecos (ecospy) loads FMI 3.0 co-simulation FMUs (libcosim does not: docs/which-fmu.md)."""
+    from cosim.interop.ecos import EcosUnavailable, ecospy
+
+    try:
+        eco = ecospy()
+    except EcosUnavailable as e:
+        pytest.skip(str(e))
+    got = []
+    for fmu in (native_fmu, fmi3_fmu):
+        st = eco.EcosSimulationStructure()
+        st.add_model("plant", str(Path(fmu).resolve()))
+        with eco.EcosSimulation(step_size=1e-3, structure=st) as sim:
+            sim.init()
+            sim.set_real("plant::u1", 1.9)
+            sim.set_real("plant::u2", 1e-5)
+            sim.step(1000)
+            got.append([sim.get_real(f"plant::{n}") for n in STATES])
+    with PlantFMU(native_fmu) as p:
+        expected = [p.step([1.9, 1e-5, 0, 0, 0], k * 1e-3, 1e-3) for k in range(1000)][-1]
+    assert got[1] == got[0]
+    assert np.max(np.abs(np.array(got[1]) - expected)) < 1e-12  # the same 1000 steps (ecos adds t += h)
+    assert got[1][2] > 1e-3  # the moment turned it
