@@ -377,3 +377,31 @@ def test_exchange_swaps_two_folders_in_one_step(tmp_path):
     if not exchange(a, b):
         pytest.skip("no renameat2(RENAME_EXCHANGE) here (the rename-aside fallback is tested above)")
     assert [p.name for p in a.iterdir()] == ["2"] and [p.name for p in b.iterdir()] == ["1"]
+
+
+def test_a_killed_run_leaves_no_extraction_folder_after_the_next_run(tmp_path, plant_fmu):
+    """FMUs are extracted under one per-user root (fmu_plant.archive); what a kill -9 left is removed
+    by the next process (its owner's lock is free), not left as quadcosim_fmu_* folders in the temp dir."""
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    env = _env(TMPDIR=str(tmp))
+    long = _scenario(tmp_path, "long", 500.0, output={"record_interval": 0.01})
+    proc = subprocess.Popen([sys.executable, "-m", "quadcosim", "run", str(long), "--out", str(tmp_path / "o"),
+                             "--fmu", str(plant_fmu)], cwd=ROOT, env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE)
+    root = tmp / f"quadcosim-{os.getuid()}"
+    t0 = time.monotonic()
+    while not (root.is_dir() and any(p.is_dir() for p in root.iterdir())):
+        assert time.monotonic() - t0 < 60 and proc.poll() is None, proc.communicate()
+        time.sleep(0.05)
+    time.sleep(1.0)
+    proc.kill()
+    proc.wait()
+    left = {p.name for p in root.iterdir() if p.is_dir()}
+    assert left  # the killed run's extraction is still there
+    quick = _scenario(tmp_path, "quick", 0.2)
+    r = subprocess.run([sys.executable, "-m", "quadcosim", "run", str(quick), "--out", str(tmp_path / "q"), "--fmu",
+                        str(plant_fmu), "--no-plot"], cwd=ROOT, env=env, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert not left & {p.name for p in root.iterdir()}
+    assert not list(tmp.glob("quadcosim_fmu_*")) and not list(tmp_path.glob("o*"))
