@@ -445,7 +445,11 @@ class Result:
         check_result_folder(d)
         _remove_stale(target)
         new = target.parent / f"{target.name}.tmp-{os.getpid()}-{secrets.token_hex(4)}"
-        os.mkdir(new, 0o777)  # the umask applies
+        try:
+            os.mkdir(new, 0o777)  # the umask applies
+        except OSError as e:
+            raise ResultError(f"{d}: cannot create {new.name} beside it ({e.strerror}): a result is written into "
+                              "a new folder next to its place, then switched in") from None
         try:
             files = {RESULT_CSV: _write_file(new / RESULT_CSV,
                                              lambda p: p.write_text(self.csv_text(), encoding="utf-8"))}
@@ -459,6 +463,9 @@ class Result:
             _write_file(new / METADATA_JSON, lambda p: p.write_text(text, encoding="utf-8"))
             _fsync_dir(new)
             _switch(new, target)
+        except OSError as e:
+            shutil.rmtree(new, ignore_errors=True)
+            raise ResultError(f"{d}: cannot save the result: {e.strerror or e} ({e.filename or new})") from None
         except BaseException:
             shutil.rmtree(new, ignore_errors=True)
             raise
