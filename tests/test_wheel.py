@@ -1,0 +1,166 @@
+"""The newcomer's path (issue 13): the built wheel works outside the repository.
+
+The wheel is built from a copy of the working tree (tracked and untracked-but-not-ignored files), installed
+with ``--no-deps`` into a fresh virtual environment outside the repo whose only link to the project venv is a
+``.pth`` line naming its site-packages (the dependencies, offline and fast; that folder's own ``.pth`` files,
+such as the editable install's finder, are not run from there). From an empty folder the documented
+commands then run: ``paper``, ``report``, one sweep, ``evaluate --episodes 5``, ``export-ssp`` and ``animate``.
+Every value checked comes from the command's own output, against literal values of the paper and the
+committed results.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import sysconfig
+import zipfile
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _working_tree_files() -> list[str]:
+    out = subprocess.run(["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"], cwd=ROOT,
+                         check=True, capture_output=True).stdout.decode()
+    return [f for f in out.split("\0") if f and (ROOT / f).is_file()]
+
+
+@pytest.fixture(scope="module")
+def installed(tmp_path_factory):
+    """(python, quadcosim script, environment) of a fresh venv holding only the built wheel."""
+    base = tmp_path_factory.mktemp("wheel")
+    src = base / "src"
+    for f in _working_tree_files():
+        (src / f).parent.mkdir(parents=True, exist_ok=True)
+        (src / f).write_bytes((ROOT / f).read_bytes())
+    dist = base / "dist"
+    p = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q",
+                        "--disable-pip-version-check", "-w", str(dist), str(src)],
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr[-3000:]
+    assert "project.license" not in p.stderr and "License classifiers are deprecated" not in p.stderr
+    (wheel,) = dist.glob("quadcosim-*.whl")
+    names = set(zipfile.ZipFile(wheel).namelist())
+    for shipped in ("cosim/data/scenarios/paper/step_xy.yaml", "cosim/data/scenarios/sweeps/gain_tuning.yaml",
+                    "cosim/data/scenarios/data/thrust_profile.csv", "cosim/data/policies/ppo/policy.json",
+                    "cosim/data/policies/ppo/weights.npz", "fmu_plant/native/planar_quadrotor.c"):
+        assert shipped in names, shipped
+    assert not any(n.startswith(("tests/", "results/", "scenarios/")) for n in names)
+
+    venv = base / "venv"
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True, timeout=120)
+    py = venv / "bin" / "python"
+    p = subprocess.run([sys.executable, "-m", "pip", "--python", str(py), "install", "--no-deps", "-q",
+                        "--disable-pip-version-check", str(wheel)], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr[-3000:]
+    site = subprocess.run([str(py), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                          check=True, capture_output=True, text=True).stdout.strip()
+    (Path(site) / "zz_project_dependencies.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("QUADCOSIM_", "PYTHON", "VIRTUAL_ENV"))}
+    env.update(MPLBACKEND="Agg", PYTHONHASHSEED="0", OMP_NUM_THREADS="1", XDG_CACHE_HOME=str(base / "cache"),
+               PATH=f"{venv / 'bin'}{os.pathsep}{env.get('PATH', '')}")
+    return py, venv / "bin" / "quadcosim", env, base
+
+
+def _without_hash(csv_text: str) -> list[list[str]]:
+    import csv
+    import io
+
+    rows = list(csv.reader(io.StringIO(csv_text)))
+    k = rows[0].index("point_hash")
+    return [r[:k] + r[k + 1:] for r in rows]
+
+
+def _run(installed, cwd, *args, timeout=600):
+    py, script, env, _ = installed
+    p = subprocess.run([str(script), *args], cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
+    assert p.returncode == 0, f"quadcosim {' '.join(args)}: exit {p.returncode}\n{p.stdout[-2000:]}\n{p.stderr[-3000:]}"
+    return p
+
+
+def test_installed_package_is_the_wheel(installed):
+    py, _, env, base = installed
+    code = ("import cosim, cosim.resources as r, fmu_plant.locations as loc; "
+            "print(cosim.__file__); print(r.scenario_root()); print(r.policy_dir()); print(loc.default_build_dir())")
+    p = subprocess.run([str(py), "-c", code], cwd=base, env=env, capture_output=True, text=True, check=True)
+    mod, scenarios, policy, build = p.stdout.split("\n")[:4]
+    venv = str(base / "venv")
+    assert mod.startswith(venv) and scenarios.startswith(venv) and policy.startswith(venv)
+    assert build == str(base / "cache" / "quadcosim" / "build")  # per-user cache, not site-packages
+    p = subprocess.run([str(py), "-c", "import fmu_plant.locations as loc; print(loc.default_build_dir())"],
+                       cwd=base, env={**env, "QUADCOSIM_BUILD_DIR": str(base / "mine")}, capture_output=True,
+                       text=True, check=True)
+    assert p.stdout.strip() == str(base / "mine")
+
+
+def test_documented_commands_from_an_empty_folder(installed):
+    _, _, _, base = installed
+    work = base / "empty"
+    work.mkdir()
+
+    p = _run(installed, work, "paper")
+    summary = json.loads((work / "runs" / "paper" / "summary.json").read_text())
+    rows = {(r["scenario"], r["axis"]): r for r in summary["paper_tables"]}
+    # the paper's Table II (linear plant, x): 11.78 % overshoot published, reproduced to 0.01
+    row = rows[("table2_x_linear", "x")]
+    assert row["published_overshoot"] == 11.78 and abs(row["overshoot"] - 11.78) < 0.01
+    assert (work / "runs" / "paper" / "step_xy" / "plot.png").is_file()
+    committed = json.loads((ROOT / "results" / "paper" / "summary.json").read_text())
+    assert summary["paper_tables"] == committed["paper_tables"]  # same numbers as the committed results
+    cache_fmu = base / "cache" / "quadcosim" / "build" / "PlanarQuadrotor.fmu"
+    assert cache_fmu.is_file()
+
+    _run(installed, work, "report")
+    text = (work / "runs" / "report" / "REPORT.md").read_text()
+    assert "21.94" in text and str(base) not in text
+    values = json.loads((work / "runs" / "report" / "values.json").read_text())
+    assert values["values"] == json.loads((ROOT / "results" / "report" / "values.json").read_text())["values"]
+
+    p = _run(installed, work, "sweep", "scenarios/sweeps/region_of_attraction_motor_limits.yaml", "--workers", "2",
+             "--out", "roa")
+    committed = (ROOT / "results" / "studies" / "region_of_attraction_motor_limits" / "results.csv").read_text()
+    # the same table as the committed one but for point_hash (salted with the FMU's checksum, which changes
+    # whenever the FMU's sources do)
+    assert _without_hash((work / "roa" / "results.csv").read_text()) == _without_hash(committed)
+    assert "\r" not in p.stderr  # no progress bar when stderr is not a terminal
+
+    p = _run(installed, work, "evaluate", "--episodes", "5")
+    ev = json.loads((work / "runs" / "evaluation" / "evaluation.json").read_text())
+    assert ev["episodes"] == 5 and len(ev["random_goal"]["ppo"]["per_episode"]) == 5
+    assert ev["policy_sha256"] == json.loads((ROOT / "results" / "ppo" / "evaluation.json").read_text())[
+        "policy_sha256"]
+    assert "episodes" in p.stderr and "\r" not in p.stderr  # progress as plain lines
+
+    _run(installed, work, "export-ssp", "scenarios/paper/step_xy.yaml", "--out", "step_xy.ssp")
+    with zipfile.ZipFile(work / "step_xy.ssp") as z:
+        assert "SystemStructure.ssd" in z.namelist()
+
+    _run(installed, work, "animate", "runs/paper/step_xy", "--overlay", "runs/paper/recover_phi_1",
+         "--out", "flight.gif", "--fps", "5", "--duration", "2", "--size", "160")
+    assert (work / "flight.gif").read_bytes()[:6] in (b"GIF89a", b"GIF87a")
+    # nothing was written outside the folder, the cache and the venv
+    assert not (base / "venv" / "lib" / "build").exists()
+
+
+def test_a_missing_extra_names_it(tmp_path):
+    """Without pandas (the studies extra) a sweep is one message naming the extra, exit 2, no traceback."""
+    code = ("import sys; sys.modules['pandas'] = None; from quadcosim.cli import main; "
+            f"sys.exit(main(['sweep', {str(ROOT / 'scenarios/sweeps/gain_tuning.yaml')!r}, '--out', 'o']))")
+    p = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2, p.stderr
+    assert p.stderr.strip() == ('quadcosim sweep: error: needs pandas, from the studies extra: '
+                                'pip install "quadcosim[studies]"')
+    assert "Traceback" not in p.stderr
+
+
+@pytest.mark.parametrize("command, extra", [("sweep", "studies"), ("animate", "studies"), ("train", "rl"),
+                                            ("import-policy", "rl"), ("run-ssp", "cosim")])
+def test_help_names_the_extra(command, extra):
+    p = subprocess.run([sys.executable, "-m", "quadcosim", command, "--help"], capture_output=True, text=True,
+                       timeout=120, env={**os.environ, "COLUMNS": "200"})
+    assert p.returncode == 0 and f'pip install "quadcosim[{extra}]"' in " ".join(p.stdout.split())
