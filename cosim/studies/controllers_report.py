@@ -69,11 +69,11 @@ def figures(results: dict, series: dict, out: Path, names) -> list[str]:
         ax.set_aspect("equal", adjustable="datalim")
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
-        ax.set_title(f"{task.replace('_', ' ')} tracking, motors limited (RMSE over the 2nd lap)")
+        ax.set_title(f"{task.replace('_', ' ')} tracking, motors limited\n(RMSE over the 2nd lap)")
         ax.legend(fontsize=9, loc="center left", bbox_to_anchor=(1.02, 0.5))
         fig.tight_layout()
         f = f"fig_{task}.png"
-        fig.savefig(out / f)
+        fig.savefig(out / f, bbox_inches="tight")
         plt.close(fig)
         files.append(f)
     return files
