@@ -77,9 +77,12 @@ def _fmu_shas(folder: Path) -> set[bytes]:
 
 
 def _normalised(data: bytes, shas: set[bytes], csv: bool) -> bytes:
-    """The FMU checksums (and, in a sweep table, the point hashes salted with them) blanked."""
+    """The FMU checksums (and, in a sweep table, the point hashes salted with them) and the report's relative
+    link to the errata blanked."""
     for h in shas:
         data = data.replace(h, b"<fmu sha256>")
+    # the report links docs/errata.md relative to its folder (../../docs/errata.md from results/report)
+    data = re.sub(rb"\]\((\.\./)*docs/errata\.md\)", b"](<errata>)", data)
     if csv:
         lines = data.split(b"\n")
         k = lines[0].split(b",").index(b"point_hash") if b"point_hash" in lines[0] else None
