@@ -108,7 +108,7 @@ def test_plant_fmu_is_built_once_with_the_bytes_of_a_direct_build(tmp_path, plan
     assert stamp_path(path).read_text().strip() == source_digest(build_inputs(), build_options())
     mtime = path.stat().st_mtime_ns
     assert ensure_fmu("python", tmp_path) == path and path.stat().st_mtime_ns == mtime
-    with pytest.raises(FMUBuildError, match="expected 'python' or 'native', got 'java'"):
+    with pytest.raises(FMUBuildError, match="expected 'python', 'native' or 'native-fmi3', got 'java'"):
         ensure_fmu("java", tmp_path)
 
 
