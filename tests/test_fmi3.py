@@ -392,3 +392,16 @@ def test_ecos_runs_the_fmi3_fmu_like_the_fmi2_one(fmi3_fmu, native_fmu):
     assert got[1] == got[0]
     assert np.max(np.abs(np.array(got[1]) - expected)) < 1e-12  # the same 1000 steps (ecos adds t += h)
     assert got[1][2] > 1e-3  # the moment turned it
+
+
+def test_build_fmu_cli_fmi3(tmp_path, capsys, fmi3_fmu):
+    from quadcosim.cli import main
+
+    out = tmp_path / "cli3.fmu"
+    assert main(["build-fmu", "--native", "--fmi", "3", "--out", str(out)]) == 0
+    assert "fmpy validation: no problems" in capsys.readouterr().out
+    assert out.read_bytes() == Path(fmi3_fmu).read_bytes()
+    assert main(["build-fmu", "--fmi", "3", "--out", str(tmp_path / "py3.fmu")]) == 2
+    err = capsys.readouterr().err
+    assert err.strip() == "build-fmu: --fmi 3 builds the native FMU only: add --native"
+    assert not (tmp_path / "py3.fmu").exists()
