@@ -289,6 +289,7 @@ def run_benchmark(out_dir, workers: int = 2, n_episodes: int = 100, controllers=
     figs = figures(results, series, out, names)
     (out / "README.md").write_text(markdown(results, names, figs))
     stored = json.loads(json.dumps(results, default=float))
+    stored.pop("wall_time_s")  # printed, not committed (the MPC solve times are the only timings kept)
     if "PPO" in names:  # no absolute path in the committed record
         stored["controllers"]["PPO"] = {"type": "policy", "policy": "results/ppo/policy"}
     (out / "results.json").write_text(json.dumps(stored, indent=1, sort_keys=True) + "\n")
