@@ -405,3 +405,25 @@ def test_build_fmu_cli_fmi3(tmp_path, capsys, fmi3_fmu):
     err = capsys.readouterr().err
     assert err.strip() == "build-fmu: --fmi 3 builds the native FMU only: add --native"
     assert not (tmp_path / "py3.fmu").exists()
+
+
+def test_fmpy_compile_rebuilds_the_fmi3_binary_from_the_sources(fmi3_fmu, tmp_path):
+    """sources/ and buildDescription.xml are complete: fmpy (CMake) compiles a binary that steps the same."""
+    if shutil.which("cmake") is None or subprocess.run(["cmake", "--version"], capture_output=True).returncode:
+        pytest.skip("cmake is not available")
+    from fmpy.build import build_platform_binary
+
+    d = (tmp_path / "unzipped").resolve()
+    with zipfile.ZipFile(fmi3_fmu) as z:
+        z.extractall(d)
+    shutil.rmtree(d / "binaries")
+    (tmp_path / "cmake").mkdir()
+    build_platform_binary(d, build_dir=(tmp_path / "cmake").resolve(),
+                          cmake_options={"CMAKE_C_STANDARD_LIBRARIES:STRING": "-lm"})
+    assert (d / "binaries" / "x86_64-linux" / "PlanarQuadrotorNative3.so").exists()
+    table = _table(1000)
+    runs = []
+    for fmu in (fmi3_fmu, d):
+        with PlantFMU(fmu, params=P) as p:
+            runs.append(np.array([p.step(table[k], k * 1e-3, 1e-3) for k in range(len(table))]))
+    assert np.abs(runs[0] - runs[1]).max() <= 1e-12
