@@ -33,10 +33,10 @@ from pathlib import Path
 import numpy as np
 
 from fmu_plant.core.errors import QuadcosimError, SimulationError
+from fmu_plant.locations import source_root
 
-ROOT = Path(__file__).resolve().parents[2]
-EVALUATION = ROOT / "results" / "ppo" / "evaluation.json"
-POLICY = ROOT / "results" / "ppo" / "policy"
+#: the committed PPO evaluation whose random goals the benchmark reuses (a source checkout's file)
+EVALUATION = Path(source_root() or ".") / "results" / "ppo" / "evaluation.json"
 M, G, J = 0.18, 9.8, 0.00025
 F_MAX = 1.764
 LIMITS = {"f_max": F_MAX}
@@ -50,7 +50,7 @@ CONTROLLERS = {
     "PID": {"type": "pid", "integral_radius": 0.2, "model": MODEL},
     "LQR": {"type": "lqr", "integral": True, "integral_radius": 0.2, "model": {**MODEL, "J": J}},
     "MPC": {"type": "mpc", "model": {**MODEL, "J": J}},
-    "PPO": {"type": "policy", "policy": str(POLICY)},
+    "PPO": {"type": "policy", "policy": "results/ppo/policy"},  # the committed policy (cosim.resources)
 }
 RANDOM_SETS = {
     "nominal": "100 random goals, no motor limits (the policy keeps its own 0..1.764 N)",
@@ -78,13 +78,18 @@ def episodes(path: Path = EVALUATION, n: int = 100) -> list[dict]:
         data = json.loads(Path(path).read_text())
         per = data["random_goal"]["ppo"]["per_episode"]
     except (OSError, ValueError, KeyError, TypeError) as e:
-        raise BenchmarkError(f"episodes: cannot read the random goals from {str(path)!r}: {e}") from None
+        raise BenchmarkError(f"episodes: cannot read the random goals from {str(path)!r} (the committed PPO "
+                             f"evaluation of a source checkout): {e}") from None
     return [{"initial_state": list(map(float, p["initial_state"])), "goal": list(map(float, p["goal"]))}
             for p in per[:n]]
 
 
 def _controller(name: str, limited: bool) -> dict:
     c = json.loads(json.dumps(CONTROLLERS[name]))
+    if c["type"] == "policy":
+        from cosim.resources import policy_dir
+
+        c["policy"] = str(policy_dir(c["policy"]))
     if limited and c["type"] != "policy":
         c["motor_limits"] = dict(LIMITS)
     return c
@@ -290,8 +295,6 @@ def run_benchmark(out_dir, workers: int = 2, n_episodes: int = 100, controllers=
     (out / "README.md").write_text(markdown(results, names, figs))
     stored = json.loads(json.dumps(results, default=float))
     stored.pop("wall_time_s")  # printed, not committed (the MPC solve times are the only timings kept)
-    if "PPO" in names:  # no absolute path in the committed record
-        stored["controllers"]["PPO"] = {"type": "policy", "policy": "results/ppo/policy"}
     (out / "results.json").write_text(json.dumps(stored, indent=1, sort_keys=True) + "\n")
     progress(f"benchmark-controllers: wrote {out}/README.md, results.json and {len(figs)} figures "
              f"in {results['wall_time_s']:.0f} s")
