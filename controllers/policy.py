@@ -16,8 +16,9 @@ Inference is numpy only (float64 from the stored float32 weights): ``a = clip(W_
 b_n, -1, 1)`` with ``h_k = act(W_k h_{k-1} + b_k)`` and ``h_0`` the observation of
 :class:`Observer`. The observation and action mapping live here, once: the RL environment
 (``rl/interface.py``) imports them, so a policy sees the same signals in the co-simulation
-as in training. A stable-baselines3 zip is never opened here (``quadcosim import-policy
---trust`` converts one, and is the only place that loads such a file).
+as in training. The files are read and checked by :mod:`controllers.policy_format`. A
+stable-baselines3 zip is never opened here (``quadcosim import-policy --trust`` converts one,
+and is the only place that loads such a file).
 """
 
 from __future__ import annotations
@@ -25,7 +26,6 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import zipfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,37 +36,25 @@ from fmu_plant.core.errors import QuadcosimError
 
 from .actuator import thrusts_to_inputs
 from .base import Block
+from .policy_format import (
+    ACTIVATIONS,
+    FORMAT,
+    OBS_NAMES,
+    POLICY_FILE,
+    VERSION,
+    WEIGHTS_FILE,
+    PolicyFormatError,
+    policy_file,
+    read_policy_json,
+    read_weights,
+)
 
-FORMAT = "quadcosim-policy"
-VERSION = 1
-POLICY_FILE = "policy.json"
-WEIGHTS_FILE = "weights.npz"
-
-#: names of the observation entries, in order
-OBS_NAMES = ("ex", "ey", "vx", "vy", "sin_phi", "cos_phi", "omega", "int_ex", "int_ey", "prev_a1",
-             "prev_a2")
-OBS_DIM = len(OBS_NAMES)
 #: observations are clipped to this magnitude (the observation space's bound)
 OBS_BOUND = 10.0
 V_SCALE = 0.5       # 1/(m/s)
 OMEGA_SCALE = 0.1   # 1/(rad/s)
-#: action dimension: the two motor thrusts
-ACTION_DIM = 2
 
 POLICY_INPUTS = ("x_des", "y_des", "x", "y", "phi", "vx", "vy", "omega")
-ACTIVATIONS = {"tanh": np.tanh, "relu": lambda z: np.maximum(z, 0.0)}
-
-#: bounds of what a policy file may hold
-MAX_JSON_BYTES = 1_000_000
-MAX_WEIGHTS_BYTES = 64_000_000
-MAX_LAYERS = 16
-MAX_WIDTH = 4096
-MAX_PARAMETERS = 4_000_000
-MAX_COMPRESSION_RATIO = 200
-
-
-class PolicyFormatError(QuadcosimError, ValueError):
-    """A policy file is missing, not in the pickle-free format, or invalid (names the file and key)."""
 
 
 # --------------------------------------------------------- the mapping
@@ -256,200 +244,12 @@ def save_policy(out_dir, weights, biases, activation, observation: ObservationSp
     return out
 
 
-# ----------------------------------------------------------- the reader
-_TOP_KEYS = {"format": str, "version": int, "weights": dict, "network": dict, "observation": dict,
-             "action": dict, "sample_period": float, "env": dict, "provenance": dict}
-_REQUIRED = ("format", "version", "weights", "network", "observation", "action", "sample_period")
-_SECTION_KEYS = {
-    "weights": {"file": str, "sha256": str},
-    "network": {"layer_sizes": list, "activation": str},
-    "observation": {"features": list, "dtype": str, "error_clip": float, "integral_radius": float,
-                    "integral_limit": float, "velocity_scale": float, "rate_scale": float, "bound": float},
-    "action": {"mapping": str, "clip": list, "motor_max": float, "arm_length": float},
-}
-
-
-def _type_ok(v, t) -> bool:
-    if t is float:
-        return isinstance(v, (int, float)) and not isinstance(v, bool)
-    if t is int:
-        return isinstance(v, int) and not isinstance(v, bool)
-    return isinstance(v, t)
-
-
-def _tname(t) -> str:
-    return {float: "a number", int: "an integer", str: "a string", list: "a list", dict: "an object"}[t]
-
-
-def _check_keys(obj: dict, allowed: dict, where: str, problems: list, required=None):
-    for k in obj:
-        if k not in allowed:
-            problems.append(f"{where}{k}: unknown key (known: {', '.join(allowed)})")
-    for k, t in allowed.items():
-        if k in obj and not _type_ok(obj[k], t):
-            problems.append(f"{where}{k}: expected {_tname(t)}, got {type(obj[k]).__name__} {obj[k]!r:.60}")
-    for k in (allowed if required is None else required):
-        if k not in obj:
-            problems.append(f"{where}{k}: missing")
-
-
-def _plain_json(v, where: str, problems: list, depth=0):
-    """Free-form sections hold only JSON scalars, lists and objects (bounded depth)."""
-    if depth > 20:
-        problems.append(f"{where}: nested too deeply")
-    elif isinstance(v, dict):
-        for k, x in v.items():
-            _plain_json(x, f"{where}.{k}", problems, depth + 1)
-    elif isinstance(v, list):
-        for i, x in enumerate(v):
-            _plain_json(x, f"{where}[{i}]", problems, depth + 1)
-    elif isinstance(v, float) and not math.isfinite(v):
-        problems.append(f"{where}: not a finite number")
-
-
-def _reject_constant(name):
-    raise ValueError(f"{name} is not valid JSON")
-
-
-def policy_file(path) -> Path:
-    """The ``policy.json`` of a policy folder (or the file itself); PolicyFormatError if there is none."""
-    p = Path(path)
-    if not p.exists():
-        raise PolicyFormatError(f"policy: {str(p)!r} does not exist")
-    if p.is_dir():
-        f = p / POLICY_FILE
-        if not f.is_file():
-            raise PolicyFormatError(f"policy: {str(p)!r} is a folder without {POLICY_FILE} "
-                                    f"(not a policy in the pickle-free format)")
-        return f
-    if not p.is_file():
-        raise PolicyFormatError(f"policy: {str(p)!r} is not a file or folder")
-    with open(p, "rb") as fh:
-        head = fh.read(4)
-    if head.startswith(b"PK"):
-        raise PolicyFormatError(
-            f"policy: {str(p)!r} is a zip archive (a stable-baselines3 policy?), which may run code when "
-            f"loaded and is never opened here; convert a zip you trust with `quadcosim import-policy "
-            f"{p.name} --out DIR --trust` and give DIR")
-    if p.suffix != ".json":
-        raise PolicyFormatError(f"policy: {str(p)!r} is not a policy folder or its {POLICY_FILE}")
-    return p
-
-
-def read_policy_json(f: Path) -> dict:
-    """Parse and validate ``policy.json`` (structure and types; the weights are checked by :func:`load_policy`)."""
-    size = f.stat().st_size
-    if size > MAX_JSON_BYTES:
-        raise PolicyFormatError(f"{f}: {size} bytes, more than the limit of {MAX_JSON_BYTES}")
-    raw = f.read_bytes()
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as e:
-        raise PolicyFormatError(f"{f}: not UTF-8 text (byte {e.start}: {raw[e.start:e.start + 1]!r})") from None
-    try:
-        data = json.loads(text, parse_constant=_reject_constant)
-    except (ValueError, RecursionError) as e:
-        raise PolicyFormatError(f"{f}: invalid JSON: {str(e)[:200]}") from None
-    if not isinstance(data, dict):
-        raise PolicyFormatError(f"{f}: expected a JSON object, got {type(data).__name__}")
-    problems: list[str] = []
-    _check_keys(data, _TOP_KEYS, "", problems, _REQUIRED)
-    if problems:
-        raise PolicyFormatError(f"{f}: " + "; ".join(problems))
-    if data["format"] != FORMAT:
-        problems.append(f"format: expected {FORMAT!r}, got {data['format']!r}")
-    if data["version"] != VERSION:
-        problems.append(f"version: this reader knows version {VERSION}, got {data['version']!r}")
-    for sec, keys in _SECTION_KEYS.items():
-        _check_keys(data[sec], keys, f"{sec}.", problems, () if sec == "observation" else None)
-    for sec in ("env", "provenance"):
-        _plain_json(data.get(sec, {}), sec, problems)
-    if problems:
-        raise PolicyFormatError(f"{f}: " + "; ".join(problems))
-    w, net, obs, act = data["weights"], data["network"], data["observation"], data["action"]
-    if w["file"] != WEIGHTS_FILE:
-        problems.append(f"weights.file: must be {WEIGHTS_FILE!r} (beside {POLICY_FILE}), got {w['file']!r}")
-    if not (len(w["sha256"]) == 64 and all(c in "0123456789abcdef" for c in w["sha256"])):
-        problems.append(f"weights.sha256: expected 64 lower-case hex digits, got {w['sha256']!r:.80}")
-    sizes = net["layer_sizes"]
-    if not (2 <= len(sizes) <= MAX_LAYERS + 1 and all(_type_ok(n, int) and 1 <= n <= MAX_WIDTH for n in sizes)):
-        problems.append(f"network.layer_sizes: expected 2 to {MAX_LAYERS + 1} integers in 1..{MAX_WIDTH}, "
-                        f"got {sizes!r:.120}")
-    else:
-        n_par = sum(a * b + b for a, b in zip(sizes[:-1], sizes[1:]))
-        if n_par > MAX_PARAMETERS:
-            problems.append(f"network.layer_sizes: {n_par} parameters, more than the limit {MAX_PARAMETERS}")
-        if sizes[0] != OBS_DIM:
-            problems.append(f"network.layer_sizes[0]: the observation has {OBS_DIM} entries, got {sizes[0]}")
-        if sizes[-1] != ACTION_DIM:
-            problems.append(f"network.layer_sizes[-1]: the action has {ACTION_DIM} entries, got {sizes[-1]}")
-    if net["activation"] not in ACTIVATIONS:
-        problems.append(f"network.activation: expected one of {', '.join(ACTIVATIONS)}, got {net['activation']!r}")
-    if "features" in obs and list(obs["features"]) != list(OBS_NAMES):
-        problems.append(f"observation.features: this reader implements exactly {list(OBS_NAMES)}, "
-                        f"got {obs['features']!r:.200}")
-    if obs.get("dtype", "float32") != "float32":
-        problems.append(f"observation.dtype: expected 'float32', got {obs['dtype']!r}")
-    if act["mapping"] != "motor_thrusts":
-        problems.append(f"action.mapping: expected 'motor_thrusts', got {act['mapping']!r}")
-    if act["clip"] != [-1.0, 1.0]:
-        problems.append(f"action.clip: expected [-1.0, 1.0], got {act['clip']!r:.80}")
-    if problems:
-        raise PolicyFormatError(f"{f}: " + "; ".join(problems))
-    return data
-
-
-def _read_weights(f: Path, sizes: list[int], sha: str) -> tuple[list[np.ndarray], list[np.ndarray]]:
-    """Check the archive (members, sizes, compression) before numpy reads it, then every array."""
-    if not f.is_file():
-        raise PolicyFormatError(f"{f}: missing (the weights of the policy beside it)")
-    size = f.stat().st_size
-    if size > MAX_WEIGHTS_BYTES:
-        raise PolicyFormatError(f"{f}: {size} bytes, more than the limit of {MAX_WEIGHTS_BYTES}")
-    raw = f.read_bytes()
-    if hashlib.sha256(raw).hexdigest() != sha:
-        raise PolicyFormatError(f"{f}: SHA-256 differs from weights.sha256 in {POLICY_FILE}")
-    n = len(sizes) - 1
-    expected = {}
-    for i in range(n):
-        expected[f"W{i}"] = (sizes[i + 1], sizes[i])
-        expected[f"b{i}"] = (sizes[i + 1],)
-    try:
-        with zipfile.ZipFile(f) as z:
-            infos = z.infolist()
-            names = [i.filename for i in infos]
-            if sorted(names) != sorted(k + ".npy" for k in expected):
-                raise PolicyFormatError(f"{f}: expected the members {sorted(k + '.npy' for k in expected)}, "
-                                        f"got {names[:20]!r}")
-            for i in infos:
-                limit = 8 * math.prod(expected[i.filename[:-4]]) + 4096
-                if i.file_size > limit or i.file_size > MAX_COMPRESSION_RATIO * max(i.compress_size, 1) + 4096:
-                    raise PolicyFormatError(f"{f}: member {i.filename} declares {i.file_size} bytes, more than "
-                                            f"its shape allows")
-    except zipfile.BadZipFile as e:
-        raise PolicyFormatError(f"{f}: not an .npz archive ({e})") from None
-    try:
-        with np.load(f, allow_pickle=False) as npz:
-            arrays = {k: npz[k] for k in expected}
-    except (ValueError, OSError, EOFError, KeyError) as e:
-        raise PolicyFormatError(f"{f}: cannot read the arrays: {str(e)[:200]}") from None
-    for k, shape in expected.items():
-        a = arrays[k]
-        if a.dtype not in (np.float32, np.float64):
-            raise PolicyFormatError(f"{f}: {k}: dtype {a.dtype}, expected float32 or float64")
-        if a.shape != shape:
-            raise PolicyFormatError(f"{f}: {k}: shape {a.shape}, expected {shape} from network.layer_sizes")
-        if not np.all(np.isfinite(a)):
-            raise PolicyFormatError(f"{f}: {k}: holds non-finite values (NaN or inf)")
-    return [arrays[f"W{i}"] for i in range(n)], [arrays[f"b{i}"] for i in range(n)]
-
-
 def load_policy(path) -> Policy:
     """Load a policy folder (or its ``policy.json``); PolicyFormatError naming the file and key."""
     f = policy_file(path)
     data = read_policy_json(f)
-    weights, biases = _read_weights(f.parent / WEIGHTS_FILE, data["network"]["layer_sizes"],
-                                    data["weights"]["sha256"])
+    weights, biases = read_weights(f.parent / WEIGHTS_FILE, data["network"]["layer_sizes"],
+                                   data["weights"]["sha256"])
     obs = {k: v for k, v in data["observation"].items() if k not in ("features", "dtype")}
     try:
         spec = ObservationSpec(dt=data["sample_period"], **obs)

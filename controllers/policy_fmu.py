@@ -36,7 +36,8 @@ from .native_build import (
     guid_of,
     package_native,
 )
-from .policy import OBS_DIM, POLICY_FILE, POLICY_INPUTS, WEIGHTS_FILE, Policy, load_policy, policy_file
+from .policy import POLICY_INPUTS, Policy, load_policy
+from .policy_format import OBS_DIM, POLICY_FILE, WEIGHTS_FILE, policy_file
 
 MODEL_IDENTIFIER = "QuadcosimPolicy"
 SOURCE = "policy_controller.c"
@@ -169,11 +170,11 @@ def export_policy_fmu(policy, out: os.PathLike | str, check: bool = True, cc: st
 def policy_build_inputs(policy) -> list[Path]:
     """Every file a policy FMU is built from (the policy's two files, the C code, the builders)."""
     folder = policy_file(policy).parent
-    from . import native_build
+    from . import native_build, policy_format
     from . import policy as policy_module
 
     return [folder / POLICY_FILE, folder / WEIGHTS_FILE, NATIVE_DIR / SOURCE, Path(__file__),
-            Path(native_build.__file__), Path(policy_module.__file__)]
+            Path(native_build.__file__), Path(policy_module.__file__), Path(policy_format.__file__)]
 
 
 def ensure_policy_fmu(policy, build_dir: os.PathLike | str | None = None) -> Path:

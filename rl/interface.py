@@ -14,8 +14,9 @@ block in the co-simulation master); this module adapts it to an :class:`EnvConfi
 from __future__ import annotations
 
 from controllers.actuator import thrusts_to_inputs as thrusts_to_inputs  # re-exported for rl users
-from controllers.policy import OBS_BOUND, OBS_DIM, OBS_NAMES, ActionSpec, ObservationSpec, action_to_thrusts
+from controllers.policy import OBS_BOUND, OBS_NAMES, ActionSpec, ObservationSpec, action_to_thrusts
 from controllers.policy import Observer as _Observer
+from controllers.policy_format import OBS_DIM
 
 from .config import EnvConfig
 

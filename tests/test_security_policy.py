@@ -19,12 +19,12 @@ import numpy as np
 import pytest
 
 from controllers.policy import (
-    OBS_DIM,
     PolicyBlock,
     PolicyFormatError,
     load_policy,
     save_policy,
 )
+from controllers.policy_format import OBS_DIM
 from quadcosim.cli import main
 from rl.config import EnvConfig
 from rl.interface import action_spec, observation_spec
