@@ -18,7 +18,7 @@ from cosim.plants import LinearPlant, acquire_plant
 from cosim.result import Result, ResultError
 from cosim.scenario import load_scenario
 from fmu_plant.build import sha256
-from fmu_plant.core.errors import SimulationError
+from fmu_plant.core.errors import ScenarioError, SimulationError
 from fmu_plant.core.params import PlantParams
 from quadcosim.cli import main
 
@@ -59,7 +59,7 @@ class Recorder(Block):
 # ----------------------------------------------------------------- grid
 def test_time_grid_from_integer_counter_and_recording():
     sc = _sc(duration=2.0, **{"output.record_interval": 0.007})  # 2.0 is not a multiple of 7 ms
-    with pytest.raises(Exception, match="record_interval"):
+    with pytest.raises(ScenarioError, match="record_interval"):
         load_scenario(sc.to_dict() | {"output": {"record_interval": 0.0075}})
     r = run_scenario(sc.with_changes({"plant": {"kind": "linear"}}))
     n = np.r_[np.arange(0, 2000, 7), 2000]
