@@ -1,7 +1,7 @@
 """Run an FMI 2.0 or FMI 3.0 co-simulation FMU through fmpy, fast and safely.
 
 :class:`FMUInstance` wraps ``fmpy.fmi2.FMU2Slave`` (an FMI 3.0 FMU: ``fmpy.fmi3.FMU3Slave`` behind
-:class:`_FMU3Slave`, which offers the FMI 2.0 method names the wrapper calls): the FMU is extracted once, value
+:mod:`fmu_plant.fmi3_slave`, which offers the FMI 2.0 method names the wrapper calls): the FMU is extracted once, value
 references are resolved once, the real-valued inputs/outputs exchanged every step use
 pre-allocated ctypes buffers, log messages are captured per instance, and every non-OK
 FMI status becomes a :class:`SimulationError` naming the call, the time and the FMU's own
@@ -12,188 +12,24 @@ enter/exitInitializationMode -> doStep... -> terminate -> freeInstance, with ``c
 (or the context manager) always freeing the instance.
 
 Exit: every instance still open is terminated and freed by an atexit hook, while the
-interpreter is whole (never from a finaliser during interpreter shutdown: a pythonfmu
-instance releases Python objects from C). A pythonfmu FMU's binary is never unloaded
-(``dlclose``): it runs Python code and holds Python state; glibc keeps it mapped anyway
-(its C++ unique symbols make it NODELETE), so the unload would only run its static
-destructors while Python objects it created may still be in use.
+interpreter is whole, and a pythonfmu FMU's binary is never unloaded; Ctrl-C is deferred
+during FMU calls (both in :mod:`fmu_plant.runtime_guard`).
 """
 
 from __future__ import annotations
 
-import atexit
-import contextlib
 import ctypes
 import shutil
-import signal
 import sys
-import threading
-import weakref
 from pathlib import Path
 
 from .core.errors import SimulationError
+from .fmi3_slave import fmu3_slave_class
+from .runtime_guard import LIVE_INSTANCES, PYTHONFMU_LIBS, SIGINT_GUARD
 
 STATUS = ["OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING"]
 
 
-def _fmu3_slave_class():
-    """fmpy's FMU3Slave with the FMI 2.0 method names FMUInstance uses (Float64 for Real)."""
-    from fmpy.fmi3 import FMU3Slave
-
-    class _FMU3Slave(FMU3Slave):
-        #: the FMI 2.0-style Python logger (component, name, status, category, message) set by FMUInstance
-        py_logger = None
-
-        def instantiate(self, callbacks=None, loggingOn=False):
-            log = self.py_logger
-            super().instantiate(loggingOn=loggingOn, logMessage=None if log is None else (
-                lambda env, status, category, message: log(None, None, status, category, message)))
-
-        def setupExperiment(self, tolerance=None, startTime=0.0, stopTime=None):
-            self._experiment = (tolerance, startTime, stopTime)
-
-        def enterInitializationMode(self):
-            tolerance, start, stop = getattr(self, "_experiment", (None, 0.0, None))
-            super().enterInitializationMode(tolerance=tolerance, startTime=start, stopTime=stop)
-
-        def setReal(self, vr, values):
-            return self.setFloat64(vr, values)
-
-        def getReal(self, vr):
-            return self.getFloat64(vr)
-
-        def setInteger(self, vr, values):
-            return self.setInt32(vr, values)
-
-        def getFMUstate(self):
-            return self.getFMUState()
-
-        def setFMUstate(self, state):
-            return self.setFMUState(state)
-
-        def freeFMUstate(self, state):
-            return self.freeFMUState(state)
-
-        def serializeFMUstate(self, state):
-            return self.serializeFMUState(state)
-
-        def deSerializeFMUstate(self, data):
-            return self.deserializeFMUState(data)
-
-        def getString(self, vr):  # bytes, as fmpy's FMU2Slave gives
-            return [v.encode() if isinstance(v, str) else v for v in super().getString(vr)]
-
-        def fmi2FreeInstance(self, component):
-            return self.fmi3FreeInstance(component)
-
-    return _FMU3Slave
-
-#: Instances not closed yet. They are freed by an atexit hook, while the interpreter is
-#: still whole: freeing a pythonfmu instance from a finaliser during interpreter shutdown
-#: re-enters a half-torn-down Python from C and can abort the process.
-_LIVE: weakref.WeakSet = weakref.WeakSet()
-
-
-@atexit.register
-def _close_live_instances():
-    for inst in list(_LIVE):
-        try:
-            inst.close()
-        except Exception:
-            pass
-    release_pythonfmu_binaries()
-
-
-def release_pythonfmu_binaries() -> int:
-    """Release the process-wide state of every pythonfmu binary loaded in this process (before exit).
-
-    pythonfmu 0.7's binary frees its static ``std::shared_ptr<PyState>`` twice when the process
-    exits: once as a C++ static object (``__cxa_atexit``) and once more in its ELF destructor
-    (``finalizePythonInterpreter``, run by ``_dl_fini`` later), on the already freed control
-    block. That corrupts the heap ("corrupted double-linked list", exit 134, now and then, after
-    everything else worked). Calling the exported ``finalizePythonInterpreter()`` ourselves while
-    the interpreter is whole resets the pointer properly (with Python as the host its PyState
-    holds nothing: the interpreter is not the binary's to finalise); both exit-time releases then
-    find it empty. Every loaded copy is found in /proc/self/maps (also FMUs loaded by plain
-    fmpy); returns how many were released. Idempotent; later instantiations still work.
-    """
-    import os
-
-    libs = dict(_PYTHONFMU_LIBS)
-    try:
-        with open("/proc/self/maps") as f:
-            fields = [line.split(None, 5) for line in f]
-    except OSError:
-        fields = []
-    for parts in fields:
-        # an extraction folder already removed shows as "... (deleted)": dlopen(RTLD_NOLOAD) still
-        # finds the loaded object by its name
-        p = parts[5].strip().removesuffix(" (deleted)") if len(parts) == 6 else ""
-        if p in libs or not (p.endswith(".so") and "/binaries/" in p):
-            continue
-        try:
-            libs[p] = ctypes.CDLL(p, mode=os.RTLD_NOLOAD | os.RTLD_LAZY)
-        except OSError:
-            continue
-    done = 0
-    for lib in libs.values():
-        fn = getattr(lib, "finalizePythonInterpreter", None)
-        if fn is None or not hasattr(lib, "fmi2Instantiate"):  # a pythonfmu FMU binary, nothing else
-            continue
-        fn.restype = None
-        fn.argtypes = []
-        fn()
-        done += 1
-    return done
-
-
-#: pythonfmu binaries loaded by FMUInstance ({path: ctypes.CDLL}), released before exit
-_PYTHONFMU_LIBS: dict = {}
-
-
-class SigintGuard:
-    """Ctrl-C never lands inside an FMU call made through this module.
-
-    A KeyboardInterrupt raised inside the pythonfmu FMU's Python code (the eval loop checks for
-    signals at the first instruction of every Python function, before any ``try`` of the slave
-    can catch it) is an fmi2Fatal, after which the wrapper frees the instance's objects twice: a
-    crash. Once a pythonfmu FMU is opened in the main thread, and only while Python's default
-    SIGINT handler is installed, :meth:`handler` replaces it: outside FMU calls it *is* the
-    default handler (KeyboardInterrupt at once); during a call it records the signal and the
-    call raises KeyboardInterrupt when it has returned from the FMU.
-    """
-
-    def __init__(self):
-        self.depth = 0
-        self.pending = False
-
-    def handler(self, signum, frame):
-        if self.depth:
-            self.pending = True
-        else:
-            signal.default_int_handler(signum, frame)
-
-    def install(self):
-        if threading.current_thread() is threading.main_thread() \
-                and signal.getsignal(signal.SIGINT) is signal.default_int_handler:
-            signal.signal(signal.SIGINT, self.handler)
-
-    def fire(self):
-        self.pending = False
-        raise KeyboardInterrupt
-
-    @contextlib.contextmanager
-    def call(self):
-        self.depth += 1
-        try:
-            yield
-        finally:
-            self.depth -= 1
-            if self.pending and not self.depth:
-                self.fire()
-
-
-SIGINT_GUARD = SigintGuard()
 
 
 def _open_fmu(path: Path, unzip_dir=None):
@@ -275,15 +111,15 @@ class FMUInstance:
             (Path(self.unzip_dir) / "resources" / "slavemodule.txt").exists()
         #: FMI 3.0 FMUs run through fmpy's FMU3Slave (Float64 for Real, the same interface here)
         self.fmi3 = self.md.fmiVersion.startswith("3.")
-        self.slave = (_fmu3_slave_class() if self.fmi3 else FMU2Slave)(
+        self.slave = (fmu3_slave_class() if self.fmi3 else FMU2Slave)(
             guid=self.md.guid, unzipDirectory=self.unzip_dir, modelIdentifier=self.md.coSimulation.modelIdentifier,
             instanceName=instance_name)
         if self.fmi3:
             self.slave.py_logger = _logger
         if self._keep_library:
-            _PYTHONFMU_LIBS.setdefault(self.slave.dll._name, self.slave.dll)
+            PYTHONFMU_LIBS.setdefault(self.slave.dll._name, self.slave.dll)
             SIGINT_GUARD.install()
-        _LIVE.add(self)
+        LIVE_INSTANCES.add(self)
         self.time = float(start_time)
         self._t0 = float(start_time)
         try:

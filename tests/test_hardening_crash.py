@@ -92,11 +92,12 @@ def test_malloc_check_finds_no_invalid_free_at_exit(plant_fmu, native_fmu, pd_fm
 
 
 def test_the_exit_release_finds_every_loaded_pythonfmu_binary(plant_fmu, pd_fmu):
-    from fmu_plant.runtime import release_pythonfmu_binaries
+    from fmu_plant.runtime_guard import release_pythonfmu_binaries
 
     p = _run("""
         import sys
-        from fmu_plant.runtime import FMUInstance, release_pythonfmu_binaries
+        from fmu_plant.runtime import FMUInstance
+        from fmu_plant.runtime_guard import release_pythonfmu_binaries
         a = FMUInstance(sys.argv[1], inputs=("u1",), outputs=("y",))
         b = FMUInstance(sys.argv[2], inputs=("x_des",), outputs=("u1",))
         print(release_pythonfmu_binaries())
