@@ -25,18 +25,16 @@ Bounded work: the number of points (the product of the grid sizes times ``sample
 counted from the field specs before any value is generated and refused above
 :data:`MAX_POINTS` (``load_sweep(..., max_points=N)``, ``quadcosim sweep --max-points N``);
 every number of a field spec must be finite (NaN and inf are refused with the key path).
+One ``vary`` entry is parsed by :mod:`cosim.studies.fields`.
 """
 
 from __future__ import annotations
 
 import copy
-import math
-import operator
 import os
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from functools import reduce
 from pathlib import Path
 
 from cosim.keypath import fmt, get_path, set_path, split, valid_path
@@ -44,36 +42,16 @@ from cosim.scenario_errors import short_repr
 from fmu_plant.core.errors import ScenarioError
 
 from .common import is_number
+from .fields import Field, count_points, parse_field, representative
 from .points import Point, generate_points
 
 SWEEP_KEYS = ("name", "description", "base", "set", "vary", "samples", "seed", "success", "plot")
-GRID_KINDS = ("values", "linspace", "range")
-RANDOM_KINDS = ("uniform", "normal", "choice")
-FIELD_KEYS = (*GRID_KINDS, *RANDOM_KINDS, "relative")
 SUCCESS_BOUNDS = ("min", "max")
 #: a sweep's name: one folder name (its default output folder is results/studies/<name>)
 SAFE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+-]{0,119}$")
 #: the most points of one sweep unless ``max_points`` says otherwise (each point is a
 #: co-simulation of about a second: 10^5 points are a day on two cores)
 MAX_POINTS = 100_000
-
-
-@dataclass(frozen=True)
-class Field:
-    """One varied scenario field.
-
-    ``kind`` is 'grid' (``values`` holds the grid) or 'random' (``dist`` in
-    'uniform' / 'normal' / 'choice' with ``args``). With ``relative`` the values are factors
-    of the base scenario's value ``base_value``.
-    """
-
-    path: str
-    kind: str
-    values: tuple = ()
-    dist: str = ""
-    args: tuple = ()
-    relative: bool = False
-    base_value: float | None = None
 
 
 @dataclass
@@ -132,145 +110,12 @@ def _config_value(config, path):
     return node
 
 
-# ------------------------------------------------------------------------ one field
-def _finite(v) -> bool:
-    return is_number(v) and math.isfinite(v)
-
-
-def count_points(fields_, samples: int) -> int:
-    """Points of a sweep with these fields: the product of the grid sizes, times ``samples`` if a field is random."""
-    grid = reduce(operator.mul, (len(f.values) for f in fields_ if f.kind == "grid"), 1)
-    return grid * (samples if any(f.kind == "random" for f in fields_) else 1)
-
-
-def _grid_range(kind, arg, w, problems, max_values=MAX_POINTS):
-    """The values of a ``linspace`` or ``range`` grid (None after a problem); the number of
-    values is checked against ``max_values`` before they are generated."""
-    if isinstance(arg, Mapping):
-        keys = ("start", "stop", "num") if kind == "linspace" else ("start", "stop", "step")
-        extra = sorted(set(arg) - set(keys))
-        if extra:
-            problems.append(f"{w}: unknown key(s) {', '.join(map(repr, extra))} (allowed: {', '.join(keys)})")
-        arg = [arg.get(k) for k in keys]
-    if not (isinstance(arg, list) and len(arg) == 3 and all(is_number(a) for a in arg)):
-        form = "[start, stop, count]" if kind == "linspace" else "[start, stop, step]"
-        problems.append(f"{w}: expected {form} numbers, got {short_repr(arg)}")
-        return None
-    bad = [i for i, a in enumerate(arg) if not math.isfinite(a)]
-    if bad:
-        problems.append(f"{w}[{bad[0]}]: must be a finite number, got {short_repr(arg[bad[0]])}")
-        return None
-    start, stop, third = arg
-    if kind == "linspace":
-        if not (isinstance(third, int) and third >= 1):
-            problems.append(f"{w}: count must be an integer >= 1, got {short_repr(third)}")
-            return None
-        if third > max_values:
-            problems.append(f"{w}: count {third} is above the limit of {max_values} points (--max-points)")
-            return None
-        if third == 1:
-            return (float(start),)
-        return tuple(float(start + (stop - start) * i / (third - 1)) for i in range(third))
-    if third <= 0 or stop < start:
-        problems.append(f"{w}: need step > 0 and stop >= start, got {short_repr(arg)}")
-        return None
-    n = (stop - start) / third + 1e-9 + 1  # a float: 1e300 / 1e-300 is inf, not an OverflowError
-    if not n <= max_values:
-        problems.append(f"{w}: {n:.3g} values, above the limit of {max_values} points (--max-points)")
-        return None
-    n = int(math.floor(n))
-    return tuple(round(start + i * third, 12) for i in range(n))
-
-
-def _random_field(path, kind, arg, relative, w, problems):
-    if kind == "choice":
-        if not isinstance(arg, list) or not arg:
-            problems.append(f"{w}: expected a non-empty list, got {short_repr(arg)}")
-            return None
-        if _non_finite(arg, w, problems):
-            return None
-        return Field(path, "random", dist="choice", args=tuple(arg), relative=relative)
-    if not (isinstance(arg, list) and len(arg) == 2 and all(is_number(a) for a in arg)):
-        form = "[low, high]" if kind == "uniform" else "[mean, std]"
-        problems.append(f"{w}: expected {form} numbers, got {short_repr(arg)}")
-        return None
-    bad = [i for i, a in enumerate(arg) if not math.isfinite(a)]
-    if bad:
-        problems.append(f"{w}[{bad[0]}]: must be a finite number, got {short_repr(arg[bad[0]])}")
-        return None
-    a, b = float(arg[0]), float(arg[1])
-    if kind == "uniform" and not b > a:
-        problems.append(f"{w}: need high > low, got {short_repr(arg)}")
-        return None
-    if kind == "normal" and not b >= 0:
-        problems.append(f"{w}: std must be >= 0, got {short_repr(arg)}")
-        return None
-    return Field(path, "random", dist=kind, args=(a, b), relative=relative)
-
-
-def _non_finite(values, w, problems) -> bool:
-    """True (and a problem naming the item) if a number of ``values`` is NaN or inf."""
-    bad = next((i for i, v in enumerate(values) if is_number(v) and not math.isfinite(v)), None)
-    if bad is not None:
-        problems.append(f"{w}[{bad}]: must be a finite number, got {values[bad]!r}")
-    return bad is not None
-
-
-def parse_field(path, spec, problems, where, max_values=MAX_POINTS):
-    """The :class:`Field` of one ``vary`` entry (None after a problem, appended to ``problems``);
-    a grid of more than ``max_values`` values is refused before it is generated."""
-    if not isinstance(spec, Mapping):
-        problems.append(f"{where}: expected a mapping with one of {', '.join(GRID_KINDS + RANDOM_KINDS)}, "
-                        f"got {short_repr(spec)}")
-        return None
-    unknown = sorted(set(spec) - set(FIELD_KEYS))
-    if unknown:
-        problems.append(f"{where}: unknown key(s) {', '.join(map(repr, unknown))} "
-                        f"(allowed: {', '.join(FIELD_KEYS)})")
-    kinds = [k for k in (*GRID_KINDS, *RANDOM_KINDS) if k in spec]
-    if len(kinds) != 1:
-        problems.append(f"{where}: give exactly one of {', '.join(GRID_KINDS + RANDOM_KINDS)}, got "
-                        f"{', '.join(kinds) or 'none'}")
-        return None
-    kind = kinds[0]
-    arg = spec[kind]
-    relative = spec.get("relative", False)
-    if not isinstance(relative, bool):
-        problems.append(f"{where}.relative: expected true or false, got {short_repr(relative)}")
-        relative = False
-    w = f"{where}.{kind}"
-    if kind in RANDOM_KINDS:
-        return _random_field(path, kind, arg, relative, w, problems)
-    if kind == "values":
-        if not isinstance(arg, list) or not arg:
-            problems.append(f"{w}: expected a non-empty list, got {short_repr(arg)}")
-            return None
-        if _non_finite(arg, w, problems):
-            return None
-        vals = tuple(arg)
-    else:
-        vals = _grid_range(kind, arg, w, problems, max_values)
-        if vals is None:
-            return None
-    return Field(path, "grid", values=vals, relative=relative)
-
-
 def _strip_path(problem: str, path: str) -> str:
     """``"a.b: msg"`` for a problem of the scenario at the field's own path, else ``"a.b: <problem>"``."""
     canon = fmt(split(path))
     if problem.startswith(canon + ":"):
         return path + problem[len(canon):]
     return f"{path}: {problem}"
-
-
-def _representative(f: Field):
-    if f.kind == "grid":
-        return f.values[0]
-    if f.dist == "choice":
-        return f.args[0]
-    if f.dist == "uniform":
-        return 0.5 * (f.args[0] + f.args[1])
-    return f.args[0]
 
 
 # ----------------------------------------------------------------- the sections
@@ -420,7 +265,7 @@ def _success(data, problems) -> dict:
 def _check_paths(base, fields_, scen_dir, problems):
     """Each varied path against the scenario schema, with a representative value."""
     for f in fields_:
-        value = _representative(f)
+        value = representative(f)
         if f.relative and f.base_value is not None and is_number(value):
             value = value * f.base_value
         try:
