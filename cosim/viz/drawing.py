@@ -89,18 +89,7 @@ def draw_quadrotor(state, span, thrusts=(0.0, 0.0), thrust_max=1.0, goal=None, v
     d = ImageDraw.Draw(img)
     step = nice_step(min(width / scale, height / scale)) if (grid or scale_bar) else None
     if grid:
-        wx0, wx1 = cx - width / (2 * scale), cx + width / (2 * scale)
-        wy0, wy1 = cy - height / (2 * scale), cy + height / (2 * scale)
-        for vertical, lo, hi in ((True, wx0, wx1), (False, wy0, wy1)):
-            for i in range(math.ceil(lo / step - 1e-9), math.floor(hi / step + 1e-9) + 1):
-                v = i * step
-                color = GRID_METRE if abs(v - round(v)) < 1e-9 else GRID
-                if vertical:
-                    c = round(px(v, cy)[0])
-                    d.line([(c, 0), (c, height)], fill=color, width=1)
-                else:
-                    r = round(px(cx, v)[1])
-                    d.line([(0, r), (width, r)], fill=color, width=1)
+        _draw_grid(d, px, step, (cx, cy), scale, size)
     if flight_box is not None:
         d.rectangle([px(-flight_box, flight_box), px(flight_box, -flight_box)], outline=BOX, width=2)
     if trail is not None and len(trail) > 1:
@@ -110,7 +99,31 @@ def draw_quadrotor(state, span, thrusts=(0.0, 0.0), thrust_max=1.0, goal=None, v
         r = max(4.0, 0.03 * scale)
         d.line([(gx - r, gy - r), (gx + r, gy + r)], fill=GOAL, width=2)
         d.line([(gx - r, gy + r), (gx + r, gy - r)], fill=GOAL, width=2)
+    _draw_vehicle(d, px, state, span, thrusts, thrust_max, span if arrow_length is None else arrow_length, scale)
+    if scale_bar:
+        draw_scale_bar(d, step, scale, height)
+    return np.asarray(img, dtype=np.uint8)
 
+
+def _draw_grid(d, px, step, centre, scale, size):
+    """Grid lines every ``step`` metres over the view (whole metres in GRID_METRE)."""
+    (cx, cy), (width, height) = centre, size
+    wx0, wx1 = cx - width / (2 * scale), cx + width / (2 * scale)
+    wy0, wy1 = cy - height / (2 * scale), cy + height / (2 * scale)
+    for vertical, lo, hi in ((True, wx0, wx1), (False, wy0, wy1)):
+        for i in range(math.ceil(lo / step - 1e-9), math.floor(hi / step + 1e-9) + 1):
+            v = i * step
+            color = GRID_METRE if abs(v - round(v)) < 1e-9 else GRID
+            if vertical:
+                c = round(px(v, cy)[0])
+                d.line([(c, 0), (c, height)], fill=color, width=1)
+            else:
+                r = round(px(cx, v)[1])
+                d.line([(0, r), (width, r)], fill=color, width=1)
+
+
+def _draw_vehicle(d, px, state, span, thrusts, thrust_max, length, scale):
+    """The body, both rotors with their thrust arrows (``length`` for ``thrust_max``), and the centre."""
     x, y, phi = float(state[0]), float(state[1]), float(state[2])
     c, s = math.cos(phi), math.sin(phi)
     half = 0.5 * span
@@ -122,7 +135,6 @@ def draw_quadrotor(state, span, thrusts=(0.0, 0.0), thrust_max=1.0, goal=None, v
     d.line([px(*left), px(*right)], fill=BODY, width=lw)
     rotor_h = 0.15 * span
     rotor_w = 0.35 * span
-    length = span if arrow_length is None else arrow_length
     for (hx, hy), f in ((right, thrusts[0]), (left, thrusts[1])):
         top = (hx + rotor_h * ux, hy + rotor_h * uy)
         d.line([px(hx, hy), px(*top)], fill=BODY, width=max(1, lw // 2))
@@ -130,19 +142,22 @@ def draw_quadrotor(state, span, thrusts=(0.0, 0.0), thrust_max=1.0, goal=None, v
                fill=ROTOR, width=lw)
         a = length * max(0.0, float(f)) / thrust_max
         if a > 0:
-            tip = (top[0] + a * ux, top[1] + a * uy)
-            d.line([px(*top), px(*tip)], fill=THRUST, width=max(1, lw // 2))
-            head = 0.25 * min(a, length)
-            for sgn in (1, -1):
-                hx2 = tip[0] - head * ux + sgn * 0.5 * head * bx
-                hy2 = tip[1] - head * uy + sgn * 0.5 * head * by
-                d.line([px(*tip), px(hx2, hy2)], fill=THRUST, width=max(1, lw // 2))
+            _draw_arrow(d, px, top, a, length, (bx, by), (ux, uy), max(1, lw // 2))
     cxp, cyp = px(x, y)
     r = max(2.0, 0.06 * span * scale)
     d.ellipse([cxp - r, cyp - r, cxp + r, cyp + r], fill=BODY)
-    if scale_bar:
-        draw_scale_bar(d, step, scale, height)
-    return np.asarray(img, dtype=np.uint8)
+
+
+def _draw_arrow(d, px, top, a, length, body_x, body_up, width):
+    """A thrust arrow of ``a`` metres from ``top`` along the body's up axis, its head at most ``length / 4``."""
+    (bx, by), (ux, uy) = body_x, body_up
+    tip = (top[0] + a * ux, top[1] + a * uy)
+    d.line([px(*top), px(*tip)], fill=THRUST, width=width)
+    head = 0.25 * min(a, length)
+    for sgn in (1, -1):
+        hx2 = tip[0] - head * ux + sgn * 0.5 * head * bx
+        hy2 = tip[1] - head * uy + sgn * 0.5 * head * by
+        d.line([px(*tip), px(hx2, hy2)], fill=THRUST, width=width)
 
 
 def scale_bar_box(step, scale, height):
