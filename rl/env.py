@@ -26,7 +26,7 @@ ENV_ID = "quadcosim/PlanarQuadrotor-v0"
 
 class DirectPlant:
     """The same integrator the FMU runs (``fmu_plant.core.integrators.integrate``), called
-    directly in place of :class:`rl.fmu_env.FMUSession`; only for benchmarking the cost of the
+    directly in place of :class:`rl.fmu_session.FMUSession`; only for benchmarking the cost of the
     FMU boundary. ``start`` takes the FMU's start values (m, g, L, J, x0 ... omega0)."""
 
     kind = "direct"

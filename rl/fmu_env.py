@@ -29,7 +29,6 @@ A task on top of FMUEnv (:class:`rl.env.PlanarQuadrotorEnv`) overrides the hooks
 from __future__ import annotations
 
 import math
-import shutil
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -39,194 +38,10 @@ from gymnasium import spaces
 
 from .config import EnvConfigError
 from .fmu_env_config import ActionVariable, ObservationVariable, StartSampler, parse_list, read_config
+from .fmu_session import FMUSession, check_variables
 
 FMU_ENV_ID = "quadcosim/FMU-v0"
-RESET_MODES = ("auto", "restore", "reset", "reinstantiate")
 _isfinite = math.isfinite
-_MISSING = object()
-
-
-def _start_of(v):
-    """The declared start value of a model variable as a Python value (None when it has none)."""
-    s = v.start
-    if s is None:
-        return None
-    try:
-        if v.type in ("Real", "Float64"):  # Float64: an FMI 3.0 FMU
-            return float(s)
-        if v.type in ("Integer", "Enumeration"):
-            return int(s)
-        if v.type == "Boolean":
-            return s in (True, "true", "1", 1)
-    except (TypeError, ValueError):
-        return None
-    return s
-
-
-def check_variables(md, inputs=(), observations=(), start_names=(), where="FMU") -> None:
-    """Check variable names against a model description; an EnvConfigError naming the first bad one."""
-    variables = {v.name: v for v in md.modelVariables}
-
-    def get(name, role):
-        v = variables.get(name)
-        if v is None:
-            close = [n for n in variables if n.lower() == str(name).lower()]
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
-            raise EnvConfigError(f"{role} {name!r}: {where} has no variable of that name{hint}; its variables: "
-                                 f"{', '.join(list(variables)[:40])}")
-        return v
-
-    for name in inputs:
-        v = get(name, "action")
-        if v.causality != "input":
-            what = {"parameter": "a parameter", "calculatedParameter": "a calculated parameter",
-                    "output": "an output", "local": "a local variable"}.get(v.causality, v.causality)
-            hint = " (set it per episode in start_values)" if v.causality == "parameter" else ""
-            raise EnvConfigError(f"action {name!r}: is {what} of {where}, not an input{hint}")
-        if v.type not in ("Real", "Float64"):
-            raise EnvConfigError(f"action {name!r}: is a {v.type} input; actions set Real inputs")
-    for name in observations:
-        v = get(name, "observation")
-        if v.type not in ("Real", "Float64"):
-            raise EnvConfigError(f"observation {name!r}: is a {v.type} variable; observations read Real variables")
-    for name in start_names:
-        v = get(name, "start value")
-        if v.variability == "constant":
-            raise EnvConfigError(f"start value {name!r}: is a constant of {where}; it cannot be set")
-        settable = v.causality in ("parameter", "input") or v.initial in ("exact", "approx")
-        if not settable:
-            raise EnvConfigError(f"start value {name!r}: is {v.causality} with initial={v.initial or 'calculated'} "
-                                 f"in {where}; only parameters, inputs and variables with a start value can be set")
-
-
-class FMUSession:
-    """One FMU instance over many episodes (see the module docstring for the reset ways).
-
-    ``start(values)`` begins an episode with those start values (merged over ``base``) and returns
-    (the output values, the way taken); ``step(inputs, t, h)`` is one doStep.
-    """
-
-    kind = "fmu"
-
-    def __init__(self, path, inputs, outputs, base=None, reset_mode="auto", instance_name="fmu_env",
-                 start_time=0.0, md=None):
-        from fmu_plant.archive import ArchiveError, read_model_description, safe_extract
-        from fmu_plant.runtime import FMUInstance
-
-        if reset_mode not in RESET_MODES:
-            raise EnvConfigError(f"reset_mode: expected one of {', '.join(RESET_MODES)}, got {reset_mode!r}")
-        path = Path(path)
-        if not path.exists():
-            raise EnvConfigError(f"fmu_path: {path}: no such FMU")
-        try:
-            self.md = md if md is not None else read_model_description(path)
-        except ArchiveError as e:
-            raise EnvConfigError(f"fmu_path: {e}") from None
-        if self.md.coSimulation is None:
-            raise EnvConfigError(f"fmu_path: {path} does not support co-simulation")
-        if self.md.fmiVersion not in ("2.0", "3.0"):
-            raise EnvConfigError(f"fmu_path: {path} is an FMI {self.md.fmiVersion} FMU; FMUEnv runs FMI 2.0 "
-                                 "and 3.0 co-simulation FMUs")
-        self.path = path
-        self.variables = {v.name: v for v in self.md.modelVariables}
-        self.can_restore = bool(self.md.coSimulation.canGetAndSetFMUstate)
-        if reset_mode == "restore" and not self.can_restore:
-            raise EnvConfigError(f"reset_mode: 'restore' but {path.name} cannot get and set its FMU state "
-                                 "(canGetAndSetFMUstate is false)")
-        self.mode = ("restore" if self.can_restore else "reset") if reset_mode == "auto" else reset_mode
-        self.inputs, self.outputs = tuple(inputs), tuple(outputs)
-        self.base = dict(base or {})
-        self.start_time = float(start_time)
-        self.instance_name = instance_name
-        self.counts = {"restore": 0, "reset": 0, "reinstantiate": 0}
-        self.reset_failure = None  # why fmi2Reset was given up, if it was
-        self._dir = None
-        try:
-            self._dir = safe_extract(path, kind="fmu") if not path.is_dir() else None
-        except ArchiveError as e:
-            raise EnvConfigError(f"fmu_path: {e}") from None
-        self._new_instance = lambda params: FMUInstance(
-            path, instance_name=instance_name, inputs=self.inputs, outputs=self.outputs, parameters=params,
-            start_time=self.start_time, unzip_dir=self._dir)
-        self.fmu = None
-        self.snapshot = None
-        try:
-            self.fmu = self._new_instance(self.base)
-            if self.mode == "restore":
-                self.snapshot = self.fmu.get_state()
-        except BaseException:
-            self.close()
-            raise
-        # the start values held in the saved state: the base, else the FMU's declared start
-        self._snap_values = {n: _start_of(v) for n, v in self.variables.items()}
-        self._snap_values.update(self.base)
-        self._tunable = {n for n, v in self.variables.items() if v.variability == "tunable"}
-
-    def start(self, values: Mapping):
-        """Begin an episode with start ``values`` (over the base); (outputs, way taken)."""
-        del self.fmu.log[:]  # the FMU's log messages are kept for one episode (a chatty FMU cannot fill memory)
-        for name, v in values.items():
-            self._check_value(name, v)
-        if self.mode == "restore":
-            snap = self._snap_values
-            diff = {k: v for k, v in values.items() if snap.get(k, _MISSING) != v}
-            if all(k in self._tunable for k in diff):
-                self.fmu.set_state(self.snapshot, time=self.start_time)
-                if diff:
-                    self.fmu.set(diff)
-                self.counts["restore"] += 1
-                return self.fmu.outputs(), "restore"
-        full = {**self.base, **values}
-        if self.mode != "reinstantiate":
-            from fmpy.fmi1 import FMICallException
-
-            try:
-                self.fmu.slave.reset()  # fmi2Reset (fmpy raises on a status above warning)
-            except FMICallException as e:
-                self.reset_failure = f"fmi2Reset returned status {e.status}: {self.fmu.last_message()}"
-                self._drop_snapshot()
-                self.mode = "reinstantiate"  # from now on: fmi2Reset does not work with this FMU
-            else:
-                self.fmu.initialize(full, self.start_time)
-                self.counts["reset"] += 1
-                return self.fmu.outputs(), "reset"
-        self.fmu.close()
-        self.fmu = None
-        self.fmu = self._new_instance(full)
-        self.counts["reinstantiate"] += 1
-        return self.fmu.outputs(), "reinstantiate"
-
-    def _check_value(self, name, v):
-        var = self.variables.get(name)
-        if var is None:
-            raise EnvConfigError(f"start value {name!r}: {self.path.name} has no variable of that name")
-        t = var.type
-        ok = (isinstance(v, str) if t == "String" else isinstance(v, (bool, np.bool_)) if t == "Boolean" else
-              isinstance(v, (int, np.integer)) and not isinstance(v, bool) if t in ("Integer", "Enumeration") else
-              isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool) and _isfinite(v))
-        if not ok:
-            raise EnvConfigError(f"start value {name!r}: expected a {'finite ' if t == 'Real' else ''}{t} value "
-                                 f"for {self.path.name}, got {v!r}")
-
-    def _drop_snapshot(self):
-        if self.snapshot is not None and self.fmu is not None:
-            try:
-                self.fmu.free_state(self.snapshot)
-            except Exception:
-                pass
-        self.snapshot = None
-
-    def step(self, inputs, t, h):
-        return self.fmu.step(inputs, t, h)
-
-    def close(self):
-        if getattr(self, "fmu", None) is not None:
-            self._drop_snapshot()
-            fmu, self.fmu = self.fmu, None
-            fmu.close()
-        if getattr(self, "_dir", None):
-            shutil.rmtree(self._dir, ignore_errors=True)
-            self._dir = None
 
 
 class FMUEnv(gym.Env):
@@ -305,24 +120,46 @@ class FMUEnv(gym.Env):
 
         md = None
         if plant is None:
-            if fmu_path is None:
-                raise EnvConfigError("fmu_path: no FMU given")
-            from fmu_plant.archive import ArchiveError, read_model_description
+            md, step_size = self._read_fmu(fmu_path, step_size, start_values)
+        self._set_timing(step_size, episode_time)
+        for fn in (reward, terminated):
+            if hasattr(fn, "bind"):
+                fn.bind(self.observation_names, self.action_names)
+        self._set_spaces()
+        self.plant = plant if plant is not None else FMUSession(
+            fmu_path, self.input_names, self.observation_names, self.base_start_values,
+            reset_mode=reset_mode, instance_name=instance_name, start_time=self.start_time, md=md)
+        self.fmu_path = fmu_path
+        self.t = self.start_time
+        self.steps = 0          # communication steps in this episode
+        self.actions_taken = 0  # env.step calls in this episode
+        self.values = None
+        self.last_reset = None
 
-            if not Path(fmu_path).exists():
-                raise EnvConfigError(f"fmu_path: {fmu_path}: no such FMU")
-            try:
-                md = read_model_description(fmu_path)
-            except ArchiveError as e:
-                raise EnvConfigError(f"fmu_path: {e}") from None
-            names = tuple(getattr(start_values, "names", ()))
-            check_variables(md, self.input_names, self.observation_names, (*self.base_start_values, *names),
-                            where=Path(fmu_path).name)
+    def _read_fmu(self, fmu_path, step_size, start_values):
+        """(model description, step size) of the FMU, its variables checked (EnvConfigError otherwise)."""
+        if fmu_path is None:
+            raise EnvConfigError("fmu_path: no FMU given")
+        from fmu_plant.archive import ArchiveError, read_model_description
+
+        if not Path(fmu_path).exists():
+            raise EnvConfigError(f"fmu_path: {fmu_path}: no such FMU")
+        try:
+            md = read_model_description(fmu_path)
+        except ArchiveError as e:
+            raise EnvConfigError(f"fmu_path: {e}") from None
+        names = tuple(getattr(start_values, "names", ()))
+        check_variables(md, self.input_names, self.observation_names, (*self.base_start_values, *names),
+                        where=Path(fmu_path).name)
+        if step_size is None:
+            de = md.defaultExperiment
+            step_size = float(de.stepSize) if de is not None and de.stepSize is not None else None
             if step_size is None:
-                de = md.defaultExperiment
-                step_size = float(de.stepSize) if de is not None and de.stepSize is not None else None
-                if step_size is None:
-                    raise EnvConfigError(f"step_size: not given and {Path(fmu_path).name} has no default step")
+                raise EnvConfigError(f"step_size: not given and {Path(fmu_path).name} has no default step")
+        return md, step_size
+
+    def _set_timing(self, step_size, episode_time):
+        """The communication step, the time of one action and the actions of an episode, checked."""
         self.step_size = _finite_or_error("step_size", step_size)
         if self.step_size <= 0:
             raise EnvConfigError(f"step_size: must be > 0, got {step_size!r}")
@@ -337,10 +174,9 @@ class FMUEnv(gym.Env):
                                      f"of {self.action_time!r} s")
             self.max_actions = int(n)
         self.episode_time = episode_time
-        for fn in (reward, terminated):
-            if hasattr(fn, "bind"):
-                fn.bind(self.observation_names, self.action_names)
 
+    def _set_spaces(self):
+        """The action mapping (normalised to [-1, 1] or not) and both spaces."""
         if self.action_vars:
             norm = [v.normalized for v in self.action_vars]
             self._act_low = np.array([v.low for v in self.action_vars])
@@ -353,15 +189,6 @@ class FMUEnv(gym.Env):
         self.observation_space = spaces.Box(
             np.array([v.low for v in self.observation_vars], dtype=np.float32),
             np.array([v.high for v in self.observation_vars], dtype=np.float32), dtype=np.float32)
-        self.plant = plant if plant is not None else FMUSession(
-            fmu_path, self.input_names, self.observation_names, self.base_start_values,
-            reset_mode=reset_mode, instance_name=instance_name, start_time=self.start_time, md=md)
-        self.fmu_path = fmu_path
-        self.t = self.start_time
-        self.steps = 0          # communication steps in this episode
-        self.actions_taken = 0  # env.step calls in this episode
-        self.values = None
-        self.last_reset = None
 
     # ----------------------------------------------------------------- hooks
     def episode_start_values(self, options: dict) -> dict:
