@@ -93,7 +93,7 @@ def run_plain_fmpy(path, table):
 
 
 def run_c_host(host, path, table):
-    from fmu_plant.native_build import run_example_host
+    from fmu_plant.example_host import run_example_host
 
     with tempfile.TemporaryDirectory(prefix="quadcosim_bench_") as td:
         proc, out, seconds = run_example_host(host, path, table, H, td)
@@ -121,7 +121,7 @@ def main(argv=None) -> int:
     }
     host_dir = tempfile.TemporaryDirectory(prefix="quadcosim_bench_host_")
     try:
-        from fmu_plant.native_build import compile_example_host
+        from fmu_plant.example_host import compile_example_host
 
         host = compile_example_host(host_dir.name)
         cases["native/C host"] = lambda: run_c_host(host, nat_fmu, table)

@@ -414,56 +414,6 @@ def native_source_digest() -> str:
     return source_digest(build_inputs(), build_options())
 
 
-# ------------------------------------------------------------- plain C host
-EXAMPLE_HOST = NATIVE_DIR / "example_host.c"
-
-
-def compile_example_host(out_dir: os.PathLike | str, cc: str | None = None) -> Path:
-    """Compile ``native/example_host.c``, a Python-free FMI 2.0 host, into ``out_dir``."""
-    cc = cc or os.environ.get("CC") or "cc"
-    exe = Path(out_dir) / "example_host"
-    exe.parent.mkdir(parents=True, exist_ok=True)
-    cmd = [cc, "-O2", "-Wall", "-Wextra", "-Werror", "-I", str(fmi_include_dir()), "-o", str(exe),
-           str(EXAMPLE_HOST), "-ldl"]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
-    if proc.returncode != 0:
-        raise FMUBuildError(f"compiling the example host failed ({' '.join(cmd)}):\n{proc.stdout}{proc.stderr}")
-    return exe
-
-
-def run_example_host(host: Path, fmu: os.PathLike | str, inputs, step_size: float, workdir: os.PathLike | str,
-                     input_names=symbolic.INPUT_NAMES, output_names=symbolic.STATE_NAMES):
-    """Run ``fmu`` (any plant FMU) in the C host with ``inputs[k]`` held over step ``k``.
-
-    Returns ``(completed process, outputs as a list of rows or None, seconds of stepping or None)``;
-    the process runs with a minimal environment (no Python anywhere near it).
-    """
-    import numpy as np
-
-    fmu, work = Path(fmu), Path(workdir)
-    unzipped = work / fmu.stem
-    from .archive import parse_xml, read_member, safe_extract
-
-    safe_extract(fmu, unzipped)
-    root = parse_xml(read_member(fmu, "modelDescription.xml"), fmu, "modelDescription.xml")
-    ident = root.find("CoSimulation").get("modelIdentifier")
-    vr = {sv.get("name"): sv.get("valueReference") for sv in root.find("ModelVariables")}
-    table = np.ascontiguousarray(inputs, dtype="<f8")
-    table.tofile(work / "in.bin")
-    platform_dir, suffix = _platform()
-    proc = subprocess.run(
-        [str(host), str(unzipped / "binaries" / platform_dir / (ident + suffix)), root.get("guid"),
-         (unzipped / "resources").as_uri(), str(work / "in.bin"), str(work / "out.bin"), str(len(table)),
-         repr(float(step_size)), *(vr[n] for n in input_names), *(vr[n] for n in output_names)],
-        capture_output=True, text=True, env={"PATH": "/usr/bin:/bin"},
-    )
-    if proc.returncode != 0:
-        return proc, None, None
-    out = np.fromfile(work / "out.bin", dtype="<f8").reshape(-1, len(output_names))
-    seconds = float(re.search(r" in ([0-9.]+) s", proc.stdout).group(1))
-    return proc, out, seconds
-
-
 def main(argv=None) -> int:
     out = Path(argv[0]) if argv else DEFAULT_OUT
     path = build_native_fmu(out)

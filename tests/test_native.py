@@ -251,7 +251,7 @@ def test_state_carries_failure_and_restoring_a_good_state_recovers(native_fmu):
 # ---------------------------------------------------------- plain C host program
 @pytest.fixture(scope="module")
 def c_host(tmp_path_factory):
-    from fmu_plant.native_build import compile_example_host
+    from fmu_plant.example_host import compile_example_host
 
     if shutil.which("cc") is None:
         pytest.skip("no C compiler")
@@ -259,7 +259,7 @@ def c_host(tmp_path_factory):
 
 
 def test_plain_c_host_trajectory_equals_pythonfmu(c_host, native_fmu, plant_fmu, tmp_path):
-    from fmu_plant.native_build import run_example_host
+    from fmu_plant.example_host import run_example_host
 
     n = 10_000  # 10 s at 1 ms
     table = _inputs(n)
@@ -329,7 +329,7 @@ def test_fmpy_compile_rebuilds_the_binary_from_the_sources(native_fmu, c_host, t
     from fmpy.build import build_platform_binary
     from fmpy.util import create_zip_archive
 
-    from fmu_plant.native_build import run_example_host
+    from fmu_plant.example_host import run_example_host
 
     d = tmp_path / "unzipped"
     with zipfile.ZipFile(native_fmu) as z:
