@@ -170,7 +170,7 @@ def train(config: TrainConfig, out_dir, fmu_path=None, progress_bar=True, comman
     """
     import torch
     from stable_baselines3 import PPO
-    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
+    from stable_baselines3.common.callbacks import CallbackList
     from stable_baselines3.common.logger import configure
 
     if fmu_path is None:
@@ -178,17 +178,7 @@ def train(config: TrainConfig, out_dir, fmu_path=None, progress_bar=True, comman
 
         fmu_path = ensure_fmu(fmu_kind)  # in default_build_dir(): $QUADCOSIM_BUILD_DIR honoured
     torch.set_num_threads(config.torch_threads)
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise QuadcosimError(f"--out: {str(out)!r} exists and is not a folder")
-    sb3 = out / "sb3"
-    try:
-        sb3.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise QuadcosimError(f"--out: cannot create {str(sb3)!r}: {e.strerror}") from None
-    if not os.access(out, os.W_OK | os.X_OK):
-        raise QuadcosimError(f"--out: {str(out)!r} is not writable")
-    atomic_write_text(sb3 / "README.txt", SB3_README)
+    out, sb3 = _output_folders(out_dir)
     env_cfg = config.env_config
     meta = metadata(config, command)
     meta["fmu"] = {"path": str(fmu_path), "model_identifier": _model_identifier(fmu_path)}
@@ -204,19 +194,7 @@ def train(config: TrainConfig, out_dir, fmu_path=None, progress_bar=True, comman
         verbose=verbose,
     )
     model.set_logger(configure(str(out / "logs"), ["csv", "tensorboard"] + (["stdout"] if verbose else [])))
-    callbacks = []
-    eval_cb = None
-    if config.eval_freq:
-        eval_env = make_vec_env(1, env_cfg, config.seed + 10_000, fmu_path)
-        eval_cb = BestSuccessEvalCallback(
-            eval_env, n_eval_episodes=config.eval_episodes,
-            eval_freq=max(1, config.eval_freq // config.n_envs), best_model_save_path=str(sb3),
-            log_path=str(out / "logs"), deterministic=True, verbose=verbose,
-        )
-        callbacks.append(eval_cb)
-    if config.checkpoint_freq:
-        callbacks.append(CheckpointCallback(max(1, config.checkpoint_freq // config.n_envs),
-                                            str(sb3 / "checkpoints"), name_prefix="ppo"))
+    callbacks, eval_cb = _callbacks(config, fmu_path, out, sb3, verbose)
     total = trained_steps(config)
     if total != config.total_timesteps:
         # PPO updates after full rollouts of n_steps per environment: say so rather than overshoot silently
@@ -249,6 +227,42 @@ def train(config: TrainConfig, out_dir, fmu_path=None, progress_bar=True, comman
     if eval_cb is not None:
         eval_cb.eval_env.close()
     return {"policy": policy, "config": out / "config.json", **summary}
+
+
+def _output_folders(out_dir) -> tuple[Path, Path]:
+    """(out, out/sb3), created and checked writable (QuadcosimError naming --out); sb3/README.txt written."""
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise QuadcosimError(f"--out: {str(out)!r} exists and is not a folder")
+    sb3 = out / "sb3"
+    try:
+        sb3.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise QuadcosimError(f"--out: cannot create {str(sb3)!r}: {e.strerror}") from None
+    if not os.access(out, os.W_OK | os.X_OK):
+        raise QuadcosimError(f"--out: {str(out)!r} is not writable")
+    atomic_write_text(sb3 / "README.txt", SB3_README)
+    return out, sb3
+
+
+def _callbacks(config: TrainConfig, fmu_path, out: Path, sb3: Path, verbose) -> tuple[list, object]:
+    """The training callbacks (evaluation, checkpoints) and the evaluation callback (None without one)."""
+    from stable_baselines3.common.callbacks import CheckpointCallback
+
+    callbacks = []
+    eval_cb = None
+    if config.eval_freq:
+        eval_env = make_vec_env(1, config.env_config, config.seed + 10_000, fmu_path)
+        eval_cb = BestSuccessEvalCallback(
+            eval_env, n_eval_episodes=config.eval_episodes,
+            eval_freq=max(1, config.eval_freq // config.n_envs), best_model_save_path=str(sb3),
+            log_path=str(out / "logs"), deterministic=True, verbose=verbose,
+        )
+        callbacks.append(eval_cb)
+    if config.checkpoint_freq:
+        callbacks.append(CheckpointCallback(max(1, config.checkpoint_freq // config.n_envs),
+                                            str(sb3 / "checkpoints"), name_prefix="ppo"))
+    return callbacks, eval_cb
 
 
 class BestSuccessEvalCallback(EvalCallback):
