@@ -266,7 +266,7 @@ def _remove_own(d: Path) -> None:
     try:
         d.rmdir()
     except OSError:
-        print(f"quadcosim: kept {d}: it holds files quadcosim did not write", file=sys.stderr)
+        print(f"kept {d}: it holds files that are not part of the result saved there", file=sys.stderr)
 
 
 def _fsync_dir(d: Path) -> None:
