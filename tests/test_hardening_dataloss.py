@@ -144,7 +144,7 @@ def test_result_files_get_the_umask(tmp_path, mask):
 #: saves two different results (A: 50 000 samples and a plot, B: 20 000) into DIR in a loop
 SAVER = """
     import sys, numpy as np
-    import cosim.result as R
+    import cosim.result_folder as R
     from cosim.result import Result
     if sys.argv[2] == "no-exchange":
         R.exchange = lambda a, b: False  # the fallback: old folder renamed aside, new one renamed in
@@ -367,7 +367,7 @@ def test_two_sweeps_at_once_on_one_folder_the_second_is_refused_the_first_comple
 
 
 def test_exchange_swaps_two_folders_in_one_step(tmp_path):
-    from cosim.result import exchange
+    from cosim.result_folder import exchange
 
     a, b = tmp_path / "a", tmp_path / "b"
     a.mkdir()
