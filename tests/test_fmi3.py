@@ -427,3 +427,29 @@ def test_fmpy_compile_rebuilds_the_fmi3_binary_from_the_sources(fmi3_fmu, tmp_pa
         with PlantFMU(fmu, params=P) as p:
             runs.append(np.array([p.step(table[k], k * 1e-3, 1e-3) for k in range(len(table))]))
     assert np.abs(runs[0] - runs[1]).max() <= 1e-12
+
+
+def test_libcosim_refuses_an_fmi3_fmu_instead_of_crashing(fmi3_fmu, native_fmu):
+    """libcosimpy 0.0.6 segfaults on an FMI 3.0 FMU; the runner refuses it by name first (FMI 2.0 still loads)."""
+    pytest.importorskip("libcosimpy")
+    from cosim.interop.libcosim import LibcosimSystem
+
+    system = LibcosimSystem.from_step_size(1e-3)
+    assert system.add_fmu(native_fmu, "plant2") == 0
+    with pytest.raises(SimulationError, match=r"fmiVersion '3\.0'; libcosim runs FMI 2\.0 FMUs only"):
+        system.add_fmu(fmi3_fmu, "plant3")
+
+
+def test_sweep_prepares_the_fmi3_fmu_it_varies_to(monkeypatch):
+    """prepare_fmus builds, once in the parent, every plant FMU the points name (plant.fmi 3 -> native-fmi3)."""
+    import cosim.master
+    from cosim.studies.run import prepare_fmus
+    from cosim.studies.spec import load_sweep
+
+    monkeypatch.setattr(cosim.master, "plant_fmu_path", lambda kind="python": kind)
+    base = {"name": "b", "duration": 1.0, "plant": {"fmu": "native"}, "controller": {"type": "pd"}}
+    sweep = load_sweep({"name": "s", "base": base, "vary": {"plant.fmi": {"values": [2, 3]}}})
+    assert prepare_fmus(sweep) == ["native", "native-fmi3"]
+    sweep = load_sweep({"name": "s", "base": {**base, "plant": {"fmu": "native", "fmi": 3}},
+                        "vary": {"initial_state.phi": {"values": [0.0, 0.1]}}})
+    assert prepare_fmus(sweep) == ["native-fmi3"]

@@ -82,11 +82,23 @@ def to_nanoseconds(seconds: float, what: str = "step size") -> int:
 
 def _check_fmu(fmu: Path, source: str | None = None) -> None:
     """Refuse an FMU archive libcosim would extract unsafely (see :func:`fmu_plant.archive.check_archive`)."""
+    where = f"{source + ': ' if source else ''}"
     try:
         check_archive(fmu)
-        check_xml(read_member(fmu, "modelDescription.xml"), fmu, "modelDescription.xml")
+        md = read_member(fmu, "modelDescription.xml")
+        check_xml(md, fmu, "modelDescription.xml")
     except ArchiveError as e:
-        raise SimulationError(f"{source + ': ' if source else ''}FMU {e}") from None
+        raise SimulationError(f"{where}FMU {e}") from None
+    import xml.etree.ElementTree as ET  # the XML was checked above: no DTD, no entities
+
+    try:
+        version = ET.fromstring(md).get("fmiVersion", "")
+    except ET.ParseError as e:
+        raise SimulationError(f"{where}FMU {fmu}: modelDescription.xml is not well-formed XML ({e})") from None
+    if not version.startswith("2."):
+        # libcosimpy 0.0.6 segfaults when it is handed an FMI 3.0 FMU: refuse it first
+        raise SimulationError(f"{where}FMU {Path(fmu).name}: fmiVersion {version!r}; libcosim runs FMI 2.0 FMUs "
+                              "only (use --engine master or --engine ecos for FMI 3.0)")
 
 
 def _checked_ssp(path: Path) -> tuple[Path, str | None]:

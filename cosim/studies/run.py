@@ -230,10 +230,15 @@ def prepare_fmus(sweep) -> list:
     if plant.get("kind", "fmu") != "fmu" and "plant.kind" not in sweep.paths:
         return []
     kinds = {plant.get("fmu", "python")}
+    fmis = {plant.get("fmi", 2)}
     for f in sweep.fields:
         if f.path == "plant.fmu":
             kinds |= set(f.values or f.args)
-    return [plant_fmu_path(k) for k in sorted(kinds) if k in ("python", "native")]
+        elif f.path == "plant.fmi":
+            fmis |= set(f.values or f.args)
+    # the FMU names of cosim.master.run_scenario: FMI 3.0 exists as the native FMU only
+    names = {k if fmi == 2 else f"{k}-fmi3" for k in kinds for fmi in fmis}
+    return [plant_fmu_path(k) for k in sorted(names) if k in ("python", "native", "native-fmi3")]
 
 
 def batches(points: list, n_workers: int) -> list[list]:
