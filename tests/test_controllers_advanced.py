@@ -264,3 +264,28 @@ def test_scenario_keys_of_the_new_controllers_and_trajectories():
                                "setpoint": {"x": 1.0, "trajectory": {"type": "circle", "period": 2.0, "size": 1.0}}})
     assert any(p.startswith("controller.horizon") for p in problems)
     assert "setpoint: give one of x/y, steps, waypoints or trajectory, not trajectory and x/y" in problems
+
+
+def test_committed_controller_results_hold_no_timings():
+    """MPC solve times and wall times go to the uncommitted run log: a regeneration with the same numbers leaves
+    results/controllers as it is."""
+    from pathlib import Path
+
+    from cosim.studies.controllers_benchmark import solve_time_lines, split_timings
+
+    data = {"random": {"nominal": {"MPC": {"success_5cm": 100, "solve_time_median_ms": 0.4, "solve_cpu_p99_ms": 1.0}}},
+            "step_1_1": {"MPC": {"overshoot_x_pct": 1.5, "solve_time_p99_ms": 12.0}}, "runs": [{"solve_cpu_median_ms": 3}]}
+    timings = split_timings(data)
+    assert data == {"random": {"nominal": {"MPC": {"success_5cm": 100}}}, "step_1_1": {"MPC": {"overshoot_x_pct": 1.5}},
+                    "runs": [{}]}
+    assert timings == {"random.nominal.MPC.solve_time_median_ms": 0.4, "random.nominal.MPC.solve_cpu_p99_ms": 1.0,
+                       "step_1_1.MPC.solve_time_p99_ms": 12.0, "runs[0].solve_cpu_median_ms": 3}
+    assert solve_time_lines({"step_1_1.MPC.solve_time_median_ms": 0.25, "step_1_1.MPC.solve_time_p99_ms": 2.0,
+                             "step_1_1.MPC.solve_cpu_median_ms": 0.2, "step_1_1.MPC.solve_cpu_p99_ms": 1.5}) == \
+        ["step_1_1.MPC: wall 0.250 / 2.000 ms, CPU 0.200 / 1.500 ms"]
+    root = Path(__file__).resolve().parent.parent / "results" / "controllers"
+    import re
+
+    stored = (root / "results.json").read_text()
+    assert not re.search(r'"(solve_time_|solve_cpu_|wall_time)', stored)
+    assert not re.search(r"(wall|CPU) [0-9.]+ */ *[0-9.]+ ms", (root / "README.md").read_text())

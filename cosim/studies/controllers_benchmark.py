@@ -35,6 +35,8 @@ import numpy as np
 from fmu_plant.core.errors import QuadcosimError, SimulationError
 from fmu_plant.locations import source_root
 
+from .common import RUN_LOG
+
 #: the committed PPO evaluation whose random goals the benchmark reuses (a source checkout's file)
 EVALUATION = Path(source_root() or ".") / "results" / "ppo" / "evaluation.json"
 M, G, J = 0.18, 9.8, 0.00025
@@ -294,8 +296,43 @@ def run_benchmark(out_dir, workers: int = 2, n_episodes: int = 100, controllers=
     figs = figures(results, series, out, names)
     (out / "README.md").write_text(markdown(results, names, figs))
     stored = json.loads(json.dumps(results, default=float))
-    stored.pop("wall_time_s")  # printed, not committed (the MPC solve times are the only timings kept)
+    # timings (wall time, MPC solve times) differ on every run: they go to the uncommitted run log, so a
+    # regeneration leaves the committed results.json and README.md as they are when the numbers are the same
+    timings = {"wall_time_s": stored.pop("wall_time_s"), "mpc_solve_times_ms": split_timings(stored)}
     (out / "results.json").write_text(json.dumps(stored, indent=1, sort_keys=True) + "\n")
-    progress(f"benchmark-controllers: wrote {out}/README.md, results.json and {len(figs)} figures "
-             f"in {results['wall_time_s']:.0f} s")
+    (out / RUN_LOG).write_text(json.dumps(timings, indent=1, sort_keys=True) + "\n")
+    for line in solve_time_lines(timings["mpc_solve_times_ms"]):
+        progress(f"benchmark-controllers: MPC solve time {line}")
+    progress(f"benchmark-controllers: wrote {out}/README.md, results.json, {RUN_LOG} (timings, not committed) "
+             f"and {len(figs)} figures in {results['wall_time_s']:.0f} s")
     return results
+
+
+TIMING_PREFIXES = ("solve_time_", "solve_cpu_")
+
+
+def split_timings(obj, path: str = "") -> dict:
+    """Remove every MPC solve-time entry from the nested dict ``obj``; return them as {key path: value}."""
+    out = {}
+    if isinstance(obj, dict):
+        for k in list(obj):
+            where = f"{path}.{k}" if path else str(k)
+            if isinstance(k, str) and k.startswith(TIMING_PREFIXES):
+                out[where] = obj.pop(k)
+            else:
+                out.update(split_timings(obj[k], where))
+    elif isinstance(obj, list):
+        for i, v in enumerate(obj):
+            out.update(split_timings(v, f"{path}[{i}]"))
+    return out
+
+
+def solve_time_lines(timings: dict) -> list[str]:
+    """``set: wall median / p99 ms, CPU median / p99 ms`` for each random set with MPC solve times."""
+    rows: dict = {}
+    for where, v in timings.items():
+        head, _, key = where.rpartition(".")
+        rows.setdefault(head, {})[key] = v
+    return [f"{head}: wall {r.get('solve_time_median_ms', float('nan')):.3f} / "
+            f"{r.get('solve_time_p99_ms', float('nan')):.3f} ms, CPU {r.get('solve_cpu_median_ms', float('nan')):.3f} / "
+            f"{r.get('solve_cpu_p99_ms', float('nan')):.3f} ms" for head, r in sorted(rows.items())]

@@ -99,8 +99,8 @@ def markdown(results: dict, names, figs) -> str:
          "Regenerate with `quadcosim benchmark-controllers --out results/controllers` (scripts/main.sh); the "
          "sets and the success criterion are described in `cosim/studies/controllers_benchmark.py` and "
          "`docs/controllers.md`. Every run goes through the co-simulation master on the pythonfmu plant FMU "
-         "(1 ms step, RK4); the controllers assume the nominal plant. MPC solve times are wall and CPU times on "
-         "this machine (2 cores shared with other jobs), median and 99th percentile over the 50 Hz samples.", "",
+         "(1 ms step, RK4); the controllers assume the nominal plant. Timings are not "
+         "committed (see below).", "",
          "## Random goals (100 episodes each: success at 5 cm / 2 cm over the last second, |phi| < 0.1 rad)", "",
          "| set | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
     for s in sets:
@@ -114,14 +114,12 @@ def markdown(results: dict, names, figs) -> str:
                f"{_fmt(results['random'][s][n]['median_effort_u1'])}" for n in names]
         L.append(f"| {s} | " + " | ".join(row) + " |")
     if "MPC" in names:
-        L += ["", "MPC solve time per 50 Hz sample, median / p99 in ms, as wall time and as CPU time of the "
-              "solving thread (wall minus CPU is waiting for a core on the shared machine), and fallbacks "
-              "(unsolved QPs):", ""]
-        for s in sets:
-            m = results["random"][s]["MPC"]
-            L.append(f"- {s}: wall {_fmt(m.get('solve_time_median_ms'))} / {_fmt(m.get('solve_time_p99_ms'))} ms, "
-                     f"CPU {_fmt(m.get('solve_cpu_median_ms'))} / {_fmt(m.get('solve_cpu_p99_ms'))} ms, "
-                     f"{m.get('fallbacks', 0)} fallbacks")
+        L += ["", "MPC fallbacks (unsolved QPs, answered by the last plan's next input or hover): "
+              + ", ".join(f"{s} {results['random'][s]['MPC'].get('fallbacks', 0)}" for s in sets) + ". "
+              "Its solve times (median and 99th percentile per 50 Hz sample, wall and CPU time) depend on the "
+              "machine and its load, so they are printed by the command and kept in the uncommitted "
+              "`run-log.json` beside this file, not here; `python benchmarks/mpc_solve_time.py` measures them "
+              "on their own (figures in `benchmarks/RESULTS.md`).", ""]
     L += ["", "## Step to (1, 1), motors 0..1.764 N", "",
           "| metric | " + " | ".join(names) + " | best |", "|---|" + "---|" * (len(names) + 1)]
     st = results["step_1_1"]
