@@ -61,6 +61,25 @@ def _diag(name, values, n):
     return np.diag(v)
 
 
+def _check_options(horizon, sample_period, terminal) -> None:
+    if not (isinstance(horizon, int) and 1 <= horizon <= 500):
+        raise MPCError(f"horizon: expected an integer in 1..500, got {horizon!r}")
+    if not (math.isfinite(sample_period) and sample_period > 0):
+        raise MPCError(f"sample_period: must be > 0 s, got {sample_period!r}")
+    if terminal not in TERMINALS:
+        raise MPCError(f"terminal: expected one of {', '.join(TERMINALS)}, got {terminal!r}")
+
+
+def _check_motor_limits(motor_limits):
+    """(f_min, f_max) as floats with 0 <= f_min < f_max, or None."""
+    if motor_limits is None:
+        return None
+    f_min, f_max = float(motor_limits[0]), float(motor_limits[1])
+    if not 0.0 <= f_min < f_max:
+        raise MPCError(f"motor_limits: need 0 <= f_min < f_max, got {motor_limits!r}")
+    return (f_min, f_max)
+
+
 class MPC(Block):
     """Linear MPC with hard per-motor thrust limits and soft state limits (see the module docstring).
 
@@ -86,12 +105,7 @@ class MPC(Block):
                  outputs: Sequence[str] = ("u1", "u2"), A=None, B=None, osqp_settings: Mapping | None = None):
         import osqp
 
-        if not (isinstance(horizon, int) and 1 <= horizon <= 500):
-            raise MPCError(f"horizon: expected an integer in 1..500, got {horizon!r}")
-        if not (math.isfinite(sample_period) and sample_period > 0):
-            raise MPCError(f"sample_period: must be > 0 s, got {sample_period!r}")
-        if terminal not in TERMINALS:
-            raise MPCError(f"terminal: expected one of {', '.join(TERMINALS)}, got {terminal!r}")
+        _check_options(horizon, sample_period, terminal)
         self.params = p = params if params is not None else PlantParams()
         self.sample_period = T = float(sample_period)
         self.N = N = horizon
@@ -115,17 +129,24 @@ class MPC(Block):
         self.soft = [(STATE_NAMES.index(k), float(v)) for k, v in soft.items()]
         ns = len(self.soft)
         self.u_hover = np.array([p.hover_thrust, 0.0])
-        if motor_limits is not None:
-            f_min, f_max = float(motor_limits[0]), float(motor_limits[1])
-            if not 0.0 <= f_min < f_max:
-                raise MPCError(f"motor_limits: need 0 <= f_min < f_max, got {motor_limits!r}")
-            motor_limits = (f_min, f_max)
-        self.motor_limits = motor_limits
+        self.motor_limits = motor_limits = _check_motor_limits(motor_limits)
         w2, w1 = (float(v) for v in slack_weight)
 
-        # ---- the QP, built once: v = [z_0..z_N, du_0..du_{N-1}, s_1..s_N]
+        Pq, Acon = self._build_qp(Qm, Ad, Bd, p, N, nx, nu, ns, motor_limits, w2, w1)
+        self._solver = osqp.OSQP()
+        self._solver.setup(P=Pq, q=np.zeros(Pq.shape[0]), A=Acon, l=self._l, u=self._u, verbose=False,
+                           **{**OSQP_SETTINGS, "eps_abs": eps, "eps_rel": eps, "max_iter": int(max_iter),
+                              **(osqp_settings or {})})
+        self._solved = osqp.SolverStatus.OSQP_SOLVED
+        self._k = np.arange(N + 1)[:, None]
+        self.stats = {"solves": 0, "fallbacks": 0, "fallback_plan": 0, "fallback_hover": 0, "solve_times": [],
+                      "solve_cpu_times": []}
+        self.reset()
+
+    def _build_qp(self, Qm, Ad, Bd, p, N, nx, nu, ns, motor_limits, w2, w1):
+        """The sparse QP, built once: v = [z_0..z_N, du_0..du_{N-1}, s_1..s_N]; sets the bounds, returns (P, A)."""
         self._nz, self._nu, self._ns = nz, nuv, nsv = nx * (N + 1), nu * N, ns * N
-        Pq = sparse.block_diag([sparse.kron(sparse.eye(N), Qm), self.P, sparse.kron(sparse.eye(N), Rm),
+        Pq = sparse.block_diag([sparse.kron(sparse.eye(N), Qm), self.P, sparse.kron(sparse.eye(N), self.R),
                                 w2 * sparse.eye(nsv)], format="csc")
         self._q_slack = np.full(nsv, w1)
         Ax = sparse.kron(sparse.eye(N + 1), -sparse.eye(nx)) + sparse.kron(sparse.eye(N + 1, k=-1), Ad)
@@ -133,6 +154,7 @@ class MPC(Block):
         rows = [sparse.hstack([Ax, Bu, sparse.csc_matrix((nz, nsv))])]
         lo, hi = [np.zeros(nz)], [np.zeros(nz)]
         if motor_limits is not None:
+            f_min, f_max = motor_limits
             M = np.array([[0.5, 1.0 / p.L], [0.5, -1.0 / p.L]])
             rows.append(sparse.hstack([sparse.csc_matrix((2 * N, nz)), sparse.kron(sparse.eye(N), M),
                                        sparse.csc_matrix((2 * N, nsv))]))
@@ -155,15 +177,7 @@ class MPC(Block):
         self._l, self._u = np.concatenate(lo), np.concatenate(hi)
         self._Qdiag = np.diag(Qm)
         self._Pterm = self.P
-        self._solver = osqp.OSQP()
-        self._solver.setup(P=Pq, q=np.zeros(Pq.shape[0]), A=Acon, l=self._l, u=self._u, verbose=False,
-                           **{**OSQP_SETTINGS, "eps_abs": eps, "eps_rel": eps, "max_iter": int(max_iter),
-                              **(osqp_settings or {})})
-        self._solved = osqp.SolverStatus.OSQP_SOLVED
-        self._k = np.arange(N + 1)[:, None]
-        self.stats = {"solves": 0, "fallbacks": 0, "fallback_plan": 0, "fallback_hover": 0, "solve_times": [],
-                      "solve_cpu_times": []}
-        self.reset()
+        return Pq, Acon
 
     def reset(self, t0: float = 0.0) -> None:
         self._plan = None
