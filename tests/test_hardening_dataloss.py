@@ -196,7 +196,7 @@ def test_ctrl_c_during_run_keeps_the_older_result_and_puts_the_partial_one_besid
     quick = _scenario(tmp_path, "quick", 0.5, **plant)
     assert main(["run", str(quick), "--out", str(out), "--fmu", str(fmu), "--no-plot"]) == 0
     before = _digests(out)
-    long = _scenario(tmp_path, "long", 5000.0 if kind == "native" else 500.0, **plant,
+    long = _scenario(tmp_path, "long", 5000.0, **plant,  # still running at 8 s on a quiet machine (both FMUs)
                      output={"record_interval": 0.01})
     proc = subprocess.Popen([sys.executable, "-m", "quadcosim", "run", str(long), "--out", str(out), "--fmu", str(fmu)],
                             cwd=ROOT, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -207,7 +207,9 @@ def test_ctrl_c_during_run_keeps_the_older_result_and_puts_the_partial_one_besid
     assert proc.returncode == 130, err[-2000:]
     assert "Traceback" not in err and "Fatal" not in err, err[-2000:]
     assert _digests(out) == before  # the older result, untouched
-    [where] = tmp_path.glob("out.interrupted-*")
+    found = list(tmp_path.glob("out.interrupted-*"))
+    assert len(found) == 1, (found, err[-3000:])
+    [where] = found
     assert str(where) in err and "unchanged" in err
     res = Result.load(where)
     assert not res.complete and res.metadata["interrupted"] is True
