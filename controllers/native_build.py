@@ -33,7 +33,7 @@ from pathlib import Path
 
 from fmu_plant.core.errors import FMUBuildError
 from fmu_plant.fmu_archive import check_fmu_path, pythonfmu_options, reproducible_archive, validate_or_remove
-from fmu_plant.native_build import CFLAGS, FMI_HEADERS, _platform, fmi_include_dir
+from fmu_plant.native_build import CFLAGS, FMI_HEADERS, _platform, fmi_include_dir, native_cs_description
 from fmu_plant.stamp import ensure_built
 
 from .pd import FIRST_SAMPLE_MODES, PD_INPUTS
@@ -131,27 +131,8 @@ def native_description(md_python: bytes, model_identifier: str, c_sources: Seque
                        starts: Mapping[str, float] | None = None) -> bytes:
     """A pythonfmu description turned into a native FMU's: same variables and structure, another
     model identifier, no execution tool, C sources listed, ``starts`` written as Python's repr."""
-    root = ET.fromstring(md_python)
-    root.set("guid", guid)
-    root.set("modelName", model_identifier)
-    root.set("generationTool", f"quadcosim controllers.native_build (interface of "
-                               f"{root.get('generationTool', '?')})")
-    root.set("description", "Native C build of the same controller. " + root.get("description", ""))
-    cs = root.find("CoSimulation")
-    if cs is None:
-        raise FMUBuildError("the pythonfmu modelDescription has no CoSimulation element")
-    cs.set("modelIdentifier", model_identifier)
-    cs.set("needsExecutionTool", "false")
-    for flag in ("canHandleVariableCommunicationStepSize", "canGetAndSetFMUstate", "canSerializeFMUstate",
-                 "canNotUseMemoryManagementFunctions"):
-        cs.set(flag, "true")
-    cs.set("canInterpolateInputs", "false")
-    cs.set("canBeInstantiatedOnlyOncePerProcess", "false")
-    for old in cs.findall("SourceFiles"):
-        cs.remove(old)
-    sf = ET.SubElement(cs, "SourceFiles")
-    for name in c_sources:
-        ET.SubElement(sf, "File", name=name)
+    root, _ = native_cs_description(md_python, model_identifier, c_sources, guid,
+                                    "quadcosim controllers.native_build", "controller")
     for sv in root.find("ModelVariables"):
         real = sv.find("Real")
         if real is not None and starts and sv.get("name") in starts:

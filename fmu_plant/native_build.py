@@ -146,31 +146,42 @@ def _add_derivatives(root) -> None:
         ET.SubElement(iu, "Unknown", index=str(len(svs) + 1 + k))
 
 
-def native_model_description(md_python: bytes, guid: str = GUID_PLACEHOLDER) -> bytes:
-    """The pythonfmu description turned into the native FMU's: the same variables and structure plus
-    the state derivatives, another model identifier, no execution tool needed, C sources listed,
-    Model Exchange beside Co-Simulation, directional derivatives provided."""
+def native_cs_description(md_python: bytes, model_identifier: str, c_sources, guid: str, tool: str,
+                          what: str):
+    """The part every native FMU of the project shares: a pythonfmu description's root (parsed) turned into
+    a native Co-Simulation FMU's (same variables and structure, ``model_identifier``, no execution tool,
+    state get/set/serialise, ``c_sources`` listed). ``tool`` names the builder, ``what`` the model in the
+    description. Returns (root, CoSimulation element) for the caller's additions."""
     root = ET.fromstring(md_python)
     root.set("guid", guid)
-    root.set("modelName", MODEL_IDENTIFIER)
-    root.set("generationTool", f"quadcosim native_build (interface of {root.get('generationTool', '?')})")
-    root.set("description", "Native C build of the same plant. " + root.get("description", ""))
+    root.set("modelName", model_identifier)
+    root.set("generationTool", f"{tool} (interface of {root.get('generationTool', '?')})")
+    root.set("description", f"Native C build of the same {what}. " + root.get("description", ""))
     cs = root.find("CoSimulation")
     if cs is None:
         raise FMUBuildError("the pythonfmu modelDescription has no CoSimulation element")
-    cs.set("modelIdentifier", MODEL_IDENTIFIER)
+    cs.set("modelIdentifier", model_identifier)
     cs.set("needsExecutionTool", "false")
     for flag in ("canHandleVariableCommunicationStepSize", "canGetAndSetFMUstate", "canSerializeFMUstate",
                  "canNotUseMemoryManagementFunctions"):
         cs.set(flag, "true")
     cs.set("canInterpolateInputs", "false")
     cs.set("canBeInstantiatedOnlyOncePerProcess", "false")
-    cs.set("providesDirectionalDerivative", "true")
     for old in cs.findall("SourceFiles"):
         cs.remove(old)
     sf = ET.SubElement(cs, "SourceFiles")
-    for name in C_SOURCES:
+    for name in c_sources:
         ET.SubElement(sf, "File", name=name)
+    return root, cs
+
+
+def native_model_description(md_python: bytes, guid: str = GUID_PLACEHOLDER) -> bytes:
+    """The pythonfmu description turned into the native FMU's: the same variables and structure plus
+    the state derivatives, another model identifier, no execution tool needed, C sources listed,
+    Model Exchange beside Co-Simulation, directional derivatives provided."""
+    root, cs = native_cs_description(md_python, MODEL_IDENTIFIER, C_SOURCES, guid, "quadcosim native_build",
+                                     "plant")
+    cs.set("providesDirectionalDerivative", "true")
     me = ET.Element("ModelExchange", modelIdentifier=MODEL_IDENTIFIER, needsExecutionTool="false",
                     completedIntegratorStepNotNeeded="true", canBeInstantiatedOnlyOncePerProcess="false",
                     canNotUseMemoryManagementFunctions="true", canGetAndSetFMUstate="true",
