@@ -18,16 +18,41 @@ during FMU calls (both in :mod:`fmu_plant.runtime_guard`).
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
+import os
 import shutil
 import sys
+import threading
 from pathlib import Path
 
 from .core.errors import SimulationError
+from .core.slave_support import STDERR_ENV
 from .fmi3_slave import fmu3_slave_class
 from .runtime_guard import LIVE_INSTANCES, PYTHONFMU_LIBS, SIGINT_GUARD
 
 STATUS = ["OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING"]
+_ECHO_LOCK = threading.Lock()
+
+
+@contextlib.contextmanager
+def _log_read_here(active: bool):
+    """While an instance is created (fmi2Instantiate, fmi2Reset), tell this project's pythonfmu slaves
+    that the host reads their log, so they do not also write their errors to stderr
+    (:data:`fmu_plant.core.slave_support.STDERR_ENV`); other FMUs ignore the variable."""
+    if not active:
+        yield
+        return
+    with _ECHO_LOCK:
+        old = os.environ.get(STDERR_ENV)
+        os.environ[STDERR_ENV] = "0"
+        try:
+            yield
+        finally:
+            if old is None:
+                os.environ.pop(STDERR_ENV, None)
+            else:
+                os.environ[STDERR_ENV] = old
 
 
 
@@ -123,7 +148,8 @@ class FMUInstance:
         self.time = float(start_time)
         self._t0 = float(start_time)
         try:
-            with SIGINT_GUARD.call():
+            self._logging_on = bool(logging_on)
+            with SIGINT_GUARD.call(), _log_read_here(self._logging_on):
                 self.slave.instantiate(callbacks=self._callbacks, loggingOn=logging_on)
             self._instantiated = True
             self._set_inout(inputs, outputs)
@@ -238,7 +264,8 @@ class FMUInstance:
 
     def reset(self, parameters=None, start_time=None):
         """fmi2Reset and initialise again with new start values (no re-instantiation)."""
-        self._call("fmi2Reset", self.slave.reset)
+        with _log_read_here(self._logging_on):
+            self._call("fmi2Reset", self.slave.reset)
         self.initialize(parameters or {}, self._t0 if start_time is None else start_time)
 
     # ------------------------------------------------------------- stepping

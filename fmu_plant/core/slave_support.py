@@ -24,6 +24,10 @@ pythonfmu 0.7's C wrapper (``libpythonfmu-export.so``) has four traps, each hand
   and gives the module dict back the reference the wrapper takes away.
 * **Each instantiation inserts the resources folder into sys.path** again: the duplicates are
   removed when the instance is created (one entry per extraction folder remains).
+* **Log messages reach the host only when it turned logging on**: with fmpy's defaults a refused
+  value would go unseen, so the first error of an instance is also written to stderr, unless
+  the host instantiated it with ``QUADCOSIM_FMU_STDERR=0`` in the environment (it reads the log
+  itself, as the project's runtime does).
 
 Standard library only: this module travels inside each FMU (in the plant's
 ``quadcosim_plantcore`` and in the controller's ``quadcosim_pdcore``), beside pythonfmu's
@@ -34,6 +38,7 @@ import abc
 import functools
 import json
 import math
+import os
 import struct
 import sys
 import zlib
@@ -42,6 +47,9 @@ import zlib
 #: payload, UTF-8 JSON {"kind": slave class name, "state": {...}}.
 STATE_MAGIC = b"QCPYST01"
 _HEADER = struct.Struct("<8sII")
+#: Set to "0" in the environment while a host instantiates an FMU whose log it forwards itself:
+#: that instance then does not also write its errors to stderr (see :meth:`GuardedSlave._echo`).
+STDERR_ENV = "QUADCOSIM_FMU_STDERR"
 #: The key of a refused state (what fmi2DeSerializeFMUstate returns for bad bytes).
 REFUSED = "__quadcosim_refused__"
 
@@ -187,14 +195,32 @@ class GuardedSlave(metaclass=OncePerProcess):
         self._fail_msg = ""
         self._fast_inputs = {}
         self._state_checks = {}
+        self._echo_errors = os.environ.get(STDERR_ENV, "1") != "0"
         _dedupe_sys_path(getattr(self, "resources", None))
 
     def _error(self, msg):
-        """Refuse a value: log it and fail every later step."""
+        """Refuse a value: log it and fail every later step (the first such message also on stderr)."""
         self.log(msg, self.LOG_ERROR)
         if not self._failed:
             self._failed = True
             self._fail_msg = msg
+            self._echo(msg)
+
+    def _echo(self, msg):
+        """Write an error to stderr unless the host that instantiated this instance said it reads the log.
+
+        pythonfmu 0.7's wrapper hands log messages to the host's logger only when the host turned
+        logging on, so in ``fmpy.simulate_fmu(...)`` with its defaults a refused parameter would
+        otherwise go unseen (the run just ends after the failed step). A host that forwards the FMI
+        log itself sets ``QUADCOSIM_FMU_STDERR=0`` while it instantiates (the project's runtime does).
+        """
+        if not self._echo_errors:
+            return
+        try:
+            sys.stderr.write(f"{self.instance_name} [error]: {msg}\n")
+            sys.stderr.flush()
+        except Exception:  # no usable stderr in this host: the FMI log still has the message
+            pass
 
     def _input_setter(self, name, kind="input"):
         """Setter of a Real that must be finite (``kind`` names it in the message)."""
@@ -213,7 +239,9 @@ class GuardedSlave(metaclass=OncePerProcess):
                      "(the instance stays failed until fmi2Reset or fmi2SetFMUstate)", self.LOG_ERROR)
             return True
         if not (step_size > 0.0 and math.isfinite(step_size)):
-            self.log(f"communication step size = {step_size!r} must be finite and > 0", self.LOG_ERROR)
+            msg = f"communication step size = {step_size!r} must be finite and > 0"
+            self.log(msg, self.LOG_ERROR)
+            self._echo(msg)
             return True
         return False
 

@@ -47,7 +47,10 @@ class PlanarQuadrotor(GuardedSlave, Fmi2Slave):
         "Nonlinear planar quadrotor (Analysis and Control of a Planar Quadrotor, corrected): "
         "inputs held over each communication step, fixed-step RK4 (or explicit Euler) sub-steps."
     )
-    default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=1e-3)
+    #: With every start value as it is (u1 = m g: the hover thrust, the other inputs 0, the vehicle at
+    #: rest at the origin), a tool's default run shows the equilibrium, not a free fall; start with
+    #: a tilt (phi0 = 0.1) to see the coupling: it drifts sideways and sinks. 5 s shows both.
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=5.0, step_size=1e-3)
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -60,6 +63,7 @@ class PlanarQuadrotor(GuardedSlave, Fmi2Slave):
         self.integrator = "rk4"
         for name in INPUTS:
             setattr(self, name, 0.0)
+        self.u1 = defaults.hover_thrust  # the start value: a default run hovers
         for name in STATES:
             setattr(self, name + "0", 0.0)
             setattr(self, name, 0.0)
