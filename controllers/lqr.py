@@ -14,14 +14,19 @@ with vx_des = vy_des = 0 unless the velocity feed-forward is on. With integral s
 (``integral=True``) the model is augmented with I_{k+1} = I_k + T (p_k - p_des) for p = x, y
 (Q then has 8 diagonal entries), and the block integrates the same way (I_0 = 0, the command
 at sample k uses I_k), optionally only while |error| < ``integral_radius`` (conditional
-integration: a large step does not wind the integral up). A model (A, B) may be passed in, e.g. one linearised from the FMU by the
-co-simulation layer, instead of the analytic one.
+integration: a large step does not wind the integral up).
+
+A continuous-time model (A, B) may be passed in instead of the analytic one, e.g. the plant FMU
+linearised at hover by the co-simulation layer (:mod:`cosim.controller_model`, scenario key
+``controller.model.linearization: fmu``); ``model_info`` then says where it came from (the block
+keeps it as ``model_info``, the run's metadata as ``controller_model``). The hover feed-forward
+(m g, 0) is always the block's ``params``.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 import scipy.linalg
@@ -50,6 +55,15 @@ def hover_model(params: PlantParams | None = None) -> tuple[np.ndarray, np.ndarr
     u0 = hover_input(p)
     A, B_all, _ = jacobians(np.zeros(6), [u0[0], u0[1], 0.0, 0.0, 0.0], p)
     return A, B_all[:, :2].copy()
+
+
+def model_description(params: PlantParams, A, B, info: Mapping | None) -> dict:
+    """``info`` as a dict, or what the model is when none is given: analytic (no A, B) or given."""
+    if info is not None:
+        return dict(info)
+    if A is None or B is None:
+        return {"linearization": "analytic", "source": "fmu_plant.dynamics.jacobians", "params": params.as_dict()}
+    return {"linearization": "given"}
 
 
 def discretize(A, B, T: float) -> tuple[np.ndarray, np.ndarray]:
@@ -118,11 +132,13 @@ class LQR(Block):
         A, B: a continuous-time hover model to design on instead of the analytic one
         integral_radius: integrate an axis only while its error is below this (m; conditional
             integration against the windup of a large step), None for always
+        model_info: where a given (A, B) came from (kept as ``model_info``)
     """
 
     def __init__(self, params: PlantParams | None = None, sample_period: float = 1e-3, Q=None, R=None,
                  integral: bool = False, feed_forward: bool = False, name: str = "lqr",
-                 outputs: Sequence[str] = ("u1", "u2"), A=None, B=None, integral_radius: float | None = None):
+                 outputs: Sequence[str] = ("u1", "u2"), A=None, B=None, integral_radius: float | None = None,
+                 model_info: Mapping | None = None):
         if not (isinstance(sample_period, (int, float)) and math.isfinite(sample_period) and sample_period > 0):
             raise LQRError(f"sample_period: must be a number > 0 s, got {sample_period!r}")
         self.params = params if params is not None else PlantParams()
@@ -132,6 +148,7 @@ class LQR(Block):
         self.K, self.Ad, self.Bd, self.Q, self.R = lqr_design(self.params, self.sample_period, Q, R,
                                                               self.integral, A, B)
         self._k = [list(map(float, row)) for row in self.K]
+        self.model_info = model_description(self.params, A, B, model_info)
         self.u_hover = (float(self.params.hover_thrust), 0.0)
         self.feed_forward = bool(feed_forward)
         self.name = name

@@ -1,8 +1,9 @@
 """Constrained linear MPC on the hover model, solved with OSQP.
 
 Model: the hover linearisation of :mod:`controllers.lqr` (states z = (x, y, phi, vx, vy, omega),
-input deviations du = (u1 - m g, u2)), discretised with a zero-order hold at the MPC's
-sample period T. At every sample the QP over the horizon N is::
+input deviations du = (u1 - m g, u2)), or a given continuous-time (A, B) such as the plant FMU's
+(:mod:`cosim.controller_model`; ``model_info`` says which), discretised with a zero-order hold at
+the MPC's sample period T. At every sample the QP over the horizon N is::
 
     min  sum_{k<N} (z_k - r_k)' Q (z_k - r_k) + du_k' R du_k  +  (z_N - r_N)' P (z_N - r_N)
          + sum_k  w2 |s_k|^2 + w1 sum(s_k)
@@ -40,7 +41,7 @@ import scipy.sparse as sparse
 from fmu_plant.core.params import PlantParams
 
 from .base import Block
-from .lqr import DEFAULT_Q, DEFAULT_R, FF_INPUTS, LQR_INPUTS, discretize, hover_model
+from .lqr import DEFAULT_Q, DEFAULT_R, FF_INPUTS, LQR_INPUTS, discretize, hover_model, model_description
 
 STATE_NAMES = ("x", "y", "phi", "vx", "vy", "omega")
 MPC_OUTPUTS = ("mpc_solve_time", "mpc_solve_cpu_time", "mpc_fallbacks")
@@ -94,7 +95,7 @@ class MPC(Block):
         slack_weight: (quadratic, linear) penalty of the slacks
         feed_forward: read ``vx_des, vy_des`` and extrapolate the reference with them
         eps: OSQP's absolute and relative tolerance; max_iter: its iteration limit
-        A, B: a continuous-time hover model instead of the analytic one
+        A, B: a continuous-time hover model instead of the analytic one; model_info: where it came from
         osqp_settings: further OSQP settings (override :data:`OSQP_SETTINGS`)
     """
 
@@ -102,7 +103,8 @@ class MPC(Block):
                  Q=None, R=None, terminal: str = "dare", motor_limits: tuple[float, float] | None = None,
                  soft_limits: Mapping[str, float] | None = None, slack_weight=(1e4, 1e3),
                  feed_forward: bool = False, eps: float = 1e-4, max_iter: int = 4000, name: str = "mpc",
-                 outputs: Sequence[str] = ("u1", "u2"), A=None, B=None, osqp_settings: Mapping | None = None):
+                 outputs: Sequence[str] = ("u1", "u2"), A=None, B=None, osqp_settings: Mapping | None = None,
+                 model_info: Mapping | None = None):
         import osqp
 
         _check_options(horizon, sample_period, terminal)
@@ -113,6 +115,7 @@ class MPC(Block):
         self.feed_forward = bool(feed_forward)
         self.inputs = LQR_INPUTS + (FF_INPUTS if self.feed_forward else ())
         self.outputs = (*outputs, *MPC_OUTPUTS)
+        self.model_info = model_description(p, A, B, model_info)
         if A is None or B is None:
             A, B = hover_model(p)
         self.Ad, self.Bd = Ad, Bd = discretize(A, B, T)

@@ -1,9 +1,11 @@
 """Scenario -> blocks: sources, setpoints, disturbances, the controller and the actuator.
 
 The controller-type -> factory table is open: another package registers its own type with
-:func:`register_controller`. A factory takes ``(scenario, outputs)`` where ``outputs``
+:func:`register_controller`. A factory takes ``(scenario, outputs, plant_fmu)`` where ``outputs``
 are the names its (u1, u2) commands must be written to (``("u1", "u2")``, or
-``("u1_cmd", "u2_cmd")`` when motor limits follow), and returns a list of blocks.
+``("u1_cmd", "u2_cmd")`` when motor limits follow) and ``plant_fmu`` the plant FMU of the run (None:
+the scenario's own, built on first use; the LQR and MPC linearise it with
+``controller.model.linearization: fmu``), and returns a list of blocks.
 """
 
 from __future__ import annotations
@@ -35,10 +37,11 @@ from fmu_plant.core.errors import ScenarioError
 from fmu_plant.core.params import PlantParams
 from fmu_plant.runtime import FMUInstance
 
+from .controller_model import controller_model
 from .scenario import Scenario
 from .schema import SETPOINT_CONTROLLERS
 
-ControllerFactory = Callable[[Scenario, tuple], list]
+ControllerFactory = Callable[[Scenario, tuple, object], list]
 _FACTORIES: dict[str, ControllerFactory] = {}
 
 
@@ -77,7 +80,7 @@ def make_source(cfg, output: str, scenario: Scenario, key: str) -> Source:
     raise ScenarioError([f"{key}.type: unknown source type {t!r}"], scenario.source)
 
 
-def _pd_factory(scenario: Scenario, outputs: tuple) -> list[Block]:
+def _pd_factory(scenario: Scenario, outputs: tuple, plant_fmu=None) -> list[Block]:
     c = scenario.controller
     p = scenario.plant_params()
     law = PDLaw(**c.gains.law_kwargs(), m=c.model.m if c.model.m is not None else p.m,
@@ -86,7 +89,7 @@ def _pd_factory(scenario: Scenario, outputs: tuple) -> list[Block]:
     return [CascadedPD(law, outputs=outputs, first_sample=c.first_sample)]
 
 
-def _open_loop_factory(scenario: Scenario, outputs: tuple) -> list[Block]:
+def _open_loop_factory(scenario: Scenario, outputs: tuple, plant_fmu=None) -> list[Block]:
     blocks = []
     for sig, out in zip(("u1", "u2"), outputs):
         cfg = scenario.controller.inputs.get(sig)
@@ -97,7 +100,7 @@ def _open_loop_factory(scenario: Scenario, outputs: tuple) -> list[Block]:
     return blocks
 
 
-def _policy_factory(scenario: Scenario, outputs: tuple) -> list[Block]:
+def _policy_factory(scenario: Scenario, outputs: tuple, plant_fmu=None) -> list[Block]:
     """``controller: {type: policy, policy: FOLDER}``: a policy in the pickle-free format
     (:mod:`controllers.policy`; a stable-baselines3 zip is refused, never opened)."""
     c = scenario.controller
@@ -126,7 +129,7 @@ def _feed_forward(scenario: Scenario) -> bool:
     return bool(sp is not None and sp.trajectory is not None and sp.trajectory.feed_forward)
 
 
-def _pid_factory(scenario: Scenario, outputs: tuple) -> list[Block]:
+def _pid_factory(scenario: Scenario, outputs: tuple, plant_fmu=None) -> list[Block]:
     c = scenario.controller
     m = _model_params(scenario)
     lim = c.motor_limits
@@ -140,26 +143,28 @@ def _pid_factory(scenario: Scenario, outputs: tuple) -> list[Block]:
         raise ScenarioError([f"controller: {e}"], scenario.source) from None
 
 
-def _lqr_factory(scenario: Scenario, outputs: tuple) -> list[Block]:
+def _lqr_factory(scenario: Scenario, outputs: tuple, plant_fmu=None) -> list[Block]:
     c = scenario.controller
     n = 8 if c.integral else 6
     if c.Q is not None and len(c.Q) != n:
         raise ScenarioError([f"controller.Q: expected {n} weights (x, y, phi, vx, vy, omega"
                              f"{', I_x, I_y' if c.integral else ''}), got {len(c.Q)}"], scenario.source)
+    A, B, info = controller_model(scenario, plant_fmu)
     try:
         return [LQR(_model_params(scenario), scenario.sample_period, c.Q, c.R, c.integral, _feed_forward(scenario),
-                    outputs=outputs, integral_radius=c.integral_radius)]
+                    outputs=outputs, A=A, B=B, integral_radius=c.integral_radius, model_info=info)]
     except (LQRError, ValueError, ArithmeticError) as e:
         raise ScenarioError([f"controller: LQR design failed: {e}"], scenario.source) from None
 
 
-def _mpc_factory(scenario: Scenario, outputs: tuple) -> list[Block]:
+def _mpc_factory(scenario: Scenario, outputs: tuple, plant_fmu=None) -> list[Block]:
     c = scenario.controller
+    A, B, info = controller_model(scenario, plant_fmu)
     lim = c.motor_limits
     try:
         return [MPC(_model_params(scenario), scenario.sample_period, c.horizon, c.Q, c.R, c.terminal,
                     None if lim is None else (lim.f_min, lim.f_max), dict(c.soft_limits), tuple(c.slack_weight),
-                    _feed_forward(scenario), c.eps, c.max_iter, outputs=outputs)]
+                    _feed_forward(scenario), c.eps, c.max_iter, outputs=outputs, A=A, B=B, model_info=info)]
     except (MPCError, ValueError, ArithmeticError) as e:
         raise ScenarioError([f"controller: MPC setup failed: {e}"], scenario.source) from None
 
@@ -172,8 +177,9 @@ register_controller("lqr", _lqr_factory)
 register_controller("mpc", _mpc_factory)
 
 
-def build_blocks(scenario: Scenario) -> list[Block]:
-    """Every block of a scenario, in evaluation order (sources, controller, actuator)."""
+def build_blocks(scenario: Scenario, plant_fmu=None) -> list[Block]:
+    """Every block of a scenario, in evaluation order (sources, controller, actuator); ``plant_fmu``: the
+    run's plant FMU if not the scenario's own (what an LQR or MPC with ``linearization: fmu`` linearises)."""
     blocks: list[Block] = []
     schedule, initial = scenario.setpoint_schedule()
     if scenario.setpoint is not None and scenario.setpoint.waypoints is not None:
@@ -192,7 +198,7 @@ def build_blocks(scenario: Scenario) -> list[Block]:
         blocks.append(parts[0] if len(parts) == 1 else Sum(sig, parts, name=f"disturbance_{sig}"))
     limits = scenario.controller.motor_limits
     outputs = ("u1_cmd", "u2_cmd") if limits is not None else ("u1", "u2")
-    blocks += controller_factory(scenario.controller.type)(scenario, outputs)
+    blocks += controller_factory(scenario.controller.type)(scenario, outputs, plant_fmu)
     if limits is not None:
         blocks.append(MotorLimits(scenario.plant_params().L, limits.f_max, limits.f_min))
     return blocks

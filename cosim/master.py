@@ -358,7 +358,7 @@ def run_scenario(scenario, fmu_path=None) -> Result:
     from .blocks import build_blocks
 
     sc: Scenario = load_scenario(scenario)
-    blocks = build_blocks(sc)
+    blocks = build_blocks(sc, plant_fmu=fmu_path)
     params = sc.plant_params()
     x0 = sc.initial_state.as_tuple()
     meta = {
@@ -370,6 +370,9 @@ def run_scenario(scenario, fmu_path=None) -> Result:
         "versions": package_versions(),
         "started_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
     }
+    models = {b.name: b.model_info for b in blocks if getattr(b, "model_info", None) is not None}
+    if models:  # the LQR's / MPC's design model (cosim.controller_model)
+        meta["controller_model"] = models
     # Ctrl-C waits until no FMU call is in progress (instantiate, reset, step; see Master.run)
     with deferred_sigint():
         if sc.plant.kind == "linear":

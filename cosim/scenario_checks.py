@@ -166,6 +166,20 @@ def _controller_problems(ctrl, base_dir: Path) -> list[str]:
     return problems
 
 
+def _design_model_problems(raw) -> list[str]:
+    """``controller.model.linearization: fmu`` (:mod:`cosim.controller_model`) needs a plant FMU, and the
+    FMU's inertia is the plant's: an assumed ``controller.model.J`` would be ignored."""
+    if _get(raw, "controller", "model", "linearization") != "fmu":
+        return []
+    problems = []
+    if _get(raw, "plant", "kind") == "linear":
+        problems.append("controller.model.linearization: 'fmu' linearises the plant FMU, but plant.kind is 'linear'")
+    if _get(raw, "controller", "model", "J") is not None:
+        problems.append("controller.model.J: not used with linearization 'fmu' (A and B are the plant FMU's, at "
+                        "plant.params.J); remove it or use linearization 'analytic'")
+    return problems
+
+
 def _setpoint_problems(sp, duration) -> list[str]:
     if not isinstance(sp, Mapping):
         return []
@@ -264,6 +278,7 @@ def consistency_problems(raw: Mapping, base_dir: Path) -> list[str]:
     problems += _work_problems(raw)
     problems += _plant_problems(raw.get("plant"))
     problems += _controller_problems(raw.get("controller"), base_dir)
+    problems += _design_model_problems(raw)
     problems += _setpoint_problems(raw.get("setpoint"), _positive(raw.get("duration")))
     sources, source_problems = _sources(raw)
     problems += source_problems

@@ -164,6 +164,14 @@ class ControllerModelConfig(StrictModel):
     J: Pos | None = None
 
 
+class DesignModelConfig(ControllerModelConfig):
+    """The model of the LQR and MPC: ``m``, ``g``, ``J`` as above and where A, B come from,
+    ``linearization``: ``analytic`` (the generated Jacobians at hover) or ``fmu`` (the plant FMU
+    linearised at hover at the plant's parameters, :mod:`cosim.controller_model`)."""
+
+    linearization: Literal["analytic", "fmu"] = "analytic"
+
+
 class MotorLimitsConfig(StrictModel):
     f_max: Pos
     f_min: NonNeg = 0.0
@@ -228,7 +236,7 @@ class LQRController(StrictModel):
     integral: Flag = False
     integral_radius: Pos | None = None
     sample_period: Pos | None = None
-    model: ControllerModelConfig = ControllerModelConfig()
+    model: DesignModelConfig = DesignModelConfig()
     motor_limits: MotorLimitsConfig | None = None
 
 
@@ -246,7 +254,7 @@ class MPCController(StrictModel):
     eps: Annotated[float, Field(strict=True, gt=0.0, lt=1.0)] = 1e-4
     max_iter: Annotated[int, Field(strict=True, ge=1, le=100000)] = 4000
     sample_period: Pos | None = 0.02
-    model: ControllerModelConfig = ControllerModelConfig()
+    model: DesignModelConfig = DesignModelConfig()
     motor_limits: MotorLimitsConfig | None = None
 
 
