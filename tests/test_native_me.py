@@ -287,7 +287,10 @@ def test_model_exchange_misuse_is_an_error_naming_the_problem(native_fmu):
         init()
         refused(inst.setReal, [vr["der(x)"]], [1.0], message="derivative der(x) cannot be set (value 1.0 refused)")
         init()
-        assert list(_derivatives(inst)) == [0.0, 0.0, 0.0, 0.0, -G, 0.0]  # reset recovers: free fall, no thrust
+        # reset recovers: at rest with the start thrust u1 = m g (hover), then free fall without thrust
+        assert list(_derivatives(inst)) == pytest.approx([0.0] * 6, abs=1e-12)
+        inst.setReal([vr["u1"]], [0.0])
+        assert list(_derivatives(inst)) == [0.0, 0.0, 0.0, 0.0, -G, 0.0]
     finally:
         inst.freeInstance()
 
