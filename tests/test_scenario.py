@@ -40,12 +40,13 @@ def _problems(data):
 
 
 def test_shipped_scenarios_are_valid():
-    files = sorted(SCENARIO_DIR.glob("*.yaml")) + sorted((SCENARIO_DIR / "paper").glob("*.yaml"))
+    files = [f for sub in ("", "paper", "controllers") for f in sorted((SCENARIO_DIR / sub).glob("*.yaml"))]
     names = {f.stem for f in files}
     for required in ("step_x", "step_y", "step_xy", "step_x_linear", "step_y_linear", "step_xy_linear",
                      "recover_phi_-0.5", "recover_phi_1", "open_loop_thrust_step", "open_loop_moment_step",
                      "open_loop_thrust_sine", "table2_x_linear", "table2_y_linear", "table3_xy_nonlinear",
-                     "wind_gust_hover", "thrust_limited_step"):
+                     "wind_gust_hover", "thrust_limited_step", "lqr_step_xy", "mpc_figure_eight",
+                     "lqr_step_xy_fmu_model"):
         assert required in names
     for f in files:
         sc = load_scenario(f)
