@@ -1,20 +1,24 @@
 """The all-native closed loop (native plant + native PD, step_xy, 10 s at 1 ms) in four FMI hosts, one run.
 
-Cases, each timed around the stepping only (instantiation, initialisation and result handling outside
-the clock where the host allows it), best of ``--repeat`` repetitions, interleaved:
+Cases, best of ``--repeat`` repetitions (interleaved), wall-clock and CPU time (this process's, all
+threads) of the same region; ecos and libcosim around the stepping only (instantiation outside the clock
+where the host allows it), the master around the whole ``run_ssp`` call (instantiation, the loop,
+recording and the Result included), the C host inside the host (wall only: another process):
 
   C host          controllers/native/closed_loop_host.c (dlopen, no Python), timed inside the host
   ecos            ecospy in this process on the exported all-native SSP: ``EcosSimulation.step(n)``
                   (its own loop, Jacobi), outputs read once at the end
   libcosim        libcosimpy on the same SSP (Jacobi), as cosim.interop.libcosim runs it (recording on)
   master (SSP)    the project's master on the same SSP (cosim.interop.ssp_run.run_ssp: the plant and
-                  the PD FMU as FMUBlocks, Gauss-Seidel, every signal recorded)
+                  the PD FMU as FMUBlocks, Gauss-Seidel, every signal recorded), stepped by its compiled
+                  loop (cosim.native_loop: both FMUs are native)
+  master (SSP, Python loop)  the same with ``loop="python"`` (bit-identical result, checked here)
   master (PD)     the project's master on the scenario with the in-process Python PD block and the
                   native plant (cosim.master.run_scenario): the "Python master" of the C host target
 
 Targets (issue 14): C host >= 20x faster than the Python master; master (SSP) within 1.2x of ecos.
 
-    python benchmarks/closed_loop_hosts.py [--repeat 3]
+    python benchmarks/closed_loop_hosts.py [--repeat 5]
 """
 
 from __future__ import annotations
@@ -24,11 +28,13 @@ import os
 import sys
 import tempfile
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+import numpy as np  # noqa: E402
 import yaml  # noqa: E402
 
 from controllers.native_build import ensure_native_pd_fmu  # noqa: E402
@@ -41,6 +47,14 @@ from cosim.master import default_build_dir, plant_fmu_path, run_scenario  # noqa
 from cosim.scenario import load_scenario  # noqa: E402
 
 STEPS, H = 10_000, 1e-3
+
+
+@contextmanager
+def clock(out: list):
+    """Append (wall s, CPU s) of the block to ``out``."""
+    w, c = time.perf_counter(), time.process_time()
+    yield
+    out.append((time.perf_counter() - w, time.process_time() - c))
 
 
 def scenario():
@@ -60,7 +74,7 @@ def time_c_host(host, plant, pd, work, sc):
     proc, rows, seconds = run_closed_loop(host, plant, pd, STEPS, H, work, pv,
                                           {**pd_fmu_parameters(pd_block), "x_des": 1.0, "y_des": 1.0})
     assert proc.returncode == 0 and abs(rows[-1, 1] - 1.0) < 0.01, proc.stderr
-    return seconds
+    return seconds, float("nan")
 
 
 def time_ecos(system):
@@ -69,42 +83,57 @@ def time_ecos(system):
     folder = system._tmp
     with eco.EcosSimulation(step_size=H, ssp_path=folder) as sim:
         sim.init(0, pset)
-        t0 = time.perf_counter()
-        sim.step(STEPS)
-        dt = time.perf_counter() - t0
+        got = []
+        with clock(got):
+            sim.step(STEPS)
         x = sim.get_real("plant::x")
         sim.terminate()
     assert abs(x - 1.0) < 0.01, x
-    return dt
+    return got[0]
 
 
 def time_libcosim(system):
-    t0 = time.perf_counter()
-    res = run_ssp_libcosim(system)
-    dt = time.perf_counter() - t0
+    got = []
+    with clock(got):
+        res = run_ssp_libcosim(system)
     assert abs(res["plant.x"][-1] - 1.0) < 0.01
-    return dt
+    return got[0]
 
 
-def time_master_ssp(system):
-    t0 = time.perf_counter()
-    res = run_ssp(system)
-    dt = time.perf_counter() - t0
+#: the master's results on the SSP per loop (the compiled one must equal the Python one bit for bit)
+SSP_RESULTS = {}
+#: best stepping-loop time of the master per loop (the result's wall_time_s: the loop and recording only)
+LOOP_ONLY = {}
+
+
+def time_master_ssp(system, loop):
+    got = []
+    with clock(got):
+        res = run_ssp(system, loop=loop)
+    want = "compiled" if loop == "auto" else "python"
+    assert res.metadata["loop"] == want, res.metadata.get("loop_reason")
     assert abs(res["x"][-1] - 1.0) < 0.01
-    return dt
+    SSP_RESULTS[want] = res
+    LOOP_ONLY[want] = min(LOOP_ONLY.get(want, float("inf")), res.metadata["wall_time_s"])
+    return got[0]
 
 
 def time_master_pd(sc):
-    t0 = time.perf_counter()
-    res = run_scenario(sc)
-    dt = time.perf_counter() - t0
+    got = []
+    with clock(got):
+        res = run_scenario(sc)
     assert abs(res["x"][-1] - 1.0) < 0.01
-    return dt
+    return got[0]
+
+
+def same_results(a, b) -> bool:
+    return a.names == b.names and np.array_equal(a.time, b.time) and \
+        all(a[n].tobytes() == b[n].tobytes() for n in a.names)
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--repeat", type=int, default=5)
     args = ap.parse_args(argv)
     sc = scenario()
     build = default_build_dir()
@@ -119,21 +148,33 @@ def main(argv=None) -> int:
                 "C host": lambda k: time_c_host(host, plant, pd, td / f"c{k}", sc),
                 "ecos": lambda k: time_ecos(system),
                 "libcosim": lambda k: time_libcosim(system),
-                "master (SSP)": lambda k: time_master_ssp(system),
+                "master (SSP)": lambda k: time_master_ssp(system, "auto"),
+                "master (SSP, Python loop)": lambda k: time_master_ssp(system, "python"),
                 "master (PD)": lambda k: time_master_pd(sc),
             }
+            load0 = os.getloadavg()
             for k in range(args.repeat):
                 for name, fn in cases.items():
-                    best[name] = min(best.get(name, float("inf")), fn(k))
+                    wall, cpu = fn(k)
+                    old = best.get(name, (float("inf"), float("inf")))
+                    best[name] = (min(old[0], wall), cpu if cpu != cpu else min(old[1], cpu))  # NaN: not measured
+    load1 = os.getloadavg()
     print(f"all-native closed loop, step_xy {STEPS * H:g} s at {H * 1e3:g} ms, best of {args.repeat} "
-          f"(load average {os.getloadavg()[0]:.1f}):")
-    for name, s in best.items():
-        print(f"  {name:14s} {s * 1e3:9.2f} ms  {s / STEPS * 1e6:7.3f} us/step")
-    c_vs_python = best["master (PD)"] / best["C host"]
-    ssp_vs_ecos = best["master (SSP)"] / best["ecos"]
+          f"(load average {load0[0]:.1f} at the start, {load1[0]:.1f} at the end):")
+    print(f"  {'':26s} {'wall ms':>9s} {'us/step':>8s} {'CPU ms':>9s}")
+    for name, (s, c) in best.items():
+        cpu = f"{c * 1e3:9.2f}" if c == c else f"{'-':>9s}"
+        print(f"  {name:26s} {s * 1e3:9.2f} {s / STEPS * 1e6:8.3f} {cpu}")
+    print(f"  master (SSP) stepping loop only (its wall_time_s): compiled {LOOP_ONLY['compiled'] * 1e3:.2f} ms, "
+          f"Python {LOOP_ONLY['python'] * 1e3:.2f} ms")
+    c_vs_python = best["master (PD)"][0] / best["C host"][0]
     print(f"C host vs Python master (in-process PD): {c_vs_python:.1f}x faster (target >= 20x)")
-    print(f"master on the all-native SSP / ecos: {ssp_vs_ecos:.2f}x (target <= 1.2x)")
-    return 0
+    for name in ("master (SSP)", "master (SSP, Python loop)"):
+        wall, cpu = (best[name][i] / best["ecos"][i] for i in (0, 1))
+        print(f"{name} / ecos: {wall:.2f}x wall, {cpu:.2f}x CPU (target <= 1.2x)")
+    same = same_results(SSP_RESULTS["compiled"], SSP_RESULTS["python"])
+    print(f"master (SSP): compiled loop result bit-identical to the Python loop's: {same}")
+    return 0 if same else 1
 
 
 if __name__ == "__main__":

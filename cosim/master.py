@@ -20,6 +20,10 @@ or :class:`cosim.plants.LinearPlant`) together with blocks
   :class:`RunInterrupted` (a KeyboardInterrupt) carrying the partial result (``.result``,
   marked incomplete and ``interrupted``); the previous handler is restored afterwards.
 
+When every component is a native FMI 2.0 FMU (the all-native SSP), the loop runs compiled
+(:mod:`cosim.native_loop`, bit-for-bit the same result; ``Master(loop="python")`` or
+``QUADCOSIM_LOOP=python`` keeps the Python loop; SIGINT is then acted on every 1000 steps).
+
 :func:`run_scenario` builds everything from a scenario (plant, blocks, recording) and
 returns the :class:`~cosim.result.Result` with its metadata.
 """
@@ -41,6 +45,7 @@ from controllers.base import Block
 from fmu_plant.core.errors import FMUBuildError, QuadcosimError, SimulationError
 from fmu_plant.runtime_guard import SIGINT_GUARD
 
+from .native_loop import LOOPS, compiled_loop
 from .plants import LinearPlant, acquire_plant
 from .result import Result, package_versions
 from .scenario import STATE_SIGNALS, Scenario, load_scenario
@@ -128,10 +133,17 @@ class Master:
         t0: start time
         record_every: record every this many steps (and always the last point)
         record: signal names to record (default: all, state and u1, u2 first)
+        loop: ``"auto"``: the compiled stepping loop (:mod:`cosim.native_loop`) when every component is a
+            native FMI 2.0 FMU, else the Python loop; ``"python"``: always the Python loop (also
+            ``QUADCOSIM_LOOP=python``). The two give bit-for-bit the same result; the metadata says
+            which ran (``loop``, and ``loop_reason`` for the Python loop).
     """
 
     def __init__(self, plant, blocks: Sequence[Block], step: float, n_steps: int, t0: float = 0.0,
-                 record_every: int = 1, record: Sequence[str] | None = None):
+                 record_every: int = 1, record: Sequence[str] | None = None, loop: str = "auto"):
+        if loop not in LOOPS:
+            raise WiringError(f"loop: expected one of {', '.join(LOOPS)}, got {loop!r}")
+        self.loop = loop
         if not (step > 0 and math.isfinite(step)):
             raise WiringError(f"communication step: must be a finite number > 0 s, got {step!r}")
         if int(n_steps) != n_steps or n_steps < 1:
@@ -214,33 +226,58 @@ class Master:
             return self._run(metadata, intr)
 
     def _run(self, metadata, intr):
+        t0 = self.t0
+        sig = [0.0] * len(self.signal_names)
+        sig[: self._n_out] = self.plant.outputs()
+        for b in self.blocks:
+            b.reset(t0)
+        metadata = dict(metadata or {})
+        compiled, why = compiled_loop(self, self.loop)
+        metadata["loop"] = "python" if compiled is None else "compiled"
+        if compiled is None:
+            metadata["loop_reason"] = why
+        wall0 = _time.perf_counter()
+        if compiled is None:
+            rows, steps_recorded = [], []
+            n, t, error, interrupted = self._loop(sig, rows, steps_recorded, intr)
+            idx = self._idx
+            cols = {name: [row[idx[name]] for row in rows] for name in self.record_names}
+        else:
+            n, t, error, interrupted, cols, steps_recorded = compiled.run(sig, intr)
+        wall = _time.perf_counter() - wall0
+        N = self.n_steps
+        if interrupted:
+            intr.hit = False  # acted on here
+            stop = SimulationError(f"interrupted (SIGINT) at t = {t:.6g} s after {n} of {N} steps",
+                                   time=t, signal=None)
+            result = self._result(cols, steps_recorded, n, wall, stop, metadata)
+            result.metadata["interrupted"] = True
+            raise RunInterrupted(str(stop), result, t)
+        result = self._result(cols, steps_recorded, n, wall, error, metadata)
+        if error is not None:
+            error.result = result
+            raise error
+        return result
+
+    def _loop(self, sig, rows, steps_recorded, intr):
+        """The Python stepping loop from n = 0; returns (n, t, error or None, interrupted)."""
         h, t0, N, r = self.h, self.t0, self.n_steps, self.record_every
         plant = self.plant
-        sig = [0.0] * len(self.signal_names)
-        sig[: self._n_out] = plant.outputs()
         n_out = self._n_out
         plant_in = self._plant_in
         plant_step = plant.step
         isfinite = math.isfinite
         plain = [(b.step, k, gi, oi) for b, k, gi, oi in self._sched]
-        for b in self.blocks:
-            b.reset(t0)
-        rows = []
         append = rows.append
-        steps_recorded = []
         rec_n = steps_recorded.append
         n = 0
         t = t0
         stage = "start"
-        error = None
-        interrupted = False
-        wall0 = _time.perf_counter()
         try:
             while True:
                 t = t0 + n * h
                 if intr.hit:  # Ctrl-C arrived (deferred_sigint): stop between two steps
-                    interrupted = True
-                    break
+                    return n, t, None, True
                 for fn, k, gi, oi in plain:
                     if n % k == 0:
                         stage = fn
@@ -251,54 +288,59 @@ class Master:
                     append(sig[:])
                     rec_n(n)
                 if n == N:
-                    break
+                    return n, t, None, False
                 stage = "plant"
                 u = plant_in(sig)
                 s = sum(u)
                 if not isfinite(s):
-                    bad = next(nm for nm, v in zip(plant.input_names, u) if not isfinite(v))
-                    raise SimulationError(f"plant input {bad} = {u[plant.input_names.index(bad)]!r} is not finite "
-                                          f"at t = {t:.6g} s (written by {self._writer.get(bad, 'nobody')})",
-                                          time=t, signal=bad)
+                    self._bad_input(u, t)
                 y = plant_step(u, t, h)
                 s = sum(y)
                 if not isfinite(s):
-                    bad = next(nm for nm, v in zip(plant.output_names, y) if not isfinite(v))
-                    raise SimulationError(f"plant output {bad} is not finite after the step from t = {t:.6g} s",
-                                          time=t + h, signal=bad)
+                    self._bad_output(y, t)
                 sig[:n_out] = y
                 n += 1
-        except SimulationError as e:
-            error = e
+        except Exception as e:
+            return n, t, self._stopped(e, t, stage), False
+
+    def _bad_input(self, u, t):
+        """The sum of the plant inputs is not finite: raise the error of the first input that is not
+        (none: the finite inputs' sum overflowed, the step goes on)."""
+        plant = self.plant
+        bad = next((nm for nm, v in zip(plant.input_names, u) if not math.isfinite(v)), None)
+        if bad is None:
+            return
+        raise SimulationError(f"plant input {bad} = {u[plant.input_names.index(bad)]!r} is not finite "
+                              f"at t = {t:.6g} s (written by {self._writer.get(bad, 'nobody')})",
+                              time=t, signal=bad)
+
+    def _bad_output(self, y, t):
+        """The sum of the plant outputs is not finite: raise the error of the first output that is not."""
+        bad = next((nm for nm, v in zip(self.plant.output_names, y) if not math.isfinite(v)), None)
+        if bad is None:
+            return
+        raise SimulationError(f"plant output {bad} is not finite after the step from t = {t:.6g} s",
+                              time=t + self.h, signal=bad)
+
+    @staticmethod
+    def _stopped(e: Exception, t: float, stage) -> SimulationError:
+        """The SimulationError a run stops with for the exception ``e`` raised at ``t`` in ``stage``."""
+        if isinstance(e, SimulationError):
             if e.time is None:
                 e.time = t
             if e.signal is None:
                 m = re.search(r"(?:state|input) (\w+)", str(e))
                 e.signal = m.group(1) if m else None
-        except Exception as e:  # a block failed: name it and the time
-            who = getattr(getattr(stage, "__self__", None), "name", stage)
-            error = SimulationError(f"block {who!r} failed at t = {t:.6g} s: {type(e).__name__}: {e}",
-                                    time=t, signal=None)
-            error.__cause__ = e
-        wall = _time.perf_counter() - wall0
-        if interrupted:
-            intr.hit = False  # acted on here
-            stop = SimulationError(f"interrupted (SIGINT) at t = {t:.6g} s after {n} of {N} steps",
-                                   time=t, signal=None)
-            result = self._result(rows, steps_recorded, n, wall, stop, metadata)
-            result.metadata["interrupted"] = True
-            raise RunInterrupted(str(stop), result, t)
-        result = self._result(rows, steps_recorded, n, wall, error, metadata)
-        if error is not None:
-            error.result = result
-            raise error
-        return result
+            return e
+        who = getattr(getattr(stage, "__self__", None), "name", stage)  # a block failed: name it and the time
+        error = SimulationError(f"block {who!r} failed at t = {t:.6g} s: {type(e).__name__}: {e}",
+                                time=t, signal=None)
+        error.__cause__ = e
+        return error
 
-    def _result(self, rows, steps, n_done, wall, error, metadata):
-        idx = self._idx
+    def _result(self, cols, steps, n_done, wall, error, metadata):
         N, h, t0 = self.n_steps, self.h, self.t0
         times = [t0 + k * h for k in steps]
-        cols = {name: [row[idx[name]] for row in rows] for name in self.record_names}
         meta = dict(metadata or {})
         meta.update({
             "complete": error is None,

@@ -3,14 +3,20 @@
 In the master, the component with the plant's interface is the plant, every other component
 becomes a :class:`cosim.blocks.FMUBlock`. ``exchange="jacobi"`` delays every block output by one
 step (:class:`cosim.blocks.OneStepDelay`), the exchange order of libcosim's fixed-step algorithm.
+When every component is a native FMU (the all-native SSP), the master steps them in its compiled loop
+(:mod:`cosim.native_loop`, bit-for-bit the Python loop's result; ``loop="python"`` keeps the Python loop).
 """
 
 from __future__ import annotations
 
 import math
+import tempfile
+import threading
+from pathlib import Path
 
 import numpy as np
 
+from fmu_plant.archive import ArchiveError, safe_extract
 from fmu_plant.core.params import PlantParams
 from fmu_plant.runtime import PLANT_OUTPUTS, PlantFMU
 
@@ -34,6 +40,28 @@ def _signal_names(system: SSPSystem, plant: str):
     return out_sig, in_sig
 
 
+_EXTRACT_LOCK = threading.Lock()
+
+
+def _component_fmu(system: SSPSystem, comp):
+    """The component's FMU, extracted once per loaded system into the folder the system owns (removed
+    by ``close()``; each run still instantiates it anew), under the FMU file's own name so messages
+    name it as before; the ``.fmu`` file itself when the system owns no folder or extraction fails
+    (the runtime then reports the problem as usual)."""
+    fmu = Path(comp.fmu)
+    if not system._tmp or fmu.is_dir():
+        return fmu
+    with _EXTRACT_LOCK:
+        cache = system.__dict__.setdefault("_extracted_fmus", {})
+        if comp.name not in cache:
+            try:
+                cache[comp.name] = safe_extract(fmu, Path(tempfile.mkdtemp(prefix="fmu_", dir=system._tmp))
+                                                / fmu.name)
+            except (ArchiveError, OSError):
+                return fmu
+        return cache[comp.name]
+
+
 def _add_component_blocks(system: SSPSystem, plant_name: str, h: float, blocks: list) -> None:
     """Append an :class:`FMUBlock` for every component but the plant to ``blocks`` (so the caller
     closes those made before a failure)."""
@@ -43,16 +71,17 @@ def _add_component_blocks(system: SSPSystem, plant_name: str, h: float, blocks: 
             continue
         ins = {con: in_sig[(comp.name, con)] for con in comp.connectors if (comp.name, con) in in_sig}
         outs = {con: out_sig[(comp.name, con)] for con in comp.connectors if (comp.name, con) in out_sig}
-        blocks.append(FMUBlock(comp.fmu, comp.name, ins, outs, comp.parameters, h))
+        blocks.append(FMUBlock(_component_fmu(system, comp), comp.name, ins, outs, comp.parameters, h))
 
 
 def _plant(system: SSPSystem, plant_name: str) -> PlantFMU:
     """The plant component as a :class:`PlantFMU` with the SSP's parameter values."""
-    pv = system.components[plant_name].parameters
+    comp = system.components[plant_name]
+    pv = comp.parameters
     params = PlantParams(**{k: pv[k] for k in ("m", "g", "L", "J") if k in pv})
     x0 = [float(pv.get(s + "0", 0.0)) for s in PLANT_OUTPUTS]
-    # one instance per run (not the process pool: an extracted archive's path is new each time)
-    return PlantFMU(system.components[plant_name].fmu, params=params, x0=x0, integrator=pv.get("integrator"),
+    # one instance per run (not the process pool: another loaded system's folder is another path)
+    return PlantFMU(_component_fmu(system, comp), params=params, x0=x0, integrator=pv.get("integrator"),
                     max_substep=pv.get("max_substep"), instance_name=plant_name, start_time=system.start_time)
 
 
@@ -102,12 +131,13 @@ def _step_and_stop(system: SSPSystem, step_size, stop_time) -> tuple[float, floa
 
 
 def run_ssp(ssp, exchange: str = "gauss-seidel", step_size: float | None = None,
-            stop_time: float | None = None, fmu_log=None):
+            stop_time: float | None = None, fmu_log=None, loop: str = "auto"):
     """Run an SSP system (path or :class:`SSPSystem`) in the project's master; return the Result.
 
     ``exchange="gauss-seidel"`` (default): at each step the blocks run from the plant outputs
     at t, then the plant steps (the master's order). ``"jacobi"``: every block output is
-    delayed one step (libcosim's order).
+    delayed one step (libcosim's order). ``loop``: ``"auto"`` (the master's compiled loop when every
+    component is a native FMU) or ``"python"`` (:class:`cosim.master.Master`); ``meta["loop"]`` says which ran.
     """
     from ..master import Master
 
@@ -126,7 +156,7 @@ def run_ssp(ssp, exchange: str = "gauss-seidel", step_size: float | None = None,
             n_steps = max(1, int(round((stop - system.start_time) / h)))
             meta = {"ssp": system.source, "exchange": exchange, "ssp_name": system.name,
                     "components": {c.name: c.source for c in system.components.values()}}
-            return Master(plant, run_blocks, h, n_steps, t0=system.start_time).run(meta)
+            return Master(plant, run_blocks, h, n_steps, t0=system.start_time, loop=loop).run(meta)
         finally:
             plant.close()
     finally:

@@ -1,0 +1,262 @@
+"""The master's compiled stepping loop (``cosim/native/fixed_step_loop.c``) for runs where every component
+is a native FMI 2.0 co-simulation FMU.
+
+:func:`compiled_loop` decides, for one :class:`cosim.master.Master` run, whether the compiled loop can
+step it: the plant is a :class:`~fmu_plant.runtime.FMUInstance` of an FMI 2.0 FMU that is not a pythonfmu
+one, and every block is a :class:`~cosim.blocks.FMUBlock` of such an FMU (or a
+:class:`~cosim.blocks.OneStepDelay` of one: the Jacobi exchange). Anything else (a Python block, a
+pythonfmu or FMI 3.0 FMU, a linear plant), ``loop="python"``, ``QUADCOSIM_LOOP=python`` or a machine
+without a C compiler keeps the Python loop, and the reason goes into the result's metadata
+(``loop``, ``loop_reason``); the run never fails for it.
+
+The C file is compiled on first use with the system C compiler (``$CC`` or ``cc``) into
+``<build dir>/native-loop/`` beside a source-digest stamp (:func:`fmu_plant.stamp.ensure_built`) and
+loaded with ctypes. It takes the FMUs' own ``fmi2SetReal``/``fmi2DoStep``/``fmi2GetReal`` pointers and
+``fmi2Component`` handles from fmpy's loaded libraries, the connections as integer signal indices resolved
+once, the sample periods and the recording buffers, and steps exactly as the Python loop does (same calls,
+same order, same time grid t0 + n h, same checks), so the two give bit-for-bit the same result. It runs
+:data:`CHUNK` steps per call: Ctrl-C (the master's deferred SIGINT flag) is acted on between chunks. A
+failed FMI call or a non-finite plant signal stops it at once; the error is then raised by the same
+Python code the Python loop raises it with (:meth:`FMUInstance._fail`, the master's checks), with the
+same time, message and partial result.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import shutil
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
+import numpy as np
+
+from fmu_plant.core.errors import FMUBuildError
+from fmu_plant.runtime import FMUInstance
+
+LOOP_SOURCE = Path(__file__).resolve().parent / "native" / "fixed_step_loop.c"
+#: ``QUADCOSIM_LOOP=python`` makes every run use the Python loop
+LOOP_ENV = "QUADCOSIM_LOOP"
+#: the ``loop`` argument of the master: ``auto`` (the compiled loop when it can) or ``python``
+LOOPS = ("auto", "python")
+#: steps per call into the compiled loop (SIGINT is acted on between calls)
+CHUNK = 1000
+FLAGS = ("-std=c99", "-O2", "-ffp-contract=off", "-fPIC", "-shared", "-Wall", "-Wextra", "-Werror")
+_SUFFIX = ".dylib" if sys.platform == "darwin" else (".dll" if sys.platform == "win32" else ".so")
+
+
+class _Component(ctypes.Structure):
+    _fields_ = [("set_real", ctypes.c_void_p), ("get_real", ctypes.c_void_p), ("do_step", ctypes.c_void_p),
+                ("component", ctypes.c_void_p), ("in_vr", ctypes.c_void_p), ("in_sig", ctypes.c_void_p),
+                ("n_in", ctypes.c_long), ("out_vr", ctypes.c_void_p), ("out_sig", ctypes.c_void_p),
+                ("n_out", ctypes.c_long), ("period", ctypes.c_long), ("step", ctypes.c_double),
+                ("held", ctypes.c_void_p), ("in_buf", ctypes.c_void_p), ("out_buf", ctypes.c_void_p),
+                ("time", ctypes.c_double)]
+
+
+class _Stop(ctypes.Structure):
+    _fields_ = [("n", ctypes.c_long), ("component", ctypes.c_long), ("what", ctypes.c_long),
+                ("status", ctypes.c_long)]
+
+
+_LOCK = threading.Lock()
+_LIBRARY: dict[str, tuple] = {}  # build folder -> (library or None, why not)
+
+
+def _compile(target: Path, cc: str) -> None:
+    tmp = target.with_name(f"{target.name}.{os.getpid()}.tmp")
+    cmd = [cc, *FLAGS, "-o", str(tmp), str(LOOP_SOURCE), "-lm"]
+    shown = " ".join([cc, *FLAGS, LOOP_SOURCE.name, "-lm"])
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+    except OSError as e:
+        raise FMUBuildError(f"{shown}: {e.strerror}") from None
+    if proc.returncode != 0:
+        tmp.unlink(missing_ok=True)
+        raise FMUBuildError(f"{shown} failed (exit {proc.returncode}): {(proc.stderr or proc.stdout).strip()[:300]}")
+    os.replace(tmp, target)
+
+
+def library(build_dir: os.PathLike | str | None = None):
+    """(the loaded compiled loop, None) or (None, why it is not available); built once per process."""
+    from fmu_plant.locations import default_build_dir
+    from fmu_plant.stamp import ensure_built
+
+    folder = Path(build_dir) if build_dir is not None else default_build_dir()
+    with _LOCK:
+        if str(folder) in _LIBRARY:
+            return _LIBRARY[str(folder)]
+        cc = os.environ.get("CC") or "cc"
+        if shutil.which(cc) is None:
+            got = (None, f"no C compiler for the compiled loop ({cc!r} is not on PATH)")
+        else:
+            try:
+                (folder / "native-loop").mkdir(parents=True, exist_ok=True)
+                target = ensure_built(folder / "native-loop" / f"fixed_step_loop{_SUFFIX}", [LOOP_SOURCE],
+                                      lambda t: _compile(t, cc), {"cc": cc, "flags": list(FLAGS)})
+                lib = ctypes.CDLL(str(target))
+                lib.qc_run.restype = ctypes.c_long
+                lib.qc_run.argtypes = [ctypes.c_void_p, ctypes.c_long, ctypes.c_void_p, ctypes.c_long,
+                                       ctypes.c_long, ctypes.c_long, ctypes.c_double, ctypes.c_double,
+                                       ctypes.c_long, ctypes.c_void_p, ctypes.c_long, ctypes.c_void_p,
+                                       ctypes.c_void_p, ctypes.c_long, ctypes.c_void_p, ctypes.c_void_p]
+                got = (lib, None)
+            except (FMUBuildError, OSError) as e:
+                got = (None, f"the compiled loop could not be built or loaded: {e}")
+        _LIBRARY[str(folder)] = got
+        return got
+
+
+def _native_fmu(fmu) -> str | None:
+    """Why ``fmu`` cannot be stepped by the compiled loop (None: it can)."""
+    if not isinstance(fmu, FMUInstance) or type(fmu).step is not FMUInstance.step:
+        return f"{type(fmu).__name__} is not an FMUInstance"
+    if fmu.fmi3:
+        return f"{fmu.path.name} is an FMI 3.0 FMU"
+    if fmu._keep_library:
+        return f"{fmu.path.name} is a pythonfmu FMU"
+    if not fmu._instantiated or fmu.slave.component is None:
+        return f"{fmu.path.name} is not instantiated"
+    return None
+
+
+def _why_not(master) -> str | None:
+    from .blocks import FMUBlock, OneStepDelay  # (cosim.blocks imports every controller: not at import time)
+
+    why = _native_fmu(master.plant)
+    if why is not None:
+        return f"the plant: {why}"
+    for b in master.blocks:
+        inner = b.block if type(b) is OneStepDelay else b
+        if type(inner) is not FMUBlock:
+            return f"block {b.name!r} ({type(inner).__name__}) is not an FMU"
+        why = _native_fmu(inner.fmu)
+        if why is not None:
+            return f"block {b.name!r}: {why}"
+    return None
+
+
+def compiled_loop(master, loop: str = "auto"):
+    """(a :class:`CompiledLoop` for this run of ``master``, None) or (None, why the Python loop runs it)."""
+    if loop == "python" or os.environ.get(LOOP_ENV) == "python":
+        return None, f"the Python loop was asked for (loop={loop!r}, {LOOP_ENV}={os.environ.get(LOOP_ENV)!r})"
+    why = _why_not(master)
+    if why is not None:
+        return None, why
+    lib, why = library()
+    if lib is None:
+        return None, why
+    return CompiledLoop(master, lib), None
+
+
+def _array(values, dtype):
+    return np.ascontiguousarray(values, dtype=dtype)
+
+
+def _ptr(a: np.ndarray) -> int:
+    return a.ctypes.data
+
+
+class CompiledLoop:
+    """One run of a master's components in the compiled loop (build it after the blocks' reset)."""
+
+    def __init__(self, master, lib):
+        from .blocks import OneStepDelay
+
+        self.master, self.lib = master, lib
+        idx = master._idx
+        self.fmus, self.delays, self._keep = [], [], []
+        comps = []
+        for b, k, _gi, oi in master._sched:
+            inner = b.block if type(b) is OneStepDelay else b
+            held = _array(b._held, float) if type(b) is OneStepDelay else None
+            comps.append(self._component(inner.fmu, [idx[s] for s in b.inputs], oi, k, inner.sample_period, held))
+            self.delays.append((b, held))
+        plant = master.plant
+        comps.append(self._component(plant, [idx[s] for s in plant.input_names], range(master._n_out), 1,
+                                     master.h, None))
+        self.comps = (_Component * len(comps))(*comps)
+        self.rec_sig = _array([idx[s] for s in master.record_names], np.dtype(ctypes.c_long))
+        N, r = master.n_steps, master.record_every
+        self.cap = N // r + 1 + (1 if N % r else 0)
+        self.rec = np.zeros((len(self.rec_sig), self.cap))
+        self.rec_steps = np.zeros(self.cap, dtype=np.dtype(ctypes.c_long))
+
+    def _component(self, fmu, in_sig, out_sig, period, step, held):
+        self.fmus.append(fmu)
+        arrays = [_array(in_sig, np.dtype(ctypes.c_long)), _array(list(out_sig), np.dtype(ctypes.c_long)),
+                  np.zeros(fmu._n_in), np.zeros(fmu._n_out)]
+        self._keep.append(arrays)
+        dll = fmu.slave.dll
+
+        def addr(name):
+            return ctypes.cast(getattr(dll, name), ctypes.c_void_p).value
+
+        return _Component(addr("fmi2SetReal"), addr("fmi2GetReal"), addr("fmi2DoStep"), fmu.slave.component,
+                          ctypes.addressof(fmu._in_vr), _ptr(arrays[0]), fmu._n_in, ctypes.addressof(fmu._out_vr),
+                          _ptr(arrays[1]), fmu._n_out, int(period), float(step),
+                          None if held is None else _ptr(held), _ptr(arrays[2]), _ptr(arrays[3]), fmu.time)
+
+    def run(self, sig: list, intr):
+        """Step the run from n = 0; return (n, t, error or None, interrupted, columns, recorded steps)."""
+        m = self.master
+        N, h, t0 = m.n_steps, m.h, m.t0
+        signals = _array(sig, float)
+        n_rows, stop = ctypes.c_long(0), _Stop()
+        n, error, interrupted = 0, None, False
+        try:
+            while True:
+                if intr.hit:  # Ctrl-C arrived (deferred_sigint): stop between two chunks
+                    interrupted = True
+                    break
+                end = min(n + CHUNK, N + 1)
+                rc = self.lib.qc_run(self.comps, len(self.comps), _ptr(signals), n, end, N, t0, h, m.record_every,
+                                     _ptr(self.rec_sig), len(self.rec_sig), _ptr(self.rec), _ptr(self.rec_steps),
+                                     self.cap, ctypes.byref(n_rows), ctypes.byref(stop))
+                if rc == 2:
+                    raise AssertionError("the compiled loop ran out of recording rows")
+                if rc == 1:
+                    n = stop.n
+                    error = self._error(stop, signals, t0 + n * h)
+                    break
+                if end > N:
+                    n = N
+                    break
+                n = end
+        finally:
+            self._write_back()
+        rows = n_rows.value
+        cols = {name: self.rec[j, :rows].copy() for j, name in enumerate(m.record_names)}
+        return n, t0 + n * h, error, interrupted, cols, self.rec_steps[:rows].tolist()
+
+    def _write_back(self):
+        """The FMUs' times and the Jacobi blocks' held outputs as the Python loop leaves them."""
+        for fmu, comp in zip(self.fmus, self.comps):
+            fmu.time = comp.time
+        for b, held in self.delays:
+            if held is not None:
+                b._held = tuple(held.tolist())
+
+    def _error(self, stop: _Stop, signals: np.ndarray, t: float):
+        """The error the Python loop raises where the compiled loop stopped (with the master's handling)."""
+        m = self.master
+        plant = stop.component == len(self.comps) - 1
+        fmu = self.fmus[stop.component]
+        stage = "plant" if plant else m._sched[stop.component][0].step
+        self._write_back()
+        try:
+            if stop.what == 3:
+                m._bad_input(m._plant_in(signals.tolist()), t)
+            elif stop.what == 4:
+                m._bad_output(self._keep[stop.component][3].tolist(), t)
+            else:
+                call = fmu._names[stop.what] + (f"({', '.join(fmu.input_names)})" if stop.what == 0 else "")
+                fmu._fail(call, int(stop.status))
+            raise AssertionError(f"the compiled loop stopped at step {stop.n} for no reason")
+        except Exception as e:
+            return m._stopped(e, t, stage)
+
+
+__all__ = ["CHUNK", "LOOPS", "LOOP_ENV", "LOOP_SOURCE", "CompiledLoop", "compiled_loop", "library"]

@@ -1,0 +1,205 @@
+"""The master's compiled stepping loop (cosim/native_loop.py, cosim/native/fixed_step_loop.c; issue 14).
+
+The reference is the master's own Python loop on the same components (``loop="python"``): every column,
+the time, the metadata, the error (message, time, signal) and the partial result must be identical, bit
+for bit, Gauss-Seidel and Jacobi.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import threading
+
+import numpy as np
+import pytest
+import yaml
+
+from controllers.native_build import PD_IDENTIFIER, build_native_pd_fmu
+from cosim import native_loop
+from cosim.blocks import FMUBlock
+from cosim.interop.ssp_export import export_ssp
+from cosim.interop.ssp_load import load_ssp
+from cosim.interop.ssp_run import run_ssp
+from cosim.master import Master, RunInterrupted, WiringError, run_scenario
+from cosim.scenario import load_scenario
+from fmu_plant.core.errors import SimulationError
+from fmu_plant.runtime import PlantFMU
+from fmu_plant.stamp import source_digest, stamp_path
+
+ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
+EXCHANGES = ("gauss-seidel", "jacobi")
+#: metadata that differs between two runs of the same loop (or names the loop)
+VOLATILE = {"wall_time_s", "loop", "loop_reason"}
+
+
+@pytest.fixture(scope="session")
+def native_pd_fmu(tmp_path_factory):
+    return build_native_pd_fmu(tmp_path_factory.mktemp("native_pd") / f"{PD_IDENTIFIER}.fmu")
+
+
+def _step_xy(native=True):
+    doc = yaml.safe_load((ROOT / "scenarios" / "paper" / "step_xy.yaml").read_text())
+    doc["plant"]["fmu"] = "native" if native else "python"
+    return load_scenario(doc)
+
+
+@pytest.fixture(scope="session")
+def native_ssp(tmp_path_factory, native_fmu, native_pd_fmu):
+    out = tmp_path_factory.mktemp("ssp") / "step_xy_native.ssp"
+    return export_ssp(_step_xy(), out, plant_fmu=native_fmu, pd_fmu=native_pd_fmu, fmu="native")
+
+
+def _run(ssp, exchange, loop, plant=None, pd=None, **kw):
+    """(error or None, result) of run_ssp with the components' parameters changed."""
+    with load_ssp(ssp) as system:
+        system.components["plant"].parameters.update(plant or {})
+        system.components["pd"].parameters.update(pd or {})
+        try:
+            return None, run_ssp(system, exchange=exchange, loop=loop, **kw)
+        except SimulationError as e:
+            return e, e.result
+
+
+def _assert_identical(a, b, rows=None):
+    assert a.names == b.names
+    assert np.array_equal(a.time[:rows], b.time[:rows])
+    for name in a.names:
+        assert a[name][:rows].tobytes() == b[name][:rows].tobytes(), name
+
+
+def _meta(res):
+    return {k: v for k, v in res.metadata.items() if k not in VOLATILE}
+
+
+@pytest.mark.parametrize("exchange", EXCHANGES)
+def test_compiled_loop_is_bit_identical_to_the_python_loop(native_ssp, exchange):
+    err_c, fast = _run(native_ssp, exchange, "auto")
+    err_p, slow = _run(native_ssp, exchange, "python")
+    assert err_c is None and err_p is None
+    assert fast.metadata["loop"] == "compiled" and "loop_reason" not in fast.metadata
+    assert slow.metadata["loop"] == "python" and "loop='python'" in slow.metadata["loop_reason"]
+    assert len(fast) == 10_001 and abs(fast["x"][-1] - 1.0) < 0.01 and abs(fast["y"][-1] - 1.0) < 0.01
+    _assert_identical(fast, slow)
+    assert _meta(fast) == _meta(slow)
+
+
+def test_the_two_exchange_orders_differ_and_the_env_var_selects_the_python_loop(native_ssp, monkeypatch):
+    _, gs = _run(native_ssp, "gauss-seidel", "auto")
+    _, jac = _run(native_ssp, "jacobi", "auto")
+    assert not np.array_equal(gs["u1"], jac["u1"])  # the Jacobi outputs are one step late
+    assert jac["u1"][1] == gs["u1"][0]
+    monkeypatch.setenv(native_loop.LOOP_ENV, "python")
+    _, slow = _run(native_ssp, "jacobi", "auto")
+    assert slow.metadata["loop"] == "python" and "QUADCOSIM_LOOP='python'" in slow.metadata["loop_reason"]
+    _assert_identical(jac, slow)
+
+
+@pytest.mark.parametrize("exchange", EXCHANGES)
+@pytest.mark.parametrize("case", ["plant_mid_run", "controller_first_step"])
+def test_a_failing_run_gives_the_same_error_and_partial_result(native_ssp, exchange, case):
+    change = {"plant_mid_run": {"plant": {"J": 1e-9}},  # the state blows up after ~0.08 s
+              "controller_first_step": {"pd": {"kp3": 1e306, "x_des": 1e3}}}[case]  # u2 = -inf: fmi2Error
+    err_c, fast = _run(native_ssp, exchange, "auto", **change)
+    err_p, slow = _run(native_ssp, exchange, "python", **change)
+    assert isinstance(err_c, SimulationError) and isinstance(err_p, SimulationError)
+    assert fast.metadata["loop"] == "compiled"
+    assert str(err_c) == str(err_p) and err_c.time == err_p.time and err_c.signal == err_p.signal
+    assert "fmi2DoStep returned ERROR" in str(err_c)
+    assert ("PlanarQuadrotorNative.fmu" if case == "plant_mid_run" else "PDControllerNative.fmu") in str(err_c)
+    if case == "plant_mid_run":
+        assert 10 < fast.metadata["steps_done"] < 1000 and err_c.signal == "x"
+    assert not fast.complete and fast.metadata["error"] == str(err_c)
+    _assert_identical(fast, slow)
+    assert _meta(fast) == _meta(slow)
+
+
+def _source_master(native_fmu, x0, loop, n_steps=200):
+    """The native plant fed by a second native plant instance used as a source block (its x, y drive
+    the plant's u1, u2): huge finite inputs whose sum overflows, then a plant failure."""
+    plant = PlantFMU(native_fmu, x0=[0.0] * 6)
+    src = FMUBlock(native_fmu, "src", {}, {"x": "u1", "y": "u2"},
+                   {**dict(zip(("x0", "y0", "phi0", "vx0", "vy0", "omega0"), x0))}, 1e-3)
+    return plant, src, Master(plant, [src], 1e-3, n_steps, loop=loop)
+
+
+def test_overflowing_finite_plant_inputs_and_a_block_without_inputs(native_fmu):
+    got = []
+    for loop in ("auto", "python"):
+        plant, src, master = _source_master(native_fmu, (1e308, 1e308, 0, 0, 0, 0), loop)
+        try:
+            with pytest.raises(SimulationError) as info:
+                master.run()
+        finally:
+            src.close()
+            plant.close()
+        got.append(info.value)
+    fast, slow = got
+    assert fast.result.metadata["loop"] == "compiled" and slow.result.metadata["loop"] == "python"
+    # u1 + u2 = inf but both finite: no input error; the plant's own step fails on the torque 1e308
+    assert "PlanarQuadrotorNative.fmu: fmi2DoStep returned ERROR at t = 0 s: state" in str(fast)
+    assert str(fast) == str(slow) and fast.time == slow.time and fast.signal == slow.signal
+    _assert_identical(fast.result, slow.result)
+
+
+def test_python_blocks_and_pythonfmu_fmus_keep_the_python_loop(tmp_path, native_fmu, pd_fmu):
+    res = run_scenario(_step_xy(), fmu_path=native_fmu)
+    assert res.metadata["loop"] == "python"
+    assert res.metadata["loop_reason"] == "block 'setpoint' (SetpointSteps) is not an FMU"
+    ssp = export_ssp(_step_xy(), tmp_path / "mixed.ssp", plant_fmu=native_fmu, pd_fmu=pd_fmu, fmu="native")
+    err, mixed = _run(ssp, "gauss-seidel", "auto", stop_time=0.05)
+    assert err is None and mixed.metadata["loop"] == "python"
+    assert mixed.metadata["loop_reason"] == "block 'pd': PDController.fmu is a pythonfmu FMU"
+    with pytest.raises(WiringError, match="loop: expected one of auto, python, got 'C'"):
+        Master(None, [], 1e-3, 10, loop="C")
+
+
+def test_no_compiler_falls_back_to_the_python_loop_and_says_why(native_ssp, monkeypatch):
+    monkeypatch.setattr(native_loop, "_LIBRARY", {})
+    monkeypatch.setenv("CC", "no-such-cc-here")
+    err, res = _run(native_ssp, "gauss-seidel", "auto", stop_time=0.1)
+    assert err is None and res.metadata["loop"] == "python"
+    assert res.metadata["loop_reason"] == "no C compiler for the compiled loop ('no-such-cc-here' is not on PATH)"
+    monkeypatch.setattr(native_loop, "_LIBRARY", {})
+    monkeypatch.setenv("CC", "false")  # a "compiler" that fails
+    err, res = _run(native_ssp, "gauss-seidel", "auto", stop_time=0.1)
+    assert err is None and res.metadata["loop"] == "python"
+    assert res.metadata["loop_reason"].startswith("the compiled loop could not be built or loaded: false -std=c99")
+
+
+def test_the_library_is_built_once_beside_a_source_digest_stamp(tmp_path, monkeypatch):
+    monkeypatch.setattr(native_loop, "_LIBRARY", {})
+    lib, why = native_loop.library(tmp_path)
+    assert why is None and lib is not None
+    so = tmp_path / "native-loop" / f"fixed_step_loop{native_loop._SUFFIX}"
+    digest = source_digest([native_loop.LOOP_SOURCE], {"cc": os.environ.get("CC") or "cc",
+                                                       "flags": list(native_loop.FLAGS)})
+    assert so.is_file() and stamp_path(so).read_text().strip() == digest
+    assert not list((tmp_path / "native-loop").glob("*.tmp"))
+    mtime = so.stat().st_mtime_ns
+    monkeypatch.setattr(native_loop, "_LIBRARY", {})
+    assert native_loop.library(tmp_path)[1] is None and so.stat().st_mtime_ns == mtime  # stamp current
+
+
+def test_sigint_stops_the_compiled_loop_between_chunks_with_the_partial_result(native_ssp, monkeypatch):
+    timers = []
+    run = native_loop.CompiledLoop.run
+
+    def run_and_interrupt(self, sig, intr):  # SIGINT 0.1 s into the compiled loop
+        timers.append(threading.Timer(0.1, os.kill, (os.getpid(), signal.SIGINT)))
+        timers[-1].start()
+        return run(self, sig, intr)
+
+    monkeypatch.setattr(native_loop.CompiledLoop, "run", run_and_interrupt)
+    try:
+        with pytest.raises(RunInterrupted) as info:
+            _run(native_ssp, "gauss-seidel", "auto", stop_time=1000.0)
+    finally:
+        for t in timers:
+            t.cancel()
+    res = info.value.result
+    done = res.metadata["steps_done"]
+    assert res.metadata["loop"] == "compiled" and res.metadata["interrupted"] and not res.complete
+    assert 0 < done < 1_000_000 and done % native_loop.CHUNK == 0 and len(res) == done
+    _, ref = _run(native_ssp, "gauss-seidel", "python", stop_time=done * 1e-3)
+    _assert_identical(res, ref, rows=done)
