@@ -33,7 +33,16 @@ from pathlib import Path
 
 from fmu_plant.core.errors import FMUBuildError
 from fmu_plant.fmu_archive import check_fmu_path, pythonfmu_options, reproducible_archive, validate_or_remove
-from fmu_plant.native_build import CFLAGS, FMI_HEADERS, _platform, fmi_include_dir, native_cs_description
+from fmu_plant.native_build import (
+    CFLAGS,
+    COMMON_HEADERS,
+    FMI2_COMMON_HEADERS,
+    FMI_HEADERS,
+    _platform,
+    fmi_include_dir,
+    native_cs_description,
+)
+from fmu_plant.native_build import NATIVE_DIR as PLANT_NATIVE_DIR
 from fmu_plant.stamp import ensure_built
 
 from .pd import FIRST_SAMPLE_MODES, PD_INPUTS
@@ -44,6 +53,10 @@ NATIVE_DIR = HERE / "native"
 PD_IDENTIFIER = "PDControllerNative"
 PD_SOURCE = "pd_controller.c"
 PD_HEADER = "pd_variables.h"
+#: the headers every controller FMU compiles with, copied into its sources/ beside its C file: fmu_plant's
+#: instance, FMU state and FMI 2.0 functions (the plant FMU's too) and the sampled controllers' FMI 2.0 part
+CONTROLLER_HEADERS = (*(PLANT_NATIVE_DIR / n for n in (*COMMON_HEADERS, *FMI2_COMMON_HEADERS)),
+                      NATIVE_DIR / "controller_fmi2.h")
 DEFAULT_PD_OUT = Path("build") / f"{PD_IDENTIFIER}.fmu"
 GUID_PLACEHOLDER = "{00000000-0000-0000-0000-000000000000}"
 #: relative tolerance on sample instants, the same number as the pythonfmu PD FMU's
@@ -122,9 +135,12 @@ def package_native(out: Path, model_identifier: str, md: bytes, sources: Mapping
     return out
 
 
-def fmi_headers() -> dict[str, bytes]:
+def c_headers() -> dict[str, bytes]:
+    """{sources/ name: bytes} of the headers a controller FMU compiles with: fmpy's FMI 2.0 headers and
+    :data:`CONTROLLER_HEADERS`."""
     inc = fmi_include_dir()
-    return {name: (inc / name).read_bytes() for name in FMI_HEADERS}
+    return {**{name: (inc / name).read_bytes() for name in FMI_HEADERS},
+            **{path.name: path.read_bytes() for path in CONTROLLER_HEADERS}}
 
 
 def native_description(md_python: bytes, model_identifier: str, c_sources: Sequence[str], guid: str,
@@ -237,7 +253,7 @@ def pd_python_description() -> bytes:
 def pd_native_sources(md_python: bytes) -> tuple[bytes, dict[str, bytes], str]:
     """(modelDescription, {sources/ name: bytes}, GUID) of the native PD FMU."""
     starts = {**PAPER_GAINS, **MODEL_DEFAULTS}
-    static = {PD_SOURCE: (NATIVE_DIR / PD_SOURCE).read_bytes(), **fmi_headers(),
+    static = {PD_SOURCE: (NATIVE_DIR / PD_SOURCE).read_bytes(), **c_headers(),
               "buildDescription.xml": build_description(PD_IDENTIFIER, [PD_SOURCE])}
     md0 = native_description(md_python, PD_IDENTIFIER, [PD_SOURCE], GUID_PLACEHOLDER, starts)
     guid = guid_of(md0 + pd_variables_header(md0, GUID_PLACEHOLDER).encode(), static)
@@ -257,7 +273,7 @@ def build_native_pd_fmu(out: os.PathLike | str = DEFAULT_PD_OUT, check: bool = T
 def pd_build_inputs() -> list[Path]:
     from . import fmu_build
 
-    return [NATIVE_DIR / PD_SOURCE, *fmu_build.build_inputs(), Path(__file__),
+    return [NATIVE_DIR / PD_SOURCE, *CONTROLLER_HEADERS, *fmu_build.build_inputs(), Path(__file__),
             *(fmi_include_dir() / n for n in FMI_HEADERS)]
 
 

@@ -26,13 +26,14 @@ from fmu_plant.fmu_archive import UNIT_DEFINITIONS, check_fmu_path
 from fmu_plant.stamp import ensure_built, source_digest
 
 from .native_build import (
+    CONTROLLER_HEADERS,
     GUID_PLACEHOLDER,
     NATIVE_DIR,
     TIME_REL_TOL,
     build_description,
     build_options,
+    c_headers,
     c_string,
-    fmi_headers,
     guid_of,
     package_native,
 )
@@ -151,7 +152,7 @@ def model_description(pol: Policy, guid: str) -> bytes:
 
 def policy_sources(pol: Policy) -> tuple[bytes, dict[str, bytes], str]:
     """(modelDescription, {sources/ name: bytes}, GUID) of the policy FMU."""
-    static = {SOURCE: (NATIVE_DIR / SOURCE).read_bytes(), **fmi_headers(),
+    static = {SOURCE: (NATIVE_DIR / SOURCE).read_bytes(), **c_headers(),
               "buildDescription.xml": build_description(MODEL_IDENTIFIER, [SOURCE])}
     md0 = model_description(pol, GUID_PLACEHOLDER)
     guid = guid_of(md0 + policy_header(pol, GUID_PLACEHOLDER).encode(), static)
@@ -173,7 +174,7 @@ def policy_build_inputs(policy) -> list[Path]:
     from . import native_build, policy_format
     from . import policy as policy_module
 
-    return [folder / POLICY_FILE, folder / WEIGHTS_FILE, NATIVE_DIR / SOURCE, Path(__file__),
+    return [folder / POLICY_FILE, folder / WEIGHTS_FILE, NATIVE_DIR / SOURCE, *CONTROLLER_HEADERS, Path(__file__),
             Path(native_build.__file__), Path(policy_module.__file__), Path(policy_format.__file__)]
 
 

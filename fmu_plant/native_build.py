@@ -55,7 +55,12 @@ DEFAULT_OUT = Path("build") / "PlanarQuadrotorNative.fmu"
 MODEL_IDENTIFIER = "PlanarQuadrotorNative"
 C_SOURCES = ("planar_quadrotor.c",)
 GENERATED_HEADER = "fmu_variables.h"
-STATIC_HEADERS = ("plant_core.h", "plant_generated.h")
+#: the headers every native FMU compiles with, the controllers' too: instances, logging, the FMU state
+COMMON_HEADERS = ("qc_base.h", "qc_instance.h", "qc_api.h")
+#: the headers of both plant FMUs (FMI 2.0 and FMI 3.0): the model and the API they have alike
+STATIC_HEADERS = ("plant_core.h", "plant_generated.h", "plant_api.h", *COMMON_HEADERS)
+#: the FMI 2.0 functions the FMI 2.0 FMUs (this plant's and the controllers') have alike
+FMI2_COMMON_HEADERS = ("fmi2_common.h",)
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 CFLAGS = ("-std=c99", "-O2", "-fno-fast-math", "-ffp-contract=off", "-fPIC", "-shared",
           "-fvisibility=hidden", "-Wall", "-Wextra", "-Werror")
@@ -356,7 +361,8 @@ def native_sources(md_python: bytes) -> tuple[bytes, dict[str, bytes], str]:
     The GUID is derived from the description and every source, and compiled into the binary.
     """
     inc = fmi_include_dir()
-    static = {name: (NATIVE_DIR / name).read_bytes() for name in (*C_SOURCES, *STATIC_HEADERS)}
+    static = {name: (NATIVE_DIR / name).read_bytes()
+              for name in (*C_SOURCES, *STATIC_HEADERS, *FMI2_COMMON_HEADERS)}
     static.update({name: (inc / name).read_bytes() for name in FMI_HEADERS})
     md0 = native_model_description(md_python)
     h = hashlib.sha256(md0 + variables_header(md0, GUID_PLACEHOLDER).encode())
@@ -411,7 +417,8 @@ def build_native_fmu(out: os.PathLike | str = DEFAULT_OUT, check: bool = True, c
 def build_inputs() -> list[Path]:
     """Every file the native FMU is built from: its C sources and headers, the pythonfmu FMU's
     inputs (its interface comes from that FMU's description), this builder, fmpy's FMI headers."""
-    return [*(NATIVE_DIR / n for n in (*C_SOURCES, *STATIC_HEADERS)), *python_build_inputs(), Path(__file__),
+    return [*(NATIVE_DIR / n for n in (*C_SOURCES, *STATIC_HEADERS, *FMI2_COMMON_HEADERS)),
+            *python_build_inputs(), Path(__file__),
             HERE / "symbolic.py", *(fmi_include_dir() / n for n in FMI_HEADERS)]
 
 

@@ -11,29 +11,15 @@
  * tests/test_native_loop.py fails on any drift (paper scenarios and random inputs, both phidot modes,
  * both x-loop signs).
  *
- * Sampling: the law runs in fmi2DoStep at the instants t0 + j * sample_period (j the sample counter)
- * from the inputs set before the step; u1, u2 are held in between. A communication point within
- * QC_TIME_REL_TOL * sample_period of the next instant is that instant (float-accumulated time); a step
- * that starts after it or would end beyond it is fmi2Error with a log message, never a silent freeze.
+ * Sampling (controller_fmi2.h, shared with the policy FMU): the law runs in fmi2DoStep at the instants
+ * t0 + j * sample_period from the inputs set before the step; u1, u2 are held in between. The functions
+ * every native FMI 2.0 FMU has alike are in fmi2_common.h, instances and the FMU state in qc_instance.h
+ * (fmu_plant/native/, copied into the FMU's sources/).
  */
-#include <math.h>
-#include <stdarg.h>
-#include <stddef.h>
-#include <stdio.h>
-#include <stdlib.h>
-#include <string.h>
-
-#include "fmi2Functions.h"
 #include "pd_variables.h"
+#include "qc_base.h"
 
-#if defined(__clang__)
-#pragma STDC FP_CONTRACT OFF
-#endif
-
-#define QC_MSG_LEN 512
 #define QC_STATE_MAGIC "QCPDNAT1"
-
-enum { PHASE_INSTANTIATED = 0, PHASE_INITIALIZATION = 1, PHASE_STEPPING = 2, PHASE_TERMINATED = 3 };
 
 /* Everything fmi2GetFMUstate saves. */
 typedef struct {
@@ -49,13 +35,9 @@ typedef struct {
     char fail_msg[QC_MSG_LEN];
 } qc_model;
 
-typedef struct {
-    qc_model m;
-    char *name;
-    fmi2CallbackLogger logger;
-    fmi2ComponentEnvironment env;
-    int logging_on;
-} qc_instance;
+#include "qc_instance.h"
+#include "fmi2_common.h"
+#include "controller_fmi2.h"
 
 /* ------------------------------------------------------------------- the law */
 /* controllers/pd_law.py PDLaw.__call__, same operations in the same order. */
@@ -81,54 +63,6 @@ static void qc_law(qc_model *m, const double *in, double *u1_out, double *u2_out
     *u2_out = u2;
 }
 
-/* -------------------------------------------------------------------- logging */
-static void qc_repr(double v, char *buf, size_t n) {
-    int prec;
-    if (isnan(v)) { snprintf(buf, n, "nan"); return; }
-    if (isinf(v)) { snprintf(buf, n, v > 0 ? "inf" : "-inf"); return; }
-    for (prec = 15; prec <= 17; prec++) {
-        snprintf(buf, n, "%.*g", prec, v);
-        if (strtod(buf, NULL) == v) break;
-    }
-    if (!strpbrk(buf, ".,e")) strncat(buf, ".0", n - strlen(buf) - 1);
-}
-
-static void qc_escape(const char *src, char *dst, size_t n) {
-    size_t j = 0;
-    for (; *src && j + 2 < n; src++) {
-        if (*src == '%') dst[j++] = '%';
-        dst[j++] = *src;
-    }
-    dst[j] = '\0';
-}
-
-static void qc_log(qc_instance *c, fmi2Status status, const char *category, const char *fmt, ...) {
-    char msg[QC_MSG_LEN], esc[2 * QC_MSG_LEN];
-    va_list ap;
-    if (!c || !c->logger) return;
-    if (status == fmi2OK && !c->logging_on) return;
-    va_start(ap, fmt);
-    vsnprintf(msg, sizeof msg, fmt, ap);
-    va_end(ap);
-    qc_escape(msg, esc, sizeof esc);
-    c->logger(c->env, c->name ? c->name : "", status, category, esc);
-}
-
-/* Refuse: log with status error, mark the instance failed (first message kept), return fmi2Error. */
-static fmi2Status qc_error(qc_instance *c, const char *fmt, ...) {
-    char msg[QC_MSG_LEN];
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(msg, sizeof msg, fmt, ap);
-    va_end(ap);
-    qc_log(c, fmi2Error, "logStatusError", "%s", msg);
-    if (!c->m.failed) {
-        c->m.failed = 1;
-        memcpy(c->m.fail_msg, msg, sizeof msg);
-    }
-    return fmi2Error;
-}
-
 /* --------------------------------------------------------------- variables */
 static void qc_defaults(qc_model *m) {
     int i;
@@ -138,13 +72,13 @@ static void qc_defaults(qc_model *m) {
     m->phase = PHASE_INSTANTIATED;
 }
 
-static fmi2Status qc_set_real(qc_instance *c, fmi2ValueReference vr, double v) {
+static int qc_set_real(qc_instance *c, fmi2ValueReference vr, double v) {
     char val[48];
     const char *name;
     if (vr >= QC_NR) return qc_error(c, "fmi2SetReal: no Real variable has value reference %u", (unsigned)vr);
     if (qc_kind[vr] == QC_INPUT && isfinite(v)) {
         c->m.r[vr] = v;
-        return fmi2OK;
+        return QC_OK;
     }
     name = qc_name[vr];
     qc_repr(v, val, sizeof val);
@@ -159,171 +93,7 @@ static fmi2Status qc_set_real(qc_instance *c, fmi2ValueReference vr, double v) {
     if (qc_kind[vr] == QC_POSITIVE && !(v > 0.0))
         return qc_error(c, "parameter %s: must be > 0, got %s; value refused", name, val);
     c->m.r[vr] = v;
-    return fmi2OK;
-}
-
-/* ------------------------------------------------------------ FMI functions */
-#define QC_CHECK(c) \
-    do { \
-        if (!(c)) return fmi2Error; \
-    } while (0)
-
-const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
-
-const char *fmi2GetVersion(void) { return fmi2Version; }
-
-fmi2Status fmi2SetDebugLogging(fmi2Component comp, fmi2Boolean loggingOn, size_t nCategories,
-                               const fmi2String categories[]) {
-    qc_instance *c = (qc_instance *)comp;
-    (void)nCategories;
-    (void)categories;
-    QC_CHECK(c);
-    c->logging_on = loggingOn ? 1 : 0;
-    return fmi2OK;
-}
-
-fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
-                              fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
-                              fmi2Boolean visible, fmi2Boolean loggingOn) {
-    qc_instance tmp, *c;
-    (void)fmuResourceLocation;
-    (void)visible;
-    memset(&tmp, 0, sizeof tmp);
-    tmp.name = (char *)(instanceName ? instanceName : "");
-    tmp.logger = functions ? functions->logger : NULL;
-    tmp.env = functions ? functions->componentEnvironment : NULL;
-    if (fmuType != fmi2CoSimulation) {
-        qc_log(&tmp, fmi2Error, "logStatusError", "fmi2Instantiate: %s supports co-simulation only",
-               QC_MODEL_IDENTIFIER);
-        return NULL;
-    }
-    if (!fmuGUID || strcmp(fmuGUID, QC_GUID) != 0) {
-        qc_log(&tmp, fmi2Error, "logStatusError", "fmi2Instantiate: GUID %s does not match %s's %s",
-               fmuGUID ? fmuGUID : "(null)", QC_MODEL_IDENTIFIER, QC_GUID);
-        return NULL;
-    }
-    c = (qc_instance *)calloc(1, sizeof *c);
-    if (c) c->name = (char *)malloc(strlen(tmp.name) + 1);
-    if (!c || !c->name) {
-        free(c);
-        qc_log(&tmp, fmi2Error, "logStatusError", "fmi2Instantiate: out of memory");
-        return NULL;
-    }
-    strcpy(c->name, tmp.name);
-    c->logger = tmp.logger;
-    c->env = tmp.env;
-    c->logging_on = loggingOn ? 1 : 0;
-    qc_defaults(&c->m);
-    return (fmi2Component)c;
-}
-
-void fmi2FreeInstance(fmi2Component comp) {
-    qc_instance *c = (qc_instance *)comp;
-    if (!c) return;
-    free(c->name);
-    free(c);
-}
-
-fmi2Status fmi2SetupExperiment(fmi2Component comp, fmi2Boolean toleranceDefined, fmi2Real tolerance,
-                               fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
-    qc_instance *c = (qc_instance *)comp;
-    char val[48];
-    (void)toleranceDefined;
-    (void)tolerance;
-    (void)stopTimeDefined;
-    (void)stopTime;
-    QC_CHECK(c);
-    if (!isfinite(startTime)) {
-        qc_repr(startTime, val, sizeof val);
-        return qc_error(c, "fmi2SetupExperiment: start time %s is not finite", val);
-    }
-    c->m.t0 = startTime;
-    c->m.time = startTime;
-    return fmi2OK;
-}
-
-fmi2Status fmi2EnterInitializationMode(fmi2Component comp) {
-    qc_instance *c = (qc_instance *)comp;
-    QC_CHECK(c);
-    c->m.phase = PHASE_INITIALIZATION;
-    return fmi2OK;
-}
-
-fmi2Status fmi2ExitInitializationMode(fmi2Component comp) {
-    qc_instance *c = (qc_instance *)comp;
-    QC_CHECK(c);
-    c->m.prev_phi_des = 0.0;  /* PDLaw.reset */
-    c->m.skip = c->m.s[QC_S_FIRST_SAMPLE] == QC_FIRST_ZERO;
-    c->m.samples = 0.0;
-    c->m.phase = PHASE_STEPPING;
-    return fmi2OK;
-}
-
-fmi2Status fmi2Terminate(fmi2Component comp) {
-    qc_instance *c = (qc_instance *)comp;
-    QC_CHECK(c);
-    c->m.phase = PHASE_TERMINATED;
-    return fmi2OK;
-}
-
-fmi2Status fmi2Reset(fmi2Component comp) {
-    qc_instance *c = (qc_instance *)comp;
-    QC_CHECK(c);
-    qc_defaults(&c->m);
-    return fmi2OK;
-}
-
-fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
-    qc_instance *c = (qc_instance *)comp;
-    size_t i;
-    QC_CHECK(c);
-    if (nvr && (!vr || !value)) return qc_error(c, "fmi2GetReal: null pointer argument");
-    for (i = 0; i < nvr; i++) {
-        if (vr[i] >= QC_NR)
-            return qc_error(c, "fmi2GetReal: no Real variable has value reference %u", (unsigned)vr[i]);
-        value[i] = c->m.r[vr[i]];
-    }
-    return fmi2OK;
-}
-
-fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[]) {
-    qc_instance *c = (qc_instance *)comp;
-    fmi2Status status = fmi2OK;
-    size_t i;
-    QC_CHECK(c);
-    if (nvr && (!vr || !value)) return qc_error(c, "fmi2SetReal: null pointer argument");
-    for (i = 0; i < nvr; i++)
-        if (qc_set_real(c, vr[i], value[i]) != fmi2OK) status = fmi2Error;
-    return status;
-}
-
-static fmi2Status qc_no_such(qc_instance *c, const char *fn, const char *type, size_t nvr,
-                             const fmi2ValueReference vr[]) {
-    if (!c) return fmi2Error;
-    if (nvr == 0) return fmi2OK;
-    return qc_error(c, "%s: no %s variable has value reference %u", fn, type, vr ? (unsigned)vr[0] : 0u);
-}
-
-fmi2Status fmi2GetInteger(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[]) {
-    (void)value;
-    return qc_no_such((qc_instance *)comp, "fmi2GetInteger", "Integer", nvr, vr);
-}
-
-fmi2Status fmi2SetInteger(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
-                          const fmi2Integer value[]) {
-    (void)value;
-    return qc_no_such((qc_instance *)comp, "fmi2SetInteger", "Integer", nvr, vr);
-}
-
-fmi2Status fmi2GetBoolean(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[]) {
-    (void)value;
-    return qc_no_such((qc_instance *)comp, "fmi2GetBoolean", "Boolean", nvr, vr);
-}
-
-fmi2Status fmi2SetBoolean(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
-                          const fmi2Boolean value[]) {
-    (void)value;
-    return qc_no_such((qc_instance *)comp, "fmi2SetBoolean", "Boolean", nvr, vr);
+    return QC_OK;
 }
 
 static int qc_string_index(fmi2ValueReference vr) {
@@ -333,39 +103,43 @@ static int qc_string_index(fmi2ValueReference vr) {
     return -1;
 }
 
-fmi2Status fmi2GetString(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2String value[]) {
-    qc_instance *c = (qc_instance *)comp;
+fmi2Status fmi2GetString(fmi2Component instance, const fmi2ValueReference vr[], size_t nvr, fmi2String value[]) {
     size_t i;
     int k;
-    QC_CHECK(c);
-    if (nvr && (!vr || !value)) return qc_error(c, "fmi2GetString: null pointer argument");
+    QC_INST;
+    if (nvr && (!vr || !value)) return (fmi2Status)qc_error(c, "fmi2GetString: null pointer argument");
     for (i = 0; i < nvr; i++) {
         k = qc_string_index(vr[i]);
-        if (k < 0) return qc_error(c, "fmi2GetString: no String variable has value reference %u", (unsigned)vr[i]);
+        if (k < 0)
+            return (fmi2Status)qc_error(c, "fmi2GetString: no String variable has value reference %u",
+                                        (unsigned)vr[i]);
         value[i] = qc_choice[k][c->m.s[k]];
     }
     return fmi2OK;
 }
 
-fmi2Status fmi2SetString(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[]) {
-    qc_instance *c = (qc_instance *)comp;
+fmi2Status fmi2SetString(fmi2Component instance, const fmi2ValueReference vr[], size_t nvr,
+                         const fmi2String value[]) {
     char esc[QC_MSG_LEN / 4];
     size_t i;
     int k, j;
-    QC_CHECK(c);
-    if (nvr && (!vr || !value)) return qc_error(c, "fmi2SetString: null pointer argument");
+    QC_INST;
+    if (nvr && (!vr || !value)) return (fmi2Status)qc_error(c, "fmi2SetString: null pointer argument");
     for (i = 0; i < nvr; i++) {
         k = qc_string_index(vr[i]);
-        if (k < 0) return qc_error(c, "fmi2SetString: no String variable has value reference %u", (unsigned)vr[i]);
+        if (k < 0)
+            return (fmi2Status)qc_error(c, "fmi2SetString: no String variable has value reference %u",
+                                        (unsigned)vr[i]);
         if (c->m.phase >= PHASE_STEPPING)
-            return qc_error(c, "parameter %s is fixed and cannot be set after initialization", qc_sname[k]);
-        if (!value[i]) return qc_error(c, "parameter %s = NULL; value refused", qc_sname[k]);
+            return (fmi2Status)qc_error(c, "parameter %s is fixed and cannot be set after initialization",
+                                        qc_sname[k]);
+        if (!value[i]) return (fmi2Status)qc_error(c, "parameter %s = NULL; value refused", qc_sname[k]);
         for (j = 0; j < qc_nchoice[k]; j++)
             if (strcmp(value[i], qc_choice[k][j]) == 0) break;
         if (j == qc_nchoice[k]) {
             snprintf(esc, sizeof esc, "%s", value[i]);
-            return qc_error(c, "parameter %s = '%s' must be one of %s; value refused", qc_sname[k], esc,
-                            qc_choice_text[k]);
+            return (fmi2Status)qc_error(c, "parameter %s = '%s' must be one of %s; value refused", qc_sname[k],
+                                        esc, qc_choice_text[k]);
         }
         c->m.s[k] = j;
     }
@@ -373,23 +147,6 @@ fmi2Status fmi2SetString(fmi2Component comp, const fmi2ValueReference vr[], size
 }
 
 /* ----------------------------------------------------------------- FMU state */
-typedef struct {
-    char magic[8];
-    char guid[40];
-    unsigned int size;
-    unsigned int checksum;
-} qc_state_header;
-
-static unsigned int qc_checksum(const unsigned char *p, size_t n) {
-    unsigned int h = 2166136261u;
-    size_t i;
-    for (i = 0; i < n; i++) {
-        h ^= p[i];
-        h *= 16777619u;
-    }
-    return h;
-}
-
 /* 0 if the model holds only values this FMU accepts; otherwise 1 with the reason in why. */
 static int qc_check_model(const qc_model *m, char *why, size_t n) {
     char val[48];
@@ -421,232 +178,33 @@ static int qc_check_model(const qc_model *m, char *why, size_t n) {
     return 0;
 }
 
-fmi2Status fmi2GetFMUstate(fmi2Component comp, fmi2FMUstate *state) {
-    qc_instance *c = (qc_instance *)comp;
-    QC_CHECK(c);
-    if (!state) return qc_error(c, "fmi2GetFMUstate: null pointer argument");
-    if (!*state) {
-        *state = calloc(1, sizeof(qc_model));
-        if (!*state) return qc_error(c, "fmi2GetFMUstate: out of memory");
-    }
-    memcpy(*state, &c->m, sizeof(qc_model));
-    return fmi2OK;
-}
-
-fmi2Status fmi2SetFMUstate(fmi2Component comp, fmi2FMUstate state) {
-    qc_instance *c = (qc_instance *)comp;
-    char why[QC_MSG_LEN / 2];
-    QC_CHECK(c);
-    if (!state) return qc_error(c, "fmi2SetFMUstate: null FMU state");
-    if (qc_check_model((const qc_model *)state, why, sizeof why))
-        return qc_error(c, "fmi2SetFMUstate: %s; state refused, the instance is unchanged", why);
-    memcpy(&c->m, state, sizeof(qc_model));
-    return fmi2OK;
-}
-
-fmi2Status fmi2FreeFMUstate(fmi2Component comp, fmi2FMUstate *state) {
-    qc_instance *c = (qc_instance *)comp;
-    QC_CHECK(c);
-    if (state) {
-        free(*state);
-        *state = NULL;
-    }
-    return fmi2OK;
-}
-
-fmi2Status fmi2SerializedFMUstateSize(fmi2Component comp, fmi2FMUstate state, size_t *size) {
-    qc_instance *c = (qc_instance *)comp;
-    (void)state;
-    QC_CHECK(c);
-    if (!size) return qc_error(c, "fmi2SerializedFMUstateSize: null pointer argument");
-    *size = sizeof(qc_state_header) + sizeof(qc_model);
-    return fmi2OK;
-}
-
-fmi2Status fmi2SerializeFMUstate(fmi2Component comp, fmi2FMUstate state, fmi2Byte serializedState[],
-                                 size_t size) {
-    qc_instance *c = (qc_instance *)comp;
-    qc_state_header h;
-    QC_CHECK(c);
-    if (!state || !serializedState) return qc_error(c, "fmi2SerializeFMUstate: null pointer argument");
-    if (size < sizeof h + sizeof(qc_model))
-        return qc_error(c, "fmi2SerializeFMUstate: buffer of %lu bytes is too small (%lu needed)",
-                        (unsigned long)size, (unsigned long)(sizeof h + sizeof(qc_model)));
-    memset(&h, 0, sizeof h);
-    memcpy(h.magic, QC_STATE_MAGIC, sizeof h.magic);
-    strncpy(h.guid, QC_GUID, sizeof h.guid - 1);
-    h.size = (unsigned int)sizeof(qc_model);
-    h.checksum = qc_checksum((const unsigned char *)state, sizeof(qc_model));
-    memcpy(serializedState, &h, sizeof h);
-    memcpy(serializedState + sizeof h, state, sizeof(qc_model));
-    return fmi2OK;
-}
-
-fmi2Status fmi2DeSerializeFMUstate(fmi2Component comp, const fmi2Byte serializedState[], size_t size,
-                                   fmi2FMUstate *state) {
-    qc_instance *c = (qc_instance *)comp;
-    qc_state_header h;
-    qc_model m;
-    char why[QC_MSG_LEN / 2];
-    QC_CHECK(c);
-    if (!serializedState || !state) return qc_error(c, "fmi2DeSerializeFMUstate: null pointer argument");
-    if (size != sizeof h + sizeof(qc_model))
-        return qc_error(c, "fmi2DeSerializeFMUstate: %lu bytes is not a serialized %s state (%lu bytes)",
-                        (unsigned long)size, QC_MODEL_IDENTIFIER, (unsigned long)(sizeof h + sizeof(qc_model)));
-    memcpy(&h, serializedState, sizeof h);
-    h.guid[sizeof h.guid - 1] = '\0';
-    if (memcmp(h.magic, QC_STATE_MAGIC, sizeof h.magic) != 0 || strcmp(h.guid, QC_GUID) != 0 ||
-        h.size != sizeof(qc_model))
-        return qc_error(c, "fmi2DeSerializeFMUstate: the bytes are not a state of this FMU (GUID %s)", QC_GUID);
-    if (qc_checksum((const unsigned char *)serializedState + sizeof h, sizeof m) != h.checksum)
-        return qc_error(c, "fmi2DeSerializeFMUstate: checksum mismatch, the state bytes were altered or cut");
-    memcpy(&m, serializedState + sizeof h, sizeof m);
-    if (qc_check_model(&m, why, sizeof why)) return qc_error(c, "fmi2DeSerializeFMUstate: %s; state refused", why);
-    if (!*state) {
-        *state = calloc(1, sizeof(qc_model));
-        if (!*state) return qc_error(c, "fmi2DeSerializeFMUstate: out of memory");
-    }
-    memcpy(*state, &m, sizeof m);
-    return fmi2OK;
-}
-
-fmi2Status fmi2GetDirectionalDerivative(fmi2Component comp, const fmi2ValueReference vUnknown_ref[],
-                                        size_t nUnknown, const fmi2ValueReference vKnown_ref[], size_t nKnown,
-                                        const fmi2Real dvKnown[], fmi2Real dvUnknown[]) {
-    qc_instance *c = (qc_instance *)comp;
-    (void)vUnknown_ref; (void)nUnknown; (void)vKnown_ref; (void)nKnown; (void)dvKnown; (void)dvUnknown;
-    QC_CHECK(c);
-    return qc_error(c, "fmi2GetDirectionalDerivative: not provided (providesDirectionalDerivative=false)");
-}
-
-fmi2Status fmi2SetRealInputDerivatives(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
-                                       const fmi2Integer order[], const fmi2Real value[]) {
-    qc_instance *c = (qc_instance *)comp;
-    (void)vr; (void)order; (void)value;
-    QC_CHECK(c);
-    if (nvr == 0) return fmi2OK;
-    return qc_error(c, "fmi2SetRealInputDerivatives: inputs are sampled (canInterpolateInputs=false)");
-}
-
-fmi2Status fmi2GetRealOutputDerivatives(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
-                                        const fmi2Integer order[], fmi2Real value[]) {
-    qc_instance *c = (qc_instance *)comp;
-    (void)vr; (void)order; (void)value;
-    QC_CHECK(c);
-    if (nvr == 0) return fmi2OK;
-    return qc_error(c, "fmi2GetRealOutputDerivatives: not provided (maxOutputDerivativeOrder=0)");
-}
-
 /* ------------------------------------------------------------- co-simulation */
-fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
-                      fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
-    qc_instance *c = (qc_instance *)comp;
-    double t = currentCommunicationPoint, h = communicationStepSize, ts, tol, t_next, in[QC_NIN], u1, u2;
+static void qc_law_reset(qc_model *m) {
+    m->prev_phi_des = 0.0;  /* PDLaw.reset */
+    m->skip = m->s[QC_S_FIRST_SAMPLE] == QC_FIRST_ZERO;
+}
+
+static double qc_sample_period(const qc_model *m) { return m->r[QC_VR_SAMPLE_PERIOD]; }
+
+static int qc_sample(qc_instance *c, double t) {
+    double in[QC_NIN], u1, u2;
     char a[48], b[48], d[48];
     int i;
-    (void)noSetFMUStatePriorToCurrentPoint;
-    QC_CHECK(c);
-    if (c->m.failed) {
-        qc_repr(t, a, sizeof a);
-        qc_log(c, fmi2Error, "logStatusError",
-               "step refused at t = %s: %s (the instance stays failed until fmi2Reset or fmi2SetFMUstate)", a,
-               c->m.fail_msg);
-        return fmi2Error;
+    if (c->m.skip) {
+        c->m.skip = 0;
+        u1 = 0.0;
+        u2 = 0.0;
+    } else {
+        for (i = 0; i < QC_NIN; i++) in[i] = c->m.r[qc_in_vr[i]];
+        qc_law(&c->m, in, &u1, &u2);
     }
-    if (c->m.phase != PHASE_STEPPING) {
-        qc_repr(t, a, sizeof a);
-        return qc_error(c, "fmi2DoStep at t = %s called outside step mode (call fmi2ExitInitializationMode "
-                        "first)", a);
+    if (!(isfinite(u1) && isfinite(u2))) {
+        qc_repr(u1, a, sizeof a);
+        qc_repr(u2, b, sizeof b);
+        qc_repr(t, d, sizeof d);
+        return qc_error(c, "the law gave non-finite outputs u1 = %s, u2 = %s at t = %s", a, b, d);
     }
-    if (!(h > 0.0 && isfinite(h) && isfinite(t))) {
-        qc_repr(t, a, sizeof a);
-        qc_repr(h, b, sizeof b);
-        return qc_error(c, "fmi2DoStep from t = %s: communication step size %s must be finite and > 0", a, b);
-    }
-    ts = c->m.r[QC_VR_SAMPLE_PERIOD];
-    tol = QC_TIME_REL_TOL * ts;
-    t_next = c->m.t0 + c->m.samples * ts;
-    if (fabs(t - t_next) <= tol) {
-        if (c->m.skip) {
-            c->m.skip = 0;
-            u1 = 0.0;
-            u2 = 0.0;
-        } else {
-            for (i = 0; i < QC_NIN; i++) in[i] = c->m.r[qc_in_vr[i]];
-            qc_law(&c->m, in, &u1, &u2);
-        }
-        if (!(isfinite(u1) && isfinite(u2))) {
-            qc_repr(u1, a, sizeof a);
-            qc_repr(u2, b, sizeof b);
-            qc_repr(t, d, sizeof d);
-            return qc_error(c, "the law gave non-finite outputs u1 = %s, u2 = %s at t = %s", a, b, d);
-        }
-        c->m.r[QC_VR_U1] = u1;
-        c->m.r[QC_VR_U2] = u2;
-        c->m.samples += 1.0;
-        t_next = c->m.t0 + c->m.samples * ts;
-    } else if (t > t_next + tol) {
-        qc_repr(t_next, a, sizeof a);
-        qc_repr(t, b, sizeof b);
-        qc_repr(ts, d, sizeof d);
-        return qc_error(c, "sample instant t = %s was skipped (step from t = %s); the communication step "
-                        "must divide sample_period = %s", a, b, d);
-    }
-    if (t + h > t_next + tol) {
-        qc_repr(t, a, sizeof a);
-        qc_repr(h, b, sizeof b);
-        qc_repr(t_next, d, sizeof d);
-        return qc_error(c, "the step from t = %s of %s s jumps over the sample instant t = %s; use a "
-                        "communication step that divides sample_period", a, b, d);
-    }
-    c->m.time = t + h;
-    return fmi2OK;
-}
-
-fmi2Status fmi2CancelStep(fmi2Component comp) {
-    qc_instance *c = (qc_instance *)comp;
-    QC_CHECK(c);
-    return qc_error(c, "fmi2CancelStep: fmi2DoStep is synchronous, there is nothing to cancel");
-}
-
-fmi2Status fmi2GetStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Status *value) {
-    qc_instance *c = (qc_instance *)comp;
-    QC_CHECK(c);
-    if (!value) return qc_error(c, "fmi2GetStatus: null pointer argument");
-    if (s == fmi2DoStepStatus) {
-        *value = c->m.failed ? fmi2Error : fmi2OK;
-        return fmi2OK;
-    }
-    return fmi2Discard;
-}
-
-fmi2Status fmi2GetRealStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Real *value) {
-    qc_instance *c = (qc_instance *)comp;
-    QC_CHECK(c);
-    if (!value) return qc_error(c, "fmi2GetRealStatus: null pointer argument");
-    if (s == fmi2LastSuccessfulTime) {
-        *value = c->m.time;
-        return fmi2OK;
-    }
-    return fmi2Discard;
-}
-
-fmi2Status fmi2GetIntegerStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Integer *value) {
-    (void)s; (void)value;
-    return comp ? fmi2Discard : fmi2Error;
-}
-
-fmi2Status fmi2GetBooleanStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Boolean *value) {
-    qc_instance *c = (qc_instance *)comp;
-    QC_CHECK(c);
-    if (s == fmi2Terminated && value) {
-        *value = fmi2False;
-        return fmi2OK;
-    }
-    return fmi2Discard;
-}
-
-fmi2Status fmi2GetStringStatus(fmi2Component comp, const fmi2StatusKind s, fmi2String *value) {
-    (void)s; (void)value;
-    return comp ? fmi2Discard : fmi2Error;
+    c->m.r[QC_VR_U1] = u1;
+    c->m.r[QC_VR_U2] = u2;
+    return QC_OK;
 }

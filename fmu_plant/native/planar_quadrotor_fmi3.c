@@ -7,47 +7,48 @@
  * derivatives from the generated Jacobians. Variables: Float64 (value references as in the FMI 2.0
  * FMU, plus the independent variable time) and one String (integrator); every other type is refused.
  * No events, no clocks: event mode is entered and left at once, scheduled execution is not offered.
+ * The functions every native FMU has alike are in qc_api.h, those the FMI 2.0 FMU has alike in
+ * plant_api.h.
  */
 #include "fmi3Functions.h"
 #include "plant_core.h"
+
+#define QC_PREFIX fmi3
+#define QC_INSTANCE Instance
+#define QC_FMUSTATE FMUState
+#define QC_DESERIALIZE Deserialize
+#include "qc_api.h"
+#define QC_FLOAT Float64
+#define QC_GET_DERIVATIVES GetContinuousStateDerivatives
+#include "plant_api.h"
 
 static void qc_emit3(qc_instance *c, int status, const char *category, const char *message) {
     ((fmi3LogMessageCallback)c->host_logger)(c->env, (fmi3Status)status, category, message);
 }
 
-#define QC_CHECK(c) \
-    do { \
-        if (!(c)) return fmi3Error; \
-    } while (0)
-#define QC_INST qc_instance *c = (qc_instance *)instance; QC_CHECK(c)
 #define QC_NULL(p, fn) \
     do { \
         if (!(p)) return (fmi3Status)qc_error(c, "%s: null pointer argument", fn); \
     } while (0)
 
-const char *fmi3GetVersion(void) { return fmi3Version; }
-
-fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, size_t nCategories,
-                               const fmi3String categories[]) {
-    QC_INST;
-    (void)nCategories;
-    (void)categories;
-    c->logging_on = loggingOn ? 1 : 0;
-    return fmi3OK;
+/* tmp: the host's name, logger and logging flag, for the messages of the instantiate functions. */
+static void qc_host3(qc_instance *tmp, fmi3String instanceName, fmi3Boolean loggingOn, fmi3InstanceEnvironment env,
+                     fmi3LogMessageCallback logMessage) {
+    memset(tmp, 0, sizeof *tmp);
+    tmp->name = (char *)(instanceName ? instanceName : "");
+    tmp->host_logger = logMessage ? (qc_fnptr)logMessage : NULL;
+    tmp->emit = logMessage ? qc_emit3 : NULL;
+    tmp->env = env;
+    tmp->logging_on = loggingOn ? 1 : 0;
+    tmp->fmi3 = 1;
 }
 
 static fmi3Instance qc_instantiate3(const char *fn, int interface, fmi3String instanceName,
                                     fmi3String instantiationToken, fmi3Boolean loggingOn,
                                     fmi3InstanceEnvironment env, fmi3LogMessageCallback logMessage) {
     qc_instance tmp;
-    memset(&tmp, 0, sizeof tmp);
-    tmp.name = (char *)(instanceName ? instanceName : "");
-    tmp.host_logger = logMessage ? (qc_fnptr)logMessage : NULL;
-    tmp.emit = logMessage ? qc_emit3 : NULL;
-    tmp.env = env;
-    tmp.logging_on = loggingOn ? 1 : 0;
+    qc_host3(&tmp, instanceName, loggingOn, env, logMessage);
     tmp.interface = interface;
-    tmp.fmi3 = 1;
     if (!instantiationToken || strcmp(instantiationToken, QC_GUID) != 0) {
         qc_log(&tmp, QC_ERROR, "logStatusError", "%s: instantiation token %s does not match %s's %s", fn,
                instantiationToken ? instantiationToken : "(null)", QC_MODEL_IDENTIFIER, QC_GUID);
@@ -81,11 +82,7 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
     (void)requiredIntermediateVariables;
     (void)intermediateUpdate;
     if (eventModeUsed || nRequiredIntermediateVariables) {
-        memset(&tmp, 0, sizeof tmp);
-        tmp.name = (char *)(instanceName ? instanceName : "");
-        tmp.host_logger = logMessage ? (qc_fnptr)logMessage : NULL;
-        tmp.emit = logMessage ? qc_emit3 : NULL;
-        tmp.env = instanceEnvironment;
+        qc_host3(&tmp, instanceName, loggingOn, instanceEnvironment, logMessage);
         qc_log(&tmp, QC_ERROR, "logStatusError", "fmi3InstantiateCoSimulation: %s has no event mode and no "
                "intermediate variables (hasEventMode=false)", QC_MODEL_IDENTIFIER);
         return NULL;
@@ -109,40 +106,12 @@ fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3Stri
     return NULL;
 }
 
-void fmi3FreeInstance(fmi3Instance instance) { qc_free((qc_instance *)instance); }
-
 fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean toleranceDefined, fmi3Float64 tolerance,
                                        fmi3Float64 startTime, fmi3Boolean stopTimeDefined, fmi3Float64 stopTime) {
     QC_INST;
-    (void)toleranceDefined;
-    (void)tolerance;
-    (void)stopTimeDefined;
-    (void)stopTime;
+    (void)toleranceDefined; (void)tolerance; (void)stopTimeDefined; (void)stopTime;
     c->m.time = startTime;
     c->m.phase = PHASE_INITIALIZATION;
-    return fmi3OK;
-}
-
-fmi3Status fmi3ExitInitializationMode(fmi3Instance instance) {
-    QC_INST;
-    qc_exit_initialization(c);
-    return fmi3OK;
-}
-
-fmi3Status fmi3EnterEventMode(fmi3Instance instance) {
-    QC_INST;
-    return (fmi3Status)qc_me_check(c, "fmi3EnterEventMode", 1);
-}
-
-fmi3Status fmi3Terminate(fmi3Instance instance) {
-    QC_INST;
-    c->m.phase = PHASE_TERMINATED;
-    return fmi3OK;
-}
-
-fmi3Status fmi3Reset(fmi3Instance instance) {
-    QC_INST;
-    qc_defaults(&c->m);
     return fmi3OK;
 }
 
@@ -244,41 +213,6 @@ fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference
     (void)dependent; (void)elementIndicesOfDependent; (void)independents; (void)elementIndicesOfIndependents;
     (void)dependencyKinds; (void)nDependencies;
     return (fmi3Status)qc_error(c, "fmi3GetVariableDependencies: not provided (see ModelStructure)");
-}
-
-/* ----------------------------------------------------------------- FMU state */
-fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *state) {
-    QC_INST;
-    return (fmi3Status)qc_get_state(c, "fmi3GetFMUState", state);
-}
-
-fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState state) {
-    QC_INST;
-    return (fmi3Status)qc_set_state(c, "fmi3SetFMUState", state);
-}
-
-fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *state) {
-    QC_INST;
-    qc_free_state(state);
-    return fmi3OK;
-}
-
-fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState state, size_t *size) {
-    QC_INST;
-    (void)state;
-    return (fmi3Status)qc_serialized_size(c, "fmi3SerializedFMUStateSize", size);
-}
-
-fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState state, fmi3Byte serializedState[],
-                                 size_t size) {
-    QC_INST;
-    return (fmi3Status)qc_serialize(c, "fmi3SerializeFMUState", state, serializedState, size);
-}
-
-fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte serializedState[], size_t size,
-                                   fmi3FMUState *state) {
-    QC_INST;
-    return (fmi3Status)qc_deserialize(c, "fmi3DeserializeFMUState", serializedState, size, state);
 }
 
 /* ------------------------------------------------------- directional derivatives */
@@ -389,56 +323,6 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discrete
 }
 
 /* ------------------------------------------------------------ model exchange */
-fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance instance) {
-    QC_INST;
-    return (fmi3Status)qc_me_check(c, "fmi3EnterContinuousTimeMode", 1);
-}
-
-fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance, fmi3Boolean noSetFMUStatePriorToCurrentPoint,
-                                       fmi3Boolean *enterEventMode, fmi3Boolean *terminateSimulation) {
-    QC_INST;
-    (void)noSetFMUStatePriorToCurrentPoint;
-    QC_NULL(enterEventMode && terminateSimulation, "fmi3CompletedIntegratorStep");
-    *enterEventMode = fmi3False;
-    *terminateSimulation = fmi3False;
-    return (fmi3Status)qc_me_check(c, "fmi3CompletedIntegratorStep", 1);
-}
-
-fmi3Status fmi3SetTime(fmi3Instance instance, fmi3Float64 time) {
-    QC_INST;
-    return (fmi3Status)qc_set_time(c, "fmi3SetTime", time);
-}
-
-fmi3Status fmi3SetContinuousStates(fmi3Instance instance, const fmi3Float64 continuousStates[],
-                                   size_t nContinuousStates) {
-    QC_INST;
-    return (fmi3Status)qc_set_states(c, "fmi3SetContinuousStates", continuousStates, nContinuousStates);
-}
-
-fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance instance, fmi3Float64 derivatives[],
-                                             size_t nContinuousStates) {
-    QC_INST;
-    return (fmi3Status)qc_get_derivatives(c, "fmi3GetContinuousStateDerivatives", derivatives, nContinuousStates);
-}
-
-fmi3Status fmi3GetEventIndicators(fmi3Instance instance, fmi3Float64 eventIndicators[], size_t nEventIndicators) {
-    QC_INST;
-    (void)eventIndicators;
-    return (fmi3Status)qc_event_indicators(c, "fmi3GetEventIndicators", nEventIndicators);
-}
-
-fmi3Status fmi3GetContinuousStates(fmi3Instance instance, fmi3Float64 continuousStates[],
-                                   size_t nContinuousStates) {
-    QC_INST;
-    return (fmi3Status)qc_get_states(c, "fmi3GetContinuousStates", continuousStates, nContinuousStates);
-}
-
-fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance instance, fmi3Float64 nominals[],
-                                             size_t nContinuousStates) {
-    QC_INST;
-    return (fmi3Status)qc_get_nominals(c, "fmi3GetNominalsOfContinuousStates", nominals, nContinuousStates);
-}
-
 fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance instance, size_t *nEventIndicators) {
     QC_INST;
     QC_NULL(nEventIndicators, "fmi3GetNumberOfEventIndicators");
