@@ -5,6 +5,8 @@ It is the FMI 2.0 native FMU (:mod:`fmu_plant.native_build`) in FMI 3.0 clothes,
 * the C model is the same ``plant_core.h`` (integrators, value checks, FMU state with checksum,
   directional derivatives from the generated Jacobians); ``planar_quadrotor_fmi3.c`` is only the FMI 3.0
   API over it, so a trajectory of this FMU is bit-identical to the FMI 2.0 FMU's (and to pythonfmu's);
+  the API functions both FMUs have alike are written once, for FMI 2.0 and 3.0, in ``qc_api.h`` and
+  ``plant_api.h`` (:data:`~fmu_plant.native_build.STATIC_HEADERS`, shipped in ``sources/``);
 * the modelDescription is the FMI 2.0 native one translated: ``Float64``/``String`` variables with the same
   names, value references, causality, variability, units and start values, the independent variable
   ``time``, ``derivative`` given as a value reference, ``ModelStructure`` as ``Output``,
