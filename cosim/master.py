@@ -133,10 +133,8 @@ class Master:
         t0: start time
         record_every: record every this many steps (and always the last point)
         record: signal names to record (default: all, state and u1, u2 first)
-        loop: ``"auto"``: the compiled stepping loop (:mod:`cosim.native_loop`) when every component is a
-            native FMI 2.0 FMU, else the Python loop; ``"python"``: always the Python loop (also
-            ``QUADCOSIM_LOOP=python``). The two give bit-for-bit the same result; the metadata says
-            which ran (``loop``, and ``loop_reason`` for the Python loop).
+        loop: ``"auto"`` (the compiled loop of :mod:`cosim.native_loop` when every component is a native FMI
+            2.0 FMU, same result bit for bit) or ``"python"``; the metadata says which ran (``loop``, ``loop_reason``)
     """
 
     def __init__(self, plant, blocks: Sequence[Block], step: float, n_steps: int, t0: float = 0.0,
@@ -304,8 +302,7 @@ class Master:
             return n, t, self._stopped(e, t, stage), False
 
     def _bad_input(self, u, t):
-        """The sum of the plant inputs is not finite: raise the error of the first input that is not
-        (none: the finite inputs' sum overflowed, the step goes on)."""
+        """Inputs whose sum is not finite: raise the error of the first one that is not (none: the step goes on)."""
         plant = self.plant
         bad = next((nm for nm, v in zip(plant.input_names, u) if not math.isfinite(v)), None)
         if bad is None:
@@ -315,7 +312,7 @@ class Master:
                               time=t, signal=bad)
 
     def _bad_output(self, y, t):
-        """The sum of the plant outputs is not finite: raise the error of the first output that is not."""
+        """Outputs whose sum is not finite: raise the error of the first one that is not (none: go on)."""
         bad = next((nm for nm, v in zip(self.plant.output_names, y) if not math.isfinite(v)), None)
         if bad is None:
             return
