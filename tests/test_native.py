@@ -394,3 +394,17 @@ def test_variable_table_follows_the_pythonfmu_description():
     renamed = md.replace(b'name="max_substep"', b'name="max_step"')
     with pytest.raises(FMUBuildError, match="max_substep"):
         variables_header(native_model_description(renamed), "{g}")
+
+
+def test_a_failed_state_holds_no_stack_bytes(native_fmu):
+    """The failure message is part of the serialized state: after its text the buffer is zeros."""
+    with PlantFMU(native_fmu) as fmu:
+        with pytest.raises(SimulationError):
+            fmu.set({"m": -1.0})
+            fmu.step([P.hover_thrust, 0, 0, 0, 0], 0.0, DT)
+        blob = bytes(fmu.serialize_state(fmu.get_state()))
+    text = b"parameter m: must be > 0 kg, got -1.0"
+    at = blob.find(text)
+    assert at >= 0
+    end = blob.index(b"\0", at)
+    assert blob[end:at + 512] == bytes(at + 512 - end)  # QC_MSG_LEN = 512 bytes of fail_msg

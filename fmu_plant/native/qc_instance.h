@@ -49,6 +49,7 @@ static void qc_log(qc_instance *c, int status, const char *category, const char 
 static int qc_error(qc_instance *c, const char *fmt, ...) {
     char msg[QC_MSG_LEN];
     va_list ap;
+    memset(msg, 0, sizeof msg); /* fail_msg is part of the FMU state: no stack bytes after the text */
     va_start(ap, fmt);
     vsnprintf(msg, sizeof msg, fmt, ap);
     va_end(ap);
