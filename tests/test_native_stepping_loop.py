@@ -17,7 +17,7 @@ import yaml
 
 from controllers.native_build import PD_IDENTIFIER, build_native_pd_fmu
 from cosim import native_loop
-from cosim.blocks import FMUBlock
+from cosim.blocks import FMUBlock, OneStepDelay
 from cosim.interop.ssp_export import export_ssp
 from cosim.interop.ssp_load import load_ssp
 from cosim.interop.ssp_run import run_ssp
@@ -110,6 +110,32 @@ def test_a_failing_run_gives_the_same_error_and_partial_result(native_ssp, excha
     if case == "plant_mid_run":
         assert 10 < fast.metadata["steps_done"] < 1000 and err_c.signal == "x"
     assert not fast.complete and fast.metadata["error"] == str(err_c)
+    _assert_identical(fast, slow)
+    assert _meta(fast) == _meta(slow)
+
+
+@pytest.mark.parametrize("exchange", EXCHANGES)
+def test_a_slower_controller_and_a_record_interval_that_does_not_divide_the_run(native_ssp, exchange):
+    """The PD FMU sampled every 3rd step (held in between), every 7th step recorded (and the last)."""
+    with load_ssp(native_ssp) as system:
+        pv, cv = system.components["plant"].parameters, system.components["pd"].parameters
+        fmus = system.components["plant"].fmu, system.components["pd"].fmu
+        got = []
+        for loop in ("auto", "python"):
+            plant = PlantFMU(fmus[0], x0=[0.0] * 6, integrator=pv["integrator"])
+            pd = FMUBlock(fmus[1], "pd", {s: s for s in ("x", "y", "phi", "vx", "vy", "omega")},
+                          {"u1": "u1", "u2": "u2"}, {**cv, "sample_period": 3e-3}, 3e-3)
+            block = OneStepDelay(pd, pd.initial_outputs()) if exchange == "jacobi" else pd
+            try:
+                got.append(Master(plant, [block], 1e-3, 2000, record_every=7, loop=loop).run())
+            finally:
+                pd.close()
+                plant.close()
+    fast, slow = got
+    assert fast.metadata["loop"] == "compiled" and slow.metadata["loop"] == "python"
+    assert np.array_equal(fast.time, [k * 1e-3 for k in [*range(0, 2000, 7), 2000]])
+    u1 = fast["u1"]
+    assert u1[0] != u1[1] and fast["x"][-1] > 0.5  # held 3 steps, recorded every 7: changes between rows
     _assert_identical(fast, slow)
     assert _meta(fast) == _meta(slow)
 
