@@ -50,6 +50,10 @@ def installed(tmp_path_factory):
                     "cosim/data/scenarios/data/thrust_profile.csv", "cosim/data/policies/ppo/policy.json",
                     "cosim/data/policies/ppo/weights.npz", "fmu_plant/native/planar_quadrotor.c"):
         assert shipped in names, shipped
+    # every C source and header the native builders compile at run time (plant, controllers, the master's loop)
+    for folder in ("fmu_plant/native", "controllers/native", "cosim/native"):
+        for f in sorted((ROOT / folder).glob("*.[ch]")):
+            assert f"{folder}/{f.name}" in names, f"{folder}/{f.name} is not in the wheel"
     assert not any(n.startswith(("tests/", "results/", "scenarios/")) for n in names)
 
     venv = base / "venv"
