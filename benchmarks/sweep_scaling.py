@@ -14,11 +14,16 @@ the journal, the table and the metadata are all included:
 
 The methods take turns (``--rounds`` rounds, the order rotated each round) so a change of the
 machine's load hits all of them alike; the figures are the median over the rounds, printed with
-the load average. Beside the wall time, the CPU time of each method's processes (the process and
-its worker processes, from ``getrusage(RUSAGE_CHILDREN)``) per run: on a loaded machine the wall
-times mostly measure the share of the cores each method got, the CPU time per run what it costs. Targets (issue 11): 1 worker >= 0.95x and 2 workers >= 1.8x the loop's runs/s.
+the load average. Beside the wall time, the CPU time of all of each method's processes per run
+(``getrusage(RUSAGE_CHILDREN)``; this process is made the child subreaper, Linux, so the fork
+server the workers are forked from and anything else orphaned are reaped and counted here too):
+on a loaded machine the wall times mostly measure the share of the cores each method got, the CPU
+time what it costs. The fixed cost of each method (start-up and shut-down: interpreter, imports,
+cluster, table) is measured apart with a sweep of 2 points (``--fixed-rounds``, the median),
+printed as its wall time. Targets (issue 11): 1 worker >= 0.95x and 2 workers >= 1.8x the loop's
+runs/s, checked at the end.
 
-    python benchmarks/sweep_scaling.py [--points 200] [--rounds 2]
+    python benchmarks/sweep_scaling.py [--points 200] [--rounds 2] [--fixed-rounds 3]
 """
 
 from __future__ import annotations
@@ -37,6 +42,9 @@ import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 BASE = ROOT / "scenarios" / "paper" / "step_xy.yaml"
+#: runs/s of --workers N over the loop's (issue 11)
+TARGETS = {1: 0.95, 2: 1.8}
+PR_SET_CHILD_SUBREAPER = 36
 
 
 def sweep_spec(points: int) -> dict:
@@ -69,10 +77,58 @@ def _load() -> str:
     return " ".join(f"{v:.2f}" for v in os.getloadavg())
 
 
+def _subreaper() -> bool:
+    """Make this process the reaper of its orphaned descendants (Linux), so their CPU time is counted."""
+    try:
+        import ctypes
+
+        return ctypes.CDLL(None, use_errno=True).prctl(PR_SET_CHILD_SUBREAPER, 1, 0, 0, 0) == 0
+    except (OSError, AttributeError):
+        return False
+
+
+def _reap() -> None:
+    """Wait for every descendant left (a fork server exits once the sweep's process is gone)."""
+    while True:
+        try:
+            os.waitpid(-1, 0)
+        except ChildProcessError:
+            return
+
+
+def _measure(method: str, sweep_file: Path, out: Path, env: dict, points: int) -> tuple[float, float]:
+    """(wall s, CPU s of all the method's processes) of one run of ``method``."""
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    proc = subprocess.run(_command(method, sweep_file, out), env=env, capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    _reap()
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if proc.returncode != 0:
+        raise SystemExit(f"{method} failed ({proc.returncode}):\n{proc.stderr[-2000:]}")
+    if method != "loop" and f"{points} ok, 0 failed" not in proc.stdout:
+        raise SystemExit(f"{method}: not every point ran ok:\n{proc.stdout}")
+    return wall, r1.ru_utime + r1.ru_stime - r0.ru_utime - r0.ru_stime
+
+
+def _rounds(methods, rounds, sweep_file, td, env, points, label):
+    wall = {m: [] for m in methods}
+    cpu = {m: [] for m in methods}
+    for r in range(rounds):
+        order = methods[r % len(methods):] + methods[:r % len(methods)]
+        for m in order:
+            w, c = _measure(m, sweep_file, Path(td) / f"{label}-{m.replace(':', '')}-{r}", env, points)
+            wall[m].append(w)
+            cpu[m].append(c)
+            print(f"  {label} round {r + 1} {m:10} {w:7.2f} s (CPU {c:7.2f} s)   load average {_load()}", flush=True)
+    return wall, cpu
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--points", type=int, default=200)
     ap.add_argument("--rounds", type=int, default=2)
+    ap.add_argument("--fixed-rounds", type=int, default=3, help="rounds of the 2-point sweeps (0: none)")
     ap.add_argument("--workers", type=int, nargs="+", default=[0, 1, 2], help="worker counts of the sweeps")
     ap.add_argument("--child", nargs=2, metavar=("KIND", "SWEEP_FILE"), help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
@@ -83,44 +139,34 @@ def main(argv=None):
     from cosim.master import plant_fmu_path
 
     plant_fmu_path("python")  # built (or found up to date) before any clock starts
+    reaped = _subreaper()
     env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
     methods = ["loop", *(f"sweep:{w}" for w in args.workers)]
-    wall = {m: [] for m in methods}
-    cpu = {m: [] for m in methods}
     print(f"{args.points} runs of step_xy (10 s at 1 ms, PD, plant FMU) per method; {os.cpu_count()} cores; "
-          f"load average {_load()}")
+          f"load average {_load()}" + ("" if reaped else "; not a subreaper: orphaned processes not counted"))
     with tempfile.TemporaryDirectory(prefix="quadcosim_bench_") as td:
-        sweep_file = Path(td) / "scaling.yaml"
+        fixed_file, sweep_file = Path(td) / "fixed.yaml", Path(td) / "scaling.yaml"
+        fixed_file.write_text(yaml.safe_dump(sweep_spec(2)))
         sweep_file.write_text(yaml.safe_dump(sweep_spec(args.points)))
-        for r in range(args.rounds):
-            order = methods[r % len(methods):] + methods[:r % len(methods)]
-            for m in order:
-                out = Path(td) / f"{m.replace(':', '')}-{r}"
-                r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-                t0 = time.perf_counter()
-                proc = subprocess.run(_command(m, sweep_file, out), env=env, capture_output=True, text=True)
-                wall[m].append(time.perf_counter() - t0)
-                r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
-                cpu[m].append(r1.ru_utime + r1.ru_stime - r0.ru_utime - r0.ru_stime)
-                if proc.returncode != 0:
-                    raise SystemExit(f"{m} failed ({proc.returncode}):\n{proc.stderr[-2000:]}")
-                if m != "loop" and f"{args.points} ok, 0 failed" not in proc.stdout:
-                    raise SystemExit(f"{m}: not every point ran ok:\n{proc.stdout}")
-                print(f"  round {r + 1} {m:10} {wall[m][-1]:7.2f} s (CPU {cpu[m][-1]:7.2f} s)   "
-                      f"load average {_load()}", flush=True)
+        fixed, _ = _rounds(methods, args.fixed_rounds, fixed_file, td, env, 2, "2 points")
+        wall, cpu = _rounds(methods, args.rounds, sweep_file, td, env, args.points, f"{args.points} points")
 
     names = {"loop": "plain loop of run_scenario, in process"}
     names.update({f"sweep:{w}": f"quadcosim sweep --workers {w}" + (" (no Dask)" if w == 0 else "")
                   for w in args.workers})
     ref = args.points / statistics.median(wall["loop"])
     ref_cpu = statistics.median(cpu["loop"]) / args.points
-    print(f"\n{'':42} {'wall s':>8} {'runs/s':>8} {'x loop':>8} {'CPU ms/run':>11} {'x loop':>7}"
-          f"   (median of {args.rounds} rounds)")
+    print(f"\n{'':42} {'wall s':>8} {'runs/s':>8} {'x loop':>8} {'CPU ms/run':>11} {'x loop':>7} {'2 points':>9}"
+          f"   (median of {args.rounds} rounds; 2 points: of {args.fixed_rounds})")
     for m in methods:
         w, c = statistics.median(wall[m]), statistics.median(cpu[m]) / args.points
+        two = f"{statistics.median(fixed[m]):8.2f}s" if fixed[m] else f"{'-':>9}"
         print(f"{names[m]:42} {w:8.2f} {args.points / w:8.2f} {args.points / w / ref:8.3f} {1e3 * c:11.1f} "
-              f"{c / ref_cpu:7.3f}")
-    print("targets: --workers 1 >= 0.95x, --workers 2 >= 1.8x the loop")
+              f"{c / ref_cpu:7.3f} {two}")
+    for n, target in TARGETS.items():
+        if f"sweep:{n}" in wall:
+            got = args.points / statistics.median(wall[f"sweep:{n}"]) / ref
+            print(f"target --workers {n} >= {target}x the loop: {got:.3f}x, {'met' if got >= target else 'NOT met'}")
     print(f"load average after: {_load()}")
 
 

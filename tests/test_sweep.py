@@ -303,8 +303,11 @@ def test_points_go_to_dask_in_batches_that_cover_every_point_once_in_order():
         b = batches(pts, n_workers)
         assert [p for batch in b for p in batch] == pts
         assert all(1 <= len(batch) <= MAX_BATCH for batch in b)
-    assert [len(x) for x in batches(list(range(12)), 2)] == [2] * 6  # about four batches per worker
-    assert [len(x) for x in batches(pts, 1)] == [8, 8, 8, 8, 5]  # at most MAX_BATCH (8) points each
+        sizes = [len(batch) for batch in b]
+        assert sizes == sorted(sizes, reverse=True) and sizes[-1] == 1  # smaller towards the end
+    # each batch about a quarter (1/(2 workers)) of the points left, so both workers finish together
+    assert [len(x) for x in batches(list(range(12)), 2)] == [3, 3, 2, 1, 1, 1, 1]
+    assert [len(x) for x in batches(pts, 1)] == [8, 8, 8, 7, 3, 2, 1]  # at most MAX_BATCH (8) points each
     assert batches([], 2) == []
 
 
@@ -319,7 +322,7 @@ def test_embedded_workers_wake_their_event_loop_at_most_once_a_second():
 
     from distributed import Client, LocalCluster
 
-    from cosim.studies.run import local_cluster
+    from cosim.studies.cluster import local_cluster
 
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None,
                       silence_logs=logging.ERROR) as plain, Client(plain) as client:

@@ -15,6 +15,8 @@ The room, in the order a sweep goes through it (each module imports only those a
   (a failed run - invalid value, FMU error, divergence - is a row; the sweep continues);
 * :mod:`.plots` - the built-in studies' plots and ``summary.json``
   (region of attraction, Pareto front, robustness);
+* :mod:`.cluster` - the embedded LocalCluster: workers forked from a fork server that imported the
+  co-simulation, quiet event loops, malloc tuning;
 * :mod:`.run` - ``run_sweep``: in this process (``workers=0``) or on Dask (a LocalCluster, a
   scheduler address or a client), in batches of points per task; ``DIR/metadata.json``;
 * :mod:`.cli` - the ``quadcosim sweep`` subcommand.

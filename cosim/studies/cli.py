@@ -28,6 +28,10 @@ def _sweep(args) -> int:
     if args.max_points is not None and args.max_points < 1:
         print(f"quadcosim sweep: error: --max-points: must be >= 1, got {args.max_points}", file=sys.stderr)
         return 2
+    if args.workers != 0 and args.scheduler is None and not args.check:
+        from .run import prestart_local_workers
+
+        prestart_local_workers()  # their imports go on while this process loads the sweep and pandas
     from ..resources import resolve_input
 
     sweep = load_sweep(resolve_input(args.sweep), max_points=args.max_points or MAX_POINTS)

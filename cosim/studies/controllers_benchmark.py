@@ -20,7 +20,7 @@ J = 2.5e-4 kg m^2). The sets:
 
 Success (random goals): within 5 cm (and 2 cm) of the goal with |phi| < 0.1 rad over the last
 second, as in the PPO evaluation. The random-goal runs go to Dask workers (an embedded
-LocalCluster, :func:`cosim.studies.run.local_cluster`) in batches; ``workers=0`` runs them here.
+LocalCluster, :func:`cosim.studies.cluster.local_cluster`) in batches; ``workers=0`` runs them here.
 """
 
 from __future__ import annotations
@@ -174,7 +174,7 @@ def random_record(sc: dict) -> dict:
 
 
 def run_batch(scenarios: list[dict]) -> list[dict]:
-    from .run import tune_worker
+    from .cluster import tune_worker
 
     tune_worker()
     return [random_record(sc) for sc in scenarios]
@@ -185,7 +185,7 @@ def _run_all(tasks: list[dict], workers: int) -> list[dict]:
         return run_batch(tasks)
     from distributed import Client
 
-    from .run import local_cluster
+    from .cluster import local_cluster
 
     size = 10
     chunks = [tasks[i:i + size] for i in range(0, len(tasks), size)]

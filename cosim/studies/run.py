@@ -2,25 +2,23 @@
 and the metadata at the end.
 
 ``run_sweep(workers=0)`` runs the points one by one in this process. Otherwise the points go
-to Dask (an embedded LocalCluster of single-threaded worker processes, an existing scheduler
-or a given client) in batches of a few points per task, each batch run in a plain loop by
-:func:`run_batch`. Why a run cost ~15-20 % more CPU in a worker than in a plain loop, and what
-is done about it (measured with ``benchmarks/sweep_scaling.py``, see benchmarks/RESULTS.md):
+to Dask (an embedded LocalCluster of single-threaded worker processes, :mod:`.cluster`; an
+existing scheduler; or a given client) in batches of points per task, each batch run in a plain
+loop by :func:`run_batch`. Where the time of a sweep on Dask went beside the runs themselves, and
+what is done about it (measured end to end with ``benchmarks/sweep_scaling.py``, see
+benchmarks/RESULTS.md):
 
-* a worker runs its tasks in a thread while its event loop (the main thread) wakes up ~170
-  times a second: the statistical profiler every 10 ms, the memory monitor every 100 ms, the
-  event-loop tick every 20 ms, the system monitor every 500 ms. Each wake-up takes the GIL
-  from the running co-simulation (about 50 ms of the event loop's CPU per 250 ms run, plus
-  the cost of the hand-over in the task thread). The embedded cluster's workers are started
-  with :data:`QUIET_WORKERS` (profiler off, the monitors and the tick once a second or
-  slower): the event loop then uses ~5 ms per run. A cluster given by ``--scheduler`` or
-  ``client`` keeps its own settings.
-* glibc gives each thread but the main one its own malloc arena, which hands freed memory back
-  to the system eagerly (and Dask starts workers with ``MALLOC_TRIM_THRESHOLD_=64 KiB``): every
-  run re-faulted hundreds of pages. :func:`tune_worker` (once per worker process, before its
-  first run) keeps freed memory in the process (trim threshold 256 MiB, top pad 64 MiB).
-* one task per point became a batch of up to :data:`MAX_BATCH` points (fewer scheduler round
-  trips); the base scenario is scattered once to every worker.
+* the workers' start: each worker process imported Dask and the co-simulation before its first
+  run, after this process had imported Dask and started the scheduler. The embedded workers are
+  now forked from a fork server started first (:func:`prestart_local_workers`, called by the
+  ``sweep`` command before it loads the sweep file and pandas), which imports all that once while
+  this process sets up; see :mod:`.cluster`.
+* the tail: equal batches left one worker running the last batch alone (with 200 points on two
+  workers, 104 runs against 96). The batches now shrink towards the end (:func:`batches`, about
+  1/(2 x workers) of the points left, at most :data:`MAX_BATCH`), down to one point.
+* a run's cost inside a worker (the event loop's wake-ups, glibc's malloc arenas): see
+  :mod:`.cluster` (``QUIET_WORKERS``, ``tune_worker``); a run now costs the same CPU in a worker's
+  task thread as in a plain loop. The base scenario is scattered once to every worker.
 
 ``DIR/metadata.json`` (sweep, points done, ok/failed, versions, FMU checksums; the wall time is in
 ``DIR/run-log.json``, not committed) says
@@ -29,7 +27,6 @@ is done about it (measured with ``benchmarks/sweep_scaling.py``, see benchmarks/
 
 from __future__ import annotations
 
-import contextlib
 import math
 import os
 import sys
@@ -40,29 +37,16 @@ from pathlib import Path
 from cosim.keypath import apply_values
 from fmu_plant.core.errors import QuadcosimError, ScenarioError
 
-from .common import JOURNAL, METADATA, RECORD_VERSION, RUN_LOG, SweepError, write_json
+from .cluster import Executor, start_forkserver, tune_worker
+from .common import JOURNAL, METADATA, RECORD_VERSION, RUN_LOG, write_json
 from .journal import Journal, JournalLock
 from .spec import validate_scenario
 from .table import build_table, write_table
 
-#: at most this many points per Dask task (fewer when there are few points per worker)
+#: at most this many points per Dask task
 MAX_BATCH = 8
-#: glibc mallopt parameters and the values :func:`tune_worker` sets
-M_TRIM_THRESHOLD, M_TOP_PAD = -1, -2
-TRIM_THRESHOLD, TOP_PAD = 256 << 20, 64 << 20
-#: Dask settings of the embedded LocalCluster's workers: fewer event-loop wake-ups during a run
-QUIET_WORKERS = {
-    "distributed.worker.profile.enabled": False,
-    "distributed.admin.tick.interval": "1s",
-    "distributed.worker.memory.monitor-interval": "1s",
-    "distributed.admin.system-monitor.interval": "2s",
-}
-
-#: a preload (the text of a module) run in each embedded worker process: it ignores SIGINT. A terminal
-#: sends Ctrl-C to every process of the group; the sweep's own process stops the sweep and closes the
-#: cluster, instead of each worker dying with a KeyboardInterrupt traceback (and its running batch lost)
-IGNORE_SIGINT = ("import signal\n\n\ndef dask_setup(worker):\n"
-                 "    signal.signal(signal.SIGINT, signal.SIG_IGN)  # quadcosim: the sweep handles Ctrl-C\n")
+#: a batch is about 1/(TAIL_SHARE * workers) of the points not yet cut into batches (so smaller at the end)
+TAIL_SHARE = 2
 
 
 # -------------------------------------------------------------------- one run (worker)
@@ -130,24 +114,11 @@ def run_point(base: Mapping, values: Mapping, fmu_path=None, base_dir=None) -> d
     return rec
 
 
-_TUNED: list = []
-
-
-def tune_worker() -> bool:
-    """Keep freed memory in this process (glibc only; once per process). True if it was set."""
-    if _TUNED:
-        return _TUNED[0]
-    ok = False
-    if sys.platform.startswith("linux"):
-        import ctypes
-
-        try:
-            libc = ctypes.CDLL(None)
-            ok = bool(libc.mallopt(M_TRIM_THRESHOLD, TRIM_THRESHOLD)) and bool(libc.mallopt(M_TOP_PAD, TOP_PAD))
-        except (OSError, AttributeError):  # not glibc (e.g. musl has no mallopt)
-            ok = False
-    _TUNED.append(ok)
-    return ok
+def prestart_local_workers() -> bool:
+    """Start the embedded workers' fork server now, importing what a worker needs to run a point while
+    this process goes on (the sweep's file, pandas, the scheduler); see
+    :func:`~cosim.studies.cluster.start_forkserver`."""
+    return start_forkserver((__name__,))
 
 
 def run_batch(run_fn, base: Mapping, values: list, fmu_path=None, base_dir=None) -> list:
@@ -156,70 +127,7 @@ def run_batch(run_fn, base: Mapping, values: list, fmu_path=None, base_dir=None)
     return [run_fn(base, v, fmu_path, base_dir) for v in values]
 
 
-# ------------------------------------------------------------------------ the executor
-def local_cluster(n_workers: int):
-    """A LocalCluster of ``n_workers`` single-threaded processes started with :data:`QUIET_WORKERS`."""
-    import logging
-
-    import dask
-    from distributed import LocalCluster
-
-    # the nannies hand this configuration to their workers; the workers ignore Ctrl-C (IGNORE_SIGINT)
-    with dask.config.set(QUIET_WORKERS), dask.config.set({"distributed.worker.preload": [IGNORE_SIGINT]}):
-        return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
-                            dashboard_address=None, silence_logs=logging.ERROR)
-
-
-class _Executor:
-    """A Dask client on an embedded LocalCluster (processes, 1 thread each) or a scheduler."""
-
-    def __init__(self, workers=None, scheduler=None, connect_timeout=10):
-        from distributed import Client
-
-        self.cluster = None
-        if scheduler:
-            try:
-                self.client = Client(scheduler, timeout=connect_timeout)
-            except (OSError, TimeoutError, ValueError) as e:
-                raise SweepError(f"--scheduler: cannot connect to {scheduler!r}: {e}") from None
-        else:
-            self.client = None
-            try:
-                with _sigint_blocked():  # the workers (and their loop thread) inherit the blocked Ctrl-C
-                    self.cluster = local_cluster(workers or os.cpu_count() or 1)
-                    self.client = Client(self.cluster)
-            except BaseException:  # a Ctrl-C during the start arrives here, once unblocked
-                self.close()
-                raise
-
-    def close(self):
-        try:
-            if self.client is not None:
-                self.client.close()
-        finally:
-            if self.cluster is not None:
-                self.cluster.close()
-
-
-@contextlib.contextmanager
-def _sigint_blocked():
-    """SIGINT blocked in this thread while inside; a Ctrl-C that came meanwhile is delivered on leaving.
-
-    The embedded cluster is started inside: a Ctrl-C during its start then arrives once the cluster
-    and its client exist, and closes them (not a half-started cluster left to the garbage collector)."""
-    import signal
-    import threading
-
-    if not hasattr(signal, "pthread_sigmask") or threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
-
-
+# ------------------------------------------------------------------------ on Dask
 def prepare_fmus(sweep) -> list:
     """Build (once, in this process) every plant FMU the sweep's points use; return their paths.
 
@@ -242,9 +150,16 @@ def prepare_fmus(sweep) -> list:
 
 
 def batches(points: list, n_workers: int) -> list[list]:
-    """``points`` cut into consecutive batches: about four per worker, at most MAX_BATCH points each."""
-    size = max(1, min(MAX_BATCH, math.ceil(len(points) / (4 * max(1, n_workers)))))
-    return [points[i:i + size] for i in range(0, len(points), size)]
+    """``points`` cut into consecutive batches, at most MAX_BATCH points each and smaller towards the end:
+    each about 1/(TAIL_SHARE * n_workers) of the points left (guided self-scheduling), down to one point,
+    so the workers finish together (equal batches left one worker running the last one alone)."""
+    share = TAIL_SHARE * max(1, n_workers)
+    out, i = [], 0
+    while i < len(points):
+        size = max(1, min(MAX_BATCH, math.ceil((len(points) - i) / share)))
+        out.append(points[i:i + size])
+        i += size
+    return out
 
 
 def _run_on_dask(client, run_fn, sweep, todo, fmu_path, base_dir, done):
@@ -326,6 +241,9 @@ def _run_sweep(sweep, out_dir, workers, scheduler, client, progress, retry_faile
     if retry_failed:
         records = {h: r for h, r in records.items() if r.get("status") == "ok"}
     todo = [p for p in points if p.hash not in records]
+    local = workers != 0 and client is None and scheduler is None
+    if todo and local:  # the workers' imports go on in the fork server while this process sets up
+        prestart_local_workers()
     base_dir = str(Path(sweep.base_source).parent) if sweep.base_source else None
     started = time.time()
     backend = _backend(workers, scheduler, client)
@@ -346,7 +264,7 @@ def _run_sweep(sweep, out_dir, workers, scheduler, client, progress, retry_faile
             for p in todo:
                 done(p, run_fn(sweep.base, p.values, fmu_path, base_dir))
         elif todo:
-            ex = None if client is not None else _Executor(workers, scheduler)
+            ex = None if client is not None else Executor(workers, scheduler, modules=(__name__,))
             try:
                 _run_on_dask(client if client is not None else ex.client, run_fn, sweep, todo, fmu_path,
                              base_dir, done)
