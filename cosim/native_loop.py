@@ -17,7 +17,7 @@ once, the sample periods and the recording buffers, and steps exactly as the Pyt
 same order, same time grid t0 + n h, same checks), so the two give bit-for-bit the same result. It runs
 :data:`CHUNK` steps per call: Ctrl-C (the master's deferred SIGINT flag) is acted on between chunks. A
 failed FMI call or a non-finite plant signal stops it at once; the error is then raised by the same
-Python code the Python loop raises it with (:meth:`FMUInstance._fail`, the master's checks), with the
+Python code the Python loop raises it with (:meth:`FMUInstance.raise_step_failure`, the master's checks), with the
 same time, message and partial result.
 """
 
@@ -115,9 +115,9 @@ def _native_fmu(fmu) -> str | None:
         return f"{type(fmu).__name__} is not an FMUInstance"
     if fmu.fmi3:
         return f"{fmu.path.name} is an FMI 3.0 FMU"
-    if fmu._keep_library:
+    if fmu.python_inside:
         return f"{fmu.path.name} is a pythonfmu FMU"
-    if not fmu._instantiated or fmu.slave.component is None:
+    if fmu.native_calls() is None:
         return f"{fmu.path.name} is not instantiated"
     return None
 
@@ -186,17 +186,12 @@ class CompiledLoop:
 
     def _component(self, fmu, in_sig, out_sig, period, step, held):
         self.fmus.append(fmu)
+        c = fmu.native_calls()
         arrays = [_array(in_sig, np.dtype(ctypes.c_long)), _array(list(out_sig), np.dtype(ctypes.c_long)),
-                  np.zeros(fmu._n_in), np.zeros(fmu._n_out)]
+                  np.zeros(c.n_in), np.zeros(c.n_out)]
         self._keep.append(arrays)
-        dll = fmu.slave.dll
-
-        def addr(name):
-            return ctypes.cast(getattr(dll, name), ctypes.c_void_p).value
-
-        return _Component(addr("fmi2SetReal"), addr("fmi2GetReal"), addr("fmi2DoStep"), fmu.slave.component,
-                          ctypes.addressof(fmu._in_vr), _ptr(arrays[0]), fmu._n_in, ctypes.addressof(fmu._out_vr),
-                          _ptr(arrays[1]), fmu._n_out, int(period), float(step),
+        return _Component(c.set_real, c.get_real, c.do_step, c.component, c.in_vr, _ptr(arrays[0]), c.n_in,
+                          c.out_vr, _ptr(arrays[1]), c.n_out, int(period), float(step),
                           None if held is None else _ptr(held), _ptr(arrays[2]), _ptr(arrays[3]), fmu.time)
 
     def run(self, sig: list, intr):
@@ -252,8 +247,7 @@ class CompiledLoop:
             elif stop.what == 4:
                 m._bad_output(self._keep[stop.component][3].tolist(), t)
             else:
-                call = fmu._names[stop.what] + (f"({', '.join(fmu.input_names)})" if stop.what == 0 else "")
-                fmu._fail(call, int(stop.status))
+                fmu.raise_step_failure(int(stop.what), int(stop.status))
             raise AssertionError(f"the compiled loop stopped at step {stop.n} for no reason")
         except Exception as e:
             return m._stopped(e, t, stage)

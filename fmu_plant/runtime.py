@@ -25,6 +25,7 @@ import shutil
 import sys
 import threading
 from pathlib import Path
+from typing import NamedTuple
 
 from .core.errors import SimulationError
 from .core.slave_support import STDERR_ENV
@@ -90,6 +91,21 @@ def _open_fmu(path: Path, unzip_dir=None):
             shutil.rmtree(own, ignore_errors=True)
         raise
     return str(folder), (str(own) if own else None), md
+
+
+class NativeCalls(NamedTuple):
+    """What :meth:`FMUInstance.native_calls` hands a compiled loop: the FMU's fmi2SetReal, fmi2GetReal and
+    fmi2DoStep addresses, its fmi2Component, and the exchanged inputs' and outputs' value-reference arrays
+    (addresses of fmi2ValueReference arrays, in ``input_names`` / ``output_names`` order)."""
+
+    set_real: int
+    get_real: int
+    do_step: int
+    component: int
+    in_vr: int
+    n_in: int
+    out_vr: int
+    n_out: int
 
 
 class FMUInstance:
@@ -188,6 +204,31 @@ class FMUInstance:
         for f in (self._fmi2SetReal, self._fmi2GetReal):
             f.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p]
             f.restype = ctypes.c_int
+
+    # ------------------------------------------------ for a compiled host loop
+    @property
+    def python_inside(self) -> bool:
+        """True for a pythonfmu FMU (its calls need this process's Python interpreter)."""
+        return self._keep_library
+
+    def native_calls(self) -> NativeCalls | None:
+        """The addresses a compiled loop needs to step this instance as :meth:`step` does, or None when
+        it cannot (an FMI 3.0 or pythonfmu FMU, an instance not (or no longer) instantiated)."""
+        if self.fmi3 or self._keep_library or not self._instantiated or self.slave.component is None:
+            return None
+        dll = self.slave.dll
+
+        def addr(name):
+            return ctypes.cast(getattr(dll, name), ctypes.c_void_p).value
+
+        return NativeCalls(addr("fmi2SetReal"), addr("fmi2GetReal"), addr("fmi2DoStep"), self.slave.component,
+                           ctypes.addressof(self._in_vr), self._n_in, ctypes.addressof(self._out_vr), self._n_out)
+
+    def raise_step_failure(self, call: int, status: int):
+        """Raise the :class:`SimulationError` :meth:`step` raises when its ``call`` (0 set inputs,
+        1 do step, 2 get outputs) returned ``status`` at :attr:`time`."""
+        name = self._names[call] + (f"({', '.join(self.input_names)})" if call == 0 else "")
+        self._fail(name, status)
 
     def _set_inout_fmi3(self):
         """The per-step calls of an FMI 3.0 FMU behind the FMI 2.0-shaped fast path of :meth:`step`."""
