@@ -3,6 +3,7 @@ worker's first run imports nothing of it, with numpy imported under one thread (
 
 from __future__ import annotations
 
+import gc
 import os
 import sys
 from pathlib import Path
@@ -49,8 +50,85 @@ def test_a_workers_first_run_imports_nothing_of_the_co_simulation_and_numpy_has_
     with local_cluster(1, ("cosim.studies.run",)) as cluster, Client(cluster) as client:
         status, error, new, method = client.submit(_first_run_imports, base, str(STEP_XY.parent), pure=False).result()
         (env,) = client.run(_fork_server_environment).values()
+        (frozen,) = client.run(gc.get_freeze_count).values()
     assert status == "ok", error
+    assert frozen > 50_000  # the start-up heap (Dask, the co-simulation) is out of the full collections
     assert method == "forkserver"
     imported = sorted(m for m in new if m.split(".")[0] in COSIM_PACKAGES)
     assert imported == [], f"add them to cosim.studies.cluster.WORKER_MODULES: {imported}"
     assert env == WORKER_ENV
+
+
+def _timed_run(base, values, fmu_path=None, base_dir=None):
+    """run_point, with its start time; the first point (x = -5 mm) takes 1.5 s more."""
+    import time
+
+    started = time.time()
+    if values["initial_state.x"] == -0.005:
+        time.sleep(1.5)
+    return {**run_point(base, values, fmu_path, base_dir), "started": started}
+
+
+def test_batches_start_in_the_order_they_are_cut_on_the_first_worker_free(tmp_path):
+    """The big batches first, the one-point ones last, each on the first worker free (with the base
+    scenario scattered, the scheduler gave the tasks to the workers in turns as they were submitted, the
+    last ones first, so half of them waited behind a slow one)."""
+    import json
+
+    import yaml
+
+    from cosim.studies.common import JOURNAL
+    from cosim.studies.run import batches, run_sweep
+    from cosim.studies.spec import load_sweep
+
+    base = yaml.safe_load(STEP_XY.read_text())
+    base["duration"] = 1.0
+    (tmp_path / "base.yaml").write_text(yaml.safe_dump(base))
+    (tmp_path / "s.yaml").write_text(yaml.safe_dump(
+        {"name": "order", "base": "base.yaml", "vary": {"initial_state.x": {"linspace": [-0.005, 0.005, 24]}}}))
+    sweep = load_sweep(tmp_path / "s.yaml")
+    df = run_sweep(sweep, tmp_path / "out", workers=2, progress=False, plot=False, run_fn=_timed_run)
+    assert (df["status"] == "ok").all()
+    recs = [json.loads(line) for line in (tmp_path / "out" / JOURNAL).read_text().splitlines()]
+    cut = batches(list(range(24)), 2)
+    assert [len(b) for b in cut] == [6, 5, 4, 3, 2, 1, 1, 1, 1]
+    batch_of = {p: i for i, b in enumerate(cut) for p in b}
+    # the worker held up by the slow first point ran its batch and at most the one other it held meanwhile
+    slow = next(r["pid"] for r in recs if r["point_id"] == 0)
+    assert len({batch_of[r["point_id"]] for r in recs if r["pid"] == slow}) <= 2
+    assert len({r["pid"] for r in recs}) == 2
+    first_start = {}
+    for r in sorted(recs, key=lambda r: r["started"]):
+        first_start.setdefault(batch_of[r["point_id"]], r["started"])
+    started_order = sorted(first_start, key=first_start.get)
+    # the other worker ran the rest in the order of the cut (the held one, if any, after the slow point)
+    rest = [b for b in started_order if b != 0]
+    held = [b for b in rest if any(r["pid"] == slow and batch_of[r["point_id"]] == b for r in recs)]
+    assert [b for b in rest if b not in held] == sorted(b for b in rest if b not in held), started_order
+    assert 0 in started_order[:2] and started_order[-1] in held + [len(cut) - 1], started_order
+
+
+def _frozen_run(base, values, fmu_path=None, base_dir=None):
+    return {**run_point(base, values, fmu_path, base_dir), "frozen": gc.get_freeze_count()}
+
+
+def test_points_run_in_this_process_with_the_heap_frozen_and_unfrozen_after(tmp_path):
+    import json
+
+    import yaml
+
+    from cosim.studies.common import JOURNAL
+    from cosim.studies.run import run_sweep
+    from cosim.studies.spec import load_sweep
+
+    base = yaml.safe_load(STEP_XY.read_text())
+    base["duration"] = 0.2
+    (tmp_path / "base.yaml").write_text(yaml.safe_dump(base))
+    (tmp_path / "s.yaml").write_text(yaml.safe_dump(
+        {"name": "frozen", "base": "base.yaml", "vary": {"initial_state.x": {"values": [0.0, 0.001]}}}))
+    assert gc.get_freeze_count() == 0
+    run_sweep(load_sweep(tmp_path / "s.yaml"), tmp_path / "out", workers=0, progress=False, plot=False,
+              run_fn=_frozen_run)
+    assert gc.get_freeze_count() == 0
+    recs = [json.loads(line) for line in (tmp_path / "out" / JOURNAL).read_text().splitlines()]
+    assert all(r["frozen"] > 10_000 for r in recs), [r["frozen"] for r in recs]

@@ -50,11 +50,16 @@ WORKER_MODULES = ("distributed", "cosim.master", "cosim.blocks", "cosim.metrics"
 #: set before numpy is imported there (the nanny sets them again in each worker, too late for numpy)
 WORKER_ENV = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
 
-#: a preload (the text of a module) run in each embedded worker process: it ignores SIGINT. A terminal
-#: sends Ctrl-C to every process of the group; the sweep's own process stops the sweep and closes the
-#: cluster, instead of each worker dying with a KeyboardInterrupt traceback (and its running batch lost)
-IGNORE_SIGINT = ("import signal\n\n\ndef dask_setup(worker):\n"
-                 "    signal.signal(signal.SIGINT, signal.SIG_IGN)  # quadcosim: the sweep handles Ctrl-C\n")
+#: a preload (the text of a module) run in each embedded worker process once it has started:
+#: * it ignores SIGINT. A terminal sends Ctrl-C to every process of the group; the sweep's own process stops
+#:   the sweep and closes the cluster, instead of each worker dying with a KeyboardInterrupt traceback (and
+#:   its running batch lost);
+#: * it freezes the heap (``gc.freeze``): Dask's and the co-simulation's modules (~120,000 objects) are then
+#:   left out of the garbage collector's full collections, which otherwise walked them all a few times a
+#:   minute (~5 ms per run of step_xy, see :func:`frozen_heap`).
+WORKER_SETUP = ("import gc\nimport signal\n\n\ndef dask_setup(worker):\n"
+                "    signal.signal(signal.SIGINT, signal.SIG_IGN)  # quadcosim: the sweep handles Ctrl-C\n"
+                "    gc.freeze()  # quadcosim: the start-up heap out of the full collections\n")
 
 _TUNED: list = []
 
@@ -117,8 +122,8 @@ def local_cluster(n_workers: int, modules=()):
     import dask
     from distributed import LocalCluster
 
-    # the nannies hand this configuration to their workers; the workers ignore Ctrl-C (IGNORE_SIGINT)
-    with dask.config.set(QUIET_WORKERS), dask.config.set({"distributed.worker.preload": [IGNORE_SIGINT],
+    # the nannies hand this configuration to their workers (WORKER_SETUP: Ctrl-C ignored, the heap frozen)
+    with dask.config.set(QUIET_WORKERS), dask.config.set({"distributed.worker.preload": [WORKER_SETUP],
                                                           "distributed.worker.multiprocessing-method": method}):
         return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
                             dashboard_address=None, silence_logs=logging.ERROR)
@@ -153,6 +158,24 @@ class Executor:
         finally:
             if self.cluster is not None:
                 self.cluster.close()
+
+
+@contextlib.contextmanager
+def frozen_heap():
+    """The objects alive now moved out of the garbage collector's full collections while inside
+    (``gc.freeze``, undone on leaving), for the points run in this process.
+
+    A sweep's process holds the command line's modules, pandas and Dask besides the co-simulation:
+    ~120,000 objects against ~57,000 in a plain loop of ``run_scenario``. A full collection, a few
+    times a minute, walked them all: 5 ms per run of step_xy against 1.8 ms in the plain loop and
+    0.1 ms frozen (30 runs each, in one process)."""
+    import gc
+
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
 
 
 @contextlib.contextmanager

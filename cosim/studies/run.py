@@ -18,7 +18,7 @@ benchmarks/RESULTS.md):
   1/(2 x workers) of the points left, at most :data:`MAX_BATCH`), down to one point.
 * a run's cost inside a worker (the event loop's wake-ups, glibc's malloc arenas): see
   :mod:`.cluster` (``QUIET_WORKERS``, ``tune_worker``); a run now costs the same CPU in a worker's
-  task thread as in a plain loop. The base scenario is scattered once to every worker.
+  task thread as in a plain loop.
 
 ``DIR/metadata.json`` (sweep, points done, ok/failed, versions, FMU checksums; the wall time is in
 ``DIR/run-log.json``, not committed) says
@@ -37,7 +37,7 @@ from pathlib import Path
 from cosim.keypath import apply_values
 from fmu_plant.core.errors import QuadcosimError, ScenarioError
 
-from .cluster import Executor, start_forkserver, tune_worker
+from .cluster import Executor, frozen_heap, start_forkserver, tune_worker
 from .common import JOURNAL, METADATA, RECORD_VERSION, RUN_LOG, write_json
 from .journal import Journal, JournalLock
 from .spec import validate_scenario
@@ -166,11 +166,14 @@ def _run_on_dask(client, run_fn, sweep, todo, fmu_path, base_dir, done):
     from distributed import as_completed
 
     n_workers = max(1, sum(client.nthreads().values()))
-    base = client.scatter(sweep.base, broadcast=True) if len(todo) > 1 else sweep.base
     futures = {}
-    for batch in batches(todo, n_workers):
-        fut = client.submit(run_batch, run_fn, base, [p.values for p in batch], fmu_path, base_dir,
-                            key=f"{sweep.name}-{batch[0].hash}-{len(batch)}", pure=False)
+    cut = batches(todo, n_workers)
+    # the base scenario goes with each task: scattered, the scheduler handed the tasks that depend on it to the
+    # workers in turns as they came (31 and 29 points of 60); so they wait in its queue for the first worker
+    # free. The priorities say the order of the cut (with the base scattered, the small last batches ran first)
+    for i, batch in enumerate(cut):
+        fut = client.submit(run_batch, run_fn, sweep.base, [p.values for p in batch], fmu_path, base_dir,
+                            key=f"{sweep.name}-{batch[0].hash}-{len(batch)}", pure=False, priority=len(cut) - i)
         futures[fut] = batch
     try:
         for fut in as_completed(futures, loop=client.loop):
@@ -261,8 +264,9 @@ def _run_sweep(sweep, out_dir, workers, scheduler, client, progress, retry_faile
 
     try:
         if todo and workers == 0 and client is None and scheduler is None:
-            for p in todo:
-                done(p, run_fn(sweep.base, p.values, fmu_path, base_dir))
+            with frozen_heap():
+                for p in todo:
+                    done(p, run_fn(sweep.base, p.values, fmu_path, base_dir))
         elif todo:
             ex = None if client is not None else Executor(workers, scheduler, modules=(__name__,))
             try:
