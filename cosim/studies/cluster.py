@@ -3,16 +3,20 @@
 What it costs to run the points on local worker processes instead of in a plain loop, and what is
 done about it (measured with ``benchmarks/sweep_scaling.py``, see benchmarks/RESULTS.md):
 
-* start-up: each worker process is a new interpreter that imports Dask and the co-simulation
-  (~0.75 s of CPU) before its first run. Where there is a fork server (Linux, macOS) the workers are
-  forked from one (:func:`start_forkserver`) that imports :data:`WORKER_MODULES` once, started
-  before this process imports Dask and sets up the scheduler, so the imports overlap; a worker
-  then starts in a few milliseconds, ready to run.
+* start-up: a spawned worker process is a new interpreter that imports Dask and then, at its first
+  task, the co-simulation (~0.6 s of CPU), after this process has imported Dask and started the
+  scheduler. Where there is a fork server (Linux, macOS) the workers are forked from one
+  (:func:`start_forkserver`) that imports :data:`WORKER_MODULES` once (0.55 s of CPU for any number
+  of workers), started before this process imports Dask and sets up the scheduler, so the imports
+  overlap; a forked worker registers within ~50 ms, ready to run.
 * a worker runs its tasks in a thread while its event loop (the main thread) wakes up ~170 times a
   second by default (the statistical profiler every 10 ms, the memory monitor every 100 ms, the tick
   every 20 ms, the system monitor every 500 ms), each time taking the GIL from the running
   co-simulation. The embedded cluster runs with :data:`QUIET_WORKERS` (profiler off, the monitors
   and the tick once a second or slower, no work stealing on the scheduler).
+* the heap: :data:`WORKER_SETUP` freezes it (``gc.freeze``) once a worker has started, so the
+  garbage collector's full collections no longer walk Dask's and the co-simulation's modules
+  (:func:`frozen_heap` does the same for the points run in the sweep's own process).
 * glibc gives each thread but the main one its own malloc arena, which hands freed memory back to
   the system eagerly (and Dask starts workers with ``MALLOC_TRIM_THRESHOLD_=64 KiB``): every run
   re-faulted hundreds of pages. :func:`tune_worker` (once per worker process, before its first run)

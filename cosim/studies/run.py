@@ -4,21 +4,28 @@ and the metadata at the end.
 ``run_sweep(workers=0)`` runs the points one by one in this process. Otherwise the points go
 to Dask (an embedded LocalCluster of single-threaded worker processes, :mod:`.cluster`; an
 existing scheduler; or a given client) in batches of points per task, each batch run in a plain
-loop by :func:`run_batch`. Where the time of a sweep on Dask went beside the runs themselves, and
-what is done about it (measured end to end with ``benchmarks/sweep_scaling.py``, see
-benchmarks/RESULTS.md):
+loop by :func:`run_batch`. Where the time of a sweep went beside the runs themselves, and what is
+done about it (measured end to end with ``benchmarks/sweep_scaling.py``, per process and thread
+from ``/proc`` and with py-spy; benchmarks/RESULTS.md has the figures and the load):
 
-* the workers' start: each worker process imported Dask and the co-simulation before its first
-  run, after this process had imported Dask and started the scheduler. The embedded workers are
-  now forked from a fork server started first (:func:`prestart_local_workers`, called by the
-  ``sweep`` command before it loads the sweep file and pandas), which imports all that once while
-  this process sets up; see :mod:`.cluster`.
-* the tail: equal batches left one worker running the last batch alone (with 200 points on two
-  workers, 104 runs against 96). The batches now shrink towards the end (:func:`batches`, about
-  1/(2 x workers) of the points left, at most :data:`MAX_BATCH`), down to one point.
-* a run's cost inside a worker (the event loop's wake-ups, glibc's malloc arenas): see
-  :mod:`.cluster` (``QUIET_WORKERS``, ``tune_worker``); a run now costs the same CPU in a worker's
-  task thread as in a plain loop.
+* full garbage collections: a sweep's process holds the command line's modules, pandas and Dask,
+  ~124,000 objects against ~57,000 in a plain loop of ``run_scenario``, and each full collection
+  walked them all: 5 ms per run of step_xy against 1.8 ms in the plain loop. The points run with
+  the start-up heap frozen (:func:`~.cluster.frozen_heap` here, ``gc.freeze`` in each embedded
+  worker once started): 0.1 ms. A run then costs the same in a worker's task thread as in a plain
+  loop (164 against 163.5 ms of CPU).
+* the workers' start: each worker process imported Dask, then at its first task the co-simulation
+  (a first run of ~400 ms against ~230 ms in this process), all after this process had imported Dask
+  and started the scheduler. The embedded workers are forked from a fork server started first
+  (:func:`prestart_local_workers`, called by the ``sweep`` command before it loads the sweep file and
+  pandas) that imports both once while this process sets up (:mod:`.cluster`): a 2-point sweep on one
+  worker 1.95 s against 2.3 s before and 1.19 s without Dask.
+* the tail: with the base scenario scattered, the scheduler gave the tasks to the workers in turns as
+  they were submitted, the last ones first, and with equal batches one worker ran the last one alone
+  (31 against 29 of 60 points, ~0.3 s of one worker idle at the end). The base scenario now goes with
+  each task, the batches shrink towards the end (:func:`batches`: about 1/(2 x workers) of the points
+  left, at most :data:`MAX_BATCH`, down to one point) and run in the order of the cut (priorities):
+  the two workers end within a run of each other.
 
 ``DIR/metadata.json`` (sweep, points done, ok/failed, versions, FMU checksums; the wall time is in
 ``DIR/run-log.json``, not committed) says
