@@ -28,16 +28,16 @@ def _sweep(args) -> int:
     if args.max_points is not None and args.max_points < 1:
         print(f"quadcosim sweep: error: --max-points: must be >= 1, got {args.max_points}", file=sys.stderr)
         return 2
-    if args.workers != 0 and args.scheduler is None and not args.check:
-        from .run import prestart_local_workers
-
-        prestart_local_workers()  # their imports go on while this process loads the sweep and pandas
     from ..resources import resolve_input
 
     sweep = load_sweep(resolve_input(args.sweep), max_points=args.max_points or MAX_POINTS)
     if args.check:
         print(f"{args.sweep}: ok ({sweep.n_points} points over {', '.join(sweep.paths)})")
         return 0
+    if args.workers != 0 and args.scheduler is None:
+        from .run import prestart_local_workers
+
+        prestart_local_workers()  # the workers' imports go on while this process imports pandas and Dask
     # the studies extra's table libraries before any point runs (not after a long sweep)
     import pandas  # noqa: F401
     import pyarrow  # noqa: F401

@@ -94,8 +94,10 @@ def start_method() -> str:
 
 def start_forkserver(modules=()) -> bool:
     """Start multiprocessing's fork server now (if it is not running), importing :data:`WORKER_MODULES`
-    and ``modules`` there while this process goes on. False where there is no fork server."""
-    if start_method() != "forkserver":
+    and ``modules`` there while this process goes on. False where there is no fork server (or no Dask)."""
+    import importlib.util
+
+    if start_method() != "forkserver" or importlib.util.find_spec("distributed") is None:
         return False
     import multiprocessing
     from multiprocessing import forkserver

@@ -17,8 +17,8 @@ from ``/proc`` and with py-spy; benchmarks/RESULTS.md has the figures and the lo
 * the workers' start: each worker process imported Dask, then at its first task the co-simulation
   (a first run of ~400 ms against ~230 ms in this process), all after this process had imported Dask
   and started the scheduler. The embedded workers are forked from a fork server started first
-  (:func:`prestart_local_workers`, called by the ``sweep`` command before it loads the sweep file and
-  pandas) that imports both once while this process sets up (:mod:`.cluster`): a 2-point sweep on one
+  (:func:`prestart_local_workers`, called by the ``sweep`` command once the sweep file is loaded, before
+  it imports pandas and Dask) that imports both once while this process sets up (:mod:`.cluster`): a 2-point sweep on one
   worker 1.95 s against 2.3 s before and 1.19 s without Dask.
 * the tail: with the base scenario scattered, the scheduler gave the tasks to the workers in turns as
   they were submitted, the last ones first, and with equal batches one worker ran the last one alone
@@ -123,7 +123,7 @@ def run_point(base: Mapping, values: Mapping, fmu_path=None, base_dir=None) -> d
 
 def prestart_local_workers() -> bool:
     """Start the embedded workers' fork server now, importing what a worker needs to run a point while
-    this process goes on (the sweep's file, pandas, the scheduler); see
+    this process goes on (pandas, Dask, the scheduler); see
     :func:`~cosim.studies.cluster.start_forkserver`."""
     return start_forkserver((__name__,))
 
