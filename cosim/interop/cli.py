@@ -12,15 +12,16 @@ import math
 from pathlib import Path
 
 from ..resources import resolve_input
-from .compare import compare, format_report
-from .ssp_export import export_ssp
 from .ssp_format import SSPError
-from .ssp_load import load_ssp
-from .ssp_run import check_step_and_stop, run_ssp, run_ssp_libcosim
+
+# (the engines, the export and the comparison are imported by the commands that use them: building the
+# command line imports none of the co-simulation, so every quadcosim command starts fast)
 
 
 # ---------------------------------------------------------------- commands
 def _export_ssp(args) -> int:
+    from .ssp_export import export_ssp
+
     out = export_ssp(resolve_input(args.scenario), args.out, plant_fmu=args.plant_fmu, pd_fmu=args.pd_fmu,
                      fmu=args.fmu, controller=args.controller,
                      policy=resolve_input(args.policy) if args.policy else None)
@@ -29,6 +30,9 @@ def _export_ssp(args) -> int:
 
 
 def _run_ssp(args) -> int:
+    from .ssp_load import load_ssp
+    from .ssp_run import check_step_and_stop
+
     # the flags first (finite, step > 0), then the stop time against the SSP's start time
     problems = check_step_and_stop(args.step, args.stop, -math.inf, "--step", "--stop")
     if args.engine == "ecos" and args.exchange == "gauss-seidel":
@@ -47,6 +51,8 @@ def _run_ssp(args) -> int:
 
 
 def _run_loaded_ssp(args, system) -> int:
+    from .ssp_run import run_ssp, run_ssp_libcosim
+
     if args.engine in ("libcosim", "ecos"):
         if args.engine == "ecos":
             from .ecos import run_ssp_ecos
@@ -109,6 +115,8 @@ def _export_crosscheck(args) -> int:
 
 
 def _compare(args) -> int:
+    from .compare import compare, format_report
+
     report = compare(resolve_input(args.scenario), plant_fmu=args.plant_fmu, pd_fmu=args.pd_fmu)
     print(format_report(report))
     if args.json:
