@@ -28,6 +28,14 @@ quadcosim report --out results/report
 step "the committed PPO policy against PD"
 quadcosim evaluate --policy results/ppo/policy --episodes 100 --seed 12345 --out results/ppo
 
+step "the robust (domain-randomised) policy, and the nominal policy on its randomised episodes"
+quadcosim evaluate --policy results/ppo/robust/policy --episodes 100 --seed 12345 --no-plots --out results/ppo/robust
+# (into the git-ignored runs/: the evaluation records its command line, so the folder is a relative one)
+quadcosim evaluate --policy results/ppo/policy --episodes 100 --seed 12345 --out runs/nom_on_dr --no-plots \
+    --episode-env '{"mass_range": 0.15, "inertia_range": 0.15, "wind_max": 0.2}'
+cp runs/nom_on_dr/evaluation.json results/ppo/robust/nominal_policy_on_dr_episodes.json
+cp runs/nom_on_dr/evaluation.txt results/ppo/robust/nominal_policy_on_dr_episodes.txt
+
 step "controller benchmark: PD, PID, LQR, MPC and PPO"
 quadcosim benchmark-controllers --out results/controllers --workers 2
 
