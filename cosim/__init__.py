@@ -6,7 +6,12 @@
 - :mod:`cosim.keypath` -- the one key-path implementation (``a.b[2].c``) of scenarios, sweeps and the report.
 - :mod:`cosim.blocks` -- the block factory (scenario -> controller blocks), :class:`~cosim.blocks.FMUBlock`.
 - :mod:`cosim.master` -- the fixed-step master (:class:`Master`, :func:`run_scenario`);
+  :mod:`cosim.native_loop` -- its compiled stepping loop (``cosim/native/fixed_step_loop.c``) for runs
+  whose components are all native FMI 2.0 FMUs, bit-identical to the Python loop;
   :mod:`cosim.plants` -- the plant FMU and the linear plant (:class:`LinearPlant`) behind it.
+- :mod:`cosim.linearize` -- the one black-box linearisation of a plant FMU (finite differences, or the
+  native FMU's directional derivatives); :mod:`cosim.controller_model` -- the A, B an LQR or MPC designs
+  on (``controller.model.linearization: analytic | fmu``).
 - :mod:`cosim.result` -- :class:`Result`, saved atomically; :mod:`cosim.metrics` -- :func:`compute_metrics`.
 - :mod:`cosim.cli` -- the subcommands ``run``, ``check`` and ``paper``.
 
