@@ -229,3 +229,23 @@ def test_sigint_stops_the_compiled_loop_between_chunks_with_the_partial_result(n
     assert 0 < done < 1_000_000 and done % native_loop.CHUNK == 0 and len(res) == done
     _, ref = _run(native_ssp, "gauss-seidel", "python", stop_time=done * 1e-3)
     _assert_identical(res, ref, rows=done)
+
+
+def test_run_ssp_command_chooses_the_loop(native_ssp, capsys):
+    """``quadcosim run-ssp --loop``: the same final values from both loops, the table says which ran,
+    and another engine refuses the flag (exit 2, naming it)."""
+    import json
+
+    from quadcosim.cli import main
+
+    finals = {}
+    for loop in ("auto", "python"):
+        assert main(["run-ssp", str(native_ssp), "--loop", loop, "--stop", "2", "--json"]) == 0
+        finals[loop] = json.loads(capsys.readouterr().out)
+    assert finals["auto"] == finals["python"] and abs(finals["auto"]["x"] - 1.0) < 0.2
+    assert main(["run-ssp", str(native_ssp), "--stop", "2"]) == 0
+    assert "(gauss-seidel exchange, compiled loop): final values" in capsys.readouterr().out
+    assert main(["run-ssp", str(native_ssp), "--loop", "python", "--stop", "2"]) == 0
+    assert "(gauss-seidel exchange, python loop)" in capsys.readouterr().out
+    assert main(["run-ssp", str(native_ssp), "--engine", "libcosim", "--loop", "python"]) == 2
+    assert "--loop python: only the master has a stepping loop to choose" in capsys.readouterr().err

@@ -41,6 +41,9 @@ def _run_ssp(args) -> int:
     if args.engine == "libcosim" and args.exchange == "gauss-seidel":
         problems.append("--exchange gauss-seidel: libcosim always exchanges in Jacobi order (every slave steps "
                         "from t_k with the values of the previous step); drop the flag or use --engine master")
+    if args.loop is not None and args.engine != "master":
+        problems.append(f"--loop {args.loop}: only the master has a stepping loop to choose; drop the flag or use "
+                        "--engine master")
     if problems:
         raise SSPError(problems, "run-ssp")
     with load_ssp(args.ssp) as system:
@@ -68,7 +71,8 @@ def _run_loaded_ssp(args, system) -> int:
             Result(res["time"], {k: v for k, v in res.items() if k != "time"},
                    {"ssp": str(args.ssp), "engine": args.engine}).save(args.out)
     else:
-        res = run_ssp(system, exchange=args.exchange or "gauss-seidel", step_size=args.step, stop_time=args.stop)
+        res = run_ssp(system, exchange=args.exchange or "gauss-seidel", step_size=args.step, stop_time=args.stop,
+                      loop=args.loop or "auto")
         # the same keys as libcosim's: the time and the connected outputs (not the recorded unconnected inputs)
         connected = {c.start[1] for c in system.connections}
         final = {"time": float(res.time[-1]), **{k: float(res[k][-1]) for k in res.names if k in connected}}
@@ -78,7 +82,8 @@ def _run_loaded_ssp(args, system) -> int:
         print(json.dumps(final, indent=1))
     else:
         order = "jacobi" if args.engine in ("libcosim", "ecos") else (args.exchange or "gauss-seidel")
-        print(final_table(final, f"{args.ssp} in {args.engine} ({order} exchange)"))
+        loop = f", {res.metadata.get('loop')} loop" if args.engine == "master" else ""
+        print(final_table(final, f"{args.ssp} in {args.engine} ({order} exchange{loop})"))
     return 0
 
 
@@ -149,6 +154,9 @@ def register(sub) -> None:
     p.add_argument("--exchange", choices=("gauss-seidel", "jacobi"), default=None,
                    help="master only: exchange order (default gauss-seidel; libcosim is always jacobi, and "
                         "refuses gauss-seidel)")
+    p.add_argument("--loop", choices=("auto", "python"), default=None,
+                   help="master only: auto (default) steps an all-native FMU set in the compiled loop, python "
+                        "always in the Python loop (the same result bit for bit; QUADCOSIM_LOOP=python too)")
     p.add_argument("--step", type=float, default=None, help="communication step (default: from the SSP)")
     p.add_argument("--stop", type=float, default=None, help="stop time (default: from the SSP)")
     p.add_argument("--out", default=None, help="save the result (result.csv + metadata.json) in this folder")
