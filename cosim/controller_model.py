@@ -50,8 +50,7 @@ def _plant_fmu(scenario, plant_fmu) -> Path:
         return Path(plant_fmu)
     from fmu_plant.build import ensure_fmu
 
-    p = scenario.plant
-    return ensure_fmu(p.fmu if p.fmi == 2 else f"{p.fmu}-fmi3")
+    return ensure_fmu(scenario.plant.fmu_kind)
 
 
 def fmu_hover_model(fmu_path, params, integrator: str = "rk4", max_substep: float = 1e-3):

@@ -423,8 +423,7 @@ def run_scenario(scenario, fmu_path=None) -> Result:
             def release(p, ok):
                 return None
         else:
-            path = Path(fmu_path) if fmu_path is not None else plant_fmu_path(
-                sc.plant.fmu if sc.plant.fmi == 2 else f"{sc.plant.fmu}-fmi3")
+            path = Path(fmu_path) if fmu_path is not None else plant_fmu_path(sc.plant.fmu_kind)
             plant, release = acquire_plant(path, params, x0, sc.plant.integrator, sc.plant.max_substep)
             meta["plant"] = {"kind": "fmu", "fmu": sc.plant.fmu, "fmi": sc.plant.fmi, "path": str(path),
                              "sha256": fmu_sha256(path), "model_name": plant.md.modelName, "guid": plant.md.guid,

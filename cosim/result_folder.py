@@ -125,7 +125,8 @@ def _real(d: Path) -> Path:
     return Path(os.path.realpath(d))
 
 
-def _alive(pid: int) -> bool:
+def pid_alive(pid: int) -> bool:
+    """True if a process with this PID runs (this one included; another user's counts too)."""
     if pid == os.getpid():
         return True
     try:
@@ -156,7 +157,7 @@ def _recover(target: Path) -> None:
     if target.exists() or target.is_symlink():
         return
     for p, kind, pid in _siblings(target):
-        if kind == "old" and not _alive(pid) and foreign_problem(p) is None:
+        if kind == "old" and not pid_alive(pid) and foreign_problem(p) is None:
             with contextlib.suppress(OSError):
                 os.rename(p, target)
                 return
@@ -165,7 +166,7 @@ def _recover(target: Path) -> None:
 def _remove_stale(target: Path) -> None:
     """Remove what killed saves to ``target`` left: ``tmp`` folders (and ``old`` ones once DIR is back)."""
     for p, kind, pid in _siblings(target):
-        if _alive(pid):
+        if pid_alive(pid):
             continue
         if kind == "tmp":
             shutil.rmtree(p, ignore_errors=True)

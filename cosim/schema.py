@@ -58,6 +58,11 @@ class PlantConfig(StrictModel):
     max_substep: Pos = 1e-3
     linear_method: Literal["exact", "integrator"] = "exact"
 
+    @property
+    def fmu_kind(self) -> str:
+        """The plant FMU as :func:`fmu_plant.build.ensure_fmu` names it: python, native or native-fmi3."""
+        return self.fmu if self.fmi == 2 else f"{self.fmu}-fmi3"
+
     @field_validator("fmi")
     @classmethod
     def _fmi3_is_native(cls, v, info):

@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import sys
 from pathlib import Path
 
@@ -40,6 +39,7 @@ from cosim.scenario import load_scenario
 from fmu_plant.build import sha256
 from fmu_plant.core.errors import QuadcosimError, SimulationError
 from fmu_plant.locations import RUNS
+from fmu_plant.out_paths import check_out_folder
 
 from .config import EnvConfig
 from .env import draw_episode
@@ -358,15 +358,11 @@ def evaluate(policy, episodes=100, seed=12345, out_dir=None, fmu_path=None, plot
     if bad:
         raise QuadcosimError(f"--episode-env: only {', '.join(EPISODE_FIELDS)} may change, got {', '.join(bad)}")
     draw_cfg = EnvConfig.from_mapping({**cfg.as_dict(), **episode_env})
-    out = Path(out_dir) if out_dir is not None else RUNS / "evaluation"
-    if out.exists() and not out.is_dir():
-        raise QuadcosimError(f"--out: {str(out)!r} exists and is not a folder")
+    out = check_out_folder(Path(out_dir) if out_dir is not None else RUNS / "evaluation")
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as e:
         raise QuadcosimError(f"--out: cannot create {str(out)!r}: {e.strerror}") from None
-    if not os.access(out, os.W_OK | os.X_OK):
-        raise QuadcosimError(f"--out: {str(out)!r} is not writable")
     if fmu_path is None:
         from cosim.master import plant_fmu_path
 

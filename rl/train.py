@@ -33,6 +33,7 @@ from stable_baselines3.common.callbacks import EvalCallback
 
 from cosim.result import atomic_write_text
 from fmu_plant.core.errors import QuadcosimError
+from fmu_plant.out_paths import check_out_folder
 
 from .config import EnvConfig, EnvConfigError, dataclass_from_mapping
 from .import_policy import export_sb3_policy
@@ -231,16 +232,12 @@ def train(config: TrainConfig, out_dir, fmu_path=None, progress_bar=True, comman
 
 def _output_folders(out_dir) -> tuple[Path, Path]:
     """(out, out/sb3), created and checked writable (QuadcosimError naming --out); sb3/README.txt written."""
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise QuadcosimError(f"--out: {str(out)!r} exists and is not a folder")
+    out = check_out_folder(out_dir)
     sb3 = out / "sb3"
     try:
         sb3.mkdir(parents=True, exist_ok=True)
     except OSError as e:
         raise QuadcosimError(f"--out: cannot create {str(sb3)!r}: {e.strerror}") from None
-    if not os.access(out, os.W_OK | os.X_OK):
-        raise QuadcosimError(f"--out: {str(out)!r} is not writable")
     atomic_write_text(sb3 / "README.txt", SB3_README)
     return out, sb3
 

@@ -55,13 +55,8 @@ def _grid_range(kind, arg, w, problems, max_values):
         if extra:
             problems.append(f"{w}: unknown key(s) {', '.join(map(repr, extra))} (allowed: {', '.join(keys)})")
         arg = [arg.get(k) for k in keys]
-    if not (isinstance(arg, list) and len(arg) == 3 and all(is_number(a) for a in arg)):
-        form = "[start, stop, count]" if kind == "linspace" else "[start, stop, step]"
-        problems.append(f"{w}: expected {form} numbers, got {short_repr(arg)}")
-        return None
-    bad = [i for i, a in enumerate(arg) if not math.isfinite(a)]
-    if bad:
-        problems.append(f"{w}[{bad[0]}]: must be a finite number, got {short_repr(arg[bad[0]])}")
+    if not _finite_numbers(arg, 3, "[start, stop, count]" if kind == "linspace" else "[start, stop, step]", w,
+                           problems):
         return None
     start, stop, third = arg
     if kind == "linspace":
@@ -85,6 +80,18 @@ def _grid_range(kind, arg, w, problems, max_values):
     return tuple(round(start + i * third, 12) for i in range(n))
 
 
+def _finite_numbers(arg, n: int, form: str, w: str, problems: list) -> bool:
+    """True if ``arg`` is a list of ``n`` finite numbers; else the problem is appended (naming ``form``)."""
+    if not (isinstance(arg, list) and len(arg) == n and all(is_number(a) for a in arg)):
+        problems.append(f"{w}: expected {form} numbers, got {short_repr(arg)}")
+        return False
+    bad = [i for i, a in enumerate(arg) if not math.isfinite(a)]
+    if bad:
+        problems.append(f"{w}[{bad[0]}]: must be a finite number, got {short_repr(arg[bad[0]])}")
+        return False
+    return True
+
+
 def _random_field(path, kind, arg, relative, w, problems):
     if kind == "choice":
         if not isinstance(arg, list) or not arg:
@@ -93,13 +100,7 @@ def _random_field(path, kind, arg, relative, w, problems):
         if _non_finite(arg, w, problems):
             return None
         return Field(path, "random", dist="choice", args=tuple(arg), relative=relative)
-    if not (isinstance(arg, list) and len(arg) == 2 and all(is_number(a) for a in arg)):
-        form = "[low, high]" if kind == "uniform" else "[mean, std]"
-        problems.append(f"{w}: expected {form} numbers, got {short_repr(arg)}")
-        return None
-    bad = [i for i, a in enumerate(arg) if not math.isfinite(a)]
-    if bad:
-        problems.append(f"{w}[{bad[0]}]: must be a finite number, got {short_repr(arg[bad[0]])}")
+    if not _finite_numbers(arg, 2, "[low, high]" if kind == "uniform" else "[mean, std]", w, problems):
         return None
     a, b = float(arg[0]), float(arg[1])
     if kind == "uniform" and not b > a:

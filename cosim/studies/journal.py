@@ -21,6 +21,7 @@ import os
 import time
 from pathlib import Path
 
+from ..result_folder import pid_alive
 from .common import SweepError
 
 #: the statuses a point record may have
@@ -126,16 +127,6 @@ class Journal:
         self.close()
 
 
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except OSError:  # EPERM: another user's live process
-        return True
-    return True
-
-
 class JournalLock:
     """The exclusive right of one sweep to an output folder: ``DIR/journal.lock`` with its PID."""
 
@@ -201,7 +192,7 @@ class JournalLock:
                 fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_EXCL, 0o644)
             except FileExistsError:
                 pid = self._read_pid()
-                if pid is not None and pid != os.getpid() and _pid_alive(pid):
+                if pid is not None and pid != os.getpid() and pid_alive(pid):
                     raise self._busy(pid) from None
                 try:  # a stale PID (or a file being written right now: then the next try sees its PID)
                     if pid is not None:
