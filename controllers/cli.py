@@ -7,16 +7,23 @@ from pathlib import Path
 
 def _build_controller(args) -> int:
     from fmu_plant.build import sha256
-    from fmu_plant.fmu_archive import validate
+    from fmu_plant.fmu_archive import pythonfmu_options, validate
     from fmu_plant.out_paths import check_out_file
+    from fmu_plant.stamp import build_on_purpose
 
     if args.native:
         from .native_build import DEFAULT_PD_OUT as default
         from .native_build import build_native_pd_fmu as build
+        from .native_build import build_options
+        from .native_build import pd_build_inputs as build_inputs
+        options = build_options()
     else:
         from .fmu_build import DEFAULT_OUT as default
+        from .fmu_build import build_inputs
         from .fmu_build import build_pd_fmu as build
-    path = build(check_out_file(Path(args.out) if args.out else default))
+        options = pythonfmu_options()
+    path = build_on_purpose(check_out_file(Path(args.out)) if args.out else None, default.name, build_inputs(),
+                            build, options, what="PD controller FMU")
     problems = validate(path)
     print(f"built {path} (sha256 {sha256(path)[:16]}); fmpy validation: "
           f"{'no problems' if not problems else problems}")
@@ -36,8 +43,9 @@ def _export_policy(args) -> int:
 
 def register(sub):
     p = sub.add_parser("build-controller-fmu", help="build and validate the PD controller FMU")
-    p.add_argument("--out", help="output .fmu path (default build/PDController.fmu, "
-                                 "build/PDControllerNative.fmu with --native)")
+    p.add_argument("--out", help="output .fmu path (default: the build folder the runs use, $QUADCOSIM_BUILD_DIR, "
+                                 "the checkout's build/ or the user cache: PDController.fmu, "
+                                 "PDControllerNative.fmu with --native)")
     p.add_argument("--native", action="store_true",
                    help="build the native (C) PD FMU, for FMI hosts without Python")
     p.set_defaults(func=_build_controller)

@@ -1,24 +1,32 @@
-"""The master's compiled stepping loop (``cosim/native/fixed_step_loop.c``) for runs where every component
-is a native FMI 2.0 co-simulation FMU.
+"""The master's compiled stepping loop (``cosim/native/fixed_step_loop.c``) for runs whose every component
+is a native co-simulation FMU (FMI 2.0 or 3.0) or a block with a C twin.
 
 :func:`compiled_loop` decides, for one :class:`cosim.master.Master` run, whether the compiled loop can
-step it: the plant is a :class:`~fmu_plant.runtime.FMUInstance` of an FMI 2.0 FMU that is not a pythonfmu
-one, and every block is a :class:`~cosim.blocks.FMUBlock` of such an FMU (or a
-:class:`~cosim.blocks.OneStepDelay` of one: the Jacobi exchange). Anything else (a Python block, a
-pythonfmu or FMI 3.0 FMU, a linear plant), ``loop="python"``, ``QUADCOSIM_LOOP=python`` or a machine
-without a C compiler keeps the Python loop, and the reason goes into the result's metadata
-(``loop``, ``loop_reason``); the run never fails for it.
+step it: the plant is a :class:`~fmu_plant.runtime.FMUInstance` of a native FMU (not a pythonfmu one),
+and every block is an :class:`~cosim.blocks.FMUBlock` of such an FMU (or a
+:class:`~cosim.blocks.OneStepDelay` of one: the Jacobi exchange) or one of the blocks of :data:`TWINS`:
+
+* :class:`~controllers.sources.SetpointSteps` and :class:`~controllers.actuator.MotorLimits`: their laws
+  repeated in the C file, operation for operation;
+* :class:`~controllers.pd.CascadedPD`: the native PD controller FMU (``controllers/native/pd_controller.c``,
+  the same law, bit-equal to the block: tests/test_native_loop.py), an instance from the process's
+  instance pool (:mod:`fmu_plant.instance_pool`) started with the block's parameters.
+
+Anything else (a Python block, a pythonfmu FMU, a linear plant), ``loop="python"``,
+``QUADCOSIM_LOOP=python`` or a machine without a C compiler keeps the Python loop, and the reason goes into
+the result's metadata (``loop``, ``loop_reason``); the run never fails for it.
 
 The C file is compiled on first use with the system C compiler (``$CC`` or ``cc``) into
 ``<build dir>/native-loop/`` beside a source-digest stamp (:func:`fmu_plant.stamp.ensure_built`) and
-loaded with ctypes. It takes the FMUs' own ``fmi2SetReal``/``fmi2DoStep``/``fmi2GetReal`` pointers and
-``fmi2Component`` handles from fmpy's loaded libraries, the connections as integer signal indices resolved
-once, the sample periods and the recording buffers, and steps exactly as the Python loop does (same calls,
-same order, same time grid t0 + n h, same checks), so the two give bit-for-bit the same result. It runs
-:data:`CHUNK` steps per call: Ctrl-C (the master's deferred SIGINT flag) is acted on between chunks. A
-failed FMI call or a non-finite plant signal stops it at once; the error is then raised by the same
-Python code the Python loop raises it with (:meth:`FMUInstance.raise_step_failure`, the master's checks), with the
-same time, message and partial result.
+loaded with ctypes. It takes the FMUs' own set/do-step/get pointers and instance handles from fmpy's
+loaded libraries (:meth:`~fmu_plant.runtime.FMUInstance.native_calls`), the connections as integer
+signal indices resolved once (nothing in it knows a variable's name), the sample periods and the
+recording buffers, and steps exactly as the Python loop does (same calls, same order, same time grid
+t0 + n h, same checks), so the two give bit-for-bit the same result. It runs :data:`CHUNK` steps per
+call: Ctrl-C (the master's deferred SIGINT flag) is acted on between chunks. A failed FMI call or a
+non-finite plant signal stops it at once; the error is then raised by the same Python code the Python
+loop raises it with (:meth:`FMUInstance.raise_step_failure`, the master's checks), with the same time,
+message and partial result.
 """
 
 from __future__ import annotations
@@ -33,7 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fmu_plant.core.errors import FMUBuildError
+from fmu_plant.core.errors import FMUBuildError, SimulationError
 from fmu_plant.runtime import FMUInstance
 
 LOOP_SOURCE = Path(__file__).resolve().parent / "native" / "fixed_step_loop.c"
@@ -47,13 +55,18 @@ FLAGS = ("-std=c99", "-O2", "-ffp-contract=off", "-fPIC", "-shared", "-Wall", "-
 _SUFFIX = ".dylib" if sys.platform == "darwin" else (".dll" if sys.platform == "win32" else ".so")
 
 
+#: component kinds of the C file (QC_FMI2 .. QC_LIMITS)
+FMI2, FMI3, STEPS, LIMITS = range(4)
+
+
 class _Component(ctypes.Structure):
-    _fields_ = [("set_real", ctypes.c_void_p), ("get_real", ctypes.c_void_p), ("do_step", ctypes.c_void_p),
+    _fields_ = [("kind", ctypes.c_long), ("set_real", ctypes.c_void_p), ("get_real", ctypes.c_void_p), ("do_step", ctypes.c_void_p),
                 ("component", ctypes.c_void_p), ("in_vr", ctypes.c_void_p), ("in_sig", ctypes.c_void_p),
                 ("n_in", ctypes.c_long), ("out_vr", ctypes.c_void_p), ("out_sig", ctypes.c_void_p),
                 ("n_out", ctypes.c_long), ("period", ctypes.c_long), ("step", ctypes.c_double),
                 ("held", ctypes.c_void_p), ("in_buf", ctypes.c_void_p), ("out_buf", ctypes.c_void_p),
-                ("time", ctypes.c_double)]
+                ("time", ctypes.c_double), ("par", ctypes.c_void_p), ("n_par", ctypes.c_long),
+                ("istate", ctypes.c_void_p)]
 
 
 class _Stop(ctypes.Structure):
@@ -83,6 +96,7 @@ def library(build_dir: os.PathLike | str | None = None):
     """(the loaded compiled loop, None) or (None, why it is not available); built once per process."""
     from fmu_plant.locations import default_build_dir
     from fmu_plant.stamp import ensure_built
+    from fmu_plant.trust import UntrustedBuildError
 
     folder = Path(build_dir) if build_dir is not None else default_build_dir()
     with _LOCK:
@@ -93,9 +107,10 @@ def library(build_dir: os.PathLike | str | None = None):
             got = (None, f"no C compiler for the compiled loop ({cc!r} is not on PATH)")
         else:
             try:
-                (folder / "native-loop").mkdir(parents=True, exist_ok=True)
+                # trusted only in folders of this user that others cannot write, with its recorded bytes
                 target = ensure_built(folder / "native-loop" / f"fixed_step_loop{_SUFFIX}", [LOOP_SOURCE],
-                                      lambda t: _compile(t, cc), {"cc": cc, "flags": list(FLAGS)})
+                                      lambda t: _compile(t, cc), {"cc": cc, "flags": list(FLAGS)},
+                                      executable=True, what="compiled stepping loop")
                 lib = ctypes.CDLL(str(target))
                 lib.qc_run.restype = ctypes.c_long
                 lib.qc_run.argtypes = [ctypes.c_void_p, ctypes.c_long, ctypes.c_void_p, ctypes.c_long,
@@ -105,6 +120,8 @@ def library(build_dir: os.PathLike | str | None = None):
                 got = (lib, None)
             except (FMUBuildError, OSError) as e:
                 got = (None, f"the compiled loop could not be built or loaded: {e}")
+                if isinstance(e, UntrustedBuildError):
+                    print(f"quadcosim: {e} (the Python loop runs instead)", file=sys.stderr)
         _LIBRARY[str(folder)] = got
         return got
 
@@ -113,13 +130,27 @@ def _native_fmu(fmu) -> str | None:
     """Why ``fmu`` cannot be stepped by the compiled loop (None: it can)."""
     if not isinstance(fmu, FMUInstance) or type(fmu).step is not FMUInstance.step:
         return f"{type(fmu).__name__} is not an FMUInstance"
-    if fmu.fmi3:
-        return f"{fmu.path.name} is an FMI 3.0 FMU"
     if fmu.python_inside:
         return f"{fmu.path.name} is a pythonfmu FMU"
     if fmu.native_calls() is None:
         return f"{fmu.path.name} is not instantiated"
     return None
+
+
+def _twin(block) -> str | None:
+    """The kind of C twin ``block`` has (``"steps"``, ``"limits"``, ``"pd"``) or None."""
+    from controllers.actuator import MotorLimits
+    from controllers.pd import CascadedPD
+    from controllers.sources import SetpointSteps
+
+    kind = {SetpointSteps: "steps", MotorLimits: "limits", CascadedPD: "pd"}.get(type(block))
+    if kind == "pd" and len(block.inputs) != 8:  # the PD FMU's inputs (x_des, y_des, state); not a variant
+        return None
+    return kind
+
+
+#: the blocks with a C twin (see the module docstring)
+TWINS = ("SetpointSteps", "MotorLimits", "CascadedPD")
 
 
 def _why_not(master) -> str | None:
@@ -131,11 +162,37 @@ def _why_not(master) -> str | None:
     for b in master.blocks:
         inner = b.block if type(b) is OneStepDelay else b
         if type(inner) is not FMUBlock:
-            return f"block {b.name!r} ({type(inner).__name__}) is not an FMU"
+            if _twin(inner) is not None:
+                continue
+            return f"block {b.name!r} ({type(inner).__name__}) is neither an FMU nor one of {', '.join(TWINS)}"
         why = _native_fmu(inner.fmu)
         if why is not None:
             return f"block {b.name!r}: {why}"
     return None
+
+
+_PD_FMU: dict = {}  # build folder -> (path, its stat) of the native PD FMU, checked once per process
+
+
+def pd_twin_fmu() -> Path:
+    """The native PD controller FMU (built on first use; its stamp checked once per process while the file
+    stays the same)."""
+    from controllers.native_build import ensure_native_pd_fmu
+    from fmu_plant.locations import default_build_dir
+
+    folder = str(default_build_dir())
+    got = _PD_FMU.get(folder)
+    if got is not None:
+        try:
+            st = got[0].stat()
+            if (st.st_size, st.st_mtime_ns) == got[1]:
+                return got[0]
+        except OSError:
+            pass
+    path = Path(ensure_native_pd_fmu(folder))
+    st = path.stat()
+    _PD_FMU[folder] = (path, (st.st_size, st.st_mtime_ns))
+    return path
 
 
 def compiled_loop(master, loop: str = "auto"):
@@ -148,7 +205,10 @@ def compiled_loop(master, loop: str = "auto"):
     lib, why = library()
     if lib is None:
         return None, why
-    return CompiledLoop(master, lib), None
+    try:
+        return CompiledLoop(master, lib), None
+    except (FMUBuildError, SimulationError, ImportError, OSError) as e:  # the PD twin's FMU: not built here
+        return None, f"a C twin is not available: {e}"
 
 
 def _array(values, dtype):
@@ -167,16 +227,26 @@ class CompiledLoop:
 
         self.master, self.lib = master, lib
         idx = master._idx
-        self.fmus, self.delays, self._keep = [], [], []
+        self.fmus, self.delays, self._keep, self._twins, self._released = [], [], [], [], False
+        self._python = False
         comps = []
-        for b, k, _gi, oi in master._sched:
-            inner = b.block if type(b) is OneStepDelay else b
-            held = _array(b._held, float) if type(b) is OneStepDelay else None
-            comps.append(self._component(inner.fmu, [idx[s] for s in b.inputs], oi, k, inner.sample_period, held))
-            self.delays.append((b, held))
-        plant = master.plant
-        comps.append(self._component(plant, [idx[s] for s in plant.input_names], range(master._n_out), 1,
-                                     master.h, None))
+        try:
+            for b, k, _gi, oi in master._sched:
+                inner = b.block if type(b) is OneStepDelay else b
+                held = _array(b._held, float) if type(b) is OneStepDelay else None
+                in_sig = [idx[s] for s in b.inputs]
+                twin = _twin(inner) if not hasattr(inner, "fmu") else None
+                if twin in ("steps", "limits"):
+                    comps.append(self._simple_twin(inner, twin, in_sig, oi, k, held))
+                    continue
+                fmu = self._pd_twin(inner) if twin == "pd" else inner.fmu
+                comps.append(self._component(fmu, in_sig, oi, k, inner.sample_period, held))
+            plant = master.plant
+            comps.append(self._component(plant, [idx[s] for s in plant.input_names], range(master._n_out), 1,
+                                         master.h, None))
+        except BaseException:
+            self.release()
+            raise
         self.comps = (_Component * len(comps))(*comps)
         self.rec_sig = _array([idx[s] for s in master.record_names], np.dtype(ctypes.c_long))
         N, r = master.n_steps, master.record_every
@@ -184,15 +254,68 @@ class CompiledLoop:
         self.rec = np.zeros((len(self.rec_sig), self.cap))
         self.rec_steps = np.zeros(self.cap, dtype=np.dtype(ctypes.c_long))
 
+    def _pd_twin(self, block):
+        """An instance of the native PD FMU that behaves as ``block`` (from the instance pool)."""
+        from controllers.pd import PD_INPUTS
+        from fmu_plant.instance_pool import POOL
+
+        from .interop.ssp_export import pd_fmu_parameters
+
+        params = pd_fmu_parameters(block)
+        path = pd_twin_fmu()
+        fmu, release = POOL.acquire(
+            path, ("pd-twin", PD_INPUTS),
+            lambda: FMUInstance(path, instance_name="pd", inputs=PD_INPUTS, outputs=("u1", "u2"),
+                                parameters=params),
+            lambda f: f.reset(params, 0.0))
+        self._twins.append((fmu, release))
+        fmu.time = 0.0
+        return fmu
+
+    def _simple_twin(self, block, kind, in_sig, out_sig, period, held):
+        """A C twin without an FMU: SetpointSteps (``steps``) or MotorLimits (``limits``)."""
+        from controllers.sources import _reached  # noqa: F401  (the rule the thresholds below repeat)
+
+        out = np.zeros(len(out_sig))
+        if kind == "steps":
+            # _reached(t, event): t >= event - 1e-9 * max(1.0, abs(event)); the threshold is computed here
+            par = [v for ev, x, y in block.steps for v in (ev - 1e-9 * max(1.0, abs(ev)), x, y)]
+            out[:] = block._current
+            code = STEPS
+        else:
+            par = [block.L, block.f_min, block.f_max]
+            code = LIMITS
+        par = _array(par or [0.0], float)
+        istate = np.zeros(1, dtype=np.dtype(ctypes.c_long))
+        if kind == "steps":
+            istate[0] = block._i
+        arrays = [_array(in_sig, np.dtype(ctypes.c_long)), _array(list(out_sig), np.dtype(ctypes.c_long)),
+                  np.zeros(max(1, len(in_sig))), out, par, istate]
+        self._keep.append(arrays)
+        self.fmus.append(block)
+        return _Component(code, None, None, None, None, None, _ptr(arrays[0]), len(in_sig), None, _ptr(arrays[1]),
+                          len(out_sig), int(period), float(block.sample_period or self.master.h),
+                          None if held is None else _ptr(held), _ptr(arrays[2]), _ptr(out), 0.0, _ptr(par),
+                          len(block.steps) * 3 if kind == "steps" else 3, _ptr(istate))
+
     def _component(self, fmu, in_sig, out_sig, period, step, held):
         self.fmus.append(fmu)
         c = fmu.native_calls()
         arrays = [_array(in_sig, np.dtype(ctypes.c_long)), _array(list(out_sig), np.dtype(ctypes.c_long)),
                   np.zeros(c.n_in), np.zeros(c.n_out)]
         self._keep.append(arrays)
-        return _Component(c.set_real, c.get_real, c.do_step, c.component, c.in_vr, _ptr(arrays[0]), c.n_in,
-                          c.out_vr, _ptr(arrays[1]), c.n_out, int(period), float(step),
-                          None if held is None else _ptr(held), _ptr(arrays[2]), _ptr(arrays[3]), fmu.time)
+        return _Component(FMI3 if fmu.fmi3 else FMI2, c.set_real, c.get_real, c.do_step, c.component, c.in_vr,
+                          _ptr(arrays[0]), c.n_in, c.out_vr, _ptr(arrays[1]), c.n_out, int(period), float(step),
+                          None if held is None else _ptr(held), _ptr(arrays[2]), _ptr(arrays[3]), fmu.time,
+                          None, 0, None)
+
+    def release(self, ok: bool = True):
+        """Give the twins' FMU instances back to the pool (once)."""
+        if self._released:
+            return
+        self._released = True
+        for fmu, release in self._twins:
+            release(fmu, ok)
 
     def run(self, sig: list, intr):
         """Step the run from n = 0; return (n, t, error or None, interrupted, columns, recorded steps)."""
@@ -201,6 +324,7 @@ class CompiledLoop:
         signals = _array(sig, float)
         n_rows, stop = ctypes.c_long(0), _Stop()
         n, error, interrupted = 0, None, False
+        snapshot = m.plant.get_state() if self._twins else None
         try:
             while True:
                 if intr.hit:  # Ctrl-C arrived (deferred_sigint): stop between two chunks
@@ -213,6 +337,10 @@ class CompiledLoop:
                 if rc == 2:
                     raise AssertionError("the compiled loop ran out of recording rows")
                 if rc == 1:
+                    if any(self.fmus[stop.component] is f for f, _ in self._twins):
+                        self._write_back()
+                        self._python = True
+                        return self._python_instead(sig, snapshot, intr)
                     n = stop.n
                     error = self._error(stop, signals, t0 + n * h)
                     break
@@ -222,14 +350,40 @@ class CompiledLoop:
                 n = end
         finally:
             self._write_back()
+            if snapshot is not None:
+                m.plant.free_state(snapshot)
+            self.release(error is None and not interrupted)
         rows = n_rows.value
         cols = {name: self.rec[j, :rows].copy() for j, name in enumerate(m.record_names)}
         return n, t0 + n * h, error, interrupted, cols, self.rec_steps[:rows].tolist()
 
+    def _python_instead(self, sig, snapshot, intr):
+        """The run again in the Python loop from its start (the plant restored from ``snapshot``, the blocks
+        reset): a PD twin refused what the Python block computes (a non-finite input or output), and the
+        Python loop says what becomes of that (an error at the plant's input, or a value clipped by the
+        motor limits)."""
+        m = self.master
+        m.plant.set_state(snapshot, time=m.t0)
+        for b in m.blocks:
+            b.reset(m.t0)
+        rows, steps = [], []
+        n, t, error, interrupted = m._loop(list(sig), rows, steps, intr)
+        idx = m._idx
+        cols = {name: [row[idx[name]] for row in rows] for name in m.record_names}
+        return n, t, error, interrupted, cols, steps
+
     def _write_back(self):
-        """The FMUs' times and the Jacobi blocks' held outputs as the Python loop leaves them."""
-        for fmu, comp in zip(self.fmus, self.comps):
-            fmu.time = comp.time
+        """The FMUs' times, the Jacobi blocks' held outputs and the twins' state as the Python loop leaves them."""
+        from controllers.sources import SetpointSteps
+
+        if self._python:  # the Python loop ran the run again (_python_instead): its state stands
+            return
+        for fmu, comp, arrays in zip(self.fmus, self.comps, self._keep):
+            if isinstance(fmu, FMUInstance):
+                fmu.time = comp.time
+            elif type(fmu) is SetpointSteps:
+                fmu._i = int(arrays[5][0])
+                fmu._current = tuple(arrays[3].tolist())
         for b, held in self.delays:
             if held is not None:
                 b._held = tuple(held.tolist())
@@ -253,4 +407,5 @@ class CompiledLoop:
             return m._stopped(e, t, stage)
 
 
-__all__ = ["CHUNK", "LOOPS", "LOOP_ENV", "LOOP_SOURCE", "CompiledLoop", "compiled_loop", "library"]
+__all__ = ["CHUNK", "LOOPS", "LOOP_ENV", "LOOP_SOURCE", "TWINS", "CompiledLoop", "compiled_loop", "library",
+           "pd_twin_fmu"]

@@ -10,33 +10,23 @@ record of the FMU they ran.
 
 from __future__ import annotations
 
-import hashlib
 import os
 from pathlib import Path
 
 from .core.errors import FMUBuildError
-from .stamp import ensure_built
+from .stamp import build_on_purpose, ensure_built, file_sha256
 
 #: FMU file name in the build folder of each kind
 FMU_NAMES = {"python": "PlanarQuadrotor.fmu", "native": "PlanarQuadrotorNative.fmu",
              "native-fmi3": "PlanarQuadrotorNative3.fmu"}
 
 
-def sha256(path: os.PathLike | str) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
+#: the checksum results record of the FMU they ran
+sha256 = file_sha256
 
 
-def ensure_fmu(kind: str = "python", build_dir: os.PathLike | str | None = None) -> Path:
-    """Path of an up-to-date plant FMU of ``kind`` ('python' or 'native') in ``build_dir``
-    (default :func:`fmu_plant.locations.default_build_dir`), building it if missing or built from other sources."""
-    if build_dir is None:
-        from .locations import default_build_dir
-
-        build_dir = default_build_dir()
+def _builder(kind: str):
+    """(build function, inputs, options) of the plant FMU of ``kind``."""
     if kind == "python":
         from .python_build import build_fmu as build
         from .python_build import build_inputs, build_options
@@ -48,4 +38,23 @@ def ensure_fmu(kind: str = "python", build_dir: os.PathLike | str | None = None)
         from .native_fmi3 import build_native_fmi3_fmu as build
     else:
         raise FMUBuildError(f"fmu: expected 'python', 'native' or 'native-fmi3', got {kind!r}")
-    return ensure_built(Path(build_dir) / FMU_NAMES[kind], build_inputs(), build, build_options())
+    return build, build_inputs(), build_options()
+
+
+def ensure_fmu(kind: str = "python", build_dir: os.PathLike | str | None = None) -> Path:
+    """Path of an up-to-date plant FMU of ``kind`` ('python' or 'native') in ``build_dir``
+    (default :func:`fmu_plant.locations.default_build_dir`), building it if missing, built from other sources,
+    or not the bytes recorded at its build; refused in a folder another user can write."""
+    if build_dir is None:
+        from .locations import default_build_dir
+
+        build_dir = default_build_dir()
+    build, inputs, options = _builder(kind)
+    return ensure_built(Path(build_dir) / FMU_NAMES[kind], inputs, build, options, what="plant FMU")
+
+
+def build_fmu_now(kind: str, out: os.PathLike | str | None = None) -> Path:
+    """Build the plant FMU of ``kind`` now (``quadcosim build-fmu``): at ``out``, or by default in the build
+    folder the runs use, stamped so that they use it."""
+    build, inputs, options = _builder(kind)
+    return build_on_purpose(out, FMU_NAMES[kind], inputs, build, options, what="plant FMU")

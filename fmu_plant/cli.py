@@ -7,7 +7,7 @@ from pathlib import Path
 
 
 def _build(args) -> int:
-    from .build import sha256
+    from .build import build_fmu_now, sha256
     from .fmu_archive import validate
     from .out_paths import check_out_file
 
@@ -15,15 +15,10 @@ def _build(args) -> int:
         if not getattr(args, "native", False):
             print("build-fmu: --fmi 3 builds the native FMU only: add --native", file=sys.stderr)
             return 2
-        from .native_fmi3 import DEFAULT_OUT
-        from .native_fmi3 import build_native_fmi3_fmu as build
-    elif getattr(args, "native", False):
-        from .native_build import DEFAULT_OUT
-        from .native_build import build_native_fmu as build
+        kind = "native-fmi3"
     else:
-        from .python_build import DEFAULT_OUT
-        from .python_build import build_fmu as build
-    path = build(check_out_file(Path(args.out) if args.out else DEFAULT_OUT))
+        kind = "native" if getattr(args, "native", False) else "python"
+    path = build_fmu_now(kind, check_out_file(Path(args.out)) if args.out else None)
     problems = validate(path)
     print(f"built {path} (sha256 {sha256(path)[:16]}); fmpy validation: "
           f"{'no problems' if not problems else problems}")
@@ -46,7 +41,9 @@ def _codegen(args) -> int:
 
 def register(sub):
     p = sub.add_parser("build-fmu", help="build and validate the plant FMU")
-    p.add_argument("--out", help="output .fmu path (default build/PlanarQuadrotor.fmu)")
+    p.add_argument("--out", help="output .fmu path (default: the build folder the runs use, $QUADCOSIM_BUILD_DIR, "
+                                 "the checkout's build/ or the user cache: PlanarQuadrotor.fmu, "
+                                 "PlanarQuadrotorNative.fmu with --native, PlanarQuadrotorNative3.fmu with --fmi 3)")
     p.add_argument("--native", action="store_true",
                    help="build the native (C) FMU instead of the pythonfmu one (FMI 2.0: Co-Simulation and "
                         "Model Exchange)")

@@ -6,6 +6,12 @@ built from. Their digest (:func:`source_digest`) is stored beside the target in
 the digest differs. The stamp is removed before a rebuild and written atomically (temporary
 file + rename) only after ``build_fn`` has put the target in place, so a failed or
 interrupted build never leaves a stamp that vouches for a stale or missing target.
+
+The stamp vouches for the sources, which anyone can hash; the target's own bytes are vouched for by
+their SHA-256, recorded in ``<target>.sha256`` when it was built: a target whose bytes differ
+(truncated, replaced) is rebuilt. And nothing is trusted in a folder another user could write
+(:mod:`fmu_plant.trust`): such a build folder is refused with a message. Targets, stamps and the
+folders created for them get fixed modes (0644, 0755 for ``executable`` targets), whatever the umask.
 """
 
 from __future__ import annotations
@@ -17,10 +23,13 @@ from hashlib import sha256
 from pathlib import Path
 
 from .core.errors import FMUBuildError
+from .trust import check_trusted, make_dirs, set_mode
 
 #: files under this folder are named by their path relative to it in the digest (others by file name)
 ROOT = Path(__file__).resolve().parents[1]
 STAMP_SUFFIX = ".src-sha256"
+#: the target's own SHA-256, recorded when it was built
+DIGEST_SUFFIX = ".sha256"
 
 
 def _label(path: Path) -> str:
@@ -51,35 +60,88 @@ def stamp_path(target: os.PathLike | str) -> Path:
     return target.with_name(target.name + STAMP_SUFFIX)
 
 
+def digest_path(target: os.PathLike | str) -> Path:
+    target = Path(target)
+    return target.with_name(target.name + DIGEST_SUFFIX)
+
+
+def file_sha256(path: os.PathLike | str) -> str:
+    h = sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
 def is_current(target: os.PathLike | str, digest: str) -> bool:
-    """``target`` exists and its stamp holds ``digest``."""
-    stamp = stamp_path(target)
+    """``target`` exists, its stamp holds ``digest`` and its bytes match the SHA-256 recorded at its build."""
     try:
-        return Path(target).exists() and stamp.read_text().strip() == digest
+        return Path(target).is_file() and stamp_path(target).read_text().strip() == digest \
+            and digest_path(target).read_text().strip() == file_sha256(target)
     except OSError:
         return False
 
 
-def write_stamp(target: os.PathLike | str, digest: str) -> Path:
-    """Write ``digest`` to the stamp of ``target`` atomically."""
+def _write_small(path: Path, text: str) -> None:
+    tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(text)
+    set_mode(tmp)
+    os.replace(tmp, path)
+
+
+def write_stamp(target: os.PathLike | str, digest: str, executable: bool = False) -> Path:
+    """Record the target's own SHA-256, then the source ``digest`` in its stamp (each atomically); give the
+    target its fixed mode."""
+    set_mode(target, executable)
+    _write_small(digest_path(target), file_sha256(target) + "\n")
     stamp = stamp_path(target)
-    tmp = stamp.with_name(f"{stamp.name}.{os.getpid()}.tmp")
-    tmp.write_text(digest + "\n")
-    os.replace(tmp, stamp)
+    _write_small(stamp, digest + "\n")
     return stamp
 
 
+def rebuild(target: os.PathLike | str, digest: str, build_fn: Callable[[Path], object],
+            executable: bool = False, what: str = "built file") -> Path:
+    """Build ``target`` with ``build_fn`` now (in a trusted folder) and stamp it with ``digest``."""
+    target = Path(target)
+    make_dirs(target.parent)
+    check_trusted(target.parent, what)
+    stamp_path(target).unlink(missing_ok=True)
+    digest_path(target).unlink(missing_ok=True)
+    build_fn(target)
+    if not target.is_file():
+        raise FMUBuildError(f"building {target} left no file there")
+    write_stamp(target, digest, executable)
+    return target
+
+
 def ensure_built(target: os.PathLike | str, sources: Iterable[os.PathLike | str],
-                 build_fn: Callable[[Path], object], options: Mapping | None = None) -> Path:
+                 build_fn: Callable[[Path], object], options: Mapping | None = None,
+                 executable: bool = False, what: str = "built file") -> Path:
     """``target``, (re)built by ``build_fn(target)`` when the digest of ``sources`` and
-    ``options`` differs from its stamp; the stamp is written after the target is in place."""
+    ``options`` differs from its stamp or its bytes from the SHA-256 recorded at its build; the stamp is
+    written after the target is in place. An :class:`fmu_plant.trust.UntrustedBuildError` if the target or
+    a folder above it could be changed by another user."""
     target = Path(target)
     digest = source_digest(sources, options)
+    make_dirs(target.parent)
+    check_trusted(target, what)
     if is_current(target, digest):
         return target
-    stamp_path(target).unlink(missing_ok=True)
+    rebuild(target, digest, build_fn, executable, what)
+    check_trusted(target, what)
+    return target
+
+
+def build_on_purpose(out: os.PathLike | str | None, name: str, sources: Iterable[os.PathLike | str],
+                     build_fn: Callable[[Path], object], options: Mapping | None = None,
+                     what: str = "built file") -> Path:
+    """Build now what a ``build-*`` command asks for: at ``out``, or by default as ``name`` in the build folder
+    the runs use (:func:`fmu_plant.locations.default_build_dir`), stamped there so that the runs use it."""
+    from .locations import default_build_dir
+
+    default = default_build_dir() / name
+    target = Path(out) if out is not None else default
+    if os.path.abspath(target) == os.path.abspath(default):
+        return rebuild(target, source_digest(sources, options), build_fn, what=what)
     build_fn(target)
-    if not target.exists():
-        raise FMUBuildError(f"building {target} left no file there")
-    write_stamp(target, digest)
     return target

@@ -64,7 +64,7 @@ def test_ensure_built_rebuilds_only_when_inputs_change(sources, tmp_path):
     stamp_path(target).unlink()
     ensure_built(target, sources, _builder(calls), {"o": 2})
     assert len(calls) == 5  # the stamp gone
-    assert sorted(p.name for p in target.parent.iterdir()) == ["X.fmu", "X.fmu.src-sha256"]  # no temporary left
+    assert sorted(p.name for p in target.parent.iterdir()) == ["X.fmu", "X.fmu.sha256", "X.fmu.src-sha256"]  # no tmp
 
 
 def test_failed_build_leaves_no_stamp(sources, tmp_path):
