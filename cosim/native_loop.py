@@ -171,6 +171,15 @@ def _why_not(master) -> str | None:
     return None
 
 
+def pd_fmu_parameters(block) -> dict:
+    """Start values of the PD controller FMU that make it behave exactly like the
+    :class:`~controllers.pd.CascadedPD` ``block`` (its C twin; also what an SSP export gives the PD FMU)."""
+    law = block.law
+    return {**law.gains(), "m": law.m, "g": law.g, "sample_period": law.sample_period,
+            "phidot_des": law.phidot_des_mode, "x_loop_sign": law.x_loop_sign,
+            "first_sample": block.first_sample}
+
+
 _PD_FMU: dict = {}  # build folder -> (path, its stat) of the native PD FMU, checked once per process
 
 
@@ -258,8 +267,6 @@ class CompiledLoop:
         """An instance of the native PD FMU that behaves as ``block`` (from the instance pool)."""
         from controllers.pd import PD_INPUTS
         from fmu_plant.instance_pool import POOL
-
-        from .interop.ssp_export import pd_fmu_parameters
 
         params = pd_fmu_parameters(block)
         path = pd_twin_fmu()
@@ -408,4 +415,4 @@ class CompiledLoop:
 
 
 __all__ = ["CHUNK", "LOOPS", "LOOP_ENV", "LOOP_SOURCE", "TWINS", "CompiledLoop", "compiled_loop", "library",
-           "pd_twin_fmu"]
+           "pd_fmu_parameters", "pd_twin_fmu"]

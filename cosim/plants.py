@@ -6,16 +6,15 @@ Both offer the same small interface: ``input_names``, ``output_names``,
 hover (the generated Jacobians of the one symbolic model, never a hand-written model).
 
 :func:`acquire_plant` hands out one plant FMU instance per (FMU file, content) and process,
-re-initialised with ``fmi2Reset`` for every run: each pythonfmu instantiation re-runs the
-model script and leaves about 10 KB behind in pythonfmu's wrapper (README, known
-limitations), so runs and sweeps must not instantiate per run.
+re-initialised with ``fmi2Reset`` for every run (the pool and the reuse policy of
+:mod:`fmu_plant.instance_pool`): each pythonfmu instantiation re-runs the model script and leaves
+about 10 KB behind in pythonfmu's wrapper (README, known limitations), so runs and sweeps must not
+instantiate per run.
 """
 
 from __future__ import annotations
 
-import atexit
 import math
-import threading
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +22,7 @@ import numpy as np
 from fmu_plant.core.errors import SimulationError
 from fmu_plant.core.integrators import substeps
 from fmu_plant.dynamics import hover_input, jacobians
+from fmu_plant.instance_pool import POOL, restart
 from fmu_plant.runtime import PLANT_INPUTS, PLANT_OUTPUTS, PlantFMU, plant_parameters
 
 
@@ -122,66 +122,23 @@ class LinearPlant:
 
 
 # ------------------------------------------------------------ FMU pool
-_POOL: dict[tuple, PlantFMU] = {}
-_POOL_LOCK = threading.Lock()
-_IN_USE: set[tuple] = set()
-
-
-def _pool_key(path: Path):
-    try:
-        st = path.stat()
-    except OSError as e:
-        raise SimulationError(f"{path}: no such FMU ({e.strerror})") from None
-    return (str(path.resolve()), st.st_size, st.st_mtime_ns)
-
-
 def acquire_plant(path, params, x0, integrator, max_substep, start_time=0.0):
-    """An initialised PlantFMU for ``path``: the process's cached instance, reset, when free.
+    """An initialised PlantFMU for ``path``: the process's pooled instance restarted (fmi2Reset and the
+    start values, :mod:`fmu_plant.instance_pool`), when free; a new one otherwise.
 
     Returns (plant, release): call ``release(plant, ok)`` when the run is over; a plant
     whose run failed is reset on its next use (fmi2Reset clears the failed state), one
     that cannot be reset is closed and replaced.
     """
     path = Path(path)
-    key = _pool_key(path)
     start = plant_parameters(params, x0, integrator, max_substep)
-    with _POOL_LOCK:
-        plant = _POOL.get(key) if key not in _IN_USE else None
-        if plant is not None:
-            _IN_USE.add(key)
-    if plant is not None:
-        try:
-            plant.reset(start, start_time)
-        except SimulationError:
-            with _POOL_LOCK:
-                _POOL.pop(key, None)
-                _IN_USE.discard(key)
-            plant.close()
-            plant = None
-    if plant is None:
-        plant = PlantFMU(path, params=params, x0=x0, integrator=integrator, max_substep=max_substep,
-                         instance_name="plant", start_time=start_time)
-        with _POOL_LOCK:
-            if key not in _POOL:
-                _POOL[key] = plant
-                _IN_USE.add(key)
-
-    def release(p, ok=True):
-        with _POOL_LOCK:
-            if _POOL.get(key) is p:
-                _IN_USE.discard(key)
-                return
-        p.close()  # not pooled (the pooled one was busy): free it now
-
-    return plant, release
+    return POOL.acquire(
+        path, "plant",
+        lambda: PlantFMU(path, params=params, x0=x0, integrator=integrator, max_substep=max_substep,
+                         instance_name="plant", start_time=start_time),
+        lambda plant: restart(plant, start, start_time))
 
 
-@atexit.register
 def close_pool():
     """Free every pooled FMU instance (also called at interpreter exit)."""
-    with _POOL_LOCK:
-        plants = list(_POOL.values())
-        _POOL.clear()
-        _IN_USE.clear()
-    for p in plants:
-        p.close()
+    POOL.close()

@@ -95,8 +95,9 @@ def _open_fmu(path: Path, unzip_dir=None):
 
 class NativeCalls(NamedTuple):
     """What :meth:`FMUInstance.native_calls` hands a compiled loop: the FMU's fmi2SetReal, fmi2GetReal and
-    fmi2DoStep addresses, its fmi2Component, and the exchanged inputs' and outputs' value-reference arrays
-    (addresses of fmi2ValueReference arrays, in ``input_names`` / ``output_names`` order)."""
+    fmi2DoStep addresses (fmi3SetFloat64, fmi3GetFloat64, fmi3DoStep when ``fmi3``), its fmi2Component, and
+    the exchanged inputs' and outputs' value-reference arrays (addresses of fmi2ValueReference arrays, in
+    ``input_names`` / ``output_names`` order)."""
 
     set_real: int
     get_real: int
@@ -106,6 +107,7 @@ class NativeCalls(NamedTuple):
     n_in: int
     out_vr: int
     n_out: int
+    fmi3: bool = False
 
 
 class FMUInstance:
@@ -213,16 +215,19 @@ class FMUInstance:
 
     def native_calls(self) -> NativeCalls | None:
         """The addresses a compiled loop needs to step this instance as :meth:`step` does, or None when
-        it cannot (an FMI 3.0 or pythonfmu FMU, an instance not (or no longer) instantiated)."""
-        if self.fmi3 or self._keep_library or not self._instantiated or self.slave.component is None:
+        it cannot (a pythonfmu FMU, an instance not (or no longer) instantiated). For an FMI 3.0 FMU they are
+        fmi3SetFloat64, fmi3GetFloat64 and fmi3DoStep (``fmi3`` is then True: their signatures differ)."""
+        if self._keep_library or not self._instantiated or self.slave.component is None:
             return None
         dll = self.slave.dll
 
         def addr(name):
             return ctypes.cast(getattr(dll, name), ctypes.c_void_p).value
 
-        return NativeCalls(addr("fmi2SetReal"), addr("fmi2GetReal"), addr("fmi2DoStep"), self.slave.component,
-                           ctypes.addressof(self._in_vr), self._n_in, ctypes.addressof(self._out_vr), self._n_out)
+        names = ("fmi3SetFloat64", "fmi3GetFloat64", "fmi3DoStep") if self.fmi3 else \
+            ("fmi2SetReal", "fmi2GetReal", "fmi2DoStep")
+        return NativeCalls(*(addr(n) for n in names), self.slave.component, ctypes.addressof(self._in_vr),
+                           self._n_in, ctypes.addressof(self._out_vr), self._n_out, self.fmi3)
 
     def raise_step_failure(self, call: int, status: int):
         """Raise the :class:`SimulationError` :meth:`step` raises when its ``call`` (0 set inputs,

@@ -169,9 +169,12 @@ def test_overflowing_finite_plant_inputs_and_a_block_without_inputs(native_fmu):
 
 
 def test_python_blocks_and_pythonfmu_fmus_keep_the_python_loop(tmp_path, native_fmu, pd_fmu):
-    res = run_scenario(_step_xy(), fmu_path=native_fmu)
+    doc = yaml.safe_load((ROOT / "scenarios" / "wind_gust_hover.yaml").read_text())
+    doc["plant"]["fmu"] = "native"
+    doc["duration"] = 0.05
+    res = run_scenario(load_scenario(doc), fmu_path=native_fmu)
     assert res.metadata["loop"] == "python"
-    assert res.metadata["loop_reason"] == "block 'setpoint' (SetpointSteps) is not an FMU"
+    assert "is neither an FMU nor one of SetpointSteps, MotorLimits, CascadedPD" in res.metadata["loop_reason"]
     ssp = export_ssp(_step_xy(), tmp_path / "mixed.ssp", plant_fmu=native_fmu, pd_fmu=pd_fmu, fmu="native")
     err, mixed = _run(ssp, "gauss-seidel", "auto", stop_time=0.05)
     assert err is None and mixed.metadata["loop"] == "python"
@@ -249,3 +252,81 @@ def test_run_ssp_command_chooses_the_loop(native_ssp, capsys):
     assert "(gauss-seidel exchange, python loop)" in capsys.readouterr().out
     assert main(["run-ssp", str(native_ssp), "--engine", "libcosim", "--loop", "python"]) == 2
     assert "--loop python: only the master has a stepping loop to choose" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------ scenarios: the blocks' C twins
+def _scenario(name="paper/step_xy.yaml", fmi=2, **changes):
+    doc = yaml.safe_load((ROOT / "scenarios" / name).read_text())
+    doc["plant"]["fmu"] = "native"
+    doc["plant"]["fmi"] = fmi
+    for path, value in changes.items():
+        node = doc
+        *head, last = path.split("__")
+        for k in head:
+            node = node.setdefault(k, {})
+        node[last] = value
+    return load_scenario(doc)
+
+
+def _both_loops(sc, monkeypatch, fmu=None):
+    """(error, result) of the scenario in the compiled loop, then in the Python loop."""
+    got = []
+    for loop in ("auto", "python"):
+        if loop == "python":
+            monkeypatch.setenv(native_loop.LOOP_ENV, "python")
+        try:
+            got.append((None, run_scenario(sc, fmu_path=fmu)))
+        except SimulationError as e:
+            got.append((e, e.result))
+    monkeypatch.delenv(native_loop.LOOP_ENV, raising=False)
+    return got
+
+
+CASES = {
+    "step_xy": {},
+    "motor_limits": {"controller__motor_limits": {"f_max": 1.0, "f_min": 0.1}},
+    "slow_pd_and_record_interval": {"controller__sample_period": 0.003, "output__record_interval": 0.007},
+    "analytic_phidot_first_sample_zero": {"controller__phidot_des": "analytic", "controller__first_sample": "zero"},
+    "setpoint_schedule": {"setpoint": {"steps": [{"time": 0.0, "x": 0.5, "y": 0.2}, {"time": 2.0005, "x": 0.3,
+                                                                                       "y": 0.8}]}},
+    "gains": {"controller__gains": {"kp_y": 10.0, "kd_y": 2.0, "kp_x": 1.5, "kd_x": 0.56}},
+}
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_scenarios_with_twins_run_compiled_bit_identical_to_the_python_blocks(case, fmi, monkeypatch):
+    (err_c, fast), (err_p, slow) = _both_loops(_scenario(fmi=fmi, **CASES[case]), monkeypatch)
+    assert err_c is None and err_p is None
+    assert fast.metadata["loop"] == "compiled" and slow.metadata["loop"] == "python"
+    _assert_identical(fast, slow)
+    assert _meta(fast) == {k: v for k, v in _meta(slow).items() if k != "started_utc"} | \
+        {"started_utc": fast.metadata["started_utc"]}
+    assert abs(fast["x"][-1] - fast["x_des"][-1]) < 0.05  # and it flies: the step is reached
+
+
+def test_a_diverging_pd_and_a_pd_twin_that_refuses_give_the_python_loops_error(monkeypatch):
+    # the printed x-loop sign is unstable: the vehicle leaves, the same way in both loops
+    (err_c, fast), (err_p, slow) = _both_loops(_scenario(controller__x_loop_sign="printed"), monkeypatch)
+    assert err_c is None and err_p is None and np.max(np.abs(fast["x"])) > 5.0
+    _assert_identical(fast, slow)
+    # gains so large that the law's output overflows: the PD FMU refuses it, the Python block writes inf and
+    # the master stops at the plant's input; the compiled run then gives the Python loop's error exactly
+    (err_c, fast), (err_p, slow) = _both_loops(_scenario(controller__gains={"kp_y": 1e308, "kd_y": 1e308},
+                                                         initial_state={"y": -10.0, "vy": -10.0},
+                                                         duration=0.01), monkeypatch)
+    assert err_p is not None and "plant input u1" in str(err_p), err_p
+    assert str(err_c) == str(err_p) and err_c.time == err_p.time and err_c.signal == err_p.signal
+    _assert_identical(fast, slow)
+
+
+def test_the_pd_twin_comes_from_the_instance_pool(monkeypatch):
+    from fmu_plant.instance_pool import POOL
+
+    sc = _scenario(duration=0.05)
+    run_scenario(sc)
+    before = dict(POOL.counts)
+    for _ in range(3):
+        assert run_scenario(sc).metadata["loop"] == "compiled"
+    assert POOL.counts["created"] == before["created"]  # the plant and the PD twin: reused, not created
+    assert POOL.counts["reused"] == before["reused"] + 6

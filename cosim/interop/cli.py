@@ -110,11 +110,12 @@ def final_table(final: dict, title: str) -> str:
 
 
 def _export_crosscheck(args) -> int:
-    from fmu_plant.out_paths import check_out_folder
+    from fmu_plant.out_paths import claim_out_folder
 
     from .crosscheck import export_crosscheck
 
-    for d in export_crosscheck(check_out_folder(args.out), fmu=args.fmu):
+    # the artefacts go under OUT/fmus/: a folder holding anything else is not an earlier export
+    for d in export_crosscheck(claim_out_folder(args.out, "FMI Cross-Check export", (), ("fmus",)), fmu=args.fmu):
         print(f"wrote {d}")
     return 0
 

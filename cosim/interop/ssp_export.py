@@ -51,12 +51,9 @@ CONTROLLERS = ("pd", "policy")
 FMU_KINDS = ("python", "native")
 
 
-def pd_fmu_parameters(block: CascadedPD) -> dict:
-    """Start values of the PD controller FMU that make it behave exactly like ``block``."""
-    law = block.law
-    return {**law.gains(), "m": law.m, "g": law.g, "sample_period": law.sample_period,
-            "phidot_des": law.phidot_des_mode, "x_loop_sign": law.x_loop_sign,
-            "first_sample": block.first_sample}
+# the start values of the PD controller FMU that make it behave exactly like a CascadedPD block (one
+# definition: the compiled loop starts its PD twin with them)
+from cosim.native_loop import pd_fmu_parameters  # noqa: E402
 
 
 def _exportable(sc, controller: str = "pd", policy_given: bool = False) -> tuple[list[str], tuple[float, float]]:

@@ -1,32 +1,49 @@
 /*
  * The master's fixed-step loop, compiled (cosim/native_loop.py loads it with ctypes): it steps
- * already instantiated and initialised FMI 2.0 co-simulation FMUs (native ones: their fmi2DoStep,
- * fmi2SetReal, fmi2GetReal pointers and fmi2Component handles come from fmpy's loaded libraries)
- * exactly as cosim.master.Master._run does, so that its results are bit-for-bit those of the Python loop:
+ * already instantiated and initialised co-simulation FMUs (FMI 2.0 or 3.0, native ones: their
+ * SetReal/SetFloat64, DoStep, GetReal/GetFloat64 pointers and instance handles come from fmpy's loaded
+ * libraries) and the C twins of the project's simple blocks, exactly as cosim.master.Master._run does,
+ * so that its results are bit-for-bit those of the Python loop:
  *
  *   for n = n_begin .. n_end - 1 (n <= N):  t = t0 + n * h  (never t += h)
- *     each block b in order, when n % b.period == 0: inputs <- sig; SetReal, DoStep(t, b.step), GetReal;
- *       sig <- outputs (Gauss-Seidel) or sig <- the outputs of its previous sample (Jacobi, b.held);
+ *     each block b in order, when n % b.period == 0: inputs <- sig; its step (an FMU: Set, DoStep(t, b.step),
+ *       Get; a twin: its law); sig <- outputs (Gauss-Seidel) or sig <- the outputs of its previous sample
+ *       (Jacobi, b.held);
  *     record (n % record_every == 0 or n == N); stop at n == N;
  *     plant (the last component): inputs <- sig, each finite (as the master checks them);
- *       SetReal, DoStep(t, h), GetReal; outputs finite; sig <- outputs.
+ *       Set, DoStep(t, h), Get; outputs finite; sig <- outputs.
  *
- * Nothing is formatted or raised here: a non-OK status (> fmi2Warning) or a non-finite value stops the
+ * Components are connected by signal indices only (in_sig, out_sig): any number of FMUs of any model.
+ * Twins (the Python block each one repeats operation for operation; tests/test_native_stepping_loop.py
+ * compares them with the Python loop bit for bit):
+ *   QC_STEPS   controllers.sources.SetpointSteps: par = (threshold, x, y) per step, the threshold being
+ *              the step time less the block's tolerance, computed in Python; istate[0] = next step
+ *   QC_LIMITS  controllers.actuator.MotorLimits: par = (L, f_min, f_max)
+ *
+ * Nothing is formatted or raised here: a non-OK status (> warning) or a non-finite value stops the
  * loop before anything else happens and returns where (qc_stop), and the Python side raises the error
  * the Python loop raises there. Compiled with -ffp-contract=off: t0 + n * h is not fused.
  */
 #include <math.h>
+#include <stdbool.h>
 #include <stddef.h>
 
 typedef int (*qc_set_real_fn)(void *c, const unsigned int *vr, size_t n, const double *value);
 typedef int (*qc_get_real_fn)(void *c, const unsigned int *vr, size_t n, double *value);
 typedef int (*qc_do_step_fn)(void *c, double t, double h, int no_set_prior_state);
+typedef int (*qc_set_f64_fn)(void *c, const unsigned int *vr, size_t n, const double *value, size_t nv);
+typedef int (*qc_get_f64_fn)(void *c, const unsigned int *vr, size_t n, double *value, size_t nv);
+typedef int (*qc_do_step3_fn)(void *c, double t, double h, bool no_set_prior_state, bool *event_needed,
+                              bool *terminate, bool *early_return, double *last_time);
 
-/* one FMU; the field order is cosim/native_loop.py's _Component */
+enum { QC_FMI2 = 0, QC_FMI3 = 1, QC_STEPS = 2, QC_LIMITS = 3 };
+
+/* one component; the field order is cosim/native_loop.py's _Component */
 typedef struct {
-    qc_set_real_fn set_real;
-    qc_get_real_fn get_real;
-    qc_do_step_fn do_step;
+    long kind;      /* QC_FMI2 .. QC_LIMITS */
+    void *set_real; /* FMUs: fmi2SetReal / fmi3SetFloat64 */
+    void *get_real; /* fmi2GetReal / fmi3GetFloat64 */
+    void *do_step;  /* fmi2DoStep / fmi3DoStep */
     void *component;
     const unsigned int *in_vr;
     const long *in_sig; /* signal index of each input */
@@ -39,7 +56,10 @@ typedef struct {
     double *held; /* Jacobi: the outputs of its previous sample (NULL: Gauss-Seidel) */
     double *in_buf;
     double *out_buf;
-    double time; /* as fmu_plant.runtime.FMUInstance.time after the last call */
+    double time;      /* as fmu_plant.runtime.FMUInstance.time after the last call */
+    const double *par; /* twins: their constants */
+    long n_par;
+    long *istate; /* twins: their integer state */
 } qc_component;
 
 /* where the loop stopped; the field order is cosim/native_loop.py's _Stop */
@@ -52,24 +72,68 @@ typedef struct {
 
 enum { QC_SET_REAL = 0, QC_DO_STEP = 1, QC_GET_REAL = 2, QC_INPUT_NOT_FINITE = 3, QC_OUTPUT_NOT_FINITE = 4 };
 
-/* SetReal, DoStep(t, step), GetReal of one component; 0 or the failed call + 1 (status in *status) */
+/* controllers.sources.SetpointSteps.step */
+static void qc_steps(qc_component *f, double t) {
+    long n = f->n_par / 3;
+    while (f->istate[0] < n && t >= f->par[3 * f->istate[0]]) {
+        f->out_buf[0] = f->par[3 * f->istate[0] + 1];
+        f->out_buf[1] = f->par[3 * f->istate[0] + 2];
+        f->istate[0] += 1;
+    }
+}
+
+/* Python's min(max(v, lo), hi): max returns v unless lo > v, min returns it unless hi < it */
+static double qc_clip(double v, double lo, double hi) {
+    double a = lo > v ? lo : v;
+    return hi < a ? hi : a;
+}
+
+/* controllers.actuator.MotorLimits.step (inputs_to_thrusts, clip, thrusts_to_inputs) */
+static void qc_limits(qc_component *f) {
+    double L = f->par[0], lo = f->par[1], hi = f->par[2];
+    double half = 0.5 * f->in_buf[0];
+    double d = f->in_buf[1] / L;
+    double f1 = qc_clip(half + d, lo, hi), f2 = qc_clip(half - d, lo, hi);
+    f->out_buf[0] = f1 + f2;
+    f->out_buf[1] = 0.5 * L * (f1 - f2);
+    f->out_buf[2] = f1;
+    f->out_buf[3] = f2;
+}
+
+/* one step of one component; 0 or the failed call + 1 (status in *status) */
 static long qc_step(qc_component *f, double t, double step, long *status) {
     int st;
+    bool event = false, terminate = false, early = false;
+    double last = 0.0;
+    if (f->kind == QC_STEPS) {
+        qc_steps(f, t);
+        return 0;
+    }
+    if (f->kind == QC_LIMITS) {
+        qc_limits(f);
+        return 0;
+    }
     if (f->n_in) {
-        st = f->set_real(f->component, f->in_vr, (size_t)f->n_in, f->in_buf);
+        st = f->kind == QC_FMI3
+                 ? ((qc_set_f64_fn)f->set_real)(f->component, f->in_vr, (size_t)f->n_in, f->in_buf, (size_t)f->n_in)
+                 : ((qc_set_real_fn)f->set_real)(f->component, f->in_vr, (size_t)f->n_in, f->in_buf);
         if (st > 1) {
             *status = st;
             return QC_SET_REAL + 1;
         }
     }
     f->time = t;
-    st = f->do_step(f->component, t, step, 1);
+    st = f->kind == QC_FMI3
+             ? ((qc_do_step3_fn)f->do_step)(f->component, t, step, true, &event, &terminate, &early, &last)
+             : ((qc_do_step_fn)f->do_step)(f->component, t, step, 1);
     if (st > 1) {
         *status = st;
         return QC_DO_STEP + 1;
     }
     f->time = t + step;
-    st = f->get_real(f->component, f->out_vr, (size_t)f->n_out, f->out_buf);
+    st = f->kind == QC_FMI3
+             ? ((qc_get_f64_fn)f->get_real)(f->component, f->out_vr, (size_t)f->n_out, f->out_buf, (size_t)f->n_out)
+             : ((qc_get_real_fn)f->get_real)(f->component, f->out_vr, (size_t)f->n_out, f->out_buf);
     if (st > 1) {
         *status = st;
         return QC_GET_REAL + 1;

@@ -27,7 +27,7 @@ def register(sub):
     p.add_argument("--overlay", action="append", metavar="RESULT_DIR",
                    help="another result drawn over the first (repeatable), e.g. the PPO flight")
     p.add_argument("--label", action="append", help="legend label of each result, in order (repeatable)")
-    p.add_argument("--out", default="flight.gif", help="output .gif or .mp4 (default flight.gif)")
+    p.add_argument("--out", default="runs/flight.gif", help="output .gif or .mp4 (default runs/flight.gif)")
     p.add_argument("--fps", type=float, default=20.0, help="frames per second (default 20)")
     p.add_argument("--duration", type=float, default=None,
                    help="seconds of flight to show (default: the whole first result)")
