@@ -26,7 +26,7 @@ from pathlib import Path
 
 from fmu_plant.core.errors import QuadcosimError, ScenarioError, SimulationError
 from fmu_plant.locations import RUNS
-from fmu_plant.out_paths import check_out_folder
+from fmu_plant.out_paths import check_out_folder, claim_out_folder
 from fmu_plant.paper import PUBLISHED, TABLE_SCENARIOS
 
 from .metrics import compute_metrics, metrics_table
@@ -195,7 +195,10 @@ def paper_markdown(rows) -> str:
 
 def run_paper(out_dir=None, plot=True, quiet=False) -> dict:
     """Run every scenario of scenarios/paper/; write their folders and summary.json/summary.md."""
-    out = check_out_folder(Path(out_dir) if out_dir is not None else RUNS / "paper")
+    # only an earlier paper run's folder is written into (a killed one leaves its scenarios' result folders)
+    stems = [f.stem for f in _scenario_files(PAPER_DIR)]
+    out = claim_out_folder(Path(out_dir) if out_dir is not None else RUNS / "paper", "paper run", ("summary.json",),
+                           [f"{s}{tail}" for s in stems for tail in ("", ".tmp-*", ".old-*")])
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     metrics_by_name = {}

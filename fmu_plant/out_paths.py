@@ -69,3 +69,37 @@ def check_out_file(path, option: str = "--out") -> Path:
     if p.exists() and not os.access(p, os.W_OK):
         raise OutPathError(f"{option}: {str(p)!r} is not writable")
     return p
+
+
+def _shown(names) -> str:
+    names = sorted(names)
+    return ", ".join(names[:3]) + (f" and {len(names) - 3} more" if len(names) > 3 else "")
+
+
+def claim_out_folder(path, what: str, signature, partial=(), option: str = "--out") -> Path:
+    """``path`` checked as :func:`check_out_folder` does, and refused (:class:`OutPathError`) unless writing
+    ``what``'s files there replaces only quadcosim's own earlier output: the folder is absent or empty,
+    holds the ``signature`` files of an earlier ``what`` (regular files, not links: then only the files this
+    command writes are replaced, anything else stays), or holds nothing but files matching the ``partial``
+    patterns (``fnmatch``, what an interrupted ``what`` leaves before its signature). The same rule as
+    ``run`` (:mod:`cosim.result`) for the commands that write several files into one folder."""
+    import fnmatch
+
+    p = check_out_folder(path, option)
+    try:
+        entries = [e.name for e in os.scandir(p)]
+    except FileNotFoundError:
+        return p
+    except OSError as e:
+        raise OutPathError(f"{option}: {str(p)!r} cannot be listed ({e.strerror})") from None
+    if not entries:
+        return p
+    if signature and all((p / s).is_file() and not (p / s).is_symlink() for s in signature):
+        return p
+    foreign = [e for e in entries if not any(fnmatch.fnmatchcase(e, pat) for pat in (*partial, ".*.tmp"))]
+    if not foreign:
+        return p
+    missing = f"; no {', '.join(signature)}" if signature else ""
+    raise OutPathError(f"{option}: {str(p)!r} holds files that are not an earlier {what} of quadcosim "
+                       f"({_shown(foreign)}{missing}); quadcosim only replaces its own results: "
+                       f"move these files away or choose another {option}")

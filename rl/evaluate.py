@@ -39,7 +39,7 @@ from cosim.scenario import load_scenario
 from fmu_plant.build import sha256
 from fmu_plant.core.errors import QuadcosimError, SimulationError
 from fmu_plant.locations import RUNS
-from fmu_plant.out_paths import check_out_folder
+from fmu_plant.out_paths import claim_out_folder
 
 from .config import EnvConfig
 from .env import draw_episode
@@ -358,7 +358,9 @@ def evaluate(policy, episodes=100, seed=12345, out_dir=None, fmu_path=None, plot
     if bad:
         raise QuadcosimError(f"--episode-env: only {', '.join(EPISODE_FIELDS)} may change, got {', '.join(bad)}")
     draw_cfg = EnvConfig.from_mapping({**cfg.as_dict(), **episode_env})
-    out = check_out_folder(Path(out_dir) if out_dir is not None else RUNS / "evaluation")
+    # only an earlier evaluation's folder is written into (results/ppo holds the policy beside it)
+    out = claim_out_folder(Path(out_dir) if out_dir is not None else RUNS / "evaluation", "evaluation",
+                           ("evaluation.json",), ("plots",))
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as e:

@@ -33,7 +33,7 @@ from stable_baselines3.common.callbacks import EvalCallback
 
 from cosim.result import atomic_write_text
 from fmu_plant.core.errors import QuadcosimError
-from fmu_plant.out_paths import check_out_folder
+from fmu_plant.out_paths import claim_out_folder
 
 from .config import EnvConfig, EnvConfigError, dataclass_from_mapping
 from .import_policy import export_sb3_policy
@@ -232,7 +232,7 @@ def train(config: TrainConfig, out_dir, fmu_path=None, progress_bar=True, comman
 
 def _output_folders(out_dir) -> tuple[Path, Path]:
     """(out, out/sb3), created and checked writable (QuadcosimError naming --out); sb3/README.txt written."""
-    out = check_out_folder(out_dir)
+    out = claim_out_folder(out_dir, "training run", ("config.json",), ("sb3",))  # only an earlier training's folder
     sb3 = out / "sb3"
     try:
         sb3.mkdir(parents=True, exist_ok=True)

@@ -26,6 +26,7 @@ from cosim.master import default_build_dir
 from cosim.result import atomic_write_text, package_versions
 from fmu_plant.core.errors import SimulationError
 from fmu_plant.locations import RUNS
+from fmu_plant.out_paths import claim_out_folder
 from fmu_plant.paper import LINEAR_PAPER, PAPER_MODE, PAPER_MODE_PD
 
 from ..linearize import analytic_linearization
@@ -90,7 +91,8 @@ def _sections(ctx: ReportContext):
 
 def generate_report(out=DEFAULT_OUT, fmu_path=None) -> ReportContext:
     """Run every report scenario and write DIR/REPORT.md, DIR/values.json and the figures."""
-    out = Path(out)
+    # only an earlier report's folder is written into; a killed report leaves figures before values.json
+    out = claim_out_folder(out, "report", ("values.json",), ("fig_*.png",))
     out.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
     timings = {}

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from fmu_plant.locations import RUNS
+
 
 def _benchmark(args) -> int:
     from .controllers_benchmark import BenchmarkError, run_benchmark
@@ -22,7 +24,8 @@ def register(sub):
                        description="Random goals (nominal, motor limits, wind gusts, +-30 %% mass and inertia), "
                                    "the step to (1, 1), circle and figure-eight tracking, through the master on "
                                    "the plant FMU; writes README.md (tables, summary), results.json, figures.")
-    p.add_argument("--out", default="results/controllers", help="output folder (default results/controllers)")
+    p.add_argument("--out", default=str(RUNS / "controllers"), help="output folder (default runs/controllers; the "
+                   "main job writes the committed results/controllers)")
     p.add_argument("--workers", type=int, default=2, help="Dask worker processes (0: in this process; default 2)")
     p.add_argument("--episodes", type=int, default=100, help="random goals per set (default 100)")
     p.add_argument("--controllers", help="comma-separated subset of PD,PID,LQR,MPC,PPO (default all)")

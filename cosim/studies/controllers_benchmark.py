@@ -34,6 +34,7 @@ import numpy as np
 
 from fmu_plant.core.errors import QuadcosimError, SimulationError
 from fmu_plant.locations import source_root
+from fmu_plant.out_paths import claim_out_folder
 
 from .common import RUN_LOG
 
@@ -249,9 +250,8 @@ def run_benchmark(out_dir, workers: int = 2, n_episodes: int = 100, controllers=
     """Run every set; write ``results.json``, ``README.md`` and the figures to ``out_dir``."""
     from cosim.master import plant_fmu_path
 
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise BenchmarkError(f"--out: {str(out)!r} is a file, not a folder")
+    # only an earlier benchmark's folder is written into (a user's folder of that name is refused)
+    out = claim_out_folder(out_dir, "controller benchmark", ("results.json",), ("fig_*.png", RUN_LOG))
     names = list(controllers or CONTROLLERS)
     unknown = [n for n in names if n not in CONTROLLERS]
     if unknown:

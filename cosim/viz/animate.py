@@ -36,6 +36,11 @@ TEXT = (20, 20, 20)
 EXTRA_HINT = 'pip install "quadcosim[studies]"'
 #: frame sizes accepted (pixels)
 MIN_SIZE, MAX_SIZE = 32, 4096
+#: bounds on the work and memory of one animation (the frames are held in memory, then encoded)
+MAX_FRAMES = 20_000
+MAX_FRAME_BYTES = 2_000_000_000
+#: the highest frame rate each format can play (a GIF's frame delay is a whole number of centiseconds)
+MAX_FPS = {".gif": 100.0, ".mp4": 240.0}
 
 
 class AnimationError(QuadcosimError, ValueError):
@@ -188,7 +193,11 @@ def frame_times(flight: Flight, fps: float, duration: float | None = None, speed
         duration = float(flight.time[-1]) - t0
     if not (math.isfinite(duration) and duration > 0):
         raise AnimationError(f"--duration: must be > 0 s, got {duration!r}")
-    n = max(1, int(round(duration * fps / speed)))
+    n = duration * fps / speed
+    if not n <= MAX_FRAMES:
+        raise AnimationError(f"{duration:g} s of flight at --fps {fps:g} and --speed {speed:g} make {n:.3g} frames, "
+                             f"more than {MAX_FRAMES}: lower --fps or --duration, or raise --speed")
+    n = max(1, int(round(n)))
     return t0 + np.arange(n) * (speed / fps)
 
 
@@ -249,6 +258,11 @@ def check_options(out, fps=20.0, duration=None, speed=1.0, size=(480, 480), view
             continue
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
             raise AnimationError(f"{name}: must be > 0{' s' if name == '--duration' else ''}, got {v!r}")
+    top = MAX_FPS[ext]
+    if not fps <= top:
+        raise AnimationError(f"--fps: at most {top:g} for a {ext} file (" + ("GIF frame delays are whole "
+                             "hundredths of a second" if ext == ".gif" else "players drop faster frames")
+                             + f"), got {fps!r}")
     if view is not None:
         view = tuple(view)
         if len(view) != 4 or not all(math.isfinite(v) for v in view) or not (view[1] > view[0]
@@ -275,6 +289,10 @@ def animate(flights, out, fps=20.0, duration=None, speed=1.0, size=(480, 480), v
             raise AnimationError("--out: .mp4 needs imageio-ffmpeg (pip install imageio-ffmpeg); "
                                  "use a .gif") from None
     times = frame_times(flights[0], fps, duration, speed, start)
+    if len(times) * size[0] * size[1] * 3 > MAX_FRAME_BYTES:
+        raise AnimationError(f"{len(times)} frames of {size[0]} x {size[1]} pixels need "
+                             f"{len(times) * size[0] * size[1] * 3 / 1e9:.1f} GB, more than "
+                             f"{MAX_FRAME_BYTES / 1e9:.1f} GB: lower --size, --fps or --duration")
     view = tuple(view) if view is not None else auto_view(flights)
     thrust_max = _thrust_scale(flights)
     frames = [render_frame(flights, t, view, size, thrust_max, trail) for t in times]
