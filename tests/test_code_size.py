@@ -44,20 +44,46 @@ def test_the_scan_sees_the_packages_and_measures_lines(tmp_path):
     assert _sizes(f) == (8, [("f", 4, 5), ("g", 5, 2)])
 
 
+def _problems(path: Path, rel: str) -> list[str]:
+    """What breaks the size rule in one source file (empty: it fits)."""
+    n, funcs = _sizes(path)
+    problems = [f"{rel}: {n} lines, more than {MAX_MODULE_LINES}"] if n > MAX_MODULE_LINES else []
+    problems += [f"{rel}:{line} {name}(): {k} lines, more than {MAX_FUNCTION_LINES}"
+                 for name, line, k in funcs if k > MAX_FUNCTION_LINES]
+    return problems
+
+
+def _stale_allowances(allowed, root: Path = ROOT) -> list[str]:
+    """The allowed files that fit the limits now (or no longer exist): they must leave the allow-list."""
+    return sorted(rel for rel in allowed if not (root / rel).is_file() or not _problems(root / rel, rel))
+
+
+def test_the_rule_catches_a_long_module_and_a_long_function(tmp_path):
+    """The checks below can fail: a module one line over, a function one line over, and both just within."""
+    over = tmp_path / "over.py"
+    over.write_text("x = 1\n" * (MAX_MODULE_LINES + 1))
+    assert _problems(over, "over.py") == [f"over.py: {MAX_MODULE_LINES + 1} lines, more than {MAX_MODULE_LINES}"]
+    body = "".join(f"    a{i} = {i}\n" for i in range(MAX_FUNCTION_LINES))  # def line + 80 = 81 lines
+    long_fn = tmp_path / "long_fn.py"
+    long_fn.write_text("def f():\n" + body)
+    assert _problems(long_fn, "long_fn.py") == [f"long_fn.py:1 f(): {MAX_FUNCTION_LINES + 1} lines, "
+                                                f"more than {MAX_FUNCTION_LINES}"]
+    fits = tmp_path / "fits.py"
+    fits.write_text("def f():\n" + body[: body.rindex("    a")] + "\n" * (MAX_MODULE_LINES - MAX_FUNCTION_LINES))
+    assert _sizes(fits)[0] == MAX_MODULE_LINES and _problems(fits, "fits.py") == []
+    # an allow-list entry is stale once its file fits (or is gone), and kept while it is over
+    assert _stale_allowances({"over.py", "long_fn.py", "fits.py", "gone.py"}, tmp_path) == ["fits.py", "gone.py"]
+
+
 @pytest.mark.parametrize("path", _sources(), ids=lambda p: p.relative_to(ROOT).as_posix())
 def test_module_and_function_sizes(path):
     rel = path.relative_to(ROOT).as_posix()
     if rel in ALLOWED:
         pytest.skip(f"{rel}: allowed while its owner splits it")
-    n, funcs = _sizes(path)
-    problems = [f"{rel}: {n} lines, more than {MAX_MODULE_LINES}"] if n > MAX_MODULE_LINES else []
-    problems += [f"{rel}:{line} {name}(): {k} lines, more than {MAX_FUNCTION_LINES}"
-                 for name, line, k in funcs if k > MAX_FUNCTION_LINES]
+    problems = _problems(path, rel)
     assert not problems, "; ".join(problems)
 
 
 def test_the_allow_list_holds_only_files_still_over():
-    for rel in ALLOWED:
-        n, funcs = _sizes(ROOT / rel)
-        assert n > MAX_MODULE_LINES or any(k > MAX_FUNCTION_LINES for _, _, k in funcs), \
-            f"{rel} fits now: remove it from ALLOWED"
+    stale = _stale_allowances(ALLOWED)
+    assert not stale, f"{stale} fit now: remove them from ALLOWED"
