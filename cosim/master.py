@@ -41,6 +41,8 @@ from datetime import datetime, timezone
 from operator import itemgetter
 from pathlib import Path
 
+import numpy as np
+
 from controllers.base import Block
 from fmu_plant.core.errors import FMUBuildError, QuadcosimError, SimulationError
 from fmu_plant.runtime_guard import SIGINT_GUARD
@@ -337,7 +339,7 @@ class Master:
 
     def _result(self, cols, steps, n_done, wall, error, metadata):
         N, h, t0 = self.n_steps, self.h, self.t0
-        times = [t0 + k * h for k in steps]
+        times = t0 + np.asarray(steps, dtype=float) * h  # as t0 + k * h for each k (same doubles), vectorised
         meta = dict(metadata or {})
         meta.update({
             "complete": error is None,
