@@ -12,7 +12,7 @@ import math
 from pathlib import Path
 
 from ..resources import resolve_input
-from .ssp_format import SSPError
+from .ssp_format import ENGINE_NAMES, SSPError
 
 # (the engines, the export and the comparison are imported by the commands that use them: building the
 # command line imports none of the co-simulation, so every quadcosim command starts fast)
@@ -30,82 +30,67 @@ def _export_ssp(args) -> int:
 
 
 def _run_ssp(args) -> int:
+    from .engines import get_engine
     from .ssp_load import load_ssp
     from .ssp_run import check_step_and_stop
 
-    # the flags first (finite, step > 0), then the stop time against the SSP's start time
+    if args.engine == "list":
+        return _list_engines()
+    # the flags first (finite, step > 0; what the engine runs), then the stop time against the SSP's start time
     problems = check_step_and_stop(args.step, args.stop, -math.inf, "--step", "--stop")
-    if args.engine == "ecos" and args.exchange == "gauss-seidel":
-        problems.append("--exchange gauss-seidel: ecos always exchanges in Jacobi order; drop the flag or use "
-                        "--engine master")
-    if args.engine == "libcosim" and args.exchange == "gauss-seidel":
-        problems.append("--exchange gauss-seidel: libcosim always exchanges in Jacobi order (every slave steps "
-                        "from t_k with the values of the previous step); drop the flag or use --engine master")
-    if args.loop is not None and args.engine != "master":
-        problems.append(f"--loop {args.loop}: only the master has a stepping loop to choose; drop the flag or use "
-                        "--engine master")
+    engine = get_engine(args.engine)
+    options = {"loop": args.loop} if args.loop is not None else {}
+    problems += engine.check(args.exchange, **options)
     if problems:
         raise SSPError(problems, "run-ssp")
+    why = engine.unavailable()
+    if why is not None:
+        raise SSPError([why], "run-ssp")
     with load_ssp(args.ssp) as system:
         problems = check_step_and_stop(None, args.stop, system.start_time, "--step", "--stop")
         if problems:
             raise SSPError(problems, "run-ssp")
-        return _run_loaded_ssp(args, system)
-
-
-def _run_loaded_ssp(args, system) -> int:
-    from .ssp_run import run_ssp, run_ssp_libcosim
-
-    if args.engine in ("libcosim", "ecos"):
-        if args.engine == "ecos":
-            from .ecos import run_ssp_ecos
-
-            res = _bare_names(run_ssp_ecos(system, step_size=args.step, stop_time=args.stop))
-        else:
-            res = _bare_names(run_ssp_libcosim(system, step_size=args.step, stop_time=args.stop))
-        final = {k: float(v[-1]) for k, v in res.items()}
-        if args.out:
-            Path(args.out).mkdir(parents=True, exist_ok=True)
-            from ..result import Result
-
-            Result(res["time"], {k: v for k, v in res.items() if k != "time"},
-                   {"ssp": str(args.ssp), "engine": args.engine}).save(args.out)
-    else:
-        res = run_ssp(system, exchange=args.exchange or "gauss-seidel", step_size=args.step, stop_time=args.stop,
-                      loop=args.loop or "auto")
-        # the same keys as libcosim's: the time and the connected outputs (not the recorded unconnected inputs)
-        connected = {c.start[1] for c in system.connections}
-        final = {"time": float(res.time[-1]), **{k: float(res[k][-1]) for k in res.names if k in connected}}
-        if args.out:
-            res.save(args.out)
+        res = engine.run(system, step_size=args.step, stop_time=args.stop, exchange=args.exchange, **options)
+        units = {f"{c.name}.{v}": getattr(c.variables.get(v), "unit", None) or ""
+                 for c in system.components.values() for v in c.variables}
+    if args.out:
+        res.save(args.out)
+    final = {"time": float(res.time[-1]), **_bare_names({k: float(res[k][-1]) for k in res.names})}
     if args.json:
         print(json.dumps(final, indent=1))
     else:
-        order = "jacobi" if args.engine in ("libcosim", "ecos") else (args.exchange or "gauss-seidel")
-        loop = f", {res.metadata.get('loop')} loop" if args.engine == "master" else ""
-        print(final_table(final, f"{args.ssp} in {args.engine} ({order} exchange{loop})"))
+        meta = res.metadata
+        loop = f", {meta.get('loop')} loop" if meta.get("loop") else ""
+        bare_units = _bare_names({k: units.get(k, "") for k in res.names})
+        print(final_table(final, f"{args.ssp} in {engine.name} ({meta['exchange']} exchange{loop})", bare_units))
     return 0
 
 
-#: units of the closed loop's signals (the FMUs' declared units)
-UNITS = {"time": "s", "x": "m", "y": "m", "phi": "rad", "vx": "m/s", "vy": "m/s", "omega": "rad/s", "u1": "N",
-         "u2": "N.m"}
+def _list_engines() -> int:
+    from .engines import ENGINES
+
+    for e in ENGINES.values():
+        ok, why = e.available()
+        print(f"{e.name:<9} {'/'.join(e.exchanges):<19} {'available' if ok else 'NOT AVAILABLE: ' + why}\n"
+              f"          {e.summary}\n          applies: {e.applies}")
+    return 0
 
 
 def _bare_names(res: dict) -> dict:
-    """libcosim's ``component.variable`` keys as the master's variable names where they are unambiguous."""
-    short = [k.rsplit(".", 1)[-1] for k in res]
+    """``component.variable`` keys as the variable names where they are unambiguous."""
+    short = [k.rsplit(".", 1)[-1] if k != "time" else k for k in res]
     return {(s if short.count(s) == 1 else k): v for k, s, v in zip(res, short, res.values())}
 
 
-def final_table(final: dict, title: str) -> str:
-    """The final values as a labelled table (time first)."""
+def final_table(final: dict, title: str, units: dict | None = None) -> str:
+    """The final values as a labelled table (time first); ``units`` by signal name (from the modelDescriptions)."""
+    units = units or {}
     t = final.get("time")
     lines = [f"{title}: final values" + (f" at t = {t:g} s" if t is not None else ""),
              f"  {'signal':<11} {'value':>16}  unit"]
     for k, v in final.items():
         if k != "time":
-            lines.append(f"  {k:<11} {v:>16.9g}  {UNITS.get(k, '')}".rstrip())
+            lines.append(f"  {k:<11} {v:>16.9g}  {units.get(k, '')}".rstrip())
     return "\n".join(lines)
 
 
@@ -147,14 +132,14 @@ def register(sub) -> None:
                                                   "weights.npz; default: the scenario's controller.policy)")
     p.set_defaults(func=_export_ssp)
 
-    p = sub.add_parser("run-ssp", help="run an SSP package in the project's master, libcosim or ecos")
+    p = sub.add_parser("run-ssp", help="run any SSP 1.0 package of co-simulation FMUs in one of the engines")
     p.add_argument("ssp", help=".ssp archive, folder or SystemStructure.ssd")
-    p.add_argument("--engine", choices=("master", "libcosim", "ecos"), default="master",
-                   help="ecos: ecospy in this process (Jacobi like libcosim; the package's one parameter set "
-                        "is applied by name)")
+    p.add_argument("--engine", choices=(*ENGINE_NAMES, "list"), default="master",
+                   help="the engine (default master); 'list' prints every engine, whether it is available here "
+                        "and what it applies by default")
     p.add_argument("--exchange", choices=("gauss-seidel", "jacobi"), default=None,
-                   help="master only: exchange order (default gauss-seidel; libcosim is always jacobi, and "
-                        "refuses gauss-seidel)")
+                   help="exchange order: the master runs both (default gauss-seidel); every other engine is "
+                        "jacobi only and refuses gauss-seidel")
     p.add_argument("--loop", choices=("auto", "python"), default=None,
                    help="master only: auto (default) steps an all-native FMU set in the compiled loop, python "
                         "always in the Python loop (the same result bit for bit; QUADCOSIM_LOOP=python too)")
@@ -162,7 +147,7 @@ def register(sub) -> None:
     p.add_argument("--stop", type=float, default=None, help="stop time (default: from the SSP)")
     p.add_argument("--out", default=None, help="save the result (result.csv + metadata.json) in this folder")
     p.add_argument("--json", action="store_true",
-                   help="print the final values as JSON (the same keys for both engines) instead of a table")
+                   help="print the final values as JSON (the same keys for every engine) instead of a table")
     p.set_defaults(func=_run_ssp)
 
     p = sub.add_parser("export-crosscheck", help="write FMI Cross-Check artefacts for the plant FMU")

@@ -97,12 +97,12 @@ def tbb_library_dir() -> Path:
     try:
         files = metadata.files("tbb") or []
     except metadata.PackageNotFoundError:
-        raise EcosUnavailable(["the ecos engine needs the 'tbb' package (pip install tbb; in the dev extra)"],
+        raise EcosUnavailable(["the ecos engine needs the 'tbb' package (pip install 'quadcosim[ecos]')"],
                               "ecos") from None
     for f in files:
         if f.name == "libtbb.so.12":
             return Path(f.locate()).resolve().parent
-    raise EcosUnavailable(["the 'tbb' package holds no libtbb.so.12"], "ecos")
+    raise EcosUnavailable(["the 'tbb' package holds no libtbb.so.12 (pip install --force-reinstall tbb)"], "ecos")
 
 
 _LOADED = {}
@@ -111,11 +111,16 @@ _LOADED = {}
 def ecospy():
     """The ``ecospy`` module, importable once ``libtbb.so.12`` is preloaded."""
     if "ecospy" not in _LOADED:
+        import importlib.util
+
+        # each requirement in order, the first missing one named with the extra that installs it
+        if importlib.util.find_spec("ecospy") is None:
+            raise EcosUnavailable(["the ecos engine needs ecospy (pip install 'quadcosim[ecos]')"], "ecos")
         ctypes.CDLL(str(tbb_library_dir() / "libtbb.so.12"), mode=ctypes.RTLD_GLOBAL)
         try:
             import ecospy as module
         except ImportError as e:
-            raise EcosUnavailable([f"the ecos engine needs ecospy (pip install ecospy; in the dev extra): {e}"],
+            raise EcosUnavailable([f"the ecos engine needs ecospy (pip install 'quadcosim[ecos]'): {e}"],
                                   "ecos") from None
         _LOADED["ecospy"] = module
     return _LOADED["ecospy"]
@@ -126,7 +131,7 @@ def _binaries_dir() -> Path:
 
     spec = importlib.util.find_spec("ecospy")
     if spec is None or not spec.origin:
-        raise EcosUnavailable(["ecospy is not installed (pip install ecospy; in the dev extra)"], "ecos")
+        raise EcosUnavailable(["the ecos engine needs ecospy (pip install 'quadcosim[ecos]')"], "ecos")
     return Path(spec.origin).resolve().parent / "binaries"
 
 
@@ -152,25 +157,28 @@ def cli_environment() -> dict:
 
 
 def parameter_set_name(system: SSPSystem) -> str | None:
-    """The one parameter set name of the package (ecos applies one named set), or None if it has none."""
-    names = getattr(system, "parameter_sets", None)
-    if names is None:
-        names = _read_set_names(system)
+    """The one set name ecos must be given to apply what the loader resolved (None: the package binds nothing);
+    an :class:`SSPError` naming why ecos cannot apply the package's values as resolved (ecos applies one named
+    set of the components' own bindings, without prefixes, and no binding of the ssd:System element)."""
+    problems, names = [], set()
+    if system.system_bindings:
+        problems.append(f"{len(system.system_bindings)} parameter(s) are bound on the ssd:System element "
+                        f"({', '.join(f'{c}.{v}' for c, v in list(system.system_bindings)[:4])}...); ecos applies "
+                        "no binding of the system: bind them on the components or use another engine")
+    for comp in system.components.values():
+        for b in comp.bindings:
+            if b.prefix:
+                problems.append(f"component {comp.name!r}: {b.where} has prefix {b.prefix!r}, which ecos ignores")
+            names.add(b.set_name or "")
+        if len({b.set_name or "" for b in comp.bindings}) > 1:
+            problems.append(f"component {comp.name!r}: bindings of {len(comp.bindings)} parameter sets; ecos "
+                            "applies one named set per run")
     if len(names) > 1:
-        raise SSPError([f"ecos applies one named parameter set per run; the package has {len(names)}: "
-                        f"{', '.join(sorted(names))} (export it again: one set for every component)"],
-                       system.source)
+        problems.append(f"ecos applies one named parameter set per run; the components bind {len(names)}: "
+                        f"{', '.join(repr(s) for s in sorted(names))}")
+    if problems:
+        raise SSPError(problems, system.source)
     return next(iter(names), None)
-
-
-def _read_set_names(system: SSPSystem) -> set:
-    from fmu_plant.archive import parse_xml, read_xml_file
-
-    from .ssp_format import NS, SSD_NAME
-
-    ssd = Path(_folder(system)) / SSD_NAME
-    root = parse_xml(read_xml_file(ssd), system.source, SSD_NAME)
-    return {ps.get("name") for ps in root.iterfind(".//ssv:ParameterSet", NS)}
 
 
 def _recorded(system: SSPSystem) -> dict[str, list[str]]:
@@ -199,21 +207,23 @@ def _folder(system: SSPSystem) -> str:
 
 
 def run_ssp_ecos(ssp, step_size: float | None = None, stop_time: float | None = None,
-                 record: bool = True) -> dict[str, np.ndarray]:
+                 record: bool = True, parameter_set: str | None | bool = True) -> dict[str, np.ndarray]:
     """Run an SSP package (path or :class:`SSPSystem`) in ecospy, in this process.
 
     Returns ``{"time": t_1..t_n, "<component>.<var>": ...}`` for every connected output (the keys of
     :func:`~.ssp_run.run_ssp_libcosim`); with ``record=False`` only the last values (one row).
+    ``parameter_set``: the set name given to ecos (True: the package's one set, :func:`parameter_set_name`;
+    None: none, so ecos applies no binding).
     """
     system = ssp if isinstance(ssp, SSPSystem) else load_ssp(ssp)
     try:
-        return _run(system, step_size, stop_time, record)
+        return _run(system, step_size, stop_time, record, parameter_set)
     finally:
         if system is not ssp:
             system.close()
 
 
-def _run(system: SSPSystem, step_size, stop_time, record: bool) -> dict[str, np.ndarray]:
+def _run(system: SSPSystem, step_size, stop_time, record: bool, pset) -> dict[str, np.ndarray]:
     if system.start_time != 0.0:
         raise SSPError([f"startTime = {system.start_time!r}: the ecos engine runs from t = 0 only"], system.source)
     eco = ecospy()
@@ -223,7 +233,8 @@ def _run(system: SSPSystem, step_size, stop_time, record: bool) -> dict[str, np.
     rows = n if record else 1
     data = np.empty((rows, len(names)))
     times = np.empty(rows)
-    pset = parameter_set_name(system)
+    if pset is True:
+        pset = parameter_set_name(system)
     eco.EcosLib.set_log_level("debug")  # the only level at which ecos reports FMU errors
     with contextlib.ExitStack() as stack:
         stack.callback(eco.EcosLib.set_log_level, "warn")

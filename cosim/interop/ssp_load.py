@@ -17,7 +17,7 @@ from pathlib import Path
 from fmu_plant.archive import ArchiveError, parse_xml, read_model_description, read_xml_file, safe_extract
 from fmu_plant.runtime import PLANT_INPUTS, PLANT_OUTPUTS
 
-from .ssp_format import NS, OSP_ANNOTATION, SSD_NAME, VALUE_TYPES, SSPError, q
+from .ssp_format import FMU_TYPE, NS, OSP_ANNOTATION, SSD_NAME, VALUE_TYPES, SSPError, q
 
 
 @dataclass
@@ -26,8 +26,17 @@ class SSPComponent:
     source: str
     fmu: Path
     connectors: dict  # name -> kind
-    parameters: dict  # name -> value (float or str)
+    parameters: dict  # name -> value (float, int, bool or str): every binding applied, in order
     variables: dict = field(default_factory=dict)  # FMU variable name -> fmpy ScalarVariable
+    connector_types: dict = field(default_factory=dict)  # name -> "Real" | "Integer" | ... | None (not given)
+    #: the component's own ssd:ParameterBindings, in document order (set name, prefix, source, values)
+    bindings: list = field(default_factory=list)
+    fmi_version: str = ""
+
+    def type_of(self, variable: str) -> str | None:
+        """The FMI type of ``variable`` (Real, Integer, Boolean, String, Enumeration), None if unknown."""
+        var = self.variables.get(variable)
+        return var.type if var is not None else None
 
 
 @dataclass
@@ -48,6 +57,10 @@ class SSPSystem:
     stop_time: float | None
     step_size: float | None
     _tmp: str | None = None
+    #: ``{(component, variable): value}`` bound by the ssd:System element's own bindings
+    system_bindings: dict = field(default_factory=dict)
+    #: the folder holding SystemStructure.ssd (where FMU and .ssv sources are resolved)
+    folder: Path | None = None
 
     def close(self):
         if self._tmp:
@@ -115,12 +128,38 @@ def _parse(ssd: Path, source: str, tmp, read_model_description) -> SSPSystem:
     system = root.find("ssd:System", NS)
     if system is None:
         raise SSPError([f"{SSD_NAME}: no ssd:System element"], source)
+    _refuse_unsupported(system, problems)
     components = _parse_components(system, ssd.parent, problems, read_model_description)
+    bound = _apply_system_bindings(system, components, ssd.parent, problems)
+    for comp in components.values():
+        if comp.variables:
+            _check_variables(comp, problems)
     connections = _parse_connections(system, components, problems)
     start_time, stop_time, step = _parse_experiment(root, problems)
     if problems:
         raise SSPError(problems, source)
-    return SSPSystem(root.get("name", ""), source, components, connections, start_time, stop_time, step, tmp)
+    return SSPSystem(root.get("name", ""), source, components, connections, start_time, stop_time, step, tmp,
+                     bound, ssd.parent)
+
+
+def _refuse_unsupported(system: ET.Element, problems: list) -> None:
+    """Constructs of SSP 1.0 that are not run, each refused by name: signal dictionaries, connectors of the
+    system itself (a system's inputs and outputs), connections with a transformation and connections to the
+    system's own connectors."""
+    where = f"{SSD_NAME}: ssd:System {system.get('name', '')!r}"
+    if system.find("ssd:SignalDictionaries", NS) is not None:
+        problems.append(f"{where}: ssd:SignalDictionaries are not supported (connect the components directly)")
+    if system.find("ssd:Connectors/ssd:Connector", NS) is not None:
+        names = [c.get("name") for c in system.iterfind("ssd:Connectors/ssd:Connector", NS)]
+        problems.append(f"{where}: connectors of the system itself ({', '.join(map(repr, names))}) are not "
+                        "supported (a system's inputs and outputs; connect the components directly)")
+    for i, el in enumerate(system.iterfind("ssd:Connections/ssd:Connection", NS)):
+        label = (f"connection {i + 1} ({el.get('startElement')}.{el.get('startConnector')} -> "
+                 f"{el.get('endElement')}.{el.get('endConnector')})")
+        for child in el:
+            name = child.tag.rsplit("}", 1)[-1]
+            if name.endswith("Transformation"):
+                problems.append(f"{label}: ssc:{name} is not supported (connections carry values unchanged)")
 
 
 def _read_root(ssd: Path, source: str) -> ET.Element:
@@ -162,48 +201,166 @@ def _integer(text, what, problems):
     return v
 
 
-def _parse_parameters(comp_el, cname, problems) -> dict:
-    values = {}
-    for pset in comp_el.iterfind("ssd:ParameterBindings/ssd:ParameterBinding", NS):
-        if pset.get("source"):
-            problems.append(f"component {cname!r}: external parameter files (source={pset.get('source')!r}) "
-                            "are not supported; use inline ssd:ParameterValues")
+#: the one parameter binding type of SSP 1.0 that is read (an .ssv parameter set, inline or a file)
+PARAMETER_SET_TYPE = "application/x-ssp-parameter-set"
+
+
+@dataclass
+class _Binding:
+    """One ``ssd:ParameterBinding`` read: its set name, where it came from and ``{name: value}`` (prefix removed)."""
+
+    set_name: str | None
+    where: str
+    values: dict
+    prefix: str = ""
+    source: str | None = None
+
+
+def _parse_bindings(el: ET.Element, owner: str, base: Path, problems: list) -> list[_Binding]:
+    """The ``ssd:ParameterBindings`` of ``el`` (a component or the system), in document order.
+
+    A binding is inline (``ssd:ParameterValues``) or an ``.ssv`` file (``source``, a relative path inside
+    the SSP, read without DTD); ``prefix`` keeps only the parameters whose names start with it and
+    removes it (a set written for a larger system). Parameter mappings (``ssd:ParameterMapping``,
+    ``.ssm``), another binding ``type`` and ``sourceBase="component"`` are refused by name.
+    """
+    bindings = []
+    for i, b in enumerate(el.iterfind("ssd:ParameterBindings/ssd:ParameterBinding", NS)):
+        where = f"{owner}: ssd:ParameterBinding {i + 1}"
+        btype = b.get("type", PARAMETER_SET_TYPE)
+        if btype != PARAMETER_SET_TYPE:
+            problems.append(f"{where}: type {btype!r} is not supported (only {PARAMETER_SET_TYPE})")
             continue
-        for p in pset.iterfind("ssd:ParameterValues/ssv:ParameterSet/ssv:Parameters/ssv:Parameter", NS):
-            pname = p.get("name")
-            typed = [(t, p.find(f"ssv:{t}", NS)) for t in VALUE_TYPES]
-            typed = [(t, el) for t, el in typed if el is not None]
-            if not typed:
-                problems.append(f"component {cname!r}: parameter {pname!r} has no ssv:Real/Integer/Boolean/String value")
-                continue
-            t, el = typed[0]
-            raw = el.get("value")
-            what = f"component {cname!r}: parameter {pname!r} (ssv:{t} value)"
-            if not pname:
-                problems.append(f"component {cname!r}: an ssv:Parameter without a name")
-            elif raw is None:
-                problems.append(f"{what}: no value attribute")
-            elif t == "String":
-                values[pname] = raw
-            elif t == "Boolean":
-                if raw not in ("true", "false", "1", "0"):
-                    problems.append(f"{what}: expected true or false, got {raw!r}")
-                else:
-                    values[pname] = raw in ("true", "1")
+        if b.find("ssd:ParameterMapping", NS) is not None:
+            problems.append(f"{where}: ssd:ParameterMapping (a .ssm parameter mapping) is not supported; "
+                            "give the parameters their connector names")
+            continue
+        if b.get("sourceBase", "SSD") != "SSD":
+            problems.append(f"{where}: sourceBase {b.get('sourceBase')!r} is not supported (only 'SSD': a "
+                            "source relative to the SSD)")
+            continue
+        inline = b.find("ssd:ParameterValues/ssv:ParameterSet", NS)
+        src = b.get("source")
+        if inline is not None and src:
+            problems.append(f"{where}: both a source ({src!r}) and inline ssd:ParameterValues")
+            continue
+        if inline is None and not src:
+            if b.find("ssd:ParameterValues", NS) is not None:
+                problems.append(f"{where}: ssd:ParameterValues without an ssv:ParameterSet")
             else:
-                v = (_integer if t == "Integer" else _float)(raw, what, problems)
-                if v is not None:
-                    values[pname] = v
+                problems.append(f"{where}: neither a source nor inline ssd:ParameterValues")
+            continue
+        if src:
+            where = f"{where} (source {src!r})"
+            pset = _read_ssv(base, src, where, problems)
+            if pset is None:
+                continue
+        else:
+            pset = inline
+        prefix = b.get("prefix") or ""
+        values = {}
+        for name, value in _parameter_values(pset, where, problems).items():
+            if name.startswith(prefix):
+                values[name[len(prefix):]] = value
+        bindings.append(_Binding(pset.get("name"), where, values, prefix, src))
+    return bindings
+
+
+def _read_ssv(base: Path, src: str, where: str, problems: list) -> ET.Element | None:
+    """The ``ssv:ParameterSet`` root of the ``.ssv`` file ``src`` (inside the SSP's folder), or a problem."""
+    path = _relative_file(base, src, where, problems)
+    if path is None:
+        return None
+    if not path.is_file():
+        problems.append(f"{where}: no such file in the SSP")
+        return None
+    try:
+        root = parse_xml(read_xml_file(path), src)
+    except ArchiveError as e:
+        problems.append(f"{where}: {e.problem}")
+        return None
+    if root.tag != q("ssv:ParameterSet"):
+        problems.append(f"{where}: the root element is {root.tag!r}, not ssv:ParameterSet")
+        return None
+    return root
+
+
+#: ssv value elements of SSP 1.0 that are not read
+UNSUPPORTED_VALUE_TYPES = ("Enumeration", "Binary")
+
+
+def _parameter_values(pset: ET.Element, where: str, problems: list) -> dict:
+    """``{name: value}`` of an ``ssv:ParameterSet`` (Real/Integer -> number, Boolean -> bool, String -> str)."""
+    values = {}
+    for p in pset.iterfind("ssv:Parameters/ssv:Parameter", NS):
+        pname = p.get("name")
+        if not pname:
+            problems.append(f"{where}: an ssv:Parameter without a name")
+            continue
+        typed = [(t, p.find(f"ssv:{t}", NS)) for t in VALUE_TYPES]
+        typed = [(t, el) for t, el in typed if el is not None]
+        if not typed:
+            other = [t for t in UNSUPPORTED_VALUE_TYPES if p.find(f"ssv:{t}", NS) is not None]
+            if other:
+                problems.append(f"{where}: parameter {pname!r}: ssv:{other[0]} values are not supported "
+                                "(only ssv:Real, Integer, Boolean, String)")
+            else:
+                problems.append(f"{where}: parameter {pname!r} has no ssv:Real/Integer/Boolean/String value")
+            continue
+        t, el = typed[0]
+        raw = el.get("value")
+        what = f"{where}: parameter {pname!r} (ssv:{t} value)"
+        if raw is None:
+            problems.append(f"{what}: no value attribute")
+        elif t == "String":
+            values[pname] = raw
+        elif t == "Boolean":
+            if raw not in ("true", "false", "1", "0"):
+                problems.append(f"{what}: expected true or false, got {raw!r}")
+            else:
+                values[pname] = raw in ("true", "1")
+        else:
+            v = (_integer if t == "Integer" else _float)(raw, what, problems)
+            if v is not None:
+                values[pname] = v
     return values
 
 
+def _relative_file(base: Path, src: str, where: str, problems: list) -> Path | None:
+    """The file ``src`` names, a relative path inside the SSP's folder ``base``; else a problem and None."""
+    if "\\" in src or src.startswith("/") or ":" in src or any(ord(c) < 32 for c in src):
+        problems.append(f"{where}: must be a relative path inside the SSP (no leading '/', no '\\', ':' or URI scheme)")
+        return None
+    root = base.resolve()
+    path = (root / src).resolve()
+    if ".." in src.split("/") or root not in path.parents:
+        problems.append(f"{where}: leaves the SSP's folder")
+        return None
+    return path
+
+
+#: component types of SSP 1.0 other than an FMU: a nested SSD or SSP
+NESTED_TYPES = ("application/x-ssp-definition", "application/x-ssp-package")
+
+
 def _parse_components(system: ET.Element, base: Path, problems: list, read_model_description) -> dict:
-    """``{name: SSPComponent}`` of ``ssd:Elements``; each FMU's modelDescription is read and checked."""
+    """``{name: SSPComponent}`` of ``ssd:Elements``; each FMU's modelDescription is read and checked.
+
+    Only FMU components (co-simulation, FMI 2.0 or 3.0) are run: a nested ``ssd:System``, an
+    ``ssd:SignalDictionaryReference``, a component whose type is an SSD/SSP or whose implementation is
+    ModelExchange is refused by name."""
     components = {}
     for el in system.iterfind("ssd:Elements/*", NS):
         cname = el.get("name")
+        tag = el.tag.rsplit("}", 1)[-1]
+        if el.tag == q("ssd:System"):
+            problems.append(f"element {cname!r}: a nested ssd:System is not supported (flatten the system: every "
+                            "component in the top-level ssd:Elements)")
+            continue
         if el.tag != q("ssd:Component"):
-            problems.append(f"element {cname!r}: only ssd:Component elements are supported, got {el.tag}")
+            problems.append(f"element {cname!r}: ssd:{tag} is not supported (only ssd:Component elements)"
+                            if el.tag.startswith(f"{{{NS['ssd']}}}") else
+                            f"element {cname!r}: only ssd:Component elements are supported, got {el.tag}")
             continue
         if cname in components:
             problems.append(f"component {cname!r}: the name is used twice")
@@ -211,10 +368,22 @@ def _parse_components(system: ET.Element, base: Path, problems: list, read_model
         if not cname:
             problems.append(f"element {len(components) + 1}: an ssd:Component without a name")
             continue
+        ctype = el.get("type", FMU_TYPE)
+        if ctype != FMU_TYPE:
+            nested = " (a nested SSP is not supported)" if ctype in NESTED_TYPES else ""
+            problems.append(f"component {cname!r}: type {ctype!r} is not supported{nested}; only {FMU_TYPE}")
+            continue
+        if el.get("implementation", "any") not in ("any", "CoSimulation"):
+            problems.append(f"component {cname!r}: implementation {el.get('implementation')!r} is not supported "
+                            "(only co-simulation FMUs are stepped)")
+            continue
         src = el.get("source") or ""
         fmu = _component_file(base, src, cname, problems)
-        connectors = _parse_connectors(el, cname, problems)
-        comp = SSPComponent(cname, src, fmu or base / "?", connectors, _parse_parameters(el, cname, problems))
+        connectors, types = _parse_connectors(el, cname, problems)
+        comp = SSPComponent(cname, src, fmu or base / "?", connectors, {}, connector_types=types)
+        for b in _parse_bindings(el, f"component {cname!r}", base, problems):
+            comp.parameters.update(b.values)
+            comp.bindings.append(b)
         components[cname] = comp
         if fmu is None:
             continue
@@ -226,31 +395,53 @@ def _parse_components(system: ET.Element, base: Path, problems: list, read_model
         except ArchiveError as e:
             problems.append(f"component {cname!r}: FMU {src!r}: {_archive_problem(e)}")
             continue
+        if md.coSimulation is None:
+            problems.append(f"component {cname!r}: FMU {src!r} has no co-simulation interface (model exchange "
+                            "only); only co-simulation FMUs are stepped")
+            continue
+        comp.fmi_version = str(md.fmiVersion)
         comp.variables = {v.name: v for v in md.modelVariables}
-        _check_variables(comp, problems)
     return components
+
+
+def _apply_system_bindings(system: ET.Element, components: dict, base: Path, problems: list) -> dict:
+    """Apply the ``ssd:ParameterBindings`` of the ``ssd:System`` element to its components.
+
+    Their parameters are named ``component.variable`` (after the binding's prefix is removed); they
+    override the components' own bindings (the outer binding wins). Returns ``{(component, variable):
+    value}``; a name that addresses no component is a problem naming it (a system has no connectors here).
+    """
+    bound = {}
+    for b in _parse_bindings(system, "SystemStructure.ssd: ssd:System", base, problems):
+        for name, value in b.values.items():
+            cname, dot, var = name.partition(".")
+            comp = components.get(cname)
+            if not dot or not var or comp is None:
+                problems.append(f"{b.where}: parameter {name!r} names no component's variable (expected "
+                                f"component.variable; components: {', '.join(components) or 'none'})")
+                continue
+            comp.parameters[var] = value
+            bound[(cname, var)] = value
+    return bound
 
 
 def _component_file(base: Path, src: str, cname: str, problems: list) -> Path | None:
     """The FMU file ``src`` names, a relative path inside the SSP's folder; else a problem and None."""
-    where = f"component {cname!r}: source {src!r}"
     if not src:
         problems.append(f"component {cname!r}: no source (the FMU file)")
         return None
-    if "\\" in src or src.startswith("/") or ":" in src or any(ord(c) < 32 for c in src):
-        problems.append(f"{where}: must be a relative path inside the SSP (no leading '/', no '\\', ':' or URI scheme)")
-        return None
-    root = base.resolve()
-    fmu = (root / src).resolve()
-    if ".." in src.split("/") or root not in fmu.parents:
-        problems.append(f"{where}: leaves the SSP's folder")
-        return None
-    return fmu
+    return _relative_file(base, src, f"component {cname!r}: source {src!r}", problems)
 
 
-def _parse_connectors(el: ET.Element, cname: str, problems: list) -> dict:
-    """``{name: kind}`` of a component's ``ssd:Connectors``; unnamed or repeated connectors are problems."""
-    connectors = {}
+#: connector types of SSP 1.0 that are exchanged (ssc:Enumeration and ssc:Binary are refused by name)
+CONNECTOR_TYPES = ("Real", "Integer", "Boolean", "String")
+
+
+def _parse_connectors(el: ET.Element, cname: str, problems: list) -> tuple[dict, dict]:
+    """(``{name: kind}``, ``{name: type}``) of a component's ``ssd:Connectors``; unnamed or repeated connectors
+    are problems, and so is a type other than ssc:Real/Integer/Boolean/String (a connector without one is Real
+    when its variable is)."""
+    connectors, types = {}, {}
     for c in el.iterfind("ssd:Connectors/ssd:Connector", NS):
         name = c.get("name")
         if not name:
@@ -259,7 +450,13 @@ def _parse_connectors(el: ET.Element, cname: str, problems: list) -> dict:
             problems.append(f"component {cname!r}: connector {name!r} is declared twice")
         else:
             connectors[name] = c.get("kind")
-    return connectors
+            typed = [child.tag.rsplit("}", 1)[-1] for child in c if child.tag.startswith(f"{{{NS['ssc']}}}")]
+            typed = [t for t in typed if t not in ("Dimension",)]
+            if typed and typed[0] not in CONNECTOR_TYPES:
+                problems.append(f"component {cname!r}: connector {name!r}: ssc:{typed[0]} connectors are not "
+                                "supported (only ssc:Real, Integer, Boolean, String)")
+            types[name] = typed[0] if typed else None
+    return connectors, types
 
 
 def _check_variables(comp: SSPComponent, problems: list) -> None:
@@ -292,7 +489,11 @@ def _parse_connections(system: ET.Element, components: dict, problems: list) -> 
         ok = True
         for (cname, con), role, causality in ((start, "start", "output"), (end, "end", "input")):
             comp = components.get(cname)
-            if comp is None:
+            if cname is None:
+                problems.append(f"{where}: the {role} is a connector of the system itself (no {role}Element); "
+                                "not supported: connect the components directly")
+                ok = False
+            elif comp is None:
                 problems.append(f"{where}: unknown component {cname!r} (has: {', '.join(components)})")
                 ok = False
             elif con not in comp.connectors:
@@ -301,6 +502,11 @@ def _parse_connections(system: ET.Element, components: dict, problems: list) -> 
                 ok = False
             elif con in comp.variables and comp.variables[con].causality != causality:
                 problems.append(f"{where}: the {role} {cname}.{con} must be an {causality}")
+                ok = False
+        if ok:
+            a, b = components[start[0]].type_of(start[1]), components[end[0]].type_of(end[1])
+            if a is not None and b is not None and a != b:
+                problems.append(f"{where}: {start[0]}.{start[1]} is {a} but {end[0]}.{end[1]} is {b}")
                 ok = False
         if ok:
             connections.append(SSPConnection(start, end))

@@ -18,7 +18,7 @@ import numpy as np
 
 from fmu_plant.archive import ArchiveError, safe_extract
 from fmu_plant.core.params import PlantParams
-from fmu_plant.runtime import PLANT_OUTPUTS, PlantFMU
+from fmu_plant.runtime import PLANT_OUTPUTS, FMUInstance, PlantFMU
 
 from ..blocks import FMUBlock, OneStepDelay
 from .ssp_format import SSPError
@@ -74,15 +74,42 @@ def _add_component_blocks(system: SSPSystem, plant_name: str, h: float, blocks: 
         blocks.append(FMUBlock(_component_fmu(system, comp), comp.name, ins, outs, comp.parameters, h))
 
 
-def _plant(system: SSPSystem, plant_name: str) -> PlantFMU:
-    """The plant component as a :class:`PlantFMU` with the SSP's parameter values."""
+def plant_component(system: SSPSystem) -> tuple[str, bool]:
+    """(the component the master steps last as its plant, whether it has the quadrotor plant's interface).
+
+    The component with the plant FMU's interface when there is one (a package of this project: stepped as
+    a :class:`PlantFMU`, as before); else the last component of ``ssd:Elements`` (any system of FMUs: every
+    other component is an :class:`FMUBlock` stepped before it in the order of the data flow)."""
+    try:
+        return system.plant_name(), True
+    except SSPError:
+        return list(system.components)[-1], False
+
+
+def _plant(system: SSPSystem, plant_name: str, quadrotor: bool = True):
+    """The plant component as a :class:`PlantFMU` with the SSP's parameter values (or, for a component
+    without the quadrotor's interface, an :class:`FMUInstance` exchanging its connected variables)."""
     comp = system.components[plant_name]
     pv = comp.parameters
+    if not quadrotor:
+        ins = [c.end[1] for c in system.connections if c.end[0] == plant_name]
+        outs = list(dict.fromkeys(c.start[1] for c in system.connections if c.start[0] == plant_name))
+        return FMUInstance(_component_fmu(system, comp), instance_name=plant_name, inputs=ins, outputs=outs,
+                           parameters=pv, start_time=system.start_time)
     params = PlantParams(**{k: pv[k] for k in ("m", "g", "L", "J") if k in pv})
     x0 = [float(pv.get(s + "0", 0.0)) for s in PLANT_OUTPUTS]
     # one instance per run (not the process pool: another loaded system's folder is another path)
     return PlantFMU(_component_fmu(system, comp), params=params, x0=x0, integrator=pv.get("integrator"),
                     max_substep=pv.get("max_substep"), instance_name=plant_name, start_time=system.start_time)
+
+
+def refuse_non_real(system: SSPSystem, engine: str) -> None:
+    """An :class:`SSPError` naming every connection that does not carry a Real (the engine exchanges Reals)."""
+    bad = [f"connection {c.start[0]}.{c.start[1]} -> {c.end[0]}.{c.end[1]}: {t} values are not exchanged by the "
+           f"{engine} engine (Real only)" for c in system.connections
+           for t in [system.components[c.start[0]].type_of(c.start[1])] if t not in (None, "Real")]
+    if bad:
+        raise SSPError(bad, system.source)
 
 
 #: most communication steps a run of an SSP may take
@@ -148,10 +175,11 @@ def run_ssp(ssp, exchange: str = "gauss-seidel", step_size: float | None = None,
     blocks = []
     try:
         h, stop = _step_and_stop(system, step_size, stop_time)
-        plant_name = system.plant_name()
+        refuse_non_real(system, "master")
+        plant_name, quadrotor = plant_component(system)
         _add_component_blocks(system, plant_name, h, blocks)
         run_blocks = [OneStepDelay(b, b.initial_outputs()) for b in blocks] if exchange == "jacobi" else blocks
-        plant = _plant(system, plant_name)
+        plant = _plant(system, plant_name, quadrotor)
         try:
             n_steps = max(1, int(round((stop - system.start_time) / h)))
             meta = {"ssp": system.source, "exchange": exchange, "ssp_name": system.name,
