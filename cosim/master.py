@@ -40,6 +40,7 @@ from collections.abc import Sequence
 from datetime import datetime, timezone
 from operator import itemgetter
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -122,8 +123,53 @@ def _getter(indices):
     return itemgetter(*indices)
 
 
+class Unit(NamedTuple):
+    """One component as the engine steps it (see :class:`Master`).
+
+    ``obj`` is a :class:`controllers.base.Block` (``stepped`` False: ``obj.step(t, u)`` gives its outputs at
+    ``t`` from its inputs at ``t``) or an FMU-like object (``stepped`` True: ``obj.step(u, t, h)`` steps it
+    from ``t`` to ``t + h`` and gives its outputs at ``t + h``; ``obj.outputs()`` its outputs now).
+    ``inputs`` / ``outputs``: the signal names read / written, in the order ``obj`` takes / returns them;
+    ``variables_in`` / ``variables_out`` the component's own names for them (messages); ``k``: it runs every
+    ``k`` base steps; ``label``: how messages name it (``plant``, ``component 'msd'``).
+    """
+
+    name: str
+    obj: object
+    stepped: bool
+    inputs: tuple
+    outputs: tuple
+    k: int = 1
+    label: str = ""
+    variables_in: tuple = ()
+    variables_out: tuple = ()
+
+
+def _sample_multiple(name, sp, h) -> int:
+    if sp is None:
+        return 1
+    k = round(sp / h)
+    if k < 1 or abs(k * h - sp) > 1e-9 * max(sp, h):
+        raise WiringError(f"block {name!r}: sample period {sp!r} s is not a multiple of the "
+                          f"communication step {h!r} s")
+    return k
+
+
 class Master:
-    """Fixed-step master for one plant and a list of blocks.
+    """The fixed-step co-simulation engine: components connected by signal names.
+
+    ``Master(plant, blocks, ...)`` is the quadrotor's shape (one stepped plant after the blocks, Gauss-Seidel);
+    :meth:`Master.of_units` takes any list of :class:`Unit` (FMUs and blocks in a given order, the
+    :mod:`cosim.system` runner's form). At each grid point t_n = t0 + n h (n = 0..N, an integer counter):
+
+    * every unit due at n (n % k == 0) runs once, in order: a block computes its outputs at t_n, a stepped
+      unit steps from t_n to t_n + k h (not at n = N);
+    * Gauss-Seidel: a unit reads the signals as they are when it runs (outputs of units before it in the
+      order already updated at this grid point); Jacobi: every unit reads the values the signals had when
+      the grid point began;
+    * the row recorded at t_n (every ``record_every`` steps and at N) holds the signals as they are just
+      before the first stepped unit steps, with the outputs of blocks that run after it (so every stepped
+      unit's outputs are its values at t_n, and every block's outputs those it computed at t_n).
 
     Args:
         plant: object with ``input_names``, ``output_names``, ``step(inputs, t, h)``,
@@ -141,6 +187,48 @@ class Master:
 
     def __init__(self, plant, blocks: Sequence[Block], step: float, n_steps: int, t0: float = 0.0,
                  record_every: int = 1, record: Sequence[str] | None = None, loop: str = "auto"):
+        self._check(step, n_steps, record_every, loop, t0)
+        self.plant = plant
+        self.blocks = self._order(list(blocks))
+        h = float(step)
+        units = [Unit(b.name, b, False, tuple(b.inputs), tuple(b.outputs), _sample_multiple(b.name, b.sample_period, h),
+                      f"block {b.name!r}") for b in self.blocks]
+        units.append(Unit("plant", plant, True, tuple(plant.input_names), tuple(plant.output_names), 1, "plant",
+                          tuple(plant.input_names), tuple(plant.output_names)))
+        names = list(plant.output_names)
+        for b in self.blocks:
+            names += [s for s in b.outputs if s not in names]
+        names += [s for s in plant.input_names if s not in names]  # unconnected inputs: 0
+        if record is None:
+            record = [n for n in COLUMN_ORDER if n in names] + [n for n in names if n not in COLUMN_ORDER]
+        self._setup(units, names, {}, record, "gauss-seidel")
+        self._n_out = len(plant.output_names)
+        self._plant_in = _getter([self._idx[n] for n in plant.input_names])
+        self._sched = [(u.obj, u.k, _getter([self._idx[s] for s in u.inputs]), [self._idx[s] for s in u.outputs])
+                       for u in self.units[:-1]]
+
+    @classmethod
+    def of_units(cls, units: Sequence[Unit], step: float, n_steps: int, t0: float = 0.0, record_every: int = 1,
+                 record: Sequence[str] | None = None, exchange: str = "gauss-seidel",
+                 initial: dict | None = None, loop: str = "python") -> Master:
+        """The engine for any components: ``units`` in their order (each signal written by one unit),
+        ``initial``: the values of signals before anything wrote them (unconnected inputs: their start
+        values; default 0.0); ``record``: the signals recorded (default: every signal)."""
+        self = cls.__new__(cls)
+        self._check(step, n_steps, record_every, loop, t0)
+        self.plant, self.blocks = None, [u.obj for u in units if not u.stepped]
+        self._writer = {}
+        for u in units:
+            for s in u.outputs:
+                if s in self._writer:
+                    raise WiringError(f"signal {s!r} is written by both {self._writer[s]!r} and {u.name!r}")
+                self._writer[s] = u.name
+        names = [s for u in units for s in u.outputs]
+        names += [s for u in units for s in u.inputs if s not in self._writer and s not in names]
+        self._setup(list(units), names, dict(initial or {}), names if record is None else record, exchange)
+        return self
+
+    def _check(self, step, n_steps, record_every, loop, t0):
         if loop not in LOOPS:
             raise WiringError(f"loop: expected one of {', '.join(LOOPS)}, got {loop!r}")
         self.loop = loop
@@ -150,13 +238,10 @@ class Master:
             raise WiringError(f"n_steps: expected a positive integer, got {n_steps!r}")
         if int(record_every) != record_every or record_every < 1:
             raise WiringError(f"record_every: expected a positive integer, got {record_every!r}")
-        self.plant = plant
         self.h = float(step)
         self.n_steps = int(n_steps)
-        self.t0 = float(t0)
         self.record_every = int(record_every)
-        self.blocks = self._order(list(blocks))
-        self._route(record)
+        self.t0 = float(t0)
 
     # ------------------------------------------------------------- wiring
     def _order(self, blocks):
@@ -191,29 +276,19 @@ class Master:
         self._writer = writer
         return ordered
 
-    def _route(self, record):
-        names = list(self.plant.output_names)
-        for b in self.blocks:
-            names += [s for s in b.outputs if s not in names]
-        names += [s for s in self.plant.input_names if s not in names]  # unconnected inputs: 0
+    def _setup(self, units, names, initial, record, exchange):
+        """Resolve the routing once: signal indices, each unit's getter and output indices, the record."""
+        if exchange not in ("gauss-seidel", "jacobi"):
+            raise WiringError(f"exchange: expected gauss-seidel or jacobi, got {exchange!r}")
+        self.exchange = exchange
+        self.units = units
         self.signal_names = tuple(names)
         idx = {n: i for i, n in enumerate(names)}
         self._idx = idx
-        self._plant_in = _getter([idx[n] for n in self.plant.input_names])
-        self._n_out = len(self.plant.output_names)
-        self._sched = []
-        for b in self.blocks:
-            sp = b.sample_period
-            if sp is None:
-                k = 1
-            else:
-                k = round(sp / self.h)
-                if k < 1 or abs(k * self.h - sp) > 1e-9 * max(sp, self.h):
-                    raise WiringError(f"block {b.name!r}: sample period {sp!r} s is not a multiple of the "
-                                      f"communication step {self.h!r} s")
-            self._sched.append((b, k, _getter([idx[s] for s in b.inputs]), [idx[s] for s in b.outputs]))
-        if record is None:
-            record = [n for n in COLUMN_ORDER if n in idx] + [n for n in names if n not in COLUMN_ORDER]
+        self._initial = [float(initial.get(n, 0.0)) if not isinstance(initial.get(n), (bool, int))
+                         else initial[n] for n in names]
+        self._plan = [(u.stepped, u.obj.step, u.k, _getter([idx[s] for s in u.inputs]),
+                       tuple(idx[s] for s in u.outputs), u.k * self.h, pos) for pos, u in enumerate(units)]
         unknown = [n for n in record if n not in idx]
         if unknown:
             raise WiringError(f"record: unknown signal(s) {', '.join(unknown)} (signals: {', '.join(names)})")
@@ -227,12 +302,19 @@ class Master:
 
     def _run(self, metadata, intr):
         t0 = self.t0
-        sig = [0.0] * len(self.signal_names)
-        sig[: self._n_out] = self.plant.outputs()
+        sig = list(self._initial)
+        for u in self.units:
+            if u.stepped:
+                for i, v in zip((self._idx[s] for s in u.outputs), u.obj.outputs()):
+                    sig[i] = v
         for b in self.blocks:
             b.reset(t0)
         metadata = dict(metadata or {})
-        compiled, why = compiled_loop(self, self.loop)
+        if self.plant is not None:
+            compiled, why = compiled_loop(self, self.loop)
+        else:
+            compiled, why = None, ("the Python loop was asked for" if self.loop == "python" else
+                                   "the compiled loop steps the plant-and-blocks shape only")
         metadata["loop"] = "python" if compiled is None else "compiled"
         if compiled is None:
             metadata["loop_reason"] = why
@@ -262,12 +344,9 @@ class Master:
     def _loop(self, sig, rows, steps_recorded, intr):
         """The Python stepping loop from n = 0; returns (n, t, error or None, interrupted)."""
         h, t0, N, r = self.h, self.t0, self.n_steps, self.record_every
-        plant = self.plant
-        n_out = self._n_out
-        plant_in = self._plant_in
-        plant_step = plant.step
         isfinite = math.isfinite
-        plain = [(b.step, k, gi, oi) for b, k, gi, oi in self._sched]
+        plan = self._plan
+        jacobi = self.exchange == "jacobi"
         append = rows.append
         rec_n = steps_recorded.append
         n = 0
@@ -278,61 +357,93 @@ class Master:
                 t = t0 + n * h
                 if intr.hit:  # Ctrl-C arrived (deferred_sigint): stop between two steps
                     return n, t, None, True
-                for fn, k, gi, oi in plain:
-                    if n % k == 0:
+                rec = n % r == 0 or n == N
+                row = None
+                src = sig[:] if jacobi else sig
+                for stepped, fn, k, gi, oi, hk, pos in plan:
+                    if n % k:
+                        continue
+                    if stepped:
+                        if n == N:
+                            continue
+                        if rec and row is None:  # the row of t_n (blocks after this one still write into it)
+                            row = sig[:]
+                            append(row)
+                            rec_n(n)
+                        stage = pos
+                        u = gi(src)
+                        if not isfinite(sum(u)):
+                            self._bad_input(pos, u, t)
+                        y = fn(u, t, hk)
+                        if not isfinite(sum(y)):
+                            self._bad_output(pos, y, t)
+                        for j, i in enumerate(oi):
+                            sig[i] = y[j]
+                    else:
                         stage = fn
-                        out = fn(t, gi(sig))
+                        out = fn(t, gi(src))
                         for j, i in enumerate(oi):
                             sig[i] = out[j]
-                if n % r == 0 or n == N:
+                        if row is not None:
+                            for j, i in enumerate(oi):
+                                row[i] = out[j]
+                if rec and row is None:
                     append(sig[:])
                     rec_n(n)
                 if n == N:
                     return n, t, None, False
-                stage = "plant"
-                u = plant_in(sig)
-                s = sum(u)
-                if not isfinite(s):
-                    self._bad_input(u, t)
-                y = plant_step(u, t, h)
-                s = sum(y)
-                if not isfinite(s):
-                    self._bad_output(y, t)
-                sig[:n_out] = y
                 n += 1
         except Exception as e:
             return n, t, self._stopped(e, t, stage), False
 
-    def _bad_input(self, u, t):
+    def _unit_of(self, pos):
+        return self.units[len(self.units) - 1 if pos == "plant" else pos]
+
+    def _bad_input(self, pos, u, t=None):
         """Inputs whose sum is not finite: raise the error of the first one that is not (none: the step goes on)."""
-        plant = self.plant
-        bad = next((nm for nm, v in zip(plant.input_names, u) if not math.isfinite(v)), None)
-        if bad is None:
+        if t is None:  # (the compiled loop's form: _bad_input(u, t) of the plant)
+            pos, u, t = len(self.units) - 1, pos, u
+        unit = self._unit_of(pos)
+        names = unit.variables_in or unit.inputs
+        j = next((j for j, v in enumerate(u) if not math.isfinite(v)), None)
+        if j is None:
             return
-        raise SimulationError(f"plant input {bad} = {u[plant.input_names.index(bad)]!r} is not finite "
-                              f"at t = {t:.6g} s (written by {self._writer.get(bad, 'nobody')})",
-                              time=t, signal=bad)
+        sig = unit.inputs[j]
+        raise SimulationError(f"{unit.label} input {names[j]} = {u[j]!r} is not finite "
+                              f"at t = {t:.6g} s (written by {self._writer.get(sig, 'nobody')})",
+                              time=t, signal=sig)
 
-    def _bad_output(self, y, t):
+    def _bad_output(self, pos, y, t=None):
         """Outputs whose sum is not finite: raise the error of the first one that is not (none: go on)."""
-        bad = next((nm for nm, v in zip(self.plant.output_names, y) if not math.isfinite(v)), None)
-        if bad is None:
+        if t is None:
+            pos, y, t = len(self.units) - 1, pos, y
+        unit = self._unit_of(pos)
+        names = unit.variables_out or unit.outputs
+        j = next((j for j, v in enumerate(y) if not math.isfinite(v)), None)
+        if j is None:
             return
-        raise SimulationError(f"plant output {bad} is not finite after the step from t = {t:.6g} s",
-                              time=t + self.h, signal=bad)
+        raise SimulationError(f"{unit.label} output {names[j]} is not finite after the step from t = {t:.6g} s",
+                              time=t + unit.k * self.h, signal=unit.outputs[j])
 
-    @staticmethod
-    def _stopped(e: Exception, t: float, stage) -> SimulationError:
+    def _stopped(self, e: Exception, t: float, stage) -> SimulationError:
         """The SimulationError a run stops with for the exception ``e`` raised at ``t`` in ``stage``."""
+        unit = None
+        if isinstance(stage, int) or stage == "plant":
+            unit = self._unit_of(stage)
         if isinstance(e, SimulationError):
             if e.time is None:
                 e.time = t
             if e.signal is None:
                 m = re.search(r"(?:state|input) (\w+)", str(e))
                 e.signal = m.group(1) if m else None
+            if unit is not None and unit.label != "plant" and not str(e).startswith(unit.label):
+                e.args = (f"{unit.label}: {e}", *e.args[1:])
             return e
-        who = getattr(getattr(stage, "__self__", None), "name", stage)  # a block failed: name it and the time
-        error = SimulationError(f"block {who!r} failed at t = {t:.6g} s: {type(e).__name__}: {e}",
+        if unit is not None and unit.label != "plant":
+            who = unit.label
+        else:
+            who = f"block {getattr(getattr(stage, '__self__', None), 'name', stage)!r}"
+        error = SimulationError(f"{who} failed at t = {t:.6g} s: {type(e).__name__}: {e}",
                                 time=t, signal=None)
         error.__cause__ = e
         return error
@@ -354,6 +465,8 @@ class Master:
             "blocks": [{"name": b.name, "type": type(b).__name__, "sample_period": b.sample_period,
                         "inputs": list(b.inputs), "outputs": list(b.outputs)} for b in self.blocks],
         })
+        if self.plant is None:
+            meta["exchange"] = self.exchange
         return Result(times, cols, meta)
 
 
@@ -441,5 +554,5 @@ def run_scenario(scenario, fmu_path=None) -> Result:
             release(plant, ok)
 
 
-__all__ = ["COLUMN_ORDER", "LinearPlant", "Master", "RunInterrupted", "WiringError", "default_build_dir",
+__all__ = ["COLUMN_ORDER", "LinearPlant", "Master", "RunInterrupted", "Unit", "WiringError", "default_build_dir",
            "deferred_sigint", "fmu_sha256", "plant_fmu_path", "run_scenario"]
