@@ -162,8 +162,8 @@ class Engine:
 
 
 def connected_outputs(system: SSPSystem) -> list[tuple[str, str]]:
-    """Every (component, variable) that starts a connection, in connection order, once each."""
-    return list(dict.fromkeys(c.start for c in system.connections))
+    """The recorded outputs (:meth:`~.ssp_load.SSPSystem.recorded_outputs`)."""
+    return system.recorded_outputs()
 
 
 def _dict_result(raw: dict, system: SSPSystem, meta: dict, grid: np.ndarray) -> Result:
@@ -197,9 +197,15 @@ class MasterEngine(Engine):
 
         res = run_ssp(system, exchange=exchange, step_size=h, stop_time=system.start_time + n * h,
                       loop=loop or "auto")
-        plant, _ = plant_component(system)
-        out_sig, _ = _signal_names(system, plant)
-        cols = {f"{comp}.{var}": res[out_sig[(comp, var)]] for comp, var in connected_outputs(system)}
+        plant, quadrotor = plant_component(system)
+        if quadrotor:  # the quadrotor's shape names the plant's signals by their variables
+            out_sig, _ = _signal_names(system, plant)
+            for var in system.components[plant].variables:
+                out_sig.setdefault((plant, var), var)
+            cols = {f"{comp}.{var}": res[out_sig[(comp, var)]] for comp, var in connected_outputs(system)
+                    if out_sig.get((comp, var)) in res.columns}
+        else:
+            cols = {f"{comp}.{var}": res[f"{comp}.{var}"] for comp, var in connected_outputs(system)}
         meta = self._metadata(system, h, n, exchange, loop=res.metadata.get("loop"),
                               loop_reason=res.metadata.get("loop_reason"),
                               **{k: res.metadata[k] for k in ("complete", "error", "wall_time_s")})

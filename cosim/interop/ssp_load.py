@@ -73,6 +73,13 @@ class SSPSystem:
     def __exit__(self, *exc):
         self.close()
 
+    def recorded_outputs(self) -> list[tuple[str, str]]:
+        """What every engine records: each output connector of each component (connected or not), in the
+        order of the SSD, then every start of a connection; (component, variable) once each."""
+        out = [(c.name, con) for c in self.components.values() for con, kind in c.connectors.items()
+               if kind == "output" or (kind is None and getattr(c.variables.get(con), "causality", None) == "output")]
+        return list(dict.fromkeys([*out, *(c.start for c in self.connections)]))
+
     def plant_name(self) -> str:
         """The component with the plant FMU's interface (inputs u1.. and outputs x..)."""
         found = [c.name for c in self.components.values()
@@ -485,7 +492,8 @@ def _parse_connections(system: ET.Element, components: dict, problems: list) -> 
     for i, el in enumerate(system.iterfind("ssd:Connections/ssd:Connection", NS)):
         start = (el.get("startElement"), el.get("startConnector"))
         end = (el.get("endElement"), el.get("endConnector"))
-        where = f"connection {i + 1} ({start[0]}.{start[1]} -> {end[0]}.{end[1]})"
+        where = (f"connection {i + 1} ({start[0] or '(system)'}.{start[1]} -> "
+                 f"{end[0] or '(system)'}.{end[1]})")
         ok = True
         for (cname, con), role, causality in ((start, "start", "output"), (end, "end", "input")):
             comp = components.get(cname)
