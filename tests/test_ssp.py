@@ -21,8 +21,7 @@ SCENARIO = {
     "duration": 1.5,
     "plant": {"params": {"m": 0.2}},
     "initial_state": {"x": 0.1, "y": -0.1, "phi": 0.02},
-    "controller": {"type": "pd", "gains": {"kp_x": 3.0, "kd_phi": 0.009}, "phidot_des": "analytic",
-                   "model": {"m": 0.19}},
+    "controller": {"type": "pd", "gains": {"kp_x": 3.0, "kd_phi": 0.009}, "model": {"m": 0.19}},
     "setpoint": {"x": 1.0, "y": 0.5},
 }
 
@@ -55,9 +54,17 @@ def test_export_writes_ssd_fmus_and_scenario_values(ssp, plant_fmu, pd_fmu):
     qualified = {p.get("name"): p[0].get("value") for p in ssv.iterfind("ssv:Parameters/ssv:Parameter", NS)}
     assert float(qualified["plant.m"]) == 0.2 and float(qualified["pd.x_des"]) == 1.0  # for fmpy's simulate_ssp
     plant, pd = _params(root, "plant"), _params(root, "pd")
-    assert plant["m"] == 0.2 and plant["x0"] == 0.1 and plant["phi0"] == 0.02 and plant["integrator"] == "rk4"
-    assert pd["kp2"] == 3.0 and pd["kd3"] == 0.009 and pd["m"] == 0.19 and pd["phidot_des"] == "analytic"
+    assert plant["m"] == 0.2 and plant["x0"] == 0.1 and plant["phi0"] == 0.02
+    assert pd["kp2"] == 3.0 and pd["kd3"] == 0.009 and pd["m"] == 0.19
     assert (pd["x_des"], pd["y_des"]) == (1.0, 0.5)
+    # every value is a number: no ssv:String anywhere (OMSimulator's CLI aborts on a String binding, fmpy cannot
+    # set one); the Strings the scenario gives equal the FMUs' start values, which the FMUs keep
+    with zipfile.ZipFile(ssp) as z:
+        for member in (SSD_NAME, "resources/default.ssv"):
+            tree = ET.fromstring(z.read(member))
+            kinds = {el.tag.rsplit("}", 1)[-1] for p in tree.iter(f"{{{NS['ssv']}}}Parameter") for el in p}
+            assert kinds == {"Real"}, (member, kinds)
+    assert "integrator" not in plant and "phidot_des" not in pd
     conns = {(c.get("startElement"), c.get("startConnector"), c.get("endElement"), c.get("endConnector"))
              for c in root.iterfind("ssd:System/ssd:Connections/ssd:Connection", NS)}
     assert conns == {("plant", s, "pd", s) for s in PLANT_OUTPUTS} | {("pd", u, "plant", u) for u in ("u1", "u2")}
@@ -144,6 +151,15 @@ def test_unknown_parameter_and_wrong_direction(ssp, tmp_path):
         '<ssd:Connector name="u1" kind="output">', '<ssd:Connector name="u1" kind="input">'))
     with pytest.raises(SSPError, match="connector 'u1' is declared 'input' but is 'output'"):
         load_ssp(bad)
+
+
+def test_a_string_parameter_other_than_the_fmus_is_refused(tmp_path, plant_fmu, pd_fmu):
+    """A String that differs from the FMU's start value has no portable SSP form: the export names it."""
+    sc = dict(SCENARIO, controller=dict(SCENARIO["controller"], phidot_des="analytic"))
+    with pytest.raises(ScenarioError, match=r"component 'pd': String parameter 'phidot_des' = 'analytic' cannot be "
+                                            r"exported: PDController.fmu starts at 'finite_difference'"):
+        export_ssp(sc, tmp_path / "s.ssp", plant_fmu=plant_fmu, pd_fmu=pd_fmu)
+    assert not (tmp_path / "s.ssp").exists()
 
 
 def test_not_exportable_scenario_names_every_key(tmp_path, plant_fmu, pd_fmu):

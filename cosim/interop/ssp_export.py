@@ -8,13 +8,16 @@ baseStepSize``) of ``ssd:DefaultExperiment``, which libcosim reads; libcosim loa
 itself, so no separate ``OspSystemStructure.xml`` is needed.
 
 ``fmu="native"`` embeds the native plant and the native controller (``PDControllerNative`` or the
-policy FMU): a package every FMI host runs without Python. The parameter values are ONE parameter
-set, named :data:`~.ssp_format.PARAMETER_SET` on every component (inline ``ssv:ParameterSet``
-bindings): libcosim and the project's master apply the bindings as they are, ecos applies the one
-named set it is given (``ecos simulate --parameterSet default``; ``quadcosim run-ssp --engine ecos``
-passes it), and fmpy's ``simulate_ssp``, which applies no binding of an SSD, takes the same values
-with qualified names from :data:`~.ssp_format.PARAMETER_FILE`
-(``simulate_ssp(ssp, parameter_set=read_ssv(ssp, resource="resources/default.ssv"))``).
+policy FMU): a package every FMI host runs without Python.
+
+The values are written only in forms every engine understands (issue 22): numbers (``ssv:Real``), no
+``ssv:String`` (OMSimulator's CLI aborts on one, fmpy cannot set one: a String equal to the FMU's start
+value is left to the FMU, another is refused by :func:`portable_values`). They are ONE parameter set,
+named :data:`~.ssp_format.PARAMETER_SET`, inline on every component, and the same values with qualified
+names in :data:`~.ssp_format.PARAMETER_FILE`. Each engine of :mod:`.engines` applies them by default
+(the master and libcosim the bindings as they are, ecos by the set's name, fmpy as its
+``parameter_set``); what the other tools apply when called directly (fmpy's ``simulate_ssp`` without an
+``.ssv``, ``ecos simulate`` without ``--parameterSet``: nothing) is in docs/using-the-fmu-in-other-tools.md.
 
 Only scenarios that a pair of FMUs can express are exported: the plant as an FMU, the ``pd``
 controller without motor limits (or a policy), a constant setpoint from t = 0 (given to the
@@ -82,6 +85,30 @@ def _exportable(sc, controller: str = "pd", policy_given: bool = False) -> tuple
     return problems, setpoint
 
 
+def portable_values(values: Mapping[str, object], fmu: Path, component: str, problems: list) -> dict:
+    """``values`` without String parameters, which not every engine can set from an SSP.
+
+    OMSimulator's CLI aborts on an ``ssv:String`` binding ("Unknown ParameterBinding-type", then
+    ``basic_string: construction from null``) and fmpy's simulate_ssp cannot set a String: a String equal to
+    the FMU's own start value is left out (the FMU keeps it); one that differs cannot be exported and is a
+    problem naming the component, the parameter, both values and the FMU."""
+    from fmu_plant.archive import read_model_description
+
+    variables = {v.name: v for v in read_model_description(fmu).modelVariables}
+    out = {}
+    for key, value in values.items():
+        if not isinstance(value, str):
+            out[key] = value
+            continue
+        start = getattr(variables.get(key), "start", None)
+        if start != value:
+            problems.append(f"component {component!r}: String parameter {key!r} = {value!r} cannot be exported: "
+                            f"{fmu.name} starts at {start!r}, and an SSP String binding is not applied by every "
+                            "engine (OMSimulator aborts on it, fmpy cannot set it); use the FMU's value or run the "
+                            "scenario with quadcosim run")
+    return out
+
+
 def _parameters(params, values: Mapping[str, object], prefix: str = "") -> None:
     for key, value in values.items():
         p = ET.SubElement(params, q("ssv:Parameter"), {"name": prefix + key})
@@ -94,8 +121,7 @@ def _parameters(params, values: Mapping[str, object], prefix: str = "") -> None:
 def parameter_file(components: Mapping[str, Mapping[str, object]]) -> bytes:
     """The package's parameter set as a stand-alone ``.ssv`` with qualified names (``plant.m``), for fmpy.
 
-    Reals only: fmpy 0.3's simulate_ssp cannot set a String ("Unsupported type: String"); the Strings
-    (integrator, phidot_des, ...) stay at the FMUs' start values there (named in the docs)."""
+    Reals only (the exported values hold no String: :func:`portable_values`)."""
     root = ET.Element(q("ssv:ParameterSet"), {"version": "1.0", "name": PARAMETER_SET})
     params = ET.SubElement(root, q("ssv:Parameters"))
     for comp, values in components.items():
@@ -211,6 +237,11 @@ def export_ssp(scenario, out: os.PathLike | str, plant_fmu: os.PathLike | str | 
     else:
         ctrl_values = {"x_des": setpoint[0], "y_des": setpoint[1]}
         name, what = POLICY, "trained policy"
+    problems = []
+    plant_values = portable_values(plant_values, plant_fmu, PLANT, problems)
+    ctrl_values = portable_values(ctrl_values, ctrl_fmu, name, problems)
+    if problems:
+        raise ScenarioError(problems, sc.source)
     plant_src, ctrl_src = f"resources/{plant_fmu.name}", f"resources/{ctrl_fmu.name}"
     if plant_src == ctrl_src:
         raise ScenarioError([f"plant and controller FMUs have the same file name {plant_fmu.name!r}"], sc.source)
