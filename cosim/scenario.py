@@ -163,14 +163,10 @@ class Scenario(StrictModel):
 
 
 # ------------------------------------------------------------- loading
-def load_scenario(path_or_mapping, base_dir=None, source=None) -> Scenario:
-    """Validate a scenario file (YAML) or mapping; return a frozen :class:`Scenario`.
-
-    Raises:
-        ScenarioError: every problem found, each with its key path, and the file name
-    """
-    if isinstance(path_or_mapping, Scenario):
-        return path_or_mapping
+def read_input(path_or_mapping, base_dir=None, source=None, what="scenario", caller="load_scenario"):
+    """(raw mapping, folder relative paths are read from, source file name) of a YAML file (read by
+    :func:`cosim.safe_yaml.read_yaml`) or a mapping (deep-copied; relative paths from ``base_dir`` or the
+    current folder); a :class:`ScenarioError` when it is empty or not a mapping."""
     if isinstance(path_or_mapping, Mapping):
         raw = copy.deepcopy(dict(path_or_mapping))
         base = Path(base_dir) if base_dir is not None else Path.cwd()
@@ -180,11 +176,26 @@ def load_scenario(path_or_mapping, base_dir=None, source=None) -> Scenario:
         raw = read_yaml(path)
         base = Path(base_dir) if base_dir is not None else path.resolve().parent
         if raw is None:
-            raise ScenarioError(["the file is empty (expected a mapping of scenario keys)"], source)
+            raise ScenarioError([f"the file is empty (expected a mapping of {what} keys)"], source)
     else:
-        raise TypeError(f"load_scenario: expected a path or a mapping, got {type(path_or_mapping).__name__}")
+        raise TypeError(f"{caller}: expected a path or a mapping, got {type(path_or_mapping).__name__}")
     if not isinstance(raw, Mapping):
-        raise ScenarioError([f"(top level): expected a mapping of scenario keys, got {type(raw).__name__}"], source)
+        raise ScenarioError([f"(top level): expected a mapping of {what} keys, got {type(raw).__name__}"], source)
+    return raw, base, source
+
+
+def load_scenario(path_or_mapping, base_dir=None, source=None) -> Scenario:
+    """Validate a scenario file (YAML) or mapping; return a frozen :class:`Scenario`.
+
+    Raises:
+        ScenarioError: every problem found, each with its key path, and the file name
+    """
+    if isinstance(path_or_mapping, Scenario):
+        return path_or_mapping
+    raw, base, source = read_input(path_or_mapping, base_dir, source, "scenario", "load_scenario")
+    if raw.get("kind") == "system":
+        raise ScenarioError(["kind: 'system' makes this a system file: load it with cosim.system.load_system "
+                             "(quadcosim check and run take both kinds)"], source)
     problems = []
     scenario = None
     try:

@@ -44,6 +44,14 @@ _CONTROLLER_TAGS = "pd, open_loop, policy"
 _SOURCE_TAGS = "constant, hover, step, sine, table, gust"
 
 
+def did_you_mean(name, candidates) -> str:
+    """``"; did you mean 'kp_x'?"`` when ``name`` is close to one of ``candidates`` (else "")."""
+    import difflib
+
+    close = difflib.get_close_matches(str(name), [str(c) for c in candidates], n=1, cutoff=0.6)
+    return f"; did you mean {close[0]!r}?" if close else ""
+
+
 def _unwrap(tp):
     """Strip Annotated/Optional; return the bare type (a model class, list, dict, Union...)."""
     while True:
@@ -127,7 +135,8 @@ def _text(err, root) -> str:
         return "required key missing"
     if typ == "extra_forbidden":
         allowed = allowed_keys(root, err["loc"][:-1])
-        return "unknown key" + (f" (allowed: {', '.join(allowed)})" if allowed else "")
+        return "unknown key" + (f" (allowed: {', '.join(allowed)})" if allowed else "") + \
+            did_you_mean(err["loc"][-1] if err["loc"] else "", allowed or ())
     if typ in _COMPARISONS:
         bound = next(iter(ctx.values()), "?")
         return f"must be {_COMPARISONS[typ]} {bound:g}{got}" if isinstance(bound, (int, float)) else err["msg"] + got

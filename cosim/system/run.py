@@ -1,0 +1,203 @@
+"""Run a :class:`~cosim.system.model.System` on the one engine, :class:`cosim.master.Master`.
+
+:func:`system_units` makes the engine's :class:`~cosim.master.Unit` of every component (FMUs through
+:class:`fmu_plant.runtime.FMUInstance`, FMI 2.0 or 3.0 co-simulation, Real, Integer and Boolean variables;
+blocks from :mod:`cosim.system.blocks`) and closes the FMU instances afterwards; :func:`run_system` runs
+it and returns the :class:`~cosim.result.Result` with columns named ``component.variable``.
+
+Signals: every exchanged output ``c.y`` is a signal; an input fed by a connection reads its source's
+signal; an input nobody feeds reads its own signal ``c.u``, its start value (the file's ``start``, else
+the modelDescription's, else 0) for the whole run. A recorded input is recorded as the value it reads.
+As in :func:`cosim.master.run_scenario`: Ctrl-C waits until no FMU call is in progress, a failure keeps the
+partial result (``error.result``), the metadata names every FMU with its SHA-256 and the package versions.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from dataclasses import asdict
+from datetime import datetime, timezone
+from pathlib import Path
+
+from fmu_plant.core.errors import SimulationError
+from fmu_plant.runtime import FMUInstance
+
+from ..master import Master, Unit, deferred_sigint, fmu_sha256
+from ..result import Result, package_versions
+from .blocks import BlockContext, build_block
+from .fmuinfo import fmu_info
+from .loader import EXCHANGED, SystemScenario, load_system
+from .model import System
+
+
+class FMUComponent:
+    """A stepped unit over one FMU instance: ``step(u, t, h)`` sets the inputs (Real through
+    :meth:`FMUInstance.step`'s buffers, Integer and Boolean by value reference), steps and returns the
+    outputs in ``output_names`` order (Integer and Boolean as Python ints and bools)."""
+
+    def __init__(self, comp, info, inputs, outputs, start_time: float):
+        self.name = comp.name
+        self.input_names, self.output_names = tuple(inputs), tuple(outputs)
+        types = {n: info.variables[n].type for n in (*inputs, *outputs)}
+        real_in = [n for n in inputs if types[n] == "Real"]
+        real_out = [n for n in outputs if types[n] == "Real"]
+        self.fmu = FMUInstance(comp.fmu, instance_name=comp.name, inputs=real_in, outputs=real_out,
+                               parameters=comp.start_values(), start_time=start_time)
+        self.md = self.fmu.md
+        self.all_real = len(real_in) == len(inputs) and len(real_out) == len(outputs)
+        if self.all_real:  # the FMU instance's own fast path, nothing in between
+            self.step = self.fmu.step
+            self.outputs = self.fmu.outputs
+            return
+        vr = self.fmu.vr
+        self._in = [(i, types[n], vr(n)) for i, n in enumerate(inputs) if types[n] != "Real"]
+        self._real_in = [i for i, n in enumerate(inputs) if types[n] == "Real"]
+        self._out_real = [i for i, n in enumerate(outputs) if types[n] == "Real"]
+        self._out = [(i, types[n], vr(n)) for i, n in enumerate(outputs) if types[n] != "Real"]
+        slave = self.fmu.slave
+        v = 3 if self.fmu.fmi3 else 2
+        self._set = {"Integer": (f"fmi{v}Set{'Int32' if v == 3 else 'Integer'}", slave.setInteger),
+                     "Boolean": (f"fmi{v}SetBoolean", slave.setBoolean)}
+        self._get = {"Integer": (f"fmi{v}Get{'Int32' if v == 3 else 'Integer'}",
+                                 slave.getInt32 if v == 3 else slave.getInteger),
+                     "Boolean": (f"fmi{v}GetBoolean", slave.getBoolean)}
+
+    def _read_others(self, out):
+        call = self.fmu._call
+        for i, typ, vr in self._out:
+            name, fn = self._get[typ]
+            value = call(name, fn, [vr])[0]
+            out[i] = bool(value) if typ == "Boolean" else int(value)
+
+    def step(self, u, t, h):
+        call = self.fmu._call
+        for i, typ, vr in self._in:
+            name, fn = self._set[typ]
+            call(name, fn, [vr], [bool(u[i]) if typ == "Boolean" else int(u[i])])
+        real = self.fmu.step([u[i] for i in self._real_in], t, h)
+        out = [None] * len(self.output_names)
+        for j, i in enumerate(self._out_real):
+            out[i] = real[j]
+        self._read_others(out)
+        return out
+
+    def outputs(self):
+        real = self.fmu.outputs()
+        out = [None] * len(self.output_names)
+        for j, i in enumerate(self._out_real):
+            out[i] = real[j]
+        self._read_others(out)
+        return out
+
+    def close(self):
+        self.fmu.close()
+
+
+def _start_value(info, comp, var):
+    if var in comp.start:
+        return comp.start[var]
+    v = info.variables[var]
+    if v.start is None:
+        return False if v.type == "Boolean" else 0 if v.type == "Integer" else 0.0
+    if v.type == "Real":
+        return float(v.start)
+    if v.type == "Integer":
+        return int(v.start)
+    if v.type == "Boolean":
+        return v.start in (True, "true", "1", 1)
+    return v.start
+
+
+@contextlib.contextmanager
+def system_units(system: System, base_dir: Path | None = None):
+    """Yield (units in ``system.order``, initial signal values, recorded column -> engine signal,
+    component metadata); the FMU instances are closed on the way out."""
+    base_dir = Path(base_dir) if base_dir is not None else (Path(system.source).resolve().parent
+                                                          if system.source else Path.cwd())
+    feeds = {c.target: c.source for c in system.connections}
+    opened, units, initial, meta = [], {}, {}, {}
+    try:
+        for comp in system.components:
+            if comp.kind == "fmu":
+                info = fmu_info(Path(comp.fmu))
+                ins = [n for n in info.of("input") if info.variables[n].type in EXCHANGED]
+                outs = [n for n in info.of("output") if info.variables[n].type in EXCHANGED]
+                for var in ins:
+                    sig = f"{comp.name}.{var}"
+                    if sig not in feeds:
+                        initial[sig] = _start_value(info, comp, var)
+                obj = FMUComponent(comp, info, ins, outs, system.start_time)
+                opened.append(obj)
+                stepped = True
+                meta[comp.name] = {"kind": "fmu", "fmu": str(comp.fmu), "fmi": info.fmi,
+                                   "sha256": fmu_sha256(Path(comp.fmu)), "model_name": info.model_name,
+                                   "guid": info.guid, "generation_tool": info.generation_tool,
+                                   "step": comp.step_multiple * system.step}
+            else:
+                ctx = BlockContext(comp.name, comp.step_multiple * system.step, base_dir,
+                                   system.stop_time - system.start_time)
+                obj = build_block(comp.block, comp.config, ctx)
+                ins, outs = list(obj.inputs), list(obj.outputs)
+                stepped = False
+                meta[comp.name] = {"kind": "block", "block": comp.block, "type": type(obj).__name__,
+                                   "step": comp.step_multiple * system.step}
+            units[comp.name] = Unit(comp.name, obj, stepped,
+                                    tuple(feeds.get(f"{comp.name}.{v}", f"{comp.name}.{v}") for v in ins),
+                                    tuple(f"{comp.name}.{v}" for v in outs), comp.step_multiple,
+                                    f"component {comp.name!r}", tuple(ins), tuple(outs))
+        columns = {s: feeds.get(s, s) for s in system.record}
+        yield [units[n] for n in system.order], initial, columns, meta
+    finally:
+        for obj in opened:
+            obj.close()
+
+
+def _system_dict(system: System) -> dict:
+    d = asdict(system)
+    for c in d["components"]:
+        if c["fmu"] is not None:
+            c["fmu"] = str(c["fmu"])
+    return d
+
+
+def run_system(system, loop: str = "auto") -> Result:
+    """Run a system (a :class:`System`, a :class:`SystemScenario`, a path or a mapping) and return its Result,
+    columns ``component.variable``. On a failure the :class:`SimulationError` carries the partial result."""
+    base_dir = None
+    if not isinstance(system, System):
+        sc = system if isinstance(system, SystemScenario) else load_system(system)
+        system, base_dir = sc.system, sc.base_dir
+    meta = {"scenario_name": system.name, "scenario_source": system.source, "kind": "system",
+            "system": _system_dict(system), "exchange": system.exchange, "order": list(system.order),
+            "versions": package_versions(),
+            "started_utc": datetime.now(timezone.utc).isoformat(timespec="seconds")}
+    with deferred_sigint():
+        with system_units(system, base_dir) as (units, initial, columns, comp_meta):
+            meta["components"] = comp_meta
+            engine_record = list(dict.fromkeys(columns.values()))
+            master = Master.of_units(units, system.step, system.n_steps, t0=system.start_time,
+                                     record_every=system.record_every, record=engine_record,
+                                     exchange=system.exchange, initial=initial,
+                                     loop="python" if loop == "auto" else loop)
+            try:
+                result = master.run(meta)
+            except SimulationError as e:
+                if getattr(e, "result", None) is not None:
+                    e.result = _columns(e.result, columns)
+                raise
+            except KeyboardInterrupt as e:
+                if getattr(e, "result", None) is not None:
+                    e.result = _columns(e.result, columns)
+                raise
+            return _columns(result, columns)
+
+
+def _columns(result: Result, columns: dict) -> Result:
+    """The result with a column per recorded signal (an input recorded under its own name)."""
+    if all(k == v for k, v in columns.items()):
+        return result
+    cols = {name: result[src] for name, src in columns.items()}
+    return Result(result.time, cols, result.metadata)
+
+
+__all__ = ["FMUComponent", "run_system", "system_units"]
