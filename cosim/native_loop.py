@@ -180,17 +180,16 @@ def pd_fmu_parameters(block) -> dict:
             "first_sample": block.first_sample}
 
 
-_PD_FMU: dict = {}  # build folder -> (path, its stat) of the native PD FMU, checked once per process
+_PD_FMU: dict = {}  # build folder's variables -> (path, its stat) of the native PD FMU, checked once
 
 
 def pd_twin_fmu() -> Path:
     """The native PD controller FMU (built on first use; its stamp checked once per process while the file
-    stays the same)."""
+    stays the same and the build folder's environment variables do not change)."""
     from controllers.native_build import ensure_native_pd_fmu
-    from fmu_plant.locations import default_build_dir
 
-    folder = str(default_build_dir())
-    got = _PD_FMU.get(folder)
+    key = (os.environ.get("QUADCOSIM_BUILD_DIR"), os.environ.get("XDG_CACHE_HOME"))
+    got = _PD_FMU.get(key)
     if got is not None:
         try:
             st = got[0].stat()
@@ -198,9 +197,9 @@ def pd_twin_fmu() -> Path:
                 return got[0]
         except OSError:
             pass
-    path = Path(ensure_native_pd_fmu(folder))
+    path = Path(ensure_native_pd_fmu())
     st = path.stat()
-    _PD_FMU[folder] = (path, (st.st_size, st.st_mtime_ns))
+    _PD_FMU[key] = (path, (st.st_size, st.st_mtime_ns))
     return path
 
 
@@ -225,7 +224,7 @@ def _array(values, dtype):
 
 
 def _ptr(a: np.ndarray) -> int:
-    return a.ctypes.data
+    return a.__array_interface__["data"][0]
 
 
 class CompiledLoop:
@@ -361,8 +360,9 @@ class CompiledLoop:
                 m.plant.free_state(snapshot)
             self.release(error is None and not interrupted)
         rows = n_rows.value
-        cols = {name: self.rec[j, :rows].copy() for j, name in enumerate(m.record_names)}
-        return n, t0 + n * h, error, interrupted, cols, self.rec_steps[:rows].tolist()
+        # views of this run's own recording rows (never written again: a CompiledLoop steps one run)
+        cols = {name: self.rec[j, :rows] for j, name in enumerate(m.record_names)}
+        return n, t0 + n * h, error, interrupted, cols, self.rec_steps[:rows]
 
     def _python_instead(self, sig, snapshot, intr):
         """The run again in the Python loop from its start (the plant restored from ``snapshot``, the blocks

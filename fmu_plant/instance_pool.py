@@ -66,13 +66,13 @@ def restart(fmu, values: dict, start_time: float, way: str = "reset", snapshot=N
 
 
 def file_key(path) -> tuple:
-    """The identity of an FMU file: its resolved path, size and modification time (a rebuilt FMU is another)."""
-    path = Path(path)
+    """The identity of an FMU file: its device, inode, size and modification time (a rebuilt FMU is another
+    file; the same file by another path is the same)."""
     try:
-        st = path.stat()
+        st = Path(path).stat()
     except OSError as e:
         raise SimulationError(f"{path}: no such FMU ({e.strerror})") from None
-    return (str(path.resolve()), st.st_size, st.st_mtime_ns)
+    return (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns)
 
 
 class InstancePool:

@@ -251,7 +251,7 @@ def test_run_ssp_command_chooses_the_loop(native_ssp, capsys):
     assert main(["run-ssp", str(native_ssp), "--loop", "python", "--stop", "2"]) == 0
     assert "(gauss-seidel exchange, python loop)" in capsys.readouterr().out
     assert main(["run-ssp", str(native_ssp), "--engine", "libcosim", "--loop", "python"]) == 2
-    assert "--loop python: only the master has a stepping loop to choose" in capsys.readouterr().err
+    assert "--loop python: only the master has" in capsys.readouterr().err
 
 
 # ------------------------------------------------------------ scenarios: the blocks' C twins

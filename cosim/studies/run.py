@@ -92,13 +92,39 @@ def evaluate(scenario, result) -> dict:
             if not any(part in _NOT_METRICS for part in k.split("."))}
 
 
-def run_point(base: Mapping, values: Mapping, fmu_path=None, base_dir=None) -> dict:
+_PLANT_PATHS: dict = {}  # (plant FMU kind, build folder's variables) -> (path, (size, mtime)): checked once
+
+
+def plant_path(kind: str) -> Path:
+    """The up-to-date plant FMU of ``kind`` (:func:`cosim.master.plant_fmu_path`), its build stamp checked
+    once per process while the file stays the same: a point costs a few ms, the stamp's check (hashing the
+    sources and the FMU's bytes) as much again."""
+    from cosim.master import plant_fmu_path
+
+    key = (kind, os.environ.get("QUADCOSIM_BUILD_DIR"), os.environ.get("XDG_CACHE_HOME"))
+    got = _PLANT_PATHS.get(key)
+    if got is not None:
+        try:
+            st = got[0].stat()
+            if (st.st_size, st.st_mtime_ns) == got[1]:
+                return got[0]
+        except OSError:
+            pass
+    path = Path(plant_fmu_path(kind))
+    st = path.stat()
+    _PLANT_PATHS[key] = (path, (st.st_size, st.st_mtime_ns))
+    return path
+
+
+def run_point(base: Mapping, values: Mapping, fmu_path=None, base_dir=None, trajectory: bool = False) -> dict:
     """Run one sweep point; never raises for a bad point: returns its record.
 
     The record has ``status`` ('ok' or 'failed'), ``error_type``, ``error``, ``metrics``
-    (a flat dict), and for the journal only ``wall_s``, ``cpu_s`` and ``pid``. The master
-    hands out one FMU instance per process (reset between runs), so a worker never
-    re-instantiates per point.
+    (a flat dict), and for the journal only ``wall_s``, ``cpu_s`` and ``pid``; with ``trajectory``
+    also ``trajectory`` (the recorded result as CSV text, written beside the table, never journaled).
+    The FMU instances are the process's (:mod:`fmu_plant.instance_pool`: the plant and the compiled
+    loop's twins restarted between runs), so a worker never re-instantiates per point, and a point
+    whose every block has a C twin (:mod:`cosim.native_loop`) runs in the compiled loop.
     """
     from cosim.master import run_scenario
 
@@ -106,8 +132,12 @@ def run_point(base: Mapping, values: Mapping, fmu_path=None, base_dir=None) -> d
     rec = {"status": "ok", "error_type": "", "error": "", "metrics": {}}
     try:
         scenario = validate_scenario(apply_values(base, values), base_dir)
+        if fmu_path is None and scenario.plant.kind == "fmu":
+            fmu_path = plant_path(scenario.plant.fmu_kind)
         result = run_scenario(scenario, fmu_path=fmu_path)
         rec["metrics"] = evaluate(scenario, result)
+        if trajectory:
+            rec["trajectory"] = result.csv_text()
     except ScenarioError as e:
         rec.update(status="failed", error_type="ScenarioError", error="; ".join(e.problems))
     except QuadcosimError as e:  # SimulationError (divergence, FMU error), FMU build errors...
