@@ -159,12 +159,10 @@ def scenario_bytes(draw):
     return text
 
 
-#: how many generated files validated and how many were refused, per loader (checked at the end)
-TALLY: dict[str, dict[str, int]] = {}
-
-
-def _assert_outcome(loader, path):
-    tally = TALLY.setdefault(getattr(loader, "__name__", "loader"), {"ok": 0, "error": 0})
+def _assert_outcome(loader, path, tally=None):
+    """Load ``path``: a valid result, or "error" after checking every problem names where it is.
+    ``tally`` ({"ok": n, "error": n}) counts the two outcomes."""
+    tally = {"ok": 0, "error": 0} if tally is None else tally
     try:
         result = loader(path)
         tally["ok"] += 1
@@ -179,13 +177,24 @@ def _assert_outcome(loader, path):
     return result
 
 
-@settings(max_examples=2000, **SETTINGS)
-@given(scenario_bytes())
-def test_generated_scenario_files_validate_or_name_a_key_path(content):
-    path = WORK / "scenario.yaml"
-    path.write_bytes(content)
-    outcome = _assert_outcome(load_scenario, path)
-    assert outcome == "error" or isinstance(outcome, Scenario)
+def _reaches_both_outcomes(tally, minimum):
+    """A fuzzer must make both valid and invalid files (one that only makes broken files tests little)."""
+    assert tally["ok"] >= minimum and tally["error"] >= minimum, tally
+
+
+def test_generated_scenario_files_validate_or_name_a_key_path():
+    tally = {"ok": 0, "error": 0}  # this test's own: it passes alone, in any order, on any worker
+
+    @settings(max_examples=2000, **SETTINGS)
+    @given(scenario_bytes())
+    def fuzz(content):
+        path = WORK / "scenario.yaml"
+        path.write_bytes(content)
+        outcome = _assert_outcome(load_scenario, path, tally)
+        assert outcome == "error" or isinstance(outcome, Scenario)
+
+    fuzz()
+    _reaches_both_outcomes(tally, 100)
 
 
 SWEEP_BASE = {"name": "b", "duration": 0.01, "plant": {"kind": "linear"}, "controller": {"type": "pd"},
@@ -273,16 +282,22 @@ def _load_sweep_500(path):
     return load_sweep(path, max_points=500)
 
 
-@settings(max_examples=400, **SETTINGS)
-@given(sweep_bytes())
-def test_generated_sweep_files_validate_or_name_a_key_path(content):
-    path = WORK / "sweep.yaml"
-    path.write_bytes(content)
-    outcome = _assert_outcome(_load_sweep_500, path)
-    if outcome != "error":
-        assert isinstance(outcome, Sweep)
-        points = outcome.points()
-        assert len(points) == outcome.n_points <= 500
+def test_generated_sweep_files_validate_or_name_a_key_path():
+    tally = {"ok": 0, "error": 0}
+
+    @settings(max_examples=400, **SETTINGS)
+    @given(sweep_bytes())
+    def fuzz(content):
+        path = WORK / "sweep.yaml"
+        path.write_bytes(content)
+        outcome = _assert_outcome(_load_sweep_500, path, tally)
+        if outcome != "error":
+            assert isinstance(outcome, Sweep)
+            points = outcome.points()
+            assert len(points) == outcome.n_points <= 500
+
+    fuzz()
+    _reaches_both_outcomes(tally, 20)
 
 
 @pytest.mark.parametrize("doc", ALIAS_DOCS)
@@ -292,11 +307,3 @@ def test_alias_documents_are_bounded(doc):
     outcome = _assert_outcome(load_scenario, path)
     assert outcome == "error" or isinstance(outcome, Scenario)
 
-
-def test_the_generated_files_are_both_valid_and_invalid():
-    """The fuzzers above reach both outcomes (a generator that only makes broken files tests little)."""
-    if set(TALLY) < {"load_scenario", "_load_sweep_500"}:
-        pytest.skip("run with the two fuzz tests above")
-    print(TALLY)
-    for name, minimum in (("load_scenario", 100), ("_load_sweep_500", 20)):
-        assert TALLY[name]["ok"] >= minimum and TALLY[name]["error"] >= minimum, TALLY
