@@ -153,8 +153,9 @@ def test_run_ssp_engine_ecos_has_the_keys_of_libcosim_and_compare_checks_it(nati
     assert all(abs(finals["ecos"][k] - finals["libcosim"][k]) < 1e-9 for k in finals["ecos"])
     assert main(["run-ssp", str(native_pd_ssp), "--engine", "ecos", "--exchange", "gauss-seidel"]) == 2
     report = compare(_step_xy(duration=2.0))
-    assert "ecos vs master jacobi (native fmus)" in report["checked"]
-    assert report["max"]["ecos vs master jacobi (native fmus)"] <= 1e-9 and report["ok"]
+    for pair in ("ecos vs master jacobi", "ecos-cli vs master jacobi (native fmus)"):
+        assert pair in report["checked"] and report["max"][pair] <= report["tolerances"][pair]
+    assert report["ok"]
 
 
 def test_an_fmu_error_in_ecos_is_not_silent(tmp_path):

@@ -1,4 +1,5 @@
-"""The same closed loop three ways: in-process PD, PD FMU (both in the project's master) and libcosim."""
+"""The same closed loop in every engine of the registry: in-process PD and PD FMU (both in the project's master),
+libcosim, ecos (ecospy and its CLI), fmpy's simulate_ssp."""
 
 from __future__ import annotations
 
@@ -7,25 +8,32 @@ import pytest
 pytest.importorskip("libcosimpy")
 
 from cosim.interop.compare import TOLERANCE, compare, format_report  # noqa: E402
+from cosim.interop.engines import ENGINES  # noqa: E402
 
 SAME_ORDER = "in_process_pd vs pd_fmu (master, same order)"
-JACOBI = "libcosim vs master jacobi (pd_fmu)"
+JACOBI = "libcosim vs master jacobi"
 LAG = "libcosim vs master gauss-seidel (in-process pd)"
 
 
-@pytest.mark.parametrize("controller", [
-    {"type": "pd"},  # the paper's finite-difference phidot_des (one-sample derivative kick)
-    {"type": "pd", "phidot_des": "analytic", "sample_period": 0.002, "gains": {"kp_y": 6.0}},
+@pytest.mark.parametrize("controller, y0", [
+    ({"type": "pd"}, 0.0),  # the paper's finite-difference phidot_des (one-sample derivative kick)
+    ({"type": "pd", "sample_period": 0.002, "gains": {"kp_y": 6.0}}, 0.2),
 ])
-def test_three_ways_agree(plant_fmu, pd_fmu, controller):
+def test_every_engine_agrees(plant_fmu, pd_fmu, controller, y0):
     scenario = {"name": "compare", "duration": 2.0, "controller": controller, "setpoint": {"x": 1.0, "y": 1.0},
-                "initial_state": {"y": 0.2}}
+                "initial_state": {"y": y0}}
     report = compare(scenario, plant_fmu=plant_fmu, pd_fmu=pd_fmu)
     print(format_report(report))
     assert report["steps"] == 2000
     assert report["max"][SAME_ORDER] <= TOLERANCE
     assert report["max"][JACOBI] <= TOLERANCE
     assert report["ok"]
+    # every engine installed here ran (none skipped) and was checked, but fmpy when an output starts off 0
+    assert report["skipped"] == {}
+    engines = {p.split(" ", 1)[0] for p in report["checked"][1:]}
+    assert engines == set(ENGINES) - {"master"} - ({"fmpy"} if y0 else set())
+    if y0:  # fmpy starts the plant's y connector at 0 instead of 0.2: reported, not checked
+        assert "fmpy starts every connector at 0" in report["info"]["fmpy vs master jacobi"]
     # the comparison can see differences: libcosim's one-step lag is visible against the
     # Gauss-Seidel master, and the trajectories are not trivial
     assert report["max"][LAG] > 1e-6

@@ -1,17 +1,21 @@
-"""One closed-loop scenario run three ways, and the largest difference of every trajectory.
+"""One closed-loop scenario run by every engine of :data:`.engines.ENGINES`, and the largest difference of every
+trajectory.
 
 1. the project's master with the in-process PD block (:func:`cosim.master.run_scenario`);
-2. the project's master with the PD controller FMU (the exported SSP run by :func:`.ssp_run.run_ssp`);
-3. libcosim on the exported SSP (:func:`.ssp_run.run_ssp_libcosim`);
-4. ecos (ecospy, :func:`.ecos.run_ssp_ecos`) on the same scenario exported with the native FMUs.
+2. the project's master on the scenario exported as an SSP (the PD as an FMU), Gauss-Seidel: the same
+   exchange order as 1, so 1 and 2 must agree to :data:`TOLERANCE` (1e-9);
+3. every other engine of the registry on the same SSP (``ecos-cli``, a process without Python, on the
+   scenario exported with the native FMUs). They all exchange in Jacobi order, so each is compared with
+   the master running the same package in Jacobi order, to the engine's own tolerance
+   (:data:`TOLERANCES`: 1e-9; the ecos CLI's CSV holds six decimals). Every engine's rows are labelled
+   ``t0 + k h`` by the protocol (fmpy's own labels, the step's start time, and ecos's float sums are
+   relabelled explicitly there), and the rows are matched by time;
+4. for information: libcosim against 1, the effect of the Jacobi order's one-step lag (large for the
+   paper's derivative kick), raw and with libcosim shifted back one step.
 
-1 and 2 use the same exchange order and must agree to :data:`TOLERANCE` (1e-9). libcosim's
-fixed-step algorithm is Jacobi: a value crossing a connection arrives one communication step
-later. So 3 is compared with the master running the same SSP in the Jacobi order
-(``exchange="jacobi"``), to the same tolerance; its difference from 1 (the effect of the
-one-step lag, large for the paper's derivative kick) is reported for information only. Ecos's
-fixed-step algorithm is Jacobi too: 4 is compared with the same master run, to the same tolerance
-(the native FMUs are bit-identical to the pythonfmu ones).
+An engine that is not installed, or that refuses the package (it names why), is listed under ``skipped``
+with its one-line reason; fmpy's ``simulate_ssp`` starts every connector at 0, so its pair is checked only
+when every connected output starts at 0 (else it is reported for information, with that reason).
 """
 
 from __future__ import annotations
@@ -21,105 +25,133 @@ from pathlib import Path
 
 import numpy as np
 
-from fmu_plant.core.errors import SimulationError
-from fmu_plant.runtime import PLANT_OUTPUTS
+from fmu_plant.core.errors import QuadcosimError
 
-from .ecos import run_ssp_ecos
+from ..result import Result
+from .engines import ENGINES, max_differences
 from .ssp_export import export_ssp
-from .ssp_format import CONTROLLER, PD_OUTPUTS, PLANT
-from .ssp_run import run_ssp, run_ssp_libcosim
+from .ssp_load import load_ssp
 
 TOLERANCE = 1e-9
+#: per engine, where it is not :data:`TOLERANCE`: the ecos CLI's CSV prints six decimals (std::to_string)
+TOLERANCES = {"ecos-cli": 5.0000001e-7}
+#: engines run on the package with the native FMUs (a process without Python runs no pythonfmu FMU)
+NATIVE_ONLY = ("ecos-cli",)
+SAME_ORDER = "in_process_pd vs pd_fmu (master, same order)"
+LAG_INFO = "libcosim vs master gauss-seidel (in-process pd)"
 
 
-def _max_diff(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> dict[str, float]:
-    return {n: float(np.max(np.abs(np.asarray(a[n]) - np.asarray(b[n])))) for n in a}
+def _pair_name(engine: str) -> str:
+    return f"{engine} vs master jacobi" + (" (native fmus)" if engine in NATIVE_ONLY else "")
+
+
+def _qualified(in_process: Result, like: Result) -> Result:
+    """The in-process run's columns under the SSP run's ``component.variable`` names."""
+    cols = {}
+    for name in like.names:
+        var = name.split(".", 1)[1]
+        if var in in_process.columns:
+            cols[name] = in_process[var]
+    return Result(in_process.time, cols, {})
+
+
+def _shifted(res: Result, dt: float) -> Result:
+    return Result(res.time - dt, res.columns, {})
 
 
 def compare(scenario, plant_fmu=None, pd_fmu=None, ssp_path=None) -> dict:
-    """Run ``scenario`` three ways; return the per-signal max |difference| of each pair."""
+    """Run ``scenario`` in the master (in-process PD and PD FMU) and every engine; return the report."""
     from ..master import run_scenario
     from ..scenario import load_scenario
 
     sc = load_scenario(scenario)
     # every step and every signal is compared, whatever the scenario records
     sc = sc.with_changes({"output.record_interval": sc.communication_step, "output.signals": None})
+    pairs, checked, skipped, info = {}, [], {}, {}
     with tempfile.TemporaryDirectory(prefix="quadcosim_compare_") as td:
         ssp = Path(ssp_path) if ssp_path is not None else Path(td) / f"{sc.name}.ssp"
         export_ssp(sc, ssp, plant_fmu=plant_fmu, pd_fmu=pd_fmu)
         in_process = run_scenario(sc, fmu_path=plant_fmu)
-        pd_fmu_gs = run_ssp(ssp)
-        pd_fmu_jacobi = run_ssp(ssp, exchange="jacobi")
-        lib = run_ssp_libcosim(ssp)
-        native = Path(td) / f"{sc.name}_native.ssp"
-        export_ssp(sc, native, fmu="native")
-        eco = run_ssp_ecos(native)
-    signals = (*PLANT_OUTPUTS, *PD_OUTPUTS)
-    n = len(lib["time"])
-
-    def master_cols(result, rows=slice(None)):
-        return {s: result[s][rows] for s in signals}
-
-    # libcosim records after each step: states at t_1..t_N; the controller output read after
-    # the step from t_{k-1} is the one applied over the step from t_k (Jacobi).
-    lib_cols = {s: lib[f"{PLANT}.{s}"] for s in PLANT_OUTPUTS}
-    lib_cols.update({s: lib[f"{CONTROLLER}.{s}"][:-1] for s in PD_OUTPUTS})
-
-    def vs_lib(result, other=lib_cols):
-        cols = {s: result[s][1:n + 1] for s in PLANT_OUTPUTS}
-        cols.update({s: result[s][1:n] for s in PD_OUTPUTS})
-        return _max_diff(other, cols)
-
-    # ecos records like libcosim (after each step, the same keys)
-    eco_cols = {s: eco[f"{PLANT}.{s}"] for s in PLANT_OUTPUTS}
-    eco_cols.update({s: eco[f"{CONTROLLER}.{s}"][:-1] for s in PD_OUTPUTS})
-
-    def vs_lib_lag_aligned(result):
-        """libcosim one communication step later than the master: its sample at t_(k+1) against t_k."""
-        cols = {s: result[s][0:n] for s in PLANT_OUTPUTS}
-        cols.update({s: result[s][0:n - 1] for s in PD_OUTPUTS})
-        return _max_diff(lib_cols, cols)
-
-    if not np.allclose(lib["time"], in_process.time[1:], rtol=0, atol=1e-12):
-        raise SimulationError(f"{sc.name}: libcosim and the master did not run on the same time grid")
+        native = None
+        with load_ssp(ssp) as system:
+            master_gs = ENGINES["master"].run(system, exchange="gauss-seidel")
+            master_j = ENGINES["master"].run(system, exchange="jacobi")
+            pairs[SAME_ORDER] = max_differences(_qualified(in_process, master_gs), master_gs)
+            checked.append(SAME_ORDER)
+            runs = {}
+            for name, engine in ENGINES.items():
+                if name == "master":
+                    continue
+                why = engine.unavailable()
+                if why is not None:
+                    skipped[name] = why
+                    continue
+                try:
+                    if name in NATIVE_ONLY:
+                        if native is None:
+                            native = Path(td) / f"{sc.name}_native.ssp"
+                            export_ssp(sc, native, fmu="native")
+                        with load_ssp(native) as nsys:
+                            runs[name] = (engine.run(nsys), ENGINES["master"].run(nsys, exchange="jacobi"))
+                    else:
+                        runs[name] = (engine.run(system), master_j)
+                except (QuadcosimError, ValueError) as e:
+                    skipped[name] = str(e).replace("\n", " ")
+            starts = {k: float(v[0]) for k, v in master_j.columns.items()}
+        for name, (res, ref) in runs.items():
+            pair = _pair_name(name)
+            pairs[pair] = max_differences(ref, res)
+            if name == "fmpy" and any(v != 0.0 for v in starts.values()):
+                nonzero = sorted(k for k, v in starts.items() if v != 0.0)
+                info[pair] = (f"fmpy starts every connector at 0, these outputs start elsewhere: "
+                              f"{', '.join(nonzero[:4])}")
+            else:
+                checked.append(pair)
+        lag = None
+        if "libcosim" in runs:
+            lib = runs["libcosim"][0]
+            qualified = _qualified(in_process, lib)
+            pairs[LAG_INFO] = max_differences(qualified, lib)
+            info[LAG_INFO] = "one-step lag"
+            lag = max_differences(_shifted(lib, sc.communication_step), qualified)
     report = {
         "scenario": sc.name,
         "steps": int(sc.n_steps),
         "communication_step": sc.communication_step,
         "tolerance": TOLERANCE,
-        "pairs": {
-            "in_process_pd vs pd_fmu (master, same order)":
-                _max_diff(master_cols(in_process), master_cols(pd_fmu_gs)),
-            "libcosim vs master jacobi (pd_fmu)": vs_lib(pd_fmu_jacobi),
-            "libcosim vs master gauss-seidel (in-process pd)": vs_lib(in_process),
-            "ecos vs master jacobi (native fmus)": vs_lib(pd_fmu_jacobi, eco_cols),
-        },
-        "checked": ["in_process_pd vs pd_fmu (master, same order)", "libcosim vs master jacobi (pd_fmu)",
-                    "ecos vs master jacobi (native fmus)"],
-        "range": {s: float(np.ptp(in_process[s])) for s in signals},
+        "tolerances": {p: TOLERANCES.get(p.split(" ", 1)[0], TOLERANCE) for p in pairs},
+        "pairs": pairs,
+        "checked": checked,
+        "info": info,
+        "skipped": skipped,
+        "range": {s: float(np.ptp(in_process[s])) for s in in_process.names},
     }
-    report["max"] = {k: max(v.values()) for k, v in report["pairs"].items()}
-    # beside the raw difference of the information row: the same pair with libcosim shifted back one step
-    lag = vs_lib_lag_aligned(in_process)
-    report["lag_aligned"] = {"libcosim vs master gauss-seidel (in-process pd)": {
-        "pairs": lag, "max": max(lag.values()), "worst": max(lag, key=lag.get)}}
-    report["ok"] = all(report["max"][k] <= TOLERANCE for k in report["checked"])
+    report["max"] = {k: max(v.values()) if v else float("nan") for k, v in pairs.items()}
+    if lag:
+        report["lag_aligned"] = {LAG_INFO: {"pairs": lag, "max": max(lag.values()), "worst": max(lag, key=lag.get)}}
+    report["ok"] = all(report["max"][k] <= report["tolerances"][k] for k in checked)
     return report
 
 
 def format_report(report: dict) -> str:
     lines = [f"scenario {report['scenario']}: {report['steps']} steps of {report['communication_step']:g} s",
-             f"{'comparison':52s} {'max |diff|':>11s}  {'worst signal':12s}  {'lag-aligned':>11s}  checked"]
+             f"{'comparison':52s} {'max |diff|':>11s}  {'worst signal':16s}  {'lag-aligned':>11s}  checked"]
     for name, diffs in report["pairs"].items():
-        worst = max(diffs, key=diffs.get)
+        worst = max(diffs, key=diffs.get) if diffs else "-"
         lag = report.get("lag_aligned", {}).get(name)
         lagged = f"{lag['max']:11.3e}" if lag else f"{'-':>11s}"
+        tol = report["tolerances"][name]
         if name not in report["checked"]:
-            mark = f"info (one-step lag; aligned worst: {lag['worst']})" if lag else "info (one-step lag)"
+            why = report.get("info", {}).get(name, "")
+            mark = f"info ({why}; aligned worst: {lag['worst']})" if lag else f"info ({why})"
         else:
-            mark = f"<= {report['tolerance']:.0e}" if report["max"][name] <= report["tolerance"] else "EXCEEDS"
-        lines.append(f"{name:52s} {report['max'][name]:11.3e}  {worst:12s}  {lagged}  {mark}")
+            mark = f"<= {tol:.0e}" if report["max"][name] <= tol else "EXCEEDS"
+        lines.append(f"{name:52s} {report['max'][name]:11.3e}  {worst:16s}  {lagged}  {mark}")
+    for name, why in report.get("skipped", {}).items():
+        lines.append(f"{name + ' (skipped)':52s} {'-':>11s}  {why}")
     if report.get("lag_aligned"):
         lines.append("lag-aligned: libcosim's sample at t_(k+1) against the master's at t_k (its one-step lag "
                      "removed); what remains is the effect of the late control on the trajectory")
+    lines.append("every engine's rows are labelled t0 + k h (fmpy's start-of-step labels and ecos's float time "
+                 "relabelled) and matched by time")
     return "\n".join(lines)
