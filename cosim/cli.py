@@ -59,8 +59,25 @@ def interrupted_folder(out: Path) -> Path:
     return where
 
 
+def load_any(path):
+    """A scenario file or a system file (``kind: system``, :mod:`cosim.system`), loaded and validated:
+    a :class:`~cosim.scenario.Scenario` or a :class:`~cosim.system.loader.SystemScenario`."""
+    from .safe_yaml import read_yaml
+    from .scenario import load_scenario
+    from .system.loader import is_system_file, load_system
+
+    path = resolve_input(path)
+    if path.is_file() and is_system_file(read_yaml(path)):
+        return load_system(path)
+    return load_scenario(path)
+
+
+def _is_system(sc) -> bool:
+    return type(sc).__name__ == "SystemScenario"
+
+
 def run_one(path, out_dir=None, plot=True, fmu_path=None, quiet=False):
-    """Run one scenario file and save it; return (result, metrics, folder).
+    """Run one scenario file (or system file, :mod:`cosim.system`) and save it; return (result, metrics, folder).
 
     A failed simulation still saves what was recorded, marked incomplete, then re-raises. Ctrl-C
     (:class:`~cosim.master.RunInterrupted`) saves the partial result marked incomplete in a new
@@ -69,32 +86,41 @@ def run_one(path, out_dir=None, plot=True, fmu_path=None, quiet=False):
     the run.
     """
     from .master import RunInterrupted, run_scenario
-    from .scenario import load_scenario
 
-    sc = load_scenario(resolve_input(path))
+    sc = load_any(path)
     out = check_out_folder(Path(out_dir) if out_dir is not None else RUNS / sc.name)
     check_result_folder(out)  # foreign files at --out: said before the run, not after it
+    metrics_of, run = compute_metrics, lambda: run_scenario(sc, fmu_path=fmu_path)
+    if _is_system(sc):
+        from .metrics import system_metrics
+        from .system.run import run_system
+
+        if fmu_path is not None:
+            raise ScenarioError(["--fmu: a system file names its FMUs itself (components.NAME.fmu)"], sc.source)
+        metrics_of, run = (lambda r, s: system_metrics(r, s.system)), (lambda: run_system(sc))
     try:
-        result = run_scenario(sc, fmu_path=fmu_path)
+        result = run()
     except RunInterrupted as e:  # Ctrl-C: the partial result goes to a new folder, the older one stays
         partial = e.result
         if partial is not None:
             where = interrupted_folder(out)
-            save_run(partial, compute_metrics(partial, sc), where, plot=False)
+            save_run(partial, metrics_of(partial, sc), where, plot=False)
             print(f"interrupted at t = {e.time:.6g} s: the partial result (incomplete) is in {where}; "
                   f"{out} is unchanged", file=sys.stderr)
         raise
     except SimulationError as e:
         partial = getattr(e, "result", None)
         if partial is not None:
-            save_run(partial, compute_metrics(partial, sc), out, plot=plot)
+            save_run(partial, metrics_of(partial, sc), out, plot=plot)
             print(f"partial result (incomplete) written to {out}", file=sys.stderr)
         raise
-    metrics = compute_metrics(result, sc)
+    metrics = metrics_of(result, sc)
     save_run(result, metrics, out, plot=plot)
     if not quiet:
+        what = (f"system of {len(sc.system.components)} components, {sc.system.exchange}" if _is_system(sc) else
+                f"{'linear' if sc.plant.kind == 'linear' else sc.plant.fmu + ' FMU'} plant")
         print(f"{sc.name}: {result.metadata['steps']} steps in {result.metadata['wall_time_s']:.3f} s "
-              f"({'linear' if sc.plant.kind == 'linear' else sc.plant.fmu + ' FMU'} plant) -> {out}")
+              f"({what}) -> {out}")
         print(metrics_table(metrics))
     return result, metrics, out
 
@@ -119,9 +145,7 @@ def _cmd_run(args) -> int:
         for f in bar:
             bar.set_description(f.stem)
             try:
-                from .scenario import load_scenario
-
-                name = load_scenario(f).name
+                name = load_any(f).name
                 run_one(f, base / name, plot=not args.no_plot, fmu_path=args.fmu, quiet=True)
             except QuadcosimError as e:
                 failures.append((f, e))
@@ -136,19 +160,23 @@ def _cmd_run(args) -> int:
 
 
 def _cmd_check(args) -> int:
-    from .scenario import load_scenario
-
     bad = 0
     files = []
     for f in map(resolve_input, args.scenarios):
         files += _scenario_files(f) if f.is_dir() else [f]
     for f in files:
         try:
-            sc = load_scenario(f)
+            sc = load_any(f)
         except ScenarioError as e:
             bad += 1
             print(f"{f}: INVALID\n" + "\n".join(f"  - {p}" for p in e.problems), file=sys.stderr)
         else:
+            if _is_system(sc):
+                s = sc.system
+                print(f"{f}: ok ({sc.name}: system of {len(s.components)} components, {len(s.connections)} "
+                      f"connections, {s.n_steps} steps of {s.step:g} s, {s.exchange} in the order "
+                      f"{', '.join(s.order)})")
+                continue
             print(f"{f}: ok ({sc.name}: {sc.n_steps} steps of {sc.communication_step:g} s, "
                   f"{sc.controller.type} controller, {sc.plant.kind} plant)")
     return 1 if bad else 0

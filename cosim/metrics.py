@@ -195,11 +195,37 @@ def compute_metrics(result, scenario=None) -> dict:
     return _finite_or_none(out)
 
 
+def system_metrics(result, system) -> dict:
+    """The step metrics a system asks for (``system.metrics``, :class:`cosim.system.model.MetricSpec`), by
+    signal: against a number (the step from the signal's first value), a reference signal (its final value,
+    the segment after its last change, as ``x`` against ``x_des``) or the signal's own final value."""
+    t = result.time
+    out: dict = {"complete": result.complete}
+    for spec in system.metrics:
+        names = [m for m in STEP_METRICS if spec.wanted is None or m in spec.wanted]
+        if spec.signal not in result or len(t) == 0:
+            out[spec.signal] = {"note": f"signal {spec.signal} was not recorded"}
+            continue
+        v = result[spec.signal]
+        ref = spec.reference
+        if isinstance(ref, str):
+            sp = result[ref]
+            i = _last_change(t, sp)
+            m = step_metrics(t[i:], v[i:], float(sp[-1]), float(v[i]), float(t[i]))
+        elif ref is not None:
+            m = step_metrics(t, v, float(ref), float(v[0]), float(t[0]))
+        else:
+            m = step_metrics(t, v, float(v[-1]), float(v[0]), float(t[0]))
+            m["note"] = "no reference: target is the final value"
+        out[spec.signal] = {k: x for k, x in m.items() if k in names or k in ("setpoint", "initial", "step_time", "note")}
+    return _finite_or_none(out)
+
+
 def metrics_table(metrics: dict) -> str:
     """A plain-text table of the metrics (printed by ``quadcosim run``)."""
     lines = []
     rows = []
-    for s in ("x", "y"):
+    for s in ("x", "y", *(k for k in metrics if "." in k)):
         m = metrics.get(s)
         if isinstance(m, dict) and "overshoot" in m or (isinstance(m, dict) and "steady_state_error" in m):
             rows.append((s, m))

@@ -111,11 +111,12 @@ def _start_value(info, comp, var):
 @contextlib.contextmanager
 def system_units(system: System, base_dir: Path | None = None):
     """Yield (units in ``system.order``, initial signal values, recorded column -> engine signal,
-    component metadata); the FMU instances are closed on the way out."""
+    metadata: ``components`` {name: kind, FMU path, sha256, ...} and ``units`` {recorded signal: unit});
+    the FMU instances are closed on the way out."""
     base_dir = Path(base_dir) if base_dir is not None else (Path(system.source).resolve().parent
                                                           if system.source else Path.cwd())
     feeds = {c.target: c.source for c in system.connections}
-    opened, units, initial, meta = [], {}, {}, {}
+    opened, units, initial, meta, units_of = [], {}, {}, {}, {}
     try:
         for comp in system.components:
             if comp.kind == "fmu":
@@ -129,6 +130,9 @@ def system_units(system: System, base_dir: Path | None = None):
                 obj = FMUComponent(comp, info, ins, outs, system.start_time)
                 opened.append(obj)
                 stepped = True
+                for var in (*ins, *outs):
+                    if info.variables[var].unit:
+                        units_of[f"{comp.name}.{var}"] = info.variables[var].unit
                 meta[comp.name] = {"kind": "fmu", "fmu": str(comp.fmu), "fmi": info.fmi,
                                    "sha256": fmu_sha256(Path(comp.fmu)), "model_name": info.model_name,
                                    "guid": info.guid, "generation_tool": info.generation_tool,
@@ -146,6 +150,7 @@ def system_units(system: System, base_dir: Path | None = None):
                                     tuple(f"{comp.name}.{v}" for v in outs), comp.step_multiple,
                                     f"component {comp.name!r}", tuple(ins), tuple(outs))
         columns = {s: feeds.get(s, s) for s in system.record}
+        meta = {"components": meta, "units": {s: units_of[s] for s in system.record if s in units_of}}
         yield [units[n] for n in system.order], initial, columns, meta
     finally:
         for obj in opened:
@@ -173,7 +178,7 @@ def run_system(system, loop: str = "auto") -> Result:
             "started_utc": datetime.now(timezone.utc).isoformat(timespec="seconds")}
     with deferred_sigint():
         with system_units(system, base_dir) as (units, initial, columns, comp_meta):
-            meta["components"] = comp_meta
+            meta.update(comp_meta)
             engine_record = list(dict.fromkeys(columns.values()))
             master = Master.of_units(units, system.step, system.n_steps, t0=system.start_time,
                                      record_every=system.record_every, record=engine_record,

@@ -1,7 +1,8 @@
 """The standard plot of a run (``plot.png`` in every run folder).
 
 One panel per quantity, each with its unit: on the left the state (position with the setpoints, velocity,
-angle, angular rate), on the right the inputs (thrust, moment, disturbances). Only the signals the result
+angle, angular rate), on the right the inputs (thrust, moment, disturbances). A result of any other system
+(columns ``component.variable``) gets one panel per component (:func:`signal_rows`). Only the signals the result
 recorded are drawn (``output.signals`` of the scenario may record a few); a panel without any of its signals
 is left out, and disturbance inputs that are zero throughout are named in the footer instead of drawn.
 
@@ -131,8 +132,8 @@ def draw_result(result, title=None):
         cells = [c if c[1] else None for c in cells]
         if any(cells):
             rows.append(cells)
-    if not rows and result.names:  # none of the plant's signals: draw what there is
-        rows = [[("value", list(result.names)), None]]
+    if not rows and result.names:  # none of the plant's signals: any signals, a panel per component
+        rows = signal_rows(result)
     drawn = [s for row in rows for c in row if c for s in c[1]]
     t0, t_stop, settled = time_window(t, [result[s] for s in drawn]) if len(t) else (0.0, 1.0, 0.0)
     shown = (t >= t0) & (t <= t_stop)
@@ -171,6 +172,31 @@ def draw_result(result, title=None):
             fig.text(0.01, 0.008, "  ".join(notes), fontsize=FONT_PT - 1, color="0.3", va="bottom")
         fig.subplots_adjust(left=0.07, right=0.98, top=1.0 - 0.8 / height, bottom=0.75 / height)
     return fig
+
+
+#: the most panels of a plot of any signals (the components after the last share the last panel)
+MAX_PANELS = 10
+
+
+def signal_rows(result):
+    """Rows of two panels for any result: one panel per component (``component.variable`` columns; names
+    without a dot share one panel), labelled with the unit when its signals share one
+    (``result.metadata["units"]``)."""
+    groups: dict[str, list[str]] = {}
+    for name in result.names:
+        comp, dot, _ = name.partition(".")
+        groups.setdefault(comp if dot else "value", []).append(name)
+    items = list(groups.items())
+    if len(items) > MAX_PANELS:
+        items = items[:MAX_PANELS - 1] + [("other", [s for _, sigs in items[MAX_PANELS - 1:] for s in sigs])]
+    units = result.metadata.get("units") or {}
+    cells = []
+    for comp, sigs in items:
+        unit = {units.get(s) for s in sigs}
+        cells.append((comp + (f" ({unit.pop()})" if len(unit) == 1 and None not in unit else ""), sigs))
+    if len(cells) % 2:
+        cells.append(None)
+    return [cells[i:i + 2] for i in range(0, len(cells), 2)]
 
 
 def _panel(ax, t, shown, result, ylabel, sigs):
