@@ -291,7 +291,8 @@ class FMUInstance:
         for typ, (vrs, vals) in by_type.items():
             if typ in ("Real", "Float64"):
                 vals = [float(x) for x in vals]
-            self._call(f"fmi{3 if self.fmi3 else 2}Set{typ}({', '.join(values)})", setters[typ], vrs, vals)
+            setter = setters.get(typ) or getattr(self.slave, f"set{typ}")  # FMI 3.0: setInt32, setFloat32, ...
+            self._call(f"fmi{3 if self.fmi3 else 2}Set{typ}({', '.join(values)})", setter, vrs, vals)
 
     def get(self, names):
         """Get Real variables by name as a list of floats."""
