@@ -22,8 +22,6 @@ from __future__ import annotations
 
 import hashlib
 import os
-import shutil
-import subprocess
 import tempfile
 import uuid
 import xml.etree.ElementTree as ET
@@ -32,15 +30,16 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 from fmu_plant.core.errors import FMUBuildError
-from fmu_plant.fmu_archive import check_fmu_path, pythonfmu_options, reproducible_archive, validate_or_remove
+from fmu_plant.fmu_archive import check_fmu_path, pythonfmu_options
 from fmu_plant.native_build import (
     CFLAGS,
-    COMMON_HEADERS,
-    FMI2_COMMON_HEADERS,
     FMI_HEADERS,
-    _platform,
+    GLUE_HEADERS,
+    GLUE_SOURCES,
+    build_description,
     fmi_include_dir,
     native_cs_description,
+    package_c_fmu,
 )
 from fmu_plant.native_build import NATIVE_DIR as PLANT_NATIVE_DIR
 from fmu_plant.stamp import ensure_built
@@ -53,10 +52,9 @@ NATIVE_DIR = HERE / "native"
 PD_IDENTIFIER = "PDControllerNative"
 PD_SOURCE = "pd_controller.c"
 PD_HEADER = "pd_variables.h"
-#: the headers every controller FMU compiles with, copied into its sources/ beside its C file: fmu_plant's
-#: instance, FMU state and FMI 2.0 functions (the plant FMU's too) and the sampled controllers' FMI 2.0 part
-CONTROLLER_HEADERS = (*(PLANT_NATIVE_DIR / n for n in (*COMMON_HEADERS, *FMI2_COMMON_HEADERS)),
-                      NATIVE_DIR / "controller_fmi2.h")
+#: what every controller FMU compiles with, copied into its sources/ beside its C file: fmu_plant's shared
+#: FMI glue (qc_model.h; the plant FMU's too) and the sampled controllers' clock (sampled.h)
+CONTROLLER_GLUE = (*(PLANT_NATIVE_DIR / n for n in (*GLUE_HEADERS, *GLUE_SOURCES[2])), NATIVE_DIR / "sampled.h")
 DEFAULT_PD_OUT = Path("build") / f"{PD_IDENTIFIER}.fmu"
 GUID_PLACEHOLDER = "{00000000-0000-0000-0000-000000000000}"
 #: relative tolerance on sample instants, the same number as the pythonfmu PD FMU's
@@ -69,35 +67,10 @@ PD_OUTPUTS = ("u1", "u2")
 
 
 # ------------------------------------------------------------------ shared helpers
-def build_description(model_identifier: str, sources: Sequence[str]) -> bytes:
-    """``sources/buildDescription.xml`` (FMI 3.0 schema): the C sources, C99, and libm."""
-    root = ET.Element("fmiBuildDescription", fmiVersion="3.0")
-    bc = ET.SubElement(root, "BuildConfiguration", modelIdentifier=model_identifier)
-    sfs = ET.SubElement(bc, "SourceFileSet", language="C99")
-    for name in sources:
-        ET.SubElement(sfs, "SourceFile", name=name)
-    ET.SubElement(bc, "Library", name="m", description="libm (sin, cos): link with -lm")
-    ET.indent(root)
-    return ET.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
-
-
 def c_string(text: str) -> str:
     if not all(c.isalnum() or c in "_./ -'(),:=+*" for c in text):
         raise FMUBuildError(f"{text!r} cannot be written as a plain C string")
     return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
-
-
-def compile_shared(sources_dir: Path, c_sources: Sequence[str], out: Path, cc: str | None = None) -> Path:
-    """Compile ``c_sources`` (in ``sources_dir``) into the shared library ``out`` with -lm."""
-    cc = cc or os.environ.get("CC") or "cc"
-    if shutil.which(cc) is None:
-        raise FMUBuildError(f"C compiler {cc!r} not found (set $CC)")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    cmd = [cc, *CFLAGS, "-I.", "-o", str(out.resolve()), *c_sources, "-lm"]
-    proc = subprocess.run(cmd, cwd=sources_dir, capture_output=True, text=True)
-    if proc.returncode != 0:
-        raise FMUBuildError(f"compiling {out.name} failed ({' '.join(cmd)}):\n{proc.stdout}{proc.stderr}")
-    return out
 
 
 def guid_of(md0: bytes, files: Mapping[str, bytes]) -> str:
@@ -113,34 +86,21 @@ def package_native(out: Path, model_identifier: str, md: bytes, sources: Mapping
                    c_sources: Sequence[str], guid: str, what: str, check: bool = True,
                    cc: str | None = None, resources: Mapping[str, bytes] | None = None) -> Path:
     """Compile ``sources`` and write the FMU at ``out`` (reproducible, validated with fmpy)."""
-    platform_dir, suffix = _platform()
-    with tempfile.TemporaryDirectory(prefix="quadcosim_native_ctl_") as td:
-        stage = Path(td)
-        (stage / "sources").mkdir()
-        for name, data in sources.items():
-            (stage / "sources" / name).write_bytes(data)
-        binary = compile_shared(stage / "sources", c_sources,
-                                stage / "binaries" / platform_dir / (model_identifier + suffix), cc)
-        raw = stage / "raw.fmu"
-        with zipfile.ZipFile(raw, "w") as z:
-            z.writestr("modelDescription.xml", md)
-            z.write(binary, f"binaries/{platform_dir}/{binary.name}")
-            for name, data in sources.items():
-                z.writestr(f"sources/{name}", data)
-            for name, data in (resources or {}).items():
-                z.writestr(f"resources/{name}", data)
-        reproducible_archive(raw, out, lambda b: b, guid=guid)
-    if check:
-        validate_or_remove(out, what)
-    return out
+    del model_identifier  # named by the description's modelIdentifier
+    return package_c_fmu(out, md, dict(sources), c_sources, guid, what, 2, check, cc, dict(resources or {}))
+
+
+def c_sources_of(model_c: str) -> list[str]:
+    """The C files compiled into a controller FMU: its model file and the FMI 2.0 glue."""
+    return [model_c, *GLUE_SOURCES[2]]
 
 
 def c_headers() -> dict[str, bytes]:
-    """{sources/ name: bytes} of the headers a controller FMU compiles with: fmpy's FMI 2.0 headers and
-    :data:`CONTROLLER_HEADERS`."""
+    """{sources/ name: bytes} of what a controller FMU compiles with besides its model file: fmpy's FMI 2.0
+    headers and :data:`CONTROLLER_GLUE`."""
     inc = fmi_include_dir()
     return {**{name: (inc / name).read_bytes() for name in FMI_HEADERS},
-            **{path.name: path.read_bytes() for path in CONTROLLER_HEADERS}}
+            **{path.name: path.read_bytes() for path in CONTROLLER_GLUE}}
 
 
 def native_description(md_python: bytes, model_identifier: str, c_sources: Sequence[str], guid: str,
@@ -253,11 +213,12 @@ def pd_python_description() -> bytes:
 def pd_native_sources(md_python: bytes) -> tuple[bytes, dict[str, bytes], str]:
     """(modelDescription, {sources/ name: bytes}, GUID) of the native PD FMU."""
     starts = {**PAPER_GAINS, **MODEL_DEFAULTS}
+    srcs = c_sources_of(PD_SOURCE)
     static = {PD_SOURCE: (NATIVE_DIR / PD_SOURCE).read_bytes(), **c_headers(),
-              "buildDescription.xml": build_description(PD_IDENTIFIER, [PD_SOURCE])}
-    md0 = native_description(md_python, PD_IDENTIFIER, [PD_SOURCE], GUID_PLACEHOLDER, starts)
+              "buildDescription.xml": build_description(PD_IDENTIFIER, srcs)}
+    md0 = native_description(md_python, PD_IDENTIFIER, srcs, GUID_PLACEHOLDER, starts)
     guid = guid_of(md0 + pd_variables_header(md0, GUID_PLACEHOLDER).encode(), static)
-    md = native_description(md_python, PD_IDENTIFIER, [PD_SOURCE], guid, starts)
+    md = native_description(md_python, PD_IDENTIFIER, srcs, guid, starts)
     return md, {**static, PD_HEADER: pd_variables_header(md, guid).encode()}, guid
 
 
@@ -266,14 +227,14 @@ def build_native_pd_fmu(out: os.PathLike | str = DEFAULT_PD_OUT, check: bool = T
     """Build the native PD controller FMU at ``out`` (validated with fmpy); return its path."""
     out = check_fmu_path(out, "native PD FMU output")
     md, sources, guid = pd_native_sources(pd_python_description())
-    return package_native(out, PD_IDENTIFIER, md, sources, [PD_SOURCE], guid, "native PD controller FMU",
+    return package_native(out, PD_IDENTIFIER, md, sources, c_sources_of(PD_SOURCE), guid, "native PD controller FMU",
                           check, cc)
 
 
 def pd_build_inputs() -> list[Path]:
     from . import fmu_build
 
-    return [NATIVE_DIR / PD_SOURCE, *CONTROLLER_HEADERS, *fmu_build.build_inputs(), Path(__file__),
+    return [NATIVE_DIR / PD_SOURCE, *CONTROLLER_GLUE, *fmu_build.build_inputs(), Path(__file__),
             *(fmi_include_dir() / n for n in FMI_HEADERS)]
 
 

@@ -26,13 +26,14 @@ from fmu_plant.fmu_archive import UNIT_DEFINITIONS, check_fmu_path
 from fmu_plant.stamp import ensure_built, source_digest
 
 from .native_build import (
-    CONTROLLER_HEADERS,
+    CONTROLLER_GLUE,
     GUID_PLACEHOLDER,
     NATIVE_DIR,
     TIME_REL_TOL,
     build_description,
     build_options,
     c_headers,
+    c_sources_of,
     c_string,
     guid_of,
     package_native,
@@ -123,13 +124,15 @@ def model_description(pol: Policy, guid: str) -> bytes:
                         f"as a native C FMU: observation and action mapping inside, sampled every "
                         f"{pol.sample_period!r} s with zero-order hold. Weights sha256 {pol.weights_sha256}."),
         "generationTool": "quadcosim controllers.policy_fmu", "variableNamingConvention": "structured",
-        "author": "quadcosim developers", "license": "MIT", "version": "0.1.0"})
+        "author": "quadcosim developers", "license": "MIT", "version": "0.1.0", "numberOfEventIndicators": "0"})
     ET.SubElement(root, "CoSimulation", {
         "modelIdentifier": MODEL_IDENTIFIER, "needsExecutionTool": "false",
         "canHandleVariableCommunicationStepSize": "true", "canInterpolateInputs": "false",
         "canBeInstantiatedOnlyOncePerProcess": "false", "canGetAndSetFMUstate": "true",
         "canSerializeFMUstate": "true", "canNotUseMemoryManagementFunctions": "true"})
-    ET.SubElement(ET.SubElement(root.find("CoSimulation"), "SourceFiles"), "File", name=SOURCE)
+    sf = ET.SubElement(root.find("CoSimulation"), "SourceFiles")
+    for name in c_sources_of(SOURCE):
+        ET.SubElement(sf, "File", name=name)
     units = ET.SubElement(root, "UnitDefinitions")
     for name in sorted(set(UNITS.values())):
         ET.SubElement(ET.SubElement(units, "Unit", name=name), "BaseUnit",
@@ -153,7 +156,7 @@ def model_description(pol: Policy, guid: str) -> bytes:
 def policy_sources(pol: Policy) -> tuple[bytes, dict[str, bytes], str]:
     """(modelDescription, {sources/ name: bytes}, GUID) of the policy FMU."""
     static = {SOURCE: (NATIVE_DIR / SOURCE).read_bytes(), **c_headers(),
-              "buildDescription.xml": build_description(MODEL_IDENTIFIER, [SOURCE])}
+              "buildDescription.xml": build_description(MODEL_IDENTIFIER, c_sources_of(SOURCE))}
     md0 = model_description(pol, GUID_PLACEHOLDER)
     guid = guid_of(md0 + policy_header(pol, GUID_PLACEHOLDER).encode(), static)
     return model_description(pol, guid), {**static, HEADER: policy_header(pol, guid).encode()}, guid
@@ -165,7 +168,7 @@ def export_policy_fmu(policy, out: os.PathLike | str, check: bool = True, cc: st
     out = check_fmu_path(out, "--out")
     pol = policy if isinstance(policy, Policy) else load_policy(policy)
     md, sources, guid = policy_sources(pol)
-    return package_native(out, MODEL_IDENTIFIER, md, sources, [SOURCE], guid, "policy FMU", check, cc)
+    return package_native(out, MODEL_IDENTIFIER, md, sources, c_sources_of(SOURCE), guid, "policy FMU", check, cc)
 
 
 def policy_build_inputs(policy) -> list[Path]:
@@ -174,7 +177,7 @@ def policy_build_inputs(policy) -> list[Path]:
     from . import native_build, policy_format
     from . import policy as policy_module
 
-    return [folder / POLICY_FILE, folder / WEIGHTS_FILE, NATIVE_DIR / SOURCE, *CONTROLLER_HEADERS, Path(__file__),
+    return [folder / POLICY_FILE, folder / WEIGHTS_FILE, NATIVE_DIR / SOURCE, *CONTROLLER_GLUE, Path(__file__),
             Path(native_build.__file__), Path(policy_module.__file__), Path(policy_format.__file__)]
 
 

@@ -44,7 +44,7 @@ from . import symbolic
 from .core.errors import FMUBuildError, PlantParameterError
 from .core.integrators import substeps
 from .core.params import check_value
-from .fmu_archive import check_fmu_path, reproducible_archive, validate_or_remove
+from .fmu_archive import check_fmu_path, reproducible_archive, validate_or_remove, write_reproducible_zip
 from .python_build import build_fmu
 from .python_build import build_inputs as python_build_inputs
 from .stamp import source_digest
@@ -53,14 +53,15 @@ HERE = Path(__file__).resolve().parent
 NATIVE_DIR = HERE / "native"
 DEFAULT_OUT = Path("build") / "PlanarQuadrotorNative.fmu"
 MODEL_IDENTIFIER = "PlanarQuadrotorNative"
-C_SOURCES = ("planar_quadrotor.c",)
+#: the shared FMI glue (qc_model.h): compiled into every native FMU of the project, the controllers' and the
+#: test models' too, with the one C file of the model (which defines QC_MODEL)
+GLUE_HEADERS = ("qc_base.h", "qc_model.h", "qc_api.h")
+GLUE_SOURCES = {2: ("fmi2_glue.c", "qc_glue.c"), 3: ("fmi3_glue.c", "qc_glue.c")}
+MODEL_SOURCE = "planar_quadrotor.c"
+C_SOURCES = (MODEL_SOURCE, *GLUE_SOURCES[2])
 GENERATED_HEADER = "fmu_variables.h"
-#: the headers every native FMU compiles with, the controllers' too: instances, logging, the FMU state
-COMMON_HEADERS = ("qc_base.h", "qc_instance.h", "qc_api.h")
-#: the headers of both plant FMUs (FMI 2.0 and FMI 3.0): the model and the API they have alike
-STATIC_HEADERS = ("plant_core.h", "plant_generated.h", "plant_api.h", *COMMON_HEADERS)
-#: the FMI 2.0 functions the FMI 2.0 FMUs (this plant's and the controllers') have alike
-FMI2_COMMON_HEADERS = ("fmi2_common.h",)
+#: the headers of both plant FMUs (FMI 2.0 and FMI 3.0): the generated physics and the glue's
+STATIC_HEADERS = ("plant_generated.h", *GLUE_HEADERS)
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 CFLAGS = ("-std=c99", "-O2", "-fno-fast-math", "-ffp-contract=off", "-fPIC", "-shared",
           "-fvisibility=hidden", "-Wall", "-Wextra", "-Werror")
@@ -73,6 +74,10 @@ _C_TEXT = re.compile(r"[A-Za-z0-9_./() ]*")
 DERIVATIVE_UNITS = {"m": "m/s", "m/s": "m/s2", "rad": "rad/s", "rad/s": "rad/s2"}
 BASE_UNITS = {"m/s": {"m": "1", "s": "-1"}, "m/s2": {"m": "1", "s": "-2"}, "rad/s": {"rad": "1", "s": "-1"},
               "rad/s2": {"rad": "1", "s": "-2"}}
+
+
+#: FMI 2.0 binaries/ folder -> FMI 3.0 binaries/ folder of the same platform
+FMI3_PLATFORMS = {"linux64": "x86_64-linux", "darwin64": "x86_64-darwin", "win64": "x86_64-windows"}
 
 
 def fmi_include_dir() -> Path:
@@ -159,6 +164,8 @@ def native_cs_description(md_python: bytes, model_identifier: str, c_sources, gu
     description. Returns (root, CoSimulation element) for the caller's additions."""
     root = ET.fromstring(md_python)
     root.set("guid", guid)
+    # no event indicators (Model Exchange); fmipp and mosaik-fmi abort on a description without the attribute
+    root.set("numberOfEventIndicators", "0")
     root.set("modelName", model_identifier)
     root.set("generationTool", f"{tool} (interface of {root.get('generationTool', '?')})")
     root.set("description", f"Native C build of the same {what}. " + root.get("description", ""))
@@ -362,7 +369,7 @@ def native_sources(md_python: bytes) -> tuple[bytes, dict[str, bytes], str]:
     """
     inc = fmi_include_dir()
     static = {name: (NATIVE_DIR / name).read_bytes()
-              for name in (*C_SOURCES, *STATIC_HEADERS, *FMI2_COMMON_HEADERS)}
+              for name in (*C_SOURCES, *STATIC_HEADERS)}
     static.update({name: (inc / name).read_bytes() for name in FMI_HEADERS})
     md0 = native_model_description(md_python)
     h = hashlib.sha256(md0 + variables_header(md0, GUID_PLACEHOLDER).encode())
@@ -390,34 +397,65 @@ def compile_binary(sources_dir: Path, out: Path, cc: str | None = None, c_source
     return out
 
 
-def build_native_fmu(out: os.PathLike | str = DEFAULT_OUT, check: bool = True, cc: str | None = None) -> Path:
-    """Build the native plant FMU at ``out`` (validated with fmpy); return its path."""
-    out = check_fmu_path(out)
+def build_description(model_identifier: str, sources) -> bytes:
+    """``sources/buildDescription.xml`` (FMI 3.0 schema): the C sources, C99, and libm."""
+    root = ET.Element("fmiBuildDescription", fmiVersion="3.0")
+    bc = ET.SubElement(root, "BuildConfiguration", modelIdentifier=model_identifier)
+    sfs = ET.SubElement(bc, "SourceFileSet", language="C99")
+    for name in sources:
+        ET.SubElement(sfs, "SourceFile", name=name)
+    ET.SubElement(bc, "Library", name="m", description="libm (sin, cos): link with -lm")
+    ET.indent(root)
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
+
+
+def package_c_fmu(out: Path, md: bytes, sources: dict[str, bytes], c_sources, guid: str, what: str,
+                  fmi: int = 2, check: bool = True, cc: str | None = None,
+                  resources: dict[str, bytes] | None = None) -> Path:
+    """Any C model as an FMU at ``out``: ``sources`` (``{sources/ name: bytes}``, the model's C file, the
+    shared FMI glue, the headers) written to ``sources/``, ``c_sources`` of them compiled into the binary
+    of the host platform under the folder name of FMI version ``fmi``, ``resources`` in ``resources/``;
+    reproducible (sorted entries, fixed timestamps), validated with fmpy (removed if invalid)."""
+    root = ET.fromstring(md)
+    ident = next(el.get("modelIdentifier") for el in root if el.tag in ("CoSimulation", "ModelExchange"))
     platform_dir, suffix = _platform()
-    md, sources, guid = native_sources(python_model_description())
+    if fmi == 3:
+        platform_dir = FMI3_PLATFORMS[platform_dir]
     with tempfile.TemporaryDirectory(prefix="quadcosim_native_") as td:
         stage = Path(td)
         (stage / "sources").mkdir()
         for name, data in sources.items():
             (stage / "sources" / name).write_bytes(data)
-        binary = compile_binary(stage / "sources",
-                                stage / "binaries" / platform_dir / (MODEL_IDENTIFIER + suffix), cc)
-        raw = stage / "raw.fmu"
-        with zipfile.ZipFile(raw, "w") as z:
-            z.writestr("modelDescription.xml", md)
-            z.write(binary, f"binaries/{platform_dir}/{binary.name}")
-            for name, data in sources.items():
-                z.writestr(f"sources/{name}", data)
-        reproducible_archive(raw, out, lambda b: b, guid=guid)
+        binary = compile_binary(stage / "sources", stage / "binaries" / platform_dir / (ident + suffix), cc,
+                                c_sources)
+        entries = {f"binaries/{platform_dir}/{binary.name}": binary.read_bytes(),
+                   **{f"sources/{name}": data for name, data in sources.items()},
+                   **{f"resources/{name}": data for name, data in (resources or {}).items()}}
+        if fmi == 2:
+            raw = stage / "raw.fmu"
+            with zipfile.ZipFile(raw, "w") as z:
+                z.writestr("modelDescription.xml", md)
+                for name, data in entries.items():
+                    z.writestr(name, data)
+            reproducible_archive(raw, out, lambda b: b, guid=guid)
+        else:
+            write_reproducible_zip(out, {"modelDescription.xml": md, **entries})
     if check:
-        validate_or_remove(out, "native FMU")
+        validate_or_remove(out, what)
     return out
+
+
+def build_native_fmu(out: os.PathLike | str = DEFAULT_OUT, check: bool = True, cc: str | None = None) -> Path:
+    """Build the native plant FMU at ``out`` (validated with fmpy); return its path."""
+    out = check_fmu_path(out)
+    md, sources, guid = native_sources(python_model_description())
+    return package_c_fmu(out, md, sources, C_SOURCES, guid, "native FMU", 2, check, cc)
 
 
 def build_inputs() -> list[Path]:
     """Every file the native FMU is built from: its C sources and headers, the pythonfmu FMU's
     inputs (its interface comes from that FMU's description), this builder, fmpy's FMI headers."""
-    return [*(NATIVE_DIR / n for n in (*C_SOURCES, *STATIC_HEADERS, *FMI2_COMMON_HEADERS)),
+    return [*(NATIVE_DIR / n for n in (*C_SOURCES, *STATIC_HEADERS)),
             *python_build_inputs(), Path(__file__),
             HERE / "symbolic.py", *(fmi_include_dir() / n for n in FMI_HEADERS)]
 

@@ -2,11 +2,10 @@
 
 It is the FMI 2.0 native FMU (:mod:`fmu_plant.native_build`) in FMI 3.0 clothes, nothing copied:
 
-* the C model is the same ``plant_core.h`` (integrators, value checks, FMU state with checksum,
-  directional derivatives from the generated Jacobians); ``planar_quadrotor_fmi3.c`` is only the FMI 3.0
-  API over it, so a trajectory of this FMU is bit-identical to the FMI 2.0 FMU's (and to pythonfmu's);
-  the API functions both FMUs have alike are written once, for FMI 2.0 and 3.0, in ``qc_api.h`` and
-  ``plant_api.h`` (:data:`~fmu_plant.native_build.STATIC_HEADERS`, shipped in ``sources/``);
+* the C model is the same ``planar_quadrotor.c`` (integrators, value checks, FMU state with checksum,
+  directional derivatives from the generated Jacobians) compiled with the shared FMI 3.0 glue
+  ``fmi3_glue.c`` instead of ``fmi2_glue.c`` (:data:`~fmu_plant.native_build.GLUE_SOURCES`, shipped in
+  ``sources/``), so a trajectory of this FMU is bit-identical to the FMI 2.0 FMU's (and to pythonfmu's);
 * the modelDescription is the FMI 2.0 native one translated: ``Float64``/``String`` variables with the same
   names, value references, causality, variability, units and start values, the independent variable
   ``time``, ``derivative`` given as a value reference, ``ModelStructure`` as ``Output``,
@@ -21,24 +20,24 @@ from __future__ import annotations
 
 import hashlib
 import os
-import sys
-import tempfile
 import uuid
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
 from .core.errors import FMUBuildError
-from .fmu_archive import check_fmu_path, validate_or_remove, write_reproducible_zip
+from .fmu_archive import check_fmu_path
 from .native_build import (
     CFLAGS,
     GENERATED_HEADER,
+    GLUE_SOURCES,
     GUID_PLACEHOLDER,
+    MODEL_SOURCE,
     NATIVE_DIR,
     STATIC_HEADERS,
-    _platform,
-    compile_binary,
+    build_description,
     fmi_include_dir,
     native_model_description,
+    package_c_fmu,
     python_model_description,
     variables_header,
 )
@@ -46,7 +45,7 @@ from .native_build import build_inputs as fmi2_build_inputs
 
 DEFAULT_OUT = Path("build") / "PlanarQuadrotorNative3.fmu"
 MODEL_IDENTIFIER = "PlanarQuadrotorNative3"
-C_SOURCES = ("planar_quadrotor_fmi3.c",)
+C_SOURCES = (MODEL_SOURCE, *GLUE_SOURCES[3])
 FMI3_HEADERS = ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")
 #: FMI 2.0 ScalarVariable attributes that FMI 3.0 variables keep as they are
 _KEPT = ("name", "valueReference", "description", "causality", "variability", "initial")
@@ -118,24 +117,12 @@ def fmi3_model_description(md2: bytes, token: str = GUID_PLACEHOLDER) -> bytes:
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
 
 
-def build_description() -> bytes:
-    """``sources/buildDescription.xml``: how to compile the binary (FMI 3.0 source code FMUs)."""
-    root = ET.Element("fmiBuildDescription", fmiVersion="3.0")
-    bc = ET.SubElement(root, "BuildConfiguration", modelIdentifier=MODEL_IDENTIFIER)
-    fs = ET.SubElement(bc, "SourceFileSet", language="C99")
-    for name in C_SOURCES:
-        ET.SubElement(fs, "SourceFile", name=name)
-    ET.SubElement(bc, "Library", name="m")
-    ET.indent(root, "  ")
-    return ET.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
-
-
 def fmi3_sources(md_python: bytes) -> tuple[bytes, dict[str, bytes], str]:
     """(modelDescription, {sources/ file name: bytes}, instantiation token) of the FMI 3.0 FMU."""
     inc = fmi3_include_dir()
     static = {name: (NATIVE_DIR / name).read_bytes() for name in (*C_SOURCES, *STATIC_HEADERS)}
     static.update({name: (inc / name).read_bytes() for name in FMI3_HEADERS})
-    static["buildDescription.xml"] = build_description()
+    static["buildDescription.xml"] = build_description(MODEL_IDENTIFIER, C_SOURCES)
     md2 = native_model_description(md_python)
     md0 = fmi3_model_description(md2)
     h = hashlib.sha256(md0 + variables_header(md2, GUID_PLACEHOLDER, MODEL_IDENTIFIER).encode())
@@ -151,24 +138,8 @@ def fmi3_sources(md_python: bytes) -> tuple[bytes, dict[str, bytes], str]:
 def build_native_fmi3_fmu(out: os.PathLike | str = DEFAULT_OUT, check: bool = True, cc: str | None = None) -> Path:
     """Build the native FMI 3.0 plant FMU at ``out`` (validated with fmpy); return its path."""
     out = check_fmu_path(out)
-    platform_dir, suffix = _platform()
-    platform_dir = {"linux64": "x86_64-linux", "darwin64": "x86_64-darwin"}[platform_dir]
-    if sys.platform == "darwin" and os.uname().machine == "arm64":
-        platform_dir = "aarch64-darwin"
-    md, sources, _ = fmi3_sources(python_model_description())
-    with tempfile.TemporaryDirectory(prefix="quadcosim_native3_") as td:
-        stage = Path(td)
-        (stage / "sources").mkdir()
-        for name, data in sources.items():
-            (stage / "sources" / name).write_bytes(data)
-        binary = compile_binary(stage / "sources", stage / "binaries" / platform_dir / (MODEL_IDENTIFIER + suffix),
-                                cc, C_SOURCES)
-        entries = {"modelDescription.xml": md, f"binaries/{platform_dir}/{binary.name}": binary.read_bytes(),
-                   **{f"sources/{name}": data for name, data in sources.items()}}
-        write_reproducible_zip(out, entries)
-    if check:
-        validate_or_remove(out, "native FMI 3.0 FMU")
-    return out
+    md, sources, token = fmi3_sources(python_model_description())
+    return package_c_fmu(out, md, sources, C_SOURCES, token, "native FMI 3.0 FMU", 3, check, cc)
 
 
 def build_inputs() -> list[Path]:

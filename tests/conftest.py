@@ -27,3 +27,19 @@ def pd_fmu(tmp_path_factory):
     from controllers.fmu_build import build_pd_fmu
 
     return build_pd_fmu(tmp_path_factory.mktemp("pdfmu") / "PDController.fmu")
+
+
+@pytest.fixture(scope="session")
+def test_fmu(tmp_path_factory):
+    """``test_fmu(model, fmi=2)``: the project's C test FMU ``model`` (tests/fmus/testmodels.py MODELS),
+    FMI 2.0 or 3.0 Co-Simulation, built once per session."""
+    from tests.fmus.testmodels import build_test_fmu
+
+    built = {}
+
+    def get(model: str, fmi: int = 2):
+        if (model, fmi) not in built:
+            built[model, fmi] = build_test_fmu(model, tmp_path_factory.mktemp(f"testfmu_{model}_{fmi}"), fmi)
+        return built[model, fmi]
+
+    return get

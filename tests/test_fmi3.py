@@ -89,8 +89,8 @@ def test_fmi3_description_validates_and_mirrors_the_fmi2_interface(fmi3_fmu, nat
         names = set(z.namelist())
         build = ET.fromstring(z.read("sources/buildDescription.xml"))
     assert "binaries/x86_64-linux/PlanarQuadrotorNative3.so" in names
-    assert [f.get("name") for f in build.iter("SourceFile")] == ["planar_quadrotor_fmi3.c"]
-    assert {"sources/plant_core.h", "sources/plant_generated.h", "sources/fmu_variables.h"} <= names
+    assert [f.get("name") for f in build.iter("SourceFile")] == ["planar_quadrotor.c", "fmi3_glue.c", "qc_glue.c"]
+    assert {"sources/qc_model.h", "sources/plant_generated.h", "sources/fmu_variables.h"} <= names
 
 
 def test_the_build_is_reproducible(fmi3_fmu, tmp_path):

@@ -77,7 +77,7 @@ def test_interface_is_the_pythonfmu_ones(native_fmu, plant_fmu):
     listed = [f.get("name") for f in cs.find("SourceFiles")]
     with zipfile.ZipFile(native_fmu) as z:
         names = set(z.namelist())
-    assert listed == ["planar_quadrotor.c"]
+    assert listed == ["planar_quadrotor.c", "fmi2_glue.c", "qc_glue.c"]  # the model and the shared FMI glue
     assert {f"sources/{n}" for n in listed} <= names
     assert "binaries/linux64/PlanarQuadrotorNative.so" in names
     assert not any(n.startswith("resources/") for n in names)  # nothing for a Python interpreter

@@ -11,33 +11,27 @@
  * tests/test_native_loop.py fails on any drift (paper scenarios and random inputs, both phidot modes,
  * both x-loop signs).
  *
- * Sampling (controller_fmi2.h, shared with the policy FMU): the law runs in fmi2DoStep at the instants
- * t0 + j * sample_period from the inputs set before the step; u1, u2 are held in between. The functions
- * every native FMI 2.0 FMU has alike are in fmi2_common.h, instances and the FMU state in qc_instance.h
- * (fmu_plant/native/, copied into the FMU's sources/).
+ * Sampling (sampled.h, shared with the policy FMU): the law runs in doStep at the instants
+ * t0 + j * sample_period from the inputs set before the step; u1, u2 are held in between. Everything else
+ * (the FMI functions, instances, the FMU state) is the shared FMI glue of fmu_plant/native/ (qc_model.h),
+ * copied into the FMU's sources/ beside this file.
  */
+#include "qc_model.h"
 #include "pd_variables.h"
-#include "qc_base.h"
+#include "sampled.h"
 
-#define QC_STATE_MAGIC "QCPDNAT1"
+#define QC_STATE_MAGIC "QCPDNAT2"
 
-/* Everything fmi2GetFMUstate saves. */
+/* The model's part of an FMU state (the glue keeps the phase, time and failure). */
 typedef struct {
     double r[QC_NR];          /* every Real variable, indexed by value reference */
     int s[QC_NS];             /* index of each String parameter's choice */
-    int phase;
     int skip;                 /* first_sample = zero: the next sample outputs (0, 0) */
-    double t0;                /* start time (fmi2SetupExperiment) */
-    double samples;           /* samples taken (a whole number) */
+    qc_clock clock;           /* start time and samples taken */
     double prev_phi_des;      /* derivative memory of the finite difference */
-    double time;              /* last communication point reached */
-    int failed;
-    char fail_msg[QC_MSG_LEN];
 } qc_model;
 
-#include "qc_instance.h"
-#include "fmi2_common.h"
-#include "controller_fmi2.h"
+#define M(c) ((qc_model *)(c)->model)
 
 /* ------------------------------------------------------------------- the law */
 /* controllers/pd_law.py PDLaw.__call__, same operations in the same order. */
@@ -64,26 +58,26 @@ static void qc_law(qc_model *m, const double *in, double *u1_out, double *u2_out
 }
 
 /* --------------------------------------------------------------- variables */
-static void qc_defaults(qc_model *m) {
+static void qc_defaults(void *model) {
+    qc_model *m = (qc_model *)model;
     int i;
     memset(m, 0, sizeof *m);
     for (i = 0; i < QC_NR; i++) m->r[i] = qc_start[i];
     for (i = 0; i < QC_NS; i++) m->s[i] = qc_sstart[i];
-    m->phase = PHASE_INSTANTIATED;
 }
 
-static int qc_set_real(qc_instance *c, fmi2ValueReference vr, double v) {
+static int qc_set_real(qc_instance *c, const char *fn, unsigned int vr, double v) {
     char val[48];
     const char *name;
-    if (vr >= QC_NR) return qc_error(c, "fmi2SetReal: no Real variable has value reference %u", (unsigned)vr);
+    if (vr >= QC_NR) return qc_error(c, "%s: no Real variable has value reference %u", fn, vr);
     if (qc_kind[vr] == QC_INPUT && isfinite(v)) {
-        c->m.r[vr] = v;
+        M(c)->r[vr] = v;
         return QC_OK;
     }
     name = qc_name[vr];
     qc_repr(v, val, sizeof val);
     if (qc_kind[vr] == QC_OUTPUT) return qc_error(c, "output %s cannot be set (value %s refused)", name, val);
-    if (qc_fixed[vr] && c->m.phase >= PHASE_STEPPING)
+    if (qc_fixed[vr] && c->phase >= PHASE_STEPPING)
         return qc_error(c, "parameter %s is fixed and cannot be set after initialization (value %s refused)",
                         name, val);
     if (!isfinite(v)) {
@@ -92,68 +86,67 @@ static int qc_set_real(qc_instance *c, fmi2ValueReference vr, double v) {
     }
     if (qc_kind[vr] == QC_POSITIVE && !(v > 0.0))
         return qc_error(c, "parameter %s: must be > 0, got %s; value refused", name, val);
-    c->m.r[vr] = v;
+    M(c)->r[vr] = v;
     return QC_OK;
 }
 
-static int qc_string_index(fmi2ValueReference vr) {
+static int qc_get_reals(qc_instance *c, const char *fn, const unsigned int vr[], size_t n, double v[]) {
+    return qc_get_table(c, fn, M(c)->r, QC_NR, vr, n, v);
+}
+
+static int qc_set_reals(qc_instance *c, const char *fn, const unsigned int vr[], size_t n, const double v[]) {
+    return qc_set_each(c, fn, vr, n, v, qc_set_real);
+}
+
+static int qc_string_index(unsigned int vr) {
     int i;
     for (i = 0; i < QC_NS; i++)
         if (qc_svr[i] == vr) return i;
     return -1;
 }
 
-fmi2Status fmi2GetString(fmi2Component instance, const fmi2ValueReference vr[], size_t nvr, fmi2String value[]) {
+static int qc_get_strings(qc_instance *c, const char *fn, const unsigned int vr[], size_t n, const char *v[]) {
     size_t i;
     int k;
-    QC_INST;
-    if (nvr && (!vr || !value)) return (fmi2Status)qc_error(c, "fmi2GetString: null pointer argument");
-    for (i = 0; i < nvr; i++) {
+    for (i = 0; i < n; i++) {
         k = qc_string_index(vr[i]);
-        if (k < 0)
-            return (fmi2Status)qc_error(c, "fmi2GetString: no String variable has value reference %u",
-                                        (unsigned)vr[i]);
-        value[i] = qc_choice[k][c->m.s[k]];
+        if (k < 0) return qc_error(c, "%s: no String variable has value reference %u", fn, vr[i]);
+        v[i] = qc_choice[k][M(c)->s[k]];
     }
-    return fmi2OK;
+    return QC_OK;
 }
 
-fmi2Status fmi2SetString(fmi2Component instance, const fmi2ValueReference vr[], size_t nvr,
-                         const fmi2String value[]) {
+static int qc_set_strings(qc_instance *c, const char *fn, const unsigned int vr[], size_t n,
+                          const char *const v[]) {
     char esc[QC_MSG_LEN / 4];
     size_t i;
     int k, j;
-    QC_INST;
-    if (nvr && (!vr || !value)) return (fmi2Status)qc_error(c, "fmi2SetString: null pointer argument");
-    for (i = 0; i < nvr; i++) {
+    for (i = 0; i < n; i++) {
         k = qc_string_index(vr[i]);
-        if (k < 0)
-            return (fmi2Status)qc_error(c, "fmi2SetString: no String variable has value reference %u",
-                                        (unsigned)vr[i]);
-        if (c->m.phase >= PHASE_STEPPING)
-            return (fmi2Status)qc_error(c, "parameter %s is fixed and cannot be set after initialization",
-                                        qc_sname[k]);
-        if (!value[i]) return (fmi2Status)qc_error(c, "parameter %s = NULL; value refused", qc_sname[k]);
+        if (k < 0) return qc_error(c, "%s: no String variable has value reference %u", fn, vr[i]);
+        if (c->phase >= PHASE_STEPPING)
+            return qc_error(c, "parameter %s is fixed and cannot be set after initialization", qc_sname[k]);
+        if (!v[i]) return qc_error(c, "parameter %s = NULL; value refused", qc_sname[k]);
         for (j = 0; j < qc_nchoice[k]; j++)
-            if (strcmp(value[i], qc_choice[k][j]) == 0) break;
+            if (strcmp(v[i], qc_choice[k][j]) == 0) break;
         if (j == qc_nchoice[k]) {
-            snprintf(esc, sizeof esc, "%s", value[i]);
-            return (fmi2Status)qc_error(c, "parameter %s = '%s' must be one of %s; value refused", qc_sname[k],
-                                        esc, qc_choice_text[k]);
+            snprintf(esc, sizeof esc, "%s", v[i]);
+            return qc_error(c, "parameter %s = '%s' must be one of %s; value refused", qc_sname[k], esc,
+                            qc_choice_text[k]);
         }
-        c->m.s[k] = j;
+        M(c)->s[k] = j;
     }
-    return fmi2OK;
+    return QC_OK;
 }
 
 /* ----------------------------------------------------------------- FMU state */
 /* 0 if the model holds only values this FMU accepts; otherwise 1 with the reason in why. */
-static int qc_check_model(const qc_model *m, char *why, size_t n) {
+static int qc_check_model(const void *model, char *why, size_t n) {
+    const qc_model *m = (const qc_model *)model;
     char val[48];
     int i;
-    if (m->phase < 0 || m->phase > PHASE_TERMINATED || (m->failed != 0 && m->failed != 1) ||
-        (m->skip != 0 && m->skip != 1) || memchr(m->fail_msg, '\0', sizeof m->fail_msg) == NULL) {
-        snprintf(why, n, "corrupt state (phase %d, failed %d, skip %d)", m->phase, m->failed, m->skip);
+    if (m->skip != 0 && m->skip != 1) {
+        snprintf(why, n, "corrupt state (skip %d)", m->skip);
         return 1;
     }
     for (i = 0; i < QC_NS; i++)
@@ -161,10 +154,9 @@ static int qc_check_model(const qc_model *m, char *why, size_t n) {
             snprintf(why, n, "corrupt state (%s choice %d)", qc_sname[i], m->s[i]);
             return 1;
         }
-    if (!isfinite(m->time) || !isfinite(m->t0) || !isfinite(m->prev_phi_des) || !(m->samples >= 0.0) ||
-        m->samples != floor(m->samples) || !isfinite(m->samples)) {
-        qc_repr(m->samples, val, sizeof val);
-        snprintf(why, n, "corrupt state (time, t0, prev_phi_des not finite or samples = %s)", val);
+    if (!qc_clock_valid(&m->clock) || !isfinite(m->prev_phi_des)) {
+        qc_repr(m->clock.samples, val, sizeof val);
+        snprintf(why, n, "corrupt state (t0, prev_phi_des not finite or samples = %s)", val);
         return 1;
     }
     for (i = 0; i < QC_NR; i++) {
@@ -179,24 +171,29 @@ static int qc_check_model(const qc_model *m, char *why, size_t n) {
 }
 
 /* ------------------------------------------------------------- co-simulation */
-static void qc_law_reset(qc_model *m) {
-    m->prev_phi_des = 0.0;  /* PDLaw.reset */
-    m->skip = m->s[QC_S_FIRST_SAMPLE] == QC_FIRST_ZERO;
+static int qc_start_time(qc_instance *c, const char *fn, double t0) {
+    return qc_clock_start(c, fn, &M(c)->clock, t0);
 }
 
-static double qc_sample_period(const qc_model *m) { return m->r[QC_VR_SAMPLE_PERIOD]; }
+static int qc_exit_init(qc_instance *c) {
+    qc_model *m = M(c);
+    m->prev_phi_des = 0.0;  /* PDLaw.reset */
+    m->skip = m->s[QC_S_FIRST_SAMPLE] == QC_FIRST_ZERO;
+    m->clock.samples = 0.0;
+    return QC_OK;
+}
 
 static int qc_sample(qc_instance *c, double t) {
     double in[QC_NIN], u1, u2;
     char a[48], b[48], d[48];
     int i;
-    if (c->m.skip) {
-        c->m.skip = 0;
+    if (M(c)->skip) {
+        M(c)->skip = 0;
         u1 = 0.0;
         u2 = 0.0;
     } else {
-        for (i = 0; i < QC_NIN; i++) in[i] = c->m.r[qc_in_vr[i]];
-        qc_law(&c->m, in, &u1, &u2);
+        for (i = 0; i < QC_NIN; i++) in[i] = M(c)->r[qc_in_vr[i]];
+        qc_law(M(c), in, &u1, &u2);
     }
     if (!(isfinite(u1) && isfinite(u2))) {
         qc_repr(u1, a, sizeof a);
@@ -204,7 +201,19 @@ static int qc_sample(qc_instance *c, double t) {
         qc_repr(t, d, sizeof d);
         return qc_error(c, "the law gave non-finite outputs u1 = %s, u2 = %s at t = %s", a, b, d);
     }
-    c->m.r[QC_VR_U1] = u1;
-    c->m.r[QC_VR_U2] = u2;
+    M(c)->r[QC_VR_U1] = u1;
+    M(c)->r[QC_VR_U2] = u2;
     return QC_OK;
 }
+
+static int qc_do_step(qc_instance *c, const char *fn, double t, double h) {
+    return qc_clock_step(c, fn, &M(c)->clock, M(c)->r[QC_VR_SAMPLE_PERIOD], t, h, qc_sample);
+}
+
+/* ------------------------------------------------------------------ the model */
+const qc_model_def QC_MODEL = {
+    QC_MODEL_IDENTIFIER, QC_GUID, QC_STATE_MAGIC, sizeof(qc_model), 0, 0, "sampled",
+    qc_defaults, qc_check_model, qc_start_time, qc_exit_init, qc_do_step,
+    qc_get_reals, qc_set_reals, NULL, NULL, NULL, NULL, qc_get_strings, qc_set_strings,
+    NULL, NULL, NULL, NULL,
+};

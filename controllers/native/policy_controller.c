@@ -9,34 +9,27 @@
  * F_i = motor_max (a_i + 1) / 2, u1 = F1 + F2, u2 = (L / 2)(F1 - F2). tests/test_native_loop.py checks
  * its outputs against the block's to 1e-6.
  *
- * Sampling as in the PD FMUs (controller_fmi2.h, shared with pd_controller.c): the policy runs in
- * fmi2DoStep at t0 + j * sample_period from the inputs set before the step, outputs held in between; a
- * step that skips an instant is fmi2Error with a log message. The functions every native FMI 2.0 FMU has
- * alike are in fmi2_common.h, instances and the FMU state in qc_instance.h (fmu_plant/native/, copied
- * into the FMU's sources/).
+ * Sampling as in the PD FMU (sampled.h, shared with pd_controller.c): the policy runs in doStep at
+ * t0 + j * sample_period from the inputs set before the step, outputs held in between; a step that skips
+ * an instant is refused with a log message. Everything else (the FMI functions, instances, the FMU state)
+ * is the shared FMI glue of fmu_plant/native/ (qc_model.h), copied into the FMU's sources/.
  */
+#include "qc_model.h"
 #include "policy_data.h"
-#include "qc_base.h"
+#include "sampled.h"
 
-#define QC_STATE_MAGIC "QCPOLNT1"
+#define QC_STATE_MAGIC "QCPOLNT2"
 
-/* Everything fmi2GetFMUstate saves. */
+/* The model's part of an FMU state (the glue keeps the phase, time and failure). */
 typedef struct {
     double r[QC_NR];          /* every Real variable, indexed by value reference */
-    int phase;
     int first;                /* Observer: the first sample after a reset does not integrate */
     double integral[2];       /* Observer.integral */
     double prev_action[2];    /* Observer.prev_action */
-    double t0;
-    double samples;
-    double time;
-    int failed;
-    char fail_msg[QC_MSG_LEN];
+    qc_clock clock;           /* start time and samples taken */
 } qc_model;
 
-#include "qc_instance.h"
-#include "fmi2_common.h"
-#include "controller_fmi2.h"
+#define M(c) ((qc_model *)(c)->model)
 
 /* ---------------------------------------------------------------- the policy */
 static double qc_clip(double v, double lo, double hi) { return v < lo ? lo : (v > hi ? hi : v); }
@@ -100,18 +93,13 @@ static void qc_policy(qc_model *m, const double *in, double *out) {
 }
 
 /* --------------------------------------------------------------- variables */
-static void qc_defaults(qc_model *m) {
-    int i;
-    memset(m, 0, sizeof *m);
-    for (i = 0; i < QC_NR; i++) m->r[i] = 0.0;
-    m->phase = PHASE_INSTANTIATED;
-}
+static void qc_defaults(void *model) { memset(model, 0, sizeof(qc_model)); }
 
-static int qc_set_real(qc_instance *c, fmi2ValueReference vr, double v) {
+static int qc_set_real(qc_instance *c, const char *fn, unsigned int vr, double v) {
     char val[48];
-    if (vr >= QC_NR) return qc_error(c, "fmi2SetReal: no Real variable has value reference %u", (unsigned)vr);
+    if (vr >= QC_NR) return qc_error(c, "%s: no Real variable has value reference %u", fn, vr);
     if (vr < QC_NIN && isfinite(v)) {
-        c->m.r[vr] = v;
+        M(c)->r[vr] = v;
         return QC_OK;
     }
     qc_repr(v, val, sizeof val);
@@ -119,31 +107,27 @@ static int qc_set_real(qc_instance *c, fmi2ValueReference vr, double v) {
     return qc_error(c, "input %s = %s is not finite; value refused", qc_name[vr], val);
 }
 
-fmi2Status fmi2GetString(fmi2Component instance, const fmi2ValueReference vr[], size_t nvr, fmi2String value[]) {
-    (void)value;
-    return (fmi2Status)qc_no_such((qc_instance *)instance, "fmi2GetString", "String", nvr, vr);
+static int qc_get_reals(qc_instance *c, const char *fn, const unsigned int vr[], size_t n, double v[]) {
+    return qc_get_table(c, fn, M(c)->r, QC_NR, vr, n, v);
 }
 
-fmi2Status fmi2SetString(fmi2Component instance, const fmi2ValueReference vr[], size_t nvr,
-                         const fmi2String value[]) {
-    (void)value;
-    return (fmi2Status)qc_no_such((qc_instance *)instance, "fmi2SetString", "String", nvr, vr);
+static int qc_set_reals(qc_instance *c, const char *fn, const unsigned int vr[], size_t n, const double v[]) {
+    return qc_set_each(c, fn, vr, n, v, qc_set_real);
 }
 
 /* ----------------------------------------------------------------- FMU state */
 /* 0 if the model holds only values this FMU accepts; otherwise 1 with the reason in why. */
-static int qc_check_model(const qc_model *m, char *why, size_t n) {
+static int qc_check_model(const void *model, char *why, size_t n) {
+    const qc_model *m = (const qc_model *)model;
     int i;
-    if (m->phase < 0 || m->phase > PHASE_TERMINATED || (m->failed != 0 && m->failed != 1) ||
-        (m->first != 0 && m->first != 1) || memchr(m->fail_msg, '\0', sizeof m->fail_msg) == NULL) {
-        snprintf(why, n, "corrupt state (phase %d, failed %d, first %d)", m->phase, m->failed, m->first);
+    if (m->first != 0 && m->first != 1) {
+        snprintf(why, n, "corrupt state (first %d)", m->first);
         return 1;
     }
-    if (!isfinite(m->time) || !isfinite(m->t0) || !(m->samples >= 0.0) || !isfinite(m->samples) ||
-        m->samples != floor(m->samples) || !(fabs(m->integral[0]) <= QC_INT_LIMIT) ||
+    if (!qc_clock_valid(&m->clock) || !(fabs(m->integral[0]) <= QC_INT_LIMIT) ||
         !(fabs(m->integral[1]) <= QC_INT_LIMIT) || !(fabs(m->prev_action[0]) <= 1.0) ||
         !(fabs(m->prev_action[1]) <= 1.0)) {
-        snprintf(why, n, "corrupt state (time, sample count, integral or previous action out of range)");
+        snprintf(why, n, "corrupt state (start time, sample count, integral or previous action out of range)");
         return 1;
     }
     for (i = 0; i < QC_NR; i++)
@@ -155,28 +139,42 @@ static int qc_check_model(const qc_model *m, char *why, size_t n) {
 }
 
 /* ------------------------------------------------------------- co-simulation */
-static void qc_law_reset(qc_model *m) {
+static int qc_start_time(qc_instance *c, const char *fn, double t0) {
+    return qc_clock_start(c, fn, &M(c)->clock, t0);
+}
+
+static int qc_exit_init(qc_instance *c) {
+    qc_model *m = M(c);
     m->first = 1;  /* Observer.reset */
     m->integral[0] = m->integral[1] = 0.0;
     m->prev_action[0] = m->prev_action[1] = 0.0;
-}
-
-static double qc_sample_period(const qc_model *m) {
-    (void)m;
-    return QC_SAMPLE_PERIOD;
+    m->clock.samples = 0.0;
+    return QC_OK;
 }
 
 static int qc_sample(qc_instance *c, double t) {
     double in[QC_NIN], out[QC_NOUT];
     char d[48];
     int i;
-    for (i = 0; i < QC_NIN; i++) in[i] = c->m.r[i];
-    qc_policy(&c->m, in, out);
+    for (i = 0; i < QC_NIN; i++) in[i] = M(c)->r[i];
+    qc_policy(M(c), in, out);
     for (i = 0; i < QC_NOUT; i++)
         if (!isfinite(out[i])) {
             qc_repr(t, d, sizeof d);
             return qc_error(c, "the policy gave a non-finite %s at t = %s", qc_name[QC_NIN + i], d);
         }
-    for (i = 0; i < QC_NOUT; i++) c->m.r[QC_NIN + i] = out[i];
+    for (i = 0; i < QC_NOUT; i++) M(c)->r[QC_NIN + i] = out[i];
     return QC_OK;
 }
+
+static int qc_do_step(qc_instance *c, const char *fn, double t, double h) {
+    return qc_clock_step(c, fn, &M(c)->clock, QC_SAMPLE_PERIOD, t, h, qc_sample);
+}
+
+/* ------------------------------------------------------------------ the model */
+const qc_model_def QC_MODEL = {
+    QC_MODEL_IDENTIFIER, QC_GUID, QC_STATE_MAGIC, sizeof(qc_model), 0, 0, "sampled",
+    qc_defaults, qc_check_model, qc_start_time, qc_exit_init, qc_do_step,
+    qc_get_reals, qc_set_reals, NULL, NULL, NULL, NULL, NULL, NULL,
+    NULL, NULL, NULL, NULL,
+};
