@@ -20,8 +20,20 @@ from .ssp_format import ENGINE_NAMES, SSPError
 
 # ---------------------------------------------------------------- commands
 def _export_ssp(args) -> int:
+    from ..safe_yaml import read_yaml
+    from ..system import is_system_file
     from .ssp_export import export_ssp
 
+    path = resolve_input(args.scenario)
+    if path.is_file() and is_system_file(read_yaml(path)):
+        given = [f for f, v in (("--plant-fmu", args.plant_fmu), ("--pd-fmu", args.pd_fmu), ("--fmu", args.fmu),
+                                ("--controller", args.controller), ("--policy", args.policy)) if v is not None]
+        if given:
+            raise SSPError([f"{', '.join(given)}: a system file names its own FMUs; drop the flag(s)"], str(path))
+        from .ssp_system import export_system_ssp
+
+        print(f"wrote {export_system_ssp(path, args.out)}")
+        return 0
     out = export_ssp(resolve_input(args.scenario), args.out, plant_fmu=args.plant_fmu, pd_fmu=args.pd_fmu,
                      fmu=args.fmu, controller=args.controller,
                      policy=resolve_input(args.policy) if args.policy else None)
@@ -118,8 +130,10 @@ def _compare(args) -> int:
 
 
 def register(sub) -> None:
-    p = sub.add_parser("export-ssp", help="write a scenario's closed loop (plant + PD FMU) as an SSP 1.0 package")
-    p.add_argument("scenario", help="scenario YAML (plant fmu, pd controller, constant setpoint, no disturbances)")
+    p = sub.add_parser("export-ssp", help="write a scenario's closed loop (plant + PD FMU) or a system of FMUs as an "
+                                          "SSP 1.0 package")
+    p.add_argument("scenario", help="scenario YAML (plant fmu, pd controller, constant setpoint, no disturbances) "
+                                    "or a system file (kind: system) of FMU components")
     p.add_argument("--out", required=True, help="the .ssp file to write")
     p.add_argument("--plant-fmu", default=None, help="plant FMU to embed (default: the up-to-date build)")
     p.add_argument("--pd-fmu", default=None, help="controller FMU to embed (default: the up-to-date build)")

@@ -182,11 +182,10 @@ def parameter_set_name(system: SSPSystem) -> str | None:
 
 
 def _recorded(system: SSPSystem) -> dict[str, list[str]]:
+    """``{component: [variables]}`` recorded: every output connector and connection start."""
     record = {}
-    for c in system.connections:
-        record.setdefault(c.start[0], [])
-        if c.start[1] not in record[c.start[0]]:
-            record[c.start[0]].append(c.start[1])
+    for comp, var in system.recorded_outputs():
+        record.setdefault(comp, []).append(var)
     return record
 
 

@@ -175,10 +175,10 @@ def run_ssp(ssp, exchange: str = "gauss-seidel", step_size: float | None = None,
     blocks = []
     try:
         h, stop = _step_and_stop(system, step_size, stop_time)
-        refuse_non_real(system, "master")
         plant_name, quadrotor = plant_component(system)
         if not quadrotor:
             return _run_units(system, exchange, h, stop, loop)
+        refuse_non_real(system, "master")
         _add_component_blocks(system, plant_name, h, blocks)
         run_blocks = [OneStepDelay(b, b.initial_outputs()) for b in blocks] if exchange == "jacobi" else blocks
         plant = _plant(system, plant_name, quadrotor)
@@ -197,32 +197,15 @@ def run_ssp(ssp, exchange: str = "gauss-seidel", step_size: float | None = None,
 
 
 def _run_units(system: SSPSystem, exchange: str, h: float, stop: float, loop: str):
-    """Any system of FMUs in the master (:meth:`cosim.master.Master.of_units`): every component a stepped unit,
-    in the order of ``ssd:Elements`` (the Gauss-Seidel order), its connected outputs the signals
-    ``component.variable`` and its connected inputs reading them; the result's columns are those signals."""
-    from ..master import Master, Unit
+    """Any system of FMUs in the master: the package as a :class:`cosim.system.System` (:func:`.ssp_system.to_system`:
+    Gauss-Seidel in the order of ``ssd:Elements``, or Jacobi; Real, Integer and Boolean connections; FMI 2.0 and
+    3.0) run by :func:`cosim.system.run_system`; columns ``component.variable``."""
+    from ..system import run_system
+    from .ssp_system import to_system
 
-    feeds = {c.end: f"{c.start[0]}.{c.start[1]}" for c in system.connections}
-    sent = system.recorded_outputs()
-    fmus, units = [], []
-    try:
-        for comp in system.components.values():
-            ins = [con for con in comp.connectors if (comp.name, con) in feeds]
-            outs = [var for (cname, var) in sent if cname == comp.name]
-            fmu = FMUInstance(_component_fmu(system, comp), instance_name=comp.name, inputs=ins, outputs=outs,
-                              parameters=comp.parameters, start_time=system.start_time)
-            fmus.append(fmu)
-            units.append(Unit(comp.name, fmu, True, tuple(feeds[(comp.name, v)] for v in ins),
-                              tuple(f"{comp.name}.{v}" for v in outs), 1, f"component {comp.name!r}",
-                              tuple(ins), tuple(outs)))
-        n_steps = max(1, int(round((stop - system.start_time) / h)))
-        meta = {"ssp": system.source, "exchange": exchange, "ssp_name": system.name,
-                "components": {c.name: c.source for c in system.components.values()}}
-        return Master.of_units(units, h, n_steps, t0=system.start_time, exchange=exchange,
-                               loop="python" if loop == "python" else "auto").run(meta)
-    finally:
-        for fmu in fmus:
-            fmu.close()
+    res = run_system(to_system(system, h, stop, exchange), loop=loop)
+    res.metadata.update({"ssp": system.source, "ssp_name": system.name})
+    return res
 
 
 def run_ssp_libcosim(ssp, step_size: float | None = None,

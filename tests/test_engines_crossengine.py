@@ -1,0 +1,137 @@
+"""A system of two of the project's C test FMUs in a loop (VanDerPol <-> MassSpringDamper), written as a system
+file, exported with ``export-ssp`` and run by every engine of the registry in the same exchange order.
+
+Every engine equals the master's own run of the system file (:func:`cosim.system.run_system`, Jacobi) to
+1e-12, row for row after each engine's time labels are relabelled ``t0 + k h`` by the protocol, with the
+differences each engine has explained here:
+
+* libcosim: Jacobi, time in integer nanoseconds: nothing to explain (equal to the last bit here);
+* ecos (ecospy) adds ``t += h`` in floats, so the FMUs are told times that drift from ``k h``; these two
+  models do not depend on time explicitly, so the values are the same;
+* the ecos CLI writes its CSV with six decimals: equal within half a unit of the sixth decimal (5e-7);
+* fmpy's ``simulate_ssp`` starts every connector at 0 (the first step runs with both inputs 0, not the other
+  FMU's initial outputs): the system here starts both coupled outputs at 0 (``x0_init = 0``, ``x_init = 0``),
+  so that first step is the same; tests/test_ssp_foreign.py checks fmpy's zero start against a reference.
+
+Gauss-Seidel: only the master runs it (every other engine is Jacobi and refuses it); the master on the
+exported package equals the master on the system file in both orders.
+"""
+
+from __future__ import annotations
+
+import json
+import xml.etree.ElementTree as ET
+import zipfile
+
+import numpy as np
+import pytest
+import yaml
+
+from cosim.interop.engines import ENGINES
+from cosim.interop.ssp_format import NS, SSD_NAME, SSPError
+from cosim.interop.ssp_load import load_ssp
+from cosim.interop.ssp_system import export_system_ssp
+from cosim.system import load_system, run_system
+
+STEP, STOP = 0.01, 5.0
+
+
+@pytest.fixture(scope="module")
+def system_file(test_fmu, tmp_path_factory):
+    folder = tmp_path_factory.mktemp("loop")
+    doc = {"kind": "system", "name": "vdp_msd", "step": STEP, "stop_time": STOP, "exchange": "jacobi",
+           "components": {
+               "osc": {"fmu": str(test_fmu("vanderpol")), "parameters": {"mu": 1.3, "x0_init": 0.0, "x1_init": 1.0}},
+               "spring": {"fmu": str(test_fmu("msd")), "parameters": {"k": 6.0, "c": 0.4, "m": 0.8}}},
+           "connections": ["osc.x0 -> spring.F", "spring.x -> osc.u"]}
+    path = folder / "loop.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    return path
+
+
+@pytest.fixture(scope="module")
+def package(system_file, tmp_path_factory):
+    return export_system_ssp(system_file, tmp_path_factory.mktemp("ssp") / "loop.ssp")
+
+
+def _reference(system_file, exchange):
+    sc = load_system(system_file)
+    return run_system(sc.with_changes({"exchange": exchange}))
+
+
+def test_the_export_holds_every_component_and_value(package, system_file):
+    with zipfile.ZipFile(package) as z:
+        names = set(z.namelist())
+        root = ET.fromstring(z.read(SSD_NAME))
+    assert names == {SSD_NAME, "resources/default.ssv", "resources/VanDerPol.fmu", "resources/MassSpringDamper.fmu"}
+    comps = [c.get("name") for c in root.iterfind("ssd:System/ssd:Elements/ssd:Component", NS)]
+    assert comps == ["osc", "spring"]
+    with load_ssp(package) as system:
+        assert system.components["osc"].parameters == {"mu": 1.3, "x0_init": 0.0, "x1_init": 1.0}
+        assert system.components["spring"].parameters == {"k": 6.0, "c": 0.4, "m": 0.8}
+        assert system.step_size == STEP and system.stop_time == STOP
+        assert system.recorded_outputs() == [("osc", "x0"), ("osc", "x1"), ("spring", "x"), ("spring", "v")]
+
+
+@pytest.mark.parametrize("engine", [e for e in ENGINES if e != "master"])
+def test_every_engine_equals_the_master_in_jacobi_order(package, system_file, engine):
+    ref = _reference(system_file, "jacobi")
+    with load_ssp(package) as system:
+        res = ENGINES[engine].run(system)
+    atol = 5.0000001e-7 if engine == "ecos-cli" else 1e-12
+    n = round(STOP / STEP)
+    assert len(res.time) == n and res.time[-1] == pytest.approx(STOP, abs=1e-12)
+    np.testing.assert_array_equal(res.time, ref.time[1:])  # the protocol's labels: t0 + k h, the master's grid
+    for col in ("osc.x0", "osc.x1", "spring.x", "spring.v"):
+        np.testing.assert_allclose(res[col], ref[col][1:], rtol=0, atol=atol, err_msg=f"{engine} {col}")
+    assert np.ptp(ref["spring.x"]) > 0.1  # the loop really moved
+    assert set(res.metadata) >= {"engine", "exchange", "communication_step", "steps", "applies", "time_labels"}
+
+
+@pytest.mark.parametrize("exchange", ["gauss-seidel", "jacobi"])
+def test_the_master_on_the_package_equals_the_master_on_the_system_file(package, system_file, exchange):
+    ref = _reference(system_file, exchange)
+    with load_ssp(package) as system:
+        res = ENGINES["master"].run(system, exchange=exchange)
+    np.testing.assert_array_equal(res.time, ref.time)
+    for col in res.names:
+        np.testing.assert_array_equal(res[col], ref[col], err_msg=col)
+
+
+def test_gauss_seidel_only_in_the_master(package):
+    with load_ssp(package) as system:
+        for name, engine in ENGINES.items():
+            if name != "master":
+                with pytest.raises(SSPError, match=f"the {name} engine exchanges in jacobi order only"):
+                    engine.run(system, exchange="gauss-seidel")
+
+
+@pytest.mark.e2e
+def test_export_ssp_and_run_ssp_from_the_command_line(system_file, tmp_path, capsys):
+    from quadcosim.cli import main
+
+    out = tmp_path / "loop.ssp"
+    assert main(["export-ssp", str(system_file), "--out", str(out)]) == 0
+    assert main(["export-ssp", str(system_file), "--out", str(out), "--fmu", "native"]) == 2
+    capsys.readouterr()
+    finals = {}
+    for engine in ("master", "libcosim", "ecos", "fmpy"):
+        args = ["run-ssp", str(out), "--engine", engine, "--json"] + (["--exchange", "jacobi"] if engine == "master"
+                                                                       else [])
+        assert main(args) == 0, engine
+        finals[engine] = json.loads(capsys.readouterr().out)
+    assert all(f.keys() == finals["master"].keys() for f in finals.values())
+    for f in finals.values():
+        assert all(abs(f[k] - finals["master"][k]) <= 1e-12 for k in f)
+
+
+def test_a_block_component_is_refused_by_name(test_fmu, tmp_path):
+    from fmu_plant.core.errors import ScenarioError
+
+    doc = {"kind": "system", "name": "mixed", "step": STEP, "stop_time": 1.0,
+           "components": {"spring": {"fmu": str(test_fmu("msd"))},
+                          "force": {"block": "constant", "config": {"value": 1.0}}},
+           "connections": ["force.y -> spring.F"]}
+    with pytest.raises(ScenarioError, match=r"components.force: a 'constant' block has no FMU to embed"):
+        export_system_ssp(doc, tmp_path / "mixed.ssp")
+    assert not (tmp_path / "mixed.ssp").exists()
