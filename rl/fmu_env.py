@@ -37,7 +37,14 @@ import numpy as np
 from gymnasium import spaces
 
 from .config import EnvConfigError
-from .fmu_env_config import ActionVariable, ObservationVariable, StartSampler, parse_list, read_config
+from .fmu_env_config import (
+    ActionVariable,
+    ObservationVariable,
+    StartSampler,
+    check_timing,
+    parse_list,
+    read_config,
+)
 from .fmu_session import FMUSession, check_variables
 
 FMU_ENV_ID = "quadcosim/FMU-v0"
@@ -163,6 +170,7 @@ class FMUEnv(gym.Env):
         self.step_size = _finite_or_error("step_size", step_size)
         if self.step_size <= 0:
             raise EnvConfigError(f"step_size: must be > 0, got {step_size!r}")
+        check_timing(self.step_size, self.steps_per_action, self.start_time)
         self.action_time = self.step_size * self.steps_per_action
         if episode_time is None:
             self.max_actions = None
@@ -258,6 +266,12 @@ class FMUEnv(gym.Env):
             out = plant.step(inputs, self.t, h)
             self.steps += 1
             self.t = t0 + self.steps * h
+        return self.end_step(a, out)
+
+    def end_step(self, a, out):
+        """The rest of :meth:`step` once the FMU stepped (``out``: its outputs after the action's
+        last doStep; ``self.steps`` and ``self.t`` already advanced). :class:`rl.vec_env.FMUVecEnv`
+        steps the FMUs of many envs in one compiled call and finishes each env's step here."""
         self.actions_taken += 1
         self.values = out
         obs = self.observe(out, a)

@@ -234,12 +234,22 @@ class QuadraticReward:
         return self
 
     def __call__(self, obs, action, info) -> float:
+        return float(self.batch(np.asarray(obs)[None], np.asarray(action)[None])[0])
+
+    def batch(self, obs, action) -> np.ndarray:
+        """The rewards of a batch (one row per env; :class:`rl.vec_env.FMUVecEnv`). The terms are
+        summed one by one in a fixed order, so a row's reward does not depend on the batch."""
         if self._bound is None:
             raise EnvConfigError("reward: QuadraticReward used before bind() (FMUEnv binds it)")
         oi, target, wo, ai, wa = self._bound
-        e = np.asarray(obs, dtype=np.float64)[oi] - target
-        a = np.asarray(action, dtype=np.float64)[ai]
-        return float(self.constant - np.dot(wo, e * e) - np.dot(wa, a * a))
+        o, a = np.asarray(obs, dtype=np.float64), np.asarray(action, dtype=np.float64)
+        r = np.full(len(o), self.constant)
+        for j, t, w in zip(oi.tolist(), target.tolist(), wo.tolist()):
+            e = o[:, j] - t
+            r -= w * (e * e)
+        for j, w in zip(ai.tolist(), wa.tolist()):
+            r -= w * (a[:, j] * a[:, j])
+        return r
 
 
 class BoundsTermination:
@@ -272,11 +282,32 @@ class BoundsTermination:
         return self
 
     def __call__(self, obs, action, info) -> bool:
+        return bool(self.batch(np.asarray(obs)[None], None)[0])
+
+    def batch(self, obs, action) -> np.ndarray:
+        """Terminated or not, per row of a batch of observations (:class:`rl.vec_env.FMUVecEnv`)."""
         if self._bound is None:
             raise EnvConfigError("termination: BoundsTermination used before bind() (FMUEnv binds it)")
         idx, lo, hi = self._bound
-        o = np.asarray(obs, dtype=np.float64)[idx]
-        return bool(np.any(o < lo) or np.any(o > hi))
+        o = np.asarray(obs, dtype=np.float64)[:, idx]
+        return np.any(o < lo, axis=1) | np.any(o > hi, axis=1)
+
+
+#: FMUEnv's timing bounds: a step too small to advance the clock (1e-300 s: time never moves), or an action of
+#: endless doSteps (1e12: a hang), is refused with a message
+MIN_STEP_SIZE = 1e-9
+MAX_STEPS_PER_ACTION = 100_000
+
+
+def check_timing(step_size: float, steps_per_action: int, start_time: float) -> None:
+    """Raise an :class:`EnvConfigError` unless the step advances time from ``start_time`` and an action is a
+    bounded number of doSteps (``step_size`` already a finite number > 0)."""
+    if steps_per_action > MAX_STEPS_PER_ACTION:
+        raise EnvConfigError(f"steps_per_action: at most {MAX_STEPS_PER_ACTION} doSteps per action, got "
+                             f"{steps_per_action!r}")
+    if step_size < MIN_STEP_SIZE or start_time + step_size == start_time:
+        raise EnvConfigError(f"step_size: {step_size!r} s is too small (at least {MIN_STEP_SIZE:g} s, and large "
+                             f"enough to advance the time from start_time {start_time!r})")
 
 
 #: the keys of the YAML/mapping form of FMUEnv
