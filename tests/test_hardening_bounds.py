@@ -287,9 +287,10 @@ def test_journal_that_is_a_folder_is_refused(tmp_path):
             op(Journal(tmp_path / "journal.jsonl"))
 
 
-def test_journal_still_skips_cut_lines(tmp_path):
+def test_journal_still_skips_a_cut_last_line(tmp_path):
+    # only the last line can be cut (issue 22): one in the middle is refused (tests/test_studies_journal.py)
     j = tmp_path / "journal.jsonl"
-    j.write_bytes(b'{"point_hash": "h1", "status": "ok"}\n{"point_ha\n{"point_hash": "h2", "status": "failed"}\n'
+    j.write_bytes(b'{"point_hash": "h1", "status": "ok"}\n{"point_hash": "h2", "status": "failed"}\n'
                   b'{"point_hash": "h3", "sta')
     assert sorted(Journal(j).load()) == ["h1", "h2"]
 

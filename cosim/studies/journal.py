@@ -1,9 +1,17 @@
 """The journal of a sweep: one JSON line per finished point, keyed by the point hash.
 
-An interrupted sweep resumes by skipping the hashes already in ``DIR/journal.jsonl``. A line
-that is JSON but not a point record (no ``point_hash`` or ``status``, a list, ...) is not a
-journal this project wrote: :meth:`Journal.load` stops with a :class:`SweepError` naming the
-file and the line instead of guessing; so does a journal path that is a folder.
+An interrupted sweep resumes by skipping the hashes already in ``DIR/journal.jsonl``. What is believed:
+
+* only the last line can be cut (a crash in the middle of its write leaves it without its newline): it is
+  ignored, and cut off the file when the journal is opened for appending. Any other line that is not
+  JSON, or JSON but not a point record (no ``point_hash`` or ``status``, a list, ...), is not a journal
+  this project wrote: :meth:`Journal.load` stops with a :class:`SweepError` naming the file and the line
+  instead of guessing; so does a journal path that is a folder or a symbolic link (it is never followed:
+  ``O_NOFOLLOW``, like the lock file), and a line longer than :data:`MAX_LINE` bytes (a record is a few
+  hundred bytes: a longer line is never read into memory whole);
+* a record is used for the point whose hash it is filed under only if it names that point's values
+  (:func:`matching`; the run checks it): a record copied under another point's hash is not the
+  point's result.
 
 One sweep at a time per output folder: :class:`JournalLock` (``DIR/journal.lock``, holding the
 owner's PID) is taken before anything is read or written; a second sweep on the same folder stops at
@@ -28,6 +36,17 @@ from .common import SweepError
 STATUSES = ("ok", "failed")
 #: the lock file of a sweep's output folder
 LOCK = "journal.lock"
+#: the longest journal line read (bytes, newline included); a point's record is a few hundred bytes
+MAX_LINE = 1 << 20
+_NOFOLLOW = getattr(os, "O_NOFOLLOW", 0)
+_NOT_OURS = "not a journal of quadcosim sweep (move it away or use another --out)"
+
+
+def matching(rec: dict, point) -> bool:
+    """True if ``rec`` is the record of ``point`` (its id and values), not only filed under its hash."""
+    from .points import canonical_json
+
+    return rec.get("point_id") == point.id and canonical_json(rec.get("values")) == canonical_json(point.values)
 
 
 def record_problem(rec) -> str | None:
@@ -50,7 +69,7 @@ class Journal:
     Each record is one ``os.write`` of a whole line on an ``O_APPEND`` descriptor, so a killed
     or interrupted sweep keeps every record it reported (the kernel holds the data); the file
     is fsynced at most every ``sync_every`` seconds and on :meth:`close` (against power loss).
-    A line cut by a crash is ignored on resume, and fenced off by a newline before appending.
+    A last line cut by a crash is ignored on resume, and cut off before appending.
     """
 
     def __init__(self, path, sync_every: float = 1.0):
@@ -58,55 +77,92 @@ class Journal:
         self.sync_every = sync_every
         self._fd = None
         self._synced = 0.0
+        self.lines: dict = {}
 
     def _refuse_folder(self):
+        if self.path.is_symlink():
+            raise SweepError(f"{self.path}: is a symbolic link; a sweep's journal is never followed through a "
+                             "link (move it away or use another --out)")
         if self.path.is_dir():
             raise SweepError(f"{self.path}: is a folder, not a sweep journal (move it away or use another --out)")
 
+    def _open_fd(self, flags):
+        try:
+            return os.open(self.path, flags | _NOFOLLOW, 0o644)
+        except OSError as e:
+            if e.errno == errno.ELOOP:
+                self._refuse_folder()
+            raise
+
     def load(self) -> dict:
-        """{point hash: record} of every complete line (a line cut by a crash is skipped)."""
-        done = {}
+        """{point hash: record} of every complete line (a cut last line is skipped); :attr:`lines` gives the
+        line number of each hash's record."""
+        done, self.lines = {}, {}
         self._refuse_folder()
         if not self.path.exists():
             return done
         try:
-            with open(self.path, "rb") as f:
-                for number, line in enumerate(f, 1):
-                    if not line.endswith(b"\n"):
-                        break  # cut line (interrupted write)
-                    try:
-                        rec = json.loads(line)
-                    except ValueError:
-                        continue  # a cut line fenced off by the newline written before appending
-                    except RecursionError:
-                        raise SweepError(f"{self.path}: line {number}: a value nested too deeply; not a journal of "
-                                         "quadcosim sweep (move it away or use another --out)") from None
-                    problem = record_problem(rec)
-                    if problem is not None:
-                        raise SweepError(f"{self.path}: line {number}: {problem}; not a journal of quadcosim "
-                                         "sweep (move it away or use another --out)")
-                    done[rec["point_hash"]] = rec
+            fd = self._open_fd(os.O_RDONLY)
         except OSError as e:
             raise SweepError(f"{self.path}: cannot read the journal: {e.strerror}") from None
+        with os.fdopen(fd, "rb") as f:
+            number = 0
+            while True:
+                try:
+                    line = f.readline(MAX_LINE + 1)
+                except OSError as e:
+                    raise SweepError(f"{self.path}: cannot read the journal: {e.strerror}") from None
+                if not line:
+                    break
+                number += 1
+                if len(line) > MAX_LINE:
+                    raise SweepError(f"{self.path}: line {number}: longer than {MAX_LINE} bytes (a point's record "
+                                     f"is a few hundred); {_NOT_OURS}")
+                if not line.endswith(b"\n"):
+                    break  # the last line, cut by a crash in its write
+                try:
+                    rec = json.loads(line)
+                except ValueError:
+                    raise SweepError(f"{self.path}: line {number}: not JSON (only the last line of a journal can be "
+                                     f"cut by a crash, and it has no newline); {_NOT_OURS}") from None
+                except RecursionError:
+                    raise SweepError(f"{self.path}: line {number}: a value nested too deeply; {_NOT_OURS}") from None
+                problem = record_problem(rec)
+                if problem is not None:
+                    raise SweepError(f"{self.path}: line {number}: {problem}; {_NOT_OURS}")
+                done[rec["point_hash"]] = rec
+                self.lines[rec["point_hash"]] = number
         return done
 
     def open(self):
+        """Open for appending (created if absent); a cut last line is cut off the file first."""
         self._refuse_folder()
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._fd = os.open(self.path, os.O_RDWR | os.O_APPEND | os.O_CREAT, 0o644)
+            self._fd = self._open_fd(os.O_RDWR | os.O_APPEND | os.O_CREAT)
         except OSError as e:
             raise SweepError(f"{self.path}: cannot open the journal: {e.strerror}") from None
         size = os.fstat(self._fd).st_size
         if size and os.pread(self._fd, 1, size - 1) != b"\n":
-            os.write(self._fd, b"\n")
+            tail = os.pread(self._fd, min(size, MAX_LINE + 1), max(0, size - MAX_LINE - 1))
+            cut = tail.rfind(b"\n")
+            if cut < 0 and size > MAX_LINE:
+                self.close()
+                raise SweepError(f"{self.path}: its last line is longer than {MAX_LINE} bytes; {_NOT_OURS}")
+            os.ftruncate(self._fd, max(0, size - len(tail)) + cut + 1)
         self._synced = time.monotonic()
         return self
 
     def append(self, record: dict):
         if self._fd is None:
             self.open()
-        os.write(self._fd, (json.dumps(record, allow_nan=True, default=str) + "\n").encode())
+        data = (json.dumps(record, allow_nan=True, default=str) + "\n").encode()
+        if len(data) > MAX_LINE:  # an enormous error message: the record keeps its start (load reads it back)
+            record = {**record, "error": str(record.get("error", ""))[:4000] + " ... (cut)", "metrics": {}}
+            data = (json.dumps(record, allow_nan=True, default=str) + "\n").encode()[-MAX_LINE:]
+        view = memoryview(data)
+        while view:  # one write of the whole line (a short write is continued)
+            view = view[os.write(self._fd, view):]
         now = time.monotonic()
         if now - self._synced >= self.sync_every:
             os.fsync(self._fd)

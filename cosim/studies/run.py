@@ -46,7 +46,8 @@ from fmu_plant.core.errors import QuadcosimError, ScenarioError
 
 from .cluster import Executor, frozen_heap, start_forkserver, tune_worker
 from .common import JOURNAL, METADATA, RECORD_VERSION, RUN_LOG, write_json
-from .journal import Journal, JournalLock
+from .folder import check_folder, written_files
+from .journal import Journal, JournalLock, matching
 from .spec import validate_scenario
 from .table import build_table, write_table
 
@@ -263,6 +264,7 @@ def run_sweep(sweep, out_dir, workers=None, scheduler=None, client=None, progres
     and the resumed sweep gives the table of an uninterrupted one.
     """
     out_dir = Path(out_dir)
+    check_folder(out_dir, sweep.name)  # only our own earlier result is written over (.folder)
     out_dir.mkdir(parents=True, exist_ok=True)
     with JournalLock(out_dir):
         return _run_sweep(sweep, out_dir, workers, scheduler, client, progress, retry_failed, fmu_path, run_fn,
@@ -277,7 +279,7 @@ def _run_sweep(sweep, out_dir, workers, scheduler, client, progress, retry_faile
     fmu_path = None if fmu_path is None else str(fmu_path)
     points = sweep.points(salt=",".join(fmu_sha256(p) for p in fmus))
     journal = Journal(out_dir / JOURNAL).open()
-    records = journal.load()
+    records = _matching_records(journal, points)
     if retry_failed:
         records = {h: r for h, r in records.items() if r.get("status") == "ok"}
     todo = [p for p in points if p.hash not in records]
@@ -326,8 +328,29 @@ def _run_sweep(sweep, out_dir, workers, scheduler, client, progress, retry_faile
     # where and how long: in an uncommitted run log beside the journal (git-ignored), not in metadata.json
     write_json(out_dir / RUN_LOG, {"wall_time_s": round(time.time() - started, 3), "backend": backend,
                                    "fmus": [str(Path(p).resolve()) for p in fmus],
-                                   "points_run": len(todo), "points_from_journal": len(points) - len(todo)})
+                                   "points_run": len(todo), "points_from_journal": len(points) - len(todo),
+                                   "files": written_files(out_dir, sweep.name)})
     return df
+
+
+def _matching_records(journal, points) -> dict:
+    """The journal's records of ``points``: a record filed under a point's hash that does not name that point
+    (:func:`~.journal.matching`) is not used (said on stderr; the point runs again)."""
+    records = journal.load()
+    out, foreign = {}, []
+    for p in points:
+        rec = records.get(p.hash)
+        if rec is None:
+            continue
+        if matching(rec, p):
+            out[p.hash] = rec
+        else:
+            foreign.append(journal.lines.get(p.hash))
+    if foreign:
+        print(f"{journal.path}: {len(foreign)} record(s) filed under a point's hash do not name that point "
+              f"(line {foreign[0]}{' and others' if len(foreign) > 1 else ''}): not used, their points run again",
+              file=sys.stderr)
+    return out
 
 
 def _metadata(sweep, points, records, fmus, complete, wall, backend):
