@@ -48,6 +48,8 @@ def _run_ssp(args) -> int:
 
     if args.engine == "list":
         return _list_engines()
+    if args.ssp is None:
+        raise SSPError(["the SSP package to run (.ssp, folder or SystemStructure.ssd) is missing"], "run-ssp")
     # the flags first (finite, step > 0; what the engine runs), then the stop time against the SSP's start time
     problems = check_step_and_stop(args.step, args.stop, -math.inf, "--step", "--stop")
     engine = get_engine(args.engine)
@@ -147,7 +149,7 @@ def register(sub) -> None:
     p.set_defaults(func=_export_ssp)
 
     p = sub.add_parser("run-ssp", help="run any SSP 1.0 package of co-simulation FMUs in one of the engines")
-    p.add_argument("ssp", help=".ssp archive, folder or SystemStructure.ssd")
+    p.add_argument("ssp", nargs="?", help=".ssp archive, folder or SystemStructure.ssd")
     p.add_argument("--engine", choices=(*ENGINE_NAMES, "list"), default="master",
                    help="the engine (default master); 'list' prints every engine, whether it is available here "
                         "and what it applies by default")

@@ -92,17 +92,24 @@ def _captured_stdout():
             out.append(tf.read().decode("utf-8", errors="replace"))
 
 
-def tbb_library_dir() -> Path:
-    """Folder holding ``libtbb.so.12`` from the ``tbb`` pip distribution."""
+def tbb_missing() -> str | None:
+    """None when the ``tbb`` distribution holds ``libtbb.so.12``; else ``"not installed"`` or what is wrong."""
     try:
         files = metadata.files("tbb") or []
     except metadata.PackageNotFoundError:
-        raise EcosUnavailable(["the ecos engine needs the 'tbb' package (pip install 'quadcosim[ecos]')"],
-                              "ecos") from None
-    for f in files:
-        if f.name == "libtbb.so.12":
-            return Path(f.locate()).resolve().parent
-    raise EcosUnavailable(["the 'tbb' package holds no libtbb.so.12 (pip install --force-reinstall tbb)"], "ecos")
+        return "not installed"
+    return None if any(f.name == "libtbb.so.12" for f in files) else "it holds no libtbb.so.12"
+
+
+def tbb_library_dir() -> Path:
+    """Folder holding ``libtbb.so.12`` from the ``tbb`` pip distribution."""
+    why = tbb_missing()
+    if why == "not installed":
+        raise EcosUnavailable(["the ecos engine needs the 'tbb' package (pip install 'quadcosim[ecos]')"], "ecos")
+    if why is not None:
+        raise EcosUnavailable([f"the ecos engine needs the 'tbb' package: {why} (pip install --force-reinstall "
+                               "tbb)"], "ecos")
+    return next(Path(f.locate()).resolve().parent for f in metadata.files("tbb") if f.name == "libtbb.so.12")
 
 
 _LOADED = {}

@@ -70,26 +70,24 @@ class Requirement:
             return f"needs {self.what} ({self.install})"
         if self.check is not None:
             why = self.check()
+            if why == "not installed":
+                return f"needs {self.what} ({self.install})"
             if why is not None:
                 return f"needs {self.what}: {why} ({self.install})"
         return None
 
 
 def _tbb_check() -> str | None:
-    from .ecos import EcosUnavailable, tbb_library_dir
+    from .ecos import tbb_missing
 
-    try:
-        tbb_library_dir()
-    except EcosUnavailable as e:
-        return e.problems[0]
-    return None
+    return tbb_missing()
 
 
 def _ecos_cli_check() -> str | None:
     from .ecos import _binaries_dir
 
     folder = _binaries_dir()
-    return None if (folder / "ecos").is_file() else f"ecospy has no bundled ecos executable in {folder}"
+    return None if (folder / "ecos").is_file() else f"ecospy {folder} holds no ecos executable"
 
 
 class Engine:
@@ -239,7 +237,7 @@ class EcosEngine(Engine):
     name = "ecos"
     summary = "ecos (ecospy in this process; Jacobi, time added in floats)"
     requires = (Requirement("ecospy", "pip install 'quadcosim[ecos]'", module="ecospy"),
-                Requirement("the 'tbb' package (libtbb.so.12)", "pip install 'quadcosim[ecos]'", check=_tbb_check))
+                Requirement("the 'tbb' package", "pip install 'quadcosim[ecos]'", check=_tbb_check))
     applies = "the package's one parameter set, passed by name; a package ecos would not apply as resolved is refused"
 
     def _run(self, system, h, n, exchange):
