@@ -16,7 +16,7 @@ from pathlib import Path
 
 from fmu_plant.archive import parse_xml, read_member, safe_extract
 from fmu_plant.core.errors import FMUBuildError
-from fmu_plant.native_build import _platform, fmi_include_dir
+from fmu_plant.native_build import NATIVE_DIR, _platform, fmi_include_dir
 
 HOST_SOURCE = Path(__file__).resolve().parent / "native" / "closed_loop_host.c"
 STATE = ("x", "y", "phi", "vx", "vy", "omega")
@@ -29,7 +29,7 @@ def compile_host(out_dir: os.PathLike | str, cc: str | None = None) -> Path:
     exe = Path(out_dir) / "closed_loop_host"
     exe.parent.mkdir(parents=True, exist_ok=True)
     cmd = [cc, "-std=c99", "-D_POSIX_C_SOURCE=199309L", "-O2", "-Wall", "-Wextra", "-Werror",
-           "-I", str(fmi_include_dir()), "-o", str(exe), str(HOST_SOURCE), "-ldl"]
+           "-I", str(fmi_include_dir()), "-I", str(NATIVE_DIR), "-o", str(exe), str(HOST_SOURCE), "-ldl"]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
         raise FMUBuildError(f"compiling the closed-loop host failed ({' '.join(cmd)}):\n{proc.stdout}{proc.stderr}")

@@ -16,19 +16,17 @@
  *   OUT: binary little-endian doubles, one row per step: t_{k+1}, plant outputs, controller outputs.
  * Prints "stepped N steps in S s" (the stepping loop only). Exit 0 on success.
  */
-#include <dlfcn.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
 
-#include "fmi2Functions.h"
+#include "fmi2_host.h" /* fmu_plant/native/: the loader and logger shared with example_host.c */
 
 #define MAXV 32
 
 typedef struct {
-    void *lib;
+    qh_lib lib;
     fmi2Component c;
     fmi2InstantiateTYPE *instantiate;
     fmi2SetupExperimentTYPE *setup;
@@ -42,43 +40,19 @@ typedef struct {
     fmi2FreeInstanceTYPE *free_instance;
 } fmu;
 
-static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status st, fmi2String cat,
-                   fmi2String msg, ...) {
-    va_list ap;
-    (void)env;
-    va_start(ap, msg);
-    fprintf(stderr, "[%s %d %s] ", name, (int)st, cat);
-    vfprintf(stderr, msg, ap);
-    fputc('\n', stderr);
-    va_end(ap);
-}
-
-static void *sym(void *lib, const char *name) {
-    void *p = dlsym(lib, name);
-    if (!p) {
-        fprintf(stderr, "missing symbol %s\n", name);
-        exit(3);
-    }
-    return p;
-}
-
 static void load(fmu *f, const char *so, const char *name, const char *guid, const char *res,
                  const fmi2CallbackFunctions *cb) {
-    f->lib = dlopen(so, RTLD_NOW | RTLD_LOCAL);
-    if (!f->lib) {
-        fprintf(stderr, "dlopen failed: %s\n", dlerror());
-        exit(2);
-    }
-    f->instantiate = (fmi2InstantiateTYPE *)sym(f->lib, "fmi2Instantiate");
-    f->setup = (fmi2SetupExperimentTYPE *)sym(f->lib, "fmi2SetupExperiment");
-    f->enter = (fmi2EnterInitializationModeTYPE *)sym(f->lib, "fmi2EnterInitializationMode");
-    f->exit_init = (fmi2ExitInitializationModeTYPE *)sym(f->lib, "fmi2ExitInitializationMode");
-    f->set_real = (fmi2SetRealTYPE *)sym(f->lib, "fmi2SetReal");
-    f->get_real = (fmi2GetRealTYPE *)sym(f->lib, "fmi2GetReal");
-    f->set_string = (fmi2SetStringTYPE *)sym(f->lib, "fmi2SetString");
-    f->do_step = (fmi2DoStepTYPE *)sym(f->lib, "fmi2DoStep");
-    f->terminate = (fmi2TerminateTYPE *)sym(f->lib, "fmi2Terminate");
-    f->free_instance = (fmi2FreeInstanceTYPE *)sym(f->lib, "fmi2FreeInstance");
+    f->lib = qh_load(so);
+    f->instantiate = (fmi2InstantiateTYPE *)qh_need(f->lib, "fmi2Instantiate");
+    f->setup = (fmi2SetupExperimentTYPE *)qh_need(f->lib, "fmi2SetupExperiment");
+    f->enter = (fmi2EnterInitializationModeTYPE *)qh_need(f->lib, "fmi2EnterInitializationMode");
+    f->exit_init = (fmi2ExitInitializationModeTYPE *)qh_need(f->lib, "fmi2ExitInitializationMode");
+    f->set_real = (fmi2SetRealTYPE *)qh_need(f->lib, "fmi2SetReal");
+    f->get_real = (fmi2GetRealTYPE *)qh_need(f->lib, "fmi2GetReal");
+    f->set_string = (fmi2SetStringTYPE *)qh_need(f->lib, "fmi2SetString");
+    f->do_step = (fmi2DoStepTYPE *)qh_need(f->lib, "fmi2DoStep");
+    f->terminate = (fmi2TerminateTYPE *)qh_need(f->lib, "fmi2Terminate");
+    f->free_instance = (fmi2FreeInstanceTYPE *)qh_need(f->lib, "fmi2FreeInstance");
     f->c = f->instantiate(name, fmi2CoSimulation, guid, res, cb, fmi2False, fmi2False);
     if (!f->c) {
         fprintf(stderr, "fmi2Instantiate of %s failed\n", so);
@@ -120,7 +94,7 @@ static int apply(fmu *f, char *text, int strings) {
 }
 
 int main(int argc, char **argv) {
-    fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
+    fmi2CallbackFunctions cb = {qh_logger, calloc, free, NULL, NULL};
     fmu plant, ctrl;
     fmi2ValueReference p_in[MAXV], p_out[MAXV], c_in[MAXV], c_out[MAXV];
     double y[MAXV], u[MAXV], h, t = 0.0;
@@ -191,5 +165,7 @@ int main(int argc, char **argv) {
     ctrl.terminate(ctrl.c);
     plant.free_instance(plant.c);
     ctrl.free_instance(ctrl.c);
+    qh_close(plant.lib);
+    qh_close(ctrl.lib);
     return 0;
 }

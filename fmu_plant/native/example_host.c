@@ -1,6 +1,6 @@
 /*
  * A minimal FMI 2.0 co-simulation host in plain C (no Python in the process): loads an FMU's
- * binary with dlopen, instantiates it, steps it with inputs read from a file and writes the
+ * binary (fmi2_host.h, shared with controllers/native/closed_loop_host.c), instantiates it, steps it with inputs read from a file and writes the
  * outputs to a file. Used by the tests (the native plant FMU in a Python-free host) and by
  * benchmarks/fmu_step.py (the step cost as a C host sees it); also an example for users.
  *
@@ -11,34 +11,16 @@
  * outputs after step k). Prints the wall time of the N steps (setReal + doStep + getReal).
  */
 #define _POSIX_C_SOURCE 199309L
-#include <dlfcn.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <time.h>
 
-#include "fmi2FunctionTypes.h"
+#include "fmi2_host.h"
 
 #define NIN 5
 #define NOUT 6
 
-static void host_logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
-                        fmi2String message, ...) {
-    va_list ap;
-    (void)env;
-    va_start(ap, message);
-    fprintf(stderr, "[%s status=%d %s] ", name, (int)status, category);
-    vfprintf(stderr, message, ap);
-    fputc('\n', stderr);
-    va_end(ap);
-}
-
-#define LOAD(T, f)                                                                                     \
-    T *f = (T *)dlsym(lib, #f);                                                                        \
-    if (!f) {                                                                                          \
-        fprintf(stderr, "no symbol %s\n", #f);                                                         \
-        return 3;                                                                                      \
-    }
+#define LOAD(T, f) T *f = (T *)qh_need(lib, #f);
 
 int main(int argc, char **argv) {
     fmi2ValueReference vin[NIN], vout[NOUT];
@@ -46,19 +28,15 @@ int main(int argc, char **argv) {
     long n, k;
     int i;
     FILE *f;
-    void *lib;
+    qh_lib lib;
     fmi2Component c;
     struct timespec t0, t1;
-    fmi2CallbackFunctions cb = {host_logger, calloc, free, NULL, NULL};
+    fmi2CallbackFunctions cb = {qh_logger, calloc, free, NULL, NULL};
     if (argc != 8 + NIN + NOUT) {
         fprintf(stderr, "usage: %s LIB GUID RESOURCE_URI IN OUT N H VR_IN*%d VR_OUT*%d\n", argv[0], NIN, NOUT);
         return 2;
     }
-    lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
-    if (!lib) {
-        fprintf(stderr, "dlopen failed: %s\n", dlerror());
-        return 4;
-    }
+    lib = qh_load(argv[1]);
     LOAD(fmi2InstantiateTYPE, fmi2Instantiate)
     LOAD(fmi2SetupExperimentTYPE, fmi2SetupExperiment)
     LOAD(fmi2EnterInitializationModeTYPE, fmi2EnterInitializationMode)
@@ -113,7 +91,7 @@ int main(int argc, char **argv) {
     seconds = (double)(t1.tv_sec - t0.tv_sec) + 1e-9 * (double)(t1.tv_nsec - t0.tv_nsec);
     fmi2Terminate(c);
     fmi2FreeInstance(c);
-    dlclose(lib);
+    qh_close(lib);
     f = fopen(argv[5], "wb");
     if (!f || fwrite(y, sizeof(double) * NOUT, (size_t)n, f) != (size_t)n) {
         fprintf(stderr, "cannot write the outputs to %s\n", argv[5]);
