@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fmu_plant.core.errors import QuadcosimError
+from fmu_plant.core.errors import QuadcosimError, SimulationError
 
 from .actuator import thrusts_to_inputs
 from .base import Block
@@ -41,6 +41,7 @@ from .policy_format import (
     FORMAT,
     OBS_NAMES,
     POLICY_FILE,
+    TRACKING_OBS_NAMES,
     VERSION,
     WEIGHTS_FILE,
     PolicyFormatError,
@@ -67,7 +68,11 @@ def action_to_thrusts(action, motor_max: float) -> tuple[float, float]:
 
 @dataclass(frozen=True)
 class ObservationSpec:
-    """Settings of :class:`Observer` (the ``observation`` section of ``policy.json`` plus the sample period)."""
+    """Settings of :class:`Observer` (the ``observation`` section of ``policy.json`` plus the sample period).
+
+    ``tracking``: the features are :data:`TRACKING_OBS_NAMES` (the reference's velocity and
+    acceleration appended, scaled by ``velocity_scale`` and ``accel_scale``, the acceleration
+    clipped to +-``accel_limit`` m/s^2), else :data:`OBS_NAMES`."""
 
     dt: float
     error_clip: float = 1.5
@@ -76,15 +81,26 @@ class ObservationSpec:
     velocity_scale: float = V_SCALE
     rate_scale: float = OMEGA_SCALE
     bound: float = OBS_BOUND
+    tracking: bool = False
+    accel_scale: float = 0.5
+    accel_limit: float = 3.0
 
     def __post_init__(self):
         for k, v in self.__dict__.items():
-            if not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0):
+            if k == "tracking":
+                if not isinstance(v, bool):
+                    raise PolicyFormatError(f"observation.tracking: must be true or false, got {v!r}")
+            elif not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0):
                 raise PolicyFormatError(f"observation.{k}: must be a finite number > 0, got {v!r}")
 
+    @property
+    def features(self) -> tuple[str, ...]:
+        return TRACKING_OBS_NAMES if self.tracking else OBS_NAMES
+
     def as_json(self) -> dict:
-        d = {k: v for k, v in self.__dict__.items() if k != "dt"}
-        return {"features": list(OBS_NAMES), "dtype": "float32", **d}
+        skip = ("dt", "tracking") + (() if self.tracking else ("accel_scale", "accel_limit"))
+        d = {k: v for k, v in self.__dict__.items() if k not in skip}
+        return {"features": list(self.features), "dtype": "float32", **d}
 
 
 class Observer:
@@ -99,6 +115,9 @@ class Observer:
       integrated only while within ``integral_radius`` of the goal (not at the first sample
       after a reset), clipped to +-``integral_limit``, divided by ``integral_limit``
     * ``prev_a1, prev_a2``: the previous action (0 after a reset)
+    * with ``spec.tracking``: ``vx_ref, vy_ref``: the reference's velocity * ``velocity_scale``;
+      ``ax_ref, ay_ref``: its change since the previous sample / ``dt`` (0 at the first sample),
+      clipped to +-``accel_limit``, * ``accel_scale``
 
     Every entry is then clipped to +-``bound``; the result is float32. Callers call
     ``observe`` once per control step and ``record_action`` after choosing the action.
@@ -113,14 +132,18 @@ class Observer:
         self._vs = spec.velocity_scale
         self._ws = spec.rate_scale
         self._bound = spec.bound
+        self._tracking = spec.tracking
+        self._as, self._alim = spec.accel_scale, spec.accel_limit
         self.reset()
 
     def reset(self):
         self.integral = [0.0, 0.0]
         self.prev_action = (0.0, 0.0)
+        self.prev_ref_velocity = None
         self._first = True
 
-    def observe(self, state, goal) -> np.ndarray:
+    def observe(self, state, goal, ref_velocity=(0.0, 0.0)) -> np.ndarray:
+        """The observation at a sample (``ref_velocity``: the reference's velocity, read by a tracking spec)."""
         x, y, phi, vx, vy, omega = state[:6]
         ex, ey = goal[0] - x, goal[1] - y
         if self._first:
@@ -132,12 +155,19 @@ class Observer:
         d = math.hypot(ex, ey)
         if d > self._clip:
             ex, ey = ex * (self._clip / d), ey * (self._clip / d)
-        obs = np.array(
-            (ex, ey, vx * self._vs, vy * self._vs, math.sin(phi), math.cos(phi), omega * self._ws,
-             self.integral[0] / self._lim, self.integral[1] / self._lim,
-             self.prev_action[0], self.prev_action[1]),
-            dtype=np.float32,
-        )
+        feats = (ex, ey, vx * self._vs, vy * self._vs, math.sin(phi), math.cos(phi), omega * self._ws,
+                 self.integral[0] / self._lim, self.integral[1] / self._lim, self.prev_action[0], self.prev_action[1])
+        if self._tracking:
+            rvx, rvy = float(ref_velocity[0]), float(ref_velocity[1])
+            prev = self.prev_ref_velocity
+            ax = ay = 0.0
+            if prev is not None:
+                lim = self._alim
+                ax = min(lim, max(-lim, (rvx - prev[0]) / self._dt))
+                ay = min(lim, max(-lim, (rvy - prev[1]) / self._dt))
+            self.prev_ref_velocity = (rvx, rvy)
+            feats += (rvx * self._vs, rvy * self._vs, ax * self._as, ay * self._as)
+        obs = np.array(feats, dtype=np.float32)
         return np.clip(obs, -self._bound, self._bound, out=obs)
 
     def record_action(self, action):
@@ -251,6 +281,7 @@ def load_policy(path) -> Policy:
     weights, biases = read_weights(f.parent / WEIGHTS_FILE, data["network"]["layer_sizes"],
                                    data["weights"]["sha256"])
     obs = {k: v for k, v in data["observation"].items() if k not in ("features", "dtype")}
+    obs["tracking"] = tuple(data["observation"].get("features", OBS_NAMES)) == TRACKING_OBS_NAMES
     try:
         spec = ObservationSpec(dt=data["sample_period"], **obs)
         action = ActionSpec(motor_max=data["action"]["motor_max"], arm_length=data["action"]["arm_length"])
@@ -271,6 +302,8 @@ class PolicyBlock(Block):
         policy: a policy folder (or its ``policy.json``), or a loaded :class:`Policy`
         name: block name
         outputs: names of the (u1, u2) outputs; add "F1", "F2" to also write the thrusts
+        feed_forward: also read the reference's velocity ``vx_des, vy_des`` (a tracking policy
+            uses it; without it a tracking policy sees a reference at rest)
 
     It samples every ``sample_period`` of the policy (0.02 s for the committed one); the
     master holds its outputs in between, as the FMU holds its inputs over one environment step.
@@ -278,8 +311,11 @@ class PolicyBlock(Block):
 
     inputs = POLICY_INPUTS
 
-    def __init__(self, policy, name: str = "policy", outputs: Sequence[str] = ("u1", "u2")):
+    def __init__(self, policy, name: str = "policy", outputs: Sequence[str] = ("u1", "u2"),
+                 feed_forward: bool = False):
         self.policy = policy if isinstance(policy, Policy) else load_policy(policy)
+        self.feed_forward = bool(feed_forward)
+        self.inputs = POLICY_INPUTS + (("vx_des", "vy_des") if self.feed_forward else ())
         outputs = tuple(outputs)
         if len(outputs) not in (2, 4):
             raise QuadcosimError(f"policy block outputs: expected (u1, u2[, F1, F2]) names, got {outputs!r}")
@@ -295,15 +331,19 @@ class PolicyBlock(Block):
         self.observer.reset()
         self.last_action = (0.0, 0.0)
 
-    def act(self, state, goal) -> np.ndarray:
+    def act(self, state, goal, ref_velocity=(0.0, 0.0)) -> np.ndarray:
         """The policy's action for a state and goal (updates the observer's memory)."""
-        obs = self.observer.observe(state, goal)
+        obs = self.observer.observe(state, goal, ref_velocity)
         action = self.policy.act(obs)
         self.observer.record_action(action)
         return action
 
     def step(self, t, u):
-        action = self.act(u[2:8], (u[0], u[1]))
+        action = self.act(u[2:8], (u[0], u[1]), (u[8], u[9]) if self.feed_forward else (0.0, 0.0))
+        if not np.all(np.isfinite(action)):  # min(1, max(-1, nan)) is -1: "motors off", silently
+            # the policy FMU's message (controllers/native/policy_controller.c: the first output, u1, is then NaN)
+            raise SimulationError(f"{self.name}: the policy gave a non-finite u1 at t = {float(t)!r}", time=float(t),
+                                  signal=self.outputs[0])
         self.last_action = (float(action[0]), float(action[1]))
         f1, f2 = action_to_thrusts(action, self._motor_max)
         u1, u2 = thrusts_to_inputs(f1, f2, self._span)

@@ -30,6 +30,10 @@ WEIGHTS_FILE = "weights.npz"
 OBS_NAMES = ("ex", "ey", "vx", "vy", "sin_phi", "cos_phi", "omega", "int_ex", "int_ey", "prev_a1",
              "prev_a2")
 OBS_DIM = len(OBS_NAMES)
+#: the tracking observation: the goal-relative features plus the reference's velocity and acceleration
+TRACKING_OBS_NAMES = OBS_NAMES + ("vx_ref", "vy_ref", "ax_ref", "ay_ref")
+#: the feature lists this reader implements (the network's input size follows the list)
+FEATURE_SETS = (OBS_NAMES, TRACKING_OBS_NAMES)
 #: action dimension: the two motor thrusts
 ACTION_DIM = 2
 ACTIVATIONS = {"tanh": np.tanh, "relu": lambda z: np.maximum(z, 0.0)}
@@ -54,7 +58,8 @@ _SECTION_KEYS = {
     "weights": {"file": str, "sha256": str},
     "network": {"layer_sizes": list, "activation": str},
     "observation": {"features": list, "dtype": str, "error_clip": float, "integral_radius": float,
-                    "integral_limit": float, "velocity_scale": float, "rate_scale": float, "bound": float},
+                    "integral_limit": float, "velocity_scale": float, "rate_scale": float, "bound": float,
+                    "accel_scale": float, "accel_limit": float},
     "action": {"mapping": str, "clip": list, "motor_max": float, "arm_length": float},
 }
 
@@ -169,15 +174,16 @@ def read_policy_json(f: Path) -> dict:
         n_par = sum(a * b + b for a, b in zip(sizes[:-1], sizes[1:]))
         if n_par > MAX_PARAMETERS:
             problems.append(f"network.layer_sizes: {n_par} parameters, more than the limit {MAX_PARAMETERS}")
-        if sizes[0] != OBS_DIM:
-            problems.append(f"network.layer_sizes[0]: the observation has {OBS_DIM} entries, got {sizes[0]}")
+        n_obs = len(obs["features"]) if isinstance(obs.get("features"), list) else OBS_DIM
+        if sizes[0] != n_obs:
+            problems.append(f"network.layer_sizes[0]: the observation has {n_obs} entries, got {sizes[0]}")
         if sizes[-1] != ACTION_DIM:
             problems.append(f"network.layer_sizes[-1]: the action has {ACTION_DIM} entries, got {sizes[-1]}")
     if net["activation"] not in ACTIVATIONS:
         problems.append(f"network.activation: expected one of {', '.join(ACTIVATIONS)}, got {net['activation']!r}")
-    if "features" in obs and list(obs["features"]) != list(OBS_NAMES):
-        problems.append(f"observation.features: this reader implements exactly {list(OBS_NAMES)}, "
-                        f"got {obs['features']!r:.200}")
+    if "features" in obs and tuple(obs["features"]) not in FEATURE_SETS:
+        problems.append(f"observation.features: this reader implements exactly {list(OBS_NAMES)} or "
+                        f"{list(TRACKING_OBS_NAMES)}, got {obs['features']!r:.200}")
     if obs.get("dtype", "float32") != "float32":
         problems.append(f"observation.dtype: expected 'float32', got {obs['dtype']!r}")
     if act["mapping"] != "motor_thrusts":

@@ -52,6 +52,12 @@ def register(sub):
     t.add_argument("--fmu", default=None, help="plant FMU (default: build/PlanarQuadrotor.fmu, built if needed)")
     t.add_argument("--native", action="store_true",
                    help="train on the native C plant FMU (same plant, bit-identical, faster)")
+    t.add_argument("--vector-env", action="store_true",
+                   help="step the environments' FMUs together in one compiled call (rl.vec_env.FMUVecEnv)")
+    t.add_argument("--init-policy", default="", help="start the actor from this saved policy folder")
+    t.add_argument("--eval-env", default="", help="evaluation env settings over --env (JSON or a JSON file)")
+    t.add_argument("--log-std-init", type=float, default=-0.5, help="initial log std of the actions")
+    t.add_argument("--max-wall-s", type=float, default=0.0, help="stop training after this wall time (s; 0: none)")
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
     t.add_argument("--verbose", type=int, default=0)
     t.set_defaults(func=cmd_train)
@@ -96,7 +102,9 @@ def cmd_train(args):
     cfg = TrainConfig(total_timesteps=args.timesteps, n_envs=args.n_envs, seed=args.seed,
                       learning_rate=args.lr, lr_final_fraction=args.lr_final_fraction,
                       eval_freq=args.eval_freq, eval_episodes=args.eval_episodes,
-                      checkpoint_freq=args.checkpoint_freq, env=_json_or_file(args.env))
+                      checkpoint_freq=args.checkpoint_freq, env=_json_or_file(args.env),
+                      eval_env=_json_or_file(args.eval_env, "--eval-env"), vector_env=args.vector_env,
+                      init_policy=args.init_policy, log_std_init=args.log_std_init, max_wall_s=args.max_wall_s)
     command = "quadcosim " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv else None
     # no bar into a log file or pipe (SB3's rich bar floods it with carriage returns)
     r = train(cfg, args.out, fmu_path=args.fmu, progress_bar=not args.no_progress and sys.stderr.isatty(),

@@ -89,6 +89,23 @@ class EnvConfig:
     inertia_range: float = 0.0
     wind_max: float = 0.0
     torque_dist_max: float = 0.0
+    # 1 - cos gusts (probability per episode; amplitudes uniform in +-gust_max_x / +-gust_max_y N,
+    # start uniform in [0.5, 3] s, duration uniform in [0.5, 1.5] s), through wind_fx / wind_fy
+    gust_prob: float = 0.0
+    gust_max_x: float = 0.3
+    gust_max_y: float = 0.2
+    # the tracking observation (the reference's velocity and acceleration, controllers.policy.Observer)
+    tracking_obs: bool = False
+    accel_scale: float = 0.5
+    accel_limit: float = 3.0
+    # moving references: the probability of an episode following a circle or a figure eight
+    # (controllers.trajectory.Trajectory, starting at t = 0 from its first point, feed-forward on),
+    # period and size uniform in the ranges, centre uniform in the goal box
+    track_prob: float = 0.0
+    track_period_min: float = 3.0
+    track_period_max: float = 10.0
+    track_size_min: float = 0.2
+    track_size_max: float = 1.0
     # nominal plant
     m: float = PlantParams().m
     g: float = PlantParams().g
@@ -98,14 +115,22 @@ class EnvConfig:
     def __post_init__(self):
         for name in ("dt", "max_substep", "episode_time", "thrust_to_weight", "flight_box", "start_box",
                      "goal_box", "max_tilt", "success_radius", "success_tilt", "success_time",
-                     "int_radius", "int_limit", "obs_error_clip", "precision_scale", "reward_scale"):
+                     "int_radius", "int_limit", "obs_error_clip", "precision_scale", "reward_scale",
+                     "accel_scale", "accel_limit", "track_period_min", "track_period_max", "track_size_min",
+                     "track_size_max"):
             _positive(name, getattr(self, name))
         for name in ("v0_max", "phi0_max", "omega0_max", "w_alive", "w_dist", "w_precision", "w_tilt",
                      "w_rate", "w_vel", "w_effort", "w_smooth", "crash_penalty", "mass_range",
-                     "inertia_range", "wind_max", "torque_dist_max"):
+                     "inertia_range", "wind_max", "torque_dist_max", "gust_max_x", "gust_max_y"):
             _non_negative(name, getattr(self, name))
-        if not 0.0 <= self.rest_start_prob <= 1.0:
-            raise EnvConfigError(f"rest_start_prob: must be in [0, 1], got {self.rest_start_prob!r}")
+        for name in ("rest_start_prob", "gust_prob", "track_prob"):
+            if not (isinstance(getattr(self, name), (int, float)) and 0.0 <= getattr(self, name) <= 1.0):
+                raise EnvConfigError(f"{name}: must be in [0, 1], got {getattr(self, name)!r}")
+        if not isinstance(self.tracking_obs, bool):
+            raise EnvConfigError(f"tracking_obs: must be true or false, got {self.tracking_obs!r}")
+        for lo, hi in (("track_period_min", "track_period_max"), ("track_size_min", "track_size_max")):
+            if getattr(self, lo) > getattr(self, hi):
+                raise EnvConfigError(f"{lo} ({getattr(self, lo)!r}) is larger than {hi} ({getattr(self, hi)!r})")
         if self.integrator not in ("rk4", "euler"):
             raise EnvConfigError(f"integrator: expected 'rk4' or 'euler', got {self.integrator!r}")
         if self.thrust_to_weight <= 1.0:

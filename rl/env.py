@@ -19,7 +19,7 @@ from fmu_plant.runtime import PLANT_INPUTS, PLANT_OUTPUTS, plant_parameters
 
 from .config import EnvConfig, EnvConfigError
 from .fmu_env import FMUEnv
-from .interface import OBS_BOUND, OBS_DIM, Observer, action_to_thrusts, thrusts_to_inputs
+from .interface import OBS_BOUND, Observer, action_to_thrusts, thrusts_to_inputs
 
 ENV_ID = "quadcosim/PlanarQuadrotor-v0"
 
@@ -84,6 +84,58 @@ def draw_episode(rng: np.random.Generator, cfg: EnvConfig):
         state = tuple(float(v) for v in (x, y, phi, vx, vy, omega))
     goal = tuple(float(v) for v in rng.uniform(-cfg.goal_box, cfg.goal_box, size=2))
     return params, (float(fx), float(fy), float(tau)), state, goal
+
+
+def draw_extras(rng: np.random.Generator, cfg: EnvConfig, state):
+    """Draw one episode's gust and moving reference after :func:`draw_episode` (nothing is drawn
+    when ``gust_prob`` and ``track_prob`` are 0, so older settings keep their episodes).
+
+    Returns (gust or None: (amp_x, amp_y, start, duration)), (reference or None: a
+    :class:`controllers.trajectory.Trajectory` with feed-forward), the initial state (a tracking
+    episode starts within 0.2 m of the reference's first point)."""
+    from controllers.trajectory import Trajectory
+
+    gust = ref = None
+    if cfg.gust_prob and rng.uniform() < cfg.gust_prob:
+        ax, ay = rng.uniform(-1.0, 1.0, size=2) * (cfg.gust_max_x, cfg.gust_max_y)
+        gust = (float(ax), float(ay), float(rng.uniform(0.5, 3.0)), float(rng.uniform(0.5, 1.5)))
+    if cfg.track_prob and rng.uniform() < cfg.track_prob:
+        shape = "circle" if rng.uniform() < 0.5 else "lemniscate"
+        period = float(rng.uniform(cfg.track_period_min, cfg.track_period_max))
+        size = float(rng.uniform(cfg.track_size_min, cfg.track_size_max))
+        cx, cy = rng.uniform(-0.5 * cfg.goal_box, 0.5 * cfg.goal_box, size=2)
+        if rng.uniform() < 0.5:  # clockwise / mirrored: the same shape run backwards in time
+            period = -period
+        ref = _Reference(Trajectory(shape, abs(period), size, (float(cx), float(cy)), feed_forward=True), period < 0)
+        x0, y0, _, _ = ref.state(0.0)
+        dx, dy = rng.uniform(-0.2, 0.2, size=2)
+        state = (x0 + float(dx), y0 + float(dy), *state[2:])
+    return gust, ref, state
+
+
+class _Reference:
+    """A trajectory, optionally mirrored in x (clockwise circle, mirrored figure eight)."""
+
+    def __init__(self, traj, mirror: bool):
+        self.traj, self.mirror = traj, mirror
+
+    def state(self, t):
+        x, y, vx, vy = self.traj.state(t)
+        if self.mirror:
+            x, vx = 2.0 * self.traj.cx - x, -vx
+        return x, y, vx, vy
+
+
+def gust_value(gust, t: float) -> tuple[float, float]:
+    """The 1 - cos gust's (fx, fy) at time t (0 outside its window)."""
+    if gust is None:
+        return 0.0, 0.0
+    ax, ay, start, dur = gust
+    tau = t - start
+    if tau < 0.0 or tau > dur:
+        return 0.0, 0.0
+    s = 0.5 * (1.0 - math.cos(2.0 * math.pi * tau / dur))
+    return ax * s, ay * s
 
 
 class PlanarQuadrotorEnv(FMUEnv):
@@ -177,13 +229,17 @@ class PlanarQuadrotorEnv(FMUEnv):
         self.render_size = tuple(render_size)
         self.metadata = {**self.metadata, "render_fps": int(round(1.0 / cfg.dt))}
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
-        self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, shape=(OBS_DIM,), dtype=np.float32)
         self.observer = Observer(cfg)
+        self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, shape=(len(self.observer.spec.features),),
+                                            dtype=np.float32)
         self.motor_max = cfg.motor_max
         self._dist = (0.0, 0.0, 0.0)
         self.params = self.nominal
         self.state = list(self.rest_state)
         self.goal = (0.0, 0.0)
+        self.ref_velocity = (0.0, 0.0)
+        self.reference = None  # a moving reference of this episode (None: the fixed goal)
+        self.gust = None
         self.thrusts = (0.5 * self.motor_max, 0.5 * self.motor_max)
         self._prev = (0.0, 0.0)
         self._recent_ok = 0
@@ -195,6 +251,7 @@ class PlanarQuadrotorEnv(FMUEnv):
         if unknown:
             raise EnvConfigError(f"reset options: unknown key(s) {', '.join(unknown)}")
         params, dist, state, goal = draw_episode(self.np_random, self.config)
+        self.gust, self.reference, state = draw_extras(self.np_random, self.config, state)
         if options.get("restore"):
             state = self.rest_state
         if "state" in options:
@@ -206,7 +263,17 @@ class PlanarQuadrotorEnv(FMUEnv):
             if len(goal) != 2 or not all(math.isfinite(v) for v in goal):
                 raise EnvConfigError(f"reset options: 'goal' must be 2 finite numbers, got {options['goal']!r}")
         self.params, self._dist, self.goal = params, dist, goal
+        self.ref_velocity = (0.0, 0.0)
+        if "goal" in options:
+            self.reference = None
+        self._set_reference(self.start_time)
         return plant_parameters(params, state)
+
+    def _set_reference(self, t):
+        """The goal and the reference velocity at time t (a moving reference's, else the fixed goal at rest)."""
+        if self.reference is not None:
+            x, y, vx, vy = self.reference.state(t)
+            self.goal, self.ref_velocity = (x, y), (vx, vy)
 
     def action_to_inputs(self, action):
         a = np.clip(np.asarray(action, dtype=np.float64).reshape(2), -1.0, 1.0)
@@ -216,7 +283,10 @@ class PlanarQuadrotorEnv(FMUEnv):
         f1, f2 = action_to_thrusts(a, self.motor_max)
         u1, u2 = thrusts_to_inputs(f1, f2, self.nominal.L)
         self.thrusts = (f1, f2)
-        return a, (u1, u2, *self._dist)
+        if self.gust is None:
+            return a, (u1, u2, *self._dist)
+        gx, gy = gust_value(self.gust, self.t)
+        return a, (u1, u2, self._dist[0] + gx, self._dist[1] + gy, self._dist[2])
 
     def observe(self, values, action=None):
         if action is None:  # a new episode
@@ -229,7 +299,8 @@ class PlanarQuadrotorEnv(FMUEnv):
             self.state = values
             self.observer.record_action(action)
             self._trail.append((values[0], values[1]))
-        return self.observer.observe(values, self.goal)
+            self._set_reference(self.t)
+        return self.observer.observe(values, self.goal, self.ref_velocity)
 
     def is_terminated(self, obs, action, info):
         cfg = self.config
@@ -243,8 +314,9 @@ class PlanarQuadrotorEnv(FMUEnv):
         ex, ey = self.goal[0] - x, self.goal[1] - y
         dist = math.hypot(ex, ey)
         da0, da1 = a[0] - prev[0], a[1] - prev[1]
+        evx, evy = vx - self.ref_velocity[0], vy - self.ref_velocity[1]
         r = (cfg.w_alive - cfg.w_dist * dist + cfg.w_precision * math.exp(-dist / cfg.precision_scale)
-             - cfg.w_tilt * phi * phi - cfg.w_rate * omega * omega - cfg.w_vel * (vx * vx + vy * vy)
+             - cfg.w_tilt * phi * phi - cfg.w_rate * omega * omega - cfg.w_vel * (evx * evx + evy * evy)
              - cfg.w_effort * float(a[0] * a[0] + a[1] * a[1]) - cfg.w_smooth * float(da0 * da0 + da1 * da1))
         if terminated:
             r -= cfg.crash_penalty

@@ -22,7 +22,7 @@ from controllers.policy import PolicyFormatError, load_policy, save_policy
 from fmu_plant.core.errors import QuadcosimError
 
 from .config import EnvConfig, EnvConfigError
-from .interface import OBS_DIM, action_spec, observation_spec
+from .interface import action_spec, observation_spec
 
 #: SB3 activation classes -> the format's names
 _ACTIVATIONS = {"Tanh": "tanh", "ReLU": "relu"}
@@ -63,8 +63,9 @@ def export_sb3_policy(policy, env_config: EnvConfig, out_dir, provenance: dict, 
         raise PolicyImportError(f"expected an ActorCriticPolicy (PPO/A2C MlpPolicy), got {type(policy).__name__}")
     if policy.squash_output or not isinstance(policy.pi_features_extractor, FlattenExtractor):
         raise PolicyImportError("only MlpPolicy without squashed outputs and with flat observations is supported")
-    if tuple(policy.observation_space.shape) != (OBS_DIM,):
-        raise PolicyImportError(f"observation space {policy.observation_space}: expected {OBS_DIM} entries")
+    n_obs = len(observation_spec(env_config).features)
+    if tuple(policy.observation_space.shape) != (n_obs,):
+        raise PolicyImportError(f"observation space {policy.observation_space}: expected {n_obs} entries")
     space = policy.action_space
     if tuple(space.shape) != (2,) or not (np.all(space.low == -1.0) and np.all(space.high == 1.0)):
         raise PolicyImportError(f"action space {space}: expected Box(-1, 1, (2,))")
@@ -111,7 +112,7 @@ def import_policy(zip_path, out_dir, trust: bool = False, config_path=None, chec
     out = export_sb3_policy(model.policy, env_config, out_dir, provenance)
     pol = load_policy(out)
     rng = np.random.default_rng(seed)
-    obs = rng.uniform(-1.5, 1.5, size=(check_samples, OBS_DIM)).astype(np.float32)
+    obs = rng.uniform(-1.5, 1.5, size=(check_samples, pol.mlp.layer_sizes[0])).astype(np.float32)
     ref, _ = model.predict(obs, deterministic=True)
     diff = float(np.max(np.abs(pol.act(obs) - ref))) if check_samples else 0.0
     if not diff <= 1e-5:

@@ -27,7 +27,9 @@ __all__ = ["OBS_BOUND", "OBS_DIM", "OBS_NAMES", "Observer", "action_spec", "acti
 def observation_spec(config: EnvConfig) -> ObservationSpec:
     """The observation settings of an environment (sample period dt, error clip, integral)."""
     return ObservationSpec(dt=config.dt, error_clip=config.obs_error_clip, integral_radius=config.int_radius,
-                           integral_limit=config.int_limit)
+                           integral_limit=config.int_limit,
+                           **({"tracking": True, "accel_scale": config.accel_scale, "accel_limit": config.accel_limit}
+                              if config.tracking_obs else {}))
 
 
 def action_spec(config: EnvConfig) -> ActionSpec:

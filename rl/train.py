@@ -29,7 +29,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
-from stable_baselines3.common.callbacks import EvalCallback
+from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 
 from cosim.result import atomic_write_text
 from fmu_plant.core.errors import QuadcosimError
@@ -44,6 +44,10 @@ unpickles (runs) code stored in it. Load only zips you made yourself. No quadcos
 reads them; the trained policy is ../policy/ (pickle-free: policy.json + weights.npz).
 To convert a zip you trust: quadcosim import-policy ZIP --out DIR --trust
 """
+
+
+#: the most environments one training process steps (each holds its own FMU instance: memory and start-up)
+MAX_N_ENVS = 256
 
 
 @dataclass(frozen=True)
@@ -71,6 +75,14 @@ class TrainConfig:
     checkpoint_freq: int = 500_000
     torch_threads: int = 1
     env: dict = field(default_factory=dict)
+    #: evaluation env settings over ``env`` (e.g. point goals only, a 2 cm success radius)
+    eval_env: dict = field(default_factory=dict)
+    #: train on rl.vec_env.FMUVecEnv (the FMUs stepped in one compiled call) instead of a DummyVecEnv
+    vector_env: bool = False
+    #: a saved policy folder the actor starts from (:func:`warm_start`); "" : a fresh network
+    init_policy: str = ""
+    #: stop after this wall time of training (s; 0: run all total_timesteps)
+    max_wall_s: float = 0.0
 
     def __post_init__(self):
         for name in ("total_timesteps", "n_envs", "n_steps", "batch_size", "n_epochs", "eval_episodes",
@@ -78,6 +90,9 @@ class TrainConfig:
             v = getattr(self, name)
             if not (isinstance(v, int) and v > 0):
                 raise EnvConfigError(f"{name}: must be an integer > 0, got {v!r}")
+        if self.n_envs > MAX_N_ENVS:  # each environment holds its own FMU instance, all in this process
+            raise EnvConfigError(f"n_envs (--n-envs): at most {MAX_N_ENVS} environments in one process (each holds "
+                                 f"its own FMU instance), got {self.n_envs}")
         for name in ("eval_freq", "checkpoint_freq"):
             v = getattr(self, name)
             if not (isinstance(v, int) and v >= 0):
@@ -92,15 +107,55 @@ class TrainConfig:
             raise EnvConfigError(
                 f"batch_size {self.batch_size} must divide n_steps * n_envs = {self.n_steps * self.n_envs}")
         object.__setattr__(self, "net_arch", tuple(int(n) for n in self.net_arch))
+        if not isinstance(self.vector_env, bool) or not isinstance(self.init_policy, str):
+            raise EnvConfigError("vector_env: true or false; init_policy: a policy folder or \"\"")
         EnvConfig.from_mapping(self.env)  # validate early
+        EnvConfig.from_mapping({**self.env, **self.eval_env})
 
     @property
     def env_config(self) -> EnvConfig:
         return EnvConfig.from_mapping(self.env)
 
+    @property
+    def eval_env_config(self) -> EnvConfig:
+        return EnvConfig.from_mapping({**self.env, **self.eval_env})
+
     @classmethod
     def from_mapping(cls, mapping) -> TrainConfig:
         return dataclass_from_mapping(cls, mapping, "training setting")
+
+
+def warm_start(policy, folder) -> dict:
+    """Start an SB3 ActorCriticPolicy's actor from a saved policy (:mod:`controllers.policy`): its
+    hidden and output layers are copied; observation entries the saved policy does not have (the
+    tracking features appended after the goal-relative ones) get zero input weights, so the new actor
+    acts exactly as the saved one until training changes it. The critic starts fresh.
+    Returns what was copied (for the run's config.json)."""
+    import torch
+
+    from controllers.policy import load_policy
+
+    pol = load_policy(folder)
+    prefix = "mlp_extractor.policy_net."
+    sd = policy.state_dict()
+    idx = sorted({int(k[len(prefix):].split(".")[0]) for k in sd if k.startswith(prefix)})
+    names = [f"{prefix}{i}" for i in idx] + ["action_net"]
+    ws, bs = pol.mlp.weights, pol.mlp.biases
+    if len(names) != len(ws) or getattr(policy.activation_fn, "__name__", "") != {"tanh": "Tanh", "relu": "ReLU"}[
+            pol.mlp.activation]:
+        raise EnvConfigError(f"init_policy: {folder}: its network ({pol.mlp.layer_sizes}, {pol.mlp.activation}) "
+                             f"does not match the trained one")
+    with torch.no_grad():
+        for i, (name, w, b) in enumerate(zip(names, ws, bs)):
+            tw, tb = sd[f"{name}.weight"], sd[f"{name}.bias"]
+            if tw.shape[0] != w.shape[0] or (i > 0 and tw.shape[1] != w.shape[1]) or tw.shape[1] < w.shape[1]:
+                raise EnvConfigError(f"init_policy: {folder}: layer {i} is {w.shape}, the trained one {tuple(tw.shape)}")
+            new = torch.zeros_like(tw)
+            new[:, :w.shape[1]] = torch.as_tensor(w, dtype=tw.dtype)
+            tw.copy_(new)
+            tb.copy_(torch.as_tensor(b, dtype=tb.dtype))
+    policy.load_state_dict(sd)
+    return {"from": str(folder), "weights_sha256": pol.weights_sha256, "layer_sizes": pol.mlp.layer_sizes}
 
 
 def linear_schedule(initial: float, final_fraction: float):
@@ -112,12 +167,22 @@ def linear_schedule(initial: float, final_fraction: float):
     return schedule
 
 
-def make_vec_env(n_envs, env_config: EnvConfig, seed, fmu_path=None, plant="fmu"):
-    """A DummyVecEnv of ``n_envs`` environments (each with its own FMU instance), Monitor-wrapped."""
+def make_vec_env(n_envs, env_config: EnvConfig, seed, fmu_path=None, plant="fmu", vector=False):
+    """A DummyVecEnv of ``n_envs`` environments (each with its own FMU instance), Monitor-wrapped; with
+    ``vector``, an :class:`rl.vec_env.FMUVecEnv` of them behind its SB3 adapter (same episodes, env i
+    seeded with ``seed + i`` either way)."""
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     from .env import PlanarQuadrotorEnv
+
+    if vector:
+        from .vec_env import FMUVecEnv, sb3_vec_env
+
+        venv = sb3_vec_env(FMUVecEnv(lambda: PlanarQuadrotorEnv(config=env_config, fmu_path=fmu_path, plant=plant),
+                                     n_envs, autoreset_mode="same_step"))
+        venv.seed(seed)
+        return venv
 
     def factory(i):
         def make():
@@ -185,7 +250,7 @@ def train(config: TrainConfig, out_dir, fmu_path=None, progress_bar=True, comman
     meta["fmu"] = {"path": str(fmu_path), "model_identifier": _model_identifier(fmu_path)}
     atomic_write_text(out / "config.json", json.dumps(meta, indent=2, sort_keys=True) + "\n")
 
-    venv = make_vec_env(config.n_envs, env_cfg, config.seed, fmu_path)
+    venv = make_vec_env(config.n_envs, env_cfg, config.seed, fmu_path, vector=config.vector_env)
     model = PPO(
         "MlpPolicy", venv, learning_rate=linear_schedule(config.learning_rate, config.lr_final_fraction),
         n_steps=config.n_steps, batch_size=config.batch_size, n_epochs=config.n_epochs, gamma=config.gamma,
@@ -194,8 +259,12 @@ def train(config: TrainConfig, out_dir, fmu_path=None, progress_bar=True, comman
         policy_kwargs={"net_arch": list(config.net_arch), "log_std_init": config.log_std_init},
         verbose=verbose,
     )
+    if config.init_policy:
+        meta["warm_start"] = warm_start(model.policy, config.init_policy)
     model.set_logger(configure(str(out / "logs"), ["csv", "tensorboard"] + (["stdout"] if verbose else [])))
     callbacks, eval_cb = _callbacks(config, fmu_path, out, sb3, verbose)
+    if config.max_wall_s:
+        callbacks.append(_WallClock(config.max_wall_s))
     total = trained_steps(config)
     if total != config.total_timesteps:
         # PPO updates after full rollouts of n_steps per environment: say so rather than overshoot silently
@@ -249,17 +318,32 @@ def _callbacks(config: TrainConfig, fmu_path, out: Path, sb3: Path, verbose) -> 
     callbacks = []
     eval_cb = None
     if config.eval_freq:
-        eval_env = make_vec_env(1, config.env_config, config.seed + 10_000, fmu_path)
+        eval_env = make_vec_env(1, config.eval_env_config, config.seed + 10_000, fmu_path)
         eval_cb = BestSuccessEvalCallback(
             eval_env, n_eval_episodes=config.eval_episodes,
             eval_freq=max(1, config.eval_freq // config.n_envs), best_model_save_path=str(sb3),
             log_path=str(out / "logs"), deterministic=True, verbose=verbose,
         )
+        eval_cb.curve_path = out / "logs" / "learning_curve.json"
         callbacks.append(eval_cb)
     if config.checkpoint_freq:
         callbacks.append(CheckpointCallback(max(1, config.checkpoint_freq // config.n_envs),
                                             str(sb3 / "checkpoints"), name_prefix="ppo"))
     return callbacks, eval_cb
+
+
+class _WallClock(BaseCallback):
+    """Stops training once ``limit`` seconds of wall time have passed."""
+
+    def __init__(self, limit: float):
+        super().__init__()
+        self.limit = float(limit)
+
+    def _on_training_start(self) -> None:
+        self._t0 = time.perf_counter()
+
+    def _on_step(self) -> bool:
+        return time.perf_counter() - self._t0 < self.limit
 
 
 class BestSuccessEvalCallback(EvalCallback):
@@ -272,6 +356,13 @@ class BestSuccessEvalCallback(EvalCallback):
         self.best_success = -1.0
         self._best_tie_reward = -float("inf")
         self.best_state = None
+        self.curve = []  # (wall time since training started, steps, success rate, mean reward) per evaluation
+        self.curve_path = None
+        self._t_start = None
+
+    def _on_training_start(self) -> None:
+        super()._on_training_start()
+        self._t_start = time.perf_counter()
 
     def _on_step(self) -> bool:
         n_before = len(self.evaluations_successes)
@@ -284,5 +375,9 @@ class BestSuccessEvalCallback(EvalCallback):
                 self.model.save(os.path.join(self.best_model_save_path, "best_success_model.zip"))
                 self.best_state = copy.deepcopy(self.model.policy.state_dict())
             self.logger.record("eval/best_success_rate", self.best_success)
+            self.curve.append({"wall_s": round(time.perf_counter() - (self._t_start or time.perf_counter()), 1),
+                               "timesteps": int(self.num_timesteps), "success_rate": rate, "mean_reward": reward})
+            if self.curve_path is not None:
+                atomic_write_text(self.curve_path, json.dumps(self.curve, indent=1) + "\n")
         return cont
 
