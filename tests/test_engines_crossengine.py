@@ -22,6 +22,7 @@ from __future__ import annotations
 import json
 import xml.etree.ElementTree as ET
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -135,3 +136,30 @@ def test_a_block_component_is_refused_by_name(test_fmu, tmp_path):
     with pytest.raises(ScenarioError, match=r"components.force: a 'constant' block has no FMU to embed"):
         export_system_ssp(doc, tmp_path / "mixed.ssp")
     assert not (tmp_path / "mixed.ssp").exists()
+
+
+def test_a_pd_block_is_exported_as_its_fmu_twin(native_fmu, tmp_path):
+    """The native plant FMU with the ``pd`` block (sampled every 2 base steps) as a system file; exported, the
+    block becomes the native PD FMU with the block's law as parameters. The master runs the package (the
+    quadrotor's shape: the PD FMU as a block) exactly like the system file (the block in process), and
+    libcosim equals the master's Jacobi run of the file."""
+    states = ("x", "y", "phi", "vx", "vy", "omega")
+    doc = {"kind": "system", "name": "pd_loop", "step": 0.001, "stop_time": 1.0,
+           "components": {"plant": {"fmu": str(native_fmu), "parameters": {"x0": 0.5, "y0": -0.3}},
+                          "ctrl": {"block": "pd", "step": 0.002}},
+           "connections": [f"plant.{s} -> ctrl.{s}" for s in states] + ["ctrl.u1 -> plant.u1", "ctrl.u2 -> plant.u2"]}
+    path = tmp_path / "pd_loop.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    ssp = export_system_ssp(path, tmp_path / "pd_loop.ssp")
+    with load_ssp(ssp) as system:
+        assert Path(system.components["ctrl"].source).name == "PDControllerNative.fmu"
+        assert system.components["ctrl"].parameters["sample_period"] == 0.002
+        for exchange in ("gauss-seidel", "jacobi"):
+            ref = _reference(path, exchange)
+            res = ENGINES["master"].run(system, exchange=exchange)
+            for s in states:
+                np.testing.assert_allclose(res[f"plant.{s}"], ref[f"plant.{s}"], rtol=0, atol=1e-12, err_msg=s)
+        lib = ENGINES["libcosim"].run(system)
+    for s in states:
+        np.testing.assert_allclose(lib[f"plant.{s}"], ref[f"plant.{s}"][1:], rtol=0, atol=1e-12, err_msg=s)
+    assert abs(ref["plant.x"][-1]) < 0.5 * 0.5  # the PD flew it towards the origin

@@ -10,8 +10,10 @@
   ``simulate_ssp`` would set a declared input connector to 0 in every step), the values in the one named
   parameter set inline on each component and in ``resources/default.ssv`` with qualified names, the
   experiment and the step (``osp:FixedStepAlgorithm``). Values are written only in forms every engine
-  applies (no ``ssv:String``: :func:`~.ssp_export.portable_values`). A block component has no FMU to
-  embed and is refused by name.
+  applies (no ``ssv:String``: :func:`~.ssp_export.portable_values`). A block component is embedded as its
+  FMU twin where it has one (:data:`FMU_TWINS`: the ``pd`` block as the native PD controller FMU, the
+  block's law as its parameters and its step as the FMU's ``sample_period``); any other block is refused
+  by name.
 """
 
 from __future__ import annotations
@@ -108,6 +110,24 @@ def _ssv(values: Mapping[str, dict]) -> bytes:
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
 
 
+def _pd_twin(comp, system, base_dir: Path) -> tuple[Path, dict]:
+    """The native PD controller FMU and the values that make it the ``pd`` block ``comp`` (the FMU runs every
+    base step and samples at the block's step, holding its outputs in between, as the block does)."""
+    from controllers.native_build import ensure_native_pd_fmu
+
+    from ..master import default_build_dir
+    from ..system.blocks import BlockContext, build_block
+    from .ssp_export import pd_fmu_parameters
+
+    block = build_block(comp.block, comp.config, BlockContext(comp.name, comp.step_multiple * system.step, base_dir,
+                                                              system.stop_time - system.start_time))
+    return ensure_native_pd_fmu(default_build_dir()), {**pd_fmu_parameters(block), **comp.start}
+
+
+#: block types with an FMU twin: block type -> function(component, system, base folder) -> (FMU, values)
+FMU_TWINS = {"pd": _pd_twin}
+
+
 def export_system_ssp(system_file, out: os.PathLike | str) -> Path:
     """Write a system scenario (path, mapping or :class:`cosim.system.SystemScenario`) as an SSP 1.0 package."""
     from fmu_plant.fmu_archive import write_reproducible_zip
@@ -123,10 +143,10 @@ def export_system_ssp(system_file, out: os.PathLike | str) -> Path:
     if out.suffix != ".ssp":
         problems.append(f"--out: an SSP package must end in .ssp, got {str(out)!r}")
     for comp in system.components:
-        if comp.kind != "fmu":
-            problems.append(f"components.{comp.name}: a {comp.block!r} block has no FMU to embed in an SSP; "
-                            "replace it with an FMU component")
-        elif comp.step_multiple != 1:
+        if comp.kind != "fmu" and comp.block not in FMU_TWINS:
+            problems.append(f"components.{comp.name}: a {comp.block!r} block has no FMU to embed in an SSP (blocks "
+                            f"with an FMU twin: {', '.join(FMU_TWINS)}); replace it with an FMU component")
+        elif comp.kind == "fmu" and comp.step_multiple != 1:
             problems.append(f"components.{comp.name}.step: an SSP has one communication step for every component "
                             f"(this one runs every {comp.step_multiple} steps)")
     if system.record_every != 1:
@@ -135,13 +155,16 @@ def export_system_ssp(system_file, out: os.PathLike | str) -> Path:
         raise ScenarioError(problems, sc.source)
     sources, infos, values, files = {}, {}, {}, {}
     for comp in system.components:
-        fmu = Path(comp.fmu)
+        if comp.kind == "fmu":
+            fmu, vals = Path(comp.fmu), comp.start_values()
+        else:
+            fmu, vals = FMU_TWINS[comp.block](comp, system, sc.base_dir)
         src = f"resources/{fmu.name}"
         if src in files and files[src] != fmu.resolve():
             src = f"resources/{comp.name}_{fmu.name}"
         files[src] = fmu.resolve()
         sources[comp.name], infos[comp.name] = src, fmu_info(fmu)
-        values[comp.name] = portable_values(comp.start_values(), fmu, comp.name, problems)
+        values[comp.name] = portable_values(vals, fmu, comp.name, problems)
     if problems:
         raise ScenarioError(problems, sc.source)
     members = {SSD_NAME: system_ssd(system, sources, infos, values), PARAMETER_FILE: _ssv(values)}
