@@ -267,3 +267,14 @@ def test_every_unsupported_construct_is_refused_by_name(construct, fmus, tmp_pat
         load_ssp(path)
     assert any(re.search(message, p) for p in info.value.problems), info.value.problems
     assert str(path) in str(info.value)  # the file is named
+
+
+def test_a_unit_mismatch_names_both_ends(fmus, tmp_path):
+    """Spring.x (m) into a second spring's force F (N): refused with both ends and both units."""
+    ssd = SSD.replace("</ssd:Elements>", '''<ssd:Component name="Spring2" source="resources/MassSpringDamper.fmu">
+        <ssd:Connectors><ssd:Connector name="F" kind="input"><ssc:Real/></ssd:Connector></ssd:Connectors>
+      </ssd:Component></ssd:Elements>''').replace(CONNECTION, CONNECTION + '<ssd:Connection startElement="Spring" '
+                                                  'startConnector="x" endElement="Spring2" endConnector="F"/>')
+    with pytest.raises(SSPError, match=r"connection 2 \(Spring.x -> Spring2.F\): the units differ: Spring.x is in 'm', "
+                                       r"Spring2.F in 'N'"):
+        load_ssp(_write(tmp_path / "units.ssp", ssd, *fmus))

@@ -222,6 +222,10 @@ class LibcosimEngine(Engine):
         from .ssp_run import refuse_non_real
 
         refuse_non_real(system, self.name)
+        fmi3 = [c.name for c in system.components.values() if c.fmi_version.startswith("3")]
+        if fmi3:
+            raise SSPError([f"component {c!r}: an FMI 3.0 FMU; libcosim runs FMI 2.0 FMUs only (use --engine master "
+                            "or ecos)" for c in fmi3], system.source)
         record = {}
         for comp, var in connected_outputs(system):
             record.setdefault(comp, []).append(var)
@@ -294,6 +298,10 @@ class FmpyEngine(Engine):
         from .ssp_run import refuse_non_real
 
         refuse_non_real(system, self.name)
+        fmi3 = [c.name for c in system.components.values() if c.fmi_version.startswith("3")]
+        if fmi3:
+            raise SSPError([f"component {c!r}: an FMI 3.0 FMU; fmpy's simulate_ssp steps FMI 1.0 and 2.0 FMUs only"
+                            for c in fmi3], system.source)
         pset = fmpy_parameter_set(system)
         stop = system.start_time + n * h
         # fmpy adds time += h in floats and steps while time < stop: half a step more takes exactly n steps

@@ -33,6 +33,13 @@ class SSPComponent:
     bindings: list = field(default_factory=list)
     fmi_version: str = ""
 
+    def unit_of(self, variable: str) -> str | None:
+        """The unit the modelDescription declares for ``variable`` (its own or its type's), None if none."""
+        var = self.variables.get(variable)
+        if var is None:
+            return None
+        return getattr(var, "unit", None) or getattr(getattr(var, "declaredType", None), "unit", None) or None
+
     def type_of(self, variable: str) -> str | None:
         """The FMI type of ``variable`` (Real, Integer, Boolean, String, Enumeration), None if unknown."""
         var = self.variables.get(variable)
@@ -515,6 +522,11 @@ def _parse_connections(system: ET.Element, components: dict, problems: list) -> 
             a, b = components[start[0]].type_of(start[1]), components[end[0]].type_of(end[1])
             if a is not None and b is not None and a != b:
                 problems.append(f"{where}: {start[0]}.{start[1]} is {a} but {end[0]}.{end[1]} is {b}")
+                ok = False
+            ua, ub = components[start[0]].unit_of(start[1]), components[end[0]].unit_of(end[1])
+            if ua and ub and ua != ub:
+                problems.append(f"{where}: the units differ: {start[0]}.{start[1]} is in {ua!r}, "
+                                f"{end[0]}.{end[1]} in {ub!r} (the modelDescriptions' declared units)")
                 ok = False
         if ok:
             connections.append(SSPConnection(start, end))

@@ -48,12 +48,21 @@ def container_description(ssp, out_dir: os.PathLike | str, name: str = "closed_l
             "fmu": list(files.values()),
             "link": [[files[c.start[0]], c.start[1], files[c.end[0]], c.end[1]] for c in system.connections],
             "output": outputs,
-            "start": [[files[comp.name], key, value if isinstance(value, str) else repr(float(value))]
+            "start": [[files[comp.name], key, _text(value)]
                       for comp in system.components.values() for key, value in comp.parameters.items()],
         }
     path = out / f"{name}.json"
     path.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
     return path
+
+
+def _text(value) -> str:
+    """A start value as the toolbox's JSON takes it (the modelDescription's notation)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, str)):
+        return str(value)
+    return repr(float(value))
 
 
 def build_container(ssp, out_dir: os.PathLike | str, name: str = "closed_loop") -> Path:
