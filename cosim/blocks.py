@@ -39,7 +39,7 @@ from fmu_plant.runtime import FMUInstance
 
 from .controller_model import controller_model
 from .scenario import Scenario
-from .schema import SETPOINT_CONTROLLERS
+from .schema import ACTUATOR_SIGNALS, COMMAND_SIGNALS, SETPOINT_CONTROLLERS
 
 ControllerFactory = Callable[[Scenario, tuple, object], list]
 _FACTORIES: dict[str, ControllerFactory] = {}
@@ -91,7 +91,7 @@ def _pd_factory(scenario: Scenario, outputs: tuple, plant_fmu=None) -> list[Bloc
 
 def _open_loop_factory(scenario: Scenario, outputs: tuple, plant_fmu=None) -> list[Block]:
     blocks = []
-    for sig, out in zip(("u1", "u2"), outputs):
+    for sig, out in zip(COMMAND_SIGNALS, outputs):
         cfg = scenario.controller.inputs.get(sig)
         if cfg is None:
             blocks.append(Constant(out, 0.0))
@@ -108,7 +108,7 @@ def _policy_factory(scenario: Scenario, outputs: tuple, plant_fmu=None) -> list[
         raise ScenarioError([f"controller.options: the policy block takes no options, got "
                              f"{', '.join(sorted(c.options))}"], scenario.source)
     try:
-        block = PolicyBlock(scenario.resolve(c.policy), outputs=outputs)
+        block = PolicyBlock(scenario.resolve(c.policy), outputs=outputs, feed_forward=_feed_forward(scenario))
     except PolicyFormatError as e:
         raise ScenarioError([f"controller.policy: {e}"], scenario.source) from None
     if c.sample_period is not None and abs(c.sample_period - block.sample_period) > 1e-12:
@@ -164,7 +164,8 @@ def _mpc_factory(scenario: Scenario, outputs: tuple, plant_fmu=None) -> list[Blo
     try:
         return [MPC(_model_params(scenario), scenario.sample_period, c.horizon, c.Q, c.R, c.terminal,
                     None if lim is None else (lim.f_min, lim.f_max), dict(c.soft_limits), tuple(c.slack_weight),
-                    _feed_forward(scenario), c.eps, c.max_iter, outputs=outputs, A=A, B=B, model_info=info)]
+                    _feed_forward(scenario), c.eps, c.max_iter, outputs=outputs, A=A, B=B, model_info=info,
+                    offset_free=c.offset_free)]
     except (MPCError, ValueError, ArithmeticError) as e:
         raise ScenarioError([f"controller: MPC setup failed: {e}"], scenario.source) from None
 
@@ -197,10 +198,10 @@ def build_blocks(scenario: Scenario, plant_fmu=None) -> list[Block]:
     for sig, parts in by_signal.items():
         blocks.append(parts[0] if len(parts) == 1 else Sum(sig, parts, name=f"disturbance_{sig}"))
     limits = scenario.controller.motor_limits
-    outputs = ("u1_cmd", "u2_cmd") if limits is not None else ("u1", "u2")
+    outputs = ACTUATOR_SIGNALS[:2] if limits is not None else COMMAND_SIGNALS
     blocks += controller_factory(scenario.controller.type)(scenario, outputs, plant_fmu)
     if limits is not None:
-        blocks.append(MotorLimits(scenario.plant_params().L, limits.f_max, limits.f_min))
+        blocks.append(MotorLimits(scenario.plant_params().L, limits.f_max, limits.f_min, inputs=outputs))
     return blocks
 
 

@@ -52,9 +52,10 @@ from .native_loop import LOOPS, compiled_loop
 from .plants import LinearPlant, acquire_plant
 from .result import Result, package_versions
 from .scenario import STATE_SIGNALS, Scenario, load_scenario
+from .schema import COMMAND_SIGNALS
 
 #: preferred column order of results (then every other signal in routing order)
-COLUMN_ORDER = (*STATE_SIGNALS, "u1", "u2")
+COLUMN_ORDER = (*STATE_SIGNALS, *COMMAND_SIGNALS)
 
 
 class WiringError(QuadcosimError, ValueError):

@@ -26,6 +26,8 @@ import math
 
 import numpy as np
 
+from .schema import STATE_SIGNALS
+
 STEP_METRICS = ("overshoot", "rise_time_10_90", "rise_time_paper", "settling_time_2pct", "steady_state_error")
 
 
@@ -191,7 +193,7 @@ def compute_metrics(result, scenario=None) -> dict:
                                               [tol["x"], tol["y"], tol["phi"]])
         out["recovery_tolerance"] = tol
     if want("final_state"):
-        out["final_state"] = {s: float(result[s][-1]) for s in ("x", "y", "phi", "vx", "vy", "omega") if s in result}
+        out["final_state"] = {s: float(result[s][-1]) for s in STATE_SIGNALS if s in result}
     return _finite_or_none(out)
 
 

@@ -13,14 +13,23 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, create_model, field_validator
 
+from controllers.actuator import MotorLimits
 from controllers.pd_law import PAPER_GAINS
+from controllers.sources import SetpointSteps
+from fmu_plant.dynamics import INPUT_NAMES, STATE_NAMES
 from fmu_plant.paper import PAPER_VALUES
 
-STATE_SIGNALS = ("x", "y", "phi", "vx", "vy", "omega")
-PLANT_INPUT_SIGNALS = ("u1", "u2", "wind_fx", "wind_fy", "torque_dist")
-DISTURBANCE_SIGNALS = ("wind_fx", "wind_fy", "torque_dist")
-SETPOINT_SIGNALS = ("x_des", "y_des")
-ACTUATOR_SIGNALS = ("u1_cmd", "u2_cmd", "F1", "F2")
+#: the plant's state (its outputs) and inputs as the generated code names them (fmu_plant/symbolic.py, the one
+#: source: a plant input added there appears here, as a disturbance a scenario can drive)
+STATE_SIGNALS = STATE_NAMES
+PLANT_INPUT_SIGNALS = INPUT_NAMES
+#: the commands a controller writes: the model's first two inputs (thrust u1, moment u2); the others are disturbances
+COMMAND_SIGNALS = PLANT_INPUT_SIGNALS[:2]
+DISTURBANCE_SIGNALS = PLANT_INPUT_SIGNALS[2:]
+#: what the setpoint blocks write (controllers.sources.SetpointSteps)
+SETPOINT_SIGNALS = SetpointSteps.outputs
+#: the commands before the actuator block (``<command>_cmd``) and the motor thrusts it writes besides the commands
+ACTUATOR_SIGNALS = (*(f"{c}_cmd" for c in COMMAND_SIGNALS), *(s for s in MotorLimits.outputs if s not in COMMAND_SIGNALS))
 
 #: metric names a scenario may ask for (see :mod:`cosim.metrics`)
 METRIC_NAMES = (
@@ -71,22 +80,20 @@ class PlantConfig(StrictModel):
         return v
 
 
-class StateConfig(StrictModel):
-    x: Num = 0.0
-    y: Num = 0.0
-    phi: Num = 0.0
-    vx: Num = 0.0
-    vy: Num = 0.0
-    omega: Num = 0.0
-
+class _State(StrictModel):
     def as_tuple(self):
         return tuple(getattr(self, n) for n in STATE_SIGNALS)
+
+
+StateConfig = create_model("StateConfig", __base__=_State, __module__=__name__,
+                           __doc__="The initial state, by the generated model's state names (default 0).",
+                           **{name: (Num, 0.0) for name in STATE_SIGNALS})
 
 
 # ---------------------------------------------------------------- sources
 class _Source(StrictModel):
     #: the signal written; required in ``disturbances``, not allowed in ``controller.inputs``
-    signal: Literal["wind_fx", "wind_fy", "torque_dist"] | None = None
+    signal: Literal[DISTURBANCE_SIGNALS] | None = None  # type: ignore[valid-type]
 
 
 class ConstantSource(_Source):
@@ -195,7 +202,7 @@ class PDController(StrictModel):
 
 class OpenLoopController(StrictModel):
     type: Literal["open_loop"]
-    inputs: dict[Literal["u1", "u2"], SourceConfig] = {}
+    inputs: dict[Literal[COMMAND_SIGNALS], SourceConfig] = {}  # type: ignore[valid-type]
     motor_limits: MotorLimitsConfig | None = None
 
 
@@ -254,13 +261,15 @@ class MPCController(StrictModel):
     Q: Annotated[list[NonNeg], Field(min_length=6, max_length=6)] | None = None
     R: Weights2 | None = None
     terminal: Literal["dare", "q"] = "dare"
-    soft_limits: dict[Literal["x", "y", "phi", "vx", "vy", "omega"], Pos] = {"phi": 0.6}
+    soft_limits: dict[Literal[STATE_SIGNALS], Pos] = {"phi": 0.6}  # type: ignore[valid-type]
     slack_weight: Annotated[list[NonNeg], Field(min_length=2, max_length=2)] = [1e4, 1e3]
     eps: Annotated[float, Field(strict=True, gt=0.0, lt=1.0)] = 1e-4
     max_iter: Annotated[int, Field(strict=True, ge=1, le=100000)] = 4000
     sample_period: Pos | None = 0.02
     model: DesignModelConfig = DesignModelConfig()
     motor_limits: MotorLimitsConfig | None = None
+    #: the disturbance observer of controllers.mpc (no steady offset under a constant disturbance)
+    offset_free: Flag = True
 
 
 ControllerConfig = Annotated[

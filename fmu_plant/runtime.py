@@ -27,6 +27,7 @@ import threading
 from pathlib import Path
 from typing import NamedTuple
 
+from .core import _generated
 from .core.errors import SimulationError
 from .core.slave_support import STDERR_ENV
 from .fmi3_slave import fmu3_slave_class
@@ -412,8 +413,9 @@ class FMUInstance:
             pass
 
 
-PLANT_INPUTS = ("u1", "u2", "wind_fx", "wind_fy", "torque_dist")
-PLANT_OUTPUTS = ("x", "y", "phi", "vx", "vy", "omega")
+#: the plant FMU's exchanged inputs and outputs: the generated model's inputs and state (fmu_plant/symbolic.py)
+PLANT_INPUTS = _generated.INPUT_NAMES
+PLANT_OUTPUTS = _generated.STATE_NAMES
 
 
 def plant_parameters(params=None, x0=None, integrator=None, max_substep=None) -> dict:
