@@ -163,3 +163,20 @@ def test_a_pd_block_is_exported_as_its_fmu_twin(native_fmu, tmp_path):
     for s in states:
         np.testing.assert_allclose(lib[f"plant.{s}"], ref[f"plant.{s}"][1:], rtol=0, atol=1e-12, err_msg=s)
     assert abs(ref["plant.x"][-1]) < 0.5 * 0.5  # the PD flew it towards the origin
+
+
+@pytest.mark.e2e
+def test_compare_runs_a_system_file_in_every_engine(system_file, tmp_path, capsys):
+    from cosim.interop.compare import compare_system
+    from quadcosim.cli import main
+
+    report = compare_system(system_file)
+    assert report["ok"] and report["skipped"] == {}
+    engines = {p.split(" ", 1)[0] for p in report["checked"]}
+    assert engines == set(ENGINES)  # the master (on the package, both orders) and every other engine
+    for pair in report["checked"]:
+        assert report["max"][pair] <= (5.0000001e-7 if pair.startswith("ecos-cli") else 1e-12), pair
+    assert main(["compare", str(system_file), "--json", str(tmp_path / "r.json")]) == 0
+    out = capsys.readouterr().out
+    assert "master on the package vs the system file (jacobi)" in out and "fmpy vs master jacobi" in out
+    assert json.loads((tmp_path / "r.json").read_text())["ok"] is True

@@ -120,9 +120,17 @@ def _export_crosscheck(args) -> int:
 
 
 def _compare(args) -> int:
-    from .compare import compare, format_report
+    from ..safe_yaml import read_yaml
+    from ..system import is_system_file
+    from .compare import compare, compare_system, format_report
 
-    report = compare(resolve_input(args.scenario), plant_fmu=args.plant_fmu, pd_fmu=args.pd_fmu)
+    path = resolve_input(args.scenario)
+    if path.is_file() and is_system_file(read_yaml(path)):
+        if args.plant_fmu or args.pd_fmu:
+            raise SSPError(["--plant-fmu/--pd-fmu: a system file names its own FMUs; drop the flag(s)"], str(path))
+        report = compare_system(path)
+    else:
+        report = compare(path, plant_fmu=args.plant_fmu, pd_fmu=args.pd_fmu)
     print(format_report(report))
     if args.json:
         from ..result import atomic_write_text
@@ -171,9 +179,9 @@ def register(sub) -> None:
     p.add_argument("--fmu", default=None, help="plant FMU (default: the up-to-date build)")
     p.set_defaults(func=_export_crosscheck)
 
-    p = sub.add_parser("compare", help="run a scenario with the in-process PD, the PD FMU and libcosim; "
-                                       "report the max differences")
-    p.add_argument("scenario", help="scenario YAML (exportable to SSP)")
+    p = sub.add_parser("compare", help="run a scenario or a system file in the master and, exported as an SSP, in "
+                                       "every engine; report the max differences")
+    p.add_argument("scenario", help="scenario YAML (exportable to SSP) or a system file (kind: system)")
     p.add_argument("--plant-fmu", default=None)
     p.add_argument("--pd-fmu", default=None)
     p.add_argument("--json", default=None, help="also write the report as JSON")

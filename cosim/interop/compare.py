@@ -59,6 +59,76 @@ def _shifted(res: Result, dt: float) -> Result:
     return Result(res.time - dt, res.columns, {})
 
 
+def run_engines(system, reference: Result, skipped: dict, native_package=None) -> dict:
+    """``{engine: (its Result, the master's Jacobi Result it is compared with)}`` for every engine but the master
+    on the loaded package ``system``; an unavailable or refusing engine goes into ``skipped`` with its reason.
+    ``native_package()``: the package with native FMUs for :data:`NATIVE_ONLY` engines (None: the same)."""
+    runs = {}
+    for name, engine in ENGINES.items():
+        if name == "master":
+            continue
+        why = engine.unavailable()
+        if why is not None:
+            skipped[name] = why
+            continue
+        try:
+            if name in NATIVE_ONLY and native_package is not None:
+                with load_ssp(native_package()) as nsys:
+                    runs[name] = (engine.run(nsys), ENGINES["master"].run(nsys, exchange="jacobi"))
+            else:
+                runs[name] = (engine.run(system), reference)
+        except (QuadcosimError, ValueError) as e:
+            skipped[name] = str(e).replace("\n", " ")
+    return runs
+
+
+def check_runs(runs: dict, starts: dict, pairs: dict, checked: list, info: dict) -> None:
+    """Each engine's pair into ``pairs``; checked, or information for fmpy when a connected output starts off 0
+    (``starts``: the connected outputs' values at t0)."""
+    for name, (res, ref) in runs.items():
+        pair = _pair_name(name)
+        pairs[pair] = max_differences(ref, res)
+        if name == "fmpy" and any(v != 0.0 for v in starts.values()):
+            nonzero = sorted(k for k, v in starts.items() if v != 0.0)
+            info[pair] = f"fmpy starts every connector at 0, these outputs start elsewhere: {', '.join(nonzero[:4])}"
+        else:
+            checked.append(pair)
+
+
+def _finish(report: dict, pairs: dict, checked: list) -> dict:
+    report["tolerances"] = {p: TOLERANCES.get(p.split(" ", 1)[0], TOLERANCE) for p in pairs}
+    report["max"] = {k: max(v.values()) if v else float("nan") for k, v in pairs.items()}
+    report["ok"] = bool(checked) and all(report["max"][k] <= report["tolerances"][k] for k in checked)
+    return report
+
+
+def compare_system(system_file) -> dict:
+    """A system file (``kind: system``) run by the master and, exported as an SSP, by every engine: the master on
+    the package against the master on the file in both orders, every other engine against the file's Jacobi run."""
+    from ..system import load_system, run_system
+    from .ssp_system import export_system_ssp
+
+    sc = load_system(system_file)
+    pairs, checked, skipped, info = {}, [], {}, {}
+    refs = {x: run_system(sc.with_changes({"exchange": x})) for x in ("gauss-seidel", "jacobi")}
+    with tempfile.TemporaryDirectory(prefix="quadcosim_compare_") as td:
+        ssp = export_system_ssp(sc, Path(td) / f"{sc.system.name}.ssp")
+        with load_ssp(ssp) as system:
+            for x, ref in refs.items():
+                pair = f"master on the package vs the system file ({x})"
+                pairs[pair] = max_differences(ref, ENGINES["master"].run(system, exchange=x))
+                checked.append(pair)
+            runs = run_engines(system, refs["jacobi"], skipped)
+    # what fmpy's zero start changes: the connected outputs (its inputs start at 0 instead of them)
+    connected = {c.source for c in sc.system.connections}
+    starts = {k: float(v[0]) for k, v in refs["jacobi"].columns.items() if k in connected}
+    check_runs(runs, starts, pairs, checked, info)
+    report = {"scenario": sc.system.name, "steps": sc.system.n_steps, "communication_step": sc.system.step,
+              "tolerance": TOLERANCE, "pairs": pairs, "checked": checked, "info": info, "skipped": skipped,
+              "range": {k: float(np.ptp(v)) for k, v in refs["gauss-seidel"].columns.items()}}
+    return _finish(report, pairs, checked)
+
+
 def compare(scenario, plant_fmu=None, pd_fmu=None, ssp_path=None) -> dict:
     """Run ``scenario`` in the master (in-process PD and PD FMU) and every engine; return the report."""
     from ..master import run_scenario
@@ -72,41 +142,22 @@ def compare(scenario, plant_fmu=None, pd_fmu=None, ssp_path=None) -> dict:
         ssp = Path(ssp_path) if ssp_path is not None else Path(td) / f"{sc.name}.ssp"
         export_ssp(sc, ssp, plant_fmu=plant_fmu, pd_fmu=pd_fmu)
         in_process = run_scenario(sc, fmu_path=plant_fmu)
-        native = None
         with load_ssp(ssp) as system:
             master_gs = ENGINES["master"].run(system, exchange="gauss-seidel")
             master_j = ENGINES["master"].run(system, exchange="jacobi")
             pairs[SAME_ORDER] = max_differences(_qualified(in_process, master_gs), master_gs)
             checked.append(SAME_ORDER)
-            runs = {}
-            for name, engine in ENGINES.items():
-                if name == "master":
-                    continue
-                why = engine.unavailable()
-                if why is not None:
-                    skipped[name] = why
-                    continue
-                try:
-                    if name in NATIVE_ONLY:
-                        if native is None:
-                            native = Path(td) / f"{sc.name}_native.ssp"
-                            export_ssp(sc, native, fmu="native")
-                        with load_ssp(native) as nsys:
-                            runs[name] = (engine.run(nsys), ENGINES["master"].run(nsys, exchange="jacobi"))
-                    else:
-                        runs[name] = (engine.run(system), master_j)
-                except (QuadcosimError, ValueError) as e:
-                    skipped[name] = str(e).replace("\n", " ")
-            starts = {k: float(v[0]) for k, v in master_j.columns.items()}
-        for name, (res, ref) in runs.items():
-            pair = _pair_name(name)
-            pairs[pair] = max_differences(ref, res)
-            if name == "fmpy" and any(v != 0.0 for v in starts.values()):
-                nonzero = sorted(k for k, v in starts.items() if v != 0.0)
-                info[pair] = (f"fmpy starts every connector at 0, these outputs start elsewhere: "
-                              f"{', '.join(nonzero[:4])}")
-            else:
-                checked.append(pair)
+
+            def native_package():
+                path = Path(td) / f"{sc.name}_native.ssp"
+                if not path.exists():
+                    export_ssp(sc, path, fmu="native")
+                return path
+
+            runs = run_engines(system, master_j, skipped, native_package)
+            connected = {f"{c.start[0]}.{c.start[1]}" for c in system.connections}
+            starts = {k: float(v[0]) for k, v in master_j.columns.items() if k in connected}
+        check_runs(runs, starts, pairs, checked, info)
         lag = None
         if "libcosim" in runs:
             lib = runs["libcosim"][0]
@@ -119,18 +170,15 @@ def compare(scenario, plant_fmu=None, pd_fmu=None, ssp_path=None) -> dict:
         "steps": int(sc.n_steps),
         "communication_step": sc.communication_step,
         "tolerance": TOLERANCE,
-        "tolerances": {p: TOLERANCES.get(p.split(" ", 1)[0], TOLERANCE) for p in pairs},
         "pairs": pairs,
         "checked": checked,
         "info": info,
         "skipped": skipped,
         "range": {s: float(np.ptp(in_process[s])) for s in in_process.names},
     }
-    report["max"] = {k: max(v.values()) if v else float("nan") for k, v in pairs.items()}
     if lag:
         report["lag_aligned"] = {LAG_INFO: {"pairs": lag, "max": max(lag.values()), "worst": max(lag, key=lag.get)}}
-    report["ok"] = all(report["max"][k] <= report["tolerances"][k] for k in checked)
-    return report
+    return _finish(report, pairs, checked)
 
 
 def format_report(report: dict) -> str:
