@@ -24,7 +24,7 @@ COMMAND_MODULES = (
     "cosim.cli",  # run, check, paper
     "cosim.studies.cli",  # sweep
     "cosim.studies.benchmark_cli",  # benchmark-controllers
-    "cosim.viz.cli",  # animate
+    "cosim.viz.cli",  # view, animate
     "cosim.interop.cli",  # export-ssp, run-ssp, export-crosscheck, compare
     "analysis.cli",  # report
 )
@@ -33,10 +33,10 @@ COMMAND_MODULES = (
 #: the optional dependencies: top-level module -> the extra that installs it
 EXTRA_OF_MODULE = {"dask": "studies", "distributed": "studies", "pandas": "studies", "pyarrow": "studies",
                    "imageio": "studies", "PIL": "studies", "torch": "rl", "stable_baselines3": "rl",
-                   "tensorboard": "rl", "rich": "rl", "libcosimpy": "cosim"}
+                   "tensorboard": "rl", "rich": "rl", "libcosimpy": "cosim", "plotly": "view"}
 #: the subcommands that need an extra (named in their --help)
 EXTRA_OF_COMMAND = {"train": ("rl", ""), "import-policy": ("rl", ""), "sweep": ("studies", ""),
-                    "run-ssp": ("cosim", " for --engine libcosim"), "compare": ("cosim", " for the libcosim run")}
+                    "run-ssp": ("cosim", " for --engine libcosim"), "view": ("view", ""), "compare": ("cosim", " for the libcosim run")}
 
 
 def _extra_hint(extra: str) -> str:

@@ -1,4 +1,4 @@
-"""``quadcosim animate``."""
+"""``quadcosim animate`` and ``quadcosim view``."""
 
 from __future__ import annotations
 
@@ -17,7 +17,34 @@ def _animate(args) -> int:
     return 0
 
 
+def _view(args) -> int:
+    from . import view as viewer
+
+    out, content = viewer.view(args.paths, args.out)
+    runs = content.get("runs") or [content]
+    notes = [p for r in runs for p in r.get("problems", [])]
+    print(f"wrote {out} ({content['kind']} page, {out.stat().st_size / 1e6:.1f} MB)"
+          + (f"; {len(notes)} problem(s) shown on the page" if notes else ""))
+    if args.open:
+        import webbrowser
+
+        webbrowser.open(out.resolve().as_uri())
+    return 0
+
+
 def register(sub):
+    v = sub.add_parser("view", help="an interactive HTML page of a run, runs overlaid, a sweep, the report or "
+                                    "the controller benchmark (one self-contained file, no network)",
+                       description="Write one self-contained HTML page (plotly.js inside, no network when opened) "
+                                   "of a run folder, several run folders (overlaid), a sweep folder, the report "
+                                   "folder or the controller benchmark folder (docs/viewer.md).")
+    v.add_argument("paths", nargs="+", metavar="PATH", help="result folder(s)")
+    v.add_argument("--out", metavar="FILE.html",
+                   help="the page (default runs/view/<folder name>.html); an existing file is replaced only if "
+                        "quadcosim view wrote it")
+    v.add_argument("--open", action="store_true", help="open the page in the default web browser")
+    v.set_defaults(func=_view)
+
     p = sub.add_parser("animate", help="animate a recorded flight (GIF, or MP4 with imageio-ffmpeg); "
                                        'needs the studies extra: pip install "quadcosim[studies]"',
                        description="Animate recorded flights to scale (grid and scale bar in metres, thrust "

@@ -25,6 +25,28 @@ GRID = (228, 228, 228)
 GRID_METRE = (190, 190, 190)
 SCALE = (60, 60, 60)
 
+#: the vehicle's geometry, in spans L (body frame: x along the arm, y the body's up axis): each rotor sits on
+#: a mast ROTOR_MAST high at the arm's end (+-L/2) and is 2 ROTOR_HALF_WIDTH wide; the body is drawn
+#: BODY_LINE thick and the centre as a disc of radius CENTRE_RADIUS (used by the HTML viewer, cosim.viz.view)
+ROTOR_MAST = 0.15
+ROTOR_HALF_WIDTH = 0.35
+BODY_LINE = 0.08
+CENTRE_RADIUS = 0.06
+
+
+def vehicle_outline(span):
+    """The vehicle's line segments in the body frame (metres; origin at the centre of mass, x along the arm).
+
+    A list of ``(name, [(x0, y0), (x1, y1)])``: the body (arm), then for the right rotor (F1, at +L/2) and
+    the left one (F2) its mast and its rotor bar, with the proportions :func:`draw_quadrotor` draws.
+    """
+    half, mast, rotor = 0.5 * span, ROTOR_MAST * span, ROTOR_HALF_WIDTH * span
+    parts = [("body", [(-half, 0.0), (half, 0.0)])]
+    for side, hx in (("right", half), ("left", -half)):
+        parts.append((f"mast_{side}", [(hx, 0.0), (hx, mast)]))
+        parts.append((f"rotor_{side}", [(hx - rotor, mast), (hx + rotor, mast)]))
+    return parts
+
 
 def nice_step(width_m, divisions=4):
     """The largest of 1, 2, 5 x 10^k metres not longer than ``width_m / divisions``."""
@@ -129,12 +151,12 @@ def _draw_vehicle(d, px, state, span, thrusts, thrust_max, length, scale):
     half = 0.5 * span
     bx, by = c, s          # body x axis in the world
     ux, uy = -s, c         # body up axis
-    lw = max(2, int(round(0.08 * span * scale)))
+    lw = max(2, int(round(BODY_LINE * span * scale)))
     right = (x + half * bx, y + half * by)
     left = (x - half * bx, y - half * by)
     d.line([px(*left), px(*right)], fill=BODY, width=lw)
-    rotor_h = 0.15 * span
-    rotor_w = 0.35 * span
+    rotor_h = ROTOR_MAST * span
+    rotor_w = ROTOR_HALF_WIDTH * span
     for (hx, hy), f in ((right, thrusts[0]), (left, thrusts[1])):
         top = (hx + rotor_h * ux, hy + rotor_h * uy)
         d.line([px(hx, hy), px(*top)], fill=BODY, width=max(1, lw // 2))
@@ -144,7 +166,7 @@ def _draw_vehicle(d, px, state, span, thrusts, thrust_max, length, scale):
         if a > 0:
             _draw_arrow(d, px, top, a, length, (bx, by), (ux, uy), max(1, lw // 2))
     cxp, cyp = px(x, y)
-    r = max(2.0, 0.06 * span * scale)
+    r = max(2.0, CENTRE_RADIUS * span * scale)
     d.ellipse([cxp - r, cyp - r, cxp + r, cyp + r], fill=BODY)
 
 

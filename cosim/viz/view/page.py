@@ -1,0 +1,172 @@
+"""One self-contained HTML file: plotly.js, the viewer's script and style, and the data, all inline.
+
+The page makes no request when it is opened (no CDN, no font, no image file: figures are data URIs).
+Three blocks of base64 text inside ``<script type="application/octet-stream">`` elements, each gzip
+data, unpacked by the browser's own ``DecompressionStream``:
+
+* ``qv-lib``: plotly.js, read at run time from the installed ``plotly`` Python package
+  (``plotly/package_data/plotly.min.js``; about 4.8 MB, 2.0 MB packed) -- nothing is vendored;
+* ``qv-json``: the page's content as JSON; each float array in it is a reference ``{"$a": k}``;
+* ``qv-bin``: the float arrays, little-endian float64 with their bytes shuffled (all first bytes of the
+  array, then all second bytes, ...) before gzip, which packs simulation data about twice as well.
+
+The file starts with :data:`MARKER` (a ``<meta name="generator">``): an existing file at ``--out`` is
+replaced only if it carries it (an earlier viewer output), atomically (:func:`cosim.result.atomic_write_text`).
+"""
+
+from __future__ import annotations
+
+import base64
+import gzip
+import html
+import importlib.util
+import json
+from pathlib import Path
+
+import numpy as np
+
+from .markdown import to_html
+from .sources import ViewError, vehicle_columns
+
+HERE = Path(__file__).resolve().parent
+#: the first line of every page this viewer writes (what --out may replace)
+MARKER = '<meta name="generator" content="quadcosim view">'
+PAGE_FORMAT = 1
+
+
+def plotly_js() -> bytes:
+    """plotly.min.js of the installed ``plotly`` package (the ``view`` extra)."""
+    spec = importlib.util.find_spec("plotly")
+    if spec is None or not spec.submodule_search_locations:
+        raise ModuleNotFoundError("No module named 'plotly'", name="plotly")
+    for folder in spec.submodule_search_locations:
+        f = Path(folder) / "package_data" / "plotly.min.js"
+        if f.is_file():
+            return f.read_bytes()
+    raise ViewError("the installed plotly package has no package_data/plotly.min.js (reinstall plotly)")
+
+
+class _Packer:
+    """Collects float arrays out of the content: each becomes ``{"$a": k}`` in the JSON."""
+
+    def __init__(self):
+        self.chunks, self.meta, self.offset = [], [], 0
+
+    def array(self, a) -> dict:
+        a = np.ascontiguousarray(np.asarray(a, dtype="<f8"))
+        raw = a.view(np.uint8).reshape(-1, 8).T.tobytes()  # byte-shuffled
+        self.chunks.append(raw)
+        self.meta.append([self.offset, int(a.size)])
+        self.offset += len(raw)
+        return {"$a": len(self.meta) - 1}
+
+    def walk(self, v):
+        if isinstance(v, np.ndarray):
+            return self.array(v)
+        if isinstance(v, dict):
+            return {str(k): self.walk(x) for k, x in v.items()}
+        if isinstance(v, (list, tuple)):
+            return [self.walk(x) for x in v]
+        if isinstance(v, (np.floating, np.integer, np.bool_)):
+            return v.item()
+        return v
+
+
+def _b64gz(data: bytes, level: int = 6) -> str:
+    return base64.b64encode(gzip.compress(data, compresslevel=level, mtime=0)).decode("ascii")
+
+
+def _prepare(content: dict) -> dict:
+    """The content as the script reads it: run columns split into arrays, figures and Markdown as HTML."""
+    from ..drawing import BODY, GOAL, ROTOR, TRAIL, vehicle_outline
+
+    content = dict(content)
+    content["colors"] = {"body": f"rgb{BODY}", "rotor": f"rgb{ROTOR}", "goal": f"rgb{GOAL}",
+                         "trail": f"rgb{TRAIL}"}
+    if content["kind"] == "run":
+        runs = []
+        for r in content["runs"]:
+            r = dict(r)
+            data = r.pop("data")
+            r["arrays"] = {n: data[:, i] for i, n in enumerate(r["columns"])}
+            r["outline"] = [[list(p) for p in seg] for _, seg in vehicle_outline(r["span"])]
+            runs.append(r)
+        content["runs"] = runs
+    elif content["kind"] == "sweep":
+        trajectories = {}
+        for h, tr in content["trajectories"].items():
+            names, data = tr["columns"], tr["data"]
+            trajectories[h] = {"columns": names, "arrays": {n: data[:, i] for i, n in enumerate(names)},
+                               "vehicle": vehicle_columns(names)}
+        content["trajectories"] = trajectories
+    if "markdown" in content:
+        content["markdown_html"] = to_html(content.pop("markdown"), content.get("figures"))
+        figures = content.pop("figures", {})
+        content["figures"] = {n: base64.b64encode(b).decode("ascii") for n, b in figures.items()}
+    return content
+
+
+def title_of(content: dict) -> str:
+    if content["kind"] == "run":
+        return "quadcosim view: " + ", ".join(r["label"] for r in content["runs"])
+    return f"quadcosim view: {content['kind']} {content.get('label', '')}".strip()
+
+
+def build_html(content: dict, library: bytes | None = None) -> str:
+    """The page's HTML text for the content of :func:`cosim.viz.view.sources.load`."""
+    packer = _Packer()
+    body = packer.walk(_prepare(content))
+    body["format"] = PAGE_FORMAT
+    body["arrays"] = packer.meta
+    text = json.dumps(body, allow_nan=False, separators=(",", ":"))
+    script = (HERE / "app.js").read_text(encoding="utf-8")
+    style = (HERE / "app.css").read_text(encoding="utf-8")
+    if "</script" in script.lower() or "</style" in style.lower():
+        raise AssertionError("app.js / app.css must not close their element")
+    lib = _b64gz(library if library is not None else plotly_js())
+    title = html.escape(title_of(content))
+    return (f"<!DOCTYPE html>\n<html lang=\"en\"><head>{MARKER}<meta charset=\"utf-8\">\n"
+            f"<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\"><title>{title}</title>\n"
+            f"<style>{style}</style></head>\n<body>\n<header id=\"qv-header\"><h1>{title}</h1></header>\n"
+            "<div id=\"qv-problems\" class=\"problems\" hidden></div>\n<main id=\"qv-main\">"
+            "<p id=\"qv-loading\">Loading...</p></main>\n"
+            "<noscript><p class=\"problems\">This page needs JavaScript.</p></noscript>\n"
+            f"<script type=\"application/octet-stream\" id=\"qv-lib\">{lib}</script>\n"
+            f"<script type=\"application/octet-stream\" id=\"qv-json\">{_b64gz(text.encode('utf-8'), 9)}</script>\n"
+            f"<script type=\"application/octet-stream\" id=\"qv-bin\">{_b64gz(b''.join(packer.chunks))}</script>\n"
+            f"<script>{script}</script>\n</body></html>\n")
+
+
+def check_out_file(out) -> Path:
+    """``out`` if a page may be written there: absent, or a file this viewer wrote (:data:`MARKER`)."""
+    p = Path(out)
+    if p.suffix.lower() not in (".html", ".htm"):
+        raise ViewError(f"--out {p}: the page is an .html file")
+    if p.is_dir():
+        raise ViewError(f"--out {p}: is a folder")
+    if p.exists() or p.is_symlink():
+        if p.is_symlink() or not p.is_file():
+            raise ViewError(f"--out {p}: exists and is not a regular file; not replaced")
+        try:
+            with p.open("rb") as f:
+                head = f.read(4096)
+        except OSError as e:
+            raise ViewError(f"--out {p}: cannot read it ({e.strerror}); not replaced") from None
+        if MARKER.encode() not in head:
+            raise ViewError(f"--out {p}: exists and was not written by quadcosim view; not replaced "
+                            "(remove it or choose another --out)")
+    return p
+
+
+def write_page(content: dict, out) -> Path:
+    """Write the page atomically at ``out`` (checked by :func:`check_out_file`); return the path."""
+    from cosim.result import atomic_write_text
+
+    p = check_out_file(out)
+    text = build_html(content)
+    try:
+        p.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(p, text)
+    except OSError as e:
+        raise ViewError(f"--out {p}: cannot write it: {e.strerror or e}") from None
+    return p

@@ -1,0 +1,398 @@
+"""What ``quadcosim view`` reads: the kind of each folder and its content, as plain data for the page.
+
+Four kinds of folder, recognised by their files (never by their name):
+
+* a **run** (``quadcosim run``): ``metadata.json`` with ``"format": "quadcosim-result"`` and ``result.csv``
+  (``metrics.json`` beside them);
+* a **sweep** (``quadcosim sweep``, :mod:`cosim.studies`): ``metadata.json`` with a ``"sweep"`` name and
+  ``results.csv``; optional ``DIR/trajectories/<point_hash>.csv`` (a result CSV: ``time`` first) or
+  ``DIR/trajectories/<point_hash>/result.csv`` (a run folder) per kept point (:data:`TRAJECTORIES`);
+* the **paper report** (``quadcosim report``): ``values.json`` (``{"metadata", "values"}``) and ``REPORT.md``;
+* the **controller benchmark** (``quadcosim benchmark-controllers``): ``results.json`` with ``"controllers"``.
+
+Every reader returns a dict of JSON values (``nan`` only inside the float arrays, which the page ships as
+binary, :mod:`cosim.viz.view.page`). Nothing read here is executed: JSON and CSV only, and the FMU's
+``modelDescription.xml`` (read from its zip for the units) is parsed without entity expansion.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import json
+import math
+import re
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+from fmu_plant.core.errors import QuadcosimError
+
+#: the sub-folder of a sweep holding the kept trajectories (``quadcosim sweep --keep-trajectories``)
+TRAJECTORIES = "trajectories"
+#: kept trajectories embedded in a sweep page at most (their samples decimated to TRAJECTORY_SAMPLES)
+MAX_EMBEDDED_TRAJECTORIES = 400
+TRAJECTORY_SAMPLES = 1500
+#: the columns of a sweep table that are not metrics
+SWEEP_META_COLUMNS = ("point_id", "point_hash", "status", "error_type", "error")
+
+
+class ViewError(QuadcosimError, ValueError):
+    """A path given to ``quadcosim view`` is not something it can show."""
+
+
+def _read_json(path: Path):
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise ViewError(f"{path}: unreadable JSON: {e}") from None
+
+
+def detect_kind(path) -> str:
+    """``"run"``, ``"sweep"``, ``"report"`` or ``"benchmark"``; :class:`ViewError` for anything else."""
+    p = Path(path)
+    if not p.exists():
+        raise ViewError(f"{p}: no such folder")
+    if not p.is_dir():
+        raise ViewError(f"{p}: not a folder (give a run, sweep, report or benchmark folder)")
+    meta = p / "metadata.json"
+    if meta.is_file():
+        m = _read_json(meta)
+        if isinstance(m, dict) and m.get("format") == "quadcosim-result" and (p / "result.csv").is_file():
+            return "run"
+        if isinstance(m, dict) and "sweep" in m and (p / "results.csv").is_file():
+            return "sweep"
+    if (p / "values.json").is_file() and (p / "REPORT.md").is_file():
+        return "report"
+    if (p / "results.json").is_file():
+        r = _read_json(p / "results.json")
+        if isinstance(r, dict) and isinstance(r.get("controllers"), dict):
+            return "benchmark"
+    raise ViewError(f"{p}: not a run folder (metadata.json + result.csv), a sweep folder (metadata.json + "
+                    "results.csv), the report folder (values.json + REPORT.md) or the controller benchmark "
+                    "folder (results.json)")
+
+
+# ------------------------------------------------------------------------------------------ runs
+def read_result_csv(path: Path) -> tuple[list[str], np.ndarray]:
+    """(column names, data of shape (n, columns)) of a result CSV whose first column is ``time``."""
+    try:
+        with path.open(newline="", encoding="utf-8") as f:
+            header = next(csv.reader(f), None)
+    except (OSError, UnicodeDecodeError) as e:
+        raise ViewError(f"{path}: unreadable: {e}") from None
+    if not header or header[0] != "time":
+        raise ViewError(f"{path}: expected a header row starting with \"time\", got {header!r}")
+    try:
+        data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2, dtype=float)
+    except ValueError as e:
+        raise ViewError(f"{path}: not a table of numbers: {e}") from None
+    if data.size == 0:
+        data = np.zeros((0, len(header)))
+    if data.shape[1] != len(header):
+        raise ViewError(f"{path}: {data.shape[1]} columns of data for {len(header)} names")
+    return header, data
+
+
+def model_units(fmu_path) -> dict:
+    """Variable name -> unit declared in an FMU's modelDescription.xml (FMI 2 or 3); {} if unreadable."""
+    from xml.etree import ElementTree
+
+    try:
+        with zipfile.ZipFile(fmu_path) as z:
+            text = z.read("modelDescription.xml")
+    except (OSError, KeyError, zipfile.BadZipFile):
+        return {}
+    if b"<!ENTITY" in text or b"<!DOCTYPE" in text:  # no entity expansion of any kind
+        return {}
+    try:
+        root = ElementTree.fromstring(text)
+    except ElementTree.ParseError:
+        return {}
+    units = {}
+    for v in root.iter("ScalarVariable"):  # FMI 2: <ScalarVariable name=...><Real unit=.../>
+        for child in v:
+            if child.get("unit"):
+                units[v.get("name")] = child.get("unit")
+        if v.get("name") not in units and v.find("Real") is not None and v.find("Real").get("declaredType"):
+            units[v.get("name")] = ""
+    for tag in ("Float64", "Float32"):  # FMI 3: <Float64 name=... unit=.../>
+        for v in root.iter(tag):
+            if v.get("name") and v.get("unit"):
+                units[v.get("name")] = v.get("unit")
+    return {k: u for k, u in units.items() if k and u}
+
+
+def column_units(columns, metadata: dict) -> dict:
+    """Unit of each column: the metadata's ``units`` mapping, else the plant FMU's modelDescription, else the
+    project plant's declared units (:data:`fmu_plant.python_build.PLANT_UNITS`); a setpoint ``s_des`` takes
+    the unit of ``s``, a ``component.variable`` column the unit of ``variable`` in that component's FMU."""
+    from fmu_plant.python_build import PLANT_UNITS
+
+    known: dict = {}
+    plant = metadata.get("plant") if isinstance(metadata.get("plant"), dict) else {}
+    if plant.get("path") and Path(str(plant["path"])).is_file():
+        known.update(model_units(plant["path"]))
+    if not known and plant.get("kind", "fmu") in ("fmu", "linear"):
+        known.update(PLANT_UNITS)
+    by_component = {}
+    comps = metadata.get("components")
+    if isinstance(comps, dict):
+        comps = [dict(c, name=n) for n, c in comps.items() if isinstance(c, dict)]
+    for c in comps if isinstance(comps, list) else []:
+        if isinstance(c, dict) and c.get("name") and c.get("path") and Path(str(c["path"])).is_file():
+            by_component[str(c["name"])] = model_units(c["path"])
+    given = metadata.get("units") if isinstance(metadata.get("units"), dict) else {}
+    out = {}
+    for col in columns:
+        unit = given.get(col)
+        if unit is None and "." in col:
+            comp, var = col.split(".", 1)
+            unit = by_component.get(comp, {}).get(var)
+        if unit is None:
+            base = col[:-4] if col.endswith("_des") else col
+            unit = known.get(col, known.get(base))
+        out[col] = str(unit) if unit else ""
+    return out
+
+
+def _flatten(d, prefix="") -> list:
+    """[(dotted key, scalar)] of a nested JSON object (lists of scalars kept whole)."""
+    rows = []
+    if isinstance(d, dict):
+        for k, v in d.items():
+            rows += _flatten(v, f"{prefix}{k}." if not isinstance(v, dict) or not v else f"{prefix}{k}.")
+        return rows
+    key = prefix[:-1]
+    if isinstance(d, list) and any(isinstance(x, (dict, list)) for x in d):
+        return [(key, json.dumps(d, separators=(", ", ": ")))]
+    return [(key, d)]
+
+
+def _finite_json(v):
+    """A JSON-able copy with non-finite floats as strings ("nan", "inf")."""
+    if isinstance(v, float) and not math.isfinite(v):
+        return repr(v)
+    if isinstance(v, dict):
+        return {str(k): _finite_json(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_finite_json(x) for x in v]
+    return v
+
+
+def vehicle_columns(columns) -> dict | None:
+    """The state columns the flight replay draws, or None when the run has no planar quadrotor: ``x``, ``y``,
+    ``phi`` (or ``C.x``, ``C.y``, ``C.phi`` of exactly one component ``C``), with ``x_des``/``y_des``."""
+    cols = set(columns)
+    if {"x", "y", "phi"} <= cols:
+        prefix = ""
+    else:
+        prefixes = sorted({c.rsplit(".", 1)[0] for c in cols if c.endswith(".phi")})
+        prefixes = [p for p in prefixes if {f"{p}.x", f"{p}.y"} <= cols]
+        if len(prefixes) != 1:
+            return None
+        prefix = prefixes[0] + "."
+    names = {k: prefix + k for k in ("x", "y", "phi")}
+    for k in ("x_des", "y_des", "u1", "u2"):
+        if prefix + k in cols:
+            names[k] = prefix + k
+        elif k in cols:
+            names[k] = k
+    return names
+
+
+def _span(metadata: dict) -> float:
+    from fmu_plant.core.params import PAPER_VALUES
+
+    for key in ("scenario_resolved", "scenario"):
+        params = ((metadata.get(key) or {}).get("plant") or {}).get("params") or {}
+        if isinstance(params.get("L"), (int, float)) and params["L"] > 0:
+            return float(params["L"])
+    return float(PAPER_VALUES["L"])
+
+
+def load_run(path, label=None) -> dict:
+    """A run folder as the page's data: columns (float arrays), units, metrics, metadata, problems."""
+    p = Path(path)
+    meta = _read_json(p / "metadata.json")
+    names, data = read_result_csv(p / "result.csv")
+    metrics = _read_json(p / "metrics.json") if (p / "metrics.json").is_file() else {}
+    problems = []
+    if meta.get("complete") is False:
+        problems.append(f"incomplete run: {meta.get('error') or 'stopped early'}"
+                        + (f" (t = {meta['error_time']:g} s)" if isinstance(meta.get("error_time"), (int, float))
+                           else ""))
+    if len(data) == 0:
+        problems.append("result.csv holds no samples")
+    listed = meta.get("files") if isinstance(meta.get("files"), dict) else {}
+    for name, digest in listed.items():
+        f = p / str(name)
+        if Path(str(name)).name == name and f.is_file() and hashlib.sha256(f.read_bytes()).hexdigest() != digest:
+            problems.append(f"{name} does not match its checksum in metadata.json (changed since the run wrote it)")
+    for i, n in enumerate(names):
+        bad = ~np.isfinite(data[:, i])
+        if bad.any():
+            first = int(np.argmax(bad))
+            t = data[first, 0]
+            problems.append(f"{n}: {int(bad.sum())} non-finite value(s) (NaN/inf), the first at "
+                            f"t = {t:.10g} s; drawn as gaps")
+    units = column_units(names[1:], meta)
+    units["time"] = "s"
+    fixed = {k: meta.get(k) for k in ("scenario_name", "scenario_source", "complete", "error", "error_time",
+                                      "error_signal", "steps_done", "steps", "communication_step", "start_time",
+                                      "loop", "loop_reason", "hover_thrust", "versions", "plant", "blocks",
+                                      "files", "started_utc", "saved_utc", "components") if k in meta}
+    return {
+        "kind": "run", "label": label or p.name, "path": str(p),
+        "columns": names, "units": units, "data": data,
+        "metrics": _finite_json(_flatten(metrics)), "metadata": _finite_json(_flatten(fixed)),
+        "scenario": _finite_json(meta.get("scenario_resolved") or meta.get("scenario") or {}),
+        "vehicle": vehicle_columns(names), "span": _span(meta), "problems": problems,
+    }
+
+
+# ---------------------------------------------------------------------------------------- sweeps
+def _number(text):
+    if text in ("", None):
+        return math.nan
+    if text in ("True", "true"):
+        return 1.0
+    if text in ("False", "false"):
+        return 0.0
+    try:
+        return float(text)
+    except ValueError:
+        return None
+
+
+def _read_trajectory(d: Path, point_hash: str):
+    for f in (d / f"{point_hash}.csv", d / point_hash / "result.csv"):
+        if f.is_file():
+            try:
+                return read_result_csv(f)
+            except ViewError:
+                return None
+    return None
+
+
+def load_sweep(path) -> dict:
+    """A sweep folder: its fields, metric columns (floats; booleans as 0/1), failed points, kept trajectories."""
+    p = Path(path)
+    meta = _read_json(p / "metadata.json")
+    fields = [f for f in meta.get("fields") or [] if isinstance(f, str)]
+    try:
+        with (p / "results.csv").open(newline="", encoding="utf-8") as f:
+            rows = list(csv.reader(f))
+    except (OSError, UnicodeDecodeError, csv.Error) as e:
+        raise ViewError(f"{p / 'results.csv'}: unreadable: {e}") from None
+    if not rows:
+        raise ViewError(f"{p / 'results.csv'}: empty (no header)")
+    header, body = rows[0], rows[1:]
+    col = {n: i for i, n in enumerate(header)}
+    for need in ("point_hash", "status"):
+        if need not in col:
+            raise ViewError(f"{p / 'results.csv'}: no {need!r} column (not a quadcosim sweep table)")
+    fields = [f for f in fields if f in col] or [n for n in header[1:] if n not in SWEEP_META_COLUMNS][:1]
+    numeric, bools = {}, set()
+    for name in header:
+        if name in SWEEP_META_COLUMNS:
+            continue
+        i = col[name]
+        vals = [_number(r[i] if i < len(r) else "") for r in body]
+        if any(v is None for v in vals):
+            continue  # a text column (not plotted)
+        if all(r[i] in ("True", "False", "") for r in body if i < len(r)):
+            bools.add(name)
+        numeric[name] = np.array(vals, dtype=float)
+    status = [r[col["status"]] if col["status"] < len(r) else "" for r in body]
+    hashes = [r[col["point_hash"]] for r in body]
+    ids = numeric.pop("point_id", None)
+    failed = []
+    for k, s in enumerate(status):
+        if s != "ok":
+            failed.append({"index": k, "error_type": body[k][col["error_type"]] if "error_type" in col else "",
+                           "error": body[k][col["error"]] if "error" in col else ""})
+    metrics = [n for n in numeric if n not in fields]
+    problems = []
+    if body and len(failed) == len(body):
+        problems.append(f"every point failed ({len(body)} of {len(body)}): nothing to plot; the errors are "
+                        "listed below")
+    if not body:
+        problems.append("the sweep has no points yet")
+    if meta.get("complete") is False:
+        problems.append(f"incomplete sweep: {meta.get('done', '?')} of {meta.get('points', '?')} points done")
+    trajectories = {}
+    tdir = p / TRAJECTORIES
+    kept = 0
+    if tdir.is_dir():
+        for h in hashes:
+            tr = _read_trajectory(tdir, h) if re.fullmatch(r"[0-9A-Za-z_-]{1,64}", h) else None
+            if tr is None:
+                continue
+            kept += 1
+            if len(trajectories) < MAX_EMBEDDED_TRAJECTORIES:
+                names, data = tr
+                step = max(1, math.ceil(len(data) / TRAJECTORY_SAMPLES))
+                trajectories[h] = {"columns": names, "data": data[::step]}
+    return {
+        "kind": "sweep", "label": meta.get("sweep") or p.name, "path": str(p),
+        "fields": fields, "metrics": metrics, "bools": sorted(bools), "columns": numeric,
+        "point_id": ids, "hashes": hashes, "status": status, "failed": failed,
+        "description": meta.get("description", ""), "source": meta.get("source"),
+        "base_scenario": meta.get("base_scenario"),
+        "metadata": _finite_json(_flatten({k: v for k, v in meta.items() if k != "description"})),
+        "trajectories": trajectories, "trajectories_kept": kept, "problems": problems,
+    }
+
+
+# ------------------------------------------------------------------------------ report / benchmark
+def _figures(p: Path) -> dict:
+    return {f.name: f.read_bytes() for f in sorted(p.glob("*.png")) if f.is_file()}
+
+
+def load_report(path) -> dict:
+    """The report folder: values.json's numbers (paper, paper mode, accurate...), REPORT.md, its figures."""
+    p = Path(path)
+    values = _read_json(p / "values.json")
+    if not isinstance(values, dict) or not isinstance(values.get("values"), dict):
+        raise ViewError(f"{p / 'values.json'}: expected an object with a \"values\" mapping")
+    try:
+        text = (p / "REPORT.md").read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as e:
+        raise ViewError(f"{p / 'REPORT.md'}: unreadable: {e}") from None
+    return {"kind": "report", "label": p.name, "path": str(p), "values": _finite_json(values["values"]),
+            "metadata": _finite_json(_flatten(values.get("metadata") or {})), "markdown": text,
+            "figures": _figures(p), "problems": []}
+
+
+def load_benchmark(path) -> dict:
+    """The controller benchmark folder: results.json, README.md and its figures."""
+    p = Path(path)
+    results = _read_json(p / "results.json")
+    readme = p / "README.md"
+    return {"kind": "benchmark", "label": p.name, "path": str(p), "results": _finite_json(results),
+            "markdown": readme.read_text(encoding="utf-8") if readme.is_file() else "",
+            "figures": _figures(p), "problems": []}
+
+
+def load(paths) -> dict:
+    """The page's content for the given folders: one report, benchmark or sweep, or one or more runs."""
+    paths = [Path(x) for x in paths]
+    if not paths:
+        raise ViewError("give at least one folder")
+    kinds = [detect_kind(x) for x in paths]
+    if len(paths) > 1 and any(k != "run" for k in kinds):
+        odd = next(x for x, k in zip(paths, kinds) if k != "run")
+        raise ViewError(f"{odd}: a {dict(zip(paths, kinds))[odd]} folder; only run folders can be shown "
+                        "together (overlaid)")
+    if kinds[0] == "run":
+        labels = _labels(paths)
+        return {"kind": "run", "runs": [load_run(x, label) for x, label in zip(paths, labels)]}
+    return {"sweep": load_sweep, "report": load_report, "benchmark": load_benchmark}[kinds[0]](paths[0])
+
+
+def _labels(paths) -> list[str]:
+    """Legend labels: the folder names, with the parent folder's name where two are the same."""
+    names = [x.name or str(x) for x in paths]
+    return [f"{x.parent.name}/{x.name}" if names.count(x.name) > 1 else n for x, n in zip(paths, names)]
