@@ -180,3 +180,30 @@ def test_compare_runs_a_system_file_in_every_engine(system_file, tmp_path, capsy
     out = capsys.readouterr().out
     assert "master on the package vs the system file (jacobi)" in out and "fmpy vs master jacobi" in out
     assert json.loads((tmp_path / "r.json").read_text())["ok"] is True
+
+
+def test_fmi3_components_run_in_the_master_and_ecos(test_fmu, tmp_path):
+    """The same loop of FMI 3.0 test FMUs: the master and ecos run it (equal to the FMI 2.0 loop's master run,
+    the models being the same C code); libcosim and fmpy's simulate_ssp step FMI 2.0 only and refuse it by name."""
+    doc = {"kind": "system", "name": "vdp_msd3", "step": STEP, "stop_time": 1.0, "exchange": "jacobi",
+           "components": {
+               "osc": {"fmu": str(test_fmu("vanderpol", 3)), "parameters": {"mu": 1.3, "x0_init": 0.0, "x1_init": 1.0}},
+               "spring": {"fmu": str(test_fmu("msd", 3)), "parameters": {"k": 6.0, "c": 0.4, "m": 0.8}}},
+           "connections": ["osc.x0 -> spring.F", "spring.x -> osc.u"]}
+    path = tmp_path / "loop3.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    doc2 = json.loads(json.dumps(doc))
+    doc2["components"]["osc"]["fmu"] = str(test_fmu("vanderpol"))
+    doc2["components"]["spring"]["fmu"] = str(test_fmu("msd"))
+    ref = run_system(load_system(doc2, base_dir=tmp_path).system)
+    ssp = export_system_ssp(path, tmp_path / "loop3.ssp")
+    with load_ssp(ssp) as system:
+        assert {c.fmi_version for c in system.components.values()} == {"3.0"}
+        for name in ("master", "ecos"):
+            res = ENGINES[name].run(system, exchange="jacobi")
+            rows = slice(None) if name == "master" else slice(1, None)
+            for col in ("osc.x0", "spring.x"):
+                np.testing.assert_allclose(res[col], ref[col][rows], rtol=0, atol=1e-12, err_msg=f"{name} {col}")
+        for name in ("libcosim", "fmpy"):
+            with pytest.raises(SSPError, match=r"component 'osc': an FMI 3.0 FMU; .* FMI .*2.0"):
+                ENGINES[name].run(system)

@@ -41,9 +41,12 @@ class SSPComponent:
         return getattr(var, "unit", None) or getattr(getattr(var, "declaredType", None), "unit", None) or None
 
     def type_of(self, variable: str) -> str | None:
-        """The FMI type of ``variable`` (Real, Integer, Boolean, String, Enumeration), None if unknown."""
+        """The exchanged type of ``variable``: Real, Integer, Boolean or String (FMI 3.0's Float64 is Real, its
+        integer types Integer, as :mod:`cosim.system.fmuinfo` maps them); None if unknown."""
+        from ..system.fmuinfo import _TYPE
+
         var = self.variables.get(variable)
-        return var.type if var is not None else None
+        return None if var is None else _TYPE.get(var.type, var.type)
 
 
 @dataclass
