@@ -207,3 +207,18 @@ def test_fmi3_components_run_in_the_master_and_ecos(test_fmu, tmp_path):
         for name in ("libcosim", "fmpy"):
             with pytest.raises(SSPError, match=r"component 'osc': an FMI 3.0 FMU; .* FMI .*2.0"):
                 ENGINES[name].run(system)
+
+
+def test_every_engine_takes_a_resolved_system(system_file):
+    """The protocol takes a :class:`cosim.system.System` too (exported to a package on the way): its step, stop
+    time and order are the defaults, and a Jacobi-only engine refuses a Gauss-Seidel system instead of
+    changing its order."""
+    system = load_system(system_file).system  # exchange: jacobi
+    ref = run_system(system)
+    for name in ("master", "libcosim", "fmpy"):
+        res = ENGINES[name].run(system)
+        rows = slice(None) if name == "master" else slice(1, None)
+        np.testing.assert_allclose(res["spring.x"], ref["spring.x"][rows], rtol=0, atol=1e-12, err_msg=name)
+    gs = load_system(system_file).with_changes({"exchange": "gauss-seidel"}).system
+    with pytest.raises(SSPError, match="--exchange gauss-seidel: the libcosim engine exchanges in jacobi order only"):
+        ENGINES["libcosim"].run(gs)

@@ -126,12 +126,20 @@ class Engine:
                                 "flag or use --engine master")
         return problems
 
-    def run(self, system: SSPSystem, step_size: float | None = None, stop_time: float | None = None,
+    def run(self, system, step_size: float | None = None, stop_time: float | None = None,
             exchange: str | None = None, **options) -> Result:
-        """Run ``system``; return the Result (columns ``component.variable``, metadata :data:`METADATA_KEYS`)."""
+        """Run ``system``; return the Result (columns ``component.variable``, metadata :data:`METADATA_KEYS`).
+
+        ``system``: a loaded SSP package (:class:`~.ssp_load.SSPSystem`) or a :class:`cosim.system.System`
+        (exported to a temporary package first, :func:`.ssp_system.export_system_ssp`; its step, stop time and
+        exchange order are the defaults)."""
+        from ..system import System
+
         why = self.unavailable()
         if why is not None:
             raise EngineUnavailable([why], self.name)
+        if isinstance(system, System):
+            return self._run_system(system, step_size, stop_time, exchange, **options)
         problems = self.check(exchange, **options)
         if problems:
             raise SSPError(problems, self.name)
@@ -143,6 +151,18 @@ class Engine:
 
     def _run(self, system: SSPSystem, h: float, n: int, exchange: str, **options) -> Result:
         raise NotImplementedError
+
+    def _run_system(self, system, step_size, stop_time, exchange, **options) -> Result:
+        """A :class:`cosim.system.System` through the package every engine reads (its order is kept: refused
+        by an engine that does not run it)."""
+        from .ssp_load import load_ssp
+        from .ssp_system import export_system_ssp
+
+        exchange = exchange or system.exchange
+        with tempfile.TemporaryDirectory(prefix="quadcosim_engine_") as td:
+            ssp = export_system_ssp(system, Path(td) / "system.ssp")
+            with load_ssp(ssp) as loaded:
+                return self.run(loaded, step_size or system.step, stop_time or system.stop_time, exchange, **options)
 
     # ------------------------------------------------------------ shared
     def _metadata(self, system: SSPSystem, h: float, n: int, exchange: str, **extra) -> dict:

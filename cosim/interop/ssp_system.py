@@ -129,15 +129,21 @@ FMU_TWINS = {"pd": _pd_twin}
 
 
 def export_system_ssp(system_file, out: os.PathLike | str) -> Path:
-    """Write a system scenario (path, mapping or :class:`cosim.system.SystemScenario`) as an SSP 1.0 package."""
+    """Write a system scenario (path, mapping, :class:`cosim.system.SystemScenario` or a resolved
+    :class:`cosim.system.System`) as an SSP 1.0 package."""
     from fmu_plant.fmu_archive import write_reproducible_zip
 
-    from ..system import load_system
+    from ..system import System, load_system
     from ..system.fmuinfo import fmu_info
     from .ssp_export import portable_values
 
-    sc = load_system(system_file)
-    system = sc.system
+    if isinstance(system_file, System):  # a resolved system: relative files from the folder of its source
+        system = system_file
+        source = system.source
+        base_dir = Path(source).resolve().parent if source else Path.cwd()
+    else:
+        sc = load_system(system_file)
+        system, source, base_dir = sc.system, sc.source, sc.base_dir
     out = Path(out)
     problems = []
     if out.suffix != ".ssp":
@@ -152,13 +158,13 @@ def export_system_ssp(system_file, out: os.PathLike | str) -> Path:
     if system.record_every != 1:
         problems.append("record_interval: not exportable (every engine records every step)")
     if problems:
-        raise ScenarioError(problems, sc.source)
+        raise ScenarioError(problems, source)
     sources, infos, values, files = {}, {}, {}, {}
     for comp in system.components:
         if comp.kind == "fmu":
             fmu, vals = Path(comp.fmu), comp.start_values()
         else:
-            fmu, vals = FMU_TWINS[comp.block](comp, system, sc.base_dir)
+            fmu, vals = FMU_TWINS[comp.block](comp, system, base_dir)
         src = f"resources/{fmu.name}"
         if src in files and files[src] != fmu.resolve():
             src = f"resources/{comp.name}_{fmu.name}"
@@ -166,7 +172,7 @@ def export_system_ssp(system_file, out: os.PathLike | str) -> Path:
         sources[comp.name], infos[comp.name] = src, fmu_info(fmu)
         values[comp.name] = portable_values(vals, fmu, comp.name, problems)
     if problems:
-        raise ScenarioError(problems, sc.source)
+        raise ScenarioError(problems, source)
     members = {SSD_NAME: system_ssd(system, sources, infos, values), PARAMETER_FILE: _ssv(values)}
     members.update({src: path.read_bytes() for src, path in files.items()})
     write_reproducible_zip(out, members)
