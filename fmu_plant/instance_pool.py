@@ -16,11 +16,14 @@ and role and *restarted* for every later run:
   fresh one is made and closed on release), and one whose restart failed is closed and replaced.
 
 The pool of this process is :data:`POOL`; :func:`close_pool` (also run at interpreter exit) frees it.
+``QUADCOSIM_INSTANCE_REUSE=0`` turns reuse off (every run creates its instances and frees them after: the
+reference the tests compare reuse with, byte for byte).
 """
 
 from __future__ import annotations
 
 import atexit
+import os
 import threading
 from collections.abc import Callable, Hashable
 from pathlib import Path
@@ -31,6 +34,8 @@ from .core.errors import SimulationError
 RESET_WAYS = ("auto", "restore", "reset", "reinstantiate")
 #: free instances kept per key at most
 MAX_FREE = 4
+#: ``QUADCOSIM_INSTANCE_REUSE=0``: no instance is kept for a later run
+REUSE_ENV = "QUADCOSIM_INSTANCE_REUSE"
 
 
 def restart(fmu, values: dict, start_time: float, way: str = "reset", snapshot=None,
@@ -115,6 +120,9 @@ class InstancePool:
             self.counts["created"] += 1
 
         def release(i, ok=True):
+            if os.environ.get(REUSE_ENV) == "0":
+                i.close()
+                return
             with self._lock:
                 free = self._free.setdefault(key, [])
                 if len(free) < self.max_free and all(f is not i for f in free):
@@ -143,4 +151,4 @@ def close_pool():
     POOL.close()
 
 
-__all__ = ["MAX_FREE", "POOL", "RESET_WAYS", "InstancePool", "close_pool", "file_key", "restart"]
+__all__ = ["MAX_FREE", "POOL", "RESET_WAYS", "REUSE_ENV", "InstancePool", "close_pool", "file_key", "restart"]

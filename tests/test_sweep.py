@@ -295,20 +295,23 @@ def test_cli_sweep_runs_a_builtin_study_file(tmp_path, capsys):
     assert not (tmp_path / "out2").exists()
 
 
-def test_points_go_to_dask_in_batches_that_cover_every_point_once_in_order():
-    from cosim.studies.run import MAX_BATCH, batches
+def test_batches_are_sized_by_the_cost_of_a_run_and_shrink_towards_the_end():
+    from cosim.studies.run import MAX_BATCH, TASK_SECONDS, batch_size
 
-    pts = list(range(37))
-    for n_workers in (1, 2, 3, 8, 64):
-        b = batches(pts, n_workers)
-        assert [p for batch in b for p in batch] == pts
-        assert all(1 <= len(batch) <= MAX_BATCH for batch in b)
-        sizes = [len(batch) for batch in b]
-        assert sizes == sorted(sizes, reverse=True) and sizes[-1] == 1  # smaller towards the end
-    # each batch about a quarter (1/(2 workers)) of the points left, so both workers finish together
-    assert [len(x) for x in batches(list(range(12)), 2)] == [3, 3, 2, 1, 1, 1, 1]
-    assert [len(x) for x in batches(pts, 1)] == [8, 8, 8, 7, 3, 2, 1]  # at most MAX_BATCH (8) points each
-    assert batches([], 2) == []
+    assert batch_size(100_000, 2, None) == 1  # the cost not known yet: one point
+    assert batch_size(100_000, 2, 0.003) == int(TASK_SECONDS / 0.003)  # ~TASK_SECONDS of runs per task
+    assert batch_size(100_000, 2, 2.0) == 1  # runs longer than a task: one each
+    assert batch_size(100_000, 2, 1e-7) == MAX_BATCH
+    assert batch_size(40, 2, 0.003) == 10  # the tail: a quarter (1/(2 workers)) of the points left
+    assert batch_size(1, 64, 0.003) == 1 and batch_size(3, 1, 1e-6) == 2
+    # cut all the way: every point once, in order, the sizes never growing once the tail rule binds
+    for n_workers, cost in ((1, 0.003), (2, 0.003), (8, 0.05), (2, 1.0)):
+        left, sizes = 5000, []
+        while left:
+            sizes.append(batch_size(left, n_workers, cost))
+            left -= sizes[-1]
+        assert sum(sizes) == 5000 and sizes[-1] == 1
+        assert sizes == sorted(sizes, reverse=True)
 
 
 def _periodic_callbacks(dask_worker):

@@ -69,16 +69,15 @@ def _timed_run(base, values, fmu_path=None, base_dir=None):
     return {**run_point(base, values, fmu_path, base_dir), "started": started}
 
 
-def test_batches_start_in_the_order_they_are_cut_on_the_first_worker_free(tmp_path):
-    """The big batches first, the one-point ones last, each on the first worker free (with the base
-    scenario scattered, the scheduler gave the tasks to the workers in turns as they were submitted, the
-    last ones first, so half of them waited behind a slow one)."""
+def test_a_slow_point_holds_up_no_other_point(tmp_path):
+    """Batches are handed out a few at a time as workers free up (cut by cost): while one worker runs a
+    slow point, the other goes on with the points after it; every point runs once."""
     import json
 
     import yaml
 
     from cosim.studies.common import JOURNAL
-    from cosim.studies.run import batches, run_sweep
+    from cosim.studies.run import run_sweep
     from cosim.studies.spec import load_sweep
 
     base = yaml.safe_load(STEP_XY.read_text())
@@ -88,24 +87,20 @@ def test_batches_start_in_the_order_they_are_cut_on_the_first_worker_free(tmp_pa
         {"name": "order", "base": "base.yaml", "vary": {"initial_state.x": {"linspace": [-0.005, 0.005, 24]}}}))
     sweep = load_sweep(tmp_path / "s.yaml")
     df = run_sweep(sweep, tmp_path / "out", workers=2, progress=False, plot=False, run_fn=_timed_run)
-    assert (df["status"] == "ok").all()
+    assert (df["status"] == "ok").all() and list(df["point_id"]) == list(range(24))
     recs = [json.loads(line) for line in (tmp_path / "out" / JOURNAL).read_text().splitlines()]
-    cut = batches(list(range(24)), 2)
-    assert [len(b) for b in cut] == [6, 5, 4, 3, 2, 1, 1, 1, 1]
-    batch_of = {p: i for i, b in enumerate(cut) for p in b}
-    # the worker held up by the slow first point ran its batch and at most the one other it held meanwhile
-    slow = next(r["pid"] for r in recs if r["point_id"] == 0)
-    assert len({batch_of[r["point_id"]] for r in recs if r["pid"] == slow}) <= 2
+    assert sorted(r["point_id"] for r in recs) == list(range(24))  # each once
+    first = next(r for r in recs if r["point_id"] == 0)
     assert len({r["pid"] for r in recs}) == 2
-    first_start = {}
-    for r in sorted(recs, key=lambda r: r["started"]):
-        first_start.setdefault(batch_of[r["point_id"]], r["started"])
-    started_order = sorted(first_start, key=first_start.get)
-    # the other worker ran the rest in the order of the cut (the held one, if any, after the slow point)
-    rest = [b for b in started_order if b != 0]
-    held = [b for b in rest if any(r["pid"] == slow and batch_of[r["point_id"]] == b for r in recs)]
-    assert [b for b in rest if b not in held] == sorted(b for b in rest if b not in held), started_order
-    assert 0 in started_order[:2] and started_order[-1] in held + [len(cut) - 1], started_order
+    # while the slow point ran, the other worker went on with the points after it (none waited behind it)
+    meanwhile = [r["point_id"] for r in recs if r["pid"] != first["pid"]
+                 and first["started"] <= r["started"] <= first["started"] + 1.5]
+    assert meanwhile, "the other worker waited"
+    other = sorted((r for r in recs if r["pid"] != first["pid"]), key=lambda r: r["started"])
+    gaps = [b["started"] - (a["started"] + a["wall_s"]) for a, b in zip(other, other[1:])]
+    assert max(gaps) < 0.5, gaps  # never idle: no point waited behind the slow one
+    held = [r["point_id"] for r in recs if r["pid"] == first["pid"] and r["point_id"] != 0]
+    assert all(first["started"] + 1.5 <= r["started"] for r in recs if r["point_id"] in held)
 
 
 def _frozen_run(base, values, fmu_path=None, base_dir=None):

@@ -25,6 +25,10 @@ def _sweep(args) -> int:
         print(f"quadcosim sweep: error: --workers: {args.workers} is more than {MAX_WORKERS_PER_CORE} per core "
               f"({cores} cores here); each worker is a process with its own FMU", file=sys.stderr)
         return 2
+    if args.keep_trajectories < 0:
+        print(f"quadcosim sweep: error: --keep-trajectories: must be >= 0, got {args.keep_trajectories}",
+              file=sys.stderr)
+        return 2
     if args.max_points is not None and args.max_points < 1:
         print(f"quadcosim sweep: error: --max-points: must be >= 1, got {args.max_points}", file=sys.stderr)
         return 2
@@ -44,7 +48,7 @@ def _sweep(args) -> int:
 
     out = Path(args.out) if args.out else RUNS / "studies" / sweep.name
     df = run_sweep(sweep, out, workers=args.workers, scheduler=args.scheduler, progress=not args.quiet,
-                   retry_failed=args.retry_failed)
+                   retry_failed=args.retry_failed, keep_trajectories=args.keep_trajectories)
     n_ok = int((df["status"] == "ok").sum())
     print(f"{sweep.name}: {len(df)} points, {n_ok} ok, {len(df) - n_ok} failed -> "
           f"{out / RESULTS_CSV}, {out / RESULTS_PARQUET}")
@@ -52,6 +56,8 @@ def _sweep(args) -> int:
         print(f"success: {int(df['success'].fillna(False).astype(bool).sum())} of {len(df)}")
     if sweep.plot:
         print(f"plot: {out / (sweep.name + '.png')}; summary: {out / SUMMARY}")
+    if args.keep_trajectories:
+        print(f"trajectories of {min(args.keep_trajectories, len(df))} points: {out / 'trajectories'}")
     return 0
 
 
@@ -69,5 +75,8 @@ def register(sub):
     p.add_argument("--check", action="store_true", help="only validate the sweep file")
     p.add_argument("--max-points", type=int, default=None, metavar="N",
                    help="refuse a sweep of more than N points (default 100000; counted before any is generated)")
+    p.add_argument("--keep-trajectories", type=int, default=0, metavar="N",
+                   help="also write the full recorded result of N points, spread evenly over the sweep, to "
+                        "OUT/trajectories/point-<id>.csv (default 0: the table of metrics only)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_sweep)

@@ -142,11 +142,15 @@ class Executor:
         from distributed import Client
 
         self.cluster = None
+        self._quiet = None
         if scheduler:
+            self._quiet = quiet_dask_logs()
             try:
                 self.client = Client(scheduler, timeout=connect_timeout)
             except (OSError, TimeoutError, ValueError) as e:
-                raise SweepError(f"--scheduler: cannot connect to {scheduler!r}: {e}") from None
+                self._quiet()
+                raise SweepError(f"--scheduler: cannot connect to {scheduler!r}: {' '.join(str(e).split())}") \
+                    from None
         else:
             self.client = None
             try:
@@ -164,6 +168,28 @@ class Executor:
         finally:
             if self.cluster is not None:
                 self.cluster.close()
+            if self._quiet is not None:
+                self._quiet()
+                self._quiet = None
+
+
+def quiet_dask_logs():
+    """Dask's client logs nothing below CRITICAL until the returned function is called (a scheduler that
+    goes away makes it log its reconnection attempts with tracebacks; the sweep says what happened in
+    one line instead); the previous levels are restored by that call."""
+    import logging
+
+    loggers = [logging.getLogger(n) for n in ("distributed", "distributed.client", "distributed.batched",
+                                              "distributed.core", "distributed.comm", "distributed.utils")]
+    old = [lg.level for lg in loggers]
+    for lg in loggers:
+        lg.setLevel(logging.CRITICAL)
+
+    def restore():
+        for lg, level in zip(loggers, old):
+            lg.setLevel(level)
+
+    return restore
 
 
 @contextlib.contextmanager

@@ -198,19 +198,22 @@ def _roa(sweep, df, spec):
     settle = np.where(rec, settle, np.nan)
     xs, ys, zo = _grid(df, xk, yk, outcome)
     _, _, zs = _grid(df, xk, yk, settle)
-    fig, (a1, a2) = _figure(2)
-    cmap = ListedColormap([(0.35, 0.35, 0.35), (0.85, 0.25, 0.2), (0.2, 0.65, 0.3)])
-    a1.pcolormesh(_edges(xs), _edges(ys), zo, cmap=cmap, vmin=-0.5, vmax=2.5)
-    a1.set_title("recovered (green) / not (red) / run failed (grey)")
+    # a fine grid gets bigger panels: at least ~2 pixels per cell at the figure's 90 dpi
+    cells = max(len(xs), len(ys))
+    fig, (a1, a2) = _figure(2) if cells <= 100 else _figure(2, 8.0, 6.6)
+    # colour-blind-safe (Okabe-Ito): recovered blue, not recovered orange, a failed run grey
+    cmap = ListedColormap([(0.35, 0.35, 0.35), (0.9, 0.62, 0.0), (0.0, 0.45, 0.7)])
+    a1.pcolormesh(_edges(xs), _edges(ys), zo, cmap=cmap, vmin=-0.5, vmax=2.5, rasterized=cells > 100)
+    a1.set_title("recovered (blue) / not (orange) / run failed (grey)")
     # the colour scale spans the recovered points that had to recover: a point that starts settled (the origin,
     # 0 s) is drawn in light grey below the scale instead of stretching it down to zero
     import matplotlib
 
     cmap_s = matplotlib.colormaps["viridis"].copy()
-    cmap_s.set_under("0.85")
+    cmap_s = cmap_s.with_extremes(under="0.85")
     pos = zs[np.isfinite(zs) & (zs > 0)]
     scale = {"vmin": float(pos.min()), "vmax": float(pos.max())} if pos.size else {}
-    m = a2.pcolormesh(_edges(xs), _edges(ys), zs, cmap=cmap_s, **scale)
+    m = a2.pcolormesh(_edges(xs), _edges(ys), zs, cmap=cmap_s, rasterized=cells > 100, **scale)
     fig.colorbar(m, ax=a2, label=axis_label(spec["settling"]), extend="min" if pos.size else "neither")
     a2.set_title("time to recover (light grey: starts settled, 0 s)")
     for a in (a1, a2):

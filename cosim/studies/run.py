@@ -42,19 +42,25 @@ from collections.abc import Mapping
 from pathlib import Path
 
 from cosim.keypath import apply_values
+from cosim.result import atomic_write_text
 from fmu_plant.core.errors import QuadcosimError, ScenarioError
 
 from .cluster import Executor, frozen_heap, start_forkserver, tune_worker
-from .common import JOURNAL, METADATA, RECORD_VERSION, RUN_LOG, write_json
-from .folder import check_folder, written_files
+from .common import JOURNAL, METADATA, RECORD_VERSION, RUN_LOG, SweepError, write_json
+from .folder import TRAJECTORIES, check_folder, written_files
 from .journal import Journal, JournalLock, matching
 from .spec import validate_scenario
 from .table import build_table, write_table
 
-#: at most this many points per Dask task
-MAX_BATCH = 8
-#: a batch is about 1/(TAIL_SHARE * workers) of the points not yet cut into batches (so smaller at the end)
+#: a Dask task (a batch of points) aims at this many seconds of runs, whatever a run costs: the scheduler's
+#: per-task overhead (a few ms) stays a few per cent, and a lost worker loses little
+TASK_SECONDS = 0.5
+#: at most this many points per task (bounds a task's records in memory)
+MAX_BATCH = 4096
+#: a batch is at most 1/(TAIL_SHARE * workers) of the points not yet handed out (so smaller at the end)
 TAIL_SHARE = 2
+#: tasks handed to the scheduler per worker thread at a time (one running, one waiting)
+IN_FLIGHT = 2
 
 
 # -------------------------------------------------------------------- one run (worker)
@@ -159,10 +165,13 @@ def prestart_local_workers() -> bool:
     return start_forkserver((__name__,))
 
 
-def run_batch(run_fn, base: Mapping, values: list, fmu_path=None, base_dir=None) -> list:
-    """The records of a few points run one after the other (a Dask task)."""
+def run_batch(run_fn, base: Mapping, values: list, fmu_path=None, base_dir=None, keep=None) -> list:
+    """The records of a few points run one after the other (a Dask task); ``keep[j]``: point j returns its
+    trajectory too."""
     tune_worker()
-    return [run_fn(base, v, fmu_path, base_dir) for v in values]
+    keep = keep or [False] * len(values)
+    return [run_fn(base, v, fmu_path, base_dir, trajectory=True) if k else run_fn(base, v, fmu_path, base_dir)
+            for v, k in zip(values, keep)]
 
 
 # ------------------------------------------------------------------------ on Dask
@@ -187,40 +196,82 @@ def prepare_fmus(sweep) -> list:
     return [plant_fmu_path(k) for k in sorted(names) if k in ("python", "native", "native-fmi3")]
 
 
-def batches(points: list, n_workers: int) -> list[list]:
-    """``points`` cut into consecutive batches, at most MAX_BATCH points each and smaller towards the end:
-    each about 1/(TAIL_SHARE * n_workers) of the points left (guided self-scheduling), down to one point,
-    so the workers finish together (equal batches left one worker running the last one alone)."""
-    share = TAIL_SHARE * max(1, n_workers)
-    out, i = [], 0
-    while i < len(points):
-        size = max(1, min(MAX_BATCH, math.ceil((len(points) - i) / share)))
-        out.append(points[i:i + size])
-        i += size
-    return out
+def batch_size(left: int, n_workers: int, cost: float | None) -> int:
+    """How many of the ``left`` points the next task takes: about :data:`TASK_SECONDS` of runs at ``cost``
+    seconds per point (one point while the cost is not known yet), at most 1/(TAIL_SHARE * n_workers) of
+    the points left (guided self-scheduling: the batches shrink towards the end so the workers finish
+    together) and at most :data:`MAX_BATCH`; at least one."""
+    tail = math.ceil(left / (TAIL_SHARE * max(1, n_workers)))
+    by_cost = 1 if not cost or not math.isfinite(cost) else int(TASK_SECONDS / max(cost, 1e-9))
+    return max(1, min(by_cost, tail, MAX_BATCH, left))
 
 
-def _run_on_dask(client, run_fn, sweep, todo, fmu_path, base_dir, done):
+class _Cost:
+    """The running estimate of a point's cost (s): a moving average of the records' ``wall_s``."""
+
+    def __init__(self):
+        self.value = None
+
+    def update(self, recs):
+        walls = [r.get("wall_s") for r in recs if isinstance(r.get("wall_s"), (int, float))]
+        walls = [w for w in walls if math.isfinite(w) and w >= 0]
+        if walls:
+            mean = sum(walls) / len(walls)
+            self.value = mean if self.value is None else 0.7 * self.value + 0.3 * mean
+
+
+#: Dask errors that are the cluster's, not a point's: the sweep stops (its journal holds what finished)
+def _lost_cluster(e: BaseException) -> bool:
+    from asyncio import CancelledError as AsyncCancelled
+    from concurrent.futures import CancelledError
+
+    names = {"CommClosedError", "FutureCancelledError", "SchedulerClosedError"}
+    return isinstance(e, (CancelledError, AsyncCancelled)) or type(e).__name__ in names
+
+
+def _run_on_dask(client, run_fn, sweep, todo, fmu_path, base_dir, done, keep=frozenset()):
+    """Run ``todo`` on Dask: batches cut as the runs' cost becomes known (:func:`batch_size`), at most
+    :data:`IN_FLIGHT` per worker thread handed out at a time, each record reported by ``done`` as its batch
+    returns. A worker that dies has its tasks run again elsewhere by Dask (a record is journaled only once
+    its batch came back, so never twice); a task that kills workers repeatedly (a crash in an FMU) gives
+    failed records; a scheduler that goes away stops the sweep with a :class:`SweepError`."""
     from distributed import as_completed
 
     n_workers = max(1, sum(client.nthreads().values()))
-    futures = {}
-    cut = batches(todo, n_workers)
-    # the base scenario goes with each task: scattered, the scheduler handed the tasks that depend on it to the
-    # workers in turns as they came (31 and 29 points of 60); so they wait in its queue for the first worker
-    # free. The priorities say the order of the cut (with the base scattered, the small last batches ran first)
-    for i, batch in enumerate(cut):
+    cost, futures, i, n_tasks = _Cost(), {}, 0, 0
+    ac = as_completed(loop=client.loop)
+
+    def submit():
+        nonlocal i, n_tasks
+        size = batch_size(len(todo) - i, n_workers, cost.value)
+        batch = todo[i:i + size]
+        i += size
         fut = client.submit(run_batch, run_fn, sweep.base, [p.values for p in batch], fmu_path, base_dir,
-                            key=f"{sweep.name}-{batch[0].hash}-{len(batch)}", pure=False, priority=len(cut) - i)
+                            [p.id in keep for p in batch], key=f"{sweep.name}-{batch[0].hash}-{len(batch)}",
+                            pure=False, priority=-n_tasks)
+        n_tasks += 1
         futures[fut] = batch
+        ac.add(fut)
+
     try:
-        for fut in as_completed(futures, loop=client.loop):
-            batch = futures[fut]
+        while i < len(todo) and len(futures) < IN_FLIGHT * n_workers:
+            submit()
+        for fut in ac:
+            batch = futures.pop(fut)
             try:
                 recs = fut.result()
-            except Exception as e:  # the worker died (e.g. a crash in the FMU) or the task failed
+            except Exception as e:
+                if _lost_cluster(e):
+                    why = " ".join(str(e).split())[:300]
+                    raise SweepError(f"the Dask cluster went away during the sweep ({type(e).__name__}: {why}); "
+                                     "the points that finished are in the journal: run the sweep again to resume"
+                                     ) from None
+                # the task failed or killed its workers (e.g. a crash in the FMU): its points failed
                 recs = [{"status": "failed", "error_type": type(e).__name__, "error": f"{type(e).__name__}: {e}",
                          "metrics": {}, "wall_s": float("nan")}] * len(batch)
+            cost.update(recs)
+            while i < len(todo) and len(futures) < IN_FLIGHT * n_workers:
+                submit()
             for p, rec in zip(batch, recs):
                 done(p, dict(rec))
     except BaseException:
@@ -249,8 +300,19 @@ def _progress_bar(sweep, points, todo, progress):
                         dynamic_ncols=True, leave=True)
 
 
+def kept_points(points: list, n: int) -> set:
+    """The ids of the ``n`` points whose trajectories a sweep keeps: spread evenly over the points in their
+    order (the first and the last among them), whatever runs where."""
+    if n <= 0 or not points:
+        return set()
+    if n == 1:
+        return {points[0].id}
+    m = len(points)
+    return {points[round(k * (m - 1) / (n - 1))].id for k in range(min(n, m))}
+
+
 def run_sweep(sweep, out_dir, workers=None, scheduler=None, client=None, progress=True,
-              retry_failed=False, fmu_path=None, run_fn=None, plot=True):
+              retry_failed=False, fmu_path=None, run_fn=None, plot=True, keep_trajectories: int = 0):
     """Run every point of ``sweep`` not yet in ``out_dir``'s journal; write the table.
 
     Returns the results table (pandas DataFrame). ``client`` uses an existing
@@ -262,16 +324,20 @@ def run_sweep(sweep, out_dir, workers=None, scheduler=None, client=None, progres
     end; a second one is a :class:`SweepError`). Ctrl-C stops the sweep (KeyboardInterrupt, exit
     130): a point is journaled only once its run returned, so an interrupt is never a point's result
     and the resumed sweep gives the table of an uninterrupted one.
+
+    ``keep_trajectories`` N: the full recorded result of N points (:func:`kept_points`) is written as
+    ``DIR/trajectories/point-<id>.csv`` (the others' only as their metrics in the table).
     """
     out_dir = Path(out_dir)
     check_folder(out_dir, sweep.name)  # only our own earlier result is written over (.folder)
     out_dir.mkdir(parents=True, exist_ok=True)
     with JournalLock(out_dir):
         return _run_sweep(sweep, out_dir, workers, scheduler, client, progress, retry_failed, fmu_path, run_fn,
-                          plot)
+                          plot, keep_trajectories)
 
 
-def _run_sweep(sweep, out_dir, workers, scheduler, client, progress, retry_failed, fmu_path, run_fn, plot):
+def _run_sweep(sweep, out_dir, workers, scheduler, client, progress, retry_failed, fmu_path, run_fn, plot,
+               keep_trajectories=0):
     from cosim.master import fmu_sha256
 
     run_fn = run_fn or run_point
@@ -291,26 +357,36 @@ def _run_sweep(sweep, out_dir, workers, scheduler, client, progress, retry_faile
     backend = _backend(workers, scheduler, client)
     write_json(out_dir / METADATA, _metadata(sweep, points, records, fmus, False, 0.0, backend))
     bar = _progress_bar(sweep, points, todo, progress)
+    keep = kept_points(points, keep_trajectories)
+    failed = [sum(r["status"] != "ok" for r in records.values())]
 
     def done(p, rec):
+        trajectory = rec.pop("trajectory", None)
+        if trajectory is not None:  # beside the table, never in the journal
+            (out_dir / TRAJECTORIES).mkdir(exist_ok=True)
+            atomic_write_text(out_dir / TRAJECTORIES / f"point-{p.id}.csv", trajectory)
         rec = {"point_id": p.id, "point_hash": p.hash, "values": p.values, **rec}
         journal.append(rec)
-        records[p.hash] = rec
+        records[p.hash] = _kept(rec)
         if bar is not None:
             bar.update(1)
             if rec["status"] != "ok":
-                bar.set_postfix_str(f"failed: {sum(r['status'] != 'ok' for r in records.values())}")
+                failed[0] += 1
+                bar.set_postfix_str(f"failed: {failed[0]}")
 
     try:
         if todo and workers == 0 and client is None and scheduler is None:
             with frozen_heap():
                 for p in todo:
-                    done(p, run_fn(sweep.base, p.values, fmu_path, base_dir))
+                    if p.id in keep:
+                        done(p, run_fn(sweep.base, p.values, fmu_path, base_dir, trajectory=True))
+                    else:
+                        done(p, run_fn(sweep.base, p.values, fmu_path, base_dir))
         elif todo:
             ex = None if client is not None else Executor(workers, scheduler, modules=(__name__,))
             try:
                 _run_on_dask(client if client is not None else ex.client, run_fn, sweep, todo, fmu_path,
-                             base_dir, done)
+                             base_dir, done, keep)
             finally:
                 if ex is not None:
                     ex.close()
@@ -333,6 +409,14 @@ def _run_sweep(sweep, out_dir, workers, scheduler, client, progress, retry_faile
     return df
 
 
+#: what the table and the metadata read of a record (the rest stays in the journal, not in memory)
+_TABLE_KEYS = ("status", "error_type", "error", "metrics")
+
+
+def _kept(rec: dict) -> dict:
+    return {k: rec[k] for k in _TABLE_KEYS if k in rec}
+
+
 def _matching_records(journal, points) -> dict:
     """The journal's records of ``points``: a record filed under a point's hash that does not name that point
     (:func:`~.journal.matching`) is not used (said on stderr; the point runs again)."""
@@ -343,7 +427,7 @@ def _matching_records(journal, points) -> dict:
         if rec is None:
             continue
         if matching(rec, p):
-            out[p.hash] = rec
+            out[p.hash] = _kept(rec)
         else:
             foreign.append(journal.lines.get(p.hash))
     if foreign:
