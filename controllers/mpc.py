@@ -15,6 +15,21 @@ with the reference r_k = (x_des + k T vx_des, y_des + k T vy_des, 0, vx_des, vy_
 (vx_des = vy_des = 0 without feed-forward). P is the discrete Riccati solution of (Q, R)
 (``terminal: dare``, so the unconstrained MPC is the LQR) or Q (``terminal: q``).
 
+**Offset-free action** (``offset_free``): a disturbance observer estimates a constant
+acceleration disturbance d = (a_x, a_y) entering the velocity equations (what an unmodelled mass,
+a wind force or a model error leaves): at each sample the one-step prediction
+z^_k = Ad z_{k-1} + Bd du_{k-1} + Ed d of the previous state and applied input is compared with the
+measured z_k and d <- d + ``disturbance_gain`` pinv(Ed) (z_k - z^_k) (each component clipped to
++-``disturbance_limit`` m/s^2; Ed: d's zero-order-hold input matrix). The QP then predicts with the
+disturbance (z_{k+1} = Ad z_k + Bd du_k + Ed d) and steers to the steady state that holds the reference
+against it: the tilt phi_ss and input du_ss solving (Ad - I) (0, 0, phi_ss, 0, 0, 0) + Bd du_ss + Ed d = 0
+become the references of phi and du (cost (du_k - du_ss)' R (du_k - du_ss)), so a constant disturbance
+leaves no position offset. Scenarios use it by default (``controller.offset_free``).
+
+**Motor limits hold exactly**: OSQP meets the thrust constraints only to its tolerance (1.764289 N
+against 1.764 N was seen); the command is clipped per motor into [f_min, f_max] (less a few ulps, so
+that F = u1/2 +- u2/L recomputed from the outputs stays inside) before it is output.
+
 The sparse QP (OSQP's P and A) is built and factorised once; per step only the initial
 state (the bounds of the first equality rows) and the reference (the linear cost q) are
 updated, and OSQP warm-starts from the previous solution.
@@ -23,7 +38,10 @@ updated, and OSQP warm-starts from the previous solution.
 exception), the block applies the next input of the last feasible plan (shifted by the
 samples since it was computed); when that plan is used up, hover thrust m g and zero moment
 (clipped to the motor limits). Such a sample is counted (``stats['fallbacks']``, and the
-output ``mpc_fallbacks``); the block never raises during a run. The output ``mpc_solve_time``
+output ``mpc_fallbacks``). A controller that never solved is not MPC: when the first
+:data:`MAX_INITIAL_FALLBACKS` solves of a run all fail, the block stops the run with a
+:class:`~fmu_plant.core.errors.SimulationError` naming OSQP's status (instead of flying the fallback and
+saying so only in a column); after one solve succeeded it never raises. The output ``mpc_solve_time``
 is the wall time (s) of the last update + solve, ``mpc_solve_cpu_time`` its CPU time in this
 thread (which leaves out waiting for a core on a busy machine); ``stats`` keeps both for every solve.
 """
@@ -38,6 +56,7 @@ import numpy as np
 import scipy.linalg
 import scipy.sparse as sparse
 
+from fmu_plant.core.errors import SimulationError
 from fmu_plant.core.params import PlantParams
 
 from .base import Block
@@ -45,6 +64,8 @@ from .lqr import DEFAULT_Q, DEFAULT_R, FF_INPUTS, LQR_INPUTS, discretize, hover_
 
 STATE_NAMES = ("x", "y", "phi", "vx", "vy", "omega")
 MPC_OUTPUTS = ("mpc_solve_time", "mpc_solve_cpu_time", "mpc_fallbacks")
+#: a run whose first this many solves all fail is stopped (a controller that never solved is not MPC)
+MAX_INITIAL_FALLBACKS = 10
 DEFAULT_SOFT_LIMITS = {"phi": 0.6}
 TERMINALS = ("dare", "q")
 #: OSQP settings (besides the tolerances and the iteration limit)
@@ -104,7 +125,8 @@ class MPC(Block):
                  soft_limits: Mapping[str, float] | None = None, slack_weight=(1e4, 1e3),
                  feed_forward: bool = False, eps: float = 1e-4, max_iter: int = 4000, name: str = "mpc",
                  outputs: Sequence[str] = ("u1", "u2"), A=None, B=None, osqp_settings: Mapping | None = None,
-                 model_info: Mapping | None = None):
+                 model_info: Mapping | None = None, offset_free: bool = False, disturbance_gain: float = 0.2,
+                 disturbance_limit: float = 5.0):
         import osqp
 
         _check_options(horizon, sample_period, terminal)
@@ -120,6 +142,17 @@ class MPC(Block):
             A, B = hover_model(p)
         self.Ad, self.Bd = Ad, Bd = discretize(A, B, T)
         nx, nu = Bd.shape
+        self.offset_free = bool(offset_free)
+        if not (0.0 < disturbance_gain <= 1.0 and math.isfinite(disturbance_limit) and disturbance_limit > 0):
+            raise MPCError(f"disturbance_gain: must be in (0, 1] and disturbance_limit > 0, got {disturbance_gain!r}, "
+                           f"{disturbance_limit!r}")
+        self._dgain, self._dlim = float(disturbance_gain), float(disturbance_limit)
+        E = np.zeros((nx, 2))
+        E[3, 0] = E[4, 1] = 1.0  # accelerations on vx, vy
+        self.Ed = discretize(A, E, T)[1]
+        self._Ed_pinv = np.linalg.pinv(self.Ed)
+        # the steady state holding a disturbance: (phi_ss, du1_ss, du2_ss) = -ss_map @ (Ed d)
+        self._ss_map = np.linalg.pinv(np.column_stack([(Ad - np.eye(nx))[:, 2], Bd]))
         self.Q = Qm = _diag("Q", DEFAULT_Q if Q is None else Q, nx)
         self.R = Rm = _diag("R", DEFAULT_R if R is None else R, nu)
         if np.any(np.diag(Rm) <= 0):
@@ -185,6 +218,8 @@ class MPC(Block):
     def reset(self, t0: float = 0.0) -> None:
         self._plan = None
         self._plan_age = 0
+        self.disturbance = np.zeros(2)
+        self._last = None  # (z, applied du) of the previous sample
         self.stats = {"solves": 0, "fallbacks": 0, "fallback_plan": 0, "fallback_hover": 0, "solve_times": [],
                       "solve_cpu_times": []}
 
@@ -199,18 +234,41 @@ class MPC(Block):
         r[:, 4] = vy_des
         return r
 
-    def linear_cost(self, r: np.ndarray) -> np.ndarray:
+    def linear_cost(self, r: np.ndarray, du_ref=None) -> np.ndarray:
         qz = -(r[:-1] * self._Qdiag).ravel()
         qN = -(self._Pterm @ r[-1])
-        return np.concatenate([qz, qN, np.zeros(self._nu), self._q_slack])
+        qu = np.zeros(self._nu) if du_ref is None else np.tile(-(self.R @ du_ref), self.N)
+        return np.concatenate([qz, qN, qu, self._q_slack])
 
-    def solve(self, z0, r):
-        """(du plan of shape (N, 2) or None, OSQP status string) for the state z0 and reference r."""
+    def steady_state(self, d) -> tuple[float, np.ndarray]:
+        """(phi_ss, du_ss) holding the reference against the acceleration disturbance d."""
+        sol = -self._ss_map @ (self.Ed @ np.asarray(d, float))
+        return float(sol[0]), sol[1:]
+
+    def _estimate(self, z0) -> None:
+        """The disturbance observer's update from the measured state (see the module docstring)."""
+        if self._last is not None:
+            z_prev, du_prev = self._last
+            pred = self.Ad @ z_prev + self.Bd @ du_prev + self.Ed @ self.disturbance
+            self.disturbance = np.clip(self.disturbance + self._dgain * (self._Ed_pinv @ (z0 - pred)),
+                                       -self._dlim, self._dlim)
+
+    def solve(self, z0, r, d=None):
+        """(du plan of shape (N, 2) or None, OSQP status string) for the state z0, reference r and the
+        acceleration disturbance d (None: none; then r is tracked with du around hover)."""
         nx = 6
         lo, hi = self._l, self._u
         lo[:nx] = -np.asarray(z0, float)
         hi[:nx] = lo[:nx]
-        self._solver.update(q=self.linear_cost(r), l=lo, u=hi)
+        du_ref = None
+        if d is not None:
+            w = self.Ed @ d
+            lo[nx:self._nz] = np.tile(-w, self.N)
+            hi[nx:self._nz] = lo[nx:self._nz]
+            phi_ss, du_ref = self.steady_state(d)
+            r = r.copy()
+            r[:, 2] += phi_ss
+        self._solver.update(q=self.linear_cost(r, du_ref), l=lo, u=hi)
         res = self._solver.solve(raise_error=False)
         if res.info.status_val != self._solved or res.x is None or not np.all(np.isfinite(res.x)):
             return None, res.info.status
@@ -230,13 +288,16 @@ class MPC(Block):
 
     def step(self, t, u):
         x_des, y_des = u[0], u[1]
-        z0 = u[2:8]
+        z0 = np.asarray(u[2:8], float)
         vxd, vyd = (u[8], u[9]) if self.feed_forward else (0.0, 0.0)
         t0, c0 = time.perf_counter(), time.thread_time()
+        if self.offset_free:
+            self._estimate(z0)
         try:
-            plan, _ = self.solve(z0, self.reference(x_des, y_des, vxd, vyd))
-        except Exception:  # never raise mid-run: fall back and count it
-            plan = None
+            plan, status = self.solve(z0, self.reference(x_des, y_des, vxd, vyd),
+                                      self.disturbance if self.offset_free else None)
+        except Exception as e:  # fall back and count it
+            plan, status = None, f"{type(e).__name__}: {e}"
         dt = time.perf_counter() - t0
         self.stats["solves"] += 1
         self.stats["solve_times"].append(dt)
@@ -245,8 +306,27 @@ class MPC(Block):
         self._plan_age += 1
         if plan is None:
             self.stats["fallbacks"] += 1
+            if self.stats["fallbacks"] == self.stats["solves"] >= MAX_INITIAL_FALLBACKS:
+                raise SimulationError(f"{self.name}: none of the first {self.stats['solves']} MPC solves succeeded "
+                                      f"(OSQP: {status}) at t = {float(t)!r}: the QP cannot be solved from here "
+                                      "(check the weights, the horizon and the motor limits); stopped instead of "
+                                      "flying the fallback command", time=float(t))
             du = self._safe()
         else:
             self._plan, self._plan_age = plan, 0
             du = plan[0]
-        return (float(self.u_hover[0] + du[0]), float(du[1]), dt, cpu, float(self.stats["fallbacks"]))
+        u1, u2 = self._within_limits(float(self.u_hover[0] + du[0]), float(du[1]))
+        self._last = (z0, np.array([u1 - self.u_hover[0], u2]))
+        return (u1, u2, dt, cpu, float(self.stats["fallbacks"]))
+
+    def _within_limits(self, u1: float, u2: float) -> tuple[float, float]:
+        """(u1, u2) with each motor's thrust F = u1/2 +- u2/L clipped into the limits (less a few ulps)."""
+        if self.motor_limits is None:
+            return u1, u2
+        L = self.params.L
+        f_min, f_max = self.motor_limits
+        tiny = 8.0 * np.finfo(float).eps * max(1.0, f_max)
+        lo, hi = f_min + tiny, f_max - tiny
+        f1 = min(max(0.5 * u1 + u2 / L, lo), hi)
+        f2 = min(max(0.5 * u1 - u2 / L, lo), hi)
+        return f1 + f2, 0.5 * L * (f1 - f2)

@@ -9,6 +9,7 @@ constants: plant parameters from :data:`fmu_plant.paper.PAPER_VALUES`, PD gains 
 
 from __future__ import annotations
 
+import typing
 from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, create_model, field_validator
@@ -18,6 +19,8 @@ from controllers.pd_law import PAPER_GAINS
 from controllers.sources import SetpointSteps
 from fmu_plant.dynamics import INPUT_NAMES, STATE_NAMES
 from fmu_plant.paper import PAPER_VALUES
+
+from .controller_kinds import controller_union, register_kind, setpoint_kinds
 
 #: the plant's state (its outputs) and inputs as the generated code names them (fmu_plant/symbolic.py, the one
 #: source: a plant input added there appears here, as a disturbance a scenario can drive)
@@ -272,13 +275,17 @@ class MPCController(StrictModel):
     offset_free: Flag = True
 
 
-ControllerConfig = Annotated[
-    PDController | OpenLoopController | PolicyController | PIDController | LQRController | MPCController,
-    Field(discriminator="type"),
-]
+for _model, _reads in ((PDController, True), (OpenLoopController, False), (PolicyController, True),
+                       (PIDController, True), (LQRController, True), (MPCController, True)):
+    register_kind(typing.get_args(_model.model_fields["type"].annotation)[0], _model, reads_setpoint=_reads)
+register_kind("mpc", extra_outputs="controllers.mpc:MPC_OUTPUTS")  # (read when asked: scipy is not imported here)
 
-#: controller types that read the setpoint (x_des, y_des)
-SETPOINT_CONTROLLERS = ("pd", "pid", "lqr", "mpc", "policy")
+#: the scenario's controller: the union of the registered kinds (cosim.controller_kinds; a kind registered
+#: later is added to the scenario model by cosim.blocks.register_controller)
+ControllerConfig = controller_union()
+
+#: controller types that read the setpoint (x_des, y_des), from the registry
+SETPOINT_CONTROLLERS = setpoint_kinds()
 
 
 # --------------------------------------------------------------- setpoint
