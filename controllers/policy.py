@@ -303,7 +303,7 @@ class PolicyBlock(Block):
         name: block name
         outputs: names of the (u1, u2) outputs; add "F1", "F2" to also write the thrusts
         feed_forward: also read the reference's velocity ``vx_des, vy_des`` (a tracking policy
-            uses it; without it a tracking policy sees a reference at rest)
+            uses it; without it a tracking policy sees a reference at rest; a basic policy ignores it)
 
     It samples every ``sample_period`` of the policy (0.02 s for the committed one); the
     master holds its outputs in between, as the FMU holds its inputs over one environment step.
@@ -314,7 +314,7 @@ class PolicyBlock(Block):
     def __init__(self, policy, name: str = "policy", outputs: Sequence[str] = ("u1", "u2"),
                  feed_forward: bool = False):
         self.policy = policy if isinstance(policy, Policy) else load_policy(policy)
-        self.feed_forward = bool(feed_forward)
+        self.feed_forward = bool(feed_forward) and self.policy.observation.tracking
         self.inputs = POLICY_INPUTS + (("vx_des", "vy_des") if self.feed_forward else ())
         outputs = tuple(outputs)
         if len(outputs) not in (2, 4):

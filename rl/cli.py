@@ -55,6 +55,8 @@ def register(sub):
     t.add_argument("--vector-env", action="store_true",
                    help="step the environments' FMUs together in one compiled call (rl.vec_env.FMUVecEnv)")
     t.add_argument("--init-policy", default="", help="start the actor from this saved policy folder")
+    t.add_argument("--init-velocity-error", action="store_true",
+                   help="with --init-policy: the reference-velocity inputs start as minus the velocity inputs")
     t.add_argument("--eval-env", default="", help="evaluation env settings over --env (JSON or a JSON file)")
     t.add_argument("--log-std-init", type=float, default=-0.5, help="initial log std of the actions")
     t.add_argument("--max-wall-s", type=float, default=0.0, help="stop training after this wall time (s; 0: none)")
@@ -104,7 +106,8 @@ def cmd_train(args):
                       eval_freq=args.eval_freq, eval_episodes=args.eval_episodes,
                       checkpoint_freq=args.checkpoint_freq, env=_json_or_file(args.env),
                       eval_env=_json_or_file(args.eval_env, "--eval-env"), vector_env=args.vector_env,
-                      init_policy=args.init_policy, log_std_init=args.log_std_init, max_wall_s=args.max_wall_s)
+                      init_policy=args.init_policy, init_velocity_error=args.init_velocity_error,
+                      log_std_init=args.log_std_init, max_wall_s=args.max_wall_s)
     command = "quadcosim " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv else None
     # no bar into a log file or pipe (SB3's rich bar floods it with carriage returns)
     r = train(cfg, args.out, fmu_path=args.fmu, progress_bar=not args.no_progress and sys.stderr.isatty(),

@@ -81,6 +81,8 @@ class TrainConfig:
     vector_env: bool = False
     #: a saved policy folder the actor starts from (:func:`warm_start`); "" : a fresh network
     init_policy: str = ""
+    #: with init_policy: the reference-velocity inputs start as minus the velocity inputs (see warm_start)
+    init_velocity_error: bool = False
     #: stop after this wall time of training (s; 0: run all total_timesteps)
     max_wall_s: float = 0.0
 
@@ -125,15 +127,18 @@ class TrainConfig:
         return dataclass_from_mapping(cls, mapping, "training setting")
 
 
-def warm_start(policy, folder) -> dict:
+def warm_start(policy, folder, velocity_error: bool = False) -> dict:
     """Start an SB3 ActorCriticPolicy's actor from a saved policy (:mod:`controllers.policy`): its
     hidden and output layers are copied; observation entries the saved policy does not have (the
     tracking features appended after the goal-relative ones) get zero input weights, so the new actor
-    acts exactly as the saved one until training changes it. The critic starts fresh.
-    Returns what was copied (for the run's config.json)."""
+    acts exactly as the saved one until training changes it. With ``velocity_error`` (a basic saved
+    policy, a tracking observation) the reference-velocity inputs get minus the velocity inputs' weights:
+    the actor then acts as the saved policy on the velocity error v - v_ref (scaled alike), the
+    feed-forward PID, LQR and MPC use. The critic starts fresh. Returns what was copied (for config.json)."""
     import torch
 
     from controllers.policy import load_policy
+    from controllers.policy_format import OBS_NAMES, TRACKING_OBS_NAMES
 
     pol = load_policy(folder)
     prefix = "mlp_extractor.policy_net."
@@ -152,10 +157,18 @@ def warm_start(policy, folder) -> dict:
                 raise EnvConfigError(f"init_policy: {folder}: layer {i} is {w.shape}, the trained one {tuple(tw.shape)}")
             new = torch.zeros_like(tw)
             new[:, :w.shape[1]] = torch.as_tensor(w, dtype=tw.dtype)
+            if i == 0 and velocity_error:
+                if w.shape[1] != len(OBS_NAMES) or tw.shape[1] != len(TRACKING_OBS_NAMES):
+                    raise EnvConfigError(f"init_policy: velocity_error needs a basic saved policy and the tracking "
+                                         f"observation, got {w.shape[1]} -> {tw.shape[1]} inputs")
+                for ref, vel in (("vx_ref", "vx"), ("vy_ref", "vy")):
+                    new[:, TRACKING_OBS_NAMES.index(ref)] = -torch.as_tensor(w[:, OBS_NAMES.index(vel)],
+                                                                             dtype=tw.dtype)
             tw.copy_(new)
             tb.copy_(torch.as_tensor(b, dtype=tb.dtype))
     policy.load_state_dict(sd)
-    return {"from": str(folder), "weights_sha256": pol.weights_sha256, "layer_sizes": pol.mlp.layer_sizes}
+    return {"from": str(folder), "weights_sha256": pol.weights_sha256, "layer_sizes": pol.mlp.layer_sizes,
+            "velocity_error": bool(velocity_error)}
 
 
 def linear_schedule(initial: float, final_fraction: float):
@@ -260,7 +273,7 @@ def train(config: TrainConfig, out_dir, fmu_path=None, progress_bar=True, comman
         verbose=verbose,
     )
     if config.init_policy:
-        meta["warm_start"] = warm_start(model.policy, config.init_policy)
+        meta["warm_start"] = warm_start(model.policy, config.init_policy, config.init_velocity_error)
     model.set_logger(configure(str(out / "logs"), ["csv", "tensorboard"] + (["stdout"] if verbose else [])))
     callbacks, eval_cb = _callbacks(config, fmu_path, out, sb3, verbose)
     if config.max_wall_s:
@@ -363,6 +376,7 @@ class BestSuccessEvalCallback(EvalCallback):
     def _on_training_start(self) -> None:
         super()._on_training_start()
         self._t_start = time.perf_counter()
+        self._on_step()  # n_calls is 0: the starting policy is evaluated too (a warm start may be the best)
 
     def _on_step(self) -> bool:
         n_before = len(self.evaluations_successes)

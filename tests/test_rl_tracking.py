@@ -73,6 +73,7 @@ def test_block_with_feed_forward_acts_as_the_policy_on_the_env_observation(nativ
     block = PolicyBlock(pol_dir, feed_forward=True)
     assert block.inputs[-2:] == ("vx_des", "vy_des")
     assert PolicyBlock(pol_dir).inputs == block.inputs[:-2]
+    assert len(PolicyBlock("results/ppo/robust/policy", feed_forward=True).inputs) == 8  # a basic policy
     obs, _ = env.reset(seed=3)
     assert env.reference is not None and env.gust is not None
     block.reset()
@@ -132,15 +133,14 @@ def test_bad_tracking_settings():
         EnvConfig(tracking_obs=1)
 
 
-def test_warm_start_acts_as_the_saved_policy():
+def _ppo_with_tracking_inputs():
+    """A PPO model (64-64 MlpPolicy) over a stand-in env with the tracking observation's 15 inputs."""
+    import gymnasium
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from rl.train import warm_start
-
     torch.set_num_threads(1)
-    import gymnasium
 
     class Dummy(gymnasium.Env):
         observation_space = gymnasium.spaces.Box(-10, 10, (15,), np.float32)
@@ -152,8 +152,14 @@ def test_warm_start_acts_as_the_saved_policy():
         def step(self, a):
             return np.zeros(15, np.float32), 0.0, True, False, {}
 
-    model = PPO("MlpPolicy", DummyVecEnv([Dummy]), n_steps=8, batch_size=8, device="cpu",
-                policy_kwargs={"net_arch": [64, 64]})
+    return PPO("MlpPolicy", DummyVecEnv([Dummy]), n_steps=8, batch_size=8, device="cpu",
+               policy_kwargs={"net_arch": [64, 64]})
+
+
+def test_warm_start_acts_as_the_saved_policy():
+    from rl.train import warm_start
+
+    model = _ppo_with_tracking_inputs()
     info = warm_start(model.policy, ROBUST)
     saved = load_policy(ROBUST)
     obs = np.random.default_rng(0).uniform(-1.5, 1.5, (500, 15)).astype(np.float32)
@@ -171,3 +177,17 @@ def native_fmu_path(tmp_path_factory):
     d = tmp_path_factory.mktemp("trk")
     return Path(shutil.copy(ensure_fmu("native"), d / "PlanarQuadrotorNative.fmu"))
 
+
+
+def test_warm_start_with_velocity_error_acts_on_the_velocity_error():
+    """--init-velocity-error: the actor acts as the saved policy does on (vx - vx_ref, vy - vy_ref)."""
+    from rl.train import warm_start
+
+    model = _ppo_with_tracking_inputs()
+    assert warm_start(model.policy, ROBUST, velocity_error=True)["velocity_error"] is True
+    obs = np.random.default_rng(1).uniform(-1.5, 1.5, (500, 15)).astype(np.float32)
+    ours, _ = model.predict(obs, deterministic=True)
+    basic = obs[:, :11].astype(np.float64)
+    basic[:, 2] -= obs[:, 11]
+    basic[:, 3] -= obs[:, 12]
+    assert np.max(np.abs(ours - load_policy(ROBUST).act(basic))) < 1e-5
