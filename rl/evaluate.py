@@ -147,12 +147,14 @@ def random_goal_evaluation(policy: Path, cfg: EnvConfig, episodes: int, seed: in
     rng = np.random.default_rng(seed)
     draws = [draw_episode(rng, draw_cfg or cfg) for _ in range(episodes)]
     out = {}
-    bar = progress(total=len(controllers) * episodes, desc="episodes", unit="episode") if show_progress else None
+    # one run per episode and controller: the total counts runs, not episodes (the description says so)
+    bar = progress(total=len(controllers) * episodes, desc=f"{episodes} episodes x {len(controllers)} controllers",
+                   unit="run") if show_progress else None
     for kind in controllers:
         ctrl = controller_config(kind, policy, cfg)
         per = []
         if bar is not None:
-            bar.set_description(f"episodes ({LABELS.get(kind, kind)})")
+            bar.set_description(f"{episodes} episodes x {len(controllers)} controllers ({LABELS.get(kind, kind)})")
         for k, (params, dist, state, goal) in enumerate(draws):
             r = _run(episode_scenario(k, params, dist, state, goal, cfg, ctrl), fmu_path)
             if bar is not None:
@@ -255,19 +257,35 @@ def verdicts(metrics: dict) -> dict:
     return out
 
 
+#: issue 5's acceptance is judged on at least this many random goals; a shorter run does not evaluate the
+#: random-goal criteria (None: "not evaluated"), it does not fail them
+ACCEPTANCE_EPISODES = 100
+
+
 def criteria(random_goal: dict, metrics: dict, episodes: int) -> dict:
     m = metrics["step_1_1"]["ppo"]
+    enough = episodes >= ACCEPTANCE_EPISODES
     c = {
-        "success_rate_at_least_0.95": random_goal["ppo"]["success_rate"] >= 0.95,
-        "episodes_at_least_100": episodes >= 100,
+        "success_rate_at_least_0.95": random_goal["ppo"]["success_rate"] >= 0.95 if enough else None,
+        "episodes_at_least_100": True if enough else None,
         "step_1_1_overshoot_x_below_10pct": m["x"]["overshoot"] < 10.0,
         "step_1_1_overshoot_y_below_10pct": m["y"]["overshoot"] < 10.0,
         "step_1_1_settling_2pct_x_below_2s": (m["x"]["settling_time_2pct"] or math.inf) < 2.0,
         "step_1_1_settling_2pct_y_below_2s": (m["y"]["settling_time_2pct"] or math.inf) < 2.0,
         "step_1_1_peak_abs_phi_below_0.6": m["peak_abs_phi"] < 0.6,
     }
-    c["all_passed"] = all(c.values())
+    c["all_passed"] = all(c.values()) if enough else None
     return c
+
+
+def criteria_line(crit: dict, episodes: int) -> str:
+    """``criteria: name=PASS, ...``; those a run of fewer than 100 episodes cannot judge are "not evaluated"."""
+    line = "criteria: " + ", ".join(f"{k}={'not evaluated' if v is None else 'PASS' if v else 'FAIL'}"
+                                    for k, v in crit.items())
+    if episodes < ACCEPTANCE_EPISODES:
+        line += (f" (the acceptance needs at least {ACCEPTANCE_EPISODES} episodes, this run has {episodes}: "
+                 f"--episodes {ACCEPTANCE_EPISODES})")
+    return line
 
 
 def plot_comparison(results: dict, metrics: dict, out_dir: Path) -> list[str]:
@@ -335,7 +353,7 @@ def summary_text(report: dict) -> str:
             lines.append(f"  {label:<28}{f(v['ppo'])}{f(v['pd_limited'])}{f(v['pd_unlimited'])}"
                          f"   {v['ppo_vs_pd_limited']:<11} {v['ppo_vs_pd_unlimited']}")
     lines.append("")
-    lines.append("criteria: " + ", ".join(f"{k}={'PASS' if v else 'FAIL'}" for k, v in report["criteria"].items()))
+    lines.append(criteria_line(report["criteria"], report["episodes"]))
     return "\n".join(lines)
 
 

@@ -381,7 +381,7 @@ def test_exchange_swaps_two_folders_in_one_step(tmp_path):
     assert [p.name for p in a.iterdir()] == ["2"] and [p.name for p in b.iterdir()] == ["1"]
 
 
-def test_a_killed_run_leaves_no_extraction_folder_after_the_next_run(tmp_path, plant_fmu):
+def test_a_killed_run_leaves_no_extraction_folder_after_the_next_run(tmp_path, plant_fmu, wait_until_fmu_loaded):
     """FMUs are extracted under one per-user root (fmu_plant.archive); what a kill -9 left is removed
     by the next process (its owner's lock is free), not left as quadcosim_fmu_* folders in the temp dir."""
     tmp = tmp_path / "tmp"
@@ -396,7 +396,7 @@ def test_a_killed_run_leaves_no_extraction_folder_after_the_next_run(tmp_path, p
     while not (root.is_dir() and any(p.is_dir() for p in root.iterdir())):
         assert time.monotonic() - t0 < 60 and proc.poll() is None, proc.communicate()
         time.sleep(0.05)
-    time.sleep(1.0)
+    wait_until_fmu_loaded(proc)  # the extraction is complete: its binary is loaded
     proc.kill()
     proc.wait()
     left = {p.name for p in root.iterdir() if p.is_dir()}

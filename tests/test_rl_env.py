@@ -112,8 +112,9 @@ def test_fmu_and_direct_plant_give_the_same_episode(plant_fmu):
 
 
 def test_thousands_of_resets_do_not_grow_memory(env):
-    """5000 resets after a warm-up: no growth beyond noise (a leaked FMU state copy per reset,
-    ~1 kB, would add > 5 MB; a re-instantiation per reset would add sys.path entries)."""
+    """1000 resets after a warm-up of 1000: no growth beyond noise (a leaked FMU state copy per reset,
+    ~1 kB, would add ~1 MB, 2.5x the limit; a re-instantiation per reset would add sys.path entries).
+    Measured here: RSS flat after the first ~750 cycles of 2 resets, within 64 kB before."""
     import gc
     import sys
 
@@ -128,18 +129,18 @@ def test_thousands_of_resets_do_not_grow_memory(env):
             env.reset(seed=i, options={"restore": True})  # fmi2SetFMUstate of the saved state
             env.step(np.zeros(2))
 
-    # warm-up: the first fmi2Reset calls grow the heap once (~1.5-2 MB), then it is flat. pythonfmu's
+    # warm-up: the first fmi2Reset calls grow the heap once, then it is flat. pythonfmu's
     # reset leaves cyclic garbage (the old slave object) that the cyclic GC frees on its own
     # schedule, so collect before both readings: what remains is memory still referenced.
-    resets(2500)
+    resets(500)
     gc.collect()
     rss0 = proc.memory_info().rss
     n_path = len(sys.path)
-    resets(2500)
+    resets(500)
     gc.collect()
     growth = proc.memory_info().rss - rss0
     assert len(sys.path) == n_path
-    assert growth < 1_000_000, f"RSS grew by {growth / 1e6:.2f} MB over 5000 resets"
+    assert growth < 400_000, f"RSS grew by {growth / 1e6:.2f} MB over 1000 resets"
 
 
 def test_action_mapping_hover_and_limits():

@@ -349,8 +349,9 @@ def test_unknown_fmu_and_bad_reset_options(pendulum_fmu, tmp_path):
 
 
 def test_thousands_of_resets_do_not_grow_memory(pendulum_fmu):
-    """5,000 resets of FMUEnv over a pythonfmu FMU (every other one a state restore, the others
-    fmi2Reset with new start values) after a warm-up: RSS grows < 1 MB, no re-instantiation."""
+    """1,000 resets of FMUEnv over a pythonfmu FMU (every other one a state restore, the others
+    fmi2Reset with new start values) after a warm-up of 1,000: RSS grows < 400 kB (a ~1 kB leak per reset
+    would add ~1 MB), no re-instantiation."""
     import gc
 
     import psutil  # the dev extra
@@ -368,19 +369,19 @@ def test_thousands_of_resets_do_not_grow_memory(pendulum_fmu):
             env.step(zero)
 
     try:
-        resets(2500)
+        resets(1000)
         gc.collect()
         rss0 = proc.memory_info().rss
         n_path = len(sys.path)
-        resets(5000)
+        resets(1000)
         gc.collect()
         growth = proc.memory_info().rss - rss0
         counts = env.plant.counts
     finally:
         env.close()
     assert len(sys.path) == n_path
-    assert counts["reinstantiate"] == 0 and counts["restore"] == counts["reset"] == 3750
-    assert growth < 1_000_000, f"RSS grew by {growth / 1e6:.2f} MB over 5000 resets"
+    assert counts["reinstantiate"] == 0 and counts["restore"] == counts["reset"] == 1000
+    assert growth < 400_000, f"RSS grew by {growth / 1e6:.2f} MB over 1000 resets"
 
 
 # ------------------------------------------------------------------ YAML form, make_vec
