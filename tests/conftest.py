@@ -1,8 +1,76 @@
-"""Shared fixtures: FMUs are built once per test session into a temporary folder."""
+"""Shared fixtures: FMUs are built once per test session into a temporary folder.
+
+Test tiers (the markers of pyproject.toml; CONTRIBUTING.md's "Testing"): every test gets exactly one of
+``unit``, ``e2e``, ``hardening``, ``slow``, from its own mark or else from its file (:data:`FILE_TIERS`);
+``unit`` is the inner loop (``pytest -m unit``).
+"""
 
 from __future__ import annotations
 
+import fnmatch
+import time
+from pathlib import Path
+
 import pytest
+
+TIERS = ("unit", "e2e", "hardening", "slow")
+#: (file name pattern, tier) for the tests not marked with a tier themselves; first match wins, else unit
+FILE_TIERS = (
+    ("test_hardening_*.py", "hardening"),  # attack reproducers: subprocesses, signals, big inputs
+    ("test_fuzz_*.py", "hardening"),  # generated bad input (hypothesis, thousands of files)
+    ("test_security_*.py", "hardening"),
+)
+
+
+def pytest_collection_modifyitems(config, items):
+    """Give every test without a tier mark the tier of its file (so new test files are tiered too)."""
+    for item in items:
+        if any(item.get_closest_marker(t) for t in TIERS):
+            continue
+        name = Path(str(item.fspath)).name
+        item.add_marker(next((t for pattern, t in FILE_TIERS if fnmatch.fnmatch(name, pattern)), "unit"))
+
+
+@pytest.fixture
+def wait_until_fmu_loaded():
+    """``wait(proc, timeout=120)``: return once the child process ``proc`` has an FMU's binary mapped (a
+    library under an extracted ``binaries/`` folder: it is past its imports and instantiating or stepping the
+    FMU), instead of sleeping a fixed time; fails when the process ends first or the time runs out."""
+    def wait(proc, timeout: float = 120.0) -> None:
+        maps = Path(f"/proc/{proc.pid}/maps")
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < timeout:
+            if proc.poll() is not None:
+                out, err = proc.communicate()
+                raise AssertionError(f"the process ended (exit {proc.returncode}) before it loaded an FMU: "
+                                     f"{str(err)[-2000:]}")
+            try:
+                if "/binaries/linux64/" in maps.read_text():
+                    return
+            except OSError:  # not readable yet or gone: polled again
+                pass
+            time.sleep(0.02)
+        raise AssertionError(f"no FMU binary loaded by PID {proc.pid} within {timeout} s")
+    return wait
+
+
+@pytest.fixture(scope="session")
+def wheel_install(tmp_path_factory):
+    """The wheel built from the working tree, installed in a fresh venv (tests/session_builds.py), once per
+    session for all xdist workers: {"python", "script", "env", "base", "wheel", "build_stderr"}."""
+    from session_builds import install_wheel, once
+
+    return once(tmp_path_factory, "wheel", install_wheel)
+
+
+@pytest.fixture(scope="session")
+def regenerated_results(tmp_path_factory, wheel_install):
+    """README's ``quadcosim paper`` and ``quadcosim report`` run once per session from the installed wheel in
+    an empty folder: {"cwd": folder, "quadcosim paper": its runs/paper, "quadcosim report": its runs/report}
+    (test_wheel, test_committed_results and test_docs share this one regeneration)."""
+    from session_builds import once, regenerate_paper_and_report
+
+    return once(tmp_path_factory, "regenerated", lambda work: regenerate_paper_and_report(wheel_install, work))
 
 
 @pytest.fixture(scope="session")
