@@ -11,9 +11,14 @@ Event times are compared with a small tolerance (1e-9 s relative) so that an eve
 
 from __future__ import annotations
 
+import codecs
 import csv
+import functools
 import io
+import itertools
 import math
+import os
+from array import array
 from bisect import bisect_right
 from collections.abc import Sequence
 from pathlib import Path
@@ -142,11 +147,11 @@ class Table(Source):
         if interpolation not in self.INTERPOLATIONS:
             raise ValueError(f"interpolation: expected one of {', '.join(self.INTERPOLATIONS)}, "
                              f"got {interpolation!r}")
-        self.times = [float(v) for v in times]
-        self.values = [float(v) for v in values]
+        self.times = times if isinstance(times, array) and times.typecode == "d" else array("d", map(float, times))
+        self.values = values if isinstance(values, array) and values.typecode == "d" else array("d", map(float, values))
         if len(self.times) != len(self.values) or not self.times:
             raise ValueError("table: times and values must be non-empty and of equal length")
-        if any(b <= a for a, b in zip(self.times, self.times[1:])):
+        if any(b <= a for a, b in zip(self.times, itertools.islice(self.times, 1, None))):
             raise ValueError("table: times must be strictly increasing")
         self.interpolation = interpolation
 
@@ -156,63 +161,11 @@ class Table(Source):
         """Read ``time_column`` and ``column`` of a CSV file with a header row.
 
         Every problem (missing file or column, non-numeric cell, times not increasing) is
-        reported as a :class:`ScenarioError` naming the file, row and column.
+        reported as a :class:`ScenarioError` naming the file, row and column. The work is bounded: a
+        file is read once per process while it is unchanged (however many sources and checks use it),
+        its rows are streamed (two columns kept, as arrays of float64), and a parsed column pair is reused.
         """
-        path = Path(path)
-        try:
-            with path.open("rb") as f:
-                data = f.read(MAX_TABLE_BYTES + 1)
-        except OSError as e:
-            raise ScenarioError([f"{key}.file: cannot read {str(path)!r}: {e.strerror}"]) from None
-        if len(data) > MAX_TABLE_BYTES:
-            raise ScenarioError([f"{key}.file: {str(path)!r} is larger than {MAX_TABLE_BYTES // 2**20} MiB "
-                                 "(the limit for a table)"])
-        try:
-            text = data.decode("utf-8-sig")
-        except UnicodeDecodeError as e:
-            line = data.count(b"\n", 0, e.start) + 1
-            raise ScenarioError([f"{key}.file: {str(path)!r} line {line}: not UTF-8 text (byte "
-                                 f"0x{data[e.start]:02x}); save the table as UTF-8"]) from None
-        try:
-            rows = list(csv.reader(io.StringIO(text, newline="")))
-        except csv.Error as e:
-            raise ScenarioError([f"{key}.file: {str(path)!r}: not a CSV table ({e})"]) from None
-        problems = []
-        if not rows:
-            raise ScenarioError([f"{key}.file: {str(path)!r} is empty"])
-        header = [h.strip() for h in rows[0]]
-        for col in (time_column, column):
-            if col not in header:
-                shown = ", ".join(_clip(h) for h in header[:20]) + (", ..." if len(header) > 20 else "")
-                problems.append(f"{key}: {path.name} has no column {col!r} (has: {shown})")
-        if problems:
-            raise ScenarioError(problems)
-        it, iv = header.index(time_column), header.index(column)
-        times, values = [], []
-        for lineno, row in enumerate(rows[1:], start=2):
-            if not row or all(not c.strip() for c in row):
-                continue
-            pair = []
-            for idx, col in ((it, time_column), (iv, column)):
-                cell = row[idx].strip() if idx < len(row) else ""
-                try:
-                    v = float(cell)
-                    if not math.isfinite(v):
-                        raise ValueError
-                    pair.append(v)
-                except ValueError:
-                    problems.append(f"{key}: {path.name} line {lineno}, column {col!r}: "
-                                    f"expected a finite number, got {_clip(cell)!r}")
-            if len(pair) == 2:
-                if times and pair[0] <= times[-1]:
-                    problems.append(f"{key}: {path.name} line {lineno}: time {pair[0]!r} is not after "
-                                    f"the previous time {times[-1]!r}")
-                times.append(pair[0])
-                values.append(pair[1])
-        if not times and not problems:
-            problems.append(f"{key}: {path.name} has no data rows")
-        if problems:
-            raise ScenarioError(problems)
+        times, values = _table_columns(Path(path), time_column, column, key)
         return cls(output or column, times, values, interpolation)
 
     def value(self, t):
@@ -311,3 +264,102 @@ class Waypoints(Block):
                 self._i += 1
                 self._since = None
         return self.points[self._i]
+
+
+@functools.lru_cache(maxsize=4)
+def _table_bytes(path: str, stamp: tuple, key: str) -> bytes:
+    """The bytes of a table file, checked to be UTF-8 (``stamp``: its device, inode, size and mtime: a changed
+    file is read again); at most :data:`MAX_TABLE_BYTES` are read, without allocating the limit."""
+    try:
+        with open(path, "rb") as f:
+            size = os.fstat(f.fileno()).st_size  # 0 for /dev/zero, pipes: read in chunks then
+            data = f.read(min(size, MAX_TABLE_BYTES) + 1) if size else b""
+            if len(data) == size + 1 or not size:
+                parts = [data]
+                total = len(data)
+                while total <= MAX_TABLE_BYTES:
+                    chunk = f.read(min(1 << 20, MAX_TABLE_BYTES + 1 - total))
+                    if not chunk:
+                        break
+                    parts.append(chunk)
+                    total += len(chunk)
+                data = b"".join(parts)
+    except OSError as e:
+        raise ScenarioError([f"{key}.file: cannot read {path!r}: {e.strerror}"]) from None
+    if len(data) > MAX_TABLE_BYTES:
+        raise ScenarioError([f"{key}.file: {path!r} is larger than {MAX_TABLE_BYTES // 2**20} MiB "
+                             "(the limit for a table)"])
+    decoder = codecs.getincrementaldecoder("utf-8")()
+    step = 1 << 20
+    for i in range(0, len(data) + 1, step):  # checked in slices: no second copy of the whole file as text
+        try:
+            decoder.decode(data[i:i + step], final=i + step >= len(data))
+        except UnicodeDecodeError as e:
+            at = i + e.start
+            line = data.count(b"\n", 0, at) + 1
+            raise ScenarioError([f"{key}.file: {path!r} line {line}: not UTF-8 text (byte "
+                                 f"0x{data[at]:02x}); save the table as UTF-8"]) from None
+    return data
+
+
+#: problems listed per table at most (a broken 60 MB file gives a readable message, not millions of lines)
+MAX_TABLE_PROBLEMS = 20
+
+
+def _table_columns(path: Path, time_column: str, column: str, key: str) -> tuple[array, array]:
+    try:
+        st = os.stat(path)
+    except OSError as e:
+        raise ScenarioError([f"{key}.file: cannot read {str(path)!r}: {e.strerror}"]) from None
+    return _parse_columns(str(path), (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns), time_column, column, key)
+
+
+@functools.lru_cache(maxsize=16)
+def _parse_columns(path: str, stamp: tuple, time_column: str, column: str, key: str) -> tuple[array, array]:
+    data = _table_bytes(path, stamp, key)
+    name = os.path.basename(path)
+    reader = csv.reader(io.TextIOWrapper(io.BytesIO(data), encoding="utf-8-sig", newline=""))  # streamed
+    try:
+        header = next(reader, None)
+        if header is None:
+            raise ScenarioError([f"{key}.file: {path!r} is empty"])
+        header = [h.strip() for h in header]
+        problems = []
+        for col in (time_column, column):
+            if col not in header:
+                shown = ", ".join(_clip(h) for h in header[:20]) + (", ..." if len(header) > 20 else "")
+                problems.append(f"{key}: {name} has no column {col!r} (has: {shown})")
+        if problems:
+            raise ScenarioError(problems)
+        it, iv = header.index(time_column), header.index(column)
+        times, values = array("d"), array("d")
+        for lineno, row in enumerate(reader, start=2):
+            if not row or all(not c.strip() for c in row):
+                continue
+            pair = []
+            for idx, col in ((it, time_column), (iv, column)):
+                cell = row[idx].strip() if idx < len(row) else ""
+                try:
+                    v = float(cell)
+                    if not math.isfinite(v):
+                        raise ValueError
+                    pair.append(v)
+                except ValueError:
+                    problems.append(f"{key}: {name} line {lineno}, column {col!r}: "
+                                    f"expected a finite number, got {_clip(cell)!r}")
+            if len(pair) == 2:
+                if times and pair[0] <= times[-1]:
+                    problems.append(f"{key}: {name} line {lineno}: time {pair[0]!r} is not after "
+                                    f"the previous time {times[-1]!r}")
+                times.append(pair[0])
+                values.append(pair[1])
+            if len(problems) >= MAX_TABLE_PROBLEMS:
+                problems.append(f"{key}: {name}: more problems after line {lineno} not listed")
+                break
+    except csv.Error as e:
+        raise ScenarioError([f"{key}.file: {path!r}: not a CSV table ({e})"]) from None
+    if not times and not problems:
+        problems.append(f"{key}: {name} has no data rows")
+    if problems:
+        raise ScenarioError(problems)
+    return times, values
