@@ -37,25 +37,34 @@ from fmu_plant.core.errors import ScenarioError
 from fmu_plant.core.params import PlantParams
 from fmu_plant.runtime import FMUInstance
 
+from .controller_kinds import KINDS, register_kind
 from .controller_model import controller_model
-from .scenario import Scenario
+from .scenario import Scenario, rebuild_scenario_model
 from .schema import ACTUATOR_SIGNALS, COMMAND_SIGNALS, SETPOINT_CONTROLLERS
 
 ControllerFactory = Callable[[Scenario, tuple, object], list]
-_FACTORIES: dict[str, ControllerFactory] = {}
 
 
-def register_controller(type_name: str, factory: ControllerFactory) -> None:
-    """Register (or replace) the block factory of a controller type."""
-    _FACTORIES[type_name] = factory
+def register_controller(type_name: str, factory: ControllerFactory, config=None, *, reads_setpoint=None,
+                        extra_outputs=None) -> None:
+    """Register (or replace) the block factory of a controller kind: the one call that adds a kind.
+
+    A new kind also gives its ``config`` model (a :class:`cosim.schema.StrictModel` with
+    ``type: Literal[type_name]``); ``reads_setpoint`` [True] adds the setpoint block, ``extra_outputs``
+    names the signals it writes besides the commands. The scenario model is rebuilt with the new kind in its
+    ``controller`` union, so files may use it at once (:mod:`cosim.controller_kinds`)."""
+    new = type_name not in KINDS or (config is not None and KINDS[type_name].config is not config)
+    register_kind(type_name, config, reads_setpoint=reads_setpoint, extra_outputs=extra_outputs, factory=factory)
+    if new:
+        rebuild_scenario_model()
 
 
 def controller_factory(type_name: str) -> ControllerFactory:
-    try:
-        return _FACTORIES[type_name]
-    except KeyError:
+    kind = KINDS.get(type_name)
+    if kind is None or kind.factory is None:
         raise ScenarioError([f"controller.type: no block factory registered for {type_name!r} "
-                             f"(registered: {', '.join(sorted(_FACTORIES))})"]) from None
+                             f"(registered: {', '.join(sorted(k for k, v in KINDS.items() if v.factory))})"])
+    return kind.factory
 
 
 def make_source(cfg, output: str, scenario: Scenario, key: str) -> Source:
@@ -197,7 +206,7 @@ def build_blocks(scenario: Scenario, plant_fmu=None) -> list[Block]:
         by_signal.setdefault(d.signal, []).append(make_source(d, d.signal, scenario, f"disturbances[{i}]"))
     for sig, parts in by_signal.items():
         blocks.append(parts[0] if len(parts) == 1 else Sum(sig, parts, name=f"disturbance_{sig}"))
-    limits = scenario.controller.motor_limits
+    limits = getattr(scenario.controller, "motor_limits", None)
     outputs = ACTUATOR_SIGNALS[:2] if limits is not None else COMMAND_SIGNALS
     blocks += controller_factory(scenario.controller.type)(scenario, outputs, plant_fmu)
     if limits is not None:

@@ -26,7 +26,9 @@ import math
 
 import numpy as np
 
-from .schema import STATE_SIGNALS
+from fmu_plant.dynamics import STATE_NAMES
+
+STATE_SIGNALS = STATE_NAMES  # (the schema's names, without importing pydantic here)
 
 STEP_METRICS = ("overshoot", "rise_time_10_90", "rise_time_paper", "settling_time_2pct", "steady_state_error")
 

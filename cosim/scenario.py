@@ -49,6 +49,7 @@ from pydantic import PrivateAttr, ValidationError
 from fmu_plant.core.errors import ScenarioError
 from fmu_plant.core.params import PlantParams
 
+from .controller_kinds import setpoint_kinds
 from .keypath import apply_values
 from .safe_yaml import read_yaml
 from .scenario_checks import consistency_problems, ratio
@@ -142,9 +143,9 @@ class Scenario(StrictModel):
     def signal_names(self) -> tuple[str, ...]:
         """Every signal a run of this scenario produces, in result-column order."""
         names = list(STATE_SIGNALS) + list(PLANT_INPUT_SIGNALS)
-        if self.setpoint is not None or self.controller.type in ("pd", "pid", "lqr", "mpc", "policy"):
+        if self.setpoint is not None or self.controller.type in setpoint_kinds():
             names += SETPOINT_SIGNALS
-        if self.controller.motor_limits is not None:
+        if getattr(self.controller, "motor_limits", None) is not None:
             names += ACTUATOR_SIGNALS
         return tuple(names)
 
@@ -160,6 +161,15 @@ class Scenario(StrictModel):
         except ScenarioError as e:
             raise ScenarioError(e.problems, self.source) from None
         return load_scenario(data, base_dir=self._base_dir, source=self.source)
+
+
+def rebuild_scenario_model() -> None:
+    """Rebuild :class:`Scenario` with the controller union of the registry as it is now (a kind added by
+    :func:`cosim.blocks.register_controller`)."""
+    from .controller_kinds import controller_union
+
+    Scenario.model_fields["controller"].annotation = controller_union()
+    Scenario.model_rebuild(force=True)
 
 
 # ------------------------------------------------------------- loading

@@ -18,6 +18,7 @@ from controllers.sources import Table, table_file
 from fmu_plant.core.errors import ScenarioError
 from fmu_plant.core.integrators import MAX_SUBSTEPS as INTEGRATOR_MAX_SUBSTEPS
 
+from .controller_kinds import extra_outputs, setpoint_kinds
 from .schema import (
     ACTUATOR_SIGNALS,
     DISTURBANCE_SIGNALS,
@@ -241,12 +242,12 @@ def known_signals(raw) -> set[str]:
     known = set(STATE_SIGNALS) | set(PLANT_INPUT_SIGNALS)
     ctrl = raw.get("controller")
     if isinstance(ctrl, Mapping):
-        if raw.get("setpoint") is not None or ctrl.get("type") in ("pd", "pid", "lqr", "mpc", "policy"):
+        if raw.get("setpoint") is not None or ctrl.get("type") in setpoint_kinds():
             known |= set(SETPOINT_SIGNALS)
         if ctrl.get("motor_limits") is not None:
             known |= set(ACTUATOR_SIGNALS)
-        if ctrl.get("type") == "mpc":  # controllers.mpc.MPC_OUTPUTS
-            known |= {"mpc_solve_time", "mpc_solve_cpu_time", "mpc_fallbacks"}
+        if isinstance(ctrl.get("type"), str):  # what the kind writes besides the commands (the MPC's solve times)
+            known |= set(extra_outputs(ctrl["type"]))
     if _get(raw, "setpoint", "trajectory", "feed_forward") is True:
         known |= {"vx_des", "vy_des"}
     return known

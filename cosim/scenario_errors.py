@@ -15,6 +15,7 @@ from typing import Annotated, Union
 
 from pydantic import BaseModel
 
+from .controller_kinds import kind_names
 from .keypath import fmt
 
 _UNION_ORIGINS = (Union, types.UnionType)
@@ -40,7 +41,6 @@ def short_repr(value) -> str:
     return _REPR.repr(value)
 
 
-_CONTROLLER_TAGS = "pd, open_loop, policy"
 _SOURCE_TAGS = "constant, hover, step, sine, table, gust"
 
 
@@ -147,7 +147,7 @@ def _text(err, root) -> str:
     if typ == "too_short":
         return "must not be empty"
     if typ == "union_tag_not_found":
-        tags = _CONTROLLER_TAGS if tuple(err["loc"]) == ("controller",) else _SOURCE_TAGS
+        tags = ", ".join(kind_names()) if tuple(err["loc"]) == ("controller",) else _SOURCE_TAGS
         return f"required key missing (one of {tags})"
     if typ == "union_tag_invalid":
         return f"expected one of {ctx.get('expected_tags', '?')}, got {ctx.get('tag')!r}"

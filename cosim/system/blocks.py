@@ -115,7 +115,7 @@ class _PlantAssumed(StrictModel):
 
 def _controller_builder(kind: str):
     def build(config: Mapping, ctx: BlockContext) -> Block:
-        from ..blocks import controller_factory
+        from ..blocks import KINDS, controller_factory
         from ..scenario import load_scenario
 
         config = dict(config)
@@ -133,7 +133,7 @@ def _controller_builder(kind: str):
             problems += [f"plant.{p}" for p in _problems(e, plant, _PlantAssumed, ())]
             params = _PlantAssumed()
         controller = {"type": kind, **config}
-        if kind in ("pd", "pid", "lqr", "mpc", "policy"):
+        if "sample_period" in KINDS[kind].config.model_fields:
             controller["sample_period"] = ctx.step
         raw = {"name": "block", "duration": ctx.step, "communication_step": ctx.step, "controller": controller,
                "plant": {"params": params.model_dump()}}
@@ -171,26 +171,20 @@ def _actuator(config: Mapping, ctx: BlockContext) -> Block:
 
 
 def _registry() -> dict[str, BlockType]:
-    from ..blocks import _FACTORIES
+    from ..blocks import KINDS  # (imports every controller: not at import time)
 
     types = {k: BlockType(k, f"source: {k}, output {SOURCE_OUTPUT!r}", _source_builder(k))
              for k in ("constant", "step", "sine", "gust", "table")}
-    for kind in sorted(_FACTORIES):
-        if kind != "open_loop":
+    for kind in sorted(KINDS):
+        if KINDS[kind].reads_setpoint and KINDS[kind].factory is not None:  # (open_loop's inputs are sources here)
             types[kind] = BlockType(kind, f"controller: {kind}", _controller_builder(kind))
     types["actuator"] = BlockType("actuator", "motor limits: u1_cmd, u2_cmd -> u1, u2, F1, F2", _actuator)
     return types
 
 
-_TYPES: dict[str, BlockType] | None = None
-
-
 def block_types() -> dict[str, BlockType]:
-    """Every block type a system may use, by name (built once, from the controller registry)."""
-    global _TYPES
-    if _TYPES is None:
-        _TYPES = _registry()
-    return _TYPES
+    """Every block type a system may use, by name (from the controller registry as it is now)."""
+    return _registry()
 
 
 def build_block(block: str, config: Mapping, ctx: BlockContext) -> Block:
