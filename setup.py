@@ -15,7 +15,8 @@ from setuptools.command.build_py import build_py
 
 HERE = Path(__file__).resolve().parent
 DATA = {"scenarios": "scenarios", "results/ppo/policy": "policies/ppo",
-        "results/ppo/robust/policy": "policies/ppo_robust"}
+        "results/ppo/robust/policy": "policies/ppo_robust", "results/ppo/track/policy": "policies/ppo_track",
+        "results/ppo/evaluation.json": "ppo/evaluation.json"}  # the benchmark's random goals (one file)
 SUFFIXES = {".yaml", ".csv", ".md", ".json", ".npz"}
 
 
@@ -26,9 +27,13 @@ class build_py_with_data(build_py):
             return
         for source, target in DATA.items():
             src = HERE / source
-            if not src.is_dir():
-                raise SystemExit(f"setup.py: {source}/ is missing: the wheel needs it")
+            if not src.exists():
+                raise SystemExit(f"setup.py: {source} is missing: the wheel needs it")
             dest = Path(self.build_lib) / "cosim" / "data" / target
+            if src.is_file():
+                dest.parent.mkdir(parents=True, exist_ok=True)
+                shutil.copyfile(src, dest)
+                continue
             for f in sorted(src.rglob("*")):
                 if f.is_file() and f.suffix in SUFFIXES and "__pycache__" not in f.parts:
                     out = dest / f.relative_to(src)

@@ -20,7 +20,8 @@ from pathlib import Path
 from fmu_plant.locations import source_root
 
 #: committed policy folders: path in the source tree -> name under cosim/data/policies/
-POLICIES = {"results/ppo/policy": "ppo", "results/ppo/robust/policy": "ppo_robust"}
+POLICIES = {"results/ppo/policy": "ppo", "results/ppo/robust/policy": "ppo_robust",
+            "results/ppo/track/policy": "ppo_track"}
 
 
 def _packaged(*parts: str) -> Path | None:
@@ -51,13 +52,28 @@ def scenario_path(name: str) -> Path:
 
 def policy_dir(source_path: str = "results/ppo/policy") -> Path:
     """A committed policy folder by its path in the source tree (the checkout's, or the wheel's copy)."""
-    packaged = _packaged("policies", POLICIES[source_path])
-    if packaged is not None:
-        return packaged
+    return _shipped(source_path, f"policy {source_path}", "policies", POLICIES[source_path])
+
+
+def _shipped(source_path: str, what: str, *packaged: str) -> Path:
+    """The wheel's copy ``cosim/data/<packaged>`` of a committed file or folder, or the checkout's."""
+    path = _packaged(*packaged)
+    if path is not None:
+        return path
     root = source_root()
     if root is not None:
         return root / source_path
-    raise FileNotFoundError(f"the committed policy {source_path} is not installed: reinstall the package")
+    raise FileNotFoundError(f"the committed {what} is not installed: reinstall the package")
+
+
+#: committed result files the commands read (the random goals of the PPO evaluation): source path -> name under
+#: cosim/data/
+RESULT_FILES = {"results/ppo/evaluation.json": "ppo/evaluation.json"}
+
+
+def result_file(source_path: str = "results/ppo/evaluation.json") -> Path:
+    """A committed result file by its path in the source tree (the checkout's, or the wheel's copy)."""
+    return _shipped(source_path, source_path, *RESULT_FILES[source_path].split("/"))
 
 
 def resolve_input(path: os.PathLike | str) -> Path:

@@ -21,9 +21,14 @@ def _benchmark(args) -> int:
 
 def register(sub):
     p = sub.add_parser("benchmark-controllers", help="PD, PID, LQR, MPC and the PPO policy on the same tasks",
-                       description="Random goals (nominal, motor limits, wind gusts, +-30 %% mass and inertia), "
+                       description="Random goals (nominal, motor limits, wind gusts, +-30 % mass and inertia), "
                                    "the step to (1, 1), circle and figure-eight tracking, through the master on "
-                                   "the plant FMU; writes README.md (tables, summary), results.json, figures.")
+                                   "the plant FMU; writes README.md (tables, summary), results.json, figures. "
+                                   "Cost: 20 co-simulations per random goal (4 sets x 5 controllers; 2000 of 5 s "
+                                   "each for the default 100) and 15 step and tracking runs, about 15 minutes on "
+                                   "two quiet cores (--workers 2; scripts/main.sh's longest step), several times "
+                                   "that on a loaded machine; --episodes 10 about a tenth. A progress bar (plain "
+                                   "lines in a log) counts the runs.")
     p.add_argument("--out", default=str(RUNS / "controllers"), help="output folder (default runs/controllers; the "
                    "main job writes the committed results/controllers)")
     p.add_argument("--workers", type=int, default=2, help="Dask worker processes (0: in this process; default 2)")

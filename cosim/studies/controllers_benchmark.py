@@ -33,13 +33,12 @@ from pathlib import Path
 import numpy as np
 
 from fmu_plant.core.errors import QuadcosimError, SimulationError
-from fmu_plant.locations import source_root
 from fmu_plant.out_paths import claim_out_folder
 
 from .common import RUN_LOG
 
-#: the committed PPO evaluation whose random goals the benchmark reuses (a source checkout's file)
-EVALUATION = Path(source_root() or ".") / "results" / "ppo" / "evaluation.json"
+#: the committed PPO evaluation whose random goals the benchmark reuses (the checkout's, or the wheel's copy)
+EVALUATION = "results/ppo/evaluation.json"
 M, G, J = 0.18, 9.8, 0.00025
 F_MAX = 1.764
 LIMITS = {"f_max": F_MAX}
@@ -54,6 +53,8 @@ CONTROLLERS = {
     "LQR": {"type": "lqr", "integral": True, "integral_radius": 0.2, "model": {**MODEL, "J": J}},
     "MPC": {"type": "mpc", "model": {**MODEL, "J": J}},
     "PPO": {"type": "policy", "policy": "results/ppo/policy"},  # the committed policy (cosim.resources)
+    # the robust tracking policy (issue 24: +-30 % mass/inertia, gusts, moving references; reads vx_des, vy_des)
+    "PPO-track": {"type": "policy", "policy": "results/ppo/track/policy"},
 }
 RANDOM_SETS = {
     "nominal": "100 random goals, no motor limits (the policy keeps its own 0..1.764 N)",
@@ -75,14 +76,18 @@ class BenchmarkError(QuadcosimError, ValueError):
 
 
 # ------------------------------------------------------------------ scenarios
-def episodes(path: Path = EVALUATION, n: int = 100) -> list[dict]:
-    """The random-goal episodes (initial state, goal) of the committed PPO evaluation."""
+def episodes(path: Path | None = None, n: int = 100) -> list[dict]:
+    """The random-goal episodes (initial state, goal) of the committed PPO evaluation (``path``: another one)."""
     try:
+        if path is None:
+            from cosim.resources import result_file
+
+            path = result_file(EVALUATION)
         data = json.loads(Path(path).read_text())
         per = data["random_goal"]["ppo"]["per_episode"]
     except (OSError, ValueError, KeyError, TypeError) as e:
         raise BenchmarkError(f"episodes: cannot read the random goals from {str(path)!r} (the committed PPO "
-                             f"evaluation of a source checkout): {e}") from None
+                             f"evaluation, shipped with the package): {e}") from None
     return [{"initial_state": list(map(float, p["initial_state"])), "goal": list(map(float, p["goal"]))}
             for p in per[:n]]
 
@@ -181,17 +186,25 @@ def run_batch(scenarios: list[dict]) -> list[dict]:
     return [random_record(sc) for sc in scenarios]
 
 
-def _run_all(tasks: list[dict], workers: int) -> list[dict]:
+def _run_all(tasks: list[dict], workers: int, bar) -> list[dict]:
+    """The records of ``tasks`` in order; ``bar.update(k)`` as runs end (here, or on the Dask workers)."""
+    size = 10
+    chunks = [tasks[i:i + size] for i in range(0, len(tasks), size)]
     if workers == 0:
-        return run_batch(tasks)
-    from distributed import Client
+        recs = []
+        for c in chunks:
+            recs += run_batch(c)
+            bar.update(len(c))
+        return recs
+    from distributed import Client, as_completed
 
     from .cluster import local_cluster
 
-    size = 10
-    chunks = [tasks[i:i + size] for i in range(0, len(tasks), size)]
     with local_cluster(workers) as cluster, Client(cluster) as client:
         futures = [client.submit(run_batch, c, pure=False) for c in chunks]
+        size_of = {f.key: len(c) for f, c in zip(futures, chunks)}
+        for f in as_completed(futures):
+            bar.update(size_of[f.key])
         return [rec for f in futures for rec in f.result()]
 
 
@@ -265,8 +278,13 @@ def run_benchmark(out_dir, workers: int = 2, n_episodes: int = 100, controllers=
             scs = random_scenarios(s, n, eps)
             tasks += scs
             keys += [(s, n)] * len(scs)
-    progress(f"benchmark-controllers: {len(tasks)} random-goal runs on {workers or 'no'} Dask workers")
-    recs = _run_all(tasks, workers)
+    from ..progress import progress as progress_bar
+
+    n_fixed = len(names) * (1 + len(TRACKING))  # the step and the tracking runs
+    progress(f"benchmark-controllers: {len(tasks)} random-goal runs on {workers or 'no'} Dask workers, then "
+             f"{n_fixed} step and tracking runs")
+    bar = progress_bar(total=len(tasks) + n_fixed, desc="benchmark-controllers", unit="run")
+    recs = _run_all(tasks, workers, bar)
     per: dict = {}
     for (s, n), rec in zip(keys, recs):
         per.setdefault(s, {}).setdefault(n, []).append(rec)
@@ -274,19 +292,21 @@ def run_benchmark(out_dir, workers: int = 2, n_episodes: int = 100, controllers=
                "per_episode": {s: {n: [{k: v for k, v in r.items() if k not in ("solve_times", "solve_cpu_times")}
                                        for r in per[s][n]]
                                    for n in names} for s in RANDOM_SETS}}
-    progress("benchmark-controllers: step and tracking runs")
     series = {}
     results["step_1_1"] = {}
     for n in names:
         r = _run(step_scenario(n))
+        bar.update(1)
         series[("step_1_1", n)] = r
         results["step_1_1"][n] = step_record(r)
     for task in TRACKING:
         results[task] = {}
         for n in names:
             r = _run(tracking_scenario(task, n))
+            bar.update(1)
             series[(task, n)] = r
             results[task][n] = tracking_record(task, r)
+    bar.close()
     results["wall_time_s"] = time.perf_counter() - wall0
     results["episodes"] = len(eps)
     results["controllers"] = {n: CONTROLLERS[n] for n in names}
