@@ -222,3 +222,45 @@ def test_every_engine_takes_a_resolved_system(system_file):
     gs = load_system(system_file).with_changes({"exchange": "gauss-seidel"}).system
     with pytest.raises(SSPError, match="--exchange gauss-seidel: the libcosim engine exchanges in jacobi order only"):
         ENGINES["libcosim"].run(gs)
+
+
+def test_integer_and_boolean_connections(test_fmu, tmp_path):
+    """Real, Integer and Boolean values through two Feedthrough test FMUs (``a`` fed by the oscillator and by
+    start values of its unconnected Integer and Boolean inputs, ``b`` fed by ``a``), Jacobi order (each
+    connection one step late). The master equals its run of the system file; libcosim's engine reads Reals
+    only and refuses the package by name. Two differences, explained:
+
+    * ecos reads every output after the connections are transferred and the inputs of the next step set, so a
+      direct-feedthrough output (``a.*_out``, ``b.*_out``: outputs computed from the inputs at every get)
+      already shows the next step's input: ecos's row k is the master's row k + 1 (the values passed along the
+      connections are the same; the oscillator's outputs, which are states, agree row for row);
+    * fmpy starts every connector at 0, so ``b``'s inputs are 0 in the first step (not ``a``'s 3 and true) and
+      ``a``'s Real input 0 (the oscillator starts at x0 = 2): the rows agree from the third on, once that
+      start has passed through both feedthrough stages.
+    """
+    doc = {"kind": "system", "name": "types", "step": STEP, "stop_time": 0.5, "exchange": "jacobi",
+           "components": {"osc": {"fmu": str(test_fmu("vanderpol"))},
+                          "a": {"fmu": str(test_fmu("feedthrough")), "start": {"int_in": 3, "bool_in": True}},
+                          "b": {"fmu": str(test_fmu("feedthrough"))}},
+           "connections": ["osc.x0 -> a.real_in", "a.real_out -> b.real_in", "a.int_out -> b.int_in",
+                           "a.bool_out -> b.bool_in"]}
+    path = tmp_path / "types.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    ref = run_system(load_system(path).system)
+    assert list(ref["b.int_out"][:3]) == [0, 3, 3] and list(ref["b.bool_out"][:3]) == [0, 1, 1]
+    feedthrough = ("a.real_out", "a.int_out", "a.bool_out", "b.real_out", "b.int_out", "b.bool_out")
+    ssp = export_system_ssp(path, tmp_path / "types.ssp")
+    with load_ssp(ssp) as system:
+        res = ENGINES["master"].run(system, exchange="jacobi")
+        for col in ("osc.x0", *feedthrough):
+            np.testing.assert_array_equal(res[col], ref[col], err_msg=f"master {col}")
+        eco = ENGINES["ecos"].run(system)
+        np.testing.assert_array_equal(eco["osc.x0"], ref["osc.x0"][1:])
+        for col in feedthrough:
+            np.testing.assert_array_equal(eco[col][:-1], ref[col][2:], err_msg=f"ecos {col}")
+        fm = ENGINES["fmpy"].run(system)
+        for col in ("osc.x0", *feedthrough):
+            np.testing.assert_array_equal(fm[col][2:], ref[col][3:], err_msg=f"fmpy {col}")
+        assert fm["b.int_out"][0] == 0 and ref["b.int_out"][1] == 3  # the zero start, visible
+        with pytest.raises(SSPError, match=r"a.int_out -> b.int_in: Integer values are not exchanged by the libcosim"):
+            ENGINES["libcosim"].run(system)

@@ -236,6 +236,7 @@ def _run(system: SSPSystem, step_size, stop_time, record: bool, pset) -> dict[st
     h, n = _steps(system, step_size, stop_time)
     names = [f"{comp}::{var}" for comp, vars_ in _recorded(system).items() for var in vars_]
     keys = [n_.replace("::", ".") for n_ in names]
+    kinds = [system.components[k.split(".", 1)[0]].type_of(k.split(".", 1)[1]) for k in keys]
     rows = n if record else 1
     data = np.empty((rows, len(names)))
     times = np.empty(rows)
@@ -249,13 +250,15 @@ def _run(system: SSPSystem, step_size, stop_time, record: bool, pset) -> dict[st
             if not sim.init(0, pset):
                 raise SSPError([f"ecos could not initialise the system: {eco.EcosLib.get_last_error()}"],
                                system.source)
+            getters = [{"Integer": sim.get_integer, "Boolean": sim.get_bool}.get(t, sim.get_real) for t in kinds]
+            pairs = list(zip(getters, names))
             if record:
                 for k in range(n):
                     times[k] = sim.step(1)
-                    data[k] = [sim.get_real(v) for v in names]
+                    data[k] = [get(v) for get, v in pairs]
             else:
                 times[0] = sim.step(n)
-                data[0] = [sim.get_real(v) for v in names]
+                data[0] = [get(v) for get, v in pairs]
             sim.terminate()
     _raise_fmu_errors(log[0], system.source)
     return {"time": times, **{k: data[:, i] for i, k in enumerate(keys)}}

@@ -268,7 +268,7 @@ class EcosEngine(Engine):
         from .ecos import parameter_set_name, run_ssp_ecos
         from .ssp_run import refuse_non_real
 
-        refuse_non_real(system, self.name)
+        refuse_non_real(system, self.name, ("Real", "Integer", "Boolean"))
         pset = parameter_set_name(system)
         raw = run_ssp_ecos(system, step_size=h, stop_time=system.start_time + n * h, parameter_set=pset)
         meta = self._metadata(system, h, n, exchange, parameter_set=pset,
@@ -317,7 +317,7 @@ class FmpyEngine(Engine):
 
         from .ssp_run import refuse_non_real
 
-        refuse_non_real(system, self.name)
+        refuse_non_real(system, self.name, ("Real", "Integer", "Boolean"))
         fmi3 = [c.name for c in system.components.values() if c.fmi_version.startswith("3")]
         if fmi3:
             raise SSPError([f"component {c!r}: an FMI 3.0 FMU; fmpy's simulate_ssp steps FMI 1.0 and 2.0 FMUs only"

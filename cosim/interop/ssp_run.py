@@ -103,11 +103,11 @@ def _plant(system: SSPSystem, plant_name: str, quadrotor: bool = True):
                     max_substep=pv.get("max_substep"), instance_name=plant_name, start_time=system.start_time)
 
 
-def refuse_non_real(system: SSPSystem, engine: str) -> None:
-    """An :class:`SSPError` naming every connection that does not carry a Real (the engine exchanges Reals)."""
+def refuse_non_real(system: SSPSystem, engine: str, types: tuple[str, ...] = ("Real",)) -> None:
+    """An :class:`SSPError` naming every connection whose type the engine does not exchange (``types``)."""
     bad = [f"connection {c.start[0]}.{c.start[1]} -> {c.end[0]}.{c.end[1]}: {t} values are not exchanged by the "
-           f"{engine} engine (Real only)" for c in system.connections
-           for t in [system.components[c.start[0]].type_of(c.start[1])] if t not in (None, "Real")]
+           f"{engine} engine ({', '.join(types)} only)" for c in system.connections
+           for t in [system.components[c.start[0]].type_of(c.start[1])] if t not in (None, *types)]
     if bad:
         raise SSPError(bad, system.source)
 
