@@ -13,8 +13,10 @@ recording and the Result included), the C host inside the host (wall only: anoth
                   the PD FMU as FMUBlocks, Gauss-Seidel, every signal recorded), stepped by its compiled
                   loop (cosim.native_loop: both FMUs are native)
   master (SSP, Python loop)  the same with ``loop="python"`` (bit-identical result, checked here)
-  master (PD)     the project's master on the scenario with the in-process Python PD block and the
-                  native plant (cosim.master.run_scenario): the "Python master" of the C host target
+  master (PD)     the project's master on the scenario with the Python PD block and the native plant
+                  (cosim.master.run_scenario), which now runs compiled: the PD block's C twin (the native PD
+                  FMU) and the setpoint's, the instances reused from the pool (the sweep's case)
+  master (PD, Python loop)  the same with QUADCOSIM_LOOP=python: the "Python master" of the C host target
 
 Targets (issue 14): C host >= 20x faster than the Python master; master (SSP) within 1.2x of ecos.
 
@@ -118,11 +120,19 @@ def time_master_ssp(system, loop):
     return got[0]
 
 
-def time_master_pd(sc):
+def time_master_pd(sc, loop="auto"):
     got = []
-    with clock(got):
-        res = run_scenario(sc)
+    if loop == "python":
+        os.environ["QUADCOSIM_LOOP"] = "python"
+    try:
+        with clock(got):
+            res = run_scenario(sc)
+    finally:
+        os.environ.pop("QUADCOSIM_LOOP", None)
     assert abs(res["x"][-1] - 1.0) < 0.01
+    assert res.metadata["loop"] == ("compiled" if loop == "auto" else "python"), res.metadata.get("loop_reason")
+    if loop == "auto":
+        LOOP_ONLY["PD twins"] = min(LOOP_ONLY.get("PD twins", float("inf")), res.metadata["wall_time_s"])
     return got[0]
 
 
@@ -151,6 +161,7 @@ def main(argv=None) -> int:
                 "master (SSP)": lambda k: time_master_ssp(system, "auto"),
                 "master (SSP, Python loop)": lambda k: time_master_ssp(system, "python"),
                 "master (PD)": lambda k: time_master_pd(sc),
+                "master (PD, Python loop)": lambda k: time_master_pd(sc, "python"),
             }
             load0 = os.getloadavg()
             for k in range(args.repeat):
@@ -167,11 +178,15 @@ def main(argv=None) -> int:
         print(f"  {name:26s} {s * 1e3:9.2f} {s / STEPS * 1e6:8.3f} {cpu}")
     print(f"  master (SSP) stepping loop only (its wall_time_s): compiled {LOOP_ONLY['compiled'] * 1e3:.2f} ms, "
           f"Python {LOOP_ONLY['python'] * 1e3:.2f} ms")
-    c_vs_python = best["master (PD)"][0] / best["C host"][0]
+    print(f"  master (PD) stepping loop only (compiled, C twins): {LOOP_ONLY['PD twins'] * 1e3:.2f} ms; "
+          f"its fixed cost (the rest of the reused run): {(best['master (PD)'][0] - LOOP_ONLY['PD twins']) * 1e3:.2f} ms")
+    c_vs_python = best["master (PD, Python loop)"][0] / best["C host"][0]
     print(f"C host vs Python master (in-process PD): {c_vs_python:.1f}x faster (target >= 20x)")
-    for name in ("master (SSP)", "master (SSP, Python loop)"):
+    for name in ("master (SSP)", "master (SSP, Python loop)", "master (PD)"):
         wall, cpu = (best[name][i] / best["ecos"][i] for i in (0, 1))
         print(f"{name} / ecos: {wall:.2f}x wall, {cpu:.2f}x CPU (target <= 1.2x)")
+    loop = LOOP_ONLY["compiled"] / best["ecos"][0]
+    print(f"compiled loop's stepping (master on the SSP) / ecos's stepping: {loop:.2f}x wall (target <= 1.2x)")
     same = same_results(SSP_RESULTS["compiled"], SSP_RESULTS["python"])
     print(f"master (SSP): compiled loop result bit-identical to the Python loop's: {same}")
     return 0 if same else 1

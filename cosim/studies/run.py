@@ -155,7 +155,18 @@ def run_point(base: Mapping, values: Mapping, fmu_path=None, base_dir=None, traj
     rec["wall_s"] = time.perf_counter() - t0
     rec["cpu_s"] = time.process_time() - c0
     rec["pid"] = os.getpid()
+    rec["rss_mb"] = _peak_rss_mb()  # the worker's memory over the study (benchmarks/RESULTS.md)
     return rec
+
+
+def _peak_rss_mb():
+    """This process's peak resident memory so far (MB), where the platform says it."""
+    try:
+        import resource
+    except ImportError:  # Windows
+        return None
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return round(peak / (1 << 20 if sys.platform == "darwin" else 1 << 10), 1)
 
 
 def prestart_local_workers() -> bool:
