@@ -138,6 +138,7 @@ def test_a_block_component_is_refused_by_name(test_fmu, tmp_path):
     assert not (tmp_path / "mixed.ssp").exists()
 
 
+@pytest.mark.e2e
 def test_a_pd_block_is_exported_as_its_fmu_twin(native_fmu, tmp_path):
     """The native plant FMU with the ``pd`` block (sampled every 2 base steps) as a system file; exported, the
     block becomes the native PD FMU with the block's law as parameters. The master runs the package (the
@@ -182,6 +183,7 @@ def test_compare_runs_a_system_file_in_every_engine(system_file, tmp_path, capsy
     assert json.loads((tmp_path / "r.json").read_text())["ok"] is True
 
 
+@pytest.mark.e2e
 def test_fmi3_components_run_in_the_master_and_ecos(test_fmu, tmp_path):
     """The same loop of FMI 3.0 test FMUs: the master and ecos run it (equal to the FMI 2.0 loop's master run,
     the models being the same C code); libcosim and fmpy's simulate_ssp step FMI 2.0 only and refuse it by name."""
@@ -224,6 +226,7 @@ def test_every_engine_takes_a_resolved_system(system_file):
         ENGINES["libcosim"].run(gs)
 
 
+@pytest.mark.e2e
 def test_integer_and_boolean_connections(test_fmu, tmp_path):
     """Real, Integer and Boolean values through two Feedthrough test FMUs (``a`` fed by the oscillator and by
     start values of its unconnected Integer and Boolean inputs, ``b`` fed by ``a``), Jacobi order (each
