@@ -122,6 +122,7 @@ def run_one(path, out_dir=None, plot=True, fmu_path=None, quiet=False):
         print(f"{sc.name}: {result.metadata['steps']} steps in {result.metadata['wall_time_s']:.3f} s "
               f"({what}) -> {out}")
         print(metrics_table(metrics))
+        print(f"to look at it: quadcosim view {out}")
     return result, metrics, out
 
 

@@ -3,6 +3,7 @@
 set -uo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/bootstrap.sh || { echo "bootstrap failed"; exit 1; }
+bash scripts/ci_setup.sh  # system packages of the tests (chromium for tests/test_view_*.py)
 # shellcheck disable=SC1091
 . .venv/bin/activate
 export MPLBACKEND=Agg PYTHONHASHSEED=0 OMP_NUM_THREADS=1

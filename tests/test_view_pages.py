@@ -54,7 +54,8 @@ def work(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def run_dir(work):
-    quadcosim("run", "scenarios/paper/step_xy.yaml", "--out", work / "step_xy", "--no-plot")
+    p = quadcosim("run", "scenarios/paper/step_xy.yaml", "--out", work / "step_xy", "--no-plot")
+    (work / "run-stdout.txt").write_text(p.stdout)
     return work / "step_xy"
 
 
@@ -99,7 +100,10 @@ def nan_run_dir(work):
 
 
 def page_of(*paths, out):
-    quadcosim("view", *paths, "--out", out)
+    """The page of ``paths`` (in this process: the CLI itself is tested below)."""
+    from cosim.viz.view import view
+
+    view(paths, out)
     return out
 
 
@@ -258,7 +262,54 @@ def test_result_with_nan_is_shown_and_said(nan_run_dir, work, open_page):
     assert "x: 10 non-finite value(s)" in problems and "t = 1.5 s" in problems
 
 
+def test_run_prints_the_command_that_opens_it(run_dir, work):
+    assert f"to look at it: quadcosim view {run_dir}" in (work / "run-stdout.txt").read_text()
+
+
+def test_a_system_without_a_quadrotor_gets_plots_without_replay(work, open_page):
+    """Columns ``component.variable`` (a system of FMUs): every column plotted, no replay."""
+    from cosim.result import Result
+
+    t = np.arange(0, 2.0005, 0.001)
+    Result(t, {"msd.x": np.cos(3 * t), "msd.v": -3 * np.sin(3 * t), "pd.u": np.sin(t)},
+           {"scenario_name": "msd", "complete": True, "units": {"msd.x": "m", "msd.v": "m/s"}}).save(work / "msd")
+    o = open_page(page_of(work / "msd", out=work / "msd.html"))
+    o.check_clean()
+    assert sorted(o.js("() => document.getElementById('qv-time').data.map(t => t.meta.column)")) == [
+        "msd.v", "msd.x", "pd.u"]
+    titles = o.js("() => Object.entries(document.getElementById('qv-time').layout)"
+                  ".filter(([k]) => k.startsWith('yaxis')).map(([k, v]) => v.title.text)")
+    assert "msd.x<br>[m]" in titles and "msd.v<br>[m/s]" in titles
+    assert o.js("() => document.getElementById('qv-replay')") is None
+    assert "no replay" in o.js("() => document.body.innerText")
+
+
 # ----------------------------------------------------------------------------------- sweeps
+def test_random_sweep_is_a_scatter_and_a_click_shows_the_point(work, open_page):
+    src = ROOT / "results/studies/robustness"
+    o = open_page(page_of(src, out=work / "robustness.html"))
+    o.check_clean()
+    with open(src / "results.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    tr = o.js("() => { const t = document.getElementById('qv-sweep').data[0]; return [t.type, Array.from(t.x), "
+              "Array.from(t.y), t.customdata]; }")
+    assert tr[0] == "scatter" and len(tr[1]) == len(rows)
+    k = 17
+    i = tr[3][k]
+    assert tr[1][k] == float(rows[i]["plant.params.m"]) and tr[2][k] == float(rows[i]["plant.params.J"])
+    pos = o.js("""([x, y]) => { const gd = document.getElementById('qv-sweep'), L = gd._fullLayout, r = gd.getBoundingClientRect();
+        return [r.left + L.xaxis._offset + L.xaxis.l2p(x), r.top + L.yaxis._offset + L.yaxis.l2p(y)]; }""",
+               [tr[1][k], tr[2][k]])
+    o.page.mouse.click(pos[0], pos[1])
+    o.page.wait_for_function("() => window.quadcosimView.selected !== undefined", timeout=10_000)
+    shown = dict(o.js("() => [...document.querySelectorAll('#qv-point table tr')].map(r => [r.cells[0].innerText, "
+                      "r.cells[1].innerText])"))
+    j = o.js("() => window.quadcosimView.selected")
+    assert shown["hash"] == rows[j]["point_hash"]
+    # the nearest marker to the click is the one aimed at, or one drawn on the same pixel
+    assert abs(float(shown["plant.params.m"]) - tr[1][k]) < 2e-3 and abs(float(shown["plant.params.J"]) - tr[2][k]) < 2e-6
+    assert float(shown["peak_abs_phi"]) == pytest.approx(float(rows[j]["peak_abs_phi"]), rel=1e-9)
+
 def test_sweep_heat_map_failed_points_and_click(sweep_dir, work, open_page):
     o = open_page(page_of(sweep_dir, out=work / "sweep.html"), shot="sweep")
     o.check_clean()
@@ -285,8 +336,30 @@ def test_sweep_heat_map_failed_points_and_click(sweep_dir, work, open_page):
     for k in ("final_state.x", "peak_abs_phi", "initial_state.phi"):
         assert float(shown[k]) == pytest.approx(float(target[k]), rel=1e-9, abs=1e-15)
     rerun = o.js("() => document.getElementById('qv-rerun').innerText")
-    assert "with_changes" in rerun and '"initial_state.phi":1' in rerun
     o.check_clean()
+    # the page's command reruns the point: the same metrics as the sweep's row
+    script = rerun.replace('"runs/sweep-point-', f'"{work}/rerun-')
+    script = script[:script.index("quadcosim view")]
+    subprocess.run(["bash", "-c", script.replace("python -", f"{sys.executable} -", 1)], cwd=ROOT, env=ENV,
+                   check=True, timeout=600, capture_output=True)
+    metrics = json.loads((work / f"rerun-{target['point_hash']}" / "metrics.json").read_text())
+    assert metrics["final_state"]["x"] == float(target["final_state.x"])
+    assert metrics["peak_abs_phi"] == float(target["peak_abs_phi"])
+
+
+def test_committed_region_of_attraction_is_a_heat_map_of_its_table(work, open_page):
+    src = ROOT / "results/studies/region_of_attraction"
+    o = open_page(page_of(src, out=work / "roa.html"), shot="sweep_region_of_attraction")
+    o.check_clean()
+    with open(src / "results.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    hm = o.js("() => { const t = document.getElementById('qv-sweep').data[0]; return [t.type, t.x, t.y, t.z]; }")
+    kind, xs, ys, z = hm
+    assert kind == "heatmap" and len(xs) == len(ys) == 13
+    assert o.js("() => document.getElementById('qv-metric').value") == "success"
+    for r in rows:
+        cell = z[ys.index(float(r["initial_state.omega"]))][xs.index(float(r["initial_state.phi"]))]
+        assert cell == (1.0 if r["success"] == "True" else 0.0)
 
 
 def test_sweep_kept_trajectory_is_drawn(sweep_dir, run_dir, work, open_page):

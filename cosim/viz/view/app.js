@@ -10,6 +10,7 @@
 
   function bytesOf(id) {
     const s = $(id).textContent.trim();
+    if (Uint8Array.fromBase64) return Uint8Array.fromBase64(s);
     const bin = atob(s);
     const out = new Uint8Array(bin.length);
     for (let i = 0; i < bin.length; i++) out[i] = bin.charCodeAt(i);
@@ -267,8 +268,8 @@
         marker: { symbol: 'x-thin', size: 12, line: { width: 2, color: C.colors.goal } }, hovertemplate: 'setpoint (%{x:.4g}, %{y:.4g}) m<extra></extra>', meta: { role: 'setpoint', run: i } });
       vehicleIdx.push({ r, base });
     });
-    const layout = { height: 420, margin: { l: 50, r: 10, t: 10, b: 40 }, showlegend: true,
-      legend: { orientation: 'h', y: -0.12 }, hovermode: 'closest',
+    const layout = { height: 460, margin: { l: 50, r: 10, t: 10, b: 40 }, showlegend: true,
+      legend: { orientation: 'h', y: -0.2, yanchor: 'top' }, hovermode: 'closest',
       xaxis: { range: [cx - half, cx + half], title: { text: 'x [m]' }, zeroline: false },
       yaxis: { range: [cy - half, cy + half], title: { text: 'y [m]' }, scaleanchor: 'x', scaleratio: 1, zeroline: false } };
     Plotly.newPlot(div, traces, layout, CONFIG);
@@ -338,8 +339,8 @@
     const controls = el('div');
     side.append(replayCard);
     let rp = null;
-    const tp = timePlots(timeDiv, runs, (t) => { if (rp && !rp.state.playing) rp.setTime(t, 'hover'); });
     left.append(section('Signals', el('p', { class: 'hint', text: 'Drag to zoom (double-click: whole run), hover for the recorded values; the red line is the replay time.' }), timeDiv));
+    const tp = timePlots(timeDiv, runs, (t) => { if (rp && !rp.state.playing) rp.setTime(t, 'hover'); });
     rp = replay(replayCard, runs, controls);
     if (rp) { replayCard.append(controls); rp.state.cursor = tp.setCursor; rp.setTime(rp.state.t); } else {
       replayCard.append(el('p', { class: 'hint', text: 'No planar quadrotor state (x, y, phi) in this result: no replay.' }));

@@ -109,7 +109,8 @@ def _prepare(content: dict) -> dict:
 def title_of(content: dict) -> str:
     if content["kind"] == "run":
         return "quadcosim view: " + ", ".join(r["label"] for r in content["runs"])
-    return f"quadcosim view: {content['kind']} {content.get('label', '')}".strip()
+    label = content.get("label") or ""
+    return f"quadcosim view: {content['kind']}" + (f" {label}" if label and label != content["kind"] else "")
 
 
 def build_html(content: dict, library: bytes | None = None) -> str:
