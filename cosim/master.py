@@ -156,6 +156,39 @@ def _sample_multiple(name, sp, h) -> int:
     return k
 
 
+def data_flow_order(blocks, plant_outputs) -> tuple[list, dict]:
+    """(the blocks in data-flow order, signal -> writer name): a block runs after the blocks whose outputs it
+    reads (the plant's outputs are always available; ties keep the given order). A :class:`WiringError` for
+    repeated names, a signal written twice, a signal nobody writes, or an algebraic loop among the blocks."""
+    names = [b.name for b in blocks]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise WiringError(f"block names must be unique, repeated: {', '.join(dup)}")
+    writer = dict.fromkeys(plant_outputs, "plant")
+    for b in blocks:
+        for s in b.outputs:
+            if s in writer:
+                raise WiringError(f"signal {s!r} is written by both {writer[s]!r} and block {b.name!r}")
+            writer[s] = b.name
+    produced_by = {s: w for s, w in writer.items() if w != "plant"}
+    for b in blocks:
+        for s in b.inputs:
+            if s not in writer:
+                raise WiringError(f"block {b.name!r} reads signal {s!r}, which no block or the plant writes")
+    ordered, done, pending = [], set(), list(blocks)
+    while pending:
+        for b in pending:
+            if all(produced_by.get(s) in done or produced_by.get(s) is None or produced_by[s] == b.name
+                   for s in b.inputs):
+                ordered.append(b)
+                done.add(b.name)
+                pending.remove(b)
+                break
+        else:
+            raise WiringError("blocks form an algebraic loop: " + ", ".join(b.name for b in pending))
+    return ordered, writer
+
+
 class Master:
     """The fixed-step co-simulation engine: components connected by signal names.
 
@@ -246,35 +279,7 @@ class Master:
 
     # ------------------------------------------------------------- wiring
     def _order(self, blocks):
-        names = [b.name for b in blocks]
-        dup = sorted({n for n in names if names.count(n) > 1})
-        if dup:
-            raise WiringError(f"block names must be unique, repeated: {', '.join(dup)}")
-        writer = {}
-        for name in self.plant.output_names:
-            writer[name] = "plant"
-        for b in blocks:
-            for s in b.outputs:
-                if s in writer:
-                    raise WiringError(f"signal {s!r} is written by both {writer[s]!r} and block {b.name!r}")
-                writer[s] = b.name
-        produced_by = {s: w for s, w in writer.items() if w != "plant"}
-        for b in blocks:
-            for s in b.inputs:
-                if s not in writer:
-                    raise WiringError(f"block {b.name!r} reads signal {s!r}, which no block or the plant writes")
-        ordered, done, pending = [], set(), list(blocks)
-        while pending:
-            for b in pending:
-                if all(produced_by.get(s) in done or produced_by.get(s) is None or produced_by[s] == b.name
-                       for s in b.inputs):
-                    ordered.append(b)
-                    done.add(b.name)
-                    pending.remove(b)
-                    break
-            else:
-                raise WiringError("blocks form an algebraic loop: " + ", ".join(b.name for b in pending))
-        self._writer = writer
+        ordered, self._writer = data_flow_order(blocks, self.plant.output_names)
         return ordered
 
     def _setup(self, units, names, initial, record, exchange):
@@ -478,7 +483,10 @@ _SHA_CACHE: dict[tuple, str] = {}
 def fmu_sha256(path: Path) -> str:
     from fmu_plant.build import sha256
 
-    st = path.stat()
+    try:
+        st = path.stat()
+    except OSError as e:  # --fmu MISSING: the run's message, not a traceback
+        raise SimulationError(f"{path}: no such FMU ({e.strerror})") from None
     key = (str(path.resolve()), st.st_size, st.st_mtime_ns)
     if key not in _SHA_CACHE:
         _SHA_CACHE[key] = sha256(path)
@@ -555,5 +563,5 @@ def run_scenario(scenario, fmu_path=None) -> Result:
             release(plant, ok)
 
 
-__all__ = ["COLUMN_ORDER", "LinearPlant", "Master", "RunInterrupted", "Unit", "WiringError", "default_build_dir",
+__all__ = ["COLUMN_ORDER", "LinearPlant", "Master", "RunInterrupted", "Unit", "data_flow_order", "WiringError", "default_build_dir",
            "deferred_sigint", "fmu_sha256", "plant_fmu_path", "run_scenario"]

@@ -46,12 +46,13 @@ SOURCE_OUTPUT = "y"
 @dataclass(frozen=True)
 class BlockContext:
     """What building a block needs besides its config: its component name, its step (s), the folder
-    relative files are read from and the run's length."""
+    relative files are read from, the run's length and a cache shared by the blocks of one run."""
 
     name: str
     step: float
     base_dir: Path
     duration: float
+    cache: dict | None = None
 
 
 @dataclass(frozen=True)
@@ -170,6 +171,31 @@ def _actuator(config: Mapping, ctx: BlockContext) -> Block:
     return MotorLimits(cfg.L, cfg.f_max, cfg.f_min, name=ctx.name)
 
 
+# ------------------------------------------------------- the quadrotor preset
+def _scenario_part(config: Mapping, ctx: BlockContext):
+    """One block of a quadrotor scenario (:mod:`cosim.system.preset`): config ``scenario`` (its keys),
+    ``base_dir``, ``plant_fmu`` and ``index`` (the block's place in :func:`cosim.blocks.build_blocks`, or
+    ``"plant"``: the linear plant, a stepped component). The scenario's blocks are built once per run."""
+    import json
+
+    from ..blocks import build_blocks
+    from ..scenario import load_scenario
+
+    key = json.dumps([config["scenario"], config.get("base_dir"), config.get("plant_fmu")], sort_keys=True)
+    cache = ctx.cache if ctx.cache is not None else {}
+    if key not in cache:
+        sc = load_scenario(config["scenario"], base_dir=config.get("base_dir"))
+        cache[key] = (sc, build_blocks(sc, plant_fmu=config.get("plant_fmu")))
+    sc, blocks = cache[key]
+    if config["index"] == "plant":
+        from ..plants import LinearPlant
+
+        method = "exact" if sc.plant.linear_method == "exact" else sc.plant.integrator
+        return LinearPlant(sc.plant_params(), sc.initial_state.as_tuple(), method=method,
+                           max_substep=sc.plant.max_substep)
+    return blocks[config["index"]]
+
+
 def _registry() -> dict[str, BlockType]:
     from ..blocks import KINDS  # (imports every controller: not at import time)
 
@@ -179,6 +205,8 @@ def _registry() -> dict[str, BlockType]:
         if KINDS[kind].reads_setpoint and KINDS[kind].factory is not None:  # (open_loop's inputs are sources here)
             types[kind] = BlockType(kind, f"controller: {kind}", _controller_builder(kind))
     types["actuator"] = BlockType("actuator", "motor limits: u1_cmd, u2_cmd -> u1, u2, F1, F2", _actuator)
+    types["scenario_part"] = BlockType("scenario_part", "a block of a quadrotor scenario (cosim.system.preset)",
+                                       _scenario_part)
     return types
 
 

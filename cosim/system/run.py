@@ -116,7 +116,7 @@ def system_units(system: System, base_dir: Path | None = None):
     base_dir = Path(base_dir) if base_dir is not None else (Path(system.source).resolve().parent
                                                           if system.source else Path.cwd())
     feeds = {c.target: c.source for c in system.connections}
-    opened, units, initial, meta, units_of = [], {}, {}, {}, {}
+    opened, units, initial, meta, units_of, cache = [], {}, {}, {}, {}, {}
     try:
         for comp in system.components:
             if comp.kind == "fmu":
@@ -139,10 +139,11 @@ def system_units(system: System, base_dir: Path | None = None):
                                    "step": comp.step_multiple * system.step}
             else:
                 ctx = BlockContext(comp.name, comp.step_multiple * system.step, base_dir,
-                                   system.stop_time - system.start_time)
+                                   system.stop_time - system.start_time, cache)
                 obj = build_block(comp.block, comp.config, ctx)
-                ins, outs = list(obj.inputs), list(obj.outputs)
-                stepped = False
+                stepped = hasattr(obj, "input_names")  # a plant-like block (step(u, t, h)): the linear plant
+                ins, outs = (list(obj.input_names), list(obj.output_names)) if stepped else \
+                    (list(obj.inputs), list(obj.outputs))
                 meta[comp.name] = {"kind": "block", "block": comp.block, "type": type(obj).__name__,
                                    "step": comp.step_multiple * system.step}
             units[comp.name] = Unit(comp.name, obj, stepped,
