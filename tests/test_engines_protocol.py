@@ -140,3 +140,24 @@ def test_gauss_seidel_and_loop_are_refused_by_the_other_engines(step_xy):
             with pytest.raises(SSPError, match="--loop python: only the master has this option"):
                 ENGINES[name].run(system, loop="python")
         assert set(PLANT_OUTPUTS) <= {c.split(".")[1] for c in ENGINES["master"].run(system, stop_time=0.01).names}
+
+
+def test_another_tools_own_failure_is_one_line(step_xy, tmp_path, monkeypatch, capsys):
+    """fmpy raises a bare Exception for an FMU it cannot load (a 0-byte binary here): the engine turns it into one
+    SimulationError line naming the package, the engine and fmpy's message; the CLI prints it without a
+    traceback."""
+    import fmpy.ssp.simulation as fmpy_ssp
+
+    from quadcosim.cli import main
+
+    def broken(*a, **k):
+        raise Exception("Cannot load binaries/linux64/PlanarQuadrotorNative.so: file too short\nmore")
+    monkeypatch.setattr(fmpy_ssp, "simulate_ssp", broken)
+    with load_ssp(step_xy) as system, pytest.raises(Exception) as info:
+        ENGINES["fmpy"].run(system)
+    assert type(info.value).__name__ == "SimulationError"
+    assert str(info.value).endswith("the fmpy engine failed: Exception: Cannot load binaries/linux64/"
+                                    "PlanarQuadrotorNative.so: file too short")
+    code = main(["run-ssp", str(step_xy), "--engine", "fmpy"])
+    err = capsys.readouterr().err
+    assert code != 0 and "Traceback" not in err and "the fmpy engine failed" in err

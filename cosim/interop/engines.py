@@ -40,6 +40,8 @@ from pathlib import Path
 
 import numpy as np
 
+from fmu_plant.core.errors import QuadcosimError, SimulationError
+
 from ..result import Result
 from .ssp_format import SSPError
 from .ssp_load import SSPSystem
@@ -147,7 +149,13 @@ class Engine:
 
         h, stop = _step_and_stop(system, step_size, stop_time)
         n = max(1, int(round((stop - system.start_time) / h)))
-        return self._run(system, h, n, exchange or self.exchanges[0], **options)
+        try:
+            return self._run(system, h, n, exchange or self.exchanges[0], **options)
+        except (QuadcosimError, KeyboardInterrupt, MemoryError):
+            raise
+        except Exception as e:  # another tool's own failure (fmpy raises a bare Exception): one line naming it
+            raise SimulationError(f"{system.source}: the {self.name} engine failed: {type(e).__name__}: "
+                                  f"{str(e).strip().splitlines()[0] if str(e).strip() else '(no message)'}") from e
 
     def _run(self, system: SSPSystem, h: float, n: int, exchange: str, **options) -> Result:
         raise NotImplementedError
