@@ -40,7 +40,10 @@ step "controller benchmark: PD, PID, LQR, MPC and PPO"
 quadcosim benchmark-controllers --out results/controllers --workers 2
 
 step "studies on Dask"
-for s in region_of_attraction region_of_attraction_motor_limits gain_tuning robustness; do
+# the two fine region-of-attraction maps are 99,856 points each (native plant, compiled loop; their tables are
+# not committed, their journals let an interrupted main job resume them): docs/studies.md, benchmarks/RESULTS.md
+for s in region_of_attraction region_of_attraction_motor_limits gain_tuning robustness \
+         region_of_attraction_fine region_of_attraction_fine_motor_limits; do
     quadcosim sweep "scenarios/sweeps/$s.yaml" --workers 2 --out "results/studies/$s"
 done
 tmp="$(mktemp -d)"
