@@ -370,6 +370,8 @@ def _analyse(sc: SystemScenario, base_dir: Path) -> tuple[System | None, list[st
                             "record less often or fewer signals (record)")
     metrics = []
     for i, m in enumerate(sc.metrics):
+        if any(other.signal == m.signal for other in sc.metrics[:i]):
+            problems.append(f"metrics[{i}].signal: {m.signal!r} is listed twice (one entry per signal)")
         for what, s in (("signal", m.signal), ("reference", m.reference)):
             if isinstance(s, str) and known and s not in record:
                 problems.append(f"metrics[{i}].{what}: {s!r} is not recorded (record: {', '.join(record)})"
