@@ -387,6 +387,8 @@ def check_xml(data: bytes, where, member: str | None = None) -> None:
         parser.Parse(data, True)
     except xml.parsers.expat.ExpatError as e:
         raise ArchiveError(where, member, f"not well-formed XML ({e})") from None
+    except (LookupError, ValueError) as e:  # an XML declaration naming an unknown encoding (encoding="inf")
+        raise ArchiveError(where, member, f"not well-formed XML ({e})") from None
 
 
 def parse_xml(data: bytes, where, member: str | None = None) -> ET.Element:

@@ -244,3 +244,60 @@ def test_fuzzed_ssp_archives_load_or_give_located_ssp_errors(base):
     assert not (extraction_root() / "canary").exists()
     left = {p for p in extraction_root().iterdir() if p.name.startswith(mine)} - before
     assert not left  # every extraction folder of a refused archive is removed
+
+
+# ---------------------------------------------------------------- a foreign package: .ssv files, system bindings
+FOREIGN_EXAMPLES = 160
+FOREIGN_XML = ("SystemStructure.ssd", "resources/Spring.ssv", "resources/Root.ssv")
+
+
+@pytest.fixture(scope="module")
+def foreign_base(test_fmu):
+    """The hand-written package of tests/test_ssp_foreign.py (its own names, a prefix, .ssv files on a component
+    and on the system) as raw members."""
+    from tests.test_ssp_foreign import ROOT_SSV, SPRING_SSV, SSD
+
+    return [[SSD_NAME, SSD.encode(), len(SSD.encode()), REG],
+            ["resources/VanDerPol.fmu", test_fmu("vanderpol").read_bytes(), 0, REG],
+            ["resources/MassSpringDamper.fmu", test_fmu("msd").read_bytes(), 0, REG],
+            ["resources/Spring.ssv", SPRING_SSV.encode(), len(SPRING_SSV), REG],
+            ["resources/Root.ssv", ROOT_SSV.encode(), len(ROOT_SSV), REG]]
+
+
+def mutated_foreign(draw, members):
+    """1 to 3 mutations: of the members, of the SSD or of one of the two .ssv files (their XML and its values)."""
+    members = [list(m) for m in members]
+    for m in members:
+        m[2] = len(m[1])
+    for _ in range(draw(st.integers(1, 3))):
+        where = draw(st.sampled_from(["members", "xml", "xml", "xml"]))
+        if where == "members":
+            members = _mutate_members(draw, members)
+            continue
+        names = [m[0] for m in members]
+        present = [n for n in FOREIGN_XML if n in names]
+        if not present:
+            continue
+        m = members[names.index(draw(st.sampled_from(present)))]
+        m[1] = _mutate_xml(draw, m[1].decode("utf-8", "replace")).encode("utf-8", "surrogatepass")
+        m[2] = len(m[1])
+    return write_zip(members)
+
+
+def test_fuzzed_foreign_packages_with_ssv_files_load_or_give_located_errors(foreign_base):
+    outcomes = []
+    before = set(extraction_root().iterdir())
+
+    @settings(**{**SETTINGS, "max_examples": FOREIGN_EXAMPLES})
+    @given(st.data())
+    def run(data):
+        outcomes.append(_check_one(mutated_foreign(data.draw, foreign_base), len(outcomes)))
+
+    run()
+    print(f"{len(outcomes)} foreign archives: {outcomes.count('refused')} refused, {outcomes.count('loaded')} loaded")
+    assert len(outcomes) >= FOREIGN_EXAMPLES - 10
+    assert outcomes.count("refused") >= FOREIGN_EXAMPLES // 3 and outcomes.count("loaded") >= 5
+    assert not CANARY.exists()
+    mine = f"ssp_{archive._owner_token(extraction_root())}_"
+    left = {p for p in extraction_root().iterdir() if p.name.startswith(mine)} - before
+    assert not left
