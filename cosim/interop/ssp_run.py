@@ -1,10 +1,12 @@
 """A loaded SSP system run in the project's master (:func:`run_ssp`) or in libcosim (:func:`run_ssp_libcosim`).
 
-In the master, the component with the plant's interface is the plant, every other component
-becomes a :class:`cosim.blocks.FMUBlock`. ``exchange="jacobi"`` delays every block output by one
-step (:class:`cosim.blocks.OneStepDelay`), the exchange order of libcosim's fixed-step algorithm.
-When every component is a native FMU (the all-native SSP), the master steps them in its compiled loop
-(:mod:`cosim.native_loop`, bit-for-bit the Python loop's result; ``loop="python"`` keeps the Python loop).
+A package with the quadrotor plant's interface runs in the quadrotor's shape: the component with the plant's
+interface is the plant, every other component becomes a :class:`cosim.blocks.FMUBlock`, and
+``exchange="jacobi"`` delays every block output by one step (:class:`cosim.blocks.OneStepDelay`); when every
+component is a native FMU the master steps them in its compiled loop (:mod:`cosim.native_loop`, bit-for-bit
+the Python loop's result; ``loop="python"`` keeps the Python loop). Any other package runs as a system
+(:func:`.ssp_system.to_system`, :func:`cosim.system.run_system`). Every engine, this one included, is reached
+through :mod:`.engines`.
 """
 
 from __future__ import annotations
