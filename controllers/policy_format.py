@@ -195,6 +195,22 @@ def read_policy_json(f: Path) -> dict:
     return data
 
 
+def _check_npy_header(f: Path, z: zipfile.ZipFile, info: zipfile.ZipInfo, shape: tuple) -> None:
+    """Refuse a member whose .npy header declares another shape or dtype before numpy allocates it (a header
+    can declare 160 TiB in a few bytes: numpy would try to allocate that, a MemoryError)."""
+    fmt = np.lib.format
+    try:
+        with z.open(info) as m:
+            version = fmt.read_magic(m)
+            read = fmt.read_array_header_1_0 if version == (1, 0) else fmt.read_array_header_2_0
+            declared, _fortran, dtype = read(m)
+    except (ValueError, SyntaxError, OSError, EOFError, zipfile.BadZipFile) as e:  # (a malformed header dict)
+        raise PolicyFormatError(f"{f}: member {info.filename}: not a .npy array ({str(e)[:200]})") from None
+    if tuple(declared) != tuple(shape) or dtype not in (np.float32, np.float64):
+        raise PolicyFormatError(f"{f}: member {info.filename} declares shape {tuple(declared)} of {dtype}, expected "
+                                f"{tuple(shape)} of float32 or float64 from network.layer_sizes")
+
+
 def read_weights(f: Path, sizes: list[int], sha: str) -> tuple[list[np.ndarray], list[np.ndarray]]:
     """Check the archive (members, sizes, compression) before numpy reads it, then every array."""
     if not f.is_file():
@@ -222,13 +238,14 @@ def read_weights(f: Path, sizes: list[int], sha: str) -> tuple[list[np.ndarray],
                 if i.file_size > limit or i.file_size > MAX_COMPRESSION_RATIO * max(i.compress_size, 1) + 4096:
                     raise PolicyFormatError(f"{f}: member {i.filename} declares {i.file_size} bytes, more than "
                                             f"its shape allows")
+                _check_npy_header(f, z, i, expected[i.filename[:-4]])
     except zipfile.BadZipFile as e:
         raise PolicyFormatError(f"{f}: not an .npz archive ({e})") from None
     try:
         with np.load(f, allow_pickle=False) as npz:
             arrays = {k: npz[k] for k in expected}
-    except (ValueError, OSError, EOFError, KeyError) as e:
-        raise PolicyFormatError(f"{f}: cannot read the arrays: {str(e)[:200]}") from None
+    except (ValueError, OSError, EOFError, KeyError, MemoryError) as e:
+        raise PolicyFormatError(f"{f}: cannot read the arrays: {str(e)[:200] or type(e).__name__}") from None
     for k, shape in expected.items():
         a = arrays[k]
         if a.dtype not in (np.float32, np.float64):

@@ -225,8 +225,14 @@ def system_metrics(result, system) -> dict:
     return _finite_or_none(out)
 
 
+def _shown(v, fmt: str) -> str:
+    """A metric in the table: a number formatted, anything else (None: not finite, missing) as '-'."""
+    return f"{v:{fmt}}" if isinstance(v, (int, float)) and not isinstance(v, bool) else "-"
+
+
 def metrics_table(metrics: dict) -> str:
-    """A plain-text table of the metrics (printed by ``quadcosim run``)."""
+    """A plain-text table of the metrics (printed by ``quadcosim run``); a value that is not a finite
+    number (``None`` in metrics.json: a diverged run) is shown as '-'."""
     lines = []
     rows = []
     for s in ("x", "y", *(k for k in metrics if "." in k)):
@@ -237,8 +243,7 @@ def metrics_table(metrics: dict) -> str:
         head = ("signal", "setpoint", "overshoot %", "rise 10-90 s", "rise (paper) s", "settle 2% s", "ss error")
         lines.append("  ".join(f"{h:>14}" for h in head))
 
-        def f(v, fmt):
-            return f"{v:{fmt}}" if isinstance(v, (int, float)) else "-"
+        f = _shown
 
         for s, m in rows:
             vals = (s, f(m.get("setpoint"), ".4g"), f(m.get("overshoot"), ".3f"), f(m.get("rise_time_10_90"), ".4f"),
@@ -246,14 +251,14 @@ def metrics_table(metrics: dict) -> str:
                     f(m.get("steady_state_error"), ".3e"))
             lines.append("  ".join(f"{v:>14}" for v in vals))
     if "peak_abs_phi" in metrics:
-        lines.append(f"peak |phi|: {metrics['peak_abs_phi']:.4f} rad")
+        lines.append(f"peak |phi|: {_shown(metrics['peak_abs_phi'], '.4f')} rad")
     if "recovery_time" in metrics:
         rt = metrics["recovery_time"]
-        lines.append("recovery time: " + (f"{rt:.4f} s" if rt is not None else "not recovered"))
+        lines.append("recovery time: " + (f"{_shown(rt, '.4f')} s" if rt is not None else "not recovered"))
     if "control_effort" in metrics:
         ce = metrics["control_effort"]
-        lines.append(f"control effort: int (u1 - mg)^2 dt = {ce['u1_dev_hover_sq_integral']:.4g} N^2 s, "
-                     f"int u2^2 dt = {ce['u2_sq_integral']:.4g} N^2 m^2 s")
+        lines.append(f"control effort: int (u1 - mg)^2 dt = {_shown(ce.get('u1_dev_hover_sq_integral'), '.4g')} N^2 s, "
+                     f"int u2^2 dt = {_shown(ce.get('u2_sq_integral'), '.4g')} N^2 m^2 s")
     if not metrics.get("complete", True):
         lines.append("RESULT INCOMPLETE")
     return "\n".join(lines)

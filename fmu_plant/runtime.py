@@ -111,6 +111,25 @@ class NativeCalls(NamedTuple):
     fmi3: bool = False
 
 
+def binary_problem(path, unzip_dir, md, error: BaseException) -> str:
+    """What is wrong with an FMU whose binary fmpy cannot load (missing, another platform, empty, not a
+    shared library of the FMI functions): the one message of every such failure."""
+    from fmpy import platform, sharedLibraryExtension
+
+    name = Path(path).name
+    ident = (md.coSimulation.modelIdentifier if md.coSimulation is not None else None) or "?"
+    binaries = Path(unzip_dir) / "binaries"
+    have = sorted(p.name for p in binaries.iterdir() if p.is_dir()) if binaries.is_dir() else []
+    lib = binaries / platform / f"{ident}{sharedLibraryExtension}"
+    if not lib.is_file():
+        has = f"it has binaries for {', '.join(have)}" if have else "it has no binaries at all"
+        return f"FMU {name}: no binary for this platform ({platform}: binaries/{platform}/{lib.name}); {has}"
+    if lib.stat().st_size == 0:
+        return f"FMU {name}: its binary binaries/{platform}/{lib.name} is empty (0 bytes)"
+    text = (str(error).strip().splitlines() or [type(error).__name__])[0][:300]
+    return f"FMU {name}: its binary binaries/{platform}/{lib.name} cannot be loaded as an FMI library ({text})"
+
+
 class FMUInstance:
     """One instance of a co-simulation FMU.
 
@@ -155,9 +174,15 @@ class FMUInstance:
             (Path(self.unzip_dir) / "resources" / "slavemodule.txt").exists()
         #: FMI 3.0 FMUs run through fmpy's FMU3Slave (Float64 for Real, the same interface here)
         self.fmi3 = self.md.fmiVersion.startswith("3.")
-        self.slave = (fmu3_slave_class() if self.fmi3 else FMU2Slave)(
-            guid=self.md.guid, unzipDirectory=self.unzip_dir, modelIdentifier=self.md.coSimulation.modelIdentifier,
-            instanceName=instance_name)
+        cwd = os.getcwd()
+        try:
+            self.slave = (fmu3_slave_class() if self.fmi3 else FMU2Slave)(
+                guid=self.md.guid, unzipDirectory=self.unzip_dir,
+                modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=instance_name)
+        except Exception as e:  # fmpy's bare Exception/OSError/AttributeError: one message, not a traceback
+            os.chdir(cwd)  # fmpy changes into the binary's folder to load it and stays there when that fails
+            self.close()
+            raise SimulationError(binary_problem(path, self.unzip_dir, self.md, e)) from None
         if self.fmi3:
             self.slave.py_logger = _logger
         if self._keep_library:

@@ -141,7 +141,10 @@ def build_on_purpose(out: os.PathLike | str | None, name: str, sources: Iterable
 
     default = default_build_dir() / name
     target = Path(out) if out is not None else default
-    if os.path.abspath(target) == os.path.abspath(default):
-        return rebuild(target, source_digest(sources, options), build_fn, what=what)
-    build_fn(target)
+    try:
+        if os.path.abspath(target) == os.path.abspath(default):
+            return rebuild(target, source_digest(sources, options), build_fn, what=what)
+        build_fn(target)
+    except OSError as e:  # --out /proc/x: one line, not a traceback
+        raise FMUBuildError(f"{target}: cannot write the {what} ({e.strerror or e})") from None
     return target

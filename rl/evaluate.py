@@ -36,6 +36,7 @@ from cosim.metrics import compute_metrics
 from cosim.progress import progress
 from cosim.result import atomic_write, atomic_write_text, package_versions
 from cosim.scenario import load_scenario
+from fmu_plant.arguments import SEED_MAX, whole_number
 from fmu_plant.build import sha256
 from fmu_plant.core.errors import QuadcosimError, SimulationError
 from fmu_plant.locations import RUNS
@@ -367,6 +368,7 @@ def evaluate(policy, episodes=100, seed=12345, out_dir=None, fmu_path=None, plot
     """
     if not isinstance(episodes, int) or episodes < 1:
         raise QuadcosimError(f"--episodes: must be an integer >= 1, got {episodes!r}")
+    whole_number("--seed", seed, 0, SEED_MAX)
     loaded = load_policy(policy)  # PolicyFormatError naming the file and key; never unpickles
     policy = loaded.path.resolve()
     cfg = policy_env_config(loaded)

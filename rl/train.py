@@ -32,6 +32,7 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 
 from cosim.result import atomic_write_text
+from fmu_plant.arguments import SEED_MAX, whole_number
 from fmu_plant.core.errors import QuadcosimError
 from fmu_plant.out_paths import claim_out_folder
 
@@ -92,6 +93,7 @@ class TrainConfig:
             v = getattr(self, name)
             if not (isinstance(v, int) and v > 0):
                 raise EnvConfigError(f"{name}: must be an integer > 0, got {v!r}")
+        whole_number("seed (--seed)", self.seed, 0, SEED_MAX - 10_000)  # seed + i per environment
         if self.n_envs > MAX_N_ENVS:  # each environment holds its own FMU instance, all in this process
             raise EnvConfigError(f"n_envs (--n-envs): at most {MAX_N_ENVS} environments in one process (each holds "
                                  f"its own FMU instance), got {self.n_envs}")
