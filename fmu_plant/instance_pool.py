@@ -39,14 +39,15 @@ REUSE_ENV = "QUADCOSIM_INSTANCE_REUSE"
 
 
 def restart(fmu, values: dict, start_time: float, way: str = "reset", snapshot=None,
-            snapshot_values: dict | None = None, tunable=frozenset()) -> str:
+            snapshot_values: dict | None = None, tunable=frozenset(), failure: list | None = None) -> str:
     """Start ``fmu`` (an initialised :class:`~fmu_plant.runtime.FMUInstance`) again with the start ``values``.
 
     ``way``: ``restore`` (set ``snapshot``, saved when the instance held ``snapshot_values``, then the values
     that differ, which must all be in ``tunable``; otherwise it falls through to a reset), ``reset`` or
     ``reinstantiate`` (returned at once: the caller makes a new instance). Returns the way taken;
-    ``"reinstantiate"`` when the reset failed (the caller then makes a new instance and should not try the
-    reset again). Raises :class:`SimulationError` when an FMI call of the chosen way fails otherwise.
+    ``"reinstantiate"`` when the reset itself failed (the FMU does not support it: the caller then makes a
+    new instance and should not try the reset again; why is appended to ``failure``). Raises
+    :class:`SimulationError` when setting the values or the initialisation fails.
     """
     if way == "restore" and snapshot is not None:
         held = snapshot_values or {}
@@ -59,14 +60,19 @@ def restart(fmu, values: dict, start_time: float, way: str = "reset", snapshot=N
             return "restore"
     if way == "reinstantiate":
         return "reinstantiate"
+    from fmpy.fmi1 import FMICallException
+
+    from .runtime import _log_read_here
+    from .runtime_guard import SIGINT_GUARD
+
     try:
-        fmu.reset(values, start_time)
-    except SimulationError as e:
-        # FMUInstance.reset names the call that failed: the reset itself (the FMU does not support it), or
-        # the start values or the initialisation (an error of these values: raised)
-        if str(e).startswith(f"{fmu.path.name}: fmi2Reset returned"):
-            return "reinstantiate"
-        raise
+        with SIGINT_GUARD.call(), _log_read_here(getattr(fmu, "_logging_on", True)):
+            fmu.slave.reset()  # fmi2Reset / fmi3Reset (fmpy raises on a status above warning)
+    except FMICallException as e:
+        if failure is not None:
+            failure.append(f"fmi2Reset returned status {e.status}: {fmu.last_message()}")
+        return "reinstantiate"
+    fmu.initialize(values, start_time)
     return "reset"
 
 

@@ -142,29 +142,20 @@ class FMUSession:
         del self.fmu.log[:]  # the FMU's log messages are kept for one episode (a chatty FMU cannot fill memory)
         for name, v in values.items():
             self._check_value(name, v)
-        if self.mode == "restore":
-            snap = self._snap_values
-            diff = {k: v for k, v in values.items() if snap.get(k, _MISSING) != v}
-            if all(k in self._tunable for k in diff):
-                self.fmu.set_state(self.snapshot, time=self.start_time)
-                if diff:
-                    self.fmu.set(diff)
-                self.counts["restore"] += 1
-                return self.fmu.outputs(), "restore"
         full = {**self.base, **values}
-        if self.mode != "reinstantiate":
-            from fmpy.fmi1 import FMICallException
+        # the project's one reuse policy (the master's and the sweeps' too): restore, reset or a new instance
+        from fmu_plant.instance_pool import restart
 
-            try:
-                self.fmu.slave.reset()  # fmi2Reset (fmpy raises on a status above warning)
-            except FMICallException as e:
-                self.reset_failure = f"fmi2Reset returned status {e.status}: {self.fmu.last_message()}"
-                self._drop_snapshot()
-                self.mode = "reinstantiate"  # from now on: fmi2Reset does not work with this FMU
-            else:
-                self.fmu.initialize(full, self.start_time)
-                self.counts["reset"] += 1
-                return self.fmu.outputs(), "reset"
+        failure = []
+        way = restart(self.fmu, full, self.start_time, self.mode, self.snapshot, self._snap_values, self._tunable,
+                      failure)
+        if way != "reinstantiate":
+            self.counts[way] += 1
+            return self.fmu.outputs(), way
+        if failure:
+            self.reset_failure = failure[0]
+            self._drop_snapshot()
+            self.mode = "reinstantiate"  # from now on: fmi2Reset does not work with this FMU
         self.fmu.close()
         self.fmu = None
         self.fmu = self._new_instance(full)
