@@ -18,12 +18,16 @@ _TYPE = {"Real": "Real", "Float64": "Real", "Float32": "Real", "Integer": "Integ
 
 @dataclass(frozen=True)
 class VarInfo:
+    """``type``: the exchanged type (Real | Integer | Boolean | String, or the modelDescription's own name
+    for others); ``fmi_type``: the modelDescription's (Float64, Float32, Int8 ... UInt64, Enumeration, ...)."""
+
     name: str
     causality: str
     variability: str | None
-    type: str  # Real | Integer | Boolean | String (| the modelDescription's own name for others)
+    type: str
     unit: str | None
     start: object
+    fmi_type: str = ""
 
 
 @dataclass(frozen=True)
@@ -68,7 +72,7 @@ def fmu_info(path: Path) -> FMUInfo:
     variables = {}
     for v in md.modelVariables:
         variables[v.name] = VarInfo(v.name, v.causality or "local", v.variability, _TYPE.get(v.type, v.type),
-                                    _unit(v), v.start)
+                                    _unit(v), v.start, v.type)
     inputs = {n for n, v in variables.items() if v.causality == "input"}
     ft = {}
     for u in md.outputs or ():

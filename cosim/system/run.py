@@ -31,16 +31,20 @@ from .model import System
 
 
 class FMUComponent:
-    """A stepped unit over one FMU instance: ``step(u, t, h)`` sets the inputs (Real through
-    :meth:`FMUInstance.step`'s buffers, Integer and Boolean by value reference), steps and returns the
-    outputs in ``output_names`` order (Integer and Boolean as Python ints and bools)."""
+    """A stepped unit over one FMU instance: ``step(u, t, h)`` sets the inputs (Real/Float64 through
+    :meth:`FMUInstance.step`'s buffers; Integer, Boolean, and FMI 3.0's Float32, Int8 ... UInt64 and
+    enumerations through their own typed calls), steps and returns the outputs in ``output_names`` order."""
 
     def __init__(self, comp, info, inputs, outputs, start_time: float):
         self.name = comp.name
         self.input_names, self.output_names = tuple(inputs), tuple(outputs)
-        types = {n: info.variables[n].type for n in (*inputs, *outputs)}
-        real_in = [n for n in inputs if types[n] == "Real"]
-        real_out = [n for n in outputs if types[n] == "Real"]
+        var = info.variables
+
+        def fast(n):  # exchanged through FMUInstance's Float64 buffers
+            return var[n].type == "Real" and var[n].fmi_type in ("Real", "Float64")
+
+        real_in = [n for n in inputs if fast(n)]
+        real_out = [n for n in outputs if fast(n)]
         self.fmu = FMUInstance(comp.fmu, instance_name=comp.name, inputs=real_in, outputs=real_out,
                                parameters=comp.start_values(), start_time=start_time)
         self.md = self.fmu.md
@@ -49,31 +53,33 @@ class FMUComponent:
             self.step = self.fmu.step
             self.outputs = self.fmu.outputs
             return
-        vr = self.fmu.vr
-        self._in = [(i, types[n], vr(n)) for i, n in enumerate(inputs) if types[n] != "Real"]
-        self._real_in = [i for i, n in enumerate(inputs) if types[n] == "Real"]
-        self._out_real = [i for i, n in enumerate(outputs) if types[n] == "Real"]
-        self._out = [(i, types[n], vr(n)) for i, n in enumerate(outputs) if types[n] != "Real"]
-        slave = self.fmu.slave
-        v = 3 if self.fmu.fmi3 else 2
-        self._set = {"Integer": (f"fmi{v}Set{'Int32' if v == 3 else 'Integer'}", slave.setInteger),
-                     "Boolean": (f"fmi{v}SetBoolean", slave.setBoolean)}
-        self._get = {"Integer": (f"fmi{v}Get{'Int32' if v == 3 else 'Integer'}",
-                                 slave.getInt32 if v == 3 else slave.getInteger),
-                     "Boolean": (f"fmi{v}GetBoolean", slave.getBoolean)}
+        vr, slave, v = self.fmu.vr, self.fmu.slave, 3 if self.fmu.fmi3 else 2
+
+        def calls(name, setter):
+            """(FMI function name, fmpy method, value conversion) for variable ``name``."""
+            t, ft = var[name].type, var[name].fmi_type
+            conv = {"Boolean": bool, "Integer": int}.get(t, float)
+            if v == 2:
+                kind = {"Real": "Real", "Integer": "Integer", "Boolean": "Boolean"}[t]
+            else:
+                kind = "Int64" if ft == "Enumeration" else ft
+            method = f"{'set' if setter else 'get'}{kind}"
+            return f"fmi{v}{method[0].upper()}{method[1:]}", getattr(slave, method), conv
+
+        self._in = [(i, vr(n), *calls(n, True)) for i, n in enumerate(inputs) if not fast(n)]
+        self._real_in = [i for i, n in enumerate(inputs) if fast(n)]
+        self._out_real = [i for i, n in enumerate(outputs) if fast(n)]
+        self._out = [(i, vr(n), *calls(n, False)) for i, n in enumerate(outputs) if not fast(n)]
 
     def _read_others(self, out):
         call = self.fmu._call
-        for i, typ, vr in self._out:
-            name, fn = self._get[typ]
-            value = call(name, fn, [vr])[0]
-            out[i] = bool(value) if typ == "Boolean" else int(value)
+        for i, vr, name, fn, conv in self._out:
+            out[i] = conv(call(name, fn, [vr])[0])
 
     def step(self, u, t, h):
         call = self.fmu._call
-        for i, typ, vr in self._in:
-            name, fn = self._set[typ]
-            call(name, fn, [vr], [bool(u[i]) if typ == "Boolean" else int(u[i])])
+        for i, vr, name, fn, conv in self._in:
+            call(f"{name}({self.input_names[i]})", fn, [vr], [conv(u[i])])
         real = self.fmu.step([u[i] for i in self._real_in], t, h)
         out = [None] * len(self.output_names)
         for j, i in enumerate(self._out_real):
