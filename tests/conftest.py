@@ -22,13 +22,25 @@ FILE_TIERS = (
 )
 
 
+#: the files that take longest (minutes: regenerations, fuzzers, subprocess attacks), run first so that two
+#: pytest-xdist workers (scripts/test.sh, --dist loadfile) do not end on one of them; the rest keep their order
+LONG_FIRST = ("test_docs.py", "test_fuzz_*.py", "test_wheel.py", "test_committed_results.py", "test_hardening_*.py",
+              "test_sweep*.py", "test_interop_*.py", "test_ecos.py", "test_rl_*.py")
+
+
+def _rank(name: str) -> int:
+    return next((k for k, pattern in enumerate(LONG_FIRST) if fnmatch.fnmatch(name, pattern)), len(LONG_FIRST))
+
+
 def pytest_collection_modifyitems(config, items):
-    """Give every test without a tier mark the tier of its file (so new test files are tiered too)."""
+    """Give every test without a tier mark the tier of its file (so new test files are tiered too); run the
+    long files first (a stable sort: the order within a file is kept)."""
     for item in items:
         if any(item.get_closest_marker(t) for t in TIERS):
             continue
         name = Path(str(item.fspath)).name
         item.add_marker(next((t for pattern, t in FILE_TIERS if fnmatch.fnmatch(name, pattern)), "unit"))
+    items.sort(key=lambda item: _rank(Path(str(item.fspath)).name))
 
 
 @pytest.fixture
