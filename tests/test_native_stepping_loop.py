@@ -330,3 +330,30 @@ def test_the_pd_twin_comes_from_the_instance_pool(monkeypatch):
         assert run_scenario(sc).metadata["loop"] == "compiled"
     assert POOL.counts["created"] == before["created"]  # the plant and the PD twin: reused, not created
     assert POOL.counts["reused"] == before["reused"] + 6
+
+
+# ------------------------------------------------------------ any native FMUs, FMI 2.0 and 3.0
+@pytest.mark.parametrize("fmi_plant, fmi_block", [(2, 2), (3, 3), (2, 3)])
+@pytest.mark.parametrize("exchange", EXCHANGES)
+def test_two_test_fmus_in_a_loop_run_compiled_bit_identical_to_the_python_loop(test_fmu, fmi_plant, fmi_block,
+                                                                                exchange):
+    """Not the quadrotor: the project's C test FMUs (Van der Pol driven by a gain FMU y = a u + b fed with
+    its own x0), connected by name and stepped by value reference, FMI 2.0 and 3.0 mixed."""
+    from fmu_plant.runtime import FMUInstance
+
+    got = {}
+    for loop in ("auto", "python"):
+        plant = FMUInstance(test_fmu("vanderpol", fmi_plant), instance_name="vdp", inputs=("u",),
+                            outputs=("x0", "x1"), parameters={"mu": 1.5})
+        block = FMUBlock(test_fmu("params", fmi_block), "gain", {"u": "x0"}, {"y": "u"}, {"a": -0.8, "b": 0.1},
+                         0.01)
+        blocks = [block if exchange == "gauss-seidel" else OneStepDelay(block, block.initial_outputs())]
+        try:
+            got[loop] = Master(plant, blocks, 0.01, 2000, loop=loop).run()
+        finally:
+            block.close()
+            plant.close()
+    fast, slow = got["auto"], got["python"]
+    assert fast.metadata["loop"] == "compiled" and slow.metadata["loop"] == "python"
+    _assert_identical(fast, slow)
+    assert fast.names == ("x0", "x1", "u") and np.all(np.isfinite(fast["x0"])) and np.ptp(fast["x0"]) > 0.5
