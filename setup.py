@@ -15,7 +15,7 @@ from setuptools.command.build_py import build_py
 
 HERE = Path(__file__).resolve().parent
 DATA = {"scenarios": "scenarios", "results/ppo/policy": "policies/ppo",
-        "results/ppo/robust/policy": "policies/ppo_robust",
+        "results/ppo/robust/policy": "policies/ppo_robust", "results/ppo/track/policy": "policies/ppo_track",
         "results/ppo/evaluation.json": "ppo/evaluation.json"}  # the benchmark's random goals (one file)
 SUFFIXES = {".yaml", ".csv", ".md", ".json", ".npz"}
 

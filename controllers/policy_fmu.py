@@ -7,7 +7,8 @@ the action mapping (motor thrusts, motor limit, rotor span) and the sample perio
 header ``policy_data.h`` beside the fixed C code ``controllers/native/policy_controller.c``.
 
 Interface: inputs ``x_des, y_des, x, y, phi, vx, vy, omega`` (those of
-:class:`~controllers.policy.PolicyBlock`), outputs ``u1, u2`` (what the plant takes) and the motor
+:class:`~controllers.policy.PolicyBlock`; a tracking policy also ``vx_des, vy_des``, the reference's
+velocity, and carries the previous sample's in its FMU state for the acceleration feature), outputs ``u1, u2`` (what the plant takes) and the motor
 thrusts ``F1, F2``; the policy runs every ``sample_period`` (0.02 s for the committed one) with
 zero-order hold, at the sample instants of the PD FMUs (relative tolerance 1e-6). No Python is needed
 in the host. ``quadcosim export-policy-fmu --policy POLICY --out ppo.fmu``.
@@ -39,22 +40,28 @@ from .native_build import (
     package_native,
 )
 from .policy import POLICY_INPUTS, Policy, load_policy
-from .policy_format import OBS_DIM, POLICY_FILE, WEIGHTS_FILE, policy_file
+from .policy_format import POLICY_FILE, WEIGHTS_FILE, policy_file
 
 MODEL_IDENTIFIER = "QuadcosimPolicy"
 SOURCE = "policy_controller.c"
 HEADER = "policy_data.h"
 OUTPUTS = ("u1", "u2", "F1", "F2")
-UNITS = {"x_des": "m", "y_des": "m", "x": "m", "y": "m", "phi": "rad", "vx": "m/s", "vy": "m/s", "omega": "rad/s",
+UNITS = {"x_des": "m", "y_des": "m", "vx_des": "m/s", "vy_des": "m/s", "x": "m", "y": "m", "phi": "rad", "vx": "m/s", "vy": "m/s", "omega": "rad/s",
          "u1": "N", "u2": "N.m", "F1": "N", "F2": "N"}
 DESCRIPTIONS = {
     "x_des": "Setpoint: horizontal position", "y_des": "Setpoint: vertical position",
+    "vx_des": "Reference: horizontal velocity", "vy_des": "Reference: vertical velocity",
     "x": "Measured horizontal position", "y": "Measured vertical position", "phi": "Measured roll angle",
     "vx": "Measured horizontal velocity", "vy": "Measured vertical velocity", "omega": "Measured angular rate",
     "u1": "Total thrust command F1 + F2 (0 before the first sample)",
     "u2": "Moment command (L/2)(F1 - F2) (0 before the first sample)",
     "F1": "Thrust of motor 1 (0 before the first sample)", "F2": "Thrust of motor 2 (0 before the first sample)",
 }
+
+
+def policy_inputs(pol: Policy) -> tuple[str, ...]:
+    """The FMU's inputs: the block's, and the reference velocity for a tracking policy."""
+    return POLICY_INPUTS + (("vx_des", "vy_des") if pol.observation.tracking else ())
 
 
 def _c_double(v: float) -> str:
@@ -77,14 +84,17 @@ def policy_header(pol: Policy, guid: str) -> str:
         f'#define QC_GUID "{guid}"',
         f"#define QC_TIME_REL_TOL {TIME_REL_TOL!r}",
         f"#define QC_SAMPLE_PERIOD {_c_double(pol.sample_period)}",
-        f"#define QC_NIN {len(POLICY_INPUTS)}",
+        f"#define QC_NIN {len(policy_inputs(pol))}",
         f"#define QC_NOUT {len(OUTPUTS)}",
-        f"#define QC_NR {len(POLICY_INPUTS) + len(OUTPUTS)}",
+        f"#define QC_NR {len(policy_inputs(pol)) + len(OUTPUTS)}",
         "static const char *const qc_name[QC_NR] = {"
-        + ", ".join(c_string(n) for n in (*POLICY_INPUTS, *OUTPUTS)) + "};",
+        + ", ".join(c_string(n) for n in (*policy_inputs(pol), *OUTPUTS)) + "};",
         "",
         "/* observation (controllers.policy.Observer) */",
-        f"#define QC_OBS_DIM {OBS_DIM}",
+        f"#define QC_OBS_DIM {len(obs.features)}",
+        f"#define QC_TRACKING {1 if obs.tracking else 0}",
+        f"#define QC_ACC_SCALE {_c_double(obs.accel_scale)}",
+        f"#define QC_ACC_LIMIT {_c_double(obs.accel_limit)}",
         f"#define QC_DT {_c_double(obs.dt)}",
         f"#define QC_ERROR_CLIP {_c_double(obs.error_clip)}",
         f"#define QC_INT_RADIUS {_c_double(obs.integral_radius)}",
@@ -139,8 +149,9 @@ def model_description(pol: Policy, guid: str) -> bytes:
                       {k: str(v) for k, v in UNIT_DEFINITIONS[name].items()})
     ET.SubElement(root, "DefaultExperiment", startTime="0.0", stopTime="5.0", stepSize="0.001")
     mv = ET.SubElement(root, "ModelVariables")
-    for vr, name in enumerate((*POLICY_INPUTS, *OUTPUTS)):
-        is_in = name in POLICY_INPUTS
+    inputs = policy_inputs(pol)
+    for vr, name in enumerate((*inputs, *OUTPUTS)):
+        is_in = name in inputs
         attrs = {"name": name, "valueReference": str(vr), "description": DESCRIPTIONS[name],
                  "causality": "input" if is_in else "output", "variability": "continuous" if is_in else "discrete"}
         if not is_in:
@@ -148,7 +159,7 @@ def model_description(pol: Policy, guid: str) -> bytes:
         ET.SubElement(ET.SubElement(mv, "ScalarVariable", attrs), "Real", start="0.0", unit=UNITS[name])
     outs = ET.SubElement(ET.SubElement(root, "ModelStructure"), "Outputs")
     for i in range(len(OUTPUTS)):
-        ET.SubElement(outs, "Unknown", index=str(len(POLICY_INPUTS) + i + 1), dependencies="")
+        ET.SubElement(outs, "Unknown", index=str(len(inputs) + i + 1), dependencies="")
     ET.indent(root)
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
 

@@ -65,7 +65,10 @@ class FMUEnv(gym.Env):
         start_values: start values set before initialisation per episode: a mapping (fixed values or
             distributions, :class:`rl.fmu_env_config.StartSampler`) or a callable ``f(np_random)`` ->
             mapping; ``reset(options={"start_values": {...}})`` overrides names for one episode
-        base_start_values: start values of every episode and of the saved state (default: none)
+        base_start_values: start values of every episode and of the saved state (default: none): an
+            episode whose start values are these (and the FMU's declared ones) restores the saved state
+            instead of a reset (see :mod:`rl.fmu_session`: restoring is checked once, and given up with a
+            warning for an FMU whose FMU state does not hold all of its state)
         reward, terminated: callables of (observation, action, info); default 0 and never. An object
             with ``bind(observation_names, action_names)`` is bound once; one with ``penalty`` has it
             subtracted on termination
@@ -87,13 +90,13 @@ class FMUEnv(gym.Env):
         given = {k: v for k, v in dict(
             fmu_path=fmu_path, actions=actions, observations=observations, step_size=step_size,
             steps_per_action=steps_per_action, episode_time=episode_time, start_values=start_values,
-            reward=reward, terminated=terminated, reset_mode=reset_mode, instance_name=instance_name,
-            start_time=start_time).items() if v is not None}
+            base_start_values=base_start_values, reward=reward, terminated=terminated, reset_mode=reset_mode,
+            instance_name=instance_name, start_time=start_time).items() if v is not None}
         if config is not None:
             kw, _ = read_config(config)
             kw.update(given)
             given = kw
-        self._setup(inputs=inputs, plant=plant, base_start_values=base_start_values, **given)
+        self._setup(inputs=inputs, plant=plant, **given)
 
     # ---------------------------------------------------------------- setup
     def _setup(self, fmu_path=None, actions=(), observations=(), step_size=None, steps_per_action=1,
@@ -135,7 +138,8 @@ class FMUEnv(gym.Env):
         self._set_spaces()
         self.plant = plant if plant is not None else FMUSession(
             fmu_path, self.input_names, self.observation_names, self.base_start_values,
-            reset_mode=reset_mode, instance_name=instance_name, start_time=self.start_time, md=md)
+            reset_mode=reset_mode, instance_name=instance_name, start_time=self.start_time, md=md,
+            probe_step=self.step_size)
         self.fmu_path = fmu_path
         self.t = self.start_time
         self.steps = 0          # communication steps in this episode

@@ -14,6 +14,8 @@ YAML form (every key but ``fmu`` and ``actions``/``observations`` is optional)::
     actions:                       # FMU inputs set from the action, each with finite bounds
       - {name: u, low: -2.0, high: 2.0, normalized: true}   # the agent acts in [-1, 1]
     observations: [theta, omega]   # or {name: theta, low: -4, high: 4}
+    base_start_values:             # start values of every episode and of the saved state: an episode
+      theta0: 0.0                  #   whose start values equal them restores it (fmi2SetFMUstate)
     start_values:                  # set before initialisation, drawn per episode with env.np_random
       theta0: {uniform: [-1.0, 1.0]}
       omega0: 0.0
@@ -312,7 +314,7 @@ def check_timing(step_size: float, steps_per_action: int, start_time: float) -> 
 
 #: the keys of the YAML/mapping form of FMUEnv
 CONFIG_KEYS = ("fmu", "actions", "observations", "step_size", "steps_per_action", "episode_time", "start_time",
-               "start_values", "reward", "termination", "reset_mode", "instance_name")
+               "start_values", "base_start_values", "reward", "termination", "reset_mode", "instance_name")
 
 
 def read_config(source) -> tuple[dict, object]:

@@ -3,6 +3,14 @@
 An episode starts by restoring the state saved after the first initialisation, by ``fmi2Reset``
 or by a new instance (see :mod:`rl.fmu_env`); :func:`check_variables` checks variable names and
 roles against a model description.
+
+Restoring assumes that the FMU state (``fmi2GetFMUstate``) holds every state of the model. A model that
+keeps some in places its FMU state leaves out (a pythonfmu model with an attribute it never registered)
+would start each restored episode from a mix of the saved state and the last episode's end. So before it
+relies on restoring, the session checks it once: :data:`PROBE_STEPS` steps from the just-initialised
+instance (what a reset gives) are compared with the same steps after ``fmi2SetFMUstate`` of the state saved
+before them (inputs held at their start values); if any output differs, it warns (``RuntimeWarning``) and
+starts every episode by ``fmi2Reset`` instead (``restore_check`` says what was found).
 """
 
 from __future__ import annotations
@@ -17,6 +25,8 @@ import numpy as np
 from .config import EnvConfigError
 
 RESET_MODES = ("auto", "restore", "reset", "reinstantiate")
+#: steps of the restore check (see the module docstring)
+PROBE_STEPS = 10
 _isfinite = math.isfinite
 _MISSING = object()
 
@@ -84,7 +94,7 @@ class FMUSession:
     kind = "fmu"
 
     def __init__(self, path, inputs, outputs, base=None, reset_mode="auto", instance_name="fmu_env",
-                 start_time=0.0, md=None):
+                 start_time=0.0, md=None, probe_step=None):
         from fmu_plant.archive import ArchiveError, read_model_description, safe_extract
         from fmu_plant.runtime import FMUInstance
 
@@ -125,10 +135,12 @@ class FMUSession:
             start_time=self.start_time, unzip_dir=self._dir)
         self.fmu = None
         self.snapshot = None
+        self.restore_check = None
         try:
             self.fmu = self._new_instance(self.base)
             if self.mode == "restore":
                 self.snapshot = self.fmu.get_state()
+                self._check_restore(probe_step)
         except BaseException:
             self.close()
             raise
@@ -136,6 +148,41 @@ class FMUSession:
         self._snap_values = {n: _start_of(v) for n, v in self.variables.items()}
         self._snap_values.update(self.base)
         self._tunable = {n for n, v in self.variables.items() if v.variability == "tunable"}
+
+    def _check_restore(self, h):
+        """Steps from the fresh instance against the same steps after restoring its saved state (module docstring)."""
+        import warnings
+
+        if h is None:
+            de = self.md.defaultExperiment
+            h = float(de.stepSize) if de is not None and de.stepSize is not None else 1e-3
+        held = []
+        for name in self.inputs:
+            s = _start_of(self.variables[name])
+            held.append(float(s) if isinstance(s, (int, float)) and not isinstance(s, bool) else 0.0)
+        from fmu_plant.core.errors import SimulationError
+
+        runs = []
+        try:
+            for k in range(2):
+                if k:
+                    self.fmu.set_state(self.snapshot, time=self.start_time)
+                runs.append([self.fmu.step(held, self.start_time + n * h, h) for n in range(PROBE_STEPS)])
+        except SimulationError as e:  # it cannot step with its start inputs: nothing to compare, restore kept
+            self.restore_check = {"steps": PROBE_STEPS, "step_size": h, "error": str(e), "restores": None}
+            self.fmu.set_state(self.snapshot, time=self.start_time)
+            return
+        diff = float(np.max(np.abs(np.asarray(runs[0], float) - np.asarray(runs[1], float)))) if self.outputs else 0.0
+        same = np.array_equal(np.asarray(runs[0]), np.asarray(runs[1]))
+        self.restore_check = {"steps": PROBE_STEPS, "step_size": h, "max_abs_diff": diff, "restores": bool(same)}
+        if same:
+            self.fmu.set_state(self.snapshot, time=self.start_time)
+            return
+        warnings.warn(f"{self.path.name}: fmi2SetFMUstate does not restore every state of this FMU ({PROBE_STEPS} "
+                      f"steps after restoring the saved state differ from the same steps of the fresh instance by up "
+                      f"to {diff:.3g}): every episode starts by fmi2Reset instead", RuntimeWarning, stacklevel=4)
+        self._drop_snapshot()
+        self.mode = "reset"
 
     def start(self, values: Mapping):
         """Begin an episode with start ``values`` (over the base); (outputs, way taken)."""

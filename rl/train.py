@@ -304,6 +304,8 @@ def train(config: TrainConfig, out_dir, fmu_path=None, progress_bar=True, comman
         else float(eval_cb.best_mean_reward),
     }
     meta["result"] = summary
+    if eval_cb is not None:
+        summary["learning_curve"] = eval_cb.curve  # (wall time, steps, success rate) per evaluation
     atomic_write_text(out / "config.json", json.dumps(meta, indent=2, sort_keys=True) + "\n")
     policy = export_sb3_policy(model.policy, env_cfg, out / "policy",
                                {"trained_by": "quadcosim train", "config": "config.json", "training": meta},

@@ -88,14 +88,14 @@ def run_pair(make, n, steps=1000, seed=3, mode="next_step", action_scale=1.0):
             e.close()
 
 
-@pytest.mark.parametrize("n", [1, 8, 64])
+@pytest.mark.parametrize("n", [1, 8, pytest.param(64, marks=pytest.mark.slow)])
 def test_plain_plant_envs_bit_identical(native_fmu, n):
     venv, ends = run_pair(lambda i: plant_env(native_fmu, i), n)
     assert venv["stepper"] == "compiled" and venv["plain"]
     assert ends >= n * 10  # 1 s episodes and early terminations: many resets inside
 
 
-@pytest.mark.parametrize("n", [1, 8, 64])
+@pytest.mark.parametrize("n", [1, 8, pytest.param(64, marks=pytest.mark.slow)])
 def test_quadrotor_task_bit_identical(native_fmu, n):
     cfg = {"tracking_obs": True, "track_prob": 0.5, "gust_prob": 0.5, "mass_range": 0.3, "inertia_range": 0.3,
            "episode_time": 1.0}
@@ -106,7 +106,7 @@ def test_quadrotor_task_bit_identical(native_fmu, n):
 
 
 @pytest.mark.parametrize("fmi", [2, 3])
-@pytest.mark.parametrize("n", [1, 8, 64])
+@pytest.mark.parametrize("n", [1, 8, pytest.param(64, marks=pytest.mark.slow)])
 def test_msd_test_fmu_bit_identical(test_fmu, n, fmi):
     fmu = test_fmu("msd", fmi)
     venv, ends = run_pair(lambda i: msd_env(fmu, i), n, mode="same_step")

@@ -26,6 +26,8 @@ typedef struct {
     int first;                /* Observer: the first sample after a reset does not integrate */
     double integral[2];       /* Observer.integral */
     double prev_action[2];    /* Observer.prev_action */
+    int have_ref;             /* Observer.prev_ref_velocity is set (a tracking policy) */
+    double prev_ref[2];       /* Observer.prev_ref_velocity */
     qc_clock clock;           /* start time and samples taken */
 } qc_model;
 
@@ -62,6 +64,22 @@ static void qc_policy(qc_model *m, const double *in, double *out) {
     obs[8] = m->integral[1] / QC_INT_LIMIT;
     obs[9] = m->prev_action[0];
     obs[10] = m->prev_action[1];
+#if QC_TRACKING
+    { /* the reference's velocity (inputs vx_des, vy_des) and its change since the previous sample */
+        double rvx = in[8], rvy = in[9], ax = 0.0, ay = 0.0;
+        if (m->have_ref) {
+            ax = qc_clip((rvx - m->prev_ref[0]) / QC_DT, -QC_ACC_LIMIT, QC_ACC_LIMIT);
+            ay = qc_clip((rvy - m->prev_ref[1]) / QC_DT, -QC_ACC_LIMIT, QC_ACC_LIMIT);
+        }
+        m->have_ref = 1;
+        m->prev_ref[0] = rvx;
+        m->prev_ref[1] = rvy;
+        obs[11] = rvx * QC_V_SCALE;
+        obs[12] = rvy * QC_V_SCALE;
+        obs[13] = ax * QC_ACC_SCALE;
+        obs[14] = ay * QC_ACC_SCALE;
+    }
+#endif
     for (i = 0; i < QC_OBS_DIM; i++) { /* float32, clipped to +-bound in float32 */
         o32 = (float)obs[i];
         if (o32 < -(float)QC_BOUND) o32 = -(float)QC_BOUND;
@@ -120,8 +138,10 @@ static int qc_set_reals(qc_instance *c, const char *fn, const unsigned int vr[],
 static int qc_check_model(const void *model, char *why, size_t n) {
     const qc_model *m = (const qc_model *)model;
     int i;
-    if (m->first != 0 && m->first != 1) {
-        snprintf(why, n, "corrupt state (first %d)", m->first);
+    if ((m->first != 0 && m->first != 1) || (m->have_ref != 0 && m->have_ref != 1) ||
+        !isfinite(m->prev_ref[0]) || !isfinite(m->prev_ref[1])) {
+        snprintf(why, n, "corrupt state (first %d, reference flag %d or a non-finite reference)", m->first,
+                 m->have_ref);
         return 1;
     }
     if (!qc_clock_valid(&m->clock) || !(fabs(m->integral[0]) <= QC_INT_LIMIT) ||
@@ -148,6 +168,8 @@ static int qc_exit_init(qc_instance *c) {
     m->first = 1;  /* Observer.reset */
     m->integral[0] = m->integral[1] = 0.0;
     m->prev_action[0] = m->prev_action[1] = 0.0;
+    m->have_ref = 0;  /* Observer.prev_ref_velocity = None */
+    m->prev_ref[0] = m->prev_ref[1] = 0.0;
     m->clock.samples = 0.0;
     return QC_OK;
 }

@@ -6,7 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-COLORS = {"PD": "tab:gray", "PID": "tab:blue", "LQR": "tab:green", "MPC": "tab:red", "PPO": "tab:purple"}
+COLORS = {"PD": "tab:gray", "PID": "tab:blue", "LQR": "tab:green", "MPC": "tab:red", "PPO": "tab:purple",
+          "PPO-track": "tab:orange"}
 
 
 def _fig(ncols=1, width=6.0, height=4.2):
