@@ -23,8 +23,9 @@ brackets; the full description with an example is in scenarios/README.md):
 * ``metrics``: ``[{signal: comp.var, reference: NUMBER | comp.var, wanted: [...]}]``: the step metrics of
   :mod:`cosim.metrics`.
 
-Every problem of a file is reported at once (:class:`~fmu_plant.core.errors.ScenarioError`), each with its
-key path (``components.plant.parameters.mass: ...``, ``connections[2]: ...``); unknown keys are refused with
+The structure is the pydantic models below; the cross-key checks are the model validator of
+:class:`SystemScenario` (the file's folder in the validation context). Every problem of a file is reported at
+once (:class:`~fmu_plant.core.errors.ScenarioError`), each with its key path (``components.plant.parameters.mass: ...``, ``connections[2]: ...``); unknown keys are refused with
 the keys allowed and a "did you mean". ModelDescriptions are read by :func:`cosim.system.fmuinfo.fmu_info`
 (the project's safe archive reader; nothing is extracted or run to check a file).
 """
@@ -38,7 +39,8 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import Field, PrivateAttr, ValidationError
+from pydantic import Field, PrivateAttr, ValidationError, ValidationInfo, model_validator
+from pydantic_core import PydanticCustomError
 
 from fmu_plant.core.errors import ScenarioError
 
@@ -57,6 +59,8 @@ ComponentName = Annotated[str, Field(strict=True, pattern=r"^[A-Za-z_][A-Za-z0-9
 Scalar = Flag | Annotated[int, Field(strict=True)] | Num | Text
 #: the types a connection exchanges (String variables are set as parameters/start values only)
 EXCHANGED = ("Real", "Integer", "Boolean")
+#: the error type of the model validator's cross-key problems
+CROSS_KEY = "system_cross_key"
 _CONNECTION = re.compile(r"^\s*([^\s>]+?)\s*->\s*(\S+)\s*$")
 
 
@@ -111,6 +115,22 @@ class SystemScenario(StrictModel):
     def system(self) -> System:
         """The resolved system (FMU paths absolute, order and record filled in)."""
         return self._system
+
+    @model_validator(mode="after")
+    def _cross_keys(self, info: ValidationInfo):
+        """The cross-key checks (:func:`_analyse`: files, modelDescriptions, connections, order, loops, record,
+        metrics), all problems in one error (``ctx["problems"]``, unpacked by :func:`load_system`), and the
+        resolved :attr:`system`. Needs the file's folder in the validation context (``base_dir``)."""
+        ctx = info.context or {}
+        if "base_dir" not in ctx:
+            raise PydanticCustomError(CROSS_KEY, "{problems}", {"problems": [
+                "(top level): validate a system file with cosim.system.load_system (the checks need its folder)"]})
+        self._source, self._base_dir = ctx.get("source"), str(ctx["base_dir"])
+        system, problems = _analyse(self, Path(ctx["base_dir"]))
+        if problems:
+            raise PydanticCustomError(CROSS_KEY, "{problems}", {"problems": problems})
+        self._system = system
+        return self
 
     def to_dict(self) -> dict:
         """Only the keys that were given: loads back to the same system."""
@@ -409,17 +429,15 @@ def load_system(path_or_mapping, base_dir=None, source=None) -> SystemScenario:
         return path_or_mapping
     raw, base, source = read_input(path_or_mapping, base_dir, source, "system", "load_system")
     try:
-        sc = SystemScenario.model_validate(raw)
+        sc = SystemScenario.model_validate(raw, context={"base_dir": base, "source": source})
     except ValidationError as e:
-        problems = [message(err, raw, SystemScenario) for err in e.errors()]
-        problems += [p for p in _partial_problems(raw, base, e.errors()) if p not in problems]
+        errors = e.errors()
+        crossed = [p for err in errors if err["type"] == CROSS_KEY for p in err["ctx"]["problems"]]
+        if crossed:  # the structure is valid: the model validator's cross-key problems
+            raise ScenarioError(crossed, source) from None
+        problems = [message(err, raw, SystemScenario) for err in errors]
+        problems += [p for p in _partial_problems(raw, base, errors) if p not in problems]
         raise ScenarioError(problems, source) from None
-    sc._source = source
-    sc._base_dir = str(base)
-    system, problems = _analyse(sc, base)
-    if problems:
-        raise ScenarioError(problems, source)
-    sc._system = system
     return sc
 
 
@@ -445,10 +463,10 @@ def _partial_problems(raw: Mapping, base: Path, errors) -> list[str]:
     if not data.get("components"):
         return []
     try:
-        sc = SystemScenario.model_validate(data)
-    except ValidationError:
+        SystemScenario.model_validate(data, context={"base_dir": base})
         return []
-    _, problems = _analyse(sc, base)
+    except ValidationError as e:
+        problems = [p for err in e.errors() if err["type"] == CROSS_KEY for p in err["ctx"]["problems"]]
     dropped = bad_comps | {k for k in bad_top if k in placeholders or k in ("stop_time", "start_time")}
     keep = []
     for p in problems:
