@@ -30,6 +30,37 @@ COMMAND_MODULES = (
 )
 
 
+#: every subcommand in --help's order: name -> (the module that registers it, its one-line help). The top-level
+#: ``--help`` and ``--version`` are built from this table alone and a command imports only its own module
+#: (start-up: benchmarks/startup.py); tests/test_cli_startup.py fails when it differs from what the modules
+#: register (a new command: add its line here).
+COMMANDS = {
+    'build-fmu': ('fmu_plant.cli', 'build and validate the plant FMU'),
+    'codegen': ('fmu_plant.cli', 'regenerate the plant code from fmu_plant/symbolic.py'),
+    'build-controller-fmu': ('controllers.cli', 'build and validate the PD controller FMU'),
+    'export-policy-fmu': ('controllers.cli', 'export a trained policy as a native (C) FMI 2.0 CS FMU'),
+    'train': ('rl.cli', 'train a PPO agent on the plant FMU'),
+    'evaluate': ('rl.cli', 'evaluate a policy through the co-simulation master, beside PD'),
+    'import-policy': ('rl.cli', 'convert a stable-baselines3 policy zip (RUNS CODE FROM THE FILE; needs --trust)'),
+    'run': ('cosim.cli', 'run a scenario (co-simulation of the plant FMU with controller blocks)'),
+    'check': ('cosim.cli', 'validate scenario files without running them'),
+    'paper': ('cosim.cli', "run the paper's scenarios and compare with its tables"),
+    'sweep': ('cosim.studies.cli', 'run a parameter sweep (many co-simulations) on Dask'),
+    'benchmark-controllers': ('cosim.studies.benchmark_cli', 'PD, PID, LQR, MPC and the PPO policy on the same tasks'),
+    'view': ('cosim.viz.cli', 'an interactive HTML page of a run, runs overlaid, a sweep, the report or the '
+                              'controller benchmark (one self-contained file, no network)'),
+    'animate': ('cosim.viz.cli', 'animate a recorded flight (GIF, or MP4 with imageio-ffmpeg); needs the studies '
+                                 'extra: pip install "quadcosim[studies]"'),
+    'export-ssp': ('cosim.interop.cli', "write a scenario's closed loop (plant + PD FMU) or a system of FMUs as an "
+                                        'SSP 1.0 package'),
+    'run-ssp': ('cosim.interop.cli', 'run any SSP 1.0 package of co-simulation FMUs in one of the engines'),
+    'export-crosscheck': ('cosim.interop.cli', 'write FMI Cross-Check artefacts for the plant FMU'),
+    'compare': ('cosim.interop.cli', 'run a scenario or a system file in the master and, exported as an SSP, in every '
+                                     'engine; report the max differences'),
+    'report': ('analysis.cli', 'regenerate every figure and table of the paper (REPORT.md)'),
+}
+
+
 #: the optional dependencies: top-level module -> the extra that installs it
 EXTRA_OF_MODULE = {"dask": "studies", "distributed": "studies", "pandas": "studies", "pyarrow": "studies",
                    "imageio": "studies", "PIL": "studies", "torch": "rl", "stable_baselines3": "rl",
@@ -43,7 +74,16 @@ def _extra_hint(extra: str) -> str:
     return f'pip install "quadcosim[{extra}]"'
 
 
-def build_parser() -> argparse.ArgumentParser:
+def _command_of(argv) -> str:
+    """The subcommand named in ``argv`` ("" for none): the first word that is not an option (the top level
+    has only ``--help`` and ``--version``, which take no value)."""
+    return next((a for a in argv if not a.startswith("-")), "")
+
+
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The command line. ``command=None``: every command module imported; a command's name: only the module
+    that registers it, the others listed from :data:`COMMANDS` (name and help, never parsed); ``""``: no
+    module (enough for the top-level ``--help``, ``--version`` and the "invalid choice" message)."""
     from fmu_plant import __version__
 
     parser = argparse.ArgumentParser(
@@ -53,8 +93,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"quadcosim {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
-    for module in COMMAND_MODULES:
+    modules = COMMAND_MODULES if command is None else [COMMANDS[command][0]] if command in COMMANDS else []
+    for module in modules:
         importlib.import_module(module).register(sub)
+    if command is not None:
+        for name, (_, help_) in COMMANDS.items():
+            if name not in sub.choices:
+                sub.add_parser(name, help=help_)
     for name, (extra, why) in EXTRA_OF_COMMAND.items():
         if name in sub.choices:
             p = sub.choices[name]
@@ -64,7 +109,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(_command_of(argv))
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
