@@ -99,6 +99,12 @@ def test_every_problem_at_once_with_key_paths(fmus, tmp_path):
         one(problems, *parts)
 
 
+def test_a_component_step_must_end_on_stop_time(fmus):
+    comp = {"v": {"fmu": fmus["msd"], "step": 0.003}}
+    one(check_system(system(comp)), "components.v.step", "last step would end after stop_time")
+    assert check_system(system(comp, stop_time=0.999)) == []
+
+
 def test_not_an_fmu_is_refused_by_the_safe_reader(tmp_path):
     fake = tmp_path / "fake.fmu"
     fake.write_bytes(b"not a zip")

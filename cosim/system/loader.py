@@ -314,6 +314,9 @@ def _analyse(sc: SystemScenario, base_dir: Path) -> tuple[System | None, list[st
                 problems.append(f"{key}.step: {spec.step!r} s is not a multiple of step {h!r} s")
             else:
                 k = max(1, round(spec.step / h))
+                if spec.fmu is not None and duration > 0 and round(duration / h) % k:
+                    problems.append(f"{key}.step: the run ({duration!r} s) is not a multiple of {spec.step!r} s: "
+                                    "the FMU's last step would end after stop_time")
         ks[name] = k
         if (spec.fmu is None) == (spec.block is None):
             problems.append(f"{key}: give fmu (a co-simulation FMU) or block (one of {', '.join(block_types())}), "
