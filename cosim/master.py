@@ -99,12 +99,14 @@ def deferred_sigint():
         yield _ACTIVE
         return
     current = signal.getsignal(signal.SIGINT)
+    ignored = current is signal.SIG_IGN  # (a shell's background job): SIGINT stays ignored, but the CLI's
+    # SIGTERM handler (quadcosim.cli) still stops the run between steps through the active flag
     if threading.current_thread() is not threading.main_thread() \
-            or not (current is signal.default_int_handler or current == SIGINT_GUARD.handler):
+            or not (ignored or current is signal.default_int_handler or current == SIGINT_GUARD.handler):
         yield _NEVER
         return
     flag = _Interrupt()
-    previous = signal.signal(signal.SIGINT, flag.handler)
+    previous = current if ignored else signal.signal(signal.SIGINT, flag.handler)
     _ACTIVE = flag
     try:
         yield flag

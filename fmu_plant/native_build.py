@@ -421,7 +421,10 @@ def package_c_fmu(out: Path, md: bytes, sources: dict[str, bytes], c_sources, gu
     platform_dir, suffix = _platform()
     if fmi == 3:
         platform_dir = FMI3_PLATFORMS[platform_dir]
-    with tempfile.TemporaryDirectory(prefix="quadcosim_native_") as td:
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    # staged beside the output (not in the temp folder): removed on errors, Ctrl-C and SIGTERM (quadcosim.cli)
+    with tempfile.TemporaryDirectory(prefix=f".{out.name}.stage-", dir=out.parent) as td:
         stage = Path(td)
         (stage / "sources").mkdir()
         for name, data in sources.items():

@@ -108,10 +108,55 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     return parser
 
 
+class _Terminated:
+    """SIGTERM (kill, systemd, CI runners, Dask) is taken as Ctrl-C: it goes to whatever handles SIGINT now
+    (the master's deferred flag: the run stops between steps and keeps its partial result), and the command
+    then exits 143 with a line instead of dying silently."""
+
+    def __init__(self):
+        self.hit = False
+
+    def handler(self, signum, frame):
+        import signal
+
+        self.hit = True
+        master = sys.modules.get("cosim.master")
+        active = getattr(master, "_ACTIVE", None)  # a run in progress: it stops between two steps
+        if active is not None:
+            active.handler(signal.SIGINT, frame)
+            return
+        current = signal.getsignal(signal.SIGINT)
+        if callable(current):
+            current(signal.SIGINT, frame)  # default: KeyboardInterrupt now; the FMU-call guard: deferred
+            return
+        guard = getattr(sys.modules.get("fmu_plant.runtime_guard"), "SIGINT_GUARD", None)
+        if guard is not None and guard.depth:  # (SIGINT ignored) never raise inside an FMU call
+            guard.pending = True
+            return
+        raise KeyboardInterrupt
+
+    def install(self) -> None:
+        import signal
+        import threading
+
+        self.installed = threading.current_thread() is threading.main_thread() and \
+            signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+        if self.installed:
+            signal.signal(signal.SIGTERM, self.handler)
+
+    def uninstall(self) -> None:
+        import signal
+
+        if self.installed:
+            signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     parser = build_parser(_command_of(argv))
     args = parser.parse_args(argv)
+    terminated = _Terminated()
+    terminated.install()
     try:
         return int(args.func(args) or 0)
     except QuadcosimError as e:
@@ -126,8 +171,13 @@ def main(argv=None) -> int:
               file=sys.stderr)
         return 2
     except KeyboardInterrupt:
+        if terminated.hit:
+            print(f"quadcosim {args.command}: terminated (SIGTERM)", file=sys.stderr)
+            return 143
         print(f"quadcosim {args.command}: interrupted", file=sys.stderr)
         return 130
+    finally:
+        terminated.uninstall()
 
 
 if __name__ == "__main__":
