@@ -7,11 +7,14 @@ linearisation, RL environment, reference tests). It wraps the code generated fro
 
 from __future__ import annotations
 
-import numpy as np
+from typing import TYPE_CHECKING
 
 from .core import _generated as gen
 from .core.integrators import integrate
 from .core.params import PlantParams
+
+if TYPE_CHECKING:  # the annotations only
+    import numpy as np
 
 STATE_NAMES = gen.STATE_NAMES
 INPUT_NAMES = gen.INPUT_NAMES  # u1, u2, wind_fx, wind_fy, torque_dist
@@ -26,7 +29,11 @@ def _params(params) -> PlantParams:
     return PlantParams.from_mapping(params)
 
 
+# numpy is imported in the functions (a cached import), not here: importing the package ``fmu_plant``, which
+# every command line does, then costs no numpy (``quadcosim --help`` / ``--version``, tests/test_cli_startup.py)
 def _inputs(u) -> tuple:
+    import numpy as np
+
     u = tuple(float(v) for v in np.ravel(u))
     if len(u) == 2:
         return u + (0.0, 0.0, 0.0)
@@ -45,6 +52,8 @@ def dynamics(t, x, u, params=None) -> np.ndarray:
         u: [u1, u2] or [u1, u2, wind_fx, wind_fy, torque_dist]
         params: :class:`PlantParams`, a mapping of its fields, or None (paper values)
     """
+    import numpy as np
+
     p = _params(params)
     s = tuple(float(v) for v in np.ravel(x))
     if len(s) != NX:
@@ -54,6 +63,8 @@ def dynamics(t, x, u, params=None) -> np.ndarray:
 
 def jacobians(x, u, params=None):
     """Analytic Jacobians (A, B_all, dfdp) at (x, u): B_all has all 5 input columns."""
+    import numpy as np
+
     p = _params(params)
     args = (*(float(v) for v in np.ravel(x)), *_inputs(u), *p.as_tuple())
     return (
@@ -65,6 +76,8 @@ def jacobians(x, u, params=None):
 
 def step(x, u, params=None, dt=1e-3, max_substep=1e-3, method="rk4") -> np.ndarray:
     """Advance the state by ``dt`` with ``u`` held (the FMU's own integrator, called directly)."""
+    import numpy as np
+
     p = _params(params)
     s = tuple(float(v) for v in np.ravel(x))
     return np.array(integrate(s, _inputs(u), p.as_tuple(), dt, max_substep, method))
@@ -72,6 +85,8 @@ def step(x, u, params=None, dt=1e-3, max_substep=1e-3, method="rk4") -> np.ndarr
 
 def hover_input(params=None) -> np.ndarray:
     """Equilibrium input [u1, u2] = [m g, 0]."""
+    import numpy as np
+
     return np.array([_params(params).hover_thrust, 0.0])
 
 
