@@ -238,6 +238,15 @@ def test_scrubber_puts_the_vehicle_at_the_recorded_position(run_dir, work, open_
     assert math.hypot(rx[1] - rx[0], ry[1] - ry[0]) == pytest.approx(2 * ROTOR_HALF_WIDTH * span, rel=1e-12)
     mid = ((rx[0] + rx[1]) / 2 - bx[1], (ry[0] + ry[1]) / 2 - by[1])  # the right rotor's mast
     assert math.hypot(*mid) == pytest.approx(ROTOR_MAST * span, rel=1e-9)
+    # the right rotor's thrust arrow: F1 = u1/2 + u2/L long in units of 2 L per m g, along the body's up axis
+    tx, ty = o.js("() => { const t = document.getElementById('qv-replay').data.find(d => d.meta && d.meta.role === 'thrust');"
+                  " return [t.x, t.y]; }")
+    u1, u2 = (data[k, header.index(n)] for n in ("u1", "u2"))
+    f1 = u1 / 2 + u2 / span
+    weight = json.loads((run_dir / "metadata.json").read_text())["hover_thrust"]
+    assert 0 < f1 < 3 * weight
+    assert math.hypot(tx[1] - tx[0], ty[1] - ty[0]) == pytest.approx(f1 * 2 * span / weight, rel=1e-9)
+    assert math.atan2(ty[1] - ty[0], tx[1] - tx[0]) == pytest.approx(phi + math.pi / 2, abs=1e-9)
     o.page.click("#qv-play")
     o.page.wait_for_function("() => window.quadcosimView.replay.state.t > 2.05", timeout=60_000)
     o.page.click("#qv-play")
@@ -375,6 +384,18 @@ def test_sweep_kept_trajectory_is_drawn(sweep_dir, run_dir, work, open_page):
     traces = o.js("() => document.getElementById('qv-point-traj').data.map(t => t.meta.column)")
     assert "x" in traces and "phi" in traces
     o.check_clean()
+
+
+def test_an_unfinished_sweep_is_shown_from_its_journal(sweep_dir, work, open_page):
+    d = work / "unfinished"
+    d.mkdir()
+    lines = (sweep_dir / "journal.jsonl").read_text().splitlines()
+    (d / "journal.jsonl").write_text("\n".join(lines[:4]) + "\n" + lines[4][:25])  # the last record cut by a kill
+    o = open_page(page_of(d, out=work / "unfinished.html"))
+    o.check_clean()
+    assert "unfinished sweep: no results.csv yet; the 4 points" in o.js(
+        "() => document.getElementById('qv-problems').innerText")
+    assert len(o.js("() => [...document.querySelectorAll('#qv-failed tbody tr')]")) == 2
 
 
 def test_sweep_with_every_point_failed_says_so(failed_sweep_dir, work, open_page):

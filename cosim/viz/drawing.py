@@ -32,6 +32,10 @@ ROTOR_MAST = 0.15
 ROTOR_HALF_WIDTH = 0.35
 BODY_LINE = 0.08
 CENTRE_RADIUS = 0.06
+#: a thrust arrow of length a (from the rotor's top along the body's up axis) has a head of
+#: ARROW_HEAD * min(a, the arrow length of the full-scale thrust), ARROW_HEAD_HALF_WIDTH of that to each side
+ARROW_HEAD = 0.25
+ARROW_HEAD_HALF_WIDTH = 0.5
 
 
 def vehicle_outline(span):
@@ -175,10 +179,10 @@ def _draw_arrow(d, px, top, a, length, body_x, body_up, width):
     (bx, by), (ux, uy) = body_x, body_up
     tip = (top[0] + a * ux, top[1] + a * uy)
     d.line([px(*top), px(*tip)], fill=THRUST, width=width)
-    head = 0.25 * min(a, length)
+    head = ARROW_HEAD * min(a, length)
     for sgn in (1, -1):
-        hx2 = tip[0] - head * ux + sgn * 0.5 * head * bx
-        hy2 = tip[1] - head * uy + sgn * 0.5 * head * by
+        hx2 = tip[0] - head * ux + sgn * ARROW_HEAD_HALF_WIDTH * head * bx
+        hy2 = tip[1] - head * uy + sgn * ARROW_HEAD_HALF_WIDTH * head * by
         d.line([px(*tip), px(hx2, hy2)], fill=THRUST, width=width)
 
 

@@ -264,6 +264,7 @@
       traces.push({ type: 'scatter', mode: 'lines', x: [], y: [], showlegend: false, line: { color: C.colors.rotor, width: 4 }, hoverinfo: 'skip', meta: { role: 'rotors', run: i } });
       traces.push({ type: 'scatter', mode: 'markers', x: [0], y: [0], showlegend: false, marker: { color: body, size: 7 },
         hovertemplate: `${r.label}<br>x = %{x:.10~g} m<br>y = %{y:.10~g} m<extra></extra>`, meta: { role: 'centre', run: i } });
+      traces.push({ type: 'scatter', mode: 'lines', x: [], y: [], showlegend: false, line: { color: C.colors.thrust, width: 2 }, hoverinfo: 'skip', meta: { role: 'thrust', run: i } });
       traces.push({ type: 'scatter', mode: 'markers', x: [], y: [], name: 'setpoint', showlegend: i === flights[0].i,
         marker: { symbol: 'x-thin', size: 12, line: { width: 2, color: C.colors.goal } }, hovertemplate: 'setpoint (%{x:.4g}, %{y:.4g}) m<extra></extra>', meta: { role: 'setpoint', run: i } });
       vehicleIdx.push({ r, base });
@@ -292,8 +293,19 @@
         const body = rotate([r.outline[0], r.outline[1], r.outline[3]], x, y, phi);
         const rotors = rotate([r.outline[2], r.outline[4]], x, y, phi);
         xs.push(body[0], rotors[0], [x]); ys.push(body[1], rotors[1], [y]); idx.push(base, base + 1, base + 2);
+        const arrows = [];
+        if (r.thrusts) { // as drawing.py's _draw_arrow: from the rotor's top along the body's up axis, with a head
+          for (const [mast, f] of [[r.outline[1], r.thrusts[0][k]], [r.outline[3], r.thrusts[1][k]]]) {
+            const [hx, top] = mast[1], a = f * r.arrow_per_newton;
+            if (!(a > 0)) continue;
+            const head = C.arrow.head * Math.min(a, r.arrow_full), w = C.arrow.head_half_width * head;
+            arrows.push([[hx, top], [hx, top + a]], [[hx - w, top + a - head], [hx, top + a], [hx + w, top + a - head]]);
+          }
+        }
+        const th = rotate(arrows, x, y, phi);
+        xs.push(th[0]); ys.push(th[1]); idx.push(base + 3);
         const gx = v.x_des ? r.arrays[v.x_des][k] : null, gy = v.y_des ? r.arrays[v.y_des][k] : null;
-        xs.push(gx === null ? [] : [gx]); ys.push(gy === null ? [] : [gy]); idx.push(base + 3);
+        xs.push(gx === null ? [] : [gx]); ys.push(gy === null ? [] : [gy]); idx.push(base + 4);
         state.states.push({ label: r.label, index: k, t: r.arrays.time[k], x, y, phi });
       }
       Plotly.restyle(div, { x: xs, y: ys }, idx);

@@ -78,11 +78,12 @@ def _b64gz(data: bytes, level: int = 6) -> str:
 
 def _prepare(content: dict) -> dict:
     """The content as the script reads it: run columns split into arrays, figures and Markdown as HTML."""
-    from ..drawing import BODY, GOAL, ROTOR, TRAIL, vehicle_outline
+    from ..drawing import ARROW_HEAD, ARROW_HEAD_HALF_WIDTH, BODY, GOAL, ROTOR, THRUST, TRAIL, vehicle_outline
 
     content = dict(content)
     content["colors"] = {"body": f"rgb{BODY}", "rotor": f"rgb{ROTOR}", "goal": f"rgb{GOAL}",
-                         "trail": f"rgb{TRAIL}"}
+                         "trail": f"rgb{TRAIL}", "thrust": f"rgb{THRUST}"}
+    content["arrow"] = {"head": ARROW_HEAD, "head_half_width": ARROW_HEAD_HALF_WIDTH}
     if content["kind"] == "run":
         runs = []
         for r in content["runs"]:
@@ -90,6 +91,7 @@ def _prepare(content: dict) -> dict:
             data = r.pop("data")
             r["arrays"] = {n: data[:, i] for i, n in enumerate(r["columns"])}
             r["outline"] = [[list(p) for p in seg] for _, seg in vehicle_outline(r["span"])]
+            r.update(_thrusts(r))
             runs.append(r)
         content["runs"] = runs
     elif content["kind"] == "sweep":
@@ -104,6 +106,26 @@ def _prepare(content: dict) -> dict:
         figures = content.pop("figures", {})
         content["figures"] = {n: base64.b64encode(b).decode("ascii") for n, b in figures.items()}
     return content
+
+
+def _thrusts(run: dict) -> dict:
+    """The rotor thrusts the replay draws as arrows, as the GIF animations draw them (cosim.viz.animate): F1, F2
+    from u1, u2 by the actuator's mapping, never below 0 nor above ARROW_CLIP x the weight; the weight m g is drawn
+    two spans long."""
+    from controllers.actuator import inputs_to_thrusts
+
+    from ..animate import ARROW_CLIP
+
+    v = run.get("vehicle") or {}
+    if "u1" not in v or "u2" not in v:
+        return {}
+    weight = run.get("weight") or 0.0
+    if not weight > 0:
+        return {}
+    f1, f2 = inputs_to_thrusts(run["arrays"][v["u1"]], run["arrays"][v["u2"]], run["span"])
+    clip = ARROW_CLIP * weight
+    return {"thrusts": [np.clip(f1, 0.0, clip), np.clip(f2, 0.0, clip)], "arrow_full": 2.0 * run["span"],
+            "arrow_per_newton": 2.0 * run["span"] / weight}
 
 
 def title_of(content: dict) -> str:

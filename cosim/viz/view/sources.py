@@ -63,6 +63,8 @@ def detect_kind(path) -> str:
             return "run"
         if isinstance(m, dict) and "sweep" in m and (p / "results.csv").is_file():
             return "sweep"
+    if (p / "journal.jsonl").is_file() and not (p / "results.csv").is_file():
+        return "sweep"  # a sweep still running or interrupted: its journal
     if (p / "values.json").is_file() and (p / "REPORT.md").is_file():
         return "report"
     if (p / "results.json").is_file():
@@ -212,6 +214,14 @@ def _span(metadata: dict) -> float:
     return float(PAPER_VALUES["L"])
 
 
+def _weight(metadata: dict) -> float:
+    """m g of the run's plant (the metadata's hover thrust), else the paper's."""
+    from fmu_plant.core.params import PlantParams
+
+    w = metadata.get("hover_thrust")
+    return float(w) if isinstance(w, (int, float)) and w > 0 else float(PlantParams().hover_thrust)
+
+
 def load_run(path, label=None) -> dict:
     """A run folder as the page's data: columns (float arrays), units, metrics, metadata, problems."""
     p = Path(path)
@@ -248,22 +258,14 @@ def load_run(path, label=None) -> dict:
         "columns": names, "units": units, "data": data,
         "metrics": _finite_json(_flatten(metrics)), "metadata": _finite_json(_flatten(fixed)),
         "scenario": _finite_json(meta.get("scenario_resolved") or meta.get("scenario") or {}),
-        "vehicle": vehicle_columns(names), "span": _span(meta), "problems": problems,
+        "vehicle": vehicle_columns(names), "span": _span(meta), "weight": _weight(meta), "problems": problems,
     }
 
 
 # ---------------------------------------------------------------------------------------- sweeps
 def _number(text):
-    if text in ("", None):
-        return math.nan
-    if text in ("True", "true"):
-        return 1.0
-    if text in ("False", "false"):
-        return 0.0
-    try:
-        return float(text)
-    except ValueError:
-        return None
+    """A boolean cell as 1.0 / 0.0, an empty one as NaN."""
+    return {"True": 1.0, "False": 0.0}.get(text, math.nan)
 
 
 def _read_trajectory(d: Path, point_hash: str):
@@ -279,13 +281,18 @@ def _read_trajectory(d: Path, point_hash: str):
 def load_sweep(path) -> dict:
     """A sweep folder: its fields, metric columns (floats; booleans as 0/1), failed points, kept trajectories."""
     p = Path(path)
-    meta = _read_json(p / "metadata.json")
+    unfinished = not (p / "results.csv").is_file()
+    meta = _read_json(p / "metadata.json") if (p / "metadata.json").is_file() else {}
+    if unfinished:
+        rows, fields_seen = journal_rows(p / "journal.jsonl")
+        meta = {"sweep": p.name, **meta, "fields": meta.get("fields") or fields_seen}
     fields = [f for f in meta.get("fields") or [] if isinstance(f, str)]
-    try:
-        with (p / "results.csv").open(newline="", encoding="utf-8") as f:
-            rows = list(csv.reader(f))
-    except (OSError, UnicodeDecodeError, csv.Error) as e:
-        raise ViewError(f"{p / 'results.csv'}: unreadable: {e}") from None
+    if not unfinished:
+        try:
+            with (p / "results.csv").open(newline="", encoding="utf-8") as f:
+                rows = list(csv.reader(f))
+        except (OSError, UnicodeDecodeError, csv.Error) as e:
+            raise ViewError(f"{p / 'results.csv'}: unreadable: {e}") from None
     if not rows:
         raise ViewError(f"{p / 'results.csv'}: empty (no header)")
     header, body = rows[0], rows[1:]
@@ -299,12 +306,15 @@ def load_sweep(path) -> dict:
         if name in SWEEP_META_COLUMNS:
             continue
         i = col[name]
-        vals = [_number(r[i] if i < len(r) else "") for r in body]
-        if any(v is None for v in vals):
-            continue  # a text column (not plotted)
-        if all(r[i] in ("True", "False", "") for r in body if i < len(r)):
+        text = [r[i] if i < len(r) else "" for r in body]
+        if set(text) <= {"True", "False", ""}:
             bools.add(name)
-        numeric[name] = np.array(vals, dtype=float)
+            numeric[name] = np.array([_number(v) for v in text], dtype=float)
+            continue
+        try:  # numpy parses the numbers (10^5 rows x 25 columns in a second)
+            numeric[name] = np.array([v or "nan" for v in text], dtype=float)
+        except ValueError:
+            continue  # a text column (not plotted)
     status = [r[col["status"]] if col["status"] < len(r) else "" for r in body]
     hashes = [r[col["point_hash"]] for r in body]
     ids = numeric.pop("point_id", None)
@@ -320,7 +330,10 @@ def load_sweep(path) -> dict:
                         "listed below")
     if not body:
         problems.append("the sweep has no points yet")
-    if meta.get("complete") is False:
+    if unfinished:
+        problems.append(f"unfinished sweep: no results.csv yet; the {len(body)} points of journal.jsonl are shown "
+                        "(quadcosim sweep on the same folder resumes it)")
+    elif meta.get("complete") is False:
         problems.append(f"incomplete sweep: {meta.get('done', '?')} of {meta.get('points', '?')} points done")
     trajectories = {}
     tdir = p / TRAJECTORIES
@@ -344,6 +357,43 @@ def load_sweep(path) -> dict:
         "metadata": _finite_json(_flatten({k: v for k, v in meta.items() if k != "description"})),
         "trajectories": trajectories, "trajectories_kept": kept, "problems": problems,
     }
+
+
+def journal_rows(path: Path) -> tuple[list, list]:
+    """The rows (header first, as results.csv's) of a sweep's journal.jsonl: one per point hash, the last record
+    of a hash kept, sorted by point id; and the varied fields in their first order."""
+    records = {}
+    try:
+        lines = path.read_text(encoding="utf-8").splitlines()
+    except (OSError, UnicodeDecodeError) as e:
+        raise ViewError(f"{path}: unreadable: {e}") from None
+    for n, line in enumerate(lines, 1):
+        try:
+            rec = json.loads(line)
+        except json.JSONDecodeError:
+            if n == len(lines):
+                continue  # a last line cut by a kill
+            raise ViewError(f"{path}:{n}: not a JSON record") from None
+        if isinstance(rec, dict) and isinstance(rec.get("point_hash"), str):
+            records[rec["point_hash"]] = rec
+    recs = sorted(records.values(), key=lambda r: r.get("point_id") if isinstance(r.get("point_id"), int) else 0)
+    fields, metrics = [], []
+    for r in recs:
+        for k in r.get("values") or {}:
+            if k not in fields:
+                fields.append(k)
+        for k in r.get("metrics") or {}:
+            if k not in metrics:
+                metrics.append(k)
+
+    def cell(v):
+        return "" if v is None else str(v) if isinstance(v, (bool, str)) else repr(v)
+
+    header = ["point_id", "point_hash", *fields, "status", "error_type", "error", *metrics]
+    body = [[cell(r.get("point_id")), r["point_hash"], *(cell((r.get("values") or {}).get(f)) for f in fields),
+             cell(r.get("status")), cell(r.get("error_type")), cell(r.get("error")),
+             *(cell((r.get("metrics") or {}).get(m)) for m in metrics)] for r in recs]
+    return [header, *body], fields
 
 
 # ------------------------------------------------------------------------------ report / benchmark
