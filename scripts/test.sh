@@ -11,9 +11,10 @@ quadcosim codegen --check || exit 1
 ruff check . || exit 1
 # the layering contract of pyproject.toml ([tool.importlinter]): layers and no import cycles
 lint-imports --no-cache --no-logo || { echo "lint-imports: the import contracts are broken"; exit 1; }
-# every tier but slow (CONTRIBUTING.md, "Testing"), on 2 pytest-xdist workers, one test file at a time per worker
-# (module fixtures built once; session builds such as the wheel are shared, tests/session_builds.py)
-python -m pytest -m "not slow" -n 2 --dist loadfile -p no:cacheprovider "$@"
+# every tier but slow (CONTRIBUTING.md, "Testing"), on 2 pytest-xdist workers; the work units are whole test files
+# (module fixtures built once) but for the few long files split test by test (tests/conftest.py SPLIT); session
+# builds such as the wheel are shared by the workers (tests/session_builds.py)
+python -m pytest -m "not slow" -n 2 --dist loadgroup -p no:cacheprovider "$@"
 rc=$?
 if [ "$rc" -eq 5 ]; then
     echo "pytest collected no tests: failing"

@@ -28,6 +28,11 @@ LONG_FIRST = ("test_docs.py", "test_fuzz_*.py", "test_wheel.py", "test_committed
               "test_sweep*.py", "test_interop_*.py", "test_ecos.py", "test_rl_*.py")
 
 
+#: files whose tests are long each and independent: under pytest-xdist (scripts/test.sh, --dist loadgroup) each
+#: test is its own work unit; every other file is one unit (its module fixtures built once, on one worker)
+SPLIT = ("test_docs.py", "test_fuzz_scenario.py")
+
+
 def _rank(name: str) -> int:
     return next((k for k, pattern in enumerate(LONG_FIRST) if fnmatch.fnmatch(name, pattern)), len(LONG_FIRST))
 
@@ -41,6 +46,10 @@ def pytest_collection_modifyitems(config, items):
         name = Path(str(item.fspath)).name
         item.add_marker(next((t for pattern, t in FILE_TIERS if fnmatch.fnmatch(name, pattern)), "unit"))
     items.sort(key=lambda item: _rank(Path(str(item.fspath)).name))
+    if config.pluginmanager.hasplugin("xdist"):  # the work units of --dist loadgroup
+        for item in items:
+            name = Path(str(item.fspath)).name
+            item.add_marker(pytest.mark.xdist_group(item.nodeid if name in SPLIT else name))
 
 
 @pytest.fixture
