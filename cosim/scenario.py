@@ -194,6 +194,18 @@ def read_input(path_or_mapping, base_dir=None, source=None, what="scenario", cal
     return raw, base, source
 
 
+def other_file_kind(raw) -> str | None:
+    """The one message for a file of another kind given as a scenario (a sweep file, an FMUEnv config), else
+    None: the newcomer gets the command to use, not one unknown-key error per key."""
+    keys = set(raw) if isinstance(raw, dict) else set()
+    if {"vary", "base"} & keys and not {"controller", "plant", "duration"} & keys:
+        return "this is a sweep file (it has " + ", ".join(sorted({"base", "vary", "set", "samples"} & keys)) + \
+            "): run it with `quadcosim sweep FILE`"
+    if {"actions", "observations"} <= keys:
+        return "this is an FMUEnv config (actions, observations): load it with rl.FMUEnv(config=FILE)"
+    return None
+
+
 def load_scenario(path_or_mapping, base_dir=None, source=None) -> Scenario:
     """Validate a scenario file (YAML) or mapping; return a frozen :class:`Scenario`.
 
@@ -206,6 +218,9 @@ def load_scenario(path_or_mapping, base_dir=None, source=None) -> Scenario:
     if raw.get("kind") == "system":
         raise ScenarioError(["kind: 'system' makes this a system file: load it with cosim.system.load_system "
                              "(quadcosim check and run take both kinds)"], source)
+    kind = other_file_kind(raw)
+    if kind:
+        raise ScenarioError([kind], source)
     problems = []
     scenario = None
     try:
