@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from fmu_plant.core.errors import QuadcosimError, SimulationError
+from fmu_plant.out_paths import claim_out_folder
 
 from .actuator import thrusts_to_inputs
 from .base import Block
@@ -254,7 +255,8 @@ def save_policy(out_dir, weights, biases, activation, observation: ObservationSp
     The weights are stored as float32; the folder is then loaded back with
     :func:`load_policy` (so what is written is what a reader accepts).
     """
-    out = Path(out_dir)
+    # only an earlier policy folder is written into (import-policy --out, train): a user's folder is refused
+    out = claim_out_folder(out_dir, "policy folder", (POLICY_FILE,), (WEIGHTS_FILE,))
     out.mkdir(parents=True, exist_ok=True)
     arrays = {}
     for i, (w, b) in enumerate(zip(weights, biases)):

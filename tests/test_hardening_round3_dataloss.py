@@ -122,3 +122,12 @@ def test_the_committed_result_folders_are_their_commands_own():
                                     ("ppo/robust", "evaluation", ("evaluation.json",))):
         claim_out_folder(ROOT / "results" / folder, what, signature)
     assert json.loads((ROOT / "results" / "controllers" / "results.json").read_text())
+
+
+def test_a_policy_folder_is_written_only_over_an_earlier_policy(tmp_path):
+    from controllers.policy import save_policy
+
+    d = _user_folder(tmp_path)
+    with pytest.raises(QuadcosimError, match="not an earlier policy folder"):
+        save_policy(d, [], [], "tanh", None, None, {}, {})  # (refused before the arguments are used)
+    assert sorted(p.name for p in d.iterdir()) == ["README.md", "notes.txt"] and _unchanged(d)
