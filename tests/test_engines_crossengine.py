@@ -61,6 +61,11 @@ def _reference(system_file, exchange):
 
 
 def test_the_export_holds_every_component_and_value(package, system_file):
+    from fmpy.ssp.ssd import read_ssd, read_ssv
+
+    assert read_ssd(str(package), validate=True).system.name == "vdp_msd"  # the SSP 1.0 schemas
+    assert {p.name for p in read_ssv(str(package), "resources/default.ssv", validate=True).parameters} == {
+        "osc.mu", "osc.x0_init", "osc.x1_init", "spring.k", "spring.c", "spring.m"}
     with zipfile.ZipFile(package) as z:
         names = set(z.namelist())
         root = ET.fromstring(z.read(SSD_NAME))

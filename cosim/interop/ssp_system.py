@@ -80,9 +80,9 @@ def system_ssd(system, sources: Mapping[str, str], infos: Mapping[str, object], 
             if v.type not in _CONNECTOR_TYPE:
                 continue
             if v.causality == "output" or (v.causality == "input" and (comp.name, v.name) in fed):
-                attrs = {"unit": v.unit} if v.unit and v.type == "Real" else {}
+                # no unit attribute: SSP 1.0 requires it to name an ssd:Units entry (the FMUs declare the units)
                 ET.SubElement(ET.SubElement(conns, q("ssd:Connector"), {"name": v.name, "kind": v.causality}),
-                              q(f"ssc:{_CONNECTOR_TYPE[v.type]}"), attrs)
+                              q(f"ssc:{_CONNECTOR_TYPE[v.type]}"))
         if values[comp.name]:
             binding = ET.SubElement(ET.SubElement(el, q("ssd:ParameterBindings")), q("ssd:ParameterBinding"))
             pset = ET.SubElement(ET.SubElement(binding, q("ssd:ParameterValues")), q("ssv:ParameterSet"),
