@@ -98,9 +98,17 @@ class Journal:
         """{point hash: record} of every complete line (a cut last line is skipped); :attr:`lines` gives the
         line number of each hash's record."""
         done, self.lines = {}, {}
+        for number, rec in self.records():
+            done[rec["point_hash"]] = rec
+            self.lines[rec["point_hash"]] = number
+        return done
+
+    def records(self):
+        """(line number, record) of every complete line, one at a time (a cut last line is skipped; any other
+        line that is not a record is a :class:`SweepError`)."""
         self._refuse_folder()
         if not self.path.exists():
-            return done
+            return
         try:
             fd = self._open_fd(os.O_RDONLY)
         except OSError as e:
@@ -130,9 +138,7 @@ class Journal:
                 problem = record_problem(rec)
                 if problem is not None:
                     raise SweepError(f"{self.path}: line {number}: {problem}; {_NOT_OURS}")
-                done[rec["point_hash"]] = rec
-                self.lines[rec["point_hash"]] = number
-        return done
+                yield number, rec
 
     def open(self):
         """Open for appending (created if absent); a cut last line is cut off the file first."""

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from .common import RECORD_VERSION, is_number
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Point:
     id: int
     values: dict  # path -> value applied to the scenario

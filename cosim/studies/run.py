@@ -50,7 +50,7 @@ from .common import JOURNAL, METADATA, RECORD_VERSION, RUN_LOG, SweepError, writ
 from .folder import TRAJECTORIES, check_folder, written_files
 from .journal import Journal, JournalLock, matching
 from .spec import validate_scenario
-from .table import build_table, write_table
+from .table import Record, build_table, write_table
 
 #: a Dask task (a batch of points) aims at this many seconds of runs, whatever a run costs: the scheduler's
 #: per-task overhead (a few ms) stays a few per cent, and a lost worker loses little
@@ -420,30 +420,30 @@ def _run_sweep(sweep, out_dir, workers, scheduler, client, progress, retry_faile
     return df
 
 
-#: what the table and the metadata read of a record (the rest stays in the journal, not in memory)
-_TABLE_KEYS = ("status", "error_type", "error", "metrics")
-
-
-def _kept(rec: dict) -> dict:
-    return {k: rec[k] for k in _TABLE_KEYS if k in rec}
+def _kept(rec: dict) -> Record:
+    """What the table and the metadata read of a record (the rest stays in the journal, not in memory)."""
+    return Record(rec)
 
 
 def _matching_records(journal, points) -> dict:
-    """The journal's records of ``points``: a record filed under a point's hash that does not name that point
-    (:func:`~.journal.matching`) is not used (said on stderr; the point runs again)."""
-    records = journal.load()
-    out, foreign = {}, []
-    for p in points:
-        rec = records.get(p.hash)
-        if rec is None:
-            continue
+    """The journal's records of ``points``, read line by line: a record filed under a point's hash that does
+    not name that point (:func:`~.journal.matching`) is not used (said on stderr; the point runs again)."""
+    by_hash = {p.hash: p for p in points}
+    out, foreign = {}, {}
+    for number, rec in journal.records():
+        p = by_hash.get(rec["point_hash"])
+        if p is None:
+            continue  # another sweep's, or of another plant FMU: not this sweep's point
         if matching(rec, p):
             out[p.hash] = _kept(rec)
+            foreign.pop(p.hash, None)
         else:
-            foreign.append(journal.lines.get(p.hash))
+            out.pop(p.hash, None)
+            foreign[p.hash] = number
     if foreign:
+        first = min(foreign.values())
         print(f"{journal.path}: {len(foreign)} record(s) filed under a point's hash do not name that point "
-              f"(line {foreign[0]}{' and others' if len(foreign) > 1 else ''}): not used, their points run again",
+              f"(line {first}{' and others' if len(foreign) > 1 else ''}): not used, their points run again",
               file=sys.stderr)
     return out
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -17,13 +18,39 @@ TABLE_FIXED = ("point_id", "point_hash")
 TABLE_STATUS = ("status", "error_type", "error")
 
 
-def check_success(sweep, rec: dict):
+class Record:
+    """What the table reads of a point's record, kept small: a sweep of 10^5 points holds 10^5 of them
+    (status and error type interned, the metric names a tuple shared by every record that has them)."""
+
+    __slots__ = ("status", "error_type", "error", "keys", "values")
+    _names: dict = {}
+
+    def __init__(self, rec: dict):
+        metrics = rec.get("metrics") or {}
+        keys = tuple(metrics)
+        self.keys = Record._names.setdefault(keys, keys)
+        self.values = tuple(metrics.values())
+        self.status = sys.intern(str(rec["status"]))
+        self.error_type = sys.intern(str(rec.get("error_type", "")))
+        self.error = rec.get("error", "")
+
+    def __getitem__(self, key):
+        if key == "metrics":
+            return dict(zip(self.keys, self.values))
+        return getattr(self, key)
+
+    def get(self, key, default=None):
+        return self[key] if key in ("status", "error_type", "error", "metrics") else default
+
+
+def check_success(sweep, rec):
     if not sweep.success:
         return None
     if rec["status"] != "ok":
         return False
+    metrics = rec["metrics"]
     for metric, bounds in sweep.success.items():
-        v = rec["metrics"].get(metric)
+        v = metrics.get(metric)
         if v is None or not isinstance(v, (int, float)) or not math.isfinite(v):
             return False
         if "min" in bounds and v < bounds["min"]:
@@ -34,39 +61,46 @@ def check_success(sweep, rec: dict):
 
 
 def build_table(sweep, points: Sequence, records: Mapping):
-    """The results table (pandas DataFrame, sorted by point id) of the points that have a record."""
+    """The results table (pandas DataFrame, sorted by point id) of the points that have a record
+    (:class:`Record` or a record dict), built column by column (no row objects: 10^5 rows stay small)."""
     import pandas as pd
 
-    metric_names = []
-    seen = set()
+    seen_keys, metric_names, seen = set(), [], set()
     for p in points:
         rec = records.get(p.hash)
         if rec is None:
             continue
-        for k in rec.get("metrics", {}):
+        keys = rec.keys if isinstance(rec, Record) else tuple(rec.get("metrics", {}))
+        if keys in seen_keys:
+            continue
+        seen_keys.add(keys)
+        for k in keys:
             if k not in seen:
                 seen.add(k)
                 metric_names.append(k)
     metric_names.sort()
-    rows = []
+    cols = [*TABLE_FIXED, *sweep.paths, *TABLE_STATUS, *(["success"] if sweep.success else []), *metric_names]
+    data = {c: [] for c in cols}
+    fixed = [(c, data[c]) for c in ("point_id", "point_hash", "status", "error_type", "error")]
+    paths = [(path, data[path]) for path in sweep.paths]
+    success = data.get("success")
+    nan = float("nan")
     for p in points:
         rec = records.get(p.hash)
         if rec is None:
             continue
-        row = {"point_id": p.id, "point_hash": p.hash}
-        for path in sweep.paths:
-            row[path] = p.values[path]
-        row["status"] = rec["status"]
-        row["error_type"] = rec.get("error_type", "")
-        row["error"] = rec.get("error", "")
-        if sweep.success:
-            row["success"] = check_success(sweep, rec)
+        metrics = rec["metrics"] if isinstance(rec, Record) else rec.get("metrics", {})
+        for c, col in fixed:
+            col.append(p.id if c == "point_id" else p.hash if c == "point_hash" else
+                       rec["status"] if c == "status" else rec.get(c, ""))
+        for path, col in paths:
+            col.append(p.values[path])
+        if success is not None:
+            success.append(check_success(sweep, {"status": rec["status"], "metrics": metrics}))
         for m in metric_names:
-            v = rec.get("metrics", {}).get(m)
-            row[m] = float("nan") if v is None else v
-        rows.append(row)
-    cols = [*TABLE_FIXED, *sweep.paths, *TABLE_STATUS, *(["success"] if sweep.success else []), *metric_names]
-    df = pd.DataFrame(rows, columns=cols)
+            v = metrics.get(m)
+            data[m].append(nan if v is None else v)
+    df = pd.DataFrame(data, columns=cols)
     for m in metric_names:
         df[m] = pd.to_numeric(df[m], errors="coerce").astype("float64") if df[m].dtype == object and \
             all(isinstance(x, (int, float)) or x is None for x in df[m]) else df[m]
