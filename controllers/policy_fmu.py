@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from fmu_plant.core.errors import FMUBuildError
+from fmu_plant.core.slave_support import DEFAULT_EXPERIMENT
 from fmu_plant.fmu_archive import UNIT_DEFINITIONS, check_fmu_path
 from fmu_plant.stamp import ensure_built, source_digest
 
@@ -147,7 +148,8 @@ def model_description(pol: Policy, guid: str) -> bytes:
     for name in sorted(set(UNITS.values())):
         ET.SubElement(ET.SubElement(units, "Unit", name=name), "BaseUnit",
                       {k: str(v) for k, v in UNIT_DEFINITIONS[name].items()})
-    ET.SubElement(root, "DefaultExperiment", startTime="0.0", stopTime="5.0", stepSize="0.001")
+    ET.SubElement(root, "DefaultExperiment", dict(zip(("startTime", "stopTime", "stepSize"),
+                                                     map(str, DEFAULT_EXPERIMENT))))  # as every FMU's
     mv = ET.SubElement(root, "ModelVariables")
     inputs = policy_inputs(pol)
     for vr, name in enumerate((*inputs, *OUTPUTS)):

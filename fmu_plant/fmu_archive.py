@@ -64,6 +64,14 @@ def _indent(elem, level=0):
         elem.tail = pad
 
 
+def shortest_real(text: str) -> str:
+    """The shortest decimal that reads back as the same double as ``text`` (Python's repr: 9.8, not
+    pythonfmu's %.16g 9.800000000000001); the value is unchanged, bit for bit."""
+    v = float(text)
+    out = repr(v)
+    return out[:-2] if out.endswith(".0") and "e" not in out else out
+
+
 def complete_model_description(xml_bytes: bytes, units: dict, initial_deps: dict) -> bytes:
     """Return a standards-complete modelDescription (units, ModelStructure, no date)."""
     root = ET.fromstring(xml_bytes)
@@ -81,6 +89,8 @@ def complete_model_description(xml_bytes: bytes, units: dict, initial_deps: dict
         if name not in units:
             raise FMUBuildError(f"no unit declared for Real variable {name!r}")
         real.set("unit", units[name])
+        if real.get("start") is not None:  # pythonfmu writes %.16g (9.800000000000001): the shortest that round-trips
+            real.set("start", shortest_real(real.get("start")))
         used.add(units[name])
 
     # UnitDefinitions: right after CoSimulation (FMI 2.0 schema order)

@@ -223,7 +223,8 @@ def test_reset_reinitialises(plant_fmu):
     [("m", -1.0, "m: must be > 0 kg, got -1.0"), ("J", 0.0, "J: must be > 0 kg.m2, got 0.0"),
      ("m", float("nan"), "m: must be finite"), ("u1", float("nan"), "input u1 = nan"),
      ("u2", float("inf"), "input u2 = inf"), ("wind_fx", float("-inf"), "input wind_fx = -inf"),
-     ("max_substep", 0.0, "max_substep = 0.0"), ("integrator", "rk45", "integrator = 'rk45'")],
+     # fixed parameters: refused after initialisation whatever the value (FMI 2.0; bad values before it: below)
+     ("max_substep", 0.0, "max_substep is fixed"), ("integrator", "rk45", "integrator is fixed")],
 )
 def test_bad_values_give_error_status_with_message(plant_fmu, name, value, fragment):
     fmu = PlantFMU(plant_fmu, params=P, instance_name=f"bad_{name}")

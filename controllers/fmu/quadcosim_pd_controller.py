@@ -43,7 +43,7 @@ from quadcosim_pdcore.pd_law import (
     PDLaw,
     PDLawError,
 )
-from quadcosim_pdcore.slave_support import GuardedSlave
+from quadcosim_pdcore.slave_support import DEFAULT_EXPERIMENT, GuardedSlave
 
 GAIN_DESCRIPTIONS = {
     "kp1": "Altitude loop proportional gain: u1 = m g + kp1 (y_des - y) - kd1 vy",
@@ -76,7 +76,7 @@ class PDController(GuardedSlave, Fmi2Slave):
         "Cascaded PD controller of the planar quadrotor (corrected x-loop sign, phidot_des by finite "
         "difference or analytic), sampled every sample_period with zero-order hold."
     )
-    default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=1e-3)
+    default_experiment = DefaultExperiment(*DEFAULT_EXPERIMENT)  # the same for every FMU of the project
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)

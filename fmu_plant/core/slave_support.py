@@ -52,6 +52,9 @@ _HEADER = struct.Struct("<8sII")
 STDERR_ENV = "QUADCOSIM_FMU_STDERR"
 #: The key of a refused state (what fmi2DeSerializeFMUstate returns for bad bytes).
 REFUSED = "__quadcosim_refused__"
+#: The default experiment of every FMU of the project (start, stop, step in s): the plant, the PD controller
+#: and the policy FMUs agree (5 s shows a step response settle; the native FMUs copy the pythonfmu ones)
+DEFAULT_EXPERIMENT = (0.0, 5.0, 1e-3)
 
 
 def state_to_bytes(kind, state) -> bytes:
@@ -185,12 +188,21 @@ class GuardedSlave(metaclass=OncePerProcess):
 
     def __init_subclass__(cls, **kw):
         super().__init_subclass__(**kw)
+        exit_init = cls.__dict__.get("exit_initialization_mode")
+        if exit_init is not None and not getattr(exit_init, "_quadcosim_guarded", False):
+            @functools.wraps(exit_init)
+            def exit_initialization_mode(self, _exit=exit_init):
+                out = _exit(self)
+                self._initialized = True  # from here on, fixed parameters cannot be set (FMI 2.0, 4.2.4)
+                return out
+            cls.exit_initialization_mode = exit_initialization_mode
         for name, fallback in _CALLBACKS.items():
             fn = getattr(cls, name, None)
             if fn is not None and not getattr(fn, "_quadcosim_guarded", False):
                 setattr(cls, name, _guard(name, fn, fallback))
 
     def _init_guard(self):
+        self._initialized = False
         self._failed = False
         self._fail_msg = ""
         self._fast_inputs = {}
@@ -245,13 +257,48 @@ class GuardedSlave(metaclass=OncePerProcess):
             return True
         return False
 
+    def _settable(self, vr) -> bool:
+        """False (after refusing it: an error logged, the next step fails) if the variable ``vr`` cannot be set
+        now: an output, a calculated parameter or the independent variable never; a fixed (or constant)
+        variable not after fmi2ExitInitializationMode (FMI 2.0 co-simulation: tunable parameters and inputs
+        only)."""
+        var = getattr(self, "vars", {}).get(vr)
+        if var is None:
+            return True  # pythonfmu says it has no such variable
+        causality = getattr(getattr(var, "causality", None), "name", None)
+        variability = getattr(getattr(var, "variability", None), "name", None)
+        if causality in ("output", "calculatedParameter", "independent"):
+            self._error(f"{causality} {var.name} cannot be set (value refused)")
+            return False
+        if variability in ("fixed", "constant") and getattr(self, "_initialized", False):
+            self._error(f"{var.name} is {variability}: it can be set only before fmi2ExitInitializationMode "
+                        "(value refused)")
+            return False
+        return True
+
+    def set_integer(self, vrs, values):
+        for vr, value in zip(vrs, values):
+            if self._settable(vr):
+                super().set_integer([vr], [value])
+
+    def set_boolean(self, vrs, values):
+        for vr, value in zip(vrs, values):
+            if self._settable(vr):
+                super().set_boolean([vr], [value])
+
+    def set_string(self, vrs, values):
+        for vr, value in zip(vrs, values):
+            if self._settable(vr):
+                super().set_string([vr], [value])
+
     # Fast path for the per-step exchange (same semantics as Fmi2Slave.set_real).
     def set_real(self, vrs, values):
         fast = self._fast_inputs
         for vr, value in zip(vrs, values):
             name = fast.get(vr)
             if name is None:
-                super().set_real([vr], [value])
+                if self._settable(vr):
+                    super().set_real([vr], [value])
             elif value - value == 0.0:  # finite
                 setattr(self, name, value)
             else:

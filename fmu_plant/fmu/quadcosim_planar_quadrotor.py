@@ -15,7 +15,7 @@ from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
 from quadcosim_plantcore import INTEGRATORS, PlantParameterError, PlantParams, integrate
 from quadcosim_plantcore.params import DESCRIPTIONS, check_value
-from quadcosim_plantcore.slave_support import GuardedSlave
+from quadcosim_plantcore.slave_support import DEFAULT_EXPERIMENT, GuardedSlave
 
 _isfinite = math.isfinite
 
@@ -50,7 +50,7 @@ class PlanarQuadrotor(GuardedSlave, Fmi2Slave):
     #: With every start value as it is (u1 = m g: the hover thrust, the other inputs 0, the vehicle at
     #: rest at the origin), a tool's default run shows the equilibrium, not a free fall; start with
     #: a tilt (phi0 = 0.1) to see the coupling: it drifts sideways and sinks. 5 s shows both.
-    default_experiment = DefaultExperiment(start_time=0.0, stop_time=5.0, step_size=1e-3)
+    default_experiment = DefaultExperiment(*DEFAULT_EXPERIMENT)  # the same for every FMU of the project
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
