@@ -9,6 +9,7 @@ differences each engine has explained here:
 * ecos (ecospy) adds ``t += h`` in floats, so the FMUs are told times that drift from ``k h``; these two
   models do not depend on time explicitly, so the values are the same;
 * the ecos CLI writes its CSV with six decimals: equal within half a unit of the sixth decimal (5e-7);
+* the toolbox's container (fmucontainer, parallel mode) records t0 as well, like the master;
 * fmpy's ``simulate_ssp`` starts every connector at 0 (the first step runs with both inputs 0, not the other
   FMU's initial outputs): the system here starts both coupled outputs at 0 (``x0_init = 0``, ``x_init = 0``),
   so that first step is the same; tests/test_ssp_foreign.py checks fmpy's zero start against a reference.
@@ -86,10 +87,12 @@ def test_every_engine_equals_the_master_in_jacobi_order(package, system_file, en
         res = ENGINES[engine].run(system)
     atol = 5.0000001e-7 if engine == "ecos-cli" else 1e-12
     n = round(STOP / STEP)
-    assert len(res.time) == n and res.time[-1] == pytest.approx(STOP, abs=1e-12)
-    np.testing.assert_array_equal(res.time, ref.time[1:])  # the protocol's labels: t0 + k h, the master's grid
+    rows = slice(None) if engine == "toolbox" else slice(1, None)  # the toolbox's container records t0 too
+    assert len(res.time) == len(ref.time[rows]) and res.time[-1] == pytest.approx(STOP, abs=1e-12)
+    assert len(ref.time) == n + 1
+    np.testing.assert_array_equal(res.time, ref.time[rows])  # the protocol's labels: t0 + k h, the master's grid
     for col in ("osc.x0", "osc.x1", "spring.x", "spring.v"):
-        np.testing.assert_allclose(res[col], ref[col][1:], rtol=0, atol=atol, err_msg=f"{engine} {col}")
+        np.testing.assert_allclose(res[col], ref[col][rows], rtol=0, atol=atol, err_msg=f"{engine} {col}")
     assert np.ptp(ref["spring.x"]) > 0.1  # the loop really moved
     assert set(res.metadata) >= {"engine", "exchange", "communication_step", "steps", "applies", "time_labels"}
 

@@ -46,19 +46,20 @@ def master_jacobi(step_xy):
 def test_the_registry_is_the_command_lines_list():
     assert tuple(ENGINES) == ENGINE_NAMES
     assert all(e.name == name and e.exchanges and e.applies for name, e in ENGINES.items())
-    with pytest.raises(SSPError, match="--engine nope: expected one of master, libcosim, ecos, ecos-cli, fmpy"):
+    with pytest.raises(SSPError, match="--engine nope: expected one of master, libcosim, ecos, ecos-cli, fmpy, toolbox"):
         get_engine("nope")
 
 
-@pytest.mark.parametrize("engine", ["fmpy", "ecos", "libcosim"])
+@pytest.mark.parametrize("engine", ["fmpy", "ecos", "libcosim", "toolbox"])
 def test_every_engine_applies_the_scenarios_values_by_default(step_xy, master_jacobi, engine):
     with load_ssp(step_xy) as system:
         res = ENGINES[engine].run(system)  # nothing named: no .ssv, no set name, no start values given
     assert set(res.metadata) >= set(METADATA_KEYS) and res.metadata["engine"] == engine
     assert res.names == master_jacobi.names  # the same columns, component.variable
-    np.testing.assert_array_equal(res.time, master_jacobi.time[1:])
+    rows = slice(None) if len(res.time) == len(master_jacobi.time) else slice(1, None)  # the toolbox records t0
+    np.testing.assert_array_equal(res.time, master_jacobi.time[rows])
     for col in res.names:
-        np.testing.assert_allclose(res[col], master_jacobi[col][1:], rtol=0, atol=1e-9, err_msg=f"{engine} {col}")
+        np.testing.assert_allclose(res[col], master_jacobi[col][rows], rtol=0, atol=1e-9, err_msg=f"{engine} {col}")
     assert abs(res["plant.x"][-1] - 1.0) < 0.05 and abs(res["plant.y"][-1] - 1.0) < 0.05  # the setpoint applied
 
 
@@ -134,7 +135,7 @@ def test_an_unavailable_engine_names_the_first_missing_requirement(monkeypatch, 
 
 def test_gauss_seidel_and_loop_are_refused_by_the_other_engines(step_xy):
     with load_ssp(step_xy) as system:
-        for name in ("libcosim", "ecos", "ecos-cli", "fmpy"):
+        for name in ("libcosim", "ecos", "ecos-cli", "fmpy", "toolbox"):
             with pytest.raises(SSPError, match=f"--exchange gauss-seidel: the {name} engine exchanges in jacobi"):
                 ENGINES[name].run(system, exchange="gauss-seidel")
             with pytest.raises(SSPError, match="--loop python: only the master has this option"):

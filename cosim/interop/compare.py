@@ -35,8 +35,9 @@ from .ssp_load import load_ssp
 TOLERANCE = 1e-9
 #: per engine, where it is not :data:`TOLERANCE`: the ecos CLI's CSV prints six decimals (std::to_string)
 TOLERANCES = {"ecos-cli": 5.0000001e-7}
-#: engines run on the package with the native FMUs (a process without Python runs no pythonfmu FMU)
-NATIVE_ONLY = ("ecos-cli",)
+#: engines run on the package with the native FMUs (a process without Python runs no pythonfmu FMU; the toolbox's
+#: container is run with the native set it is documented for)
+NATIVE_ONLY = ("ecos-cli", "toolbox")
 SAME_ORDER = "in_process_pd vs pd_fmu (master, same order)"
 LAG_INFO = "libcosim vs master gauss-seidel (in-process pd)"
 

@@ -342,6 +342,40 @@ class FmpyEngine(Engine):
         return _dict_result(raw, system, meta, self._grid(system, h, 1, n))
 
 
+class ToolboxEngine(Engine):
+    name = "toolbox"
+    summary = ("fmu-manipulation-toolbox's container FMU (fmucontainer; parallel mode, Jacobi), run by fmpy's "
+               "simulate_fmu")
+    requires = (Requirement("fmu-manipulation-toolbox", "pip install fmu_manipulation_toolbox",
+                            module="fmu_manipulation_toolbox"),)
+    applies = ("the loader's resolved values, as start values of the container's description (the toolbox's own "
+               "SSP import drops every binding)")
+
+    def _run(self, system, h, n, exchange):
+        from fmpy import simulate_fmu
+
+        from .ecos import _captured_stdout
+        from .ssp_run import refuse_non_real
+        from .toolbox import build_container
+
+        refuse_non_real(system, self.name)
+        stop = system.start_time + n * h
+        with tempfile.TemporaryDirectory(prefix="quadcosim_toolbox_") as td:
+            fmu = build_container(_folder_or_file(system), Path(td), "container", step_size=h)
+            log = []  # the container's log lines on success ("[ERROR] Solver configure"): kept, not printed
+            with _captured_stdout():
+                rows = simulate_fmu(str(fmu), start_time=system.start_time, stop_time=stop, step_size=h,
+                                    output_interval=h, logger=lambda *args: log.append(args))
+        raw = {name: rows[name] for name in rows.dtype.names}
+        meta = self._metadata(system, h, n, exchange, relabelled="fmpy's output times relabelled t0 + k h")
+        return _dict_result(raw, system, meta, self._grid(system, h, 0, n))
+
+
+def _folder_or_file(system: SSPSystem) -> str:
+    """The package as the loader read it: the extracted folder of an archive, else what was given."""
+    return str(system._tmp or system.source)
+
+
 def _ssp_file(system: SSPSystem) -> str:
     """What fmpy's simulate_ssp opens: the archive load_ssp checked (fmpy extracts it again itself)."""
     src = Path(system.source)
@@ -396,7 +430,7 @@ def fmpy_parameter_set(system: SSPSystem) -> _FmpyParameterSet:
 
 #: every engine, by name, in the order the CLI and ``compare`` list them
 ENGINES: dict[str, Engine] = {e.name: e for e in (MasterEngine(), LibcosimEngine(), EcosEngine(), EcosCliEngine(),
-                                                    FmpyEngine())}
+                                                    FmpyEngine(), ToolboxEngine())}
 
 
 def get_engine(name: str) -> Engine:

@@ -35,7 +35,7 @@ PARAMETER_FILE = "resources/default.ssv"
 PD_OUTPUTS = ("u1", "u2")
 SETPOINTS = ("x_des", "y_des")
 #: the engines of :data:`cosim.interop.engines.ENGINES`, by name (for the command line, which imports no engine)
-ENGINE_NAMES = ("master", "libcosim", "ecos", "ecos-cli", "fmpy")
+ENGINE_NAMES = ("master", "libcosim", "ecos", "ecos-cli", "fmpy", "toolbox")
 #: the value elements of an ssv:Parameter
 VALUE_TYPES = ("Real", "Integer", "Boolean", "String")
 

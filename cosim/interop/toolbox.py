@@ -3,7 +3,7 @@
 The toolbox's SSP import ignores parameter bindings (a container built from the ``.ssp`` keeps every
 FMU at its start values: the vehicle stays at the origin). :func:`container_description` therefore
 writes the toolbox's JSON description from the checked package instead: the FMUs (copied beside it),
-the SSP's connections as ``link``, the connected outputs as container outputs named
+the SSP's connections as ``link``, every output connector as a container output named
 ``<component>.<variable>``, and the package's one parameter set as ``start`` values.
 :func:`build_container` runs ``fmucontainer -container NAME.json`` on it. The container steps its FMUs
 in parallel mode (Jacobi, like libcosim and ecos); fmpy then simulates the container as one FMU.
@@ -38,11 +38,7 @@ def container_description(ssp, out_dir: os.PathLike | str, name: str = "closed_l
             shutil.copyfile(comp.fmu, out / comp.fmu.name)
         if len(set(files.values())) != len(files):
             raise SSPError([f"two components share an FMU file name: {sorted(files.values())}"], system.source)
-        outputs = []
-        for c in system.connections:
-            entry = [files[c.start[0]], c.start[1], f"{c.start[0]}.{c.start[1]}"]
-            if entry not in outputs:
-                outputs.append(entry)
+        outputs = [[files[comp], var, f"{comp}.{var}"] for comp, var in system.recorded_outputs()]
         doc = {
             "name": f"{name}.fmu", "step_size": h, "auto_input": False, "auto_output": False, "auto_link": False,
             "fmu": list(files.values()),
@@ -65,9 +61,9 @@ def _text(value) -> str:
     return repr(float(value))
 
 
-def build_container(ssp, out_dir: os.PathLike | str, name: str = "closed_loop") -> Path:
+def build_container(ssp, out_dir: os.PathLike | str, name: str = "closed_loop", step_size: float | None = None) -> Path:
     """The container FMU ``<out_dir>/<name>.fmu`` built by ``fmucontainer`` from the package."""
-    desc = container_description(ssp, out_dir, name)
+    desc = container_description(ssp, out_dir, name, step_size)
     exe = Path(sys.executable).with_name("fmucontainer")
     cmd = [str(exe) if exe.exists() else "fmucontainer", "-container", desc.name]
     proc = subprocess.run(cmd, cwd=desc.parent, capture_output=True, text=True)
