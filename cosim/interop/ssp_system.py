@@ -116,8 +116,8 @@ def _pd_twin(comp, system, base_dir: Path) -> tuple[Path, dict]:
     from controllers.native_build import ensure_native_pd_fmu
 
     from ..master import default_build_dir
+    from ..native_loop import pd_fmu_parameters
     from ..system.blocks import BlockContext, build_block
-    from .ssp_export import pd_fmu_parameters
 
     block = build_block(comp.block, comp.config, BlockContext(comp.name, comp.step_multiple * system.step, base_dir,
                                                               system.stop_time - system.start_time))
