@@ -140,10 +140,7 @@ class Opened:
         assert self.requests == [self.url], f"requests other than the page itself: {self.requests}"
 
 
-@pytest.fixture
-def open_page(browser_context, shots):
-    pages = []
-
+def _opener(browser_context, shots, pages):
     def _open(html_file, shot=None):
         page = browser_context.new_page()
         pages.append(page)
@@ -167,14 +164,29 @@ def open_page(browser_context, shots):
             page.screenshot(path=str(shots / f"{shot}.png"))
         return Opened(page, url, requests, errors)
 
-    yield _open
+    return _open
+
+
+@pytest.fixture
+def open_page(browser_context, shots):
+    pages = []
+    yield _opener(browser_context, shots, pages)
+    for p in pages:
+        p.close()
+
+
+@pytest.fixture(scope="session")
+def run_page(browser_context, shots, run_dir, work):
+    """The run's page, opened once for the tests that read or drive it (each leaves it usable)."""
+    pages = []
+    yield _opener(browser_context, shots, pages)(page_of(run_dir, out=work / "run.html"), shot="run")
     for p in pages:
         p.close()
 
 
 # ------------------------------------------------------------------------------------- runs
-def test_run_page_plots_every_signal_with_units(run_dir, work, open_page):
-    o = open_page(page_of(run_dir, out=work / "run.html"), shot="run")
+def test_run_page_plots_every_signal_with_units(run_dir, run_page):
+    o = run_page
     o.check_clean()
     header, _ = read_csv(run_dir / "result.csv")
     traces = o.js("() => document.getElementById('qv-time').data.map(t => t.meta)")
@@ -192,8 +204,8 @@ def test_run_page_plots_every_signal_with_units(run_dir, work, open_page):
     assert meta["plant"]["sha256"] in text
 
 
-def test_hover_shows_the_recorded_value(run_dir, work, open_page):
-    o = open_page(page_of(run_dir, out=work / "run_hover.html"))
+def test_hover_shows_the_recorded_value(run_dir, run_page):
+    o = run_page
     header, data = read_csv(run_dir / "result.csv")
     col = header.index("x")
     for t_target in (0.137, 2.0, 7.5):
@@ -202,10 +214,13 @@ def test_hover_shows_the_recorded_value(run_dir, work, open_page):
             const r = gd.getBoundingClientRect();
             return [r.left + L.xaxis._offset + L.xaxis.l2p(t), r.top + ya._offset + 0.5 * ya._length]; }""", t_target)
         o.page.mouse.move(pos[0], pos[1])
-        o.page.wait_for_selector(".hoverlayer .hovertext", timeout=10_000)
-        labels = o.js("() => [...document.querySelectorAll('.hoverlayer .hovertext .nums')].map(e => e.textContent)")
-        shown = [re.fullmatch(r"x = (\S+) m at t = (\S+) s", s.replace("\u2212", "-")) for s in labels]
-        shown = [m for m in shown if m]
+        for _ in range(200):  # until the label of this position is drawn (not the previous one)
+            labels = o.js("() => [...document.querySelectorAll('.hoverlayer .hovertext .nums')].map(e => e.textContent)")
+            shown = [re.fullmatch(r"x = (\S+) m at t = (\S+) s", s.replace("\u2212", "-")) for s in labels]
+            shown = [m for m in shown if m]
+            if len(shown) == 1 and abs(float(shown[0].group(2)) - t_target) < 0.05:
+                break
+            o.page.wait_for_timeout(50)
         assert len(shown) == 1, labels
         value, t = float(shown[0].group(1)), float(shown[0].group(2))
         row = int(np.argmin(np.abs(data[:, 0] - t)))
@@ -215,10 +230,10 @@ def test_hover_shows_the_recorded_value(run_dir, work, open_page):
     o.check_clean()
 
 
-def test_scrubber_puts_the_vehicle_at_the_recorded_position(run_dir, work, open_page):
+def test_scrubber_puts_the_vehicle_at_the_recorded_position(run_dir, run_page):
     from cosim.viz.drawing import ROTOR_HALF_WIDTH, ROTOR_MAST
 
-    o = open_page(page_of(run_dir, out=work / "run_replay.html"))
+    o = run_page
     header, data = read_csv(run_dir / "result.csv")
     k = int(np.argmin(np.abs(data[:, 0] - 2.0)))
     o.page.eval_on_selector("#qv-scrub", "(e, k) => { e.value = String(k); e.dispatchEvent(new Event('input')); }", k)

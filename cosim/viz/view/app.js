@@ -137,6 +137,8 @@
     return { x: xs.subarray(0, k), y: ys.subarray(0, k) };
   }
   function unitText(u) { return u ? ` [${u}]` : ''; }
+  // names and units from the data go into plotly's labels, which read a few HTML tags: shown as text
+  const esc = (v) => String(v).replace(/[&<>"]/g, (c) => ({ '&': '&amp;', '<': '&lt;', '>': '&gt;', '"': '&quot;' })[c]);
 
   // ------------------------------------------------------------------ time plots (runs, kept trajectories)
   // runs: [{label, columns, arrays, units}] -> one figure, one row per signal on one shared time axis; a
@@ -160,17 +162,17 @@
       const ax = 'y' + (k ? k + 1 : '');
       const hi = 1 - k / n, lo = 1 - (k + 1) / n;
       const unit = (runs.find((r) => r.units && r.units[s] !== undefined) || { units: {} }).units[s] || '';
-      layout['yaxis' + (k ? k + 1 : '')] = { domain: [lo + gapFrac, hi - gapFrac], title: { text: `${s}${unitText(unit).replace(' ', '<br>')}`, font: { size: 11 } },
+      layout['yaxis' + (k ? k + 1 : '')] = { domain: [lo + gapFrac, hi - gapFrac], title: { text: `${esc(s)}${unitText(esc(unit)).replace(' ', '<br>')}`, font: { size: 11 } },
         zeroline: false, hoverformat: '.10~g' };
       runs.forEach((r, ri) => {
         for (const [col, sp] of [[s, false], [s + '_des', true]]) {
           if (!r.arrays[col] || (sp && !signals.includes(col))) continue;
           const color = runs.length > 1 ? PALETTE[ri % PALETTE.length] : (sp ? '#2ca02c' : PALETTE[0]);
           traces.push({ type: 'scatter', mode: 'lines', x: [], y: [], xaxis: 'x', yaxis: ax,
-            name: sp ? `${r.label} setpoint` : r.label, legendgroup: (sp ? 'sp:' : 'run:') + ri,
+            name: esc(sp ? `${r.label} setpoint` : r.label), legendgroup: (sp ? 'sp:' : 'run:') + ri,
             showlegend: !traces.some((t) => t.legendgroup === (sp ? 'sp:' : 'run:') + ri),
             line: { color, width: sp ? 1.2 : 1.4, dash: sp ? 'dash' : 'solid' },
-            hovertemplate: `${col} = %{y:.10~g}${unit ? ' ' + unit : ''} at t = %{x:.10~g} s<extra>${r.label}</extra>`,
+            hovertemplate: `${esc(col)} = %{y:.10~g}${unit ? ' ' + esc(unit) : ''} at t = %{x:.10~g} s<extra>${esc(r.label)}</extra>`,
             meta: { run: ri, column: col, signal: s, setpoint: sp, unit } });
         }
       });
@@ -263,7 +265,7 @@
       traces.push({ type: 'scatter', mode: 'lines', x: [], y: [], name: r.label, line: { color: body, width: 4 }, hoverinfo: 'skip', legendgroup: 'r' + i, meta: { role: 'body', run: i } });
       traces.push({ type: 'scatter', mode: 'lines', x: [], y: [], showlegend: false, line: { color: C.colors.rotor, width: 4 }, hoverinfo: 'skip', meta: { role: 'rotors', run: i } });
       traces.push({ type: 'scatter', mode: 'markers', x: [0], y: [0], showlegend: false, marker: { color: body, size: 7 },
-        hovertemplate: `${r.label}<br>x = %{x:.10~g} m<br>y = %{y:.10~g} m<extra></extra>`, meta: { role: 'centre', run: i } });
+        hovertemplate: `${esc(r.label)}<br>x = %{x:.10~g} m<br>y = %{y:.10~g} m<extra></extra>`, meta: { role: 'centre', run: i } });
       traces.push({ type: 'scatter', mode: 'lines', x: [], y: [], showlegend: false, line: { color: C.colors.thrust, width: 2 }, hoverinfo: 'skip', meta: { role: 'thrust', run: i } });
       traces.push({ type: 'scatter', mode: 'markers', x: [], y: [], name: 'setpoint', showlegend: i === flights[0].i,
         marker: { symbol: 'x-thin', size: 12, line: { width: 2, color: C.colors.goal } }, hovertemplate: 'setpoint (%{x:.4g}, %{y:.4g}) m<extra></extra>', meta: { role: 'setpoint', run: i } });
@@ -408,7 +410,7 @@
       const m = metricSel.value, fx = fields.length > 1 ? xSel.value : fields[0], fy = fields.length > 1 ? ySel.value : null;
       const mv = m ? cols[m] : null, isBool = C.bools.includes(m);
       const traces = [], layout = { height: 560, margin: { l: 70, r: 20, t: 20, b: 60 }, hovermode: 'closest',
-        xaxis: { title: { text: fx } }, yaxis: { title: { text: fy || m || '' } }, legend: { orientation: 'h', y: -0.15 } };
+        xaxis: { title: { text: esc(fx) } }, yaxis: { title: { text: esc(fy || m || '') } }, legend: { orientation: 'h', y: -0.15 } };
       const grid = fy && fy !== fx ? gridOf(fx, fy) : null;
       const failedTrace = (ys) => ({ type: n > 5000 ? 'scattergl' : 'scatter', mode: 'markers', name: `failed (${bad.length})`,
         x: bad.map((i) => cols[fx][i]), y: ys, customdata: bad,
@@ -422,7 +424,7 @@
           if (mv && C.status[i] === 'ok' && isFinite(mv[i])) z[a][b] = mv[i];
         }
         traces.push({ type: 'heatmap', name: m, x: grid.xs, y: grid.ys, z, customdata: ids, colorscale: isBool ? [[0, '#f4a582'], [1, '#4393c3']] : 'Viridis',
-          colorbar: { title: { text: m } }, hovertemplate: `${fx} = %{x}<br>${fy} = %{y}<br>${m} = %{z}<br>point %{customdata}<extra></extra>`, hoverongaps: true });
+          colorbar: { title: { text: esc(m) } }, hovertemplate: `${esc(fx)} = %{x}<br>${esc(fy)} = %{y}<br>${esc(m)} = %{z}<br>point %{customdata}<extra></extra>`, hoverongaps: true });
         traces.push(failedTrace(bad.map((i) => cols[fy][i])));
         plotted = { mode: 'grid' };
       } else {
@@ -431,8 +433,8 @@
         const okx = new Float64Array(ok.length), oky = new Float64Array(ok.length), okc = new Float64Array(ok.length);
         ok.forEach((i, k) => { okx[k] = cols[fx][i]; oky[k] = yv ? yv[i] : 0; okc[k] = mv ? mv[i] : 0; });
         const tr = { type, mode: 'markers', name: `ok (${ok.length})`, x: okx, y: oky, customdata: ok,
-          marker: { size: n > 20000 ? 3 : 7, color: okc, colorscale: isBool ? [[0, '#f4a582'], [1, '#4393c3']] : 'Viridis', showscale: !!(fy && fy !== fx && m), colorbar: { title: { text: m } } },
-          hovertemplate: `${fx} = %{x}<br>${fy && fy !== fx ? fy : m} = %{y}<br>point %{customdata}<extra></extra>` };
+          marker: { size: n > 20000 ? 3 : 7, color: okc, colorscale: isBool ? [[0, '#f4a582'], [1, '#4393c3']] : 'Viridis', showscale: !!(fy && fy !== fx && m), colorbar: { title: { text: esc(m) } } },
+          hovertemplate: `${esc(fx)} = %{x}<br>${esc(fy && fy !== fx ? fy : m)} = %{y}<br>point %{customdata}<extra></extra>` };
         if (!(fy && fy !== fx)) { tr.marker.color = PALETTE[0]; tr.marker.showscale = false; }
         traces.push(tr);
         let fyv;
@@ -551,9 +553,9 @@
         const ax = i ? i + 1 : '';
         layout['yaxis' + ax] = { automargin: true };
         layout['xaxis' + ax] = { type: 'category' };
-        layout.annotations.push({ text: mk, xref: `x${ax} domain`, yref: `y${ax} domain`, x: 0.5, y: 1.12, showarrow: false, font: { size: 11 } });
+        layout.annotations.push({ text: esc(mk), xref: `x${ax} domain`, yref: `y${ax} domain`, x: 0.5, y: 1.12, showarrow: false, font: { size: 11 } });
         return { type: 'bar', x: ctrls, y: ctrls.map((c) => (table[c] || {})[mk]), xaxis: 'x' + ax, yaxis: 'y' + ax, name: mk,
-          marker: { color: ctrls.map(color) }, hovertemplate: `%{x}: ${mk} = %{y:.6~g}<extra></extra>` };
+          marker: { color: ctrls.map(color) }, hovertemplate: `%{x}: ${esc(mk)} = %{y:.6~g}<extra></extra>` };
       });
       const d = el('div', { id, class: 'plot' });
       main.append(section(title, d));
@@ -580,9 +582,9 @@
         const traces = ctrls.map((c) => {
           const xs = [], ys = [];
           for (const s of sets) for (const e of pe[s][c] || []) if (typeof e[k] === 'number') { xs.push(s); ys.push(e[k]); }
-          return { type: 'box', name: c, x: xs, y: ys, marker: { color: color(c) }, boxpoints: 'outliers', hovertemplate: `${c} %{x}: %{y:.6~g}<extra></extra>` };
+          return { type: 'box', name: c, x: xs, y: ys, marker: { color: color(c) }, boxpoints: 'outliers', hovertemplate: `${esc(c)} %{x}: %{y:.6~g}<extra></extra>` };
         });
-        Plotly.react(d, traces, { height: 460, boxmode: 'group', margin: { l: 60, r: 10, t: 10, b: 40 }, yaxis: { title: { text: k }, type: k.includes('error') ? 'log' : 'linear' }, legend: { orientation: 'h', y: 1.05 } }, CONFIG);
+        Plotly.react(d, traces, { height: 460, boxmode: 'group', margin: { l: 60, r: 10, t: 10, b: 40 }, yaxis: { title: { text: esc(k) }, type: k.includes('error') ? 'log' : 'linear' }, legend: { orientation: 'h', y: 1.05 } }, CONFIG);
       };
       sel.addEventListener('change', draw);
       draw();

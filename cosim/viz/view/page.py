@@ -17,6 +17,7 @@ replaced only if it carries it (an earlier viewer output), atomically (:func:`co
 from __future__ import annotations
 
 import base64
+import functools
 import gzip
 import html
 import importlib.util
@@ -74,6 +75,12 @@ class _Packer:
 
 def _b64gz(data: bytes, level: int = 6) -> str:
     return base64.b64encode(gzip.compress(data, compresslevel=level, mtime=0)).decode("ascii")
+
+
+@functools.lru_cache(maxsize=1)
+def _packed_library() -> str:
+    """plotly.js packed for the page, once per process (the installed file does not change under it)."""
+    return _b64gz(plotly_js())
 
 
 def _prepare(content: dict) -> dict:
@@ -146,7 +153,7 @@ def build_html(content: dict, library: bytes | None = None) -> str:
     style = (HERE / "app.css").read_text(encoding="utf-8")
     if "</script" in script.lower() or "</style" in style.lower():
         raise AssertionError("app.js / app.css must not close their element")
-    lib = _b64gz(library if library is not None else plotly_js())
+    lib = _b64gz(library) if library is not None else _packed_library()
     title = html.escape(title_of(content))
     return (f"<!DOCTYPE html>\n<html lang=\"en\"><head>{MARKER}<meta charset=\"utf-8\">\n"
             f"<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\"><title>{title}</title>\n"
