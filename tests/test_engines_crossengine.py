@@ -36,6 +36,7 @@ from cosim.interop.ssp_system import export_system_ssp
 from cosim.system import load_system, run_system
 
 STEP, STOP = 0.01, 5.0
+METADATA = ("engine", "exchange", "communication_step", "steps", "applies", "time_labels")
 
 
 @pytest.fixture(scope="module")
@@ -232,6 +233,14 @@ def test_every_engine_takes_a_resolved_system(system_file):
     gs = load_system(system_file).with_changes({"exchange": "gauss-seidel"}).system
     with pytest.raises(SSPError, match="--exchange gauss-seidel: the libcosim engine exchanges in jacobi order only"):
         ENGINES["libcosim"].run(gs)
+    # the master runs a System directly (blocks too): a constant block drives the spring
+    mixed = {"kind": "system", "name": "mixed", "step": STEP, "stop_time": 1.0,
+             "components": {"force": {"block": "constant", "config": {"value": 2.0}},
+                            "spring": {"fmu": str(load_system(system_file).system.component("spring").fmu)}},
+             "connections": ["force.y -> spring.F"]}
+    res = ENGINES["master"].run(load_system(mixed).system)
+    assert res.metadata["engine"] == "master" and set(METADATA) <= set(res.metadata)
+    assert res["spring.x"][-1] > 0.1  # pushed by the 2 N force (k = 10 N/m: towards 0.2 m)
 
 
 @pytest.mark.e2e

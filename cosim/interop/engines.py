@@ -218,6 +218,26 @@ class MasterEngine(Engine):
     def check(self, exchange=None, loop=None, **options):
         return super().check(exchange, **options)
 
+    def _run_system(self, system, step_size, stop_time, exchange, loop=None):
+        """A :class:`cosim.system.System` run directly by :func:`cosim.system.run_system` (blocks too, no package)."""
+        from dataclasses import replace
+
+        from ..system import run_system
+
+        problems = self.check(exchange)
+        if problems:
+            raise SSPError(problems, self.name)
+        changes = {k: v for k, v in (("step", step_size), ("stop_time", stop_time), ("exchange", exchange))
+                   if v is not None}
+        system = replace(system, **changes) if changes else system
+        res = run_system(system, loop=loop or "auto")
+        meta = {**res.metadata, "engine": self.name, "ssp": None, "ssp_name": system.name,
+                "communication_step": system.step, "start_time": system.start_time, "stop_time": system.stop_time,
+                "steps": system.n_steps, "applies": "the system's parameters and start values", "parameter_set": None,
+                "time_labels": TIME_LABELS, "relabelled": None,
+                "components": {c.name: str(c.fmu) if c.kind == "fmu" else c.block for c in system.components}}
+        return Result(res.time, res.columns, meta)
+
     def _run(self, system, h, n, exchange, loop=None):
         from .ssp_run import _signal_names, plant_component, run_ssp
 
