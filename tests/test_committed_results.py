@@ -1,8 +1,9 @@
 """A clean clone, ``bash scripts/main.sh``, then ``git status --porcelain`` is empty (issue 13).
 
-The committed results that regenerate quickly are regenerated here with the very commands of
-``scripts/main.sh`` (into a temporary folder) and compared byte for byte with the committed files: the paper's
-summary, the report, and one study (the robustness sweep, with its plot). They differ only when the code or
+The committed results that regenerate quickly are regenerated with the very commands of ``scripts/main.sh``
+(into a temporary folder) and compared byte for byte with the committed files: the paper's summary and the
+report (from the session's one regeneration, ``regenerated_results`` in tests/conftest.py: README's commands,
+which are main.sh's but for ``--out``), and one study (the robustness sweep, with its plot). They differ only when the code or
 the FMU's sources changed what they compute: then ``bash scripts/main.sh`` and commit the regenerated results.
 Nothing in them may depend on when, where or how fast they were made (no timestamps, no wall times, no
 absolute paths), which the second test checks on every committed JSON and Markdown file of results/.
@@ -91,17 +92,8 @@ def _normalised(data: bytes, shas: set[bytes], csv: bool) -> bytes:
     return data
 
 
-@pytest.mark.parametrize("prefix, folder", [
-    ("quadcosim paper --out results/paper", "results/paper"),
-    ("quadcosim report --out results/report", "results/report"),
-    ('quadcosim sweep "scenarios/sweeps/$s.yaml"', "results/studies/robustness"),
-])
-def test_main_sh_leaves_the_committed_results_unchanged(prefix, folder, tmp_path):
-    """Byte for byte but for the FMU's checksum (the next test): what main.sh computes is what is committed."""
-    args = _main_sh_command(prefix)
-    if "$s" in prefix:  # the loop over the studies: this one
-        args = [a.replace("$s", Path(folder).name) for a in args]
-    out = _regenerate(args, folder, tmp_path)
+def _unchanged(out: Path, folder: str) -> None:
+    """The files committed under ``folder`` are byte for byte those of ``out`` but for the FMU's checksum."""
     files = _committed_files(folder)
     assert files, f"nothing committed under {folder}"
     shas = _fmu_shas(out) | _fmu_shas(ROOT / folder)
@@ -109,6 +101,29 @@ def test_main_sh_leaves_the_committed_results_unchanged(prefix, folder, tmp_path
         ".csv")) != _normalised((ROOT / f).read_bytes(), shas, f.endswith(".csv"))]
     assert not changed, (f"regenerating {folder} with scripts/main.sh's command changes {changed}: "
                          "run bash scripts/main.sh and commit the results")
+
+
+@pytest.mark.e2e
+@pytest.mark.parametrize("readme, folder", [("quadcosim paper", "results/paper"),
+                                            ("quadcosim report", "results/report")])
+def test_main_sh_leaves_the_committed_paper_and_report_unchanged(readme, folder, regenerated_results):
+    """Byte for byte but for the FMU's checksum (the next test): what main.sh computes is what is committed.
+
+    main.sh's line is README's command with ``--out results/...``; the session ran README's command once
+    (from the installed wheel, tests/session_builds.py) and that output is compared here."""
+    from session_builds import REGENERATED
+
+    assert _main_sh_command(REGENERATED[readme][1]) == [*readme.split(), "--out", folder]
+    _unchanged(Path(regenerated_results[readme]), folder)
+
+
+@pytest.mark.e2e
+@pytest.mark.parametrize("prefix, folder", [('quadcosim sweep "scenarios/sweeps/$s.yaml"',
+                                             "results/studies/robustness")])
+def test_main_sh_leaves_the_committed_results_unchanged(prefix, folder, tmp_path):
+    """Byte for byte but for the FMU's checksum (the next test): what main.sh computes is what is committed."""
+    args = [a.replace("$s", Path(folder).name) for a in _main_sh_command(prefix)]  # the loop over the studies
+    _unchanged(_regenerate(args, folder, tmp_path), folder)
 
 
 def test_committed_results_record_the_fmu_the_sources_build():

@@ -5,7 +5,8 @@ The fenced blocks are extracted from the Markdown. Every block carries a languag
 block that is too long to run here is opted out by the comment ``<!-- docs-test: skip (reason) -->`` on the line
 before its fence; the opt-outs are few and each gives a reason.
 
-The blocks of one Markdown file run in order, in one temporary copy of the working tree (tracked and
+README's ``quadcosim paper`` and ``quadcosim report`` lines reuse the session's one run of those commands
+(:func:`_reuse_regenerated`). The blocks of one Markdown file run in order, in one temporary copy of the working tree (tracked and
 untracked-but-not-ignored files, so nothing of the real tree is touched), with the project's venv on PATH:
 bash blocks with ``bash -euo pipefail`` in the copy's root, python blocks in one namespace per file (later
 blocks use the names of earlier ones, as a reader would in one session).
@@ -16,6 +17,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import shlex
 import shutil
 import subprocess
 import sys
@@ -90,12 +92,40 @@ for doc, line, lang, code in json.load(open(sys.argv[1])):
 '''
 
 
+def _reuse_regenerated(code: str, lang: str, outputs: dict) -> str:
+    """A bash block with README's ``quadcosim paper`` / ``quadcosim report`` lines replaced by a copy of what
+    the session's one run of the very same command wrote (``regenerated_results``, tests/session_builds.py:
+    run from the installed wheel, checked byte for byte against results/ by test_committed_results)."""
+    from session_builds import REGENERATED
+
+    if lang != "bash":
+        return code
+    lines = []
+    for line in code.splitlines():
+        command = line.split("#", 1)[0].strip()
+        if command in REGENERATED:
+            folder = REGENERATED[command][0]
+            line = f"mkdir -p {Path(folder).parent} && cp -R {shlex.quote(outputs[command])} {folder}  # {command}"
+        lines.append(line)
+    return "\n".join(lines) + "\n"
+
+
+def _runs_regenerated(code: str) -> bool:
+    from session_builds import REGENERATED
+
+    return any(line.split("#", 1)[0].strip() in REGENERATED for line in code.splitlines())
+
+
+@pytest.mark.e2e
 @pytest.mark.parametrize("doc", DOCS)
-def test_command_blocks_run(doc, tmp_path):
+def test_command_blocks_run(doc, tmp_path, request):
     runnable = [(doc, line, RUN[lang], code) for line, lang, code, skip in
                 blocks((ROOT / doc).read_text(encoding="utf-8")) if lang in RUN and skip is None]
     if not runnable:
         pytest.skip(f"{doc} has no command block")
+    if any(lang == "bash" and _runs_regenerated(code) for _, _, lang, code in runnable):
+        outputs = request.getfixturevalue("regenerated_results")
+        runnable = [(d, line, lang, _reuse_regenerated(code, lang, outputs)) for d, line, lang, code in runnable]
     work = tmp_path / "repo"
     _copy_tree(work)
     (tmp_path / "blocks.json").write_text(json.dumps(runnable))

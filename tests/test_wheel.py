@@ -15,60 +15,33 @@ import json
 import os
 import subprocess
 import sys
-import sysconfig
 import zipfile
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def _working_tree_files() -> list[str]:
-    out = subprocess.run(["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"], cwd=ROOT,
-                         check=True, capture_output=True).stdout.decode()
-    return [f for f in out.split("\0") if f and (ROOT / f).is_file()]
+pytestmark = pytest.mark.e2e  # a wheel build, a venv and the documented commands in subprocesses
 
 
 @pytest.fixture(scope="module")
-def installed(tmp_path_factory):
-    """(python, quadcosim script, environment) of a fresh venv holding only the built wheel."""
-    base = tmp_path_factory.mktemp("wheel")
-    src = base / "src"
-    for f in _working_tree_files():
-        (src / f).parent.mkdir(parents=True, exist_ok=True)
-        (src / f).write_bytes((ROOT / f).read_bytes())
-    dist = base / "dist"
-    p = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q",
-                        "--disable-pip-version-check", "-w", str(dist), str(src)],
-                       capture_output=True, text=True, timeout=300)
-    assert p.returncode == 0, p.stderr[-3000:]
-    assert "project.license" not in p.stderr and "License classifiers are deprecated" not in p.stderr
-    (wheel,) = dist.glob("quadcosim-*.whl")
-    names = set(zipfile.ZipFile(wheel).namelist())
+def installed(wheel_install):
+    """(python, quadcosim script, environment, base folder) of the fresh venv holding only the built wheel
+    (tests/session_builds.py builds it once per session)."""
+    w = wheel_install
+    assert "project.license" not in w["build_stderr"] and "License classifiers are deprecated" not in w["build_stderr"]
+    names = set(zipfile.ZipFile(w["wheel"]).namelist())
     for shipped in ("cosim/data/scenarios/paper/step_xy.yaml", "cosim/data/scenarios/sweeps/gain_tuning.yaml",
                     "cosim/data/scenarios/data/thrust_profile.csv", "cosim/data/policies/ppo/policy.json",
-                    "cosim/data/policies/ppo/weights.npz", "fmu_plant/native/planar_quadrotor.c"):
+                    "cosim/data/policies/ppo/weights.npz", "cosim/data/ppo/evaluation.json",
+                    "fmu_plant/native/planar_quadrotor.c"):
         assert shipped in names, shipped
     # every C source and header the native builders compile at run time (plant, controllers, the master's loop)
     for folder in ("fmu_plant/native", "controllers/native", "cosim/native"):
         for f in sorted((ROOT / folder).glob("*.[ch]")):
             assert f"{folder}/{f.name}" in names, f"{folder}/{f.name} is not in the wheel"
     assert not any(n.startswith(("tests/", "results/", "scenarios/")) for n in names)
-
-    venv = base / "venv"
-    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True, timeout=120)
-    py = venv / "bin" / "python"
-    p = subprocess.run([sys.executable, "-m", "pip", "--python", str(py), "install", "--no-deps", "-q",
-                        "--disable-pip-version-check", str(wheel)], capture_output=True, text=True, timeout=300)
-    assert p.returncode == 0, p.stderr[-3000:]
-    site = subprocess.run([str(py), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
-                          check=True, capture_output=True, text=True).stdout.strip()
-    (Path(site) / "zz_project_dependencies.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
-    env = {k: v for k, v in os.environ.items() if not k.startswith(("QUADCOSIM_", "PYTHON", "VIRTUAL_ENV"))}
-    env.update(MPLBACKEND="Agg", PYTHONHASHSEED="0", OMP_NUM_THREADS="1", XDG_CACHE_HOME=str(base / "cache"),
-               PATH=f"{venv / 'bin'}{os.pathsep}{env.get('PATH', '')}")
-    return py, venv / "bin" / "quadcosim", env, base
+    return Path(w["python"]), Path(w["script"]), w["env"], Path(w["base"])
 
 
 def _without_hash(csv_text: str) -> list[list[str]]:
@@ -100,14 +73,18 @@ def test_installed_package_is_the_wheel(installed):
                        cwd=base, env={**env, "QUADCOSIM_BUILD_DIR": str(base / "mine")}, capture_output=True,
                        text=True, check=True)
     assert p.stdout.strip() == str(base / "mine")
+    # benchmark-controllers' random goals: the committed PPO evaluation's, from the wheel's copy
+    code = ("import cosim.resources as r; from cosim.studies.controllers_benchmark import episodes; "
+            "print(r.result_file()); print(len(episodes()))")
+    p = subprocess.run([str(py), "-c", code], cwd=base, env=env, capture_output=True, text=True, check=True)
+    path, n = p.stdout.split("\n")[:2]
+    assert path.startswith(venv) and int(n) == 100
 
 
-def test_documented_commands_from_an_empty_folder(installed):
+def test_documented_commands_from_an_empty_folder(installed, regenerated_results):
     _, _, _, base = installed
-    work = base / "empty"
-    work.mkdir()
-
-    p = _run(installed, work, "paper")
+    # README's `quadcosim paper` and `quadcosim report`, run once per session from this wheel in an empty folder
+    work = Path(regenerated_results["cwd"])
     summary = json.loads((work / "runs" / "paper" / "summary.json").read_text())
     rows = {(r["scenario"], r["axis"]): r for r in summary["paper_tables"]}
     # the paper's Table II (linear plant, x): 11.78 % overshoot published, reproduced to 0.01
@@ -119,9 +96,8 @@ def test_documented_commands_from_an_empty_folder(installed):
     cache_fmu = base / "cache" / "quadcosim" / "build" / "PlanarQuadrotor.fmu"
     assert cache_fmu.is_file()
 
-    _run(installed, work, "report")
     text = (work / "runs" / "report" / "REPORT.md").read_text()
-    assert "21.94" in text and str(base) not in text
+    assert "21.94" in text and str(base) not in text and str(work) not in text
     values = json.loads((work / "runs" / "report" / "values.json").read_text())
     assert values["values"] == json.loads((ROOT / "results" / "report" / "values.json").read_text())["values"]
 
