@@ -26,7 +26,13 @@ ecos          jacobi      the package's one parameter set, by name (ecos applies
 ecos-cli      jacobi      the same, as ``ecos simulate --parameterSet NAME`` (a process without Python)
 fmpy          jacobi      the resolved values as fmpy's ``parameter_set`` (fmpy applies no SSD binding
                           itself; String values it cannot set are refused unless they equal the FMU's start)
+toolbox       jacobi      the resolved values as start values of fmucontainer's JSON description (the
+                          toolbox's own SSP import drops every binding); the container run by fmpy
 ============  ==========  ===========================================================================
+
+``Engine.run`` also takes a :class:`cosim.system.System`: the master runs it directly
+(:func:`cosim.system.run_system`, blocks too), the others on the package :func:`.ssp_system.export_system_ssp`
+writes for it.
 """
 
 from __future__ import annotations
