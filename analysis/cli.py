@@ -2,13 +2,19 @@
 
 from __future__ import annotations
 
+import sys
+
 
 def _report(args) -> int:
     from fmu_plant.out_paths import check_out_folder
 
     from .report import DEFAULT_OUT, generate_report
 
-    ctx = generate_report(check_out_folder(args.out or DEFAULT_OUT), fmu_path=args.fmu)
+    def say(line):  # progress on stderr as each step ends (the summary goes to stdout at the end)
+        print(line, file=sys.stderr, flush=True)
+
+    ctx = generate_report(check_out_folder(args.out or DEFAULT_OUT), fmu_path=args.fmu,
+                          progress=None if args.quiet else say)
     if not args.quiet:
         print(f"wrote {ctx.out / 'REPORT.md'}, values.json and {len(ctx.figures)} figures "
               f"({len(ctx.results)} co-simulation runs)")

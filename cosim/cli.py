@@ -232,10 +232,19 @@ def run_paper(out_dir=None, plot=True, quiet=False) -> dict:
     t0 = time.perf_counter()
     metrics_by_name = {}
     sim_wall = 0.0
-    for f in _scenario_files(PAPER_DIR):
+    files = _scenario_files(PAPER_DIR)
+    from .progress import progress
+
+    # progress on stderr (a bar on a terminal, a line per ~10 % in a log); the summary goes to stdout at the end
+    bar = progress(total=len(files), desc="paper", unit="scenario") if not quiet else None
+    for f in files:
         result, metrics, _ = run_one(f, out / f.stem, plot=plot, quiet=True)
         metrics_by_name[f.stem] = metrics
         sim_wall += result.metadata["wall_time_s"]
+        if bar is not None:
+            bar.update(1)
+    if bar is not None:
+        bar.close()
     rows = paper_summary(metrics_by_name)
     summary = {"paper_tables": rows, "metrics": metrics_by_name, "simulation_wall_time_s": sim_wall,
                "total_wall_time_s": time.perf_counter() - t0}

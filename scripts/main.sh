@@ -13,7 +13,17 @@ bash scripts/bootstrap.sh
 # shellcheck disable=SC1091
 . .venv/bin/activate
 export MPLBACKEND=Agg PYTHONHASHSEED=0 OMP_NUM_THREADS=1
-step() { printf '\n== %s\n' "$*"; }
+# about 20 minutes on two quiet cores, most of it the controller benchmark (~13 min); each step says how long it took
+START=$SECONDS
+LAST=$SECONDS
+step() {
+    if [ "$LAST" -ne "$START" ] || [ "$SECONDS" -ne "$START" ]; then
+        printf '   (%d s; %d s since the start)\n' "$((SECONDS - LAST))" "$((SECONDS - START))"
+    fi
+    LAST=$SECONDS
+    printf '\n== %s\n' "$*"
+}
+printf 'the main job: builds the FMUs and regenerates results/ (about 20 minutes on two quiet cores)\n'
 
 step "build the FMUs"
 quadcosim build-fmu --out build/PlanarQuadrotor.fmu
@@ -36,7 +46,7 @@ quadcosim evaluate --policy results/ppo/policy --episodes 100 --seed 12345 --out
 cp runs/nom_on_dr/evaluation.json results/ppo/robust/nominal_policy_on_dr_episodes.json
 cp runs/nom_on_dr/evaluation.txt results/ppo/robust/nominal_policy_on_dr_episodes.txt
 
-step "controller benchmark: PD, PID, LQR, MPC and PPO"
+step "controller benchmark: PD, PID, LQR, MPC and PPO (2015 co-simulations, ~13 min on two quiet cores)"
 quadcosim benchmark-controllers --out results/controllers --workers 2
 
 step "studies on Dask"
@@ -56,7 +66,7 @@ quadcosim animate "$tmp/step_xy" --overlay "$tmp/limited" --label "PD, no limits
 step "FMI Cross-Check artefacts"
 quadcosim export-crosscheck --out build/crosscheck
 
-step "done: results/ regenerated"
+step "done: results/ regenerated in $((SECONDS - START)) s"
 # committed results hold no timestamps, wall times or absolute paths (run logs: build/, results/studies/*/run-log.json):
 # from a clean clone this lists nothing unless the code or the FMU's sources changed what they compute
 if git rev-parse --git-dir >/dev/null 2>&1; then

@@ -59,6 +59,24 @@ class ReportContext:
         return self.runs.results
 
 
+#: the timed steps of a report, in order (its progress lines count them)
+STEPS = ("build_fmu", "parameters", "linear_model", "open_loop", "linear_failure", "closed_loop_linear",
+         "closed_loop_runs", "closed_loop_tables", "recovery")
+
+
+class _Timings(dict):
+    """The timings dict, which also prints a progress line as each step ends (``say``: None prints nothing)."""
+
+    def __init__(self, say=None):
+        super().__init__()
+        self.say = say
+
+    def __setitem__(self, name, seconds):
+        super().__setitem__(name, seconds)
+        if self.say is not None and name in STEPS:
+            self.say(f"report: {name} done ({STEPS.index(name) + 1}/{len(STEPS)}, {seconds:.1f} s)")
+
+
 def _timed(timings, name, fn, *args):
     t0 = time.perf_counter()
     out = fn(*args)
@@ -89,13 +107,14 @@ def _sections(ctx: ReportContext):
             markdown.closed_loop_runs(clr), markdown.recovery(rec), markdown.errata(items, errata_link(ctx.out))]
 
 
-def generate_report(out=DEFAULT_OUT, fmu_path=None) -> ReportContext:
-    """Run every report scenario and write DIR/REPORT.md, DIR/values.json and the figures."""
+def generate_report(out=DEFAULT_OUT, fmu_path=None, progress=None) -> ReportContext:
+    """Run every report scenario and write DIR/REPORT.md, DIR/values.json and the figures (``progress``: a
+    function given one line as each of the :data:`STEPS` ends)."""
     # only an earlier report's folder is written into; a killed report leaves figures before values.json
     out = claim_out_folder(out, "report", ("values.json",), ("fig_*.png",))
     out.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
-    timings = {}
+    timings = _Timings(progress)
     fmu = Path(fmu_path) if fmu_path else _timed(timings, "build_fmu", default_fmu)
     ctx = ReportContext(out=out, fmu_path=Path(fmu), runs=Runs(fmu), timings=timings)
     try:
