@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
+
+from fmu_plant.cli import add_platforms_argument
 
 
 def _build_controller(args) -> int:
@@ -17,6 +20,12 @@ def _build_controller(args) -> int:
         from .native_build import build_options
         from .native_build import pd_build_inputs as build_inputs
         options = build_options()
+        from fmu_plant.cross import with_platforms
+
+        build, options, _ = with_platforms(build, options, args.platforms)
+    elif args.platforms is not None:
+        print("build-controller-fmu: --platforms builds native binaries: add --native", file=sys.stderr)
+        return 2
     else:
         from .fmu_build import DEFAULT_OUT as default
         from .fmu_build import build_inputs
@@ -32,11 +41,12 @@ def _build_controller(args) -> int:
 
 def _export_policy(args) -> int:
     from fmu_plant.build import sha256
+    from fmu_plant.cross import parse_platforms
     from fmu_plant.out_paths import check_out_file
 
     from .policy_fmu import export_policy_fmu
 
-    path = export_policy_fmu(args.policy, check_out_file(Path(args.out)))
+    path = export_policy_fmu(args.policy, check_out_file(Path(args.out)), platforms=parse_platforms(args.platforms))
     print(f"built {path} (sha256 {sha256(path)[:16]}) from the policy {args.policy}")
     return 0
 
@@ -48,9 +58,11 @@ def register(sub):
                                  "PDControllerNative.fmu with --native)")
     p.add_argument("--native", action="store_true",
                    help="build the native (C) PD FMU, for FMI hosts without Python")
+    add_platforms_argument(p)
     p.set_defaults(func=_build_controller)
     p = sub.add_parser("export-policy-fmu", help="export a trained policy as a native (C) FMI 2.0 CS FMU")
     p.add_argument("--policy", required=True, help="policy folder in the pickle-free format (policy.json + "
                                                    "weights.npz), e.g. results/ppo/<run>/policy")
     p.add_argument("--out", required=True, help="output .fmu path")
+    add_platforms_argument(p)
     p.set_defaults(func=_export_policy)

@@ -84,10 +84,12 @@ def guid_of(md0: bytes, files: Mapping[str, bytes]) -> str:
 
 def package_native(out: Path, model_identifier: str, md: bytes, sources: Mapping[str, bytes],
                    c_sources: Sequence[str], guid: str, what: str, check: bool = True,
-                   cc: str | None = None, resources: Mapping[str, bytes] | None = None) -> Path:
-    """Compile ``sources`` and write the FMU at ``out`` (reproducible, validated with fmpy)."""
+                   cc: str | None = None, resources: Mapping[str, bytes] | None = None, platforms=None) -> Path:
+    """Compile ``sources`` for ``platforms`` (None: the host) and write the FMU at ``out`` (reproducible,
+    validated with fmpy)."""
     del model_identifier  # named by the description's modelIdentifier
-    return package_c_fmu(out, md, dict(sources), c_sources, guid, what, 2, check, cc, dict(resources or {}))
+    return package_c_fmu(out, md, dict(sources), c_sources, guid, what, 2, check, cc, dict(resources or {}),
+                         platforms)
 
 
 def c_sources_of(model_c: str) -> list[str]:
@@ -223,12 +225,13 @@ def pd_native_sources(md_python: bytes) -> tuple[bytes, dict[str, bytes], str]:
 
 
 def build_native_pd_fmu(out: os.PathLike | str = DEFAULT_PD_OUT, check: bool = True,
-                        cc: str | None = None) -> Path:
-    """Build the native PD controller FMU at ``out`` (validated with fmpy); return its path."""
+                        cc: str | None = None, platforms=None) -> Path:
+    """Build the native PD controller FMU at ``out`` (validated with fmpy) with a binary per platform of
+    ``platforms`` (None: the host's); return its path."""
     out = check_fmu_path(out, "native PD FMU output")
     md, sources, guid = pd_native_sources(pd_python_description())
     return package_native(out, PD_IDENTIFIER, md, sources, c_sources_of(PD_SOURCE), guid, "native PD controller FMU",
-                          check, cc)
+                          check, cc, platforms=platforms)
 
 
 def pd_build_inputs() -> list[Path]:
@@ -244,15 +247,18 @@ def build_options(cc: str | None = None) -> dict:
             **pythonfmu_options()}
 
 
-def ensure_native_pd_fmu(build_dir: os.PathLike | str | None = None) -> Path:
+def ensure_native_pd_fmu(build_dir: os.PathLike | str | None = None, platforms=None) -> Path:
     """Path of an up-to-date native PD controller FMU in ``build_dir`` (default
-    :func:`fmu_plant.locations.default_build_dir`), (re)built when its sources changed."""
+    :func:`fmu_plant.locations.default_build_dir`), (re)built when its sources changed; with a binary per
+    platform of ``platforms`` (None: the host's; :func:`fmu_plant.cross.with_platforms`)."""
+    from fmu_plant.cross import with_platforms
+
     if build_dir is None:
         from fmu_plant.locations import default_build_dir
 
         build_dir = default_build_dir()
-    return ensure_built(Path(build_dir) / DEFAULT_PD_OUT.name, pd_build_inputs(), build_native_pd_fmu,
-                        build_options())
+    build, options, build_dir = with_platforms(build_native_pd_fmu, build_options(), platforms, build_dir)
+    return ensure_built(Path(build_dir) / DEFAULT_PD_OUT.name, pd_build_inputs(), build, options)
 
 
 # ------------------------------------------------------------------ rebuilding elsewhere

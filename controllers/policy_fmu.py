@@ -175,13 +175,16 @@ def policy_sources(pol: Policy) -> tuple[bytes, dict[str, bytes], str]:
     return model_description(pol, guid), {**static, HEADER: policy_header(pol, guid).encode()}, guid
 
 
-def export_policy_fmu(policy, out: os.PathLike | str, check: bool = True, cc: str | None = None) -> Path:
+def export_policy_fmu(policy, out: os.PathLike | str, check: bool = True, cc: str | None = None,
+                      platforms=None) -> Path:
     """Write the policy (a folder in the pickle-free format, or a loaded :class:`Policy`) as a
-    native FMU at ``out`` (validated with fmpy); return its path."""
+    native FMU at ``out`` (validated with fmpy) with a binary per platform of ``platforms`` (None: the
+    host's); return its path."""
     out = check_fmu_path(out, "--out")
     pol = policy if isinstance(policy, Policy) else load_policy(policy)
     md, sources, guid = policy_sources(pol)
-    return package_native(out, MODEL_IDENTIFIER, md, sources, c_sources_of(SOURCE), guid, "policy FMU", check, cc)
+    return package_native(out, MODEL_IDENTIFIER, md, sources, c_sources_of(SOURCE), guid, "policy FMU", check, cc,
+                          platforms=platforms)
 
 
 def policy_build_inputs(policy) -> list[Path]:
@@ -194,14 +197,19 @@ def policy_build_inputs(policy) -> list[Path]:
             Path(native_build.__file__), Path(policy_module.__file__), Path(policy_format.__file__)]
 
 
-def ensure_policy_fmu(policy, build_dir: os.PathLike | str | None = None) -> Path:
+def ensure_policy_fmu(policy, build_dir: os.PathLike | str | None = None, platforms=None) -> Path:
     """An up-to-date policy FMU for ``policy`` in ``build_dir`` (default
-    :func:`fmu_plant.locations.default_build_dir`; named by the digest of its inputs)."""
+    :func:`fmu_plant.locations.default_build_dir`; named by the digest of its inputs), with a binary per
+    platform of ``platforms`` (None: the host's; :func:`fmu_plant.cross.with_platforms`)."""
+    from fmu_plant.cross import with_platforms
+
     if build_dir is None:
         from fmu_plant.locations import default_build_dir
 
         build_dir = default_build_dir()
     inputs = policy_build_inputs(policy)
     digest = source_digest(inputs, build_options())[:12]
+    build, options, build_dir = with_platforms(lambda t, **kw: export_policy_fmu(policy, t, **kw), build_options(),
+                                               platforms, build_dir)
     target = Path(build_dir) / f"Policy-{digest}.fmu"
-    return ensure_built(target, inputs, lambda t: export_policy_fmu(policy, t), build_options())
+    return ensure_built(target, inputs, build, options)

@@ -41,7 +41,7 @@ def _builder(kind: str):
     return build, build_inputs(), build_options()
 
 
-def ensure_fmu(kind: str = "python", build_dir: os.PathLike | str | None = None) -> Path:
+def ensure_fmu(kind: str = "python", build_dir: os.PathLike | str | None = None, platforms=None) -> Path:
     """Path of an up-to-date plant FMU of ``kind`` ('python' or 'native') in ``build_dir``
     (default :func:`fmu_plant.locations.default_build_dir`), building it if missing, built from other sources,
     or not the bytes recorded at its build; refused in a folder another user can write."""
@@ -50,11 +50,20 @@ def ensure_fmu(kind: str = "python", build_dir: os.PathLike | str | None = None)
 
         build_dir = default_build_dir()
     build, inputs, options = _builder(kind)
+    if platforms is not None:  # a native FMU with a binary per platform (fmu_plant.cross), in its own folder
+        from .cross import with_platforms
+
+        build, options, build_dir = with_platforms(build, options, platforms, build_dir)
     return ensure_built(Path(build_dir) / FMU_NAMES[kind], inputs, build, options, what="plant FMU")
 
 
-def build_fmu_now(kind: str, out: os.PathLike | str | None = None) -> Path:
+def build_fmu_now(kind: str, out: os.PathLike | str | None = None, platforms: str | None = None) -> Path:
     """Build the plant FMU of ``kind`` now (``quadcosim build-fmu``): at ``out``, or by default in the build
-    folder the runs use, stamped so that they use it."""
+    folder the runs use, stamped so that they use it; a native FMU with a binary per platform of
+    ``platforms`` (``--platforms``: comma-separated names or 'all'; None: this machine's)."""
     build, inputs, options = _builder(kind)
+    if platforms is not None:
+        from .cross import with_platforms
+
+        build, options, _ = with_platforms(build, options, platforms)
     return build_on_purpose(out, FMU_NAMES[kind], inputs, build, options, what="plant FMU")

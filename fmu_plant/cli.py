@@ -18,7 +18,11 @@ def _build(args) -> int:
         kind = "native-fmi3"
     else:
         kind = "native" if getattr(args, "native", False) else "python"
-    path = build_fmu_now(kind, check_out_file(Path(args.out)) if args.out else None)
+    platforms = getattr(args, "platforms", None)
+    if platforms is not None and kind == "python":
+        print("build-fmu: --platforms builds native binaries: add --native", file=sys.stderr)
+        return 2
+    path = build_fmu_now(kind, check_out_file(Path(args.out)) if args.out else None, platforms)
     problems = validate(path)
     print(f"built {path} (sha256 {sha256(path)[:16]}); fmpy validation: "
           f"{'no problems' if not problems else problems}")
@@ -39,6 +43,14 @@ def _codegen(args) -> int:
     return 0
 
 
+def add_platforms_argument(p) -> None:
+    """``--platforms`` of the native FMU builders (build-fmu, build-controller-fmu, export-policy-fmu, ...)."""
+    p.add_argument("--platforms", metavar="LIST",
+                   help="native FMU: a binary for each of these platforms, comma-separated from linux64, win64, "
+                        "darwin64, aarch64-linux, aarch64-darwin, or 'all' (default: this machine's; the others "
+                        "need the 'cross' extra: pip install 'quadcosim[cross]')")
+
+
 def register(sub):
     p = sub.add_parser("build-fmu", help="build and validate the plant FMU")
     p.add_argument("--out", help="output .fmu path (default: the build folder the runs use, $QUADCOSIM_BUILD_DIR, "
@@ -49,6 +61,7 @@ def register(sub):
                         "Model Exchange)")
     p.add_argument("--fmi", type=int, choices=(2, 3), default=2,
                    help="FMI version (default 2; 3 with --native: the native FMI 3.0 FMU, CS + ME)")
+    add_platforms_argument(p)
     p.set_defaults(func=_build)
     p = sub.add_parser("codegen", help="regenerate the plant code from fmu_plant/symbolic.py")
     p.add_argument("--check", action="store_true", help="only check that the generated files are current")

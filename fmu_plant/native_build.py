@@ -44,6 +44,7 @@ from . import symbolic
 from .core.errors import FMUBuildError, PlantParameterError
 from .core.integrators import substeps
 from .core.params import check_value
+from .cross import compile_for
 from .fmu_archive import check_fmu_path, reproducible_archive, validate_or_remove, write_reproducible_zip
 from .python_build import build_fmu
 from .python_build import build_inputs as python_build_inputs
@@ -411,16 +412,19 @@ def build_description(model_identifier: str, sources) -> bytes:
 
 def package_c_fmu(out: Path, md: bytes, sources: dict[str, bytes], c_sources, guid: str, what: str,
                   fmi: int = 2, check: bool = True, cc: str | None = None,
-                  resources: dict[str, bytes] | None = None) -> Path:
+                  resources: dict[str, bytes] | None = None, platforms=None) -> Path:
     """Any C model as an FMU at ``out``: ``sources`` (``{sources/ name: bytes}``, the model's C file, the
-    shared FMI glue, the headers) written to ``sources/``, ``c_sources`` of them compiled into the binary
-    of the host platform under the folder name of FMI version ``fmi``, ``resources`` in ``resources/``;
-    reproducible (sorted entries, fixed timestamps), validated with fmpy (removed if invalid)."""
+    shared FMI glue, the headers) written to ``sources/``, ``c_sources`` of them compiled into a binary per
+    platform of ``platforms`` (:mod:`fmu_plant.cross` names; None: the host's) under the folder names of FMI
+    version ``fmi`` (the Mac slices of an FMI 2.0 FMU in one universal ``darwin64`` binary), ``resources``
+    in ``resources/``; reproducible (sorted entries, fixed timestamps), validated with fmpy (removed if
+    invalid)."""
+    from .cross import TARGETS, folder, parse_platforms, universal_macho
+
+    platforms = parse_platforms(None) if platforms is None else tuple(platforms)
     root = ET.fromstring(md)
     ident = next(el.get("modelIdentifier") for el in root if el.tag in ("CoSimulation", "ModelExchange"))
-    platform_dir, suffix = _platform()
-    if fmi == 3:
-        platform_dir = FMI3_PLATFORMS[platform_dir]
+    binaries: dict[str, dict[str, bytes]] = {}
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     # staged beside the output (not in the temp folder): removed on errors, Ctrl-C and SIGTERM (quadcosim.cli)
@@ -429,11 +433,29 @@ def package_c_fmu(out: Path, md: bytes, sources: dict[str, bytes], c_sources, gu
         (stage / "sources").mkdir()
         for name, data in sources.items():
             (stage / "sources" / name).write_bytes(data)
-        binary = compile_binary(stage / "sources", stage / "binaries" / platform_dir / (ident + suffix), cc,
-                                c_sources)
-        entries = {f"binaries/{platform_dir}/{binary.name}": binary.read_bytes(),
-                   **{f"sources/{name}": data for name, data in sources.items()},
-                   **{f"resources/{name}": data for name, data in (resources or {}).items()}}
+        jobs = {p: stage / "binaries" / p / (ident + TARGETS[p].suffix) for p in platforms}
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(max_workers=min(4, len(jobs))) as pool:
+            done = {p: pool.submit(compile_for, p, stage / "sources", c_sources, path, CFLAGS, cc)
+                    for p, path in jobs.items()}
+            try:
+                for p, fut in done.items():
+                    binaries.setdefault(folder(p, fmi), {})[TARGETS[p].arch] = fut.result().read_bytes()
+            except BaseException:  # (Ctrl-C, SIGTERM) the compilers write into the stage: let them end first
+                from concurrent.futures import wait
+
+                for fut in done.values():
+                    fut.cancel()
+                wait(list(done.values()))
+                raise
+        entries = {}
+        for dirname, by_arch in binaries.items():
+            suffix = next(TARGETS[p].suffix for p in platforms if folder(p, fmi) == dirname)
+            data = universal_macho(by_arch) if suffix == ".dylib" else next(iter(by_arch.values()))
+            entries[f"binaries/{dirname}/{ident}{suffix}"] = data
+        entries.update({f"sources/{name}": data for name, data in sources.items()})
+        entries.update({f"resources/{name}": data for name, data in (resources or {}).items()})
         if fmi == 2:
             raw = stage / "raw.fmu"
             with zipfile.ZipFile(raw, "w") as z:
@@ -448,11 +470,13 @@ def package_c_fmu(out: Path, md: bytes, sources: dict[str, bytes], c_sources, gu
     return out
 
 
-def build_native_fmu(out: os.PathLike | str = DEFAULT_OUT, check: bool = True, cc: str | None = None) -> Path:
-    """Build the native plant FMU at ``out`` (validated with fmpy); return its path."""
+def build_native_fmu(out: os.PathLike | str = DEFAULT_OUT, check: bool = True, cc: str | None = None,
+                     platforms=None) -> Path:
+    """Build the native plant FMU at ``out`` (validated with fmpy) with a binary per platform of
+    ``platforms`` (None: the host's); return its path."""
     out = check_fmu_path(out)
     md, sources, guid = native_sources(python_model_description())
-    return package_c_fmu(out, md, sources, C_SOURCES, guid, "native FMU", 2, check, cc)
+    return package_c_fmu(out, md, sources, C_SOURCES, guid, "native FMU", 2, check, cc, platforms=platforms)
 
 
 def build_inputs() -> list[Path]:

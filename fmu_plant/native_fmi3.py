@@ -135,11 +135,14 @@ def fmi3_sources(md_python: bytes) -> tuple[bytes, dict[str, bytes], str]:
     return fmi3_model_description(md2, token), sources, token
 
 
-def build_native_fmi3_fmu(out: os.PathLike | str = DEFAULT_OUT, check: bool = True, cc: str | None = None) -> Path:
-    """Build the native FMI 3.0 plant FMU at ``out`` (validated with fmpy); return its path."""
+def build_native_fmi3_fmu(out: os.PathLike | str = DEFAULT_OUT, check: bool = True, cc: str | None = None,
+                          platforms=None) -> Path:
+    """Build the native FMI 3.0 plant FMU at ``out`` (validated with fmpy) with a binary per platform of
+    ``platforms`` (None: the host's); return its path."""
     out = check_fmu_path(out)
     md, sources, token = fmi3_sources(python_model_description())
-    return package_c_fmu(out, md, sources, C_SOURCES, token, "native FMI 3.0 FMU", 3, check, cc)
+    return package_c_fmu(out, md, sources, C_SOURCES, token, "native FMI 3.0 FMU", 3, check, cc,
+                         platforms=platforms)
 
 
 def build_inputs() -> list[Path]:

@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
-# The Debian packages CI needs besides Python (run by .ci/run before scripts/test.sh; idempotent):
+# The Debian packages the tests need besides Python (run by scripts/test.sh; idempotent):
 #   wine64, qemu-user, libc6-arm64-cross  run the Windows and arm64 Linux binaries of the multi-platform
 #                                         native FMUs (tests/test_cross_platforms.py; skipped without them)
+#   chromium                              the real browser of tests/test_view_*.py (headless)
 # The cross compiler itself is a Python package (ziglang, the 'cross' and 'dev' extras; scripts/bootstrap.sh).
 set -uo pipefail
-PKGS=(wine64 qemu-user libc6-arm64-cross)
+PKGS=(wine64 qemu-user libc6-arm64-cross chromium)
 missing=()
 for p in "${PKGS[@]}"; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

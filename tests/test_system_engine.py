@@ -214,3 +214,23 @@ def test_cli_check_and_run_a_system_file(test_fmu, tmp_path):
     p = subprocess.run([sys.executable, "-m", "quadcosim", "run", str(bad)], capture_output=True, text=True)
     assert p.returncode == 2 and "Traceback" not in p.stderr
     assert "component 'plant' has no output 'vv'; did you mean 'v'?" in p.stderr
+
+
+def test_instances_are_reused_across_runs_with_the_same_results(test_fmu, tmp_path, monkeypatch):
+    from fmu_plant.instance_pool import POOL, REUSE_ENV
+
+    path = write_system(tmp_path, "reuse", exchange="jacobi", components={
+        "plant": {"fmu": str(test_fmu("msd", 2)), "parameters": {"x_init": 0.1}},
+        "osc": {"fmu": str(test_fmu("vanderpol", 3)), "parameters": {"mu": 0.5}}},
+        connections=["plant.x -> osc.u", "osc.x0 -> plant.F"])
+    first = run_system(path)
+    reused = POOL.counts["reused"]
+    again = run_system(load_system(path).with_changes({"components.osc.parameters.mu": 0.5}))
+    assert POOL.counts["reused"] >= reused + 2  # both FMUs restarted (fmi2Reset/fmi3Reset), not re-created
+    monkeypatch.setenv(REUSE_ENV, "0")
+    fresh = run_system(path)
+    for n in first.names:
+        np.testing.assert_array_equal(first[n], again[n])
+        np.testing.assert_array_equal(first[n], fresh[n])
+    other = run_system(load_system(path).with_changes({"components.osc.parameters.mu": 2.0}))
+    assert not np.array_equal(other["plant.x"], first["plant.x"])  # a restarted instance takes the new value

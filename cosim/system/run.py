@@ -3,7 +3,9 @@
 :func:`system_units` makes the engine's :class:`~cosim.master.Unit` of every component (FMUs through
 :class:`fmu_plant.runtime.FMUInstance`, FMI 2.0 or 3.0 co-simulation, Real, Integer and Boolean variables;
 blocks from :mod:`cosim.system.blocks`) and closes the FMU instances afterwards; :func:`run_system` runs
-it and returns the :class:`~cosim.result.Result` with columns named ``component.variable``.
+it and returns the :class:`~cosim.result.Result` with columns named ``component.variable``. FMU instances come
+from the process's instance pool (:mod:`fmu_plant.instance_pool`: created once per FMU file and exchanged
+variables, restarted with fmi2Reset and the start values for every later run, as the quadrotor's plant).
 
 Signals: every exchanged output ``c.y`` is a signal; an input fed by a connection reads its source's
 signal; an input nobody feeds reads its own signal ``c.u``, its start value (the file's ``start``, else
@@ -20,6 +22,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from fmu_plant.core.errors import SimulationError
+from fmu_plant.instance_pool import POOL, restart
 from fmu_plant.runtime import FMUInstance
 
 from ..master import Master, Unit, deferred_sigint, fmu_sha256
@@ -45,8 +48,13 @@ class FMUComponent:
 
         real_in = [n for n in inputs if fast(n)]
         real_out = [n for n in outputs if fast(n)]
-        self.fmu = FMUInstance(comp.fmu, instance_name=comp.name, inputs=real_in, outputs=real_out,
-                               parameters=comp.start_values(), start_time=start_time)
+        values = comp.start_values()
+        # one instance per FMU file and exchanged variables, restarted for every run (fmu_plant.instance_pool)
+        self.fmu, self._release = POOL.acquire(
+            comp.fmu, ("system component", tuple(real_in), tuple(real_out)),
+            lambda: FMUInstance(comp.fmu, instance_name=comp.name, inputs=real_in, outputs=real_out,
+                                parameters=values, start_time=start_time),
+            lambda f: restart(f, values, start_time))
         self.md = self.fmu.md
         self.all_real = len(real_in) == len(inputs) and len(real_out) == len(outputs)
         if self.all_real:  # the FMU instance's own fast path, nothing in between
@@ -95,8 +103,9 @@ class FMUComponent:
         self._read_others(out)
         return out
 
-    def close(self):
-        self.fmu.close()
+    def close(self, ok: bool = True):
+        """Hand the instance back to the pool (kept for the next run; a failed one is reset then)."""
+        self._release(self.fmu, ok)
 
 
 def _start_value(info, comp, var):
