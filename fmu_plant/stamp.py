@@ -144,7 +144,9 @@ def build_on_purpose(out: os.PathLike | str | None, name: str, sources: Iterable
     try:
         if os.path.abspath(target) == os.path.abspath(default):
             return rebuild(target, source_digest(sources, options), build_fn, what=what)
+        make_dirs(target.parent)
         build_fn(target)
+        set_mode(target)  # 0644 (its new folders 0755) whatever the umask, as in the build folder
     except OSError as e:  # --out /proc/x: one line, not a traceback
         raise FMUBuildError(f"{target}: cannot write the {what} ({e.strerror or e})") from None
     return target

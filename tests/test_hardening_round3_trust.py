@@ -198,3 +198,16 @@ def test_build_fmu_builds_where_the_runs_look_and_repairs_a_truncated_fmu(tmp_pa
     help_text = subprocess.run([sys.executable, "-m", "quadcosim", "build-fmu", "--help"], env=env,
                                capture_output=True, text=True, timeout=60).stdout
     assert "PlanarQuadrotorNative.fmu" in help_text and "QUADCOSIM_BUILD_DIR" in help_text
+
+
+@posix
+def test_a_build_on_purpose_to_out_gets_fixed_modes_under_umask_000(sources, tmp_path):
+    from fmu_plant.stamp import build_on_purpose
+
+    old = os.umask(0)
+    try:
+        target = build_on_purpose(tmp_path / "dist" / "X.fmu", "X.fmu", sources, _builder([]))
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE(target.stat().st_mode) == 0o644
+    assert stat.S_IMODE(target.parent.stat().st_mode) == 0o755
