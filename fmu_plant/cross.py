@@ -182,6 +182,7 @@ def exported_functions(path: os.PathLike | str) -> dict[str, set[str]]:
     """{architecture: exported symbol names} of an ELF, PE or Mach-O (universal: every slice) file."""
     import lief
 
+    lief.logging.disable()  # its parser logs the optional Mach-O parts it does not find
     out = {}
     fat = lief.MachO.parse(str(path)) if lief.is_macho(str(path)) else None
     binaries = list(fat) if fat is not None else [lief.parse(str(path))]

@@ -27,7 +27,8 @@ def _export_ssp(args) -> int:
     path = resolve_input(args.scenario)
     if path.is_file() and is_system_file(read_yaml(path)):
         given = [f for f, v in (("--plant-fmu", args.plant_fmu), ("--pd-fmu", args.pd_fmu), ("--fmu", args.fmu),
-                                ("--controller", args.controller), ("--policy", args.policy)) if v is not None]
+                                ("--controller", args.controller), ("--policy", args.policy),
+                                ("--platforms", args.platforms)) if v is not None]
         if given:
             raise SSPError([f"{', '.join(given)}: a system file names its own FMUs; drop the flag(s)"], str(path))
         from .ssp_system import export_system_ssp
@@ -36,7 +37,7 @@ def _export_ssp(args) -> int:
         return 0
     out = export_ssp(resolve_input(args.scenario), args.out, plant_fmu=args.plant_fmu, pd_fmu=args.pd_fmu,
                      fmu=args.fmu, controller=args.controller,
-                     policy=resolve_input(args.policy) if args.policy else None)
+                     policy=resolve_input(args.policy) if args.policy else None, platforms=args.platforms)
     print(f"wrote {out}")
     return 0
 
@@ -154,6 +155,9 @@ def register(sub) -> None:
                    help="the controller FMU: the PD or a trained policy (default: the scenario's controller)")
     p.add_argument("--policy", default=None, help="with --controller policy: the policy folder (policy.json + "
                                                   "weights.npz; default: the scenario's controller.policy)")
+    from fmu_plant.cli import add_platforms_argument
+
+    add_platforms_argument(p)  # with --fmu native: each component FMU with a binary per platform
     p.set_defaults(func=_export_ssp)
 
     p = sub.add_parser("run-ssp", help="run any SSP 1.0 package of co-simulation FMUs in one of the engines")

@@ -176,17 +176,17 @@ def ssd_xml(name: str, description: str, plant_source: str, pd_source: str, plan
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
 
 
-def _controller_fmu(sc, controller: str, kind: str, policy, pd_fmu, build: Path) -> Path:
+def _controller_fmu(sc, controller: str, kind: str, policy, pd_fmu, build: Path, platforms=None) -> Path:
     if pd_fmu is not None:
         return Path(pd_fmu)
     if controller == "policy":
         from controllers.policy_fmu import ensure_policy_fmu
 
-        return ensure_policy_fmu(policy if policy is not None else sc.controller.policy, build)
+        return ensure_policy_fmu(policy if policy is not None else sc.controller.policy, build, platforms)
     if kind == "native":
         from controllers.native_build import ensure_native_pd_fmu
 
-        return ensure_native_pd_fmu(build)
+        return ensure_native_pd_fmu(build, platforms)
     from controllers.fmu_build import ensure_pd_fmu
 
     return ensure_pd_fmu(build)
@@ -194,13 +194,14 @@ def _controller_fmu(sc, controller: str, kind: str, policy, pd_fmu, build: Path)
 
 def export_ssp(scenario, out: os.PathLike | str, plant_fmu: os.PathLike | str | None = None,
                pd_fmu: os.PathLike | str | None = None, fmu: str | None = None, controller: str | None = None,
-               policy: os.PathLike | str | None = None) -> Path:
+               policy: os.PathLike | str | None = None, platforms=None) -> Path:
     """Write ``scenario`` (path, mapping or Scenario) as an SSP 1.0 package at ``out`` (``.ssp``).
 
     ``fmu``: ``"native"`` or ``"python"`` (default: the scenario's ``plant.fmu``) chooses the plant and,
     for the PD, the controller FMU; ``controller``: ``"pd"`` or ``"policy"`` (default: the scenario's);
     ``policy``: the policy folder (default: the scenario's ``controller.policy``); ``plant_fmu`` and
-    ``pd_fmu`` (the controller FMU) override the built ones.
+    ``pd_fmu`` (the controller FMU) override the built ones; ``platforms`` (``--platforms``, with ``fmu``
+    native): the built FMUs carry a binary per platform (:mod:`fmu_plant.cross`).
     """
     from ..blocks import build_blocks
     from ..master import default_build_dir, plant_fmu_path
@@ -215,6 +216,8 @@ def export_ssp(scenario, out: os.PathLike | str, plant_fmu: os.PathLike | str | 
         problems.append(f"--fmu: expected one of {', '.join(FMU_KINDS)}, got {kind!r}")
     if ctrl not in CONTROLLERS:
         problems.append(f"--controller: expected one of {', '.join(CONTROLLERS)}, got {ctrl!r}")
+    if platforms is not None and kind != "native":
+        problems.append("--platforms: only the native FMUs have binaries per platform; add --fmu native")
     if policy is not None and ctrl != "policy":
         problems.append("--policy: given without --controller policy")
     more, setpoint = _exportable(sc, ctrl, policy is not None)
@@ -223,8 +226,12 @@ def export_ssp(scenario, out: os.PathLike | str, plant_fmu: os.PathLike | str | 
         problems.append(f"--out: an SSP package must end in .ssp, got {str(out)!r}")
     if problems:
         raise ScenarioError(problems, sc.source)
+    if plant_fmu is None and platforms is not None:
+        from fmu_plant.build import ensure_fmu
+
+        plant_fmu = ensure_fmu(kind, default_build_dir(), platforms=platforms)
     plant_fmu = Path(plant_fmu) if plant_fmu is not None else plant_fmu_path(kind)
-    ctrl_fmu = _controller_fmu(sc, ctrl, kind, policy, pd_fmu, default_build_dir())
+    ctrl_fmu = _controller_fmu(sc, ctrl, kind, policy, pd_fmu, default_build_dir(), platforms)
     for what, path in (("plant", plant_fmu), ("controller", ctrl_fmu)):
         if not path.is_file():
             raise ScenarioError([f"{what} FMU: no such file {str(path)!r}"], sc.source)
