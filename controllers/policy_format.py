@@ -207,8 +207,8 @@ def _check_npy_header(f: Path, z: zipfile.ZipFile, info: zipfile.ZipInfo, shape:
     except (ValueError, SyntaxError, OSError, EOFError, zipfile.BadZipFile) as e:  # (a malformed header dict)
         raise PolicyFormatError(f"{f}: member {info.filename}: not a .npy array ({str(e)[:200]})") from None
     if tuple(declared) != tuple(shape) or dtype not in (np.float32, np.float64):
-        raise PolicyFormatError(f"{f}: member {info.filename} declares shape {tuple(declared)} of {dtype}, expected "
-                                f"{tuple(shape)} of float32 or float64 from network.layer_sizes")
+        raise PolicyFormatError(f"{f}: member {info.filename} declares shape {tuple(declared)} and dtype {dtype}, "
+                                f"expected shape {tuple(shape)} (network.layer_sizes) and dtype float32 or float64")
 
 
 def read_weights(f: Path, sizes: list[int], sha: str) -> tuple[list[np.ndarray], list[np.ndarray]]:
