@@ -1,9 +1,10 @@
 """The learning curve of a training run as a figure: success rate against wall time (and steps).
 
 ``quadcosim train`` writes ``<out>/logs/learning_curve.json`` (one entry per evaluation: wall time since
-training started, steps, success rate, mean reward; the starting policy at t = 0). Usage::
+training started, steps, success rate, mean reward; the starting policy first) and the same list under
+``result.learning_curve`` of ``<out>/config.json``; either file can be given. Usage::
 
-    python -m rl.learning_curve runs/ppo_track/logs/learning_curve.json results/ppo/track/learning_curve.png
+    python -m rl.learning_curve results/ppo/track/config.json results/ppo/track/learning_curve.png
 """
 
 from __future__ import annotations
@@ -21,6 +22,8 @@ def plot_learning_curve(curve_json, out_png, title: str = "") -> Path:
     import matplotlib.pyplot as plt
 
     curve = json.loads(Path(curve_json).read_text())
+    if isinstance(curve, dict):  # a run's config.json: its result.learning_curve
+        curve = curve["result"]["learning_curve"]
     wall = [c["wall_s"] / 60.0 for c in curve]
     rate = [100.0 * c["success_rate"] for c in curve]
     steps = [c["timesteps"] for c in curve]

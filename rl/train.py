@@ -278,8 +278,8 @@ def train(config: TrainConfig, out_dir, fmu_path=None, progress_bar=True, comman
         meta["warm_start"] = warm_start(model.policy, config.init_policy, config.init_velocity_error)
     model.set_logger(configure(str(out / "logs"), ["csv", "tensorboard"] + (["stdout"] if verbose else [])))
     callbacks, eval_cb = _callbacks(config, fmu_path, out, sb3, verbose)
-    if config.max_wall_s:
-        callbacks.append(_WallClock(config.max_wall_s))
+    if config.max_wall_s:  # first: its clock starts before the evaluation of the starting policy
+        callbacks.insert(0, _WallClock(config.max_wall_s))
     total = trained_steps(config)
     if total != config.total_timesteps:
         # PPO updates after full rollouts of n_steps per environment: say so rather than overshoot silently

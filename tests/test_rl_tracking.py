@@ -191,3 +191,14 @@ def test_warm_start_with_velocity_error_acts_on_the_velocity_error():
     basic[:, 2] -= obs[:, 11]
     basic[:, 3] -= obs[:, 12]
     assert np.max(np.abs(ours - load_policy(ROBUST).act(basic))) < 1e-5
+
+
+def test_learning_curve_figure(tmp_path):
+    from rl.learning_curve import main
+
+    curve = [{"wall_s": 0.0, "timesteps": 0, "success_rate": 0.85, "mean_reward": 30.0},
+             {"wall_s": 600.0, "timesteps": 50_000, "success_rate": 0.9, "mean_reward": 31.0}]
+    (tmp_path / "c.json").write_text(json.dumps(curve))
+    assert main([str(tmp_path / "c.json"), str(tmp_path / "fig.png")]) == 0
+    assert (tmp_path / "fig.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert main([]) == 2
