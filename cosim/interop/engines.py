@@ -371,27 +371,21 @@ class FmpyEngine(Engine):
 class ToolboxEngine(Engine):
     name = "toolbox"
     summary = ("fmu-manipulation-toolbox's container FMU (fmucontainer; parallel mode, Jacobi), run by fmpy's "
-               "simulate_fmu")
+               "simulate_fmu in a child process")
     requires = (Requirement("fmu-manipulation-toolbox", "pip install fmu_manipulation_toolbox",
                             module="fmu_manipulation_toolbox"),)
     applies = ("the loader's resolved values, as start values of the container's description (the toolbox's own "
                "SSP import drops every binding)")
 
     def _run(self, system, h, n, exchange):
-        from fmpy import simulate_fmu
-
-        from .ecos import _captured_stdout
         from .ssp_run import refuse_non_real
-        from .toolbox import build_container
+        from .toolbox import build_container, simulate_container
 
         refuse_non_real(system, self.name)
         stop = system.start_time + n * h
         with tempfile.TemporaryDirectory(prefix="quadcosim_toolbox_") as td:
             fmu = build_container(_folder_or_file(system), Path(td), "container", step_size=h)
-            log = []  # the container's log lines on success ("[ERROR] Solver configure"): kept, not printed
-            with _captured_stdout():
-                rows = simulate_fmu(str(fmu), start_time=system.start_time, stop_time=stop, step_size=h,
-                                    output_interval=h, logger=lambda *args: log.append(args))
+            rows = simulate_container(fmu, system.start_time, stop, h)  # in a child process (see there)
         raw = {name: rows[name] for name in rows.dtype.names}
         meta = self._metadata(system, h, n, exchange, relabelled="fmpy's output times relabelled t0 + k h")
         return _dict_result(raw, system, meta, self._grid(system, h, 0, n))

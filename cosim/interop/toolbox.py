@@ -52,6 +52,37 @@ def container_description(ssp, out_dir: os.PathLike | str, name: str = "closed_l
     return path
 
 
+#: what the child process runs: the container simulated by fmpy, the rows saved to an .npy file
+_CHILD = """
+import sys
+import numpy as np
+from fmpy import simulate_fmu
+fmu, start, stop, h, out = sys.argv[1], *map(float, sys.argv[2:5]), sys.argv[5]
+log = []
+rows = simulate_fmu(fmu, start_time=start, stop_time=stop, step_size=h, output_interval=h,
+                    logger=lambda *args: log.append(args))
+np.save(out, rows, allow_pickle=False)
+"""
+
+
+def simulate_container(fmu, start_time: float, stop_time: float, step_size: float, timeout: float = 600.0):
+    """The container FMU simulated by fmpy in a child process (structured array, ``time`` first).
+
+    A process of its own: a second container instantiated in a process that ran one before crashes the process
+    (a segfault in ``fmi2Instantiate``, measured with fmu-manipulation-toolbox 2.0), and the container's own
+    log lines ("[ERROR] Solver configure") stay out of the caller's output."""
+    import numpy as np
+
+    out = Path(fmu).with_suffix(".rows.npy")
+    proc = subprocess.run([sys.executable, "-c", _CHILD, str(fmu), repr(float(start_time)), repr(float(stop_time)),
+                           repr(float(step_size)), str(out)], capture_output=True, text=True, timeout=timeout)
+    if proc.returncode != 0 or not out.is_file():
+        lines = [ln for ln in (proc.stderr or proc.stdout).strip().splitlines() if ln.strip()]
+        raise SSPError([f"the container's run failed (rc {proc.returncode}): {lines[-1] if lines else 'no output'}"],
+                       str(fmu))
+    return np.load(out, allow_pickle=False)
+
+
 def _text(value) -> str:
     """A start value as the toolbox's JSON takes it (the modelDescription's notation)."""
     if isinstance(value, bool):
