@@ -259,8 +259,10 @@ class CompiledLoop:
         self.rec_sig = _array([idx[s] for s in master.record_names], np.dtype(ctypes.c_long))
         N, r = master.n_steps, master.record_every
         self.cap = N // r + 1 + (1 if N % r else 0)
-        self.rec = np.zeros((len(self.rec_sig), self.cap))
-        self.rec_steps = np.zeros(self.cap, dtype=np.dtype(ctypes.c_long))
+        # not zeroed: the loop writes every row it hands back (rows < n_rows), and a 10 s run's 1 MB memset is
+        # a noticeable part of a reused run's fixed cost
+        self.rec = np.empty((len(self.rec_sig), self.cap))
+        self.rec_steps = np.empty(self.cap, dtype=np.dtype(ctypes.c_long))
 
     def _pd_twin(self, block):
         """An instance of the native PD FMU that behaves as ``block`` (from the instance pool)."""

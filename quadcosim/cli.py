@@ -120,8 +120,8 @@ class _Terminated:
         import signal
 
         self.hit = True
-        master = sys.modules.get("cosim.master")
-        active = getattr(master, "_ACTIVE", None)  # a run in progress: it stops between two steps
+        deferred = sys.modules.get("cosim.sigint")  # (cosim.master's deferred_sigint lives there)
+        active = getattr(deferred, "_ACTIVE", None)  # a run in progress: it stops between two steps
         if active is not None:
             active.handler(signal.SIGINT, frame)
             return

@@ -122,7 +122,7 @@ def test_a_slower_controller_and_a_record_interval_that_does_not_divide_the_run(
         fmus = system.components["plant"].fmu, system.components["pd"].fmu
         got = []
         for loop in ("auto", "python"):
-            plant = PlantFMU(fmus[0], x0=[0.0] * 6, integrator=pv["integrator"])
+            plant = PlantFMU(fmus[0], x0=[0.0] * 6, integrator=pv.get("integrator", "rk4"))  # (a String: the FMU's start)
             pd = FMUBlock(fmus[1], "pd", {s: s for s in ("x", "y", "phi", "vx", "vy", "omega")},
                           {"u1": "u1", "u2": "u2"}, {**cv, "sample_period": 3e-3}, 3e-3)
             block = OneStepDelay(pd, pd.initial_outputs()) if exchange == "jacobi" else pd

@@ -101,9 +101,12 @@ def build_table(sweep, points: Sequence, records: Mapping):
             v = metrics.get(m)
             data[m].append(nan if v is None else v)
     df = pd.DataFrame(data, columns=cols)
+    data.clear()  # the lists go before the conversions below (the peak memory of a 10^5-row table)
     for m in metric_names:
         df[m] = pd.to_numeric(df[m], errors="coerce").astype("float64") if df[m].dtype == object and \
             all(isinstance(x, (int, float)) or x is None for x in df[m]) else df[m]
+    if df["point_id"].is_monotonic_increasing:  # the points come in id order: no sorted copy needed
+        return df
     return df.sort_values("point_id", kind="stable").reset_index(drop=True)
 
 
