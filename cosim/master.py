@@ -30,165 +30,28 @@ returns the :class:`~cosim.result.Result` with its metadata.
 
 from __future__ import annotations
 
-import contextlib
 import math
 import re
-import signal
-import threading
 import time as _time
 from collections.abc import Sequence
 from datetime import datetime, timezone
-from operator import itemgetter
 from pathlib import Path
-from typing import NamedTuple
 
 import numpy as np
 
 from controllers.base import Block
-from fmu_plant.core.errors import FMUBuildError, QuadcosimError, SimulationError
-from fmu_plant.runtime_guard import SIGINT_GUARD
+from fmu_plant.core.errors import FMUBuildError, SimulationError
 
 from .native_loop import LOOPS, compiled_loop
 from .plants import LinearPlant, acquire_plant
 from .result import Result, package_versions
 from .scenario import STATE_SIGNALS, Scenario, load_scenario
 from .schema import COMMAND_SIGNALS
+from .sigint import RunInterrupted, deferred_sigint
+from .wiring import Unit, WiringError, _getter, _sample_multiple, data_flow_order
 
 #: preferred column order of results (then every other signal in routing order)
 COLUMN_ORDER = (*STATE_SIGNALS, *COMMAND_SIGNALS)
-
-
-class WiringError(QuadcosimError, ValueError):
-    """Blocks and plant cannot be connected (a signal read but never written, written twice, ...)."""
-
-
-class RunInterrupted(KeyboardInterrupt):
-    """Ctrl-C stopped a run between two steps; ``result`` holds what was recorded (incomplete)."""
-
-    def __init__(self, message, result=None, time=None):
-        super().__init__(message)
-        self.result = result
-        self.time = time
-
-
-class _Interrupt:
-    """The flag a deferred SIGINT sets."""
-
-    def __init__(self):
-        self.hit = False
-
-    def handler(self, signum, frame):
-        self.hit = True
-
-
-_NEVER = _Interrupt()  # for runs that cannot take SIGINT over (not the main thread, a custom handler)
-_ACTIVE: _Interrupt | None = None
-
-
-@contextlib.contextmanager
-def deferred_sigint():
-    """While inside, SIGINT sets ``.hit`` on the yielded flag instead of raising KeyboardInterrupt.
-
-    Only Python's default handler (or the runtime's :data:`~fmu_plant.runtime_guard.SIGINT_GUARD`, which
-    acts as the default one outside FMU calls) is replaced, only in the main thread; nested uses share the
-    outer flag. On leaving, the previous handler is restored, and an interrupt that nobody
-    acted on (``.hit`` still set, no exception on the way out) is raised as KeyboardInterrupt.
-    """
-    global _ACTIVE
-    if _ACTIVE is not None:
-        yield _ACTIVE
-        return
-    current = signal.getsignal(signal.SIGINT)
-    ignored = current is signal.SIG_IGN  # (a shell's background job): SIGINT stays ignored, but the CLI's
-    # SIGTERM handler (quadcosim.cli) still stops the run between steps through the active flag
-    if threading.current_thread() is not threading.main_thread() \
-            or not (ignored or current is signal.default_int_handler or current == SIGINT_GUARD.handler):
-        yield _NEVER
-        return
-    flag = _Interrupt()
-    previous = current if ignored else signal.signal(signal.SIGINT, flag.handler)
-    _ACTIVE = flag
-    try:
-        yield flag
-    finally:
-        _ACTIVE = None
-        signal.signal(signal.SIGINT, previous)
-    if flag.hit:
-        raise KeyboardInterrupt
-
-
-def _getter(indices):
-    if not indices:
-        return lambda s: ()
-    if len(indices) == 1:
-        i = indices[0]
-        return lambda s: (s[i],)
-    return itemgetter(*indices)
-
-
-class Unit(NamedTuple):
-    """One component as the engine steps it (see :class:`Master`).
-
-    ``obj`` is a :class:`controllers.base.Block` (``stepped`` False: ``obj.step(t, u)`` gives its outputs at
-    ``t`` from its inputs at ``t``) or an FMU-like object (``stepped`` True: ``obj.step(u, t, h)`` steps it
-    from ``t`` to ``t + h`` and gives its outputs at ``t + h``; ``obj.outputs()`` its outputs now).
-    ``inputs`` / ``outputs``: the signal names read / written, in the order ``obj`` takes / returns them;
-    ``variables_in`` / ``variables_out`` the component's own names for them (messages); ``k``: it runs every
-    ``k`` base steps; ``label``: how messages name it (``plant``, ``component 'msd'``).
-    """
-
-    name: str
-    obj: object
-    stepped: bool
-    inputs: tuple
-    outputs: tuple
-    k: int = 1
-    label: str = ""
-    variables_in: tuple = ()
-    variables_out: tuple = ()
-
-
-def _sample_multiple(name, sp, h) -> int:
-    if sp is None:
-        return 1
-    k = round(sp / h)
-    if k < 1 or abs(k * h - sp) > 1e-9 * max(sp, h):
-        raise WiringError(f"block {name!r}: sample period {sp!r} s is not a multiple of the "
-                          f"communication step {h!r} s")
-    return k
-
-
-def data_flow_order(blocks, plant_outputs) -> tuple[list, dict]:
-    """(the blocks in data-flow order, signal -> writer name): a block runs after the blocks whose outputs it
-    reads (the plant's outputs are always available; ties keep the given order). A :class:`WiringError` for
-    repeated names, a signal written twice, a signal nobody writes, or an algebraic loop among the blocks."""
-    names = [b.name for b in blocks]
-    dup = sorted({n for n in names if names.count(n) > 1})
-    if dup:
-        raise WiringError(f"block names must be unique, repeated: {', '.join(dup)}")
-    writer = dict.fromkeys(plant_outputs, "plant")
-    for b in blocks:
-        for s in b.outputs:
-            if s in writer:
-                raise WiringError(f"signal {s!r} is written by both {writer[s]!r} and block {b.name!r}")
-            writer[s] = b.name
-    produced_by = {s: w for s, w in writer.items() if w != "plant"}
-    for b in blocks:
-        for s in b.inputs:
-            if s not in writer:
-                raise WiringError(f"block {b.name!r} reads signal {s!r}, which no block or the plant writes")
-    ordered, done, pending = [], set(), list(blocks)
-    while pending:
-        for b in pending:
-            if all(produced_by.get(s) in done or produced_by.get(s) is None or produced_by[s] == b.name
-                   for s in b.inputs):
-                ordered.append(b)
-                done.add(b.name)
-                pending.remove(b)
-                break
-        else:
-            raise WiringError("blocks form an algebraic loop: " + ", ".join(b.name for b in pending))
-    return ordered, writer
 
 
 class Master:

@@ -28,8 +28,9 @@ from fmu_plant.runtime import FMUInstance
 from ..master import Master, Unit, deferred_sigint, fmu_sha256
 from ..result import Result, package_versions
 from .blocks import BlockContext, build_block
+from .checks import EXCHANGED
 from .fmuinfo import fmu_info
-from .loader import EXCHANGED, SystemScenario, load_system
+from .loader import SystemScenario, load_system
 from .model import System
 
 
