@@ -94,8 +94,10 @@ def main(argv=None) -> int:
         wall, cpu = med[k]
         print(f"{k:10s} {wall * 1e3:9.3f} {cpu * 1e3:9.3f} {wall / step:13.2f}x {cpu / step_cpu:12.2f}x")
     fixed = med["run"][0] - step
-    print(f"CPU: fixed cost {(med['run'][1] - step_cpu) * 1e3:.3f} ms, per point / stepping "
-          f"{med['point'][1] / step_cpu:.2f}x")
+    fixed_cpu = med["run"][1] - step_cpu
+    print(f"CPU: fixed cost {fixed_cpu * 1e3:.3f} ms ({'met' if fixed_cpu < FIXED_TARGET else 'NOT met'}), per point / "
+          f"stepping {med['point'][1] / step_cpu:.2f}x ({'met' if med['point'][1] / step_cpu <= POINT_TARGET else 'NOT met'}"
+          "); on a loaded machine the CPU times are the ones to read")
     print(f"fixed cost of a reused run (run - stepping): {fixed * 1e3:.3f} ms (target < {FIXED_TARGET * 1e3:.0f} ms: "
           f"{'met' if fixed < FIXED_TARGET else 'NOT met'})")
     ratio = med["point"][0] / step
