@@ -6,43 +6,122 @@ from pathlib import Path
 
 import numpy as np
 
-COLORS = {"PD": "tab:gray", "PID": "tab:blue", "LQR": "tab:green", "MPC": "tab:red", "PPO": "tab:purple",
-          "PPO-track": "tab:orange"}
+#: colour-blind-safe line colours (Okabe-Ito), one per controller; the reference is black and dashed
+COLORS = {"PD": "#999999", "PID": "#0072B2", "LQR": "#009E73", "MPC": "#D55E00", "PPO": "#CC79A7",
+          "PPO-track": "#E69F00"}
+#: the random-goal success thresholds drawn (and labelled) on those figures
+THRESHOLDS = ((0.05, "--", "5 cm success threshold"), (0.02, ":", "2 cm threshold"))
 
 
-def _fig(ncols=1, width=6.0, height=4.2):
+def _fig(ncols=1, width=6.0, height=4.2, nrows=1, **kw):
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     plt.rcParams.update({"font.size": 11})
-    fig, axes = plt.subplots(1, ncols, figsize=(width * ncols, height), dpi=100, squeeze=False)
-    return plt, fig, axes[0]
+    fig, axes = plt.subplots(nrows, ncols, figsize=(width * ncols, height), dpi=100, squeeze=False, **kw)
+    return plt, fig, axes.ravel()
+
+
+def _close(fig):
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+
+
+def log_limits(values, must_show=()) -> tuple[float, float]:
+    """Log-axis limits from the data: every positive finite value and ``must_show`` inside, a margin each side.
+
+    The floor is a third of the smallest positive value (PD's ~1e-8 m errors stay visible), the top three times
+    the largest; zeros and non-finite values are the caller's to place (see :func:`random_goal_figure`)."""
+    v = np.asarray([*np.ravel(values), *must_show], dtype=float)
+    v = v[np.isfinite(v) & (v > 0)]
+    if not v.size:
+        return 1e-3, 1.0
+    return float(v.min()) / 3.0, float(v.max()) * 3.0
+
+
+def random_goal_figure(results: dict, s: str, names):
+    """The sorted final errors of one random-goal set, every controller; returns the figure.
+
+    Limits come from the data; a failed run (no finite error) is drawn in a marked band above them and an error of
+    exactly 0 in a marked band below them, so no controller's curve leaves the axes."""
+    plt, fig, (ax,) = _fig()
+    per = results["per_episode"][s]
+    errs = {n: np.sort(np.array([r.get("final_error", np.nan) for r in per[n]], dtype=float)) for n in names}
+    allv = np.concatenate([e for e in errs.values()] or [np.array([])])
+    lo, hi = log_limits(allv, [lv for lv, _, _ in THRESHOLDS])
+    floor, top = lo, hi  # zeros drawn at the floor; failures at the top
+    any_fail = any((~np.isfinite(e)).any() for e in errs.values())
+    any_zero = any((e == 0).any() for e in errs.values())
+    for n in names:
+        e = errs[n]
+        shown = np.where(np.isfinite(e), np.where(e > 0, e, floor), top)
+        ax.step(np.arange(1, len(e) + 1), shown, where="post", color=COLORS[n],
+                label=f"{n} ({results['random'][s][n]['success_5cm']}/{len(e)} at 5 cm)")
+    for level, ls, label in THRESHOLDS:
+        ax.axhline(level, color="k", lw=0.9, ls=ls, label=label)
+    ax.set_yscale("log")
+    ymin, ymax = (floor / 3.0 if any_zero else floor), (top * 3.0 if any_fail else top)
+    if any_zero:
+        ax.axhspan(ymin, floor * 1.5, color="0.9", zorder=0, label="error 0 (drawn at the floor)")
+    if any_fail:
+        ax.axhspan(top / 1.5, ymax, color="#F0E442", alpha=0.35, zorder=0, label="run failed (no final error)")
+    ax.set_ylim(ymin, ymax)
+    ax.set_xlabel("episode (sorted by final error)")
+    ax.set_ylabel("final distance to the goal (m)")
+    ax.set_title(f"random goals: {s}")
+    ax.legend(loc="upper left", fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def tracking_error(r):
+    """|position error| (m) over time of a tracking run."""
+    return np.hypot(np.asarray(r["x"]) - np.asarray(r["x_des"]), np.asarray(r["y"]) - np.asarray(r["y_des"]))
+
+
+def tracking_figure(results: dict, series: dict, task: str, names, lap_start: float | None = None):
+    """Path panel (every controller on the reference) and the |position error| over time on a log scale, which
+    ranks the controllers as their RMSE does (a path that looks on the reference can lag far behind it)."""
+    plt, fig, (ax, ax_e) = _fig(2, width=6.0, height=5.0)
+    ref = series[(task, names[0])]
+    ax.plot(ref["x_des"], ref["y_des"], color="k", lw=2, ls="--", label="reference")
+    errs = {}
+    for n in names:
+        r = series[(task, n)]
+        label = f"{n} (RMSE {100 * results[task][n]['rmse']:.1f} cm)"
+        ax.plot(r["x"], r["y"], color=COLORS[n], lw=1.2, label=label)
+        errs[n] = tracking_error(r)
+        ax_e.plot(r.time, np.maximum(errs[n], 1e-12), color=COLORS[n], lw=1.0, label=label)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title("path")
+    ax_e.set_yscale("log")
+    lo, hi = log_limits(np.concatenate([np.maximum(e, 1e-12) for e in errs.values()]))
+    ax_e.set_ylim(lo, hi)
+    if lap_start is not None:
+        ax_e.axvspan(lap_start, max(float(series[(task, n)].time[-1]) for n in names), color="0.92", zorder=0,
+                     label="2nd lap (RMSE window)")
+    ax_e.set_xlabel("time (s)")
+    ax_e.set_ylabel("|position error| (m)")
+    ax_e.set_title("tracking error (log scale)")
+    ax_e.legend(fontsize=8, loc="center left", bbox_to_anchor=(1.02, 0.5))
+    fig.suptitle(f"{task.replace('_', ' ')} tracking, motors limited (RMSE over the 2nd lap)")
+    fig.tight_layout()
+    return fig
 
 
 def figures(results: dict, series: dict, out: Path, names) -> list[str]:
     """One figure per task with every controller; returns the file names."""
     files = []
-    for s, per in results["per_episode"].items():
-        plt, fig, (ax,) = _fig()
-        for n in names:
-            err = np.sort([r.get("final_error", np.inf) for r in per[n]])
-            err = np.where(np.isfinite(err), np.maximum(err, 1e-6), 1e3)
-            ax.step(np.arange(1, len(err) + 1), err, where="post", color=COLORS[n],
-                    label=f"{n} ({results['random'][s][n]['success_5cm']}/{len(err)})")
-        for level in (0.05, 0.02):
-            ax.axhline(level, color="k", lw=0.8, ls="--")
-        ax.set_yscale("log")
-        ax.set_ylim(1e-6, 1e3)
-        ax.set_xlabel("episode (sorted by final error)")
-        ax.set_ylabel("final distance to the goal (m)")
-        ax.set_title(f"random goals: {s} (success at 5 cm in the legend)")
-        ax.legend(loc="upper left", fontsize=9)
-        fig.tight_layout()
+    for s in results["per_episode"]:
+        fig = random_goal_figure(results, s, names)
         f = f"fig_random_{s}.png"
         fig.savefig(out / f)
-        plt.close(fig)
+        _close(fig)
         files.append(f)
     plt, fig, axes = _fig(3, width=4.6)
     for n in names:
@@ -59,20 +138,10 @@ def figures(results: dict, series: dict, out: Path, names) -> list[str]:
     fig.savefig(out / "fig_step_1_1.png")
     plt.close(fig)
     files.append("fig_step_1_1.png")
+    from .controllers_benchmark import TRACKING
+
     for task in ("circle", "figure_eight"):
-        plt, fig, (ax,) = _fig(width=6.5, height=5.0)
-        ref = series[(task, names[0])]
-        ax.plot(ref["x_des"], ref["y_des"], color="k", lw=2, ls="--", label="reference")
-        for n in names:
-            r = series[(task, n)]
-            ax.plot(r["x"], r["y"], color=COLORS[n], lw=1.2,
-                    label=f"{n} (RMSE {100 * results[task][n]['rmse']:.1f} cm)")
-        ax.set_aspect("equal", adjustable="datalim")
-        ax.set_xlabel("x (m)")
-        ax.set_ylabel("y (m)")
-        ax.set_title(f"{task.replace('_', ' ')} tracking, motors limited\n(RMSE over the 2nd lap)")
-        ax.legend(fontsize=9, loc="center left", bbox_to_anchor=(1.02, 0.5))
-        fig.tight_layout()
+        fig = tracking_figure(results, series, task, names, lap_start=TRACKING[task][0]["period"])
         f = f"fig_{task}.png"
         fig.savefig(out / f, bbox_inches="tight")
         plt.close(fig)
@@ -137,10 +206,19 @@ def markdown(results: dict, names, figs) -> str:
                                ("peak_abs_phi", "peak abs(phi) (rad)", 1)):
             L.append(f"| {task} | {label} | " + " | ".join(_fmt(tr[n].get(key), sc) for n in names)
                      + f" | {_best(tr, key, names)} |")
-    L += ["", "## Figures", ""] + [f"![{f}]({f})" for f in figs]
+    L += ["", "## Figures", "", FIGURE_CAPTION, ""] + [f"![{f}]({f})" for f in figs]
     L += ["", "## Who wins where", "", *summary_lines(results, names), "", "## Why", "", *WHY, ""]
     return "\n".join(L)
 
+
+#: what the figures plot (the README's caption)
+FIGURE_CAPTION = (
+    "`fig_random_*`: each controller's final distance to the goal per episode, sorted, on a log scale whose "
+    "limits come from the data (PD's errors near 1e-8 m stay visible; a failed run would sit in a marked band "
+    "at the top), with the 5 cm and 2 cm thresholds labelled. `fig_circle`, `fig_figure_eight`: the paths on "
+    "the reference (left) and the |position error| over time on a log scale (right; the shaded second lap is "
+    "the RMSE window), which ranks the controllers as the table does: a path drawn on the reference can still "
+    "lag behind it. Colours are the Okabe-Ito palette (colour-blind safe).")
 
 #: the reasons behind the numbers, from the controllers' design (see docs/controllers.md)
 WHY = [

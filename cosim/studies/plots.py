@@ -187,6 +187,11 @@ def _edges(v):
     return np.concatenate([[v[0] - (mid[0] - v[0])], mid, [v[-1] + (v[-1] - mid[-1])]])
 
 
+#: colour-blind-safe outcome colours (Okabe-Ito): run failed grey, not recovered orange, recovered blue
+OUTCOME_COLORS = ("#595959", "#E69F00", "#0072B2")
+OUTCOME_LABELS = ("run failed", "not recovered", "recovered")
+
+
 def _roa(sweep, df, spec):
     from matplotlib.colors import ListedColormap
 
@@ -202,9 +207,13 @@ def _roa(sweep, df, spec):
     cells = max(len(xs), len(ys))
     fig, (a1, a2) = _figure(2) if cells <= 100 else _figure(2, 8.0, 6.6)
     # colour-blind-safe (Okabe-Ito): recovered blue, not recovered orange, a failed run grey
-    cmap = ListedColormap([(0.35, 0.35, 0.35), (0.9, 0.62, 0.0), (0.0, 0.45, 0.7)])
+    cmap = ListedColormap(OUTCOME_COLORS)
     a1.pcolormesh(_edges(xs), _edges(ys), zo, cmap=cmap, vmin=-0.5, vmax=2.5, rasterized=cells > 100)
-    a1.set_title("recovered (blue) / not (orange) / run failed (grey)")
+    from matplotlib.patches import Patch
+
+    a1.legend(handles=[Patch(color=c, label=lab) for c, lab in zip(OUTCOME_COLORS, OUTCOME_LABELS)][::-1],
+              fontsize=8, loc="upper right", framealpha=0.9)
+    a1.set_title("outcome of each initial state")
     # the colour scale spans the recovered points that had to recover: a point that starts settled (the origin,
     # 0 s) is drawn in light grey below the scale instead of stretching it down to zero
     import matplotlib
@@ -225,6 +234,21 @@ def _roa(sweep, df, spec):
                  "failed_runs": int((~ok).sum()), "recovered_fraction": float(rec.mean()) if len(rec) else 0.0}
 
 
+def front_scale(values, front_values, share=0.1):
+    """The axis scale that shows the Pareto front: linear unless the front spans less than ``share`` of the
+    points' range (e.g. overshoots of 0 .. 0.5 % among points up to 90 %), then symmetric log with its linear
+    part below the front's smallest non-zero magnitude, so a front at ~0 spreads over the decades it covers."""
+    v = np.asarray(values, dtype=float)
+    f = np.asarray(front_values, dtype=float)
+    v, f = v[np.isfinite(v)], f[np.isfinite(f)]
+    if f.size < 2 or v.size < 2 or np.ptp(v) == 0 or np.ptp(f) >= share * np.ptp(v):
+        return "linear", {}
+    nz = np.abs(f[f != 0])
+    if not nz.size:
+        return "linear", {}
+    return "symlog", {"linthresh": float(10.0 ** np.floor(np.log10(nz.min()))), "linscale": 0.5}
+
+
 def _pareto(sweep, df, spec):
     ok = (df["status"] == "ok").to_numpy()
     x = _metric(df, spec["x"])
@@ -234,7 +258,10 @@ def _pareto(sweep, df, spec):
     front = pareto_front(x, y)
     fig, (ax,) = _figure(1, 6.4, 4.6)
     ax.scatter(x, y, s=10, c="0.65", label="grid points")
-    ax.plot(x[front], y[front], "o-", c="tab:blue", ms=4, label="Pareto front")
+    ax.plot(x[front], y[front], "o-", color=OUTCOME_COLORS[2], ms=4, label="Pareto front")
+    scales = {"x": front_scale(x, x[front]), "y": front_scale(y, y[front])}
+    for k, (name, kw) in scales.items():
+        getattr(ax, f"set_{k}scale")(name, **kw)
     summary = {"x": _label(spec["x"]), "y": _label(spec["y"]), "front": []}
     cols = ["point_id", *sweep.paths]
     for i in front:
@@ -252,8 +279,10 @@ def _pareto(sweep, df, spec):
                                  "on_front": i in front}
         else:
             summary["marked"] = None
-    ax.set_xlabel(spec.get("x_label", _label(spec["x"])))
-    ax.set_ylabel(spec.get("y_label", _label(spec["y"])))
+    note = {k: f" [symlog: linear below {kw['linthresh']:g}]" if name == "symlog" else ""
+            for k, (name, kw) in scales.items()}
+    ax.set_xlabel(spec.get("x_label", _label(spec["x"])) + note["x"])
+    ax.set_ylabel(spec.get("y_label", _label(spec["y"])) + note["y"])
     ax.set_title(spec.get("title", sweep.description or sweep.name))
     ax.legend(loc="best", fontsize=8)
     fig.tight_layout()
@@ -268,20 +297,20 @@ def _robustness(sweep, df, spec):
     worst_v = df[spec["worst"]].to_numpy(dtype=float) if spec["worst"] in df else np.full(len(df), np.nan)
     fig, (a1, a2) = _figure(2)
     xv, yv = df[xk].to_numpy(dtype=float), df[yk].to_numpy(dtype=float)
-    a1.scatter(xv[succ], yv[succ], s=12, c="tab:green", label="success")
-    a1.scatter(xv[~succ], yv[~succ], s=18, c="tab:red", marker="x", label="failure")
+    a1.scatter(xv[succ], yv[succ], s=12, color=OUTCOME_COLORS[2], label="success")
+    a1.scatter(xv[~succ], yv[~succ], s=18, color=OUTCOME_COLORS[1], marker="x", label="failure")
     a1.set_xlabel(axis_label(xk, spec, "x"))
     a1.set_ylabel(axis_label(yk, spec, "y"))
     a1.legend(fontsize=8)
     a1.set_title(f"success rate {succ.mean():.0%} of {len(df)}")
-    a2.hist(worst_v[np.isfinite(worst_v)], bins=20, color="tab:blue")
+    a2.hist(worst_v[np.isfinite(worst_v)], bins=20, color="0.55")
     a2.set_xlabel(axis_label(spec["worst"]))
     a2.set_ylabel("runs")
     summary = {"success_rate": float(succ.mean()) if len(df) else 0.0, "successes": int(succ.sum()),
                "failed_runs": int((~ok).sum())}
     if np.isfinite(worst_v).any():
         i = int(np.nanargmax(worst_v))
-        a2.axvline(worst_v[i], c="tab:red", ls="--", label="worst case")
+        a2.axvline(worst_v[i], color=OUTCOME_COLORS[1], ls="--", label="worst case")
         a2.legend(fontsize=8)
         summary["worst_case"] = {**_row(df, i, ["point_id", *sweep.paths]), spec["worst"]: _finite(worst_v[i]),
                                  "success": bool(succ[i])}
