@@ -18,7 +18,7 @@ recording and the Result included), the C host inside the host (wall only: anoth
                   FMU) and the setpoint's, the instances reused from the pool (the sweep's case)
   master (PD, Python loop)  the same with QUADCOSIM_LOOP=python: the "Python master" of the C host target
 
-Targets (issue 14): C host >= 20x faster than the Python master; master (SSP) within 1.2x of ecos.
+Targets (docs/decisions.md, "Without Python"): C host >= 20x faster than the Python master; master (SSP) within 1.2x of ecos.
 
     python benchmarks/closed_loop_hosts.py [--repeat 5]
 """

@@ -1,4 +1,4 @@
-"""Multi-platform build of the four native FMUs (issue 23): plant FMI 2.0, plant FMI 3.0, PD controller, policy,
+"""Multi-platform build of the four native FMUs (docs/decisions.md, "Native FMUs for other platforms"): plant FMI 2.0, plant FMI 3.0, PD controller, policy,
 each with ``--platforms all`` (linux64 with the host cc; win64, darwin64, aarch64-linux, aarch64-darwin with
 zig), warm: zig caches its libc per target, so a first round (not timed) fills the cache.
 

@@ -15,7 +15,7 @@ Cases:
   native/C host   the native FMU in fmu_plant/native/example_host.c, a plain C host (dlopen, no
                   Python), timed inside the host: the step cost an FMI tool written in C sees
 
-Targets (issue 2 and 8): python/runtime <= 4x direct; native >= 2x faster than pythonfmu.
+Targets (docs/decisions.md, "Plant step cost"): python/runtime <= 4x direct; native >= 2x faster than pythonfmu.
 
     python benchmarks/fmu_step.py [--repeat 5] [--steps 10000] [--build-dir build]
 """

@@ -15,7 +15,7 @@ subprocess of this script (``--fmugym-worker``)::
     python -m venv /tmp/fmugym-venv && /tmp/fmugym-venv/bin/pip install fmugym psutil
     python benchmarks/fmuenv_vs_fmugym.py [--fmugym-python /tmp/fmugym-venv/bin/python] [--steps 5000]
 
-Targets (issue 17): FMUEnv >= 2x fmugym's steps per second, resets >= 20x faster, the quadrotor
+Targets (docs/decisions.md, "Gymnasium environments over any FMU"): FMUEnv >= 2x fmugym's steps per second, resets >= 20x faster, the quadrotor
 task within 10 % of the pre-split env.
 """
 

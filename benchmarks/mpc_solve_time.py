@@ -1,4 +1,4 @@
-"""MPC solve time per control step at 50 Hz (issue 15): median and 99th percentile.
+"""MPC solve time per control step at 50 Hz (docs/decisions.md, "Controllers compared on the same tasks"): median and 99th percentile.
 
 The MPC block (:class:`controllers.mpc.MPC`, OSQP, horizon 20 at 20 ms, hard per-motor thrust
 limits 0..1.764 N, soft |phi| <= 0.6 rad) flies closed loop on the plant's own integrator

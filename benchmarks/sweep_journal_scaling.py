@@ -11,7 +11,7 @@ region-of-attraction point has (its metrics), so what is timed is the sweep's ow
 * ``table``: the table build and write alone (within ``run``);
 * the peak resident memory of the process (``ru_maxrss``) of each phase, each in a fresh process.
 
-Linear means a constant cost per point across N; "memory flat" (issue 25): the peak at 10^5 points within
+Linear means a constant cost per point across N; "memory flat" (docs/decisions.md, "Sweeps at scale"): the peak at 10^5 points within
 100 MB of the peak at 10^3.
 
     python benchmarks/sweep_journal_scaling.py [--sizes 1000 10000 100000]
@@ -31,7 +31,7 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-#: issue 25: the peak memory at the largest size within this many MB of the smallest
+#: docs/decisions.md, "Sweeps at scale": the peak memory at the largest size within this many MB of the smallest
 MEMORY_TARGET_MB = 100
 
 

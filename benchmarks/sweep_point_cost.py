@@ -6,9 +6,9 @@ The all-native ``step_xy`` (native plant FMU, the paper's PD, 10 s at 1 ms: 10,0
   :meth:`cosim.native_loop.CompiledLoop.run` only, read by a wrapper);
 * ``run``: a whole reused run, :func:`cosim.master.run_scenario` of the validated scenario with the
   plant FMU's path given (the instances come from the pool: restarted, not created), the Result and
-  its metadata included; its *fixed cost* is ``run - stepping`` (issue 21: under 3 ms);
+  its metadata included; its *fixed cost* is ``run - stepping`` (docs/decisions.md, "Systems and registries": under 3 ms);
 * ``point``: :func:`cosim.studies.run.run_point`, what a Dask task runs per point: the point's values
-  applied to the base scenario, validated, run and its metrics computed into the record (issue 25:
+  applied to the base scenario, validated, run and its metrics computed into the record (docs/decisions.md, "Sweeps at scale":
   at most 1.5x ``stepping``).
 
 Each point varies the initial tilt (so every run differs, at the same cost). The three are interleaved
@@ -34,7 +34,7 @@ sys.path.insert(0, str(ROOT))
 
 import yaml  # noqa: E402
 
-#: issue 25: per point at most this many times the compiled loop's stepping; issue 21: fixed cost (s)
+#: docs/decisions.md, "Sweeps at scale": per point at most this many times the compiled loop's stepping; docs/decisions.md, "Systems and registries": fixed cost (s)
 POINT_TARGET, FIXED_TARGET = 1.5, 3e-3
 
 

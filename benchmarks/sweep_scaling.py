@@ -20,7 +20,7 @@ server the workers are forked from and anything else orphaned are reaped and cou
 on a loaded machine the wall times mostly measure the share of the cores each method got, the CPU
 time what it costs. The fixed cost of each method (start-up and shut-down: interpreter, imports,
 cluster, table) is measured apart with a sweep of 2 points (``--fixed-rounds``, the median),
-printed as its wall time. Targets (issue 11): 1 worker >= 0.95x and 2 workers >= 1.8x the loop's
+printed as its wall time. Targets (docs/decisions.md, "Start-up and sweep overhead"): 1 worker >= 0.95x and 2 workers >= 1.8x the loop's
 runs/s, checked at the end.
 
     python benchmarks/sweep_scaling.py [--points 200] [--rounds 2] [--fixed-rounds 3]
@@ -42,7 +42,7 @@ import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 BASE = ROOT / "scenarios" / "paper" / "step_xy.yaml"
-#: runs/s of --workers N over the loop's (issue 11)
+#: runs/s of --workers N over the loop's (docs/decisions.md, "Start-up and sweep overhead")
 TARGETS = {1: 0.95, 2: 1.8}
 PR_SET_CHILD_SUBREAPER = 36
 

@@ -1,4 +1,4 @@
-"""How fast ``quadcosim view`` pages open in headless chromium, and how big they are (issue 26's targets).
+"""How fast ``quadcosim view`` pages open in headless chromium, and how big they are (targets: docs/decisions.md, "Interactive views").
 
 * a run of 10 s at 1 ms with 20 signals: the real ``scenarios/paper/step_xy.yaml`` run (14 signals) with six
   more columns derived from it (F1, F2, speed, |phi|, the position errors), written by the project's own

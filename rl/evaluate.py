@@ -18,7 +18,7 @@
 The policy is a folder in the pickle-free format (:mod:`controllers.policy`; a
 stable-baselines3 zip is refused: convert it with ``quadcosim import-policy --trust``).
 ``evaluation.json`` (written atomically) holds everything with the policy's (``policy.json``,
-which records its weights' SHA-256) and FMU's SHA-256, the library versions and the criteria of issue 5 with pass/fail.
+which records its weights' SHA-256) and FMU's SHA-256, the library versions and the acceptance criteria of the committed policy (docs/decisions.md, "The committed policy's acceptance") with pass/fail.
 """
 
 from __future__ import annotations
@@ -258,7 +258,7 @@ def verdicts(metrics: dict) -> dict:
     return out
 
 
-#: issue 5's acceptance is judged on at least this many random goals; a shorter run does not evaluate the
+#: the committed policy's acceptance (docs/decisions.md) is judged on at least this many random goals; a shorter run does not evaluate the
 #: random-goal criteria (None: "not evaluated"), it does not fail them
 ACCEPTANCE_EPISODES = 100
 

@@ -1,5 +1,5 @@
 """Building the command line imports none of the heavy co-simulation modules: every quadcosim command
-(and the sweep's worker fork server, started right after) starts without them (issue 11's sweep overhead)."""
+(and the sweep's worker fork server, started right after) starts without them (sweep overhead: docs/decisions.md, "Start-up and sweep overhead")."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Issue 11's size rule: no module over 450 lines, no function over 80 lines (generated code excepted).
+"""The size rule (docs/decisions.md, "Size"): no module over 450 lines, no function over 80 lines (generated code excepted).
 
 Counted from the source files themselves (``ast``: a function runs from its ``def`` line, decorators not
 included, to its last line, nested functions counted on their own as well).

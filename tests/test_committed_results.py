@@ -1,4 +1,4 @@
-"""A clean clone, ``bash scripts/main.sh``, then ``git status --porcelain`` is empty (issue 13).
+"""A clean clone, ``bash scripts/main.sh``, then ``git status --porcelain`` is empty (docs/decisions.md, "The newcomer's path").
 
 The committed results that regenerate quickly are regenerated with the very commands of ``scripts/main.sh``
 (into a temporary folder) and compared byte for byte with the committed files: the paper's summary and the

@@ -1,4 +1,4 @@
-"""PID, LQR and MPC blocks and the trajectory sources against independent computations (issue 15)."""
+"""PID, LQR and MPC blocks and the trajectory sources against independent computations (docs/decisions.md, "Controllers compared on the same tasks")."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Issue 22: every native FMI 2.0 FMU declares numberOfEventIndicators="0" (fmipp and mosaik-fmi abort on a
+"""Every native FMI 2.0 FMU declares numberOfEventIndicators="0" (fmipp and mosaik-fmi abort on a
 description without it), and the number is the truth: the plant's Model Exchange instance gives 0 event
 indicators and refuses another count."""
 

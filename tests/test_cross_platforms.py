@@ -1,4 +1,4 @@
-"""Multi-platform native FMUs (issue 23): one FMU with a binary per platform, each binary exporting exactly
+"""Multi-platform native FMUs (docs/decisions.md, "Native FMUs for other platforms"): one FMU with a binary per platform, each binary exporting exactly
 the FMI functions of its version, reproducible bytes, and the Windows and arm64 Linux binaries run here
 (wine, qemu-user) by C hosts written below, from the FMU's own folder layout, to the Linux x86_64 result.
 

@@ -1,4 +1,4 @@
-"""Every command block of README.md and docs/*.md runs as written (issue 13: examples cannot drift).
+"""Every command block of README.md and docs/*.md runs as written (docs/decisions.md, "The newcomer's path": examples cannot drift).
 
 The fenced blocks are extracted from the Markdown. Every block carries a language: ``bash``/``sh`` and
 ``python`` blocks are commands and run; others (``yaml`` fragments, ``text`` output, ``c``) are not. A command

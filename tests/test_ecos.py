@@ -1,4 +1,4 @@
-"""SSPs of native FMUs in FMI hosts nobody here wrote (issue 14): ecospy in-process, its ``ecos`` CLI
+"""SSPs of native FMUs in FMI hosts nobody here wrote (docs/decisions.md, "Without Python"): ecospy in-process, its ``ecos`` CLI
 (a process without Python), libcosimpy and fmpy's ``simulate_ssp``, against the project's master in the
 same exchange order (Jacobi: every engine here steps all components from the values of the previous step).
 """

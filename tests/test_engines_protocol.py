@@ -1,5 +1,5 @@
 """The engine protocol (cosim/interop/engines.py): one registry, one Result shape, one-line reasons for an engine
-that cannot run, and every engine applying the exported package's values by default (issue 22).
+that cannot run, and every engine applying the exported package's values by default (docs/decisions.md, "FMUs other tools meet").
 
 The exported step_xy package carries the scenario's values in one named parameter set inline on each
 component (and in resources/default.ssv). Run through the protocol with nothing named (no .ssv for fmpy, no

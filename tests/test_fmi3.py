@@ -1,4 +1,4 @@
-"""Issue 16: the native FMI 3.0 FMU (Co-Simulation and Model Exchange) from the same generated C.
+"""The native FMI 3.0 FMU (Co-Simulation and Model Exchange) from the same generated C.
 
 It must be the FMI 2.0 native FMU in FMI 3.0 form: bit-identical co-simulation over the paper
 scenarios, the same derivatives, directional and adjoint derivatives equal to hand-written Jacobians,

@@ -1,4 +1,4 @@
-"""The FMUs as an FMPy user meets them (issue 13): the default experiment shows the model, and a
+"""The FMUs as an FMPy user meets them (docs/decisions.md, "The newcomer's path"): the default experiment shows the model, and a
 refused value is seen without debug logging.
 
 Expected values come from the physics, not from the project: with u1 = m g and phi held at

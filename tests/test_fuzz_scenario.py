@@ -1,4 +1,4 @@
-"""Fuzzing scenario and sweep files (issue 12): every generated file either validates or gives a
+"""Fuzzing scenario and sweep files (docs/decisions.md, "Hardening: input the project opens"): every generated file either validates or gives a
 ScenarioError whose problems each name a key path (or the YAML line) in one line - never
 another exception, never a hang.
 

@@ -1,4 +1,4 @@
-"""Fuzzing SSP packages (issue 12): every generated archive either loads or gives an SSPError whose
+"""Fuzzing SSP packages (docs/decisions.md, "Hardening: input the project opens"): every generated archive either loads or gives an SSPError whose
 problems each say where (the member, the SSD element, the component or connection) on one line -
 never another exception, never a file written outside the extraction folder.
 

@@ -1,4 +1,4 @@
-"""Bounded work (issue 12): hostile or careless scenario and sweep files are refused quickly, with a
+"""Bounded work (docs/decisions.md, "Hardening: input the project opens"): hostile or careless scenario and sweep files are refused quickly, with a
 message naming the keys, before they cost gigabytes or hours.
 
 Each limit is tested at and beyond its edge; the expected numbers in the messages are worked
@@ -288,7 +288,7 @@ def test_journal_that_is_a_folder_is_refused(tmp_path):
 
 
 def test_journal_still_skips_a_cut_last_line(tmp_path):
-    # only the last line can be cut (issue 22): one in the middle is refused (tests/test_studies_journal.py)
+    # only the last line can be cut (docs/decisions.md, "Sweeps at scale"): one in the middle is refused (tests/test_studies_journal.py)
     j = tmp_path / "journal.jsonl"
     j.write_bytes(b'{"point_hash": "h1", "status": "ok"}\n{"point_hash": "h2", "status": "failed"}\n'
                   b'{"point_hash": "h3", "sta')

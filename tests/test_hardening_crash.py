@@ -1,4 +1,4 @@
-"""The host never crashes (issue 12): exit, hostile FMU states, endless steps, leaks, Ctrl-C.
+"""The host never crashes (docs/decisions.md, "Hardening: input the project opens"): exit, hostile FMU states, endless steps, leaks, Ctrl-C.
 
 Every crash case runs in a subprocess and asserts its exit code (a segfault is -11, a glibc
 abort -6 / 134). The FMUs are the session's fresh builds (conftest).

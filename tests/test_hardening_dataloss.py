@@ -1,4 +1,4 @@
-"""Nothing lost (issue 12): result folders, interrupted runs and sweeps, the sweep journal's lock.
+"""Nothing lost (docs/decisions.md, "Hardening: input the project opens"): result folders, interrupted runs and sweeps, the sweep journal's lock.
 
 * a save replaces only a folder holding this project's own result, switched in atomically: kill -9
   or SIGINT at random moments during saves always leaves the old or the new complete result (also

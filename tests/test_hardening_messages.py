@@ -1,4 +1,4 @@
-"""Clear errors (issue 12): each bad input of the command line is exit code 2 and one line on stderr
+"""Clear errors (docs/decisions.md, "Hardening: input the project opens"): each bad input of the command line is exit code 2 and one line on stderr
 naming the file (or option) and the problem - never a traceback.
 
 Every command runs through :func:`quadcosim.cli.main`, as the console entry point does. The

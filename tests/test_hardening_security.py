@@ -1,4 +1,4 @@
-"""Security of the input the project opens (issue 12): archives, SSP and FMU files, XML, paths from data.
+"""Security of the input the project opens (docs/decisions.md, "Hardening: input the project opens"): archives, SSP and FMU files, XML, paths from data.
 
 Every archive goes through :mod:`fmu_plant.archive`: a hostile member is refused, naming the
 archive and the member, before anything is written; a zip bomb is refused from its central

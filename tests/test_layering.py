@@ -1,4 +1,4 @@
-"""The layering contract (issue 11): fmu_plant < controllers < cosim < (analysis | rl) < quadcosim.
+"""The layering contract (docs/decisions.md, "Layering"): fmu_plant < controllers < cosim < (analysis | rl) < quadcosim.
 
 ``lint-imports`` checks the ``[tool.importlinter]`` contracts of pyproject.toml: the layers (a
 lower package never imports a higher one, not even lazily inside a function; analysis and rl

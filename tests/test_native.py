@@ -1,4 +1,4 @@
-"""Issue 8: the native (C) FMU of the plant, generated from the same definition as the pythonfmu one."""
+"""The native (C) FMU of the plant, generated from the same definition as the pythonfmu one."""
 
 from __future__ import annotations
 

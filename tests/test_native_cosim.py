@@ -1,4 +1,4 @@
-"""Issue 8: the co-simulation results do not depend on which plant FMU (pythonfmu or native) runs."""
+"""The co-simulation results do not depend on which plant FMU (pythonfmu or native) runs."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The whole closed loop without Python (issue 14): the native PD controller FMU, robust sample
+"""The whole closed loop without Python (docs/decisions.md, "Without Python"): the native PD controller FMU, robust sample
 instants in both PD FMUs, a plain C host running native plant + native controller.
 
 References are independent of the code under test: the in-process block (controllers.pd.CascadedPD

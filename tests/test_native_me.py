@@ -1,4 +1,4 @@
-"""Issue 16: the native FMI 2.0 FMU as a Model Exchange FMU, and its directional derivatives.
+"""The native FMI 2.0 FMU as a Model Exchange FMU, and its directional derivatives.
 
 References are independent of the generated code: the right-hand side and Jacobians below are
 written out by hand from the paper's equations (symbolic.py's docstring), and the ME trajectories

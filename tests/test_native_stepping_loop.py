@@ -1,4 +1,4 @@
-"""The master's compiled stepping loop (cosim/native_loop.py, cosim/native/fixed_step_loop.c; issue 14).
+"""The master's compiled stepping loop (cosim/native_loop.py, cosim/native/fixed_step_loop.c; docs/decisions.md, "Without Python").
 
 The reference is the master's own Python loop on the same components (``loop="python"``): every column,
 the time, the metadata, the error (message, time, signal) and the partial result must be identical, bit

@@ -1,4 +1,4 @@
-"""Issue 2: the plant model, its parameters and the pythonfmu FMU."""
+"""The plant model, its parameters and the pythonfmu FMU."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""rl.FMUEnv: a Gymnasium env over any FMI 2.0 co-simulation FMU (issue 17).
+"""rl.FMUEnv: a Gymnasium env over any FMI 2.0 co-simulation FMU (docs/decisions.md, "Gymnasium environments over any FMU").
 
 The second FMU is a damped pendulum (tests/fmus/quadcosim_test_pendulum.py) built with pythonfmu
 in the test session twice: with FMU state get/set and without (canGetAndSetFMUstate false).

@@ -206,7 +206,7 @@ def test_import_policy_with_trust_does_run_the_files_code(tmp_path):
 
 # ------------------------------------------------------- the committed policy
 def test_policy_is_committed():
-    """results/ppo/policy/ is part of the project (issue 5); its absence is a failure, not a skip."""
+    """results/ppo/policy/ is part of the project (docs/decisions.md, "The committed policy's acceptance"); its absence is a failure, not a skip."""
     assert (COMMITTED / "policy.json").exists() and (COMMITTED / "weights.npz").exists(), f"{COMMITTED} is missing"
     assert (COMMITTED.parent / "config.json").exists() and (COMMITTED.parent / "evaluation.json").exists()
 

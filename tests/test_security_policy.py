@@ -1,4 +1,4 @@
-"""Issue 12, security: a policy file never runs code; a broken one is an exit-2 message naming the file.
+"""Security: a policy file never runs code; a broken one is an exit-2 message naming the file.
 
 The attack: a stable-baselines3 zip whose ``data`` entry holds a cloudpickle payload (here one
 that creates a marker file when unpickled). Every command that takes a policy (``run`` with a

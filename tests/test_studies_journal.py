@@ -1,4 +1,4 @@
-"""The sweep journal believes only what it wrote (issue 22): no links followed, only the last line may be
+"""The sweep journal believes only what it wrote (docs/decisions.md, "Sweeps at scale"): no links followed, only the last line may be
 cut, a record filed under another point's hash is not that point's, a huge line is never read whole."""
 
 from __future__ import annotations
@@ -113,7 +113,7 @@ def test_a_record_filed_under_another_points_hash_is_not_that_points(sweep, tmp_
     assert (out / RESULTS_CSV).read_bytes() == first.to_csv(index=False).encode()
 
 
-# ------------------------------------------------------------------ sweep --out (issue 22)
+# ------------------------------------------------------------------ sweep --out (docs/decisions.md, "Sweeps at scale")
 def test_sweep_out_only_replaces_its_own_earlier_result(sweep, tmp_path, capsys):
     from quadcosim.cli import main
 

@@ -1,4 +1,4 @@
-"""Study plots people read (issue 13): axes in words with units, a colour scale not stretched by the origin."""
+"""Study plots people read (docs/decisions.md, "The newcomer's path"): axes in words with units, a colour scale not stretched by the origin."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Sweeps on a real Dask cluster (issue 25): ``dask scheduler`` and two ``dask worker`` processes (the
+"""Sweeps on a real Dask cluster (docs/decisions.md, "Sweeps at scale"): ``dask scheduler`` and two ``dask worker`` processes (the
 ``distributed`` package's own commands) on 127.0.0.1 at a free port, started per test, bounded in time and
 cleaned up; ``quadcosim sweep --scheduler tcp://127.0.0.1:PORT`` in a subprocess.
 

@@ -1,4 +1,4 @@
-"""Systems of FMUs from YAML (issue 21): the project's own C test FMUs (tests/fmus/testmodels.py), each alone
+"""Systems of FMUs from YAML (docs/decisions.md, "Systems and registries"): the project's own C test FMUs (tests/fmus/testmodels.py), each alone
 against fmpy's ``simulate_fmu``, and connected in loops (Gauss-Seidel and Jacobi as defined in
 :class:`cosim.master.Master`), with Real, Integer and Boolean exchange and FMI 2.0 and 3.0 mixed.
 

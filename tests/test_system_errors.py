@@ -1,4 +1,4 @@
-"""A system file's problems (issue 21): each a clear message naming the component and the variable, every
+"""A system file's problems (docs/decisions.md, "Systems and registries"): each a clear message naming the component and the variable, every
 problem of a file at once, unknown keys with a "did you mean"; nothing runs to find them."""
 
 from __future__ import annotations

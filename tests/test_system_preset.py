@@ -1,4 +1,4 @@
-"""The quadrotor scenarios as systems (issue 21): :func:`cosim.system.preset.scenario_system` translates a scenario
+"""The quadrotor scenarios as systems (docs/decisions.md, "Systems and registries"): :func:`cosim.system.preset.scenario_system` translates a scenario
 file into the general System (the plant FMU or linear plant and the scenario's blocks as components, the name
 routing as connections) and :func:`cosim.system.run.run_system` runs it to the very numbers of
 :func:`cosim.master.run_scenario`, bit for bit, for every kind of plant, controller, setpoint and disturbance

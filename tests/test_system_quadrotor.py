@@ -1,4 +1,4 @@
-"""The quadrotor as a system of FMUs (issue 21): scenarios/systems/quadrotor_pd_fmus.yaml (the native plant FMU
+"""The quadrotor as a system of FMUs (docs/decisions.md, "Systems and registries"): scenarios/systems/quadrotor_pd_fmus.yaml (the native plant FMU
 flown by the native PD FMU) gives the trajectory of scenarios/paper/step_xy.yaml on the native plant with the
 in-process PD block, bit for bit; the PD FMU's columns are its values at each communication point (the
 command applied over the step that just ended), one row after the block's (computed at t, applied from t)."""

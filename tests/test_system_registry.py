@@ -1,4 +1,4 @@
-"""One registry of controller kinds (issue 21): a kind added with one register_controller call validates in
+"""One registry of controller kinds (docs/decisions.md, "Systems and registries"): a kind added with one register_controller call validates in
 scenario files (unknown keys refused, did-you-mean), builds, runs, appears in the messages' list of kinds and
 as a system block type. Run in a subprocess: the registry is process-wide."""
 

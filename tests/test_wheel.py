@@ -1,4 +1,4 @@
-"""The newcomer's path (issue 13): the built wheel works outside the repository.
+"""The newcomer's path (docs/decisions.md, "The newcomer's path"): the built wheel works outside the repository.
 
 The wheel is built from a copy of the working tree (tracked and untracked-but-not-ignored files), installed
 with ``--no-deps`` into a fresh virtual environment outside the repo whose only link to the project venv is a

@@ -10,7 +10,7 @@ itself, so no separate ``OspSystemStructure.xml`` is needed.
 ``fmu="native"`` embeds the native plant and the native controller (``PDControllerNative`` or the
 policy FMU): a package every FMI host runs without Python.
 
-The values are written only in forms every engine understands (issue 22): numbers (``ssv:Real``), no
+The values are written only in forms every engine understands (docs/decisions.md, "FMUs other tools meet"): numbers (``ssv:Real``), no
 ``ssv:String`` (OMSimulator's CLI aborts on one, fmpy cannot set one: a String equal to the FMU's start
 value is left to the FMU, another is refused by :func:`portable_values`). They are ONE parameter set,
 named :data:`~.ssp_format.PARAMETER_SET`, inline on every component, and the same values with qualified

@@ -1,4 +1,4 @@
-"""``quadcosim benchmark-controllers``: PD, PID, LQR, MPC and PPO side by side (issue 15)."""
+"""``quadcosim benchmark-controllers``: PD, PID, LQR, MPC and PPO side by side (docs/decisions.md, "Controllers compared on the same tasks")."""
 
 from __future__ import annotations
 

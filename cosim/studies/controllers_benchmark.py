@@ -1,4 +1,4 @@
-"""The controller benchmark (issue 15): PD, PID, LQR, MPC and the committed PPO policy side by side.
+"""The controller benchmark (docs/decisions.md, "Controllers compared on the same tasks"): PD, PID, LQR, MPC and the committed PPO policy side by side.
 
 Every run goes through :func:`cosim.master.run_scenario` on the plant FMU (1 ms communication
 step, RK4). The controllers (:data:`CONTROLLERS`) assume the nominal plant (m = 0.18 kg,
@@ -53,7 +53,7 @@ CONTROLLERS = {
     "LQR": {"type": "lqr", "integral": True, "integral_radius": 0.2, "model": {**MODEL, "J": J}},
     "MPC": {"type": "mpc", "model": {**MODEL, "J": J}},
     "PPO": {"type": "policy", "policy": "results/ppo/policy"},  # the committed policy (cosim.resources)
-    # the robust tracking policy (issue 24: +-30 % mass/inertia, gusts, moving references; reads vx_des, vy_des)
+    # the robust tracking policy (docs/decisions.md, "The tracking policy": +-30 % mass/inertia, gusts, moving references; reads vx_des, vy_des)
     "PPO-track": {"type": "policy", "policy": "results/ppo/track/policy"},
 }
 RANDOM_SETS = {
