@@ -85,8 +85,9 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     that registers it, the others listed from :data:`COMMANDS` (name and help, never parsed); ``""``: no
     module (enough for the top-level ``--help``, ``--version`` and the "invalid choice" message)."""
     from fmu_plant import __version__
+    from fmu_plant.arguments import one_line_parser_class
 
-    parser = argparse.ArgumentParser(
+    parser = one_line_parser_class()(  # (its subcommands' parsers too: a bad option is one line, exit 2)
         prog="quadcosim",
         description="Planar quadrotor FMI co-simulation: build the FMU, run scenarios, analyse, train.",
     )

@@ -19,6 +19,11 @@ FILE_TIERS = (
     ("test_hardening_*.py", "hardening"),  # attack reproducers: subprocesses, signals, big inputs
     ("test_fuzz_*.py", "hardening"),  # generated bad input (hypothesis, thousands of files)
     ("test_security_*.py", "hardening"),
+    # whole runs in subprocesses, foreign engines, cross-compilers, browsers, clusters, C hosts, venvs
+    ("test_cross_*.py", "e2e"), ("test_engines_*.py", "e2e"), ("test_interop_*.py", "e2e"), ("test_ecos.py", "e2e"),
+    ("test_sweep_cluster.py", "e2e"), ("test_sweep_external_cluster.py", "e2e"), ("test_view_*.py", "e2e"),
+    ("test_animate.py", "e2e"), ("test_rl_train.py", "e2e"), ("test_native_loop.py", "e2e"),
+    ("test_analysis_report.py", "e2e"), ("test_ssp_foreign.py", "e2e"),
 )
 
 
