@@ -6,6 +6,8 @@ import json
 import shlex
 import sys
 
+from fmu_plant.arguments import SEED_MAX, real, whole
+
 
 def _json_or_file(text, option="--env"):
     from pathlib import Path
@@ -38,15 +40,15 @@ def register(sub):
                                    "zips for resuming training to OUT/sb3/ (loading those runs code from "
                                    "them; no quadcosim command reads them).")
     t.add_argument("--out", default="runs/ppo", help="output folder (default: runs/ppo)")
-    t.add_argument("--timesteps", type=int, default=2_000_000, help="total environment steps")
-    t.add_argument("--n-envs", type=int, default=8, help="environments in one DummyVecEnv (default 8)")
-    t.add_argument("--seed", type=int, default=0)
-    t.add_argument("--lr", type=float, default=3e-4, help="initial learning rate (annealed linearly)")
-    t.add_argument("--lr-final-fraction", type=float, default=0.05,
+    t.add_argument("--timesteps", type=whole(1), default=2_000_000, help="total environment steps")
+    t.add_argument("--n-envs", type=whole(1), default=8, help="environments in one DummyVecEnv (default 8)")
+    t.add_argument("--seed", type=whole(0, SEED_MAX - 10_000), default=0)
+    t.add_argument("--lr", type=real(0.0, 10.0, above=True), default=3e-4, help="initial learning rate (annealed linearly)")
+    t.add_argument("--lr-final-fraction", type=real(0.0, 1.0), default=0.05,
                    help="final learning rate as a fraction of --lr (default 0.05)")
-    t.add_argument("--eval-freq", type=int, default=100_000, help="evaluate every N total steps (0: off)")
-    t.add_argument("--eval-episodes", type=int, default=50)
-    t.add_argument("--checkpoint-freq", type=int, default=500_000, help="checkpoint every N steps (0: off)")
+    t.add_argument("--eval-freq", type=whole(0), default=100_000, help="evaluate every N total steps (0: off)")
+    t.add_argument("--eval-episodes", type=whole(1), default=50)
+    t.add_argument("--checkpoint-freq", type=whole(0), default=500_000, help="checkpoint every N steps (0: off)")
     t.add_argument("--env", default="", help="environment settings (rl.config.EnvConfig fields) as JSON "
                                              "or a JSON file, e.g. '{\"mass_range\": 0.1}'")
     t.add_argument("--fmu", default=None, help="plant FMU (default: build/PlanarQuadrotor.fmu, built if needed)")
@@ -58,10 +60,10 @@ def register(sub):
     t.add_argument("--init-velocity-error", action="store_true",
                    help="with --init-policy: the reference-velocity inputs start as minus the velocity inputs")
     t.add_argument("--eval-env", default="", help="evaluation env settings over --env (JSON or a JSON file)")
-    t.add_argument("--log-std-init", type=float, default=-0.5, help="initial log std of the actions")
-    t.add_argument("--max-wall-s", type=float, default=0.0, help="stop training after this wall time (s; 0: none)")
+    t.add_argument("--log-std-init", type=real(-20.0, 2.0), default=-0.5, help="initial log std of the actions")
+    t.add_argument("--max-wall-s", type=real(0.0), default=0.0, help="stop training after this wall time (s; 0: none)")
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
-    t.add_argument("--verbose", type=int, default=0)
+    t.add_argument("--verbose", type=whole(0, 2), default=0)
     t.set_defaults(func=cmd_train)
 
     e = sub.add_parser("evaluate", help="evaluate a policy through the co-simulation master, beside PD",
@@ -71,8 +73,8 @@ def register(sub):
                    help="policy folder in the pickle-free format (policy.json + weights.npz; default "
                         "results/ppo/policy, the committed policy, also shipped in the wheel); a "
                         "stable-baselines3 zip is refused: convert it with import-policy --trust")
-    e.add_argument("--episodes", type=int, default=100)
-    e.add_argument("--seed", type=int, default=12345)
+    e.add_argument("--episodes", type=whole(1), default=100)
+    e.add_argument("--seed", type=whole(0, SEED_MAX), default=12345)
     e.add_argument("--out", default=None, help="output folder (default: runs/evaluation)")
     e.add_argument("--fmu", default=None, help="plant FMU (default: build/PlanarQuadrotor.fmu)")
     e.add_argument("--no-plots", action="store_true")

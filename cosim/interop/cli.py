@@ -11,6 +11,8 @@ import json
 import math
 from pathlib import Path
 
+from fmu_plant.arguments import real
+
 from ..resources import resolve_input
 from .ssp_format import ENGINE_NAMES, SSPError
 
@@ -171,8 +173,8 @@ def register(sub) -> None:
     p.add_argument("--loop", choices=("auto", "python"), default=None,
                    help="master only: auto (default) steps an all-native FMU set in the compiled loop, python "
                         "always in the Python loop (the same result bit for bit; QUADCOSIM_LOOP=python too)")
-    p.add_argument("--step", type=float, default=None, help="communication step (default: from the SSP)")
-    p.add_argument("--stop", type=float, default=None, help="stop time (default: from the SSP)")
+    p.add_argument("--step", type=real(0.0, above=True), default=None, help="communication step (default: from the SSP)")
+    p.add_argument("--stop", type=real(), default=None, help="stop time (default: from the SSP)")
     p.add_argument("--out", default=None, help="save the result (result.csv + metadata.json) in this folder")
     p.add_argument("--json", action="store_true",
                    help="print the final values as JSON (the same keys for every engine) instead of a table")

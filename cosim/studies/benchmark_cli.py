@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from fmu_plant.arguments import whole
 from fmu_plant.locations import RUNS
 
 
@@ -31,7 +32,7 @@ def register(sub):
                                    "lines in a log) counts the runs.")
     p.add_argument("--out", default=str(RUNS / "controllers"), help="output folder (default runs/controllers; the "
                    "main job writes the committed results/controllers)")
-    p.add_argument("--workers", type=int, default=2, help="Dask worker processes (0: in this process; default 2)")
-    p.add_argument("--episodes", type=int, default=100, help="random goals per set (default 100)")
+    p.add_argument("--workers", type=whole(0, 1024), default=2, help="Dask worker processes (0: in this process; default 2)")
+    p.add_argument("--episodes", type=whole(1), default=100, help="random goals per set (default 100)")
     p.add_argument("--controllers", help="comma-separated subset of PD,PID,LQR,MPC,PPO (default all)")
     p.set_defaults(func=_benchmark)

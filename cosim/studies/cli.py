@@ -6,6 +6,7 @@ import os
 import sys
 from pathlib import Path
 
+from fmu_plant.arguments import whole
 from fmu_plant.locations import RUNS
 
 #: local worker processes per core at most (each is a Python process holding an FMU instance)
@@ -67,15 +68,15 @@ def register(sub):
                                    "(or an existing scheduler); resumable; writes results.csv/.parquet.")
     p.add_argument("sweep", help="sweep YAML file (e.g. scenarios/sweeps/region_of_attraction.yaml)")
     where = p.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int, default=None,
+    where.add_argument("--workers", type=whole(0), default=None,
                        help="local worker processes (default: this machine's cores; 0: no Dask, in this process)")
     where.add_argument("--scheduler", help="address of an existing Dask scheduler (e.g. tcp://host:8786)")
     p.add_argument("--out", help="output folder (default runs/studies/<sweep name>)")
     p.add_argument("--retry-failed", action="store_true", help="run the failed points of a previous run again")
     p.add_argument("--check", action="store_true", help="only validate the sweep file")
-    p.add_argument("--max-points", type=int, default=None, metavar="N",
+    p.add_argument("--max-points", type=whole(1), default=None, metavar="N",
                    help="refuse a sweep of more than N points (default 100000; counted before any is generated)")
-    p.add_argument("--keep-trajectories", type=int, default=0, metavar="N",
+    p.add_argument("--keep-trajectories", type=whole(0), default=0, metavar="N",
                    help="also write the full recorded result of N points, spread evenly over the sweep, to "
                         "OUT/trajectories/point-<id>.csv (default 0: the table of metrics only)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from fmu_plant.arguments import real, whole
+
 
 def _animate(args) -> int:
     from .animate import animate, check_options, load_flight
@@ -55,13 +57,13 @@ def register(sub):
                    help="another result drawn over the first (repeatable), e.g. the PPO flight")
     p.add_argument("--label", action="append", help="legend label of each result, in order (repeatable)")
     p.add_argument("--out", default="runs/flight.gif", help="output .gif or .mp4 (default runs/flight.gif)")
-    p.add_argument("--fps", type=float, default=20.0, help="frames per second (default 20)")
-    p.add_argument("--duration", type=float, default=None,
+    p.add_argument("--fps", type=real(0.0, above=True), default=20.0, help="frames per second (default 20)")
+    p.add_argument("--duration", type=real(0.0, above=True), default=None,
                    help="seconds of flight to show (default: the whole first result)")
-    p.add_argument("--start", type=float, default=None, help="first simulated time shown (default: the start)")
-    p.add_argument("--speed", type=float, default=1.0, help="playback speed, x real time (default 1)")
-    p.add_argument("--size", type=int, default=480, help="frame width and height in pixels, 32 to 4096 (default 480)")
-    p.add_argument("--view", type=float, nargs=4, metavar=("XMIN", "XMAX", "YMIN", "YMAX"),
+    p.add_argument("--start", type=real(), default=None, help="first simulated time shown (default: the start)")
+    p.add_argument("--speed", type=real(0.0, above=True), default=1.0, help="playback speed, x real time (default 1)")
+    p.add_argument("--size", type=whole(1), default=480, help="frame width and height in pixels, 32 to 4096 (default 480)")
+    p.add_argument("--view", type=real(), nargs=4, metavar=("XMIN", "XMAX", "YMIN", "YMAX"),
                    help="fixed view in metres (default: holds the whole flight)")
     p.add_argument("--no-trail", action="store_true", help="do not draw the trail")
     p.set_defaults(func=_animate)

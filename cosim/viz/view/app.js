@@ -400,6 +400,7 @@
     let plotted = { map: null, mode: null };
 
     function gridOf(fx, fy) {
+      if (fields.length !== 2) return null;
       const xs = [...new Set(Array.from(cols[fx]))].sort((a, b) => a - b), ys = [...new Set(Array.from(cols[fy]))].sort((a, b) => a - b);
       if (xs.length * ys.length !== n || fields.length !== 2) return null;
       const key = new Map();
