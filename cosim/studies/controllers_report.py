@@ -88,26 +88,29 @@ def tracking_figure(results: dict, series: dict, task: str, names, lap_start: fl
     plt, fig, (ax, ax_e) = _fig(2, width=6.0, height=5.0)
     ref = series[(task, names[0])]
     ax.plot(ref["x_des"], ref["y_des"], color="k", lw=2, ls="--", label="reference")
-    errs = {}
+    errs = {n: tracking_error(series[(task, n)]) for n in names}
+    # the log scale's floor: a third of the smallest error in the RMSE window (the start, where the error is 0,
+    # is drawn at the floor instead of stretching the axis down to 1e-12)
+    window = [e[np.asarray(series[(task, n)].time) >= (lap_start or 0.0)] for n, e in errs.items()]
+    floor, _ = log_limits(np.concatenate(window))
     for n in names:
         r = series[(task, n)]
         label = f"{n} (RMSE {100 * results[task][n]['rmse']:.1f} cm)"
         ax.plot(r["x"], r["y"], color=COLORS[n], lw=1.2, label=label)
-        errs[n] = tracking_error(r)
-        ax_e.plot(r.time, np.maximum(errs[n], 1e-12), color=COLORS[n], lw=1.0, label=label)
+        ax_e.plot(r.time, np.maximum(errs[n], floor), color=COLORS[n], lw=1.0, label=label)
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_title("path")
     ax_e.set_yscale("log")
-    lo, hi = log_limits(np.concatenate([np.maximum(e, 1e-12) for e in errs.values()]))
+    lo, hi = log_limits(np.concatenate([np.maximum(e, floor) for e in errs.values()]))
     ax_e.set_ylim(lo, hi)
     if lap_start is not None:
         ax_e.axvspan(lap_start, max(float(series[(task, n)].time[-1]) for n in names), color="0.92", zorder=0,
                      label="2nd lap (RMSE window)")
     ax_e.set_xlabel("time (s)")
     ax_e.set_ylabel("|position error| (m)")
-    ax_e.set_title("tracking error (log scale)")
+    ax_e.set_title(f"tracking error (log scale; below {floor:.2g} m drawn at it)")
     ax_e.legend(fontsize=8, loc="center left", bbox_to_anchor=(1.02, 0.5))
     fig.suptitle(f"{task.replace('_', ' ')} tracking, motors limited (RMSE over the 2nd lap)")
     fig.tight_layout()
