@@ -308,6 +308,15 @@ def test_a_system_without_a_quadrotor_gets_plots_without_replay(work, open_page)
     assert "no replay" in o.js("() => document.body.innerText")
 
 
+def test_units_of_a_component_come_from_its_fmu(run_dir):
+    from cosim.viz.view.sources import column_units
+
+    fmu = json.loads((run_dir / "metadata.json").read_text())["plant"]["path"]
+    units = column_units(["plant.x", "plant.omega", "plant.u2", "pd.u1"],
+                         {"components": {"plant": {"kind": "fmu", "fmu": fmu}, "pd": {"kind": "block"}}})
+    assert units == {"plant.x": "m", "plant.omega": "rad/s", "plant.u2": "N.m", "pd.u1": ""}
+
+
 # ----------------------------------------------------------------------------------- sweeps
 def test_random_sweep_is_a_scatter_and_a_click_shows_the_point(work, open_page):
     src = ROOT / "results/studies/robustness"

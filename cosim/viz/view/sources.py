@@ -143,8 +143,9 @@ def column_units(columns, metadata: dict) -> dict:
     if isinstance(comps, dict):
         comps = [dict(c, name=n) for n, c in comps.items() if isinstance(c, dict)]
     for c in comps if isinstance(comps, list) else []:
-        if isinstance(c, dict) and c.get("name") and c.get("path") and Path(str(c["path"])).is_file():
-            by_component[str(c["name"])] = model_units(c["path"])
+        fmu = c.get("path") or c.get("fmu") if isinstance(c, dict) else None  # cosim.system writes "fmu"
+        if c.get("name") and fmu and str(fmu).endswith(".fmu") and Path(str(fmu)).is_file():
+            by_component[str(c["name"])] = model_units(fmu)
     given = metadata.get("units") if isinstance(metadata.get("units"), dict) else {}
     out = {}
     for col in columns:
