@@ -313,7 +313,7 @@ def run_benchmark(out_dir, workers: int = 2, n_episodes: int = 100, controllers=
     out.mkdir(parents=True, exist_ok=True)
     from .controllers_report import figures, markdown
 
-    figs = figures(results, series, out, names)
+    figs = figures(results, series, out, names, laps={task: TRACKING[task][0]["period"] for task in TRACKING})
     (out / "README.md").write_text(markdown(results, names, figs))
     stored = json.loads(json.dumps(results, default=float))
     # timings (wall time, MPC solve times) differ on every run: they go to the uncommitted run log, so a

@@ -117,8 +117,9 @@ def tracking_figure(results: dict, series: dict, task: str, names, lap_start: fl
     return fig
 
 
-def figures(results: dict, series: dict, out: Path, names) -> list[str]:
-    """One figure per task with every controller; returns the file names."""
+def figures(results: dict, series: dict, out: Path, names, laps: dict | None = None) -> list[str]:
+    """One figure per task with every controller; returns the file names. ``laps``: each tracking task's lap
+    time (the RMSE window starts after the first lap)."""
     files = []
     for s in results["per_episode"]:
         fig = random_goal_figure(results, s, names)
@@ -141,10 +142,8 @@ def figures(results: dict, series: dict, out: Path, names) -> list[str]:
     fig.savefig(out / "fig_step_1_1.png")
     plt.close(fig)
     files.append("fig_step_1_1.png")
-    from .controllers_benchmark import TRACKING
-
     for task in ("circle", "figure_eight"):
-        fig = tracking_figure(results, series, task, names, lap_start=TRACKING[task][0]["period"])
+        fig = tracking_figure(results, series, task, names, lap_start=(laps or {}).get(task))
         f = f"fig_{task}.png"
         fig.savefig(out / f, bbox_inches="tight")
         plt.close(fig)
