@@ -37,6 +37,12 @@ class Block(ABC):
     def reset(self, t0: float = 0.0) -> None:  # noqa: B027 - optional hook
         """Return to the initial internal state before a run starting at ``t0``."""
 
+    def run_warnings(self) -> list[str]:
+        """What the user must be told about the run just ended that the result's columns alone hide (e.g. an
+        MPC that kept falling back after its first solve); one sentence each, none by default. The master
+        records them in the result's ``metadata["warnings"]`` and ``quadcosim run`` prints them."""
+        return []
+
     @abstractmethod
     def step(self, t: float, u: Sequence[float]) -> Sequence[float]:
         """Compute the outputs at sample time ``t`` from the input values ``u``."""

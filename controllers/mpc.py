@@ -319,6 +319,16 @@ class MPC(Block):
         self._last = (z0, np.array([u1 - self.u_hover[0], u2]))
         return (u1, u2, dt, cpu, float(self.stats["fallbacks"]))
 
+    def run_warnings(self) -> list[str]:
+        """The fallbacks of the run (the samples answered by the last plan or hover, not by a solve): one
+        line when there was any, with their share, so a run that solved once and then kept falling back is
+        not taken for MPC control."""
+        n, solves = self.stats["fallbacks"], self.stats["solves"]
+        if not n:
+            return []
+        return [f"{self.name}: {n} of {solves} MPC solves ({100.0 * n / solves:.3g} %) did not solve and flew the "
+                f"fallback command (the last plan's next input, then hover); see the mpc_fallbacks column"]
+
     def _within_limits(self, u1: float, u2: float) -> tuple[float, float]:
         """(u1, u2) with each motor's thrust F = u1/2 +- u2/L clipped into the limits (less a few ulps)."""
         if self.motor_limits is None:

@@ -123,6 +123,8 @@ def run_one(path, out_dir=None, plot=True, fmu_path=None, quiet=False):
               f"({what}) -> {out}")
         print(metrics_table(metrics))
         print(f"to look at it: quadcosim view {out}")
+    for w in result.metadata.get("warnings", ()):  # (Block.run_warnings) the last lines, even with quiet
+        print(f"{sc.name}: warning: {w}", file=sys.stderr)
     return result, metrics, out
 
 

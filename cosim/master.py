@@ -422,6 +422,9 @@ def run_scenario(scenario, fmu_path=None) -> Result:
             master = Master(plant, blocks, sc.communication_step, sc.n_steps, record_every=sc.record_every,
                             record=sc.output.signals)
             result = master.run(meta)
+            warnings = [w for b in blocks for w in getattr(b, "run_warnings", list)()]
+            if warnings:  # what the columns alone hide (an MPC that kept falling back): Block.run_warnings
+                result.metadata["warnings"] = warnings
             ok = True
             return result
         finally:
