@@ -308,6 +308,23 @@ def test_a_system_without_a_quadrotor_gets_plots_without_replay(work, open_page)
     assert "no replay" in o.js("() => document.body.innerText")
 
 
+def test_a_system_of_fmus_gets_its_setpoints_and_the_replay(work, open_page):
+    """scenarios/systems/quadrotor_pd_fmus.yaml: columns plant.x, pd.u1, x_des.y ... (cosim.system)."""
+    quadcosim("run", "scenarios/systems/quadrotor_pd_fmus.yaml", "--out", work / "system", "--no-plot")
+    header, data = read_csv(work / "system" / "result.csv")
+    o = open_page(page_of(work / "system", out=work / "system.html"))
+    o.check_clean()
+    traces = o.js("() => document.getElementById('qv-time').data.map(t => [t.meta.column, t.meta.signal])")
+    assert ["x_des.y", "plant.x"] in traces and ["y_des.y", "plant.y"] in traces
+    k = int(np.argmin(np.abs(data[:, 0] - 2.0)))
+    o.js("(k) => window.quadcosimView.setTime(window.quadcosimView.content.runs[0].arrays.time[k])", k)
+    got = o.js("""() => { const d = document.getElementById('qv-replay').data, f = r => d.find(t => t.meta && t.meta.role === r);
+        return [f('centre').x[0], f('centre').y[0], f('setpoint').x[0], f('thrust').x.length]; }""")
+    assert got[:3] == [data[k, header.index("plant.x")], data[k, header.index("plant.y")],
+                       data[k, header.index("x_des.y")]]
+    assert got[3] > 0  # thrust arrows from the controller's pd.u1, pd.u2
+
+
 def test_units_of_a_component_come_from_its_fmu(run_dir):
     from cosim.viz.view.sources import column_units
 

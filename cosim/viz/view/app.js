@@ -146,7 +146,10 @@
   function timePlots(div, runs, onHover) {
     const signals = [];
     for (const r of runs) for (const c of r.columns) if (c !== 'time' && !signals.includes(c)) signals.push(c);
-    const rows = signals.filter((s) => !(s.endsWith('_des') && signals.includes(s.slice(0, -4))));
+    const setpointOf = {}; // setpoint column -> its signal (cosim/viz/view/sources.py: setpoint_columns)
+    for (const r of runs) Object.assign(setpointOf, r.setpoints || {});
+    const rows = signals.filter((s) => !(s in setpointOf));
+    const setpointsOf = (s) => Object.keys(setpointOf).filter((c) => setpointOf[c] === s);
     const n = rows.length, gapFrac = 0.012;
     const layout = {
       height: Math.max(260, 118 * n + 90), margin: { l: 88, r: 16, t: 34, b: 46 }, hovermode: 'x',
@@ -165,8 +168,8 @@
       layout['yaxis' + (k ? k + 1 : '')] = { domain: [lo + gapFrac, hi - gapFrac], title: { text: `${esc(s)}${unitText(esc(unit)).replace(' ', '<br>')}`, font: { size: 11 } },
         zeroline: false, hoverformat: '.10~g' };
       runs.forEach((r, ri) => {
-        for (const [col, sp] of [[s, false], [s + '_des', true]]) {
-          if (!r.arrays[col] || (sp && !signals.includes(col))) continue;
+        for (const [col, sp] of [[s, false], ...setpointsOf(s).map((c) => [c, true])]) {
+          if (!r.arrays[col]) continue;
           const color = runs.length > 1 ? PALETTE[ri % PALETTE.length] : (sp ? '#2ca02c' : PALETTE[0]);
           traces.push({ type: 'scatter', mode: 'lines', x: [], y: [], xaxis: 'x', yaxis: ax,
             name: esc(sp ? `${r.label} setpoint` : r.label), legendgroup: (sp ? 'sp:' : 'run:') + ri,

@@ -184,6 +184,26 @@ def _finite_json(v):
     return v
 
 
+def setpoint_columns(columns) -> dict:
+    """Setpoint column -> the signal it is the setpoint of: ``s_des`` of ``s`` (also ``C.s_des`` of ``C.s``), or
+    in a system the one output ``s_des.V`` of a component named ``s_des`` for the signal ``s`` or ``C.s`` of
+    exactly one component ``C``."""
+    cols = list(columns)
+    out = {}
+    for c in cols:
+        if c.endswith("_des") and c[:-4] in cols:
+            out[c] = c[:-4]
+            continue
+        m = re.fullmatch(r"([A-Za-z_]\w*)_des\.[^.]+", c)
+        if not m or sum(x.startswith(m.group(1) + "_des.") for x in cols) != 1:
+            continue
+        base = m.group(1)
+        targets = [x for x in cols if (x == base or x.endswith("." + base)) and not re.match(r"\w+_des\.", x)]
+        if len(targets) == 1:
+            out[c] = targets[0]
+    return out
+
+
 def vehicle_columns(columns) -> dict | None:
     """The state columns the flight replay draws, or None when the run has no planar quadrotor: ``x``, ``y``,
     ``phi`` (or ``C.x``, ``C.y``, ``C.phi`` of exactly one component ``C``), with ``x_des``/``y_des``."""
@@ -197,11 +217,17 @@ def vehicle_columns(columns) -> dict | None:
             return None
         prefix = prefixes[0] + "."
     names = {k: prefix + k for k in ("x", "y", "phi")}
-    for k in ("x_des", "y_des", "u1", "u2"):
+    for k in ("u1", "u2"):
+        ends = [c for c in cols if c.endswith("." + k)]
         if prefix + k in cols:
             names[k] = prefix + k
         elif k in cols:
             names[k] = k
+        elif len(ends) == 1:  # a system: the controller's output feeding the plant
+            names[k] = ends[0]
+    for sp, signal in setpoint_columns(columns).items():
+        if signal in (names["x"], names["y"]):
+            names[f"{'x' if signal == names['x'] else 'y'}_des"] = sp
     return names
 
 
@@ -259,7 +285,7 @@ def load_run(path, label=None) -> dict:
         "columns": names, "units": units, "data": data,
         "metrics": _finite_json(_flatten(metrics)), "metadata": _finite_json(_flatten(fixed)),
         "scenario": _finite_json(meta.get("scenario_resolved") or meta.get("scenario") or {}),
-        "vehicle": vehicle_columns(names), "span": _span(meta), "weight": _weight(meta), "problems": problems,
+        "vehicle": vehicle_columns(names), "setpoints": setpoint_columns(names), "span": _span(meta), "weight": _weight(meta), "problems": problems,
     }
 
 
