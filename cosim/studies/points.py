@@ -13,16 +13,38 @@ import hashlib
 import itertools
 import json
 from collections.abc import Mapping
-from dataclasses import dataclass
 
 from .common import RECORD_VERSION, is_number
 
 
-@dataclass(frozen=True, slots=True)
 class Point:
-    id: int
-    values: dict  # path -> value applied to the scenario
-    hash: str
+    """One point: its id (its place in the order), its values (path -> value applied to the scenario) and its
+    hash. Kept small (a sweep holds 10^5 of them): the paths are one tuple shared by every point that has them,
+    the values a tuple; :attr:`values` gives the dict."""
+
+    __slots__ = ("id", "hash", "_paths", "_values")
+    _shared: dict = {}
+
+    def __init__(self, id: int, values: Mapping, hash: str):
+        paths = tuple(values)
+        self._paths = Point._shared.setdefault(paths, paths)
+        self._values = tuple(values.values())
+        self.id = id
+        self.hash = hash
+
+    @property
+    def values(self) -> dict:
+        return dict(zip(self._paths, self._values))
+
+    def __eq__(self, other):
+        return isinstance(other, Point) and (self.id, self.hash, self._paths, self._values) == \
+            (other.id, other.hash, other._paths, other._values)
+
+    def __hash__(self):
+        return hash((self.id, self.hash))
+
+    def __repr__(self):
+        return f"Point(id={self.id!r}, values={self.values!r}, hash={self.hash!r})"
 
 
 def canonical_json(obj) -> str:

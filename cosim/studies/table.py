@@ -93,8 +93,9 @@ def build_table(sweep, points: Sequence, records: Mapping):
         for c, col in fixed:
             col.append(p.id if c == "point_id" else p.hash if c == "point_hash" else
                        rec["status"] if c == "status" else rec.get(c, ""))
+        values = p.values
         for path, col in paths:
-            col.append(p.values[path])
+            col.append(values[path])
         if success is not None:
             success.append(check_success(sweep, {"status": rec["status"], "metrics": metrics}))
         for m in metric_names:
