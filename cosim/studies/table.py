@@ -119,7 +119,7 @@ def write_table(df, out_dir: Path):
     atomic_write(out_dir / RESULTS_CSV, lambda t: df.to_csv(t, index=False))
 
     def _parquet(t):
-        pdf = df.copy()
+        pdf = df.copy(deep=False)  # only the mixed columns below are replaced (in the copy): no copy of the rest
         for c in pdf.columns:
             if pdf[c].dtype == object:  # mixed-type varied values (e.g. strings and numbers)
                 if not all(isinstance(x, str) for x in pdf[c]):
