@@ -16,7 +16,7 @@ ROOT = Path(__file__).resolve().parent.parent
 #: every subcommand of the ``quadcosim`` command, typed here independently of the cli modules
 SUBCOMMANDS = {"build-fmu", "codegen", "train", "evaluate", "run", "check", "paper", "sweep", "animate",
                "import-policy", "export-ssp", "run-ssp", "export-crosscheck", "compare", "report",
-               "benchmark-controllers", "build-controller-fmu", "export-policy-fmu"}
+               "benchmark-controllers", "build-controller-fmu", "export-policy-fmu", "view"}
 
 
 def test_three_lines_run_a_scenario_and_give_its_metrics(monkeypatch):
