@@ -23,7 +23,8 @@ FILE_TIERS = (
     ("test_cross_*.py", "e2e"), ("test_engines_*.py", "e2e"), ("test_interop_*.py", "e2e"), ("test_ecos.py", "e2e"),
     ("test_sweep_cluster.py", "e2e"), ("test_sweep_external_cluster.py", "e2e"), ("test_view_*.py", "e2e"),
     ("test_animate.py", "e2e"), ("test_rl_train.py", "e2e"), ("test_native_loop.py", "e2e"),
-    ("test_analysis_report.py", "e2e"), ("test_ssp_foreign.py", "e2e"),
+    ("test_analysis_report.py", "e2e"), ("test_ssp_foreign.py", "e2e"), ("test_sweep.py", "e2e"),
+    ("test_rl_vec_env.py", "e2e"), ("test_cosim_reproduction.py", "e2e"),
 )
 
 

@@ -39,10 +39,17 @@ def test_help_and_version_import_no_command_module_nor_numpy():
 
 
 def test_a_command_imports_only_the_module_that_registers_it():
+    """Not every command module: the one registering the command (and what it imports itself), never the RL
+    stack or the command modules of other rooms."""
     from quadcosim.cli import COMMAND_MODULES
 
-    assert _loaded_after(["run-ssp", "--help"], (*COMMAND_MODULES, "gymnasium", "rl")) == ["cosim.interop.cli"]
-    assert _loaded_after(["check", "--help"], (*COMMAND_MODULES, "gymnasium")) == ["cosim.cli"]
+    watched = (*COMMAND_MODULES, "gymnasium", "rl", "torch")
+    loaded = _loaded_after(["run-ssp", "--help"], watched)
+    assert "cosim.interop.cli" in loaded and not {"rl", "rl.cli", "gymnasium", "torch", "analysis.cli",
+                                                   "cosim.studies.cli", "cosim.viz.cli"} & set(loaded), loaded
+    loaded = _loaded_after(["check", "--help"], watched)
+    assert "cosim.cli" in loaded and not {"rl", "rl.cli", "gymnasium", "torch", "analysis.cli",
+                                          "cosim.interop.cli", "cosim.viz.cli"} & set(loaded), loaded
 
 
 def test_the_command_table_is_what_the_modules_register():

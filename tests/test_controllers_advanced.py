@@ -214,6 +214,7 @@ def test_pid_removes_the_altitude_offset_the_pd_keeps():
     assert 1.0 - pd["y"][-1] == pytest.approx(dm * G / kp_y, rel=1e-3)  # 7.56 cm
 
 
+@pytest.mark.e2e  # a whole PPO training / every paper scenario / long runs: not the inner loop
 def test_figure_eight_lqr_and_mpc_beat_the_paper_pd():
     from cosim.master import run_scenario
     from cosim.scenario import load_scenario

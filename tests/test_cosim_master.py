@@ -333,6 +333,7 @@ def test_step_metrics_on_any_signal():
     assert "final value" in m["y"]["note"]
 
 
+@pytest.mark.e2e  # a whole PPO training / every paper scenario / long runs: not the inner loop
 def test_paper_command_runs_every_paper_scenario(tmp_path, plant_fmu, monkeypatch, capsys):
     """`quadcosim paper`: every scenario of scenarios/paper/ saved complete, plus the comparison."""
     import cosim.master

@@ -124,6 +124,7 @@ def _run_fmu(fmu, n, h=DT, x0=None, **kw):
     return np.array(xs)
 
 
+@pytest.mark.e2e  # a whole PPO training / every paper scenario / long runs: not the inner loop
 def test_fmu_matches_solve_ivp_and_direct_dynamics(plant_fmu):
     n = 10_000  # 10 s at 1 ms
     with PlantFMU(plant_fmu, params=P) as fmu:

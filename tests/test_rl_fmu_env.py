@@ -475,6 +475,7 @@ def test_make_vec_async_works(pendulum_yaml):
         single.close()
 
 
+@pytest.mark.e2e  # a whole PPO training / every paper scenario / long runs: not the inner loop
 def test_ppo_learns_to_hold_the_pendulum_at_an_angle(pendulum_yaml):
     """A few thousand PPO steps on the pendulum FMU (YAML env): the policy holds theta near 0.3 rad
     (needs a torque of m g l sin 0.3 = 2.9 N m) and beats doing nothing."""
