@@ -121,7 +121,7 @@ def library(build_dir: os.PathLike | str | None = None):
             except (FMUBuildError, OSError) as e:
                 got = (None, f"the compiled loop could not be built or loaded: {e}")
                 if isinstance(e, UntrustedBuildError):
-                    print(f"quadcosim: {e} (the Python loop runs instead)", file=sys.stderr)
+                    print(f"warning: {e} (the Python loop runs instead)", file=sys.stderr)
         _LIBRARY[str(folder)] = got
         return got
 
