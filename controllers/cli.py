@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from fmu_plant.cli import add_platforms_argument
+from fmu_plant.cross import add_platforms_argument
 
 
 def _build_controller(args) -> int:

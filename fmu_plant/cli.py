@@ -5,6 +5,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from .cross import add_platforms_argument
+
 
 def _build(args) -> int:
     from .build import build_fmu_now, sha256
@@ -41,14 +43,6 @@ def _codegen(args) -> int:
     if not stale:
         print("generated code is up to date")
     return 0
-
-
-def add_platforms_argument(p) -> None:
-    """``--platforms`` of the native FMU builders (build-fmu, build-controller-fmu, export-policy-fmu, ...)."""
-    p.add_argument("--platforms", metavar="LIST",
-                   help="native FMU: a binary for each of these platforms, comma-separated from linux64, win64, "
-                        "darwin64, aarch64-linux, aarch64-darwin, or 'all' (default: this machine's; the others "
-                        "need the 'cross' extra: pip install 'quadcosim[cross]')")
 
 
 def register(sub):

@@ -224,3 +224,11 @@ def with_platforms(build, options: dict, platforms, build_dir=None):
 
     sub = None if build_dir is None else Path(build_dir) / ("platforms-" + "+".join(names))
     return build_for, {**options, "platforms": list(names)}, sub
+
+
+def add_platforms_argument(p) -> None:
+    """``--platforms`` of the native FMU builders (build-fmu, build-controller-fmu, export-policy-fmu, ...)."""
+    p.add_argument("--platforms", metavar="LIST",
+                   help="native FMU: a binary for each of these platforms, comma-separated from linux64, win64, "
+                        "darwin64, aarch64-linux, aarch64-darwin, or 'all' (default: this machine's; the others "
+                        "need the 'cross' extra: pip install 'quadcosim[cross]')")

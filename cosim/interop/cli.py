@@ -157,7 +157,7 @@ def register(sub) -> None:
                    help="the controller FMU: the PD or a trained policy (default: the scenario's controller)")
     p.add_argument("--policy", default=None, help="with --controller policy: the policy folder (policy.json + "
                                                   "weights.npz; default: the scenario's controller.policy)")
-    from fmu_plant.cli import add_platforms_argument
+    from fmu_plant.cross import add_platforms_argument
 
     add_platforms_argument(p)  # with --fmu native: each component FMU with a binary per platform
     p.set_defaults(func=_export_ssp)
