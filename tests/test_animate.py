@@ -120,7 +120,9 @@ def test_frames_are_drawn_by_the_rl_environments_drawing_code(results):
 def test_bad_options_are_errors(results, tmp_path, capsys):
     assert main(["animate", str(results["pd"]), "--out", str(tmp_path / "x.avi")]) == 2
     assert "--out" in capsys.readouterr().err
-    assert main(["animate", str(results["pd"]), "--out", str(tmp_path / "x.gif"), "--fps", "0"]) == 2
+    with pytest.raises(SystemExit) as e:  # a bad number: argparse's one-line usage error, exit 2
+        main(["animate", str(results["pd"]), "--out", str(tmp_path / "x.gif"), "--fps", "0"])
+    assert e.value.code == 2
     assert "--fps" in capsys.readouterr().err
     assert main(["animate", str(tmp_path / "nowhere"), "--out", str(tmp_path / "y.gif")]) == 2
     assert "no such result folder" in capsys.readouterr().err
@@ -169,7 +171,9 @@ def test_bad_sizes_and_rates_are_exit_2_with_the_option_named(results, tmp_path,
     for args, name in ((["--size", "0"], "--size"), (["--size", "-5"], "--size"), (["--fps", "-1"], "--fps"),
                        (["--duration", "0"], "--duration"), (["--duration", "-2"], "--duration"),
                        (["--speed", "0"], "--speed")):
-        assert main(["animate", str(results["pd"]), "--out", str(gif), *args]) == 2, args
+        with pytest.raises(SystemExit) as e:  # argparse's one-line usage error
+            main(["animate", str(results["pd"]), "--out", str(gif), *args])
+        assert e.value.code == 2, args
         err = capsys.readouterr().err
         assert name in err and args[1] in err, (args, err)
         assert "Traceback" not in err
@@ -185,7 +189,7 @@ def test_size_zero_from_the_command_line_is_a_message_not_a_traceback(results, t
                 f"sys.exit(main(['animate', {str(results['pd'])!r}, '--out', {str(tmp_path / 'a.gif')!r}, "
                 f"'--size', '0']))")
     assert p.returncode == 2, p.stderr
-    assert "--size" in p.stderr and "got 0" in p.stderr and "Traceback" not in p.stderr
+    assert "--size" in p.stderr and "got '0'" in p.stderr and "Traceback" not in p.stderr
 
 
 @pytest.mark.parametrize("missing", ["imageio", "PIL"])

@@ -261,7 +261,7 @@ def test_sweep_check_counts_and_refuses_from_the_command_line(tmp_path, capsys):
     assert "120000 points, above the limit of 100000" in err and str(f) in err
     assert main(["sweep", str(f), "--check", "--max-points", "120000"]) == 0
     assert "ok (120000 points over initial_state.phi, initial_state.omega)" in capsys.readouterr().out
-    with pytest.raises(SystemExit) as e:  # a number out of range is argparse's one-line usage error
+    with pytest.raises(SystemExit) as e:  # argparse's one-line usage error
         main(["sweep", str(f), "--check", "--max-points", "0"])
     assert e.value.code == 2
     assert "--max-points: expected a whole number from 1 to" in capsys.readouterr().err
