@@ -35,10 +35,7 @@ info (``is_success``), and episode statistics (``info["episode"]``) as SB3's ``M
 
 from __future__ import annotations
 
-import ctypes
-import time
 from collections.abc import Sequence
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -48,125 +45,12 @@ from gymnasium.vector.utils import batch_space
 from .config import EnvConfigError
 from .fmu_env import FMUEnv
 from .fmu_session import FMUSession
+from .vec_native import VEC_SOURCE as VEC_SOURCE  # re-exported
+from .vec_native import _CompiledStepper, native_fmu_calls, vec_library
+from .vec_sb3 import _sb3_class
 
-VEC_SOURCE = Path(__file__).resolve().parent / "native" / "vec_step.c"
 AUTORESET_MODES = {"next_step": AutoresetMode.NEXT_STEP, "same_step": AutoresetMode.SAME_STEP,
                    "disabled": AutoresetMode.DISABLED}
-_CALLS = ("set inputs", "do step", "get outputs")
-
-
-class _FMU(ctypes.Structure):
-    _fields_ = [("set_real", ctypes.c_void_p), ("get_real", ctypes.c_void_p), ("do_step", ctypes.c_void_p),
-                ("component", ctypes.c_void_p), ("in_vr", ctypes.c_void_p), ("out_vr", ctypes.c_void_p)]
-
-
-def vec_library():
-    """(the compiled vector step, None) or (None, why it is not available)."""
-    from fmu_plant.c_library import load_c_library
-
-    lib, why = load_c_library(VEC_SOURCE, "vec-env")
-    if lib is not None and not getattr(lib, "_qv_typed", False):
-        lp, d, vp = ctypes.c_long, ctypes.c_double, ctypes.c_void_p
-        lib.qv_step.restype = lp
-        lib.qv_step.argtypes = [vp, lp, lp, lp, lp, lp, vp, vp, vp, d, d, vp, vp, vp, vp]
-        lib.qv_loop.restype = lp
-        lib.qv_loop.argtypes = [vp, lp, lp, lp, lp, lp, vp, vp, vp, d, d, lp, vp, vp, vp]
-        lib._qv_typed = True
-    return lib, why
-
-
-def native_fmu_calls(fmu):
-    """(an :class:`_FMU` row for ``fmu``, FMI 3.0 or not) or (None, why the compiled step cannot take it)."""
-    from fmu_plant.runtime import FMUInstance
-
-    if not isinstance(fmu, FMUInstance) or type(fmu).step is not FMUInstance.step:
-        return None, f"{type(fmu).__name__} is not an FMUInstance"
-    if fmu.python_inside:
-        return None, f"{fmu.path.name} is a pythonfmu FMU (its calls need Python)"
-    if fmu.slave is None or fmu.slave.component is None:
-        return None, f"{fmu.path.name} is not instantiated"
-    c = fmu.native_calls()
-    fmi3 = bool(fmu.fmi3)
-    if c is not None:
-        return _FMU(c.set_real, c.get_real, c.do_step, c.component, c.in_vr, c.out_vr), fmi3
-    if not fmi3:
-        return None, f"{fmu.path.name}: no native calls"
-    dll = fmu.slave.dll
-
-    def addr(name):
-        return ctypes.cast(getattr(dll, name), ctypes.c_void_p).value
-
-    # an FMI 3.0 FMU: fmi3SetFloat64 / fmi3DoStep / fmi3GetFloat64 and the instance's value-reference arrays
-    return _FMU(addr("fmi3SetFloat64"), addr("fmi3GetFloat64"), addr("fmi3DoStep"), fmu.slave.component,
-                ctypes.addressof(fmu._in_vr), ctypes.addressof(fmu._out_vr)), True
-
-
-class _CompiledStepper:
-    """The FMUs of N envs stepped by one call of ``qv_step`` (rows refreshed when an env re-instantiates)."""
-
-    def __init__(self, envs, lib):
-        self.envs, self.lib = envs, lib
-        self.n = len(envs)
-        self.rows = (_FMU * self.n)()
-        self.fmus = [None] * self.n
-        self.fmi3 = None
-        self.n_in, self.n_out = len(envs[0].input_names), len(envs[0].observation_names)
-        self.inputs = np.zeros((self.n, self.n_in))
-        self.outputs = np.zeros((self.n, self.n_out))
-        self.steps = np.zeros(self.n, dtype=np.dtype(ctypes.c_long))
-        self.times = np.zeros(self.n)
-        self.mask = np.zeros(self.n, dtype=np.uint8)
-        self._call, self._status = ctypes.c_long(0), ctypes.c_long(0)
-        for i in range(self.n):
-            why = self.refresh(i)
-            if why is not None:
-                raise ValueError(why)
-
-    def refresh(self, i) -> str | None:
-        """Take env i's current FMU instance (after a re-instantiation); why not, if it cannot."""
-        fmu = self.envs[i].plant.fmu
-        if fmu is self.fmus[i]:
-            return None
-        row, fmi3 = native_fmu_calls(fmu)
-        if row is None:
-            return fmi3
-        if self.fmi3 is not None and fmi3 != self.fmi3:
-            return "the envs mix FMI 2.0 and 3.0 FMUs"
-        self.fmi3, self.rows[i], self.fmus[i] = fmi3, row, fmu
-        return None
-
-    def after_reset(self, i):
-        """Env i was reset: take its FMU instance if it is a new one (a re-instantiation)."""
-        if self.envs[i].plant.fmu is not self.fmus[i]:
-            why = self.refresh(i)
-            if why is not None:
-                raise EnvConfigError(f"env {i}: its FMU cannot be stepped by the compiled vector step: {why}")
-
-    def step(self, active: np.ndarray | None, k: int, t0: float, h: float):
-        """Step the active envs (None: all; ``self.inputs`` set, ``self.steps`` their step counts); outputs in
-        ``self.outputs``. The instances' ``time`` (read by their error messages) is set for the failed one only."""
-        if active is not None:
-            np.copyto(self.mask, active, casting="unsafe")
-        failed = self.lib.qv_step(self.rows, self.n, int(self.fmi3), self.n_in, self.n_out, k,
-                                  self.inputs.ctypes.data, self.outputs.ctypes.data, self.steps.ctypes.data, t0, h,
-                                  None if active is None else self.mask.ctypes.data, self.times.ctypes.data,
-                                  ctypes.byref(self._call), ctypes.byref(self._status))
-        if failed >= 0:
-            fmu = self.fmus[failed]
-            fmu.time = float(self.times[failed])
-            fmu.raise_step_failure(int(self._call.value), int(self._status.value))
-
-    def loop(self, k: int, t0: float, h: float, vector_steps: int) -> None:
-        """``vector_steps`` vector steps of every env with fixed inputs, all in C (the benchmark's plain C loop)."""
-        steps = self.steps.copy()
-        failed = self.lib.qv_loop(self.rows, self.n, int(self.fmi3), self.n_in, self.n_out, k,
-                                  self.inputs.ctypes.data, self.outputs.ctypes.data, steps.ctypes.data, t0, h,
-                                  vector_steps, self.times.ctypes.data, ctypes.byref(self._call),
-                                  ctypes.byref(self._status))
-        for i, fmu in enumerate(self.fmus):
-            fmu.time = float(self.times[i])
-        if failed >= 0:
-            self.fmus[failed].raise_step_failure(int(self._call.value), int(self._status.value))
 
 
 def _is_plain(env) -> bool:
@@ -489,85 +373,6 @@ def make_quadrotor_vec_env(num_envs: int = 1, vector_kwargs: dict | None = None,
 def sb3_vec_env(venv: FMUVecEnv, info_keywords: Sequence[str] = ("is_success",)):
     """An SB3 ``VecEnv`` over ``venv`` (which must use same-step autoreset): see :class:`SB3VecEnv`."""
     return _sb3_class()(venv, info_keywords)
-
-
-_SB3 = None
-
-
-def _sb3_class():
-    global _SB3
-    if _SB3 is not None:
-        return _SB3
-    from stable_baselines3.common.vec_env.base_vec_env import VecEnv
-
-    class SB3VecEnv(VecEnv):
-        """stable-baselines3's ``VecEnv`` over an :class:`FMUVecEnv` in same-step autoreset mode.
-
-        Each info dict holds the env's info of the step; at an episode's end also
-        ``terminal_observation``, ``TimeLimit.truncated`` and ``episode`` ({r, l, t}, as SB3's Monitor
-        writes it, so its logger and EvalCallback read episode returns and ``is_success``)."""
-
-        def __init__(self, venv: FMUVecEnv, info_keywords=("is_success",)):
-            if venv.autoreset_mode != AutoresetMode.SAME_STEP:
-                raise EnvConfigError("SB3VecEnv: the FMUVecEnv must use autoreset_mode='same_step'")
-            self.venv = venv
-            self.info_keywords = tuple(info_keywords)
-            super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
-            self._actions = None
-            self._ret = np.zeros(venv.num_envs)
-            self._len = np.zeros(venv.num_envs, dtype=np.int64)
-            self._t0 = time.time()
-
-        def reset(self):
-            seeds = [s for s in self._seeds] if any(s is not None for s in self._seeds) else None
-            obs, _ = self.venv.reset(seed=seeds, options=None)
-            self._reset_seeds()
-            self._ret[:] = 0.0
-            self._len[:] = 0
-            return obs
-
-        def step_async(self, actions):
-            self._actions = actions
-
-        def step_wait(self):
-            obs, rew, term, trunc, infos = self.venv.step(self._actions)
-            self._ret += rew
-            self._len += 1
-            done = term | trunc
-            rows = [self.venv._last_info(infos, i) for i in range(self.num_envs)]
-            for i in np.flatnonzero(done).tolist():
-                final = rows[i].get("final_info", {})
-                row = dict(final)
-                row["terminal_observation"] = infos["final_obs"][i]
-                row["TimeLimit.truncated"] = bool(trunc[i] and not term[i])
-                row["episode"] = {"r": float(self._ret[i]), "l": int(self._len[i]),
-                                  "t": round(time.time() - self._t0, 6)}
-                for kw in self.info_keywords:
-                    if kw in final:
-                        row[kw] = final[kw]
-                rows[i] = row
-                self._ret[i], self._len[i] = 0.0, 0
-            return obs, rew.astype(np.float32), done, rows
-
-        def close(self):
-            self.venv.close()
-
-        def get_attr(self, attr_name, indices=None):
-            return [getattr(self.venv.envs[i], attr_name) for i in self._get_indices(indices)]
-
-        def set_attr(self, attr_name, value, indices=None):
-            for i in self._get_indices(indices):
-                setattr(self.venv.envs[i], attr_name, value)
-
-        def env_method(self, method_name, *method_args, indices=None, **method_kwargs):
-            return [getattr(self.venv.envs[i], method_name)(*method_args, **method_kwargs)
-                    for i in self._get_indices(indices)]
-
-        def env_is_wrapped(self, wrapper_class, indices=None):
-            return [False for _ in self._get_indices(indices)]
-
-    _SB3 = SB3VecEnv
-    return SB3VecEnv
 
 
 def __getattr__(name):

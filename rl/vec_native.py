@@ -1,0 +1,133 @@
+"""The compiled vector step of :class:`rl.vec_env.FMUVecEnv`: the FMUs of N envs stepped by one call of
+``rl/native/vec_step.c`` (built on first use by :func:`fmu_plant.c_library.load_c_library`), through the FMUs'
+own binaries (the function pointers and instance handles of fmpy's loaded libraries), for native FMI 2.0 / 3.0
+FMUs.
+"""
+
+from __future__ import annotations
+
+import ctypes
+from pathlib import Path
+
+import numpy as np
+
+from .config import EnvConfigError
+
+VEC_SOURCE = Path(__file__).resolve().parent / "native" / "vec_step.c"
+
+
+_CALLS = ("set inputs", "do step", "get outputs")
+
+
+class _FMU(ctypes.Structure):
+    _fields_ = [("set_real", ctypes.c_void_p), ("get_real", ctypes.c_void_p), ("do_step", ctypes.c_void_p),
+                ("component", ctypes.c_void_p), ("in_vr", ctypes.c_void_p), ("out_vr", ctypes.c_void_p)]
+
+
+def vec_library():
+    """(the compiled vector step, None) or (None, why it is not available)."""
+    from fmu_plant.c_library import load_c_library
+
+    lib, why = load_c_library(VEC_SOURCE, "vec-env")
+    if lib is not None and not getattr(lib, "_qv_typed", False):
+        lp, d, vp = ctypes.c_long, ctypes.c_double, ctypes.c_void_p
+        lib.qv_step.restype = lp
+        lib.qv_step.argtypes = [vp, lp, lp, lp, lp, lp, vp, vp, vp, d, d, vp, vp, vp, vp]
+        lib.qv_loop.restype = lp
+        lib.qv_loop.argtypes = [vp, lp, lp, lp, lp, lp, vp, vp, vp, d, d, lp, vp, vp, vp]
+        lib._qv_typed = True
+    return lib, why
+
+
+def native_fmu_calls(fmu):
+    """(an :class:`_FMU` row for ``fmu``, FMI 3.0 or not) or (None, why the compiled step cannot take it)."""
+    from fmu_plant.runtime import FMUInstance
+
+    if not isinstance(fmu, FMUInstance) or type(fmu).step is not FMUInstance.step:
+        return None, f"{type(fmu).__name__} is not an FMUInstance"
+    if fmu.python_inside:
+        return None, f"{fmu.path.name} is a pythonfmu FMU (its calls need Python)"
+    if fmu.slave is None or fmu.slave.component is None:
+        return None, f"{fmu.path.name} is not instantiated"
+    c = fmu.native_calls()
+    fmi3 = bool(fmu.fmi3)
+    if c is not None:
+        return _FMU(c.set_real, c.get_real, c.do_step, c.component, c.in_vr, c.out_vr), fmi3
+    if not fmi3:
+        return None, f"{fmu.path.name}: no native calls"
+    dll = fmu.slave.dll
+
+    def addr(name):
+        return ctypes.cast(getattr(dll, name), ctypes.c_void_p).value
+
+    # an FMI 3.0 FMU: fmi3SetFloat64 / fmi3DoStep / fmi3GetFloat64 and the instance's value-reference arrays
+    return _FMU(addr("fmi3SetFloat64"), addr("fmi3GetFloat64"), addr("fmi3DoStep"), fmu.slave.component,
+                ctypes.addressof(fmu._in_vr), ctypes.addressof(fmu._out_vr)), True
+
+
+class _CompiledStepper:
+    """The FMUs of N envs stepped by one call of ``qv_step`` (rows refreshed when an env re-instantiates)."""
+
+    def __init__(self, envs, lib):
+        self.envs, self.lib = envs, lib
+        self.n = len(envs)
+        self.rows = (_FMU * self.n)()
+        self.fmus = [None] * self.n
+        self.fmi3 = None
+        self.n_in, self.n_out = len(envs[0].input_names), len(envs[0].observation_names)
+        self.inputs = np.zeros((self.n, self.n_in))
+        self.outputs = np.zeros((self.n, self.n_out))
+        self.steps = np.zeros(self.n, dtype=np.dtype(ctypes.c_long))
+        self.times = np.zeros(self.n)
+        self.mask = np.zeros(self.n, dtype=np.uint8)
+        self._call, self._status = ctypes.c_long(0), ctypes.c_long(0)
+        for i in range(self.n):
+            why = self.refresh(i)
+            if why is not None:
+                raise ValueError(why)
+
+    def refresh(self, i) -> str | None:
+        """Take env i's current FMU instance (after a re-instantiation); why not, if it cannot."""
+        fmu = self.envs[i].plant.fmu
+        if fmu is self.fmus[i]:
+            return None
+        row, fmi3 = native_fmu_calls(fmu)
+        if row is None:
+            return fmi3
+        if self.fmi3 is not None and fmi3 != self.fmi3:
+            return "the envs mix FMI 2.0 and 3.0 FMUs"
+        self.fmi3, self.rows[i], self.fmus[i] = fmi3, row, fmu
+        return None
+
+    def after_reset(self, i):
+        """Env i was reset: take its FMU instance if it is a new one (a re-instantiation)."""
+        if self.envs[i].plant.fmu is not self.fmus[i]:
+            why = self.refresh(i)
+            if why is not None:
+                raise EnvConfigError(f"env {i}: its FMU cannot be stepped by the compiled vector step: {why}")
+
+    def step(self, active: np.ndarray | None, k: int, t0: float, h: float):
+        """Step the active envs (None: all; ``self.inputs`` set, ``self.steps`` their step counts); outputs in
+        ``self.outputs``. The instances' ``time`` (read by their error messages) is set for the failed one only."""
+        if active is not None:
+            np.copyto(self.mask, active, casting="unsafe")
+        failed = self.lib.qv_step(self.rows, self.n, int(self.fmi3), self.n_in, self.n_out, k,
+                                  self.inputs.ctypes.data, self.outputs.ctypes.data, self.steps.ctypes.data, t0, h,
+                                  None if active is None else self.mask.ctypes.data, self.times.ctypes.data,
+                                  ctypes.byref(self._call), ctypes.byref(self._status))
+        if failed >= 0:
+            fmu = self.fmus[failed]
+            fmu.time = float(self.times[failed])
+            fmu.raise_step_failure(int(self._call.value), int(self._status.value))
+
+    def loop(self, k: int, t0: float, h: float, vector_steps: int) -> None:
+        """``vector_steps`` vector steps of every env with fixed inputs, all in C (the benchmark's plain C loop)."""
+        steps = self.steps.copy()
+        failed = self.lib.qv_loop(self.rows, self.n, int(self.fmi3), self.n_in, self.n_out, k,
+                                  self.inputs.ctypes.data, self.outputs.ctypes.data, steps.ctypes.data, t0, h,
+                                  vector_steps, self.times.ctypes.data, ctypes.byref(self._call),
+                                  ctypes.byref(self._status))
+        for i, fmu in enumerate(self.fmus):
+            fmu.time = float(self.times[i])
+        if failed >= 0:
+            self.fmus[failed].raise_step_failure(int(self._call.value), int(self._status.value))
