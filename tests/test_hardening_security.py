@@ -300,11 +300,11 @@ def test_ssd_with_a_dtd_is_refused(ssp, tmp_path):
 
 # ---------------------------------------------------------------- run-ssp flags
 @pytest.mark.parametrize("flags, message", [
-    (["--step", "0"], "--step: 0.0 must be a finite number > 0"),
-    (["--step", "-0.001"], "--step: -0.001 must be a finite number > 0"),
-    (["--step", "nan"], "--step: nan must be a finite number > 0"),
-    (["--stop", "nan"], "--stop: nan must be a finite number"),
-    (["--stop", "inf"], "--stop: inf must be a finite number"),
+    (["--step", "0"], "argument --step: expected a finite number > 0, got '0'"),
+    (["--step", "-0.001"], "argument --step: expected a finite number > 0, got '-0.001'"),
+    (["--step", "nan"], "argument --step: expected a finite number > 0, got 'nan'"),
+    (["--stop", "nan"], "argument --stop: expected a finite number, got 'nan'"),
+    (["--stop", "inf"], "argument --stop: expected a finite number, got 'inf'"),
     (["--stop", "-1"], "--stop: -1.0 must be after the start time 0.0 s"),
     (["--stop", "0"], "--stop: 0.0 must be after the start time 0.0 s"),
 ])
