@@ -26,11 +26,13 @@ from __future__ import annotations
 import errno
 import json
 import os
+import sys
 import time
 from pathlib import Path
 
 from ..result_folder import pid_alive
 from .common import SweepError
+from .table import Record
 
 #: the statuses a point record may have
 STATUSES = ("ok", "failed")
@@ -284,3 +286,26 @@ class JournalLock:
 
     def __exit__(self, *exc):
         self.release()
+
+
+def matching_records(journal, points) -> dict:
+    """The journal's records of ``points``, read line by line: a record filed under a point's hash that does
+    not name that point (:func:`~.journal.matching`) is not used (said on stderr; the point runs again)."""
+    by_hash = {p.hash: p for p in points}
+    out, foreign = {}, {}
+    for number, rec in journal.records():
+        p = by_hash.get(rec["point_hash"])
+        if p is None:
+            continue  # another sweep's, or of another plant FMU: not this sweep's point
+        if matching(rec, p):
+            out[p.hash] = Record(rec)  # what the table and the metadata read (the rest stays in the file)
+            foreign.pop(p.hash, None)
+        else:
+            out.pop(p.hash, None)
+            foreign[p.hash] = number
+    if foreign:
+        first = min(foreign.values())
+        print(f"{journal.path}: {len(foreign)} record(s) filed under a point's hash do not name that point "
+              f"(line {first}{' and others' if len(foreign) > 1 else ''}): not used, their points run again",
+              file=sys.stderr)
+    return out

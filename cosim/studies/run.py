@@ -46,10 +46,11 @@ from cosim.result import atomic_write_text
 from fmu_plant.core.errors import QuadcosimError, ScenarioError
 
 from .cluster import Executor, frozen_heap, start_forkserver, tune_worker
-from .common import JOURNAL, METADATA, RECORD_VERSION, RUN_LOG, SweepError, write_json
+from .common import JOURNAL, METADATA, RUN_LOG, SweepError, write_json
 from .folder import TRAJECTORIES, check_folder, written_files
-from .journal import Journal, JournalLock, matching
+from .journal import Journal, JournalLock, matching_records
 from .spec import validate_scenario
+from .sweep_metadata import sweep_metadata
 from .table import Record, build_table, write_table
 
 #: a Dask task (a batch of points) aims at this many seconds of runs, whatever a run costs: the scheduler's
@@ -356,7 +357,7 @@ def _run_sweep(sweep, out_dir, workers, scheduler, client, progress, retry_faile
     fmu_path = None if fmu_path is None else str(fmu_path)
     points = sweep.points(salt=",".join(fmu_sha256(p) for p in fmus))
     journal = Journal(out_dir / JOURNAL).open()
-    records = _matching_records(journal, points)
+    records = matching_records(journal, points)
     if retry_failed:
         records = {h: r for h, r in records.items() if r.get("status") == "ok"}
     todo = [p for p in points if p.hash not in records]
@@ -366,7 +367,7 @@ def _run_sweep(sweep, out_dir, workers, scheduler, client, progress, retry_faile
     base_dir = str(Path(sweep.base_source).parent) if sweep.base_source else None
     started = time.time()
     backend = _backend(workers, scheduler, client)
-    write_json(out_dir / METADATA, _metadata(sweep, points, records, fmus, False, 0.0, backend))
+    write_json(out_dir / METADATA, sweep_metadata(sweep, points, records, fmus, False, 0.0, backend))
     bar = _progress_bar(sweep, points, todo, progress)
     keep = kept_points(points, keep_trajectories)
     failed = [sum(r["status"] != "ok" for r in records.values())]
@@ -378,7 +379,7 @@ def _run_sweep(sweep, out_dir, workers, scheduler, client, progress, retry_faile
             atomic_write_text(out_dir / TRAJECTORIES / f"point-{p.id}.csv", trajectory)
         rec = {"point_id": p.id, "point_hash": p.hash, "values": p.values, **rec}
         journal.append(rec)
-        records[p.hash] = _kept(rec)
+        records[p.hash] = Record(rec)  # what the table and the metadata read of it
         if bar is not None:
             bar.update(1)
             if rec["status"] != "ok":
@@ -411,64 +412,10 @@ def _run_sweep(sweep, out_dir, workers, scheduler, client, progress, retry_faile
         from .plots import draw
 
         draw(sweep, df, out_dir)
-    write_json(out_dir / METADATA, _metadata(sweep, points, records, fmus, True, time.time() - started, backend))
+    write_json(out_dir / METADATA, sweep_metadata(sweep, points, records, fmus, True, time.time() - started, backend))
     # where and how long: in an uncommitted run log beside the journal (git-ignored), not in metadata.json
     write_json(out_dir / RUN_LOG, {"wall_time_s": round(time.time() - started, 3), "backend": backend,
                                    "fmus": [str(Path(p).resolve()) for p in fmus],
                                    "points_run": len(todo), "points_from_journal": len(points) - len(todo),
                                    "files": written_files(out_dir, sweep.name)})
     return df
-
-
-def _kept(rec: dict) -> Record:
-    """What the table and the metadata read of a record (the rest stays in the journal, not in memory)."""
-    return Record(rec)
-
-
-def _matching_records(journal, points) -> dict:
-    """The journal's records of ``points``, read line by line: a record filed under a point's hash that does
-    not name that point (:func:`~.journal.matching`) is not used (said on stderr; the point runs again)."""
-    by_hash = {p.hash: p for p in points}
-    out, foreign = {}, {}
-    for number, rec in journal.records():
-        p = by_hash.get(rec["point_hash"])
-        if p is None:
-            continue  # another sweep's, or of another plant FMU: not this sweep's point
-        if matching(rec, p):
-            out[p.hash] = _kept(rec)
-            foreign.pop(p.hash, None)
-        else:
-            out.pop(p.hash, None)
-            foreign[p.hash] = number
-    if foreign:
-        first = min(foreign.values())
-        print(f"{journal.path}: {len(foreign)} record(s) filed under a point's hash do not name that point "
-              f"(line {first}{' and others' if len(foreign) > 1 else ''}): not used, their points run again",
-              file=sys.stderr)
-    return out
-
-
-def _metadata(sweep, points, records, fmus, complete, wall, backend):
-    from cosim.master import fmu_sha256
-    from cosim.result import package_versions
-
-    recs = [records[p.hash] for p in points if p.hash in records]
-    return {
-        "sweep": sweep.name,
-        "description": sweep.description,
-        "source": sweep.source,
-        "base_scenario": sweep.base_source,
-        "fields": [f.path for f in sweep.fields],
-        "samples": sweep.samples,
-        "seed": sweep.seed,
-        "points": len(points),
-        "done": len(recs),
-        "ok": sum(r["status"] == "ok" for r in recs),
-        "failed": sum(r["status"] != "ok" for r in recs),
-        "complete": bool(complete and len(recs) == len(points)),
-        "backend": backend,
-        "versions": package_versions(),
-        # no wall time and no absolute path (a clean regeneration leaves the committed file as it is): RUN_LOG
-        "fmus": {Path(p).name: fmu_sha256(Path(p)) for p in fmus},
-        "record_version": RECORD_VERSION,
-    }
