@@ -25,7 +25,10 @@ STEP_X = ROOT / "scenarios" / "paper" / "step_x.yaml"
 
 
 def _one_line_exit_2(argv, capsys):
-    code = main([str(a) for a in argv])
+    try:
+        code = main([str(a) for a in argv])
+    except SystemExit as e:  # argparse's one-line usage error (the shared number types)
+        code = e.code
     err = capsys.readouterr().err
     assert code == 2, err
     assert err.count("\n") == 1 and "Traceback" not in err, err
