@@ -169,10 +169,16 @@ def test_a_crafted_state_with_invalid_values_is_refused_whole_by_the_pythonfmu_f
             fmu.step(HOVER, 1e-3, 1e-3)
 
 
+#: the native FMUs' message buffer (fmu_plant/native/qc_base.h), part of their serialized state
+QC_MSG_LEN = int(re.search(r"#define QC_MSG_LEN (\d+)", (Path(__file__).resolve().parents[1] / "fmu_plant" / "native"
+                                                        / "qc_base.h").read_text()).group(1))
+
+
 def _native_blob_with(fmu, name, value):
     blob = bytearray(fmu.serialize_state(fmu.get_state()))
-    header = struct.calcsize("8s40sII")
-    off = header + 8 * fmu.vr(name)
+    header = struct.calcsize("8s40sII")  # magic, GUID, size, checksum (qc_glue.c: qc_state_header)
+    saved = struct.calcsize(f"iid{QC_MSG_LEN}s0d")  # the instance's phase, failed, time, fail_msg (qc_saved)
+    off = header + saved + 8 * fmu.vr(name)  # then the model's Real variables by value reference
     blob[off:off + 8] = struct.pack("<d", value)
     struct.pack_into("<I", blob, header - 4, _fnv1a(bytes(blob[header:])))
     return bytes(blob)
