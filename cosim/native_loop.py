@@ -187,20 +187,10 @@ def pd_twin_fmu() -> Path:
     """The native PD controller FMU (built on first use; its stamp checked once per process while the file
     stays the same and the build folder's environment variables do not change)."""
     from controllers.native_build import ensure_native_pd_fmu
+    from fmu_plant.stamp import checked_once
 
     key = (os.environ.get("QUADCOSIM_BUILD_DIR"), os.environ.get("XDG_CACHE_HOME"))
-    got = _PD_FMU.get(key)
-    if got is not None:
-        try:
-            st = got[0].stat()
-            if (st.st_size, st.st_mtime_ns) == got[1]:
-                return got[0]
-        except OSError:
-            pass
-    path = Path(ensure_native_pd_fmu())
-    st = path.stat()
-    _PD_FMU[key] = (path, (st.st_size, st.st_mtime_ns))
-    return path
+    return checked_once(_PD_FMU, key, ensure_native_pd_fmu)
 
 
 def compiled_loop(master, loop: str = "auto"):

@@ -150,3 +150,20 @@ def build_on_purpose(out: os.PathLike | str | None, name: str, sources: Iterable
     except OSError as e:  # --out /proc/x: one line, not a traceback
         raise FMUBuildError(f"{target}: cannot write the {what} ({e.strerror or e})") from None
     return target
+
+
+def checked_once(cache: dict, key, build) -> Path:
+    """``build()`` (which checks a built artefact's stamp and rebuilds it if needed) once per process per
+    ``key`` while the file it returned keeps its size and modification time; then the cached path."""
+    got = cache.get(key)
+    if got is not None:
+        try:
+            st = got[0].stat()
+            if (st.st_size, st.st_mtime_ns) == got[1]:
+                return got[0]
+        except OSError:
+            pass
+    path = Path(build())
+    st = path.stat()
+    cache[key] = (path, (st.st_size, st.st_mtime_ns))
+    return path

@@ -108,20 +108,10 @@ def plant_path(kind: str) -> Path:
     once per process while the file stays the same: a point costs a few ms, the stamp's check (hashing the
     sources and the FMU's bytes) as much again."""
     from cosim.master import plant_fmu_path
+    from fmu_plant.stamp import checked_once
 
     key = (kind, os.environ.get("QUADCOSIM_BUILD_DIR"), os.environ.get("XDG_CACHE_HOME"))
-    got = _PLANT_PATHS.get(key)
-    if got is not None:
-        try:
-            st = got[0].stat()
-            if (st.st_size, st.st_mtime_ns) == got[1]:
-                return got[0]
-        except OSError:
-            pass
-    path = Path(plant_fmu_path(kind))
-    st = path.stat()
-    _PLANT_PATHS[key] = (path, (st.st_size, st.st_mtime_ns))
-    return path
+    return checked_once(_PLANT_PATHS, key, lambda: plant_fmu_path(kind))
 
 
 def run_point(base: Mapping, values: Mapping, fmu_path=None, base_dir=None, trajectory: bool = False) -> dict:
