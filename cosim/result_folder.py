@@ -69,19 +69,24 @@ def _listed_files(meta) -> dict | None:
     return files
 
 
+def folder_entries(d: Path) -> tuple[list[str] | None, str | None]:
+    """(the sorted names in folder ``d``, None), or (None, why it cannot be listed); ([], None) if absent."""
+    try:
+        return sorted(p.name for p in d.iterdir()), None
+    except FileNotFoundError:
+        return [], None
+    except NotADirectoryError:
+        return None, "is not a folder"
+    except OSError as e:
+        return None, f"cannot be listed ({e.strerror})"
+
+
 def foreign_problem(directory) -> str | None:
     """Why ``directory`` is not this project's to replace, or None (absent, empty, or our result)."""
     d = Path(directory)
-    try:
-        entries = sorted(p.name for p in d.iterdir())
-    except FileNotFoundError:
-        return None
-    except NotADirectoryError:
-        return "is not a folder"
-    except OSError as e:
-        return f"cannot be listed ({e.strerror})"
+    entries, problem = folder_entries(d)
     if not entries:
-        return None
+        return problem
     if METADATA_JSON not in entries:
         shown = ", ".join(entries[:3]) + (f" and {len(entries) - 3} more" if len(entries) > 3 else "")
         return f"holds files that are not a quadcosim result ({shown}; no {METADATA_JSON})"

@@ -16,6 +16,7 @@ import hashlib
 import json
 from pathlib import Path
 
+from ..result_folder import folder_entries
 from .common import JOURNAL, METADATA, RESULTS_CSV, RESULTS_PARQUET, RUN_LOG, SUMMARY, SweepError
 from .journal import LOCK
 
@@ -64,16 +65,9 @@ def folder_problem(directory, name: str) -> str | None:
     d = Path(directory)
     if d.is_symlink():
         return "is a symbolic link (a sweep writes into the folder itself)"
-    try:
-        entries = sorted(p.name for p in d.iterdir())
-    except FileNotFoundError:
-        return None
-    except NotADirectoryError:
-        return "is not a folder"
-    except OSError as e:
-        return f"cannot be listed ({e.strerror})"
+    entries, problem = folder_entries(d)
     if not entries:
-        return None
+        return problem
     meta = _json(d / METADATA)
     early = (LOCK, JOURNAL, METADATA)  # a sweep that is starting, or was killed before its first metadata
     if meta is None and all(e in early or _ours_tmp(e, early) for e in entries):
