@@ -102,11 +102,14 @@ def run_one(path, out_dir=None, plot=True, fmu_path=None, quiet=False):
         result = run()
     except RunInterrupted as e:  # Ctrl-C: the partial result goes to a new folder, the older one stays
         partial = e.result
-        if partial is not None:
+        if partial is not None and len(partial) == 0:  # before the first step: nothing to keep
+            print(f"interrupted before the first step: nothing was recorded; {out} is unchanged", file=sys.stderr)
+        elif partial is not None:
             where = interrupted_folder(out)
             save_run(partial, metrics_of(partial, sc), where, plot=False)
-            print(f"interrupted at t = {e.time:.6g} s: the partial result (incomplete) is in {where}; "
-                  f"{out} is unchanged", file=sys.stderr)
+            what = "the whole result (Ctrl-C came after the last step)" if partial.complete else \
+                "the partial result (incomplete)"
+            print(f"interrupted at t = {e.time:.6g} s: {what} is in {where}; {out} is unchanged", file=sys.stderr)
         raise
     except SimulationError as e:
         partial = getattr(e, "result", None)

@@ -47,7 +47,7 @@ from .plants import LinearPlant, acquire_plant
 from .result import Result, package_versions
 from .scenario import STATE_SIGNALS, Scenario, load_scenario
 from .schema import COMMAND_SIGNALS
-from .sigint import RunInterrupted, deferred_sigint
+from .sigint import RunInterrupted, deferred_sigint, interrupted_after_the_run
 from .wiring import Unit, WiringError, _getter, _sample_multiple, data_flow_order
 
 #: preferred column order of results (then every other signal in routing order)
@@ -402,7 +402,7 @@ def run_scenario(scenario, fmu_path=None) -> Result:
     if models:  # the LQR's / MPC's design model (cosim.controller_model)
         meta["controller_model"] = models
     # Ctrl-C waits until no FMU call is in progress (instantiate, reset, step; see Master.run)
-    with deferred_sigint():
+    with deferred_sigint() as intr:
         if sc.plant.kind == "linear":
             method = "exact" if sc.plant.linear_method == "exact" else sc.plant.integrator
             plant = LinearPlant(params, x0, method=method, max_substep=sc.plant.max_substep)
@@ -426,9 +426,9 @@ def run_scenario(scenario, fmu_path=None) -> Result:
             if warnings:  # what the columns alone hide (an MPC that kept falling back): Block.run_warnings
                 result.metadata["warnings"] = warnings
             ok = True
-            return result
         finally:
             release(plant, ok)
+        return interrupted_after_the_run(intr, result, float(result.time[-1]))
 
 
 __all__ = ["COLUMN_ORDER", "LinearPlant", "Master", "RunInterrupted", "Unit", "data_flow_order", "WiringError", "default_build_dir",

@@ -69,4 +69,15 @@ def deferred_sigint():
         raise KeyboardInterrupt
 
 
-__all__ = ["RunInterrupted", "deferred_sigint"]
+def interrupted_after_the_run(flag, result, time):
+    """A Ctrl-C that came after the run's last step (while its FMUs were given back): rather than a bare
+    KeyboardInterrupt on leaving :func:`deferred_sigint`, which would drop a whole result, raise
+    :class:`RunInterrupted` carrying it (marked interrupted; the CLI puts it beside the output folder)."""
+    if flag.hit:
+        flag.hit = False
+        result.metadata["interrupted"] = True
+        raise RunInterrupted(f"interrupted (SIGINT) after the last step, at t = {time:.6g} s", result, time)
+    return result
+
+
+__all__ = ["RunInterrupted", "deferred_sigint", "interrupted_after_the_run"]

@@ -318,25 +318,30 @@ def test_instantiating_a_pythonfmu_fmu_reuses_its_class_and_keeps_sys_path(plant
 # ------------------------------------------------------------- 5. Ctrl-C
 LONG = """\
 name: long_run
-plant: {{kind: fmu, fmu: {kind}}}
+plant: {{kind: fmu, fmu: {kind}, max_substep: {substep}}}
 initial_state: {{phi: 0.3}}
-duration: 5000.0
+duration: {duration}
 communication_step: 0.001
 controller: {{type: pd}}
 setpoint: {{x: 1.0, y: 1.0}}
-output: {{record_interval: 0.1}}
+output: {{record_interval: {record}}}
 """
+# long enough to be inside the stepping loop when the signal comes, on a loaded machine too: the native plant's
+# compiled loop does 5 000 000 steps in ~2 s, so it takes the most steps a run may have (10^7) with 100 RK4
+# substeps each (~100 s)
+LONG_OF = {"python": {"duration": 5000.0, "record": 0.1, "substep": 0.001},
+           "native": {"duration": 10000.0, "record": 1.0, "substep": 1e-5}}
 
 
 @pytest.mark.parametrize("kind", ["python", "native"])
 def test_ctrl_c_ends_quadcosim_run_cleanly_with_exit_130(tmp_path, plant_fmu, native_fmu, kind):
     sc = tmp_path / "long.yaml"
-    sc.write_text(LONG.format(kind=kind))
+    sc.write_text(LONG.format(kind=kind, **LONG_OF[kind]))
     fmu = plant_fmu if kind == "python" else native_fmu
     proc = subprocess.Popen([sys.executable, "-m", "quadcosim.cli", "run", str(sc), "--out", str(tmp_path / "out"),
                              "--fmu", str(fmu), "--no-plot"], cwd=ROOT, env=_env(), stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
-    time.sleep(8)  # imports, instantiation, then well inside the 5 000 000 steps
+    time.sleep(8)  # imports, instantiation, then well inside the steps
     assert proc.poll() is None, proc.communicate()
     proc.send_signal(signal.SIGINT)
     try:

@@ -196,8 +196,12 @@ def test_ctrl_c_during_run_keeps_the_older_result_and_puts_the_partial_one_besid
     quick = _scenario(tmp_path, "quick", 0.5, **plant)
     assert main(["run", str(quick), "--out", str(out), "--fmu", str(fmu), "--no-plot"]) == 0
     before = _digests(out)
-    long = _scenario(tmp_path, "long", 5000.0, **plant,  # still running at 8 s on a quiet machine (both FMUs)
-                     output={"record_interval": 0.01})
+    # still running at 8 s on a loaded machine too: the native plant's compiled loop does 5 000 000 steps in ~2 s,
+    # so it takes the most steps a run may have (10^7) with 100 RK4 substeps each (~100 s)
+    duration, record = (5000.0, 0.01) if kind == "python" else (10000.0, 1.0)
+    if kind == "native":
+        plant["plant"]["max_substep"] = 1e-5
+    long = _scenario(tmp_path, "long", duration, **plant, output={"record_interval": record})
     proc = subprocess.Popen([sys.executable, "-m", "quadcosim", "run", str(long), "--out", str(out), "--fmu", str(fmu)],
                             cwd=ROOT, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     time.sleep(8)  # imports, instantiation, then inside the run
@@ -214,10 +218,48 @@ def test_ctrl_c_during_run_keeps_the_older_result_and_puts_the_partial_one_besid
     res = Result.load(where)
     assert not res.complete and res.metadata["interrupted"] is True
     assert 0 < res.metadata["steps_done"] < res.metadata["steps"]
-    assert len(res) == res.metadata["steps_done"] // 10 + (res.metadata["steps_done"] % 10 > 0)
+    every = round(record / 0.001)  # steps between two recorded rows
+    assert len(res) == res.metadata["steps_done"] // every + (res.metadata["steps_done"] % every > 0)
     assert "interrupted (SIGINT)" in res.error
     assert json.loads((where / "metrics.json").read_text())["complete"] is False
     assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith("out")) == ["out", where.name]
+
+
+@pytest.mark.parametrize("when", ["before the first step", "after the last step"])
+def test_ctrl_c_at_either_end_of_a_run_keeps_the_older_result_and_loses_nothing(tmp_path, plant_fmu, capsys,
+                                                                               monkeypatch, when):
+    """Ctrl-C before the first step (nothing recorded: no folder, no metrics of an empty result) or just after the
+    last one, while the FMUs are given back (the whole result goes beside the output, not a bare 'interrupted')."""
+    from cosim.master import Master
+
+    out = tmp_path / "out"
+    quick = _scenario(tmp_path, "quick", 0.3)
+    assert main(["run", str(quick), "--out", str(out), "--fmu", str(plant_fmu), "--no-plot"]) == 0
+    before = _digests(out)
+    run = Master.run
+
+    def run_with_ctrl_c(self, metadata=None):
+        if when == "before the first step":
+            os.kill(os.getpid(), signal.SIGINT)
+            return run(self, metadata)
+        result = run(self, metadata)
+        os.kill(os.getpid(), signal.SIGINT)
+        return result
+
+    monkeypatch.setattr(Master, "run", run_with_ctrl_c)
+    capsys.readouterr()
+    assert main(["run", str(quick), "--out", str(out), "--fmu", str(plant_fmu), "--no-plot"]) == 130
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and f"{out} is unchanged" in err, err
+    assert _digests(out) == before
+    found = list(tmp_path.glob("out.interrupted-*"))
+    if when == "before the first step":
+        assert found == [] and "nothing was recorded" in err, (found, err)
+        return
+    [where] = found
+    res = Result.load(where)
+    assert res.complete and res.metadata["interrupted"] is True and len(res) == 301
+    assert "the whole result" in err and str(where) in err
 
 
 def test_output_signals_passes_check_and_run_draws_what_was_recorded(tmp_path, plant_fmu, capsys):

@@ -27,6 +27,7 @@ from fmu_plant.runtime import FMUInstance
 
 from ..master import Master, Unit, deferred_sigint, fmu_sha256
 from ..result import Result, package_versions
+from ..sigint import interrupted_after_the_run
 from .blocks import BlockContext, build_block
 from .checks import EXCHANGED
 from .fmuinfo import fmu_info
@@ -193,7 +194,7 @@ def run_system(system, loop: str = "auto") -> Result:
             "system": _system_dict(system), "exchange": system.exchange, "order": list(system.order),
             "versions": package_versions(),
             "started_utc": datetime.now(timezone.utc).isoformat(timespec="seconds")}
-    with deferred_sigint():
+    with deferred_sigint() as intr:
         with system_units(system, base_dir) as (units, initial, columns, comp_meta):
             meta.update(comp_meta)
             engine_record = list(dict.fromkeys(columns.values()))
@@ -211,7 +212,8 @@ def run_system(system, loop: str = "auto") -> Result:
                 if getattr(e, "result", None) is not None:
                     e.result = _columns(e.result, columns)
                 raise
-            return _columns(result, columns)
+        result = _columns(result, columns)
+        return interrupted_after_the_run(intr, result, float(result.time[-1]))
 
 
 def _columns(result: Result, columns: dict) -> Result:
