@@ -19,13 +19,14 @@ from pathlib import Path
 ENV_BUILD_DIR = "QUADCOSIM_BUILD_DIR"
 #: where commands write when no --out is given (relative to the current folder; git-ignored in the checkout)
 RUNS = Path("runs")
-_PACKAGE_PARENT = Path(__file__).resolve().parents[1]
+_HERE = Path(__file__).resolve()
+_PACKAGE_PARENT = _HERE.parents[1]
 
 
 def source_root() -> Path | None:
     """The source checkout the packages are imported from, or None when they are installed."""
     root = _PACKAGE_PARENT
-    if (root / "pyproject.toml").is_file() and (root / "fmu_plant" / "locations.py").is_file():
+    if (root / "pyproject.toml").is_file() and (root / _HERE.parent.name / _HERE.name).is_file():
         return root
     return None
 

@@ -12,9 +12,12 @@ any problem raises :class:`~fmu_plant.core.errors.FMUBuildError`.
 from __future__ import annotations
 
 import os
+import re
 import tempfile
 from pathlib import Path
 
+from . import fmu_archive
+from .core import errors as _errors
 from .fmu_archive import (
     check_fmu_path,
     complete_model_description,
@@ -28,6 +31,8 @@ HERE = Path(__file__).resolve().parent
 SCRIPT = HERE / "fmu" / "quadcosim_planar_quadrotor.py"
 DEFAULT_OUT = Path("build") / "PlanarQuadrotor.fmu"
 CORE_PACKAGE = "quadcosim_plantcore"
+#: the error hierarchy the core raises, vendored into the FMU's core package as ``errors.py``
+ERRORS_MODULE = Path(_errors.__file__)
 
 PLANT_UNITS = {
     "x": "m", "y": "m", "phi": "rad", "vx": "m/s", "vy": "m/s", "omega": "rad/s",
@@ -45,7 +50,7 @@ def build_fmu(out: os.PathLike | str = DEFAULT_OUT, check: bool = True) -> Path:
     """Build the plant FMU at ``out`` (validated); return its path."""
     out = check_fmu_path(out)
     with tempfile.TemporaryDirectory(prefix="quadcosim_fmu_") as td:
-        raw = pythonfmu_build(SCRIPT, {CORE_PACKAGE: HERE / "core"}, Path(td))
+        raw = pythonfmu_build(SCRIPT, {CORE_PACKAGE: stage_core(Path(td) / "core")}, Path(td) / "raw")
         reproducible_archive(
             raw, out,
             lambda md: complete_model_description(md, PLANT_UNITS, PLANT_INITIAL_DEPENDENCIES),
@@ -55,9 +60,26 @@ def build_fmu(out: os.PathLike | str = DEFAULT_OUT, check: bool = True) -> Path:
     return out
 
 
+def core_files() -> list[Path]:
+    """The files of the FMU's core package: ``core/*.py`` and the error hierarchy they import."""
+    return sorted({*(HERE / "core").glob("*.py"), ERRORS_MODULE})
+
+
+def stage_core(dest: Path) -> Path:
+    """The plant's ``core/`` as the FMU's self-contained package at ``dest``: its modules as they are, with the
+    error hierarchy they import (:data:`ERRORS_MODULE`) beside them as ``errors.py`` and their imports of it
+    made relative (``from <its module> import`` -> ``from .errors import``), standard library only."""
+    dest.mkdir(parents=True)
+    absolute = re.compile(rb"^from " + re.escape(_errors.__name__.encode()) + rb" import ", re.M)
+    for f in core_files():
+        name = "errors.py" if f == ERRORS_MODULE else f.name
+        (dest / name).write_bytes(absolute.sub(b"from .errors import ", f.read_bytes()))
+    return dest
+
+
 def build_inputs() -> list[Path]:
     """Every file that goes into the pythonfmu plant FMU (the model, its core, the builders)."""
-    return [SCRIPT, *sorted((HERE / "core").glob("*.py")), Path(__file__), HERE / "fmu_archive.py"]
+    return [SCRIPT, *core_files(), Path(__file__), Path(fmu_archive.__file__)]
 
 
 def build_options() -> dict:

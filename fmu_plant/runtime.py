@@ -5,7 +5,7 @@
 references are resolved once, the real-valued inputs/outputs exchanged every step use
 pre-allocated ctypes buffers, log messages are captured per instance, and every non-OK
 FMI status becomes a :class:`SimulationError` naming the call, the time and the FMU's own
-log message. :class:`PlantFMU` adds the planar quadrotor's variable names.
+log message. Nothing here knows a model: the planar quadrotor's names are :mod:`fmu_plant.plant_fmu`'s.
 
 Lifecycle (as fmpy's ``simulate_fmu``): instantiate -> setupExperiment ->
 enter/exitInitializationMode -> doStep... -> terminate -> freeInstance, with ``close()``
@@ -27,14 +27,16 @@ import threading
 from pathlib import Path
 from typing import NamedTuple
 
-from .core import _generated
 from .core.errors import SimulationError
-from .core.slave_support import STDERR_ENV
 from .fmi3_slave import fmu3_slave_class
 from .fmu_loading import _open_fmu, binary_problem
 from .runtime_guard import LIVE_INSTANCES, PYTHONFMU_LIBS, SIGINT_GUARD
 
 STATUS = ["OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING"]
+#: set to "0" while an instance is created: the project's pythonfmu slaves then leave their errors to the host's
+#: log (their side, fmu_plant/core/slave_support.py, travels inside the FMUs with the standard library only, so it
+#: holds the same name; tests/test_fmikit_layout.py checks that the two agree)
+STDERR_ENV = "QUADCOSIM_FMU_STDERR"
 _ECHO_LOCK = threading.Lock()
 
 
@@ -42,7 +44,7 @@ _ECHO_LOCK = threading.Lock()
 def _log_read_here(active: bool):
     """While an instance is created (fmi2Instantiate, fmi2Reset), tell this project's pythonfmu slaves
     that the host reads their log, so they do not also write their errors to stderr
-    (:data:`fmu_plant.core.slave_support.STDERR_ENV`); other FMUs ignore the variable."""
+    (:data:`STDERR_ENV`); other FMUs ignore the variable."""
     if not active:
         yield
         return
@@ -385,32 +387,9 @@ class FMUInstance:
             pass
 
 
-#: the plant FMU's exchanged inputs and outputs: the generated model's inputs and state (fmu_plant/symbolic.py)
-PLANT_INPUTS = _generated.INPUT_NAMES
-PLANT_OUTPUTS = _generated.STATE_NAMES
+def __getattr__(name):  # (until the move of this module below fmu_plant) the plant's names, now in fmu_plant.plant_fmu
+    if name in ("PLANT_INPUTS", "PLANT_OUTPUTS", "plant_parameters", "PlantFMU"):
+        import importlib
 
-
-def plant_parameters(params=None, x0=None, integrator=None, max_substep=None) -> dict:
-    """Start values for the plant FMU from a PlantParams, an initial state and settings."""
-    out = {}
-    if params is not None:
-        out.update(params.as_dict())
-    if x0 is not None:
-        x0 = list(x0)
-        if len(x0) != 6:
-            raise ValueError(f"x0: expected 6 values {PLANT_OUTPUTS}, got {len(x0)}")
-        out.update({n + "0": float(v) for n, v in zip(PLANT_OUTPUTS, x0)})
-    if integrator is not None:
-        out["integrator"] = integrator
-    if max_substep is not None:
-        out["max_substep"] = float(max_substep)
-    return out
-
-
-class PlantFMU(FMUInstance):
-    """The planar quadrotor FMU: inputs (u1, u2, wind_fx, wind_fy, torque_dist), outputs the state."""
-
-    def __init__(self, path, params=None, x0=None, integrator=None, max_substep=None,
-                 instance_name="plant", **kw):
-        super().__init__(path, instance_name=instance_name, inputs=PLANT_INPUTS, outputs=PLANT_OUTPUTS,
-                         parameters=plant_parameters(params, x0, integrator, max_substep), **kw)
+        return getattr(importlib.import_module("fmu_plant.plant_fmu"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
