@@ -29,7 +29,6 @@ import math
 from collections.abc import Mapping, Sequence
 
 import numpy as np
-import scipy.linalg
 
 from fmu_plant.core.params import PlantParams
 from fmu_plant.dynamics import hover_input, jacobians
@@ -74,6 +73,8 @@ def discretize(A, B, T: float) -> tuple[np.ndarray, np.ndarray]:
     M = np.zeros((n + m, n + m))
     M[:n, :n] = A
     M[:n, n:] = B
+    import scipy.linalg  # (here: importing a controller module costs no scipy; start-up, docs/decisions.md)
+
     E = scipy.linalg.expm(M * T)
     return E[:n, :n], E[:n, n:]
 

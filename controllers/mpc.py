@@ -53,8 +53,6 @@ import time
 from collections.abc import Mapping, Sequence
 
 import numpy as np
-import scipy.linalg
-import scipy.sparse as sparse
 
 from fmu_plant.core.errors import SimulationError
 from fmu_plant.core.params import PlantParams
@@ -157,6 +155,8 @@ class MPC(Block):
         self.R = Rm = _diag("R", DEFAULT_R if R is None else R, nu)
         if np.any(np.diag(Rm) <= 0):
             raise MPCError(f"R: must be > 0, got {R!r}")
+        import scipy.linalg  # (here: importing the module costs no scipy; start-up, docs/decisions.md)
+
         self.P = Qm if terminal == "q" else scipy.linalg.solve_discrete_are(Ad, Bd, Qm, Rm)
         soft = dict(DEFAULT_SOFT_LIMITS if soft_limits is None else soft_limits)
         for k, v in soft.items():
@@ -181,6 +181,8 @@ class MPC(Block):
 
     def _build_qp(self, Qm, Ad, Bd, p, N, nx, nu, ns, motor_limits, w2, w1):
         """The sparse QP, built once: v = [z_0..z_N, du_0..du_{N-1}, s_1..s_N]; sets the bounds, returns (P, A)."""
+        import scipy.sparse as sparse
+
         self._nz, self._nu, self._ns = nz, nuv, nsv = nx * (N + 1), nu * N, ns * N
         Pq = sparse.block_diag([sparse.kron(sparse.eye(N), Qm), self.P, sparse.kron(sparse.eye(N), self.R),
                                 w2 * sparse.eye(nsv)], format="csc")

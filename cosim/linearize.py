@@ -29,7 +29,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import scipy.linalg
 
 from fmu_plant.core.errors import QuadcosimError
 from fmu_plant.core.params import PlantParams
@@ -120,6 +119,8 @@ def _discrete_to_continuous(Phi, Gamma, h):
     M[:n, :n] = Phi
     M[:n, n:] = Gamma
     M[n:, n:] = np.eye(m)
+    import scipy.linalg  # (here: importing the module costs no scipy; start-up, docs/decisions.md)
+
     L = scipy.linalg.logm(M)
     if np.iscomplexobj(L):
         if np.max(np.abs(L.imag)) > 1e-9:

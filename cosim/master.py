@@ -41,17 +41,18 @@ import numpy as np
 
 from controllers.base import Block
 from fmu_plant.core.errors import FMUBuildError, SimulationError
+from fmu_plant.dynamics import INPUT_NAMES, STATE_NAMES
 
 from .native_loop import LOOPS, compiled_loop
 from .plants import LinearPlant, acquire_plant
 from .result import Result, package_versions
-from .scenario import STATE_SIGNALS, Scenario, load_scenario
-from .schema import COMMAND_SIGNALS
 from .sigint import RunInterrupted, deferred_sigint, interrupted_after_the_run
 from .wiring import Unit, WiringError, _getter, _sample_multiple, data_flow_order
 
-#: preferred column order of results (then every other signal in routing order)
-COLUMN_ORDER = (*STATE_SIGNALS, *COMMAND_SIGNALS)
+#: preferred column order of results (then every other signal in routing order): the state, then the commands
+#: (the schema's STATE_SIGNALS and COMMAND_SIGNALS, from the generated names: the scenario model, pydantic, is imported
+#: by run_scenario only, so running an SSP package or a system costs none)
+COLUMN_ORDER = (*STATE_NAMES, *INPUT_NAMES[:2])
 
 
 class Master:
@@ -384,8 +385,9 @@ def run_scenario(scenario, fmu_path=None) -> Result:
     On a failure the :class:`SimulationError` carries the partial result (``.result``).
     """
     from .blocks import build_blocks
+    from .scenario import load_scenario
 
-    sc: Scenario = load_scenario(scenario)
+    sc = load_scenario(scenario)
     blocks = build_blocks(sc, plant_fmu=fmu_path)
     params = sc.plant_params()
     x0 = sc.initial_state.as_tuple()

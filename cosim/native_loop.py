@@ -3,8 +3,8 @@ is a native co-simulation FMU (FMI 2.0 or 3.0) or a block with a C twin.
 
 :func:`compiled_loop` decides, for one :class:`cosim.master.Master` run, whether the compiled loop can
 step it: the plant is a :class:`~fmu_plant.runtime.FMUInstance` of a native FMU (not a pythonfmu one),
-and every block is an :class:`~cosim.blocks.FMUBlock` of such an FMU (or a
-:class:`~cosim.blocks.OneStepDelay` of one: the Jacobi exchange) or one of the blocks of :data:`TWINS`:
+and every block is an :class:`~cosim.engine_blocks.FMUBlock` of such an FMU (or a
+:class:`~cosim.engine_blocks.OneStepDelay` of one: the Jacobi exchange) or one of the blocks of :data:`TWINS`:
 
 * :class:`~controllers.sources.SetpointSteps` and :class:`~controllers.actuator.MotorLimits`: their laws
   repeated in the C file, operation for operation;
@@ -154,7 +154,7 @@ TWINS = ("SetpointSteps", "MotorLimits", "CascadedPD")
 
 
 def _why_not(master) -> str | None:
-    from .blocks import FMUBlock, OneStepDelay  # (cosim.blocks imports every controller: not at import time)
+    from .engine_blocks import FMUBlock, OneStepDelay  # (not cosim.blocks: every controller and pydantic)
 
     why = _native_fmu(master.plant)
     if why is not None:
@@ -221,7 +221,7 @@ class CompiledLoop:
     """One run of a master's components in the compiled loop (build it after the blocks' reset)."""
 
     def __init__(self, master, lib):
-        from .blocks import OneStepDelay
+        from .engine_blocks import OneStepDelay
 
         self.master, self.lib = master, lib
         idx = master._idx

@@ -72,3 +72,38 @@ def test_the_command_table_is_what_the_modules_register():
         lazy = build_parser(command)._subparsers._group_actions[0]
         assert lazy.choices[command].format_usage().split() == full.choices[command].format_usage().split()
         assert list(lazy.choices) != [] and set(lazy.choices) == set(COMMANDS)
+
+
+#: what running an SSP package or a system needs none of: the scenario model (pydantic, YAML), the controllers'
+#: designs (scipy) and the block factory (every controller)
+NOT_FOR_SSP = ("scipy", "pydantic", "yaml", "osqp", "cosim.scenario", "cosim.schema", "cosim.blocks",
+               "controllers.lqr", "controllers.mpc", "pandas", "matplotlib", "dask", "torch")
+
+
+def test_the_ssp_and_system_engines_import_no_scenario_model_nor_scipy():
+    """The modules a ``run-ssp`` in the master (compiled loop included) and a system run go through import
+    neither pydantic nor scipy (they cost most of a one-off run's start-up: benchmarks/startup.py); the block
+    factory is what imports them, when a scenario is run."""
+    code = ("import json, sys\nimport cosim.interop.engines, cosim.interop.ssp_run, cosim.master, cosim.native_loop\n"
+            "import cosim.engine_blocks, cosim.interop.cli\n"
+            f"print(json.dumps([m for m in {list(NOT_FOR_SSP)!r} if m in sys.modules]))")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    assert json.loads(p.stdout) == []
+    # and the engine's blocks are still cosim.blocks' own (one class, re-exported)
+    import cosim.blocks
+    import cosim.engine_blocks
+
+    assert cosim.blocks.FMUBlock is cosim.engine_blocks.FMUBlock
+    assert cosim.blocks.OneStepDelay is cosim.engine_blocks.OneStepDelay
+
+
+def test_a_controller_module_imports_no_scipy_until_it_designs():
+    """Importing the LQR/MPC controllers and the linearisation costs no scipy; designing a controller does."""
+    code = ("import json, sys\nimport controllers.lqr, controllers.mpc, cosim.linearize\n"
+            "before = 'scipy' in sys.modules\n"
+            "controllers.lqr.discretize([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]], 0.01)\n"
+            "print(json.dumps([before, 'scipy.linalg' in sys.modules]))")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    assert json.loads(p.stdout) == [False, True]

@@ -1,8 +1,8 @@
 """A loaded SSP system run in the project's master (:func:`run_ssp`) or in libcosim (:func:`run_ssp_libcosim`).
 
 A package with the quadrotor plant's interface runs in the quadrotor's shape: the component with the plant's
-interface is the plant, every other component becomes a :class:`cosim.blocks.FMUBlock`, and
-``exchange="jacobi"`` delays every block output by one step (:class:`cosim.blocks.OneStepDelay`); when every
+interface is the plant, every other component becomes a :class:`cosim.engine_blocks.FMUBlock`, and
+``exchange="jacobi"`` delays every block output by one step (:class:`cosim.engine_blocks.OneStepDelay`); when every
 component is a native FMU the master steps them in its compiled loop (:mod:`cosim.native_loop`, bit-for-bit
 the Python loop's result; ``loop="python"`` keeps the Python loop). Any other package runs as a system
 (:func:`.ssp_system.to_system`, :func:`cosim.system.run_system`). Every engine, this one included, is reached
@@ -22,7 +22,7 @@ from fmu_plant.archive import ArchiveError, safe_extract
 from fmu_plant.core.params import PlantParams
 from fmu_plant.runtime import PLANT_OUTPUTS, FMUInstance, PlantFMU
 
-from ..blocks import FMUBlock, OneStepDelay
+from ..engine_blocks import FMUBlock, OneStepDelay
 from .ssp_format import SSPError
 from .ssp_load import SSPSystem, load_ssp
 
