@@ -11,7 +11,10 @@ Cases (each a fresh process, interleaved and repeated; the best repetition of ea
 
 Targets (docs/decisions.md, "Start-up and sweep overhead"): ``--help`` and ``--version`` under 0.3 s, the
 whole ``run-ssp`` under 1 s, on a quiet machine; the ratios to ``python`` and to the ecos CLI are printed so
-that a loaded machine's figures can still be compared. Print the load average beside the figures.
+that a loaded machine's figures can still be compared, and each case's CPU time (user + system of the child,
+which the load stretches much less than the wall time). Print the load average beside the figures. The warm-up
+run writes the bytecode caches (``__pycache__``, as ``pip install`` does), also when ``PYTHONDONTWRITEBYTECODE``
+is set: without them every run recompiles the project's modules, which is not what a user's command costs.
 
     python benchmarks/startup.py [--repeat 5]
 """
@@ -36,13 +39,18 @@ def _quadcosim() -> list[str]:
     return [exe] if exe else [sys.executable, "-m", "quadcosim"]
 
 
-def _timed(cmd, cwd, env) -> float:
+def _timed(cmd, cwd, env) -> tuple[float, float]:
+    """(wall seconds, CPU seconds: user + system) of one whole process."""
     t0 = time.perf_counter()
-    p = subprocess.run(cmd, cwd=cwd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    p = subprocess.Popen(cmd, cwd=cwd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    stderr = p.stderr.read()
+    _, status, usage = os.wait4(p.pid, 0)
     dt = time.perf_counter() - t0
+    p.returncode = os.waitstatus_to_exitcode(status)
+    p.stderr.close()
     if p.returncode != 0:
-        raise SystemExit(f"{' '.join(map(str, cmd))}: exit {p.returncode}\n{p.stderr[-2000:]}")
-    return dt
+        raise SystemExit(f"{' '.join(map(str, cmd))}: exit {p.returncode}\n{stderr[-2000:]}")
+    return dt, usage.ru_utime + usage.ru_stime
 
 
 def main(argv=None) -> int:
@@ -71,21 +79,28 @@ def main(argv=None) -> int:
         except Exception as e:  # no ecospy here: the other figures still stand
             print(f"(no ecos CLI case: {e})")
             ecos = None
-        _timed(cases["run-ssp"], work, env)  # warm: the FMUs extracted, the compiled loop built once
-        best = {name: math.inf for name in cases}
+        envs = dict.fromkeys(cases, env)
         if ecos is not None:
-            best["ecos CLI"] = math.inf
+            cases["ecos CLI"], envs["ecos CLI"] = ecos, ecos_env
+        for name, cmd in cases.items():  # warm: bytecode cached, the FMUs extracted, the compiled loop built once
+            _timed(cmd, work, {k: v for k, v in envs[name].items() if k != "PYTHONDONTWRITEBYTECODE"})
+        best = {name: math.inf for name in cases}
+        cpu = dict(best)
         for _ in range(args.repeat):  # interleaved, so load drifts hit every case alike
             for name, cmd in cases.items():
-                best[name] = min(best[name], _timed(cmd, work, env))
-            if ecos is not None:
-                best["ecos CLI"] = min(best["ecos CLI"], _timed(ecos, work, ecos_env))
+                wall, used = _timed(cmd, work, envs[name])
+                best[name], cpu[name] = min(best[name], wall), min(cpu[name], used)
     load = os.getloadavg()
-    print(f"whole-process wall time, best of {args.repeat} (load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f})")
-    print(f"{'case':12s} {'s':>8s} {'x python':>9s} {'x ecos':>8s}")
-    for name, t in best.items():
-        vs_ecos = f"{t / best['ecos CLI']:8.2f}" if "ecos CLI" in best else f"{'-':>8s}"
-        print(f"{name:12s} {t:8.3f} {t / best['python']:9.2f} {vs_ecos}")
+    print(f"whole-process wall and CPU time, best of {args.repeat} "
+          f"(load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f})")
+    print(f"{'case':12s} {'wall s':>8s} {'x python':>9s} {'x ecos':>8s} {'cpu s':>8s} {'x python':>9s} {'x ecos':>8s}")
+    for name in best:
+        row = [f"{name:12s}"]
+        for figures in (best, cpu):
+            v = figures[name]
+            vs_ecos = f"{v / figures['ecos CLI']:8.2f}" if "ecos CLI" in figures else f"{'-':>8s}"
+            row.append(f"{v:8.3f} {v / max(figures['python'], 1e-9):9.2f} {vs_ecos}")
+        print(" ".join(row))
     for name, target in (("--version", 0.3), ("--help", 0.3), ("run-ssp", 1.0)):
         print(f"{name:10s} {best[name]:.3f} s   target < {target} s   {'MET' if best[name] < target else 'NOT MET'}")
     return 0
