@@ -24,15 +24,15 @@ def register(sub):
     p = sub.add_parser("benchmark-controllers", help="PD, PID, LQR, MPC and the PPO policy on the same tasks",
                        description="Random goals (nominal, motor limits, wind gusts, +-30 % mass and inertia), "
                                    "the step to (1, 1), circle and figure-eight tracking, through the master on "
-                                   "the plant FMU; writes README.md (tables, summary), results.json, figures. "
-                                   "Cost: 20 co-simulations per random goal (4 sets x 5 controllers; 2000 of 5 s "
-                                   "each for the default 100) and 15 step and tracking runs, about 15 minutes on "
-                                   "two quiet cores (--workers 2; scripts/main.sh's longest step), several times "
-                                   "that on a loaded machine; --episodes 10 about a tenth. A progress bar (plain "
-                                   "lines in a log) counts the runs.")
+                                   "the native plant FMU; writes README.md (tables, summary), results.json, "
+                                   "figures. Cost: 24 co-simulations per random goal (4 sets x 6 controllers; "
+                                   "2400 of 5 s each for the default 100) and 18 step and tracking runs "
+                                   "(scripts/main.sh's longest step: its time on two quiet cores is in "
+                                   "benchmarks/RESULTS.md), several times that on a loaded machine; --episodes 10 "
+                                   "about a tenth. A progress bar (plain lines in a log) counts the runs.")
     p.add_argument("--out", default=str(RUNS / "controllers"), help="output folder (default runs/controllers; the "
                    "main job writes the committed results/controllers)")
     p.add_argument("--workers", type=whole(0, 1024), default=2, help="Dask worker processes (0: in this process; default 2)")
     p.add_argument("--episodes", type=whole(1), default=100, help="random goals per set (default 100)")
-    p.add_argument("--controllers", help="comma-separated subset of PD,PID,LQR,MPC,PPO (default all)")
+    p.add_argument("--controllers", help="comma-separated subset of PD,PID,LQR,MPC,PPO,PPO-track (default all)")
     p.set_defaults(func=_benchmark)

@@ -1,6 +1,6 @@
 """The controller benchmark (docs/decisions.md, "Controllers compared on the same tasks"): PD, PID, LQR, MPC and the committed PPO policy side by side.
 
-Every run goes through :func:`cosim.master.run_scenario` on the plant FMU (1 ms communication
+Every run goes through :func:`cosim.master.run_scenario` on the native plant FMU (:data:`PLANT_FMU`; 1 ms communication
 step, RK4). The controllers (:data:`CONTROLLERS`) assume the nominal plant (m = 0.18 kg,
 J = 2.5e-4 kg m^2). The sets:
 
@@ -69,6 +69,13 @@ TRACKING = {
                       "feed_forward": True}, (0.0, 1.0), 16.0),
 }
 STEP_TIME = 8.0
+#: the plant FMU of every run: the native C FMU (the same RK4 on the same generated equations as the pythonfmu
+#: FMU, its records bit for bit the same: tests/test_controllers_benchmark.py), at a fraction of the CPU time
+PLANT_FMU = "native"
+
+
+def _plant(**params) -> dict:
+    return {"fmu": PLANT_FMU, **({"params": params} if params else {})}
 
 
 class BenchmarkError(QuadcosimError, ValueError):
@@ -115,13 +122,13 @@ def random_scenarios(set_name: str, name: str, eps: list[dict]) -> list[dict]:
               "initial_state": dict(zip(("x", "y", "phi", "vx", "vy", "omega"), ep["initial_state"])),
               "controller": _controller(name, set_name != "nominal"),
               "setpoint": {"x": ep["goal"][0], "y": ep["goal"][1]},
-              "output": {"record_interval": 0.001}}
+              "output": {"record_interval": 0.001}, "plant": _plant()}
         if set_name == "wind_gusts":
             sc["disturbances"] = [
                 {"type": "gust", "signal": s, "start": 1.0, "end": 2.0, "value": float(a), "shape": "one_minus_cosine"}
                 for s, a in zip(("wind_fx", "wind_fy"), amp[k])]
         if set_name == "mass_inertia":
-            sc["plant"] = {"params": {"m": float(M * scale[k, 0]), "J": float(J * scale[k, 1])}}
+            sc["plant"] = _plant(m=float(M * scale[k, 0]), J=float(J * scale[k, 1]))
         out.append(sc)
     return out
 
@@ -226,13 +233,13 @@ def _summary(recs: list[dict]) -> dict:
 
 def step_scenario(name: str) -> dict:
     return {"name": f"step_1_1_{name}", "duration": STEP_TIME, "controller": _controller(name, True),
-            "setpoint": {"x": 1.0, "y": 1.0}}
+            "setpoint": {"x": 1.0, "y": 1.0}, "plant": _plant()}
 
 
 def tracking_scenario(task: str, name: str) -> dict:
     traj, start, duration = TRACKING[task]
     return {"name": f"{task}_{name}", "duration": duration, "initial_state": {"x": start[0], "y": start[1]},
-            "controller": _controller(name, True), "setpoint": {"trajectory": dict(traj)}}
+            "controller": _controller(name, True), "setpoint": {"trajectory": dict(traj)}, "plant": _plant()}
 
 
 def step_record(r) -> dict:
@@ -270,7 +277,7 @@ def run_benchmark(out_dir, workers: int = 2, n_episodes: int = 100, controllers=
     if unknown:
         raise BenchmarkError(f"controllers: unknown {', '.join(unknown)} (known: {', '.join(CONTROLLERS)})")
     eps = episodes(n=n_episodes)
-    plant_fmu_path("python")  # built once here, before the workers start
+    plant_fmu_path(PLANT_FMU)  # built once here, before the workers start
     wall0 = time.perf_counter()
     tasks, keys = [], []
     for s in RANDOM_SETS:
