@@ -1,8 +1,10 @@
 """The master's compiled stepping loop (``cosim/native/fixed_step_loop.c``) for runs whose every component
 is a native co-simulation FMU (FMI 2.0 or 3.0) or a block with a C twin.
 
-:func:`compiled_loop` decides, for one :class:`cosim.master.Master` run, whether the compiled loop can
-step it: the plant is a :class:`~fmu_plant.runtime.FMUInstance` of a native FMU (not a pythonfmu one),
+:func:`compiled_loop` decides, for one :class:`cosim.master.Master` run (either form: ``Master(plant, blocks)``
+or :meth:`~cosim.master.Master.of_units`, any number of units in any order, Gauss-Seidel or Jacobi), whether the
+compiled loop can step it: every stepped unit is a :class:`~fmu_plant.runtime.FMUInstance` of a native FMU (not
+a pythonfmu one; a system's FMU component when it exchanges Float64 variables only, :func:`stepped_instance`),
 and every block is an :class:`~cosim.engine_blocks.FMUBlock` of such an FMU (or a
 :class:`~cosim.engine_blocks.OneStepDelay` of one: the Jacobi exchange) or one of the blocks of :data:`TWINS`:
 
@@ -24,7 +26,7 @@ signal indices resolved once (nothing in it knows a variable's name), the sample
 recording buffers, and steps exactly as the Python loop does (same calls, same order, same time grid
 t0 + n h, same checks), so the two give bit-for-bit the same result. It runs :data:`CHUNK` steps per
 call: Ctrl-C (the master's deferred SIGINT flag) is acted on between chunks. A failed FMI call or a
-non-finite plant signal stops it at once; the error is then raised by the same Python code the Python
+non-finite input or output of a stepped unit stops it at once; the error is then raised by the same Python code the Python
 loop raises it with (:meth:`FMUInstance.raise_step_failure`, the master's checks), with the same time,
 message and partial result.
 """
@@ -66,7 +68,7 @@ class _Component(ctypes.Structure):
                 ("n_out", ctypes.c_long), ("period", ctypes.c_long), ("step", ctypes.c_double),
                 ("held", ctypes.c_void_p), ("in_buf", ctypes.c_void_p), ("out_buf", ctypes.c_void_p),
                 ("time", ctypes.c_double), ("par", ctypes.c_void_p), ("n_par", ctypes.c_long),
-                ("istate", ctypes.c_void_p)]
+                ("istate", ctypes.c_void_p), ("stepped", ctypes.c_long)]
 
 
 class _Stop(ctypes.Structure):
@@ -113,10 +115,11 @@ def library(build_dir: os.PathLike | str | None = None):
                                       executable=True, what="compiled stepping loop")
                 lib = ctypes.CDLL(str(target))
                 lib.qc_run.restype = ctypes.c_long
-                lib.qc_run.argtypes = [ctypes.c_void_p, ctypes.c_long, ctypes.c_void_p, ctypes.c_long,
-                                       ctypes.c_long, ctypes.c_long, ctypes.c_double, ctypes.c_double,
-                                       ctypes.c_long, ctypes.c_void_p, ctypes.c_long, ctypes.c_void_p,
-                                       ctypes.c_void_p, ctypes.c_long, ctypes.c_void_p, ctypes.c_void_p]
+                lib.qc_run.argtypes = [ctypes.c_void_p, ctypes.c_long, ctypes.c_void_p, ctypes.c_void_p,
+                                       ctypes.c_void_p, ctypes.c_long, ctypes.c_long, ctypes.c_long,
+                                       ctypes.c_long, ctypes.c_double, ctypes.c_double, ctypes.c_long,
+                                       ctypes.c_void_p, ctypes.c_long, ctypes.c_void_p, ctypes.c_void_p,
+                                       ctypes.c_long, ctypes.c_void_p, ctypes.c_void_p]
                 got = (lib, None)
             except (FMUBuildError, OSError) as e:
                 got = (None, f"the compiled loop could not be built or loaded: {e}")
@@ -153,13 +156,32 @@ def _twin(block) -> str | None:
 TWINS = ("SetpointSteps", "MotorLimits", "CascadedPD")
 
 
+def stepped_instance(obj):
+    """The :class:`FMUInstance` a stepped unit's ``obj`` steps through unchanged (an FMUInstance itself, or a
+    system component exchanging Float64 only: ``compiled_instance``), else None."""
+    if isinstance(obj, FMUInstance):
+        return obj
+    return getattr(obj, "compiled_instance", None)
+
+
 def _why_not(master) -> str | None:
+    """Why the compiled loop cannot step ``master``'s units (None: it can): the stepped units first, then
+    the blocks."""
     from .engine_blocks import FMUBlock, OneStepDelay  # (not cosim.blocks: every controller and pydantic)
 
-    why = _native_fmu(master.plant)
-    if why is not None:
-        return f"the plant: {why}"
-    for b in master.blocks:
+    for u in master.units:
+        if u.stepped:
+            inst = stepped_instance(u.obj)
+            if inst is not None:
+                why = _native_fmu(inst)
+            else:  # a system component exchanging other types says why; anything else is no FMUInstance
+                why = getattr(u.obj, "not_compiled", None) or _native_fmu(u.obj)
+            if why is not None:
+                return f"the plant: {why}" if u.label == "plant" else f"{u.label}: {why}"
+    for u in master.units:
+        if u.stepped:
+            continue
+        b = u.obj
         inner = b.block if type(b) is OneStepDelay else b
         if type(inner) is not FMUBlock:
             if _twin(inner) is not None:
@@ -229,24 +251,32 @@ class CompiledLoop:
         self._python = False
         comps = []
         try:
-            for b, k, _gi, oi in master._sched:
+            for u in master.units:
+                out_sig = [idx[s] for s in u.outputs]
+                in_sig = [idx[s] for s in u.inputs]
+                if u.stepped:
+                    comps.append(self._component(stepped_instance(u.obj), in_sig, out_sig, u.k, u.k * master.h,
+                                                 None, stepped=True))
+                    continue
+                b = u.obj
                 inner = b.block if type(b) is OneStepDelay else b
                 held = _array(b._held, float) if type(b) is OneStepDelay else None
-                in_sig = [idx[s] for s in b.inputs]
+                if held is not None:
+                    self.delays.append((b, held))
                 twin = _twin(inner) if not hasattr(inner, "fmu") else None
                 if twin in ("steps", "limits"):
-                    comps.append(self._simple_twin(inner, twin, in_sig, oi, k, held))
+                    comps.append(self._simple_twin(inner, twin, in_sig, out_sig, u.k, held))
                     continue
                 fmu = self._pd_twin(inner) if twin == "pd" else inner.fmu
-                comps.append(self._component(fmu, in_sig, oi, k, inner.sample_period, held))
-            plant = master.plant
-            comps.append(self._component(plant, [idx[s] for s in plant.input_names], range(master._n_out), 1,
-                                         master.h, None))
+                comps.append(self._component(fmu, in_sig, out_sig, u.k, inner.sample_period, held))
         except BaseException:
             self.release()
             raise
         self.comps = (_Component * len(comps))(*comps)
         self.rec_sig = _array([idx[s] for s in master.record_names], np.dtype(ctypes.c_long))
+        n_sig = len(master.signal_names)
+        self.row = np.empty(max(1, n_sig))
+        self.src = np.empty(max(1, n_sig)) if master.exchange == "jacobi" else None
         N, r = master.n_steps, master.record_every
         self.cap = N // r + 1 + (1 if N % r else 0)
         # not zeroed: the loop writes every row it hands back (rows < n_rows), and a 10 s run's 1 MB memset is
@@ -294,18 +324,18 @@ class CompiledLoop:
         return _Component(code, None, None, None, None, None, _ptr(arrays[0]), len(in_sig), None, _ptr(arrays[1]),
                           len(out_sig), int(period), float(block.sample_period or self.master.h),
                           None if held is None else _ptr(held), _ptr(arrays[2]), _ptr(out), 0.0, _ptr(par),
-                          len(block.steps) * 3 if kind == "steps" else 3, _ptr(istate))
+                          len(block.steps) * 3 if kind == "steps" else 3, _ptr(istate), 0)
 
-    def _component(self, fmu, in_sig, out_sig, period, step, held):
+    def _component(self, fmu, in_sig, out_sig, period, step, held, stepped=False):
         self.fmus.append(fmu)
         c = fmu.native_calls()
         arrays = [_array(in_sig, np.dtype(ctypes.c_long)), _array(list(out_sig), np.dtype(ctypes.c_long)),
-                  np.zeros(c.n_in), np.zeros(c.n_out)]
+                  np.zeros(max(1, c.n_in)), np.zeros(max(1, c.n_out))]
         self._keep.append(arrays)
         return _Component(FMI3 if fmu.fmi3 else FMI2, c.set_real, c.get_real, c.do_step, c.component, c.in_vr,
                           _ptr(arrays[0]), c.n_in, c.out_vr, _ptr(arrays[1]), c.n_out, int(period), float(step),
                           None if held is None else _ptr(held), _ptr(arrays[2]), _ptr(arrays[3]), fmu.time,
-                          None, 0, None)
+                          None, 0, None, int(stepped))
 
     def release(self, ok: bool = True):
         """Give the twins' FMU instances back to the pool (once)."""
@@ -322,16 +352,19 @@ class CompiledLoop:
         signals = _array(sig, float)
         n_rows, stop = ctypes.c_long(0), _Stop()
         n, error, interrupted = 0, None, False
-        snapshot = m.plant.get_state() if self._twins else None
+        # a PD twin may refuse what its Python block computes: the run is then done again in the Python loop
+        snapshot = [(f, f.get_state()) for f, c in zip(self.fmus, self.comps) if c.stepped] if self._twins else None
+        src = None if self.src is None else _ptr(self.src)
         try:
             while True:
                 if intr.hit:  # Ctrl-C arrived (deferred_sigint): stop between two chunks
                     interrupted = True
                     break
                 end = min(n + CHUNK, N + 1)
-                rc = self.lib.qc_run(self.comps, len(self.comps), _ptr(signals), n, end, N, t0, h, m.record_every,
-                                     _ptr(self.rec_sig), len(self.rec_sig), _ptr(self.rec), _ptr(self.rec_steps),
-                                     self.cap, ctypes.byref(n_rows), ctypes.byref(stop))
+                rc = self.lib.qc_run(self.comps, len(self.comps), _ptr(signals), src, _ptr(self.row), len(signals),
+                                     n, end, N, t0, h, m.record_every, _ptr(self.rec_sig), len(self.rec_sig),
+                                     _ptr(self.rec), _ptr(self.rec_steps), self.cap, ctypes.byref(n_rows),
+                                     ctypes.byref(stop))
                 if rc == 2:
                     raise AssertionError("the compiled loop ran out of recording rows")
                 if rc == 1:
@@ -348,8 +381,8 @@ class CompiledLoop:
                 n = end
         finally:
             self._write_back()
-            if snapshot is not None:
-                m.plant.free_state(snapshot)
+            for fmu, state in snapshot or ():
+                fmu.free_state(state)
             self.release(error is None and not interrupted)
         rows = n_rows.value
         # views of this run's own recording rows (never written again: a CompiledLoop steps one run)
@@ -357,12 +390,13 @@ class CompiledLoop:
         return n, t0 + n * h, error, interrupted, cols, self.rec_steps[:rows]
 
     def _python_instead(self, sig, snapshot, intr):
-        """The run again in the Python loop from its start (the plant restored from ``snapshot``, the blocks
-        reset): a PD twin refused what the Python block computes (a non-finite input or output), and the
+        """The run again in the Python loop from its start (the stepped FMUs restored from ``snapshot``, the
+        blocks reset): a PD twin refused what the Python block computes (a non-finite input or output), and the
         Python loop says what becomes of that (an error at the plant's input, or a value clipped by the
         motor limits)."""
         m = self.master
-        m.plant.set_state(snapshot, time=m.t0)
+        for fmu, state in snapshot:
+            fmu.set_state(state, time=m.t0)
         for b in m.blocks:
             b.reset(m.t0)
         rows, steps = [], []
@@ -390,15 +424,15 @@ class CompiledLoop:
     def _error(self, stop: _Stop, signals: np.ndarray, t: float):
         """The error the Python loop raises where the compiled loop stopped (with the master's handling)."""
         m = self.master
-        plant = stop.component == len(self.comps) - 1
-        fmu = self.fmus[stop.component]
-        stage = "plant" if plant else m._sched[stop.component][0].step
+        pos = int(stop.component)
+        unit, fmu, arrays = m.units[pos], self.fmus[pos], self._keep[pos]
+        stage = pos if unit.stepped else unit.obj.step
         self._write_back()
         try:
-            if stop.what == 3:
-                m._bad_input(m._plant_in(signals.tolist()), t)
+            if stop.what == 3:  # the inputs as the unit read them (in_buf)
+                m._bad_input(pos, arrays[2][:len(unit.inputs)].tolist(), t)
             elif stop.what == 4:
-                m._bad_output(self._keep[stop.component][3].tolist(), t)
+                m._bad_output(pos, arrays[3][:len(unit.outputs)].tolist(), t)
             else:
                 fmu.raise_step_failure(int(stop.what), int(stop.status))
             raise AssertionError(f"the compiled loop stopped at step {stop.n} for no reason")
@@ -407,4 +441,4 @@ class CompiledLoop:
 
 
 __all__ = ["CHUNK", "LOOPS", "LOOP_ENV", "LOOP_SOURCE", "TWINS", "CompiledLoop", "compiled_loop", "library",
-           "pd_fmu_parameters", "pd_twin_fmu"]
+           "pd_fmu_parameters", "pd_twin_fmu", "stepped_instance"]

@@ -357,3 +357,90 @@ def test_two_test_fmus_in_a_loop_run_compiled_bit_identical_to_the_python_loop(t
     assert fast.metadata["loop"] == "compiled" and slow.metadata["loop"] == "python"
     _assert_identical(fast, slow)
     assert fast.names == ("x0", "x1", "u") and np.all(np.isfinite(fast["x0"])) and np.ptp(fast["x0"]) > 0.5
+
+
+# ------------------------------------------------------------ systems of native FMUs (Master.of_units)
+def _system_file(tmp_path, name, **keys):
+    data = {"kind": "system", "name": name, "step": 1e-3, "stop_time": 2.0, **keys}
+    path = tmp_path / f"{name}.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def _system_both_loops(path, **changes):
+    """(error, result) of the system file run compiled (loop auto), then in the Python loop."""
+    from cosim.system import load_system, run_system
+
+    got = []
+    for loop in ("auto", "python"):
+        sc = load_system(path)
+        if changes:
+            sc = sc.with_changes(changes)
+        try:
+            got.append((None, run_system(sc, loop=loop)))
+        except SimulationError as e:
+            got.append((e, e.result))
+    return got
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+@pytest.mark.parametrize("exchange", EXCHANGES)
+def test_a_system_of_native_test_fmus_runs_compiled_bit_identical_to_the_python_loop(test_fmu, tmp_path, fmi,
+                                                                                      exchange):
+    """Three of the project's C test FMUs in a loop (a Van der Pol oscillator drives a mass-spring-damper
+    through a gain FMU y = a u + b, the mass's position feeds the oscillator back), FMI 2.0 and 3.0 mixed,
+    the oscillator at twice the base step, the motor limits' C twin between the gain and the mass, every
+    7th step recorded: columns, times and metadata equal bit for bit."""
+    other = 3 if fmi == 2 else 2
+    path = _system_file(tmp_path, f"loop_{exchange}", exchange=exchange, record_interval=7e-3, components={
+        "osc": {"fmu": str(test_fmu("vanderpol", fmi)), "parameters": {"mu": 1.5}, "step": 2e-3},
+        "gain": {"fmu": str(test_fmu("params", other)), "parameters": {"a": 0.8, "b": 0.1}},
+        "motors": {"block": "actuator", "config": {"f_max": 0.6, "f_min": 0.0, "L": 0.5}},
+        "mass": {"fmu": str(test_fmu("msd", fmi)), "parameters": {"k": 20.0, "c": 0.3}}},
+        connections=["osc.x0 -> gain.u", "gain.y -> motors.u1_cmd", "osc.x1 -> motors.u2_cmd",
+                     "motors.u1 -> mass.F", "mass.x -> osc.u"])
+    (err_c, fast), (err_p, slow) = _system_both_loops(path)
+    assert err_c is None and err_p is None
+    assert fast.metadata["loop"] == "compiled" and slow.metadata["loop"] == "python"
+    assert np.array_equal(fast.time, [k * 1e-3 for k in [*range(0, 2000, 7), 2000]])
+    _assert_identical(fast, slow)
+    assert _meta(fast) == {**_meta(slow), "started_utc": fast.metadata["started_utc"]}
+    # it moved, and the motor limits clipped the command (u1 = F1 + F2 <= 2 f_max)
+    assert np.ptp(fast["mass.x"]) > 1e-3 and np.ptp(fast["osc.x0"]) > 1.0
+    assert np.max(fast["motors.u1"]) <= 1.2 + 1e-12 and np.max(fast["gain.y"]) > 1.2
+
+
+@pytest.mark.parametrize("exchange", EXCHANGES)
+def test_a_failing_system_gives_the_same_error_in_both_loops(test_fmu, tmp_path, exchange):
+    """The oscillator's state explodes (mu = 1e6): the same error (message naming the component, time,
+    signal) and the same partial result from the compiled loop as from the Python loop."""
+    path = _system_file(tmp_path, f"fail_{exchange}", exchange=exchange, components={
+        "osc": {"fmu": str(test_fmu("vanderpol", 2)), "parameters": {"mu": 1e6}},
+        "mass": {"fmu": str(test_fmu("msd", 3))}},
+        connections=["osc.x0 -> mass.F", "mass.x -> osc.u"])
+    (err_c, fast), (err_p, slow) = _system_both_loops(path)
+    assert isinstance(err_c, SimulationError) and isinstance(err_p, SimulationError)
+    assert fast.metadata["loop"] == "compiled"
+    assert str(err_c) == str(err_p) and err_c.time == err_p.time and err_c.signal == err_p.signal
+    assert "component 'osc'" in str(err_c) or "component 'mass'" in str(err_c)
+    assert not fast.complete and 0 < len(fast) < 2000
+    _assert_identical(fast, slow)
+
+
+def test_a_system_the_compiled_loop_cannot_step_says_why(test_fmu, tmp_path):
+    """Integer and Boolean variables, and a Python block without a C twin, keep the Python loop."""
+    from cosim.system import run_system
+
+    path = _system_file(tmp_path, "typed", stop_time=0.01, components={
+        "a": {"fmu": str(test_fmu("feedthrough", 2)), "start": {"real_in": 2.5, "int_in": 7, "bool_in": True}}})
+    r = run_system(path)
+    assert r.metadata["loop"] == "python"
+    assert r.metadata["loop_reason"].startswith("component 'a': Feedthrough") and "Integer" in \
+        r.metadata["loop_reason"]
+    path = _system_file(tmp_path, "source", stop_time=0.01, components={
+        "push": {"block": "step", "config": {"time": 0.0, "value": 1.0}},
+        "mass": {"fmu": str(test_fmu("msd", 2))}}, connections=["push.y -> mass.F"])
+    r = run_system(path)
+    assert r.metadata["loop"] == "python"
+    assert r.metadata["loop_reason"] == "block 'push' (Step) is neither an FMU nor one of SetpointSteps, " \
+        "MotorLimits, CascadedPD"

@@ -6,12 +6,13 @@
  * so that its results are bit-for-bit those of the Python loop:
  *
  *   for n = n_begin .. n_end - 1 (n <= N):  t = t0 + n * h  (never t += h)
- *     each block b in order, when n % b.period == 0: inputs <- sig; its step (an FMU: Set, DoStep(t, b.step),
- *       Get; a twin: its law); sig <- outputs (Gauss-Seidel) or sig <- the outputs of its previous sample
- *       (Jacobi, b.held);
- *     record (n % record_every == 0 or n == N); stop at n == N;
- *     plant (the last component): inputs <- sig, each finite (as the master checks them);
- *       Set, DoStep(t, h), Get; outputs finite; sig <- outputs.
+ *     each component c in the engine's order, when n % c.period == 0, reading sig as it is (Gauss-Seidel)
+ *     or as it was when the grid point began (Jacobi):
+ *       a block: inputs; its step (an FMU: Set, DoStep(t, c.step), Get; a twin: its law); sig <- outputs,
+ *         or the outputs of its previous sample (a one-step delay, c.held);
+ *       a stepped unit (not at n == N): the row of t_n is taken before the first one; inputs, each finite
+ *         (as the master checks them); Set, DoStep(t, c.step), Get; outputs finite; sig <- outputs;
+ *     record the row (n % record_every == 0 or n == N); stop at n == N.
  *
  * Components are connected by signal indices only (in_sig, out_sig): any number of FMUs of any model.
  * Twins (the Python block each one repeats operation for operation; tests/test_native_stepping_loop.py
@@ -60,6 +61,8 @@ typedef struct {
     const double *par; /* twins: their constants */
     long n_par;
     long *istate; /* twins: their integer state */
+    long stepped; /* 1: a stepped unit (steps from t to t + step, not at N; inputs and outputs checked finite;
+                     the row of t is taken before the first one steps); 0: a block (its outputs at t) */
 } qc_component;
 
 /* where the loop stopped; the field order is cosim/native_loop.py's _Stop */
@@ -152,57 +155,82 @@ static int qc_finite(const double *v, long n) {
     return 1;
 }
 
+/* one row of the record: row[rec_sig[j]] into rec[j * rec_cap + *n_rows]; 1 if there is no room */
+static int qc_record(const double *row, long n, const long *rec_sig, long n_rec, double *rec, long *rec_steps,
+                     long rec_cap, long *n_rows) {
+    long i;
+    if (*n_rows >= rec_cap) return 1; /* cannot happen: the caller sizes rec */
+    for (i = 0; i < n_rec; i++) rec[i * rec_cap + *n_rows] = row[rec_sig[i]];
+    rec_steps[*n_rows] = n;
+    *n_rows += 1;
+    return 0;
+}
+
 /*
- * Steps n_begin .. n_end - 1 (n_end <= N + 1; the blocks and the recording at N, the plant not).
- * comps[0 .. n_comps - 2] are the blocks in evaluation order, comps[n_comps - 1] the plant.
- * Records sig[rec_sig[j]] into rec[j * rec_cap + *n_rows] and the step into rec_steps[*n_rows].
- * Returns 0 (done) or 1 (stopped: *stop says where; nothing after that point happened).
+ * Steps n_begin .. n_end - 1 (n_end <= N + 1; at N the blocks run and the row is recorded, no stepped
+ * unit steps). comps[0 .. n_comps - 1] in the engine's order. src: NULL (Gauss-Seidel: every unit reads
+ * sig as it is) or a buffer of n_sig values (Jacobi: sig as it was when the grid point began). row: a
+ * buffer of n_sig values, the row of t_n (taken just before the first stepped unit steps; the blocks after
+ * it write into it too). Records row[rec_sig[j]] into rec[j * rec_cap + *n_rows] and the step into
+ * rec_steps[*n_rows]. Returns 0 (done) or 1 (stopped: *stop says where; nothing after that point happened).
  */
-long qc_run(qc_component *comps, long n_comps, double *sig, long n_begin, long n_end, long n_total, double t0,
-            double h, long record_every, const long *rec_sig, long n_rec, double *rec, long *rec_steps,
-            long rec_cap, long *n_rows, qc_stop *stop) {
-    qc_component *plant = &comps[n_comps - 1];
-    long n, b, i, failed, status = 0;
+long qc_run(qc_component *comps, long n_comps, double *sig, double *src, double *row, long n_sig, long n_begin,
+            long n_end, long n_total, double t0, double h, long record_every, const long *rec_sig, long n_rec,
+            double *rec, long *rec_steps, long rec_cap, long *n_rows, qc_stop *stop) {
+    long n, b = 0, i, failed, status = 0;
+    int taken = 0;
     for (n = n_begin; n < n_end; n++) {
         double t = t0 + (double)n * h;
-        for (b = 0; b < n_comps - 1; b++) {
+        int record = n % record_every == 0 || n == n_total;
+        const double *read = sig;
+        taken = 0;
+        if (src) {
+            for (i = 0; i < n_sig; i++) src[i] = sig[i];
+            read = src;
+        }
+        for (b = 0; b < n_comps; b++) {
             qc_component *f = &comps[b];
             if (n % f->period != 0) continue;
-            for (i = 0; i < f->n_in; i++) f->in_buf[i] = sig[f->in_sig[i]];
+            if (f->stepped) {
+                if (n == n_total) continue;
+                if (record && !taken) {
+                    for (i = 0; i < n_sig; i++) row[i] = sig[i];
+                    taken = 1;
+                }
+                for (i = 0; i < f->n_in; i++) f->in_buf[i] = read[f->in_sig[i]];
+                if (!qc_finite(f->in_buf, f->n_in)) {
+                    failed = QC_INPUT_NOT_FINITE + 1;
+                    goto stopped;
+                }
+                failed = qc_step(f, t, f->step, &status);
+                if (failed) goto stopped;
+                if (!qc_finite(f->out_buf, f->n_out)) {
+                    failed = QC_OUTPUT_NOT_FINITE + 1;
+                    goto stopped;
+                }
+                for (i = 0; i < f->n_out; i++) sig[f->out_sig[i]] = f->out_buf[i];
+                continue;
+            }
+            for (i = 0; i < f->n_in; i++) f->in_buf[i] = read[f->in_sig[i]];
             failed = qc_step(f, t, f->step, &status);
             if (failed) goto stopped;
-            if (f->held) {
-                for (i = 0; i < f->n_out; i++) {
-                    sig[f->out_sig[i]] = f->held[i];
+            for (i = 0; i < f->n_out; i++) {
+                double v = f->out_buf[i];
+                if (f->held) {
+                    v = f->held[i];
                     f->held[i] = f->out_buf[i];
                 }
-            } else {
-                for (i = 0; i < f->n_out; i++) sig[f->out_sig[i]] = f->out_buf[i];
+                sig[f->out_sig[i]] = v;
+                if (taken) row[f->out_sig[i]] = v;
             }
         }
-        if (n % record_every == 0 || n == n_total) {
-            if (*n_rows >= rec_cap) return 2; /* cannot happen: the caller sizes rec */
-            for (i = 0; i < n_rec; i++) rec[i * rec_cap + *n_rows] = sig[rec_sig[i]];
-            rec_steps[*n_rows] = n;
-            *n_rows += 1;
-        }
+        if (record && qc_record(taken ? row : sig, n, rec_sig, n_rec, rec, rec_steps, rec_cap, n_rows)) return 2;
         if (n == n_total) return 0;
-        b = n_comps - 1;
-        for (i = 0; i < plant->n_in; i++) plant->in_buf[i] = sig[plant->in_sig[i]];
-        if (!qc_finite(plant->in_buf, plant->n_in)) {
-            failed = QC_INPUT_NOT_FINITE + 1;
-            goto stopped;
-        }
-        failed = qc_step(plant, t, h, &status);
-        if (failed) goto stopped;
-        if (!qc_finite(plant->out_buf, plant->n_out)) {
-            failed = QC_OUTPUT_NOT_FINITE + 1;
-            goto stopped;
-        }
-        for (i = 0; i < plant->n_out; i++) sig[plant->out_sig[i]] = plant->out_buf[i];
     }
     return 0;
 stopped:
+    /* the row of t_n was taken before the unit that failed: it is part of the result (as in the Python loop) */
+    if (taken && qc_record(row, n, rec_sig, n_rec, rec, rec_steps, rec_cap, n_rows)) return 2;
     stop->n = n;
     stop->component = b;
     stop->what = failed - 1;

@@ -172,16 +172,23 @@ def _actuator(config: Mapping, ctx: BlockContext) -> Block:
 
 
 # ------------------------------------------------------- the quadrotor preset
+def scenario_part_key(config: Mapping) -> str:
+    """The key of a ``scenario_part`` config's (scenario, blocks) in a run's block cache (the same for every
+    part of one scenario; :mod:`cosim.system.preset` puts the blocks it built under it)."""
+    import json
+
+    return json.dumps(["scenario_part", config["scenario"], config.get("base_dir"), config.get("plant_fmu")],
+                      sort_keys=True)
+
+
 def _scenario_part(config: Mapping, ctx: BlockContext):
     """One block of a quadrotor scenario (:mod:`cosim.system.preset`): config ``scenario`` (its keys),
     ``base_dir``, ``plant_fmu`` and ``index`` (the block's place in :func:`cosim.blocks.build_blocks`, or
     ``"plant"``: the linear plant, a stepped component). The scenario's blocks are built once per run."""
-    import json
-
     from ..blocks import build_blocks
     from ..scenario import load_scenario
 
-    key = json.dumps([config["scenario"], config.get("base_dir"), config.get("plant_fmu")], sort_keys=True)
+    key = scenario_part_key(config)
     cache = ctx.cache if ctx.cache is not None else {}
     if key not in cache:
         sc = load_scenario(config["scenario"], base_dir=config.get("base_dir"))
@@ -241,4 +248,5 @@ def block_interface(block: str, config: Mapping, ctx: BlockContext, key: str):
     return tuple(b.inputs), tuple(b.outputs), []
 
 
-__all__ = ["SOURCE_OUTPUT", "BlockContext", "BlockType", "block_interface", "block_types", "build_block", "fmt"]
+__all__ = ["SOURCE_OUTPUT", "BlockContext", "BlockType", "block_interface", "block_types", "build_block", "fmt",
+           "scenario_part_key"]

@@ -25,7 +25,7 @@ from fmu_plant.core.errors import SimulationError
 from fmu_plant.instance_pool import POOL, restart
 from fmu_plant.runtime import FMUInstance
 
-from ..master import Master, Unit, deferred_sigint, fmu_sha256
+from ..engine import Master, Unit, deferred_sigint, fmu_sha256
 from ..result import Result, package_versions
 from ..sigint import interrupted_after_the_run
 from .blocks import BlockContext, build_block
@@ -59,10 +59,15 @@ class FMUComponent:
             lambda f: restart(f, values, start_time))
         self.md = self.fmu.md
         self.all_real = len(real_in) == len(inputs) and len(real_out) == len(outputs)
+        #: the FMUInstance the compiled loop may step directly (:func:`cosim.native_loop.stepped_instance`)
+        self.compiled_instance = self.fmu if self.all_real else None
         if self.all_real:  # the FMU instance's own fast path, nothing in between
             self.step = self.fmu.step
             self.outputs = self.fmu.outputs
             return
+        others = sorted({var[n].fmi_type for n in (*inputs, *outputs) if not fast(n)})
+        self.not_compiled = (f"{Path(comp.fmu).name} exchanges {', '.join(others)} variables (the compiled "
+                             "loop exchanges Float64 ones only)")
         vr, slave, v = self.fmu.vr, self.fmu.slave, 3 if self.fmu.fmi3 else 2
 
         def calls(name, setter):
@@ -125,15 +130,28 @@ def _start_value(info, comp, var):
     return v.start
 
 
+def _variable(signal: str) -> str:
+    return signal.partition(".")[2]
+
+
 @contextlib.contextmanager
-def system_units(system: System, base_dir: Path | None = None):
+def system_units(system: System, base_dir: Path | None = None, *, local_names: bool = False,
+                 labels: dict | None = None, cache: dict | None = None):
     """Yield (units in ``system.order``, initial signal values, recorded column -> engine signal,
     metadata: ``components`` {name: kind, FMU path, sha256, ...} and ``units`` {recorded signal: unit});
-    the FMU instances are closed on the way out."""
+    the FMU instances are closed on the way out.
+
+    ``local_names``: the engine's signals and the columns are named by variable alone (``x`` for ``plant.x``:
+    a preset whose variable names are its signal names, each written once, :mod:`cosim.system.preset`);
+    ``labels``: how messages name a component (default ``component 'NAME'``); ``cache``: shared by the
+    blocks of the run (:class:`~cosim.system.blocks.BlockContext`; a preset hands in the blocks it built)."""
     base_dir = Path(base_dir) if base_dir is not None else (Path(system.source).resolve().parent
                                                           if system.source else Path.cwd())
+    name = _variable if local_names else str
     feeds = {c.target: c.source for c in system.connections}
-    opened, units, initial, meta, units_of, cache = [], {}, {}, {}, {}, {}
+    labels = labels or {}
+    opened, units, initial, meta, units_of = [], {}, {}, {}, {}
+    cache = {} if cache is None else cache
     try:
         for comp in system.components:
             if comp.kind == "fmu":
@@ -143,7 +161,7 @@ def system_units(system: System, base_dir: Path | None = None):
                 for var in ins:
                     sig = f"{comp.name}.{var}"
                     if sig not in feeds:
-                        initial[sig] = _start_value(info, comp, var)
+                        initial[name(sig)] = _start_value(info, comp, var)
                 obj = FMUComponent(comp, info, ins, outs, system.start_time)
                 opened.append(obj)
                 stepped = True
@@ -164,10 +182,10 @@ def system_units(system: System, base_dir: Path | None = None):
                 meta[comp.name] = {"kind": "block", "block": comp.block, "type": type(obj).__name__,
                                    "step": comp.step_multiple * system.step}
             units[comp.name] = Unit(comp.name, obj, stepped,
-                                    tuple(feeds.get(f"{comp.name}.{v}", f"{comp.name}.{v}") for v in ins),
-                                    tuple(f"{comp.name}.{v}" for v in outs), comp.step_multiple,
-                                    f"component {comp.name!r}", tuple(ins), tuple(outs))
-        columns = {s: feeds.get(s, s) for s in system.record}
+                                    tuple(name(feeds.get(f"{comp.name}.{v}", f"{comp.name}.{v}")) for v in ins),
+                                    tuple(name(f"{comp.name}.{v}") for v in outs), comp.step_multiple,
+                                    labels.get(comp.name, f"component {comp.name!r}"), tuple(ins), tuple(outs))
+        columns = {name(s): name(feeds.get(s, s)) for s in system.record}
         meta = {"components": meta, "units": {s: units_of[s] for s in system.record if s in units_of}}
         yield [units[n] for n in system.order], initial, columns, meta
     finally:
@@ -200,8 +218,7 @@ def run_system(system, loop: str = "auto") -> Result:
             engine_record = list(dict.fromkeys(columns.values()))
             master = Master.of_units(units, system.step, system.n_steps, t0=system.start_time,
                                      record_every=system.record_every, record=engine_record,
-                                     exchange=system.exchange, initial=initial,
-                                     loop="python" if loop == "auto" else loop)
+                                     exchange=system.exchange, initial=initial, loop=loop)
             try:
                 result = master.run(meta)
             except SimulationError as e:
