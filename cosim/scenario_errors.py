@@ -1,8 +1,10 @@
-"""Pydantic validation errors -> the scenario's messages, ``key.path: message``.
+"""Pydantic validation errors -> located messages, ``key.path: message`` (the one converter).
 
 Each message names the key path in the *raw* data the user wrote (``disturbances[1].value``,
 the discriminated-union tags pydantic inserts dropped) and says what was expected and what
-was given; an unknown key lists the keys allowed at that place.
+was given; an unknown key lists the keys allowed at that place with a "did you mean", a missing
+union tag the tags of that union. Nothing here knows a particular model: scenarios, system files,
+sweep files, the FMU env config and the policy format all go through :func:`message`.
 """
 
 from __future__ import annotations
@@ -15,7 +17,6 @@ from typing import Annotated, Union
 
 from pydantic import BaseModel
 
-from .controller_kinds import kind_names
 from .keypath import fmt
 
 _UNION_ORIGINS = (Union, types.UnionType)
@@ -39,9 +40,6 @@ _REPR.maxlevel = 3
 def short_repr(value) -> str:
     """``repr`` cut to a readable length (a 3 MB string or a list of 10^5 items in a message is no help)."""
     return _REPR.repr(value)
-
-
-_SOURCE_TAGS = "constant, hover, step, sine, table, gust"
 
 
 def did_you_mean(name, candidates) -> str:
@@ -91,6 +89,25 @@ def _child_type(tp, el):
     if origin in _UNION_ORIGINS:
         return _tagged_member(tp, el)
     return None
+
+
+def union_tags(root: type[BaseModel], loc) -> list[str] | None:
+    """The ``type`` tags of the discriminated union at pydantic location ``loc`` below ``root`` (or None)."""
+    tp = root
+    for el in loc:
+        tp = _child_type(tp, el)
+        if tp is None:
+            return None
+    tp = _unwrap(tp)
+    if typing.get_origin(tp) not in _UNION_ORIGINS:
+        return None
+    tags = []
+    for member in typing.get_args(tp):
+        field = getattr(_unwrap(member), "model_fields", {}).get("type")
+        if field is None:
+            return None
+        tags += [str(a) for a in typing.get_args(field.annotation)]
+    return tags
 
 
 def allowed_keys(root: type[BaseModel], loc) -> list[str] | None:
@@ -147,8 +164,8 @@ def _text(err, root) -> str:
     if typ == "too_short":
         return "must not be empty"
     if typ == "union_tag_not_found":
-        tags = ", ".join(kind_names()) if tuple(err["loc"]) == ("controller",) else _SOURCE_TAGS
-        return f"required key missing (one of {tags})"
+        tags = union_tags(root, err["loc"])
+        return f"required key missing (one of {', '.join(tags)})" if tags else err["msg"]
     if typ == "union_tag_invalid":
         return f"expected one of {ctx.get('expected_tags', '?')}, got {ctx.get('tag')!r}"
     return err["msg"] + got
