@@ -91,14 +91,19 @@ def _child_type(tp, el):
     return None
 
 
-def union_tags(root: type[BaseModel], loc) -> list[str] | None:
-    """The ``type`` tags of the discriminated union at pydantic location ``loc`` below ``root`` (or None)."""
+def _type_at(root: type[BaseModel], loc):
+    """The bare type at pydantic location ``loc`` below ``root`` (or None)."""
     tp = root
     for el in loc:
         tp = _child_type(tp, el)
         if tp is None:
             return None
-    tp = _unwrap(tp)
+    return _unwrap(tp)
+
+
+def union_tags(root: type[BaseModel], loc) -> list[str] | None:
+    """The ``type`` tags of the discriminated union at pydantic location ``loc`` below ``root`` (or None)."""
+    tp = _type_at(root, loc)
     if typing.get_origin(tp) not in _UNION_ORIGINS:
         return None
     tags = []
@@ -112,12 +117,7 @@ def union_tags(root: type[BaseModel], loc) -> list[str] | None:
 
 def allowed_keys(root: type[BaseModel], loc) -> list[str] | None:
     """Field names of the model at pydantic location ``loc`` below ``root`` (tags included), or None."""
-    tp = root
-    for el in loc:
-        tp = _child_type(tp, el)
-        if tp is None:
-            return None
-    tp = _unwrap(tp)
+    tp = _type_at(root, loc)
     if isinstance(tp, type) and issubclass(tp, BaseModel):
         return list(tp.model_fields)
     return None
