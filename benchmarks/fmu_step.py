@@ -15,6 +15,10 @@ Cases:
   native/C host   the native FMU in fmu_plant/native/example_host.c, a plain C host (dlopen, no
                   Python), timed inside the host: the step cost an FMI tool written in C sees
 
+Each in-process case is timed in wall time and in this process's CPU time (``time.process_time``): on a loaded
+machine the wall time also counts the other processes' slices, the CPU time much less, so quote the CPU ratios
+beside the load average there.
+
 Targets (docs/decisions.md, "Plant step cost"): python/runtime <= 4x direct; native >= 2x faster than pythonfmu.
 
     python benchmarks/fmu_step.py [--repeat 5] [--steps 10000] [--build-dir build]
@@ -24,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 import tempfile
 import time
@@ -46,22 +51,34 @@ def input_table(n):
             for k in range(n)]
 
 
+class Timer:
+    """Wall (perf_counter) and CPU (process_time: this process only, which the machine's load stretches far
+    less) seconds of the timed loop."""
+
+    def __enter__(self):
+        self.w, self.c = time.perf_counter(), time.process_time()
+        return self
+
+    def __exit__(self, *exc):
+        self.wall, self.cpu = time.perf_counter() - self.w, time.process_time() - self.c
+
+
 def run_direct(table):
     s = (0.0,) * 6
     p = P.as_tuple()
-    t0 = time.perf_counter()
-    for u in table:
-        s = integrate(s, u, p, H, 1e-3, "rk4")
-    return time.perf_counter() - t0, s
+    with Timer() as t:
+        for u in table:
+            s = integrate(s, u, p, H, 1e-3, "rk4")
+    return t.wall, t.cpu, s
 
 
 def run_runtime(path, table):
     with PlantFMU(path, params=P) as fmu:
         step = fmu.step
-        t0 = time.perf_counter()
-        for k, u in enumerate(table):
-            y = step(u, k * H, H)
-        return time.perf_counter() - t0, tuple(y)
+        with Timer() as t:
+            for k, u in enumerate(table):
+                y = step(u, k * H, H)
+        return t.wall, t.cpu, tuple(y)
 
 
 def run_plain_fmpy(path, table):
@@ -80,16 +97,15 @@ def run_plain_fmpy(path, table):
             slave.setReal([vr[n] for n in ("m", "g", "L", "J")], list(P.as_tuple()))
             slave.enterInitializationMode()
             slave.exitInitializationMode()
-            t0 = time.perf_counter()
-            for k, u in enumerate(table):
-                slave.setReal(vin, u)
-                slave.doStep(k * H, H)
-                y = slave.getReal(vout)
-            dt = time.perf_counter() - t0
+            with Timer() as t:
+                for k, u in enumerate(table):
+                    slave.setReal(vin, u)
+                    slave.doStep(k * H, H)
+                    y = slave.getReal(vout)
             slave.terminate()
         finally:
             slave.freeInstance()
-    return dt, tuple(y)
+    return t.wall, t.cpu, tuple(y)
 
 
 def run_c_host(host, path, table):
@@ -99,7 +115,7 @@ def run_c_host(host, path, table):
         proc, out, seconds = run_example_host(host, path, table, H, td)
     if out is None:
         raise SystemExit(f"the C host failed on {path}: {proc.stderr}")
-    return seconds, tuple(out[-1])
+    return seconds, seconds, tuple(out[-1])  # (timed inside the host: its loop's wall time for both)
 
 
 def main(argv=None) -> int:
@@ -128,19 +144,31 @@ def main(argv=None) -> int:
     except Exception as e:  # no C compiler: the other figures still stand
         print(f"(no C host case: {e})")
     best = {name: math.inf for name in cases}
+    best_cpu = dict(best)
     finals = {}
     for _ in range(args.repeat):  # interleaved, so drifts in machine load hit every case alike
         for name, fn in cases.items():
-            dt, final = fn()
-            best[name] = min(best[name], dt)
+            dt, cpu, final = fn()
+            best[name], best_cpu[name] = min(best[name], dt), min(best_cpu[name], cpu)
             finals[name] = final
     # every path computes the very same trajectory
     ref = finals["direct"]
     worst = max(max(abs(a - b) for a, b in zip(f, ref)) for f in finals.values())
 
-    us = {name: 1e6 * t / args.steps for name, t in best.items()}
+    load = os.getloadavg()
     print(f"plant step cost: setReal(5) + doStep(1 ms, RK4) + getReal(6), {args.steps} steps "
-          f"({args.steps * H:g} s simulated), best of {args.repeat}")
+          f"({args.steps * H:g} s simulated), best of {args.repeat} (load average {load[0]:.2f} {load[1]:.2f} "
+          f"{load[2]:.2f})")
+    cpu = {name: 1e6 * t / args.steps for name, t in best_cpu.items()}
+    print(f"CPU time of this process (the in-process cases): {'case':16s} {'us/step':>9s} {'x direct':>9s}")
+    for name in cases:
+        if name != "native/C host":
+            print(f"{'':49s}{name:16s} {cpu[name]:9.2f} {cpu[name] / cpu['direct']:9.2f}")
+    print(f"pythonfmu (runtime path) / direct call, CPU time = {cpu['python/runtime'] / cpu['direct']:5.2f}x, "
+          f"plain fmpy calls {cpu['python/fmpy'] / cpu['direct']:5.2f}x")
+    print()
+    print("wall time:")
+    us = {name: 1e6 * t / args.steps for name, t in best.items()}
     print(f"{'case':16s} {'us/step':>9s} {'x direct':>9s} {'x native':>9s}   real-time factor")
     for name in cases:
         native = "native/" + (name.split("/")[1] if "/" in name else "runtime")  # same call path

@@ -38,6 +38,7 @@ import abc
 import functools
 import json
 import math
+import operator
 import os
 import struct
 import sys
@@ -154,31 +155,47 @@ _CALLBACKS = {
 }
 
 
-def _guard(name, fn, fallback):
+def _guard(name, fn):
     @functools.wraps(fn)
     def guarded(self, *args):
         try:
             return fn(self, *args)
         except BaseException as e:  # noqa: B036 - nothing may reach the C wrapper, not even Ctrl-C
-            msg = f"{name} failed: {type(e).__name__}: {e}"
-            try:
-                self._error(msg)
-            except BaseException:  # noqa: B036
-                pass
-            if fallback is None:
-                return {REFUSED: msg}
-            return fallback(args)
+            return callback_failed(self, name, e, args)
 
     guarded._quadcosim_guarded = True
     return guarded
+
+
+def callback_failed(slave, name, error, args):
+    """What the guarded callback ``name`` returns when ``error`` left it (called with ``args``): the error is
+    logged and fails the instance, and the callback gives its fallback (:data:`_CALLBACKS`)."""
+    msg = f"{name} failed: {type(error).__name__}: {error}"
+    try:
+        slave._error(msg)
+    except BaseException:  # noqa: B036
+        pass
+    fallback = _CALLBACKS[name]
+    if fallback is None:
+        return {REFUSED: msg}
+    return fallback(args)
+
+
+def guards_itself(fn):
+    """Mark a callback whose whole body is one ``try`` ending in ``except BaseException as e: return
+    callback_failed(self, NAME, e, ARGS)``: the guard :class:`GuardedSlave` would wrap around it, written in
+    the callback itself (the per-step set_real, do_step and get_real: one Python call less per FMI call;
+    tests/test_fmu_guard.py raises inside each)."""
+    fn._quadcosim_guarded = True
+    return fn
 
 
 class GuardedSlave(metaclass=OncePerProcess):
     """Mixin placed before ``Fmi2Slave`` in a slave's bases.
 
     The slave sets ``LOG_ERROR`` (pythonfmu's ``Fmi2Status.error``), calls
-    :meth:`_init_guard` in ``__init__``, fills ``_fast_inputs`` ({value reference: input
-    name}) after registering its variables and may add checks of restored state values to
+    :meth:`_init_guard` in ``__init__``, calls :meth:`_fast_exchange` with its inputs (and
+    outputs) after registering its variables and may add checks of restored state values to
     ``_state_checks`` ({name: function(value) -> problem text or None}). A slave whose state
     holds more than its variables extends ``_get_fmu_state`` and ``_apply_fmu_state`` (called
     with a state that passed every check).
@@ -196,19 +213,31 @@ class GuardedSlave(metaclass=OncePerProcess):
                 self._initialized = True  # from here on, fixed parameters cannot be set (FMI 2.0, 4.2.4)
                 return out
             cls.exit_initialization_mode = exit_initialization_mode
-        for name, fallback in _CALLBACKS.items():
+        for name in _CALLBACKS:
             fn = getattr(cls, name, None)
             if fn is not None and not getattr(fn, "_quadcosim_guarded", False):
-                setattr(cls, name, _guard(name, fn, fallback))
+                setattr(cls, name, _guard(name, fn))
 
     def _init_guard(self):
         self._initialized = False
         self._failed = False
         self._fail_msg = ""
-        self._fast_inputs = {}
+        self._fast_exchange((), ())
         self._state_checks = {}
         self._echo_errors = os.environ.get(STDERR_ENV, "1") != "0"
         _dedupe_sys_path(getattr(self, "resources", None))
+
+    def _fast_exchange(self, inputs, outputs):
+        """The per-step exchange: the Real inputs (finite values only) and outputs by name, in the order a
+        host exchanging all of them in one call gives them (registration order): set and got without
+        pythonfmu's per-variable setter and getter calls; any other call takes the general path."""
+        by_name = {v.name: vr for vr, v in getattr(self, "vars", {}).items()}
+        self._fast_inputs = {by_name[n]: n for n in inputs}
+        self._input_vrs = [by_name[n] for n in inputs]  # (a list: the wrapper passes lists, and [..] != (..))
+        self._input_names = tuple(inputs)
+        self._fast_outputs = {by_name[n]: n for n in outputs}
+        self._output_vrs = [by_name[n] for n in outputs]
+        self._get_outputs = operator.attrgetter(*outputs) if len(outputs) > 1 else None
 
     def _error(self, msg):
         """Refuse a value: log it and fail every later step (the first such message also on stderr)."""
@@ -291,18 +320,40 @@ class GuardedSlave(metaclass=OncePerProcess):
             if self._settable(vr):
                 super().set_string([vr], [value])
 
-    # Fast path for the per-step exchange (same semantics as Fmi2Slave.set_real).
+    # The per-step exchange (same semantics as Fmi2Slave.set_real/get_real, with the checks above).
+    @guards_itself
     def set_real(self, vrs, values):
-        fast = self._fast_inputs
-        for vr, value in zip(vrs, values):
-            name = fast.get(vr)
-            if name is None:
-                if self._settable(vr):
-                    super().set_real([vr], [value])
-            elif value - value == 0.0:  # finite
-                setattr(self, name, value)
-            else:
-                self._error(f"input {name} = {value!r} is not finite; value refused")
+        try:
+            if vrs == self._input_vrs:  # every input at once, in order: the per-step call
+                total = sum(values)
+                if total - total == 0.0:  # every value finite (else one by one: the bad one is named)
+                    self.__dict__.update(zip(self._input_names, values))
+                    return
+            fast = self._fast_inputs
+            for vr, value in zip(vrs, values):
+                name = fast.get(vr)
+                if name is None:
+                    if self._settable(vr):
+                        super().set_real([vr], [value])
+                elif value - value == 0.0:  # finite
+                    setattr(self, name, value)
+                else:
+                    self._error(f"input {name} = {value!r} is not finite; value refused")
+        except BaseException as e:  # noqa: B036 - the guard (see guards_itself)
+            return callback_failed(self, "set_real", e, (vrs, values))
+
+    @guards_itself
+    def get_real(self, vrs):
+        try:
+            if vrs == self._output_vrs and self._get_outputs is not None:  # every output, in order
+                return list(self._get_outputs(self))
+            names = self._fast_outputs
+            try:
+                return [getattr(self, names[vr]) for vr in vrs]
+            except KeyError:
+                return super().get_real(vrs)
+        except BaseException as e:  # noqa: B036 - the guard (see guards_itself)
+            return callback_failed(self, "get_real", e, (vrs,))
 
     # ------------------------------------------------------------ FMU state
     def _get_fmu_state(self):

@@ -15,7 +15,7 @@ from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
 from quadcosim_plantcore import INTEGRATORS, PlantParameterError, PlantParams, integrate
 from quadcosim_plantcore.params import DESCRIPTIONS, check_value
-from quadcosim_plantcore.slave_support import DEFAULT_EXPERIMENT, GuardedSlave
+from quadcosim_plantcore.slave_support import DEFAULT_EXPERIMENT, GuardedSlave, callback_failed, guards_itself
 
 _isfinite = math.isfinite
 
@@ -102,10 +102,7 @@ class PlanarQuadrotor(GuardedSlave, Fmi2Slave):
                    initial=Fmi2Initial.exact, description="Fixed-step integrator: 'rk4' (default) or 'euler'",
                    setter=self._integrator_setter)
         )
-        self._fast_inputs = {v.value_reference: v.name for v in self.vars.values()
-                             if v.name in INPUTS}
-        self._fast_outputs = {v.value_reference: v.name for v in self.vars.values()
-                              if isinstance(v, Real) and v.name in STATES}
+        self._fast_exchange(INPUTS, STATES)  # (GuardedSlave.set_real/get_real: the per-step exchange)
         # a restored FMU state must hold what the setters accept (GuardedSlave._set_fmu_state)
         self._state_checks = {name: _check(name) for name in ("m", "g", "L", "J")}
         self._state_checks["max_substep"] = _check_substep
@@ -146,35 +143,32 @@ class PlanarQuadrotor(GuardedSlave, Fmi2Slave):
         for name in STATES:
             setattr(self, name, getattr(self, name + "0"))
 
+    @guards_itself  # (the per-step callback: the guard is its try/except, one Python call less)
     def do_step(self, current_time, step_size):
-        if self._refuse_step(current_time, step_size):
-            return False
-        state = (self.x, self.y, self.phi, self.vx, self.vy, self.omega)
         try:
-            new = integrate(state, (self.u1, self.u2, self.wind_fx, self.wind_fy, self.torque_dist),
-                            (self.m, self.g, self.L, self.J), step_size, self.max_substep, self.integrator)
-        except (ArithmeticError, ValueError) as e:
-            self._error(f"integration failed at t = {current_time!r}: {e}")
-            return False
-        if not _isfinite(sum(new)):
-            for name, value in zip(STATES, new):
-                if not _isfinite(value):
-                    self._error(
-                        f"state {name} became non-finite ({value!r}) in the step from t = {current_time!r} "
-                        f"of {step_size!r} s; the state is kept at its last finite value"
-                    )
-                    return False
-        self.x, self.y, self.phi, self.vx, self.vy, self.omega = new
-        self._time = current_time + step_size
-        return True
-
-    # Fast path for the per-step output exchange (inputs: GuardedSlave.set_real).
-    def get_real(self, vrs):
-        names = self._fast_outputs
-        try:
-            return [getattr(self, names[vr]) for vr in vrs]
-        except KeyError:
-            return super().get_real(vrs)
+            if (self._failed or not step_size > 0.0 or step_size - step_size != 0.0) \
+                    and self._refuse_step(current_time, step_size):  # (the checks, inlined first)
+                return False
+            state = (self.x, self.y, self.phi, self.vx, self.vy, self.omega)
+            try:
+                new = integrate(state, (self.u1, self.u2, self.wind_fx, self.wind_fy, self.torque_dist),
+                                (self.m, self.g, self.L, self.J), step_size, self.max_substep, self.integrator)
+            except (ArithmeticError, ValueError) as e:
+                self._error(f"integration failed at t = {current_time!r}: {e}")
+                return False
+            if not _isfinite(sum(new)):
+                for name, value in zip(STATES, new):
+                    if not _isfinite(value):
+                        self._error(
+                            f"state {name} became non-finite ({value!r}) in the step from t = {current_time!r} "
+                            f"of {step_size!r} s; the state is kept at its last finite value"
+                        )
+                        return False
+            self.x, self.y, self.phi, self.vx, self.vy, self.omega = new
+            self._time = current_time + step_size
+            return True
+        except BaseException as e:  # noqa: B036 - the guard (slave_support.guards_itself)
+            return callback_failed(self, "do_step", e, (current_time, step_size))
 
     # ---------------------------------------------------------------- FMU state
     # (restoring: GuardedSlave._set_fmu_state checks every entry, then sets them, _time included)
