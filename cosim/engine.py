@@ -337,7 +337,8 @@ def fmu_sha256(path: Path) -> str:
         st = path.stat()
     except OSError as e:  # --fmu MISSING: the run's message, not a traceback
         raise SimulationError(f"{path}: no such FMU ({e.strerror})") from None
-    key = (str(path.resolve()), st.st_size, st.st_mtime_ns)
+    # the file itself (device, inode, size, modification time), not its name: no path resolution per run
+    key = (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns)
     if key not in _SHA_CACHE:
         _SHA_CACHE[key] = sha256(path)
     return _SHA_CACHE[key]

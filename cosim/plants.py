@@ -1,4 +1,4 @@
-"""Plants the master steps: the plant FMU (fmu_plant.runtime.PlantFMU) or its linearisation.
+"""Plants the master steps: the plant FMU (fmu_plant.plant_fmu.PlantFMU) or its linearisation.
 
 Both offer the same small interface: ``input_names``, ``output_names``,
 ``step(inputs, t, h) -> outputs``, ``outputs()``, ``reset(parameters, start_time)`` and
@@ -23,7 +23,7 @@ from fmu_plant.core.errors import SimulationError
 from fmu_plant.core.integrators import substeps
 from fmu_plant.dynamics import hover_input, jacobians
 from fmu_plant.instance_pool import POOL, restart
-from fmu_plant.runtime import PLANT_INPUTS, PLANT_OUTPUTS, PlantFMU, plant_parameters
+from fmu_plant.plant_fmu import PLANT_INPUTS, PLANT_OUTPUTS, PlantFMU, plant_parameters
 
 
 def _discretize(A, B, h, method, max_substep):

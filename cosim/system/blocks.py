@@ -172,13 +172,20 @@ def _actuator(config: Mapping, ctx: BlockContext) -> Block:
 
 
 # ------------------------------------------------------- the quadrotor preset
-def scenario_part_key(config: Mapping) -> str:
+def scenario_part_key(config: Mapping, cache: dict | None = None) -> str:
     """The key of a ``scenario_part`` config's (scenario, blocks) in a run's block cache (the same for every
-    part of one scenario; :mod:`cosim.system.preset` puts the blocks it built under it)."""
+    part of one scenario; :mod:`cosim.system.preset` puts the blocks it built under it). With the run's
+    ``cache``, computed once per run for the parts sharing one scenario mapping."""
     import json
 
-    return json.dumps(["scenario_part", config["scenario"], config.get("base_dir"), config.get("plant_fmu")],
-                      sort_keys=True)
+    short = ("scenario_part", id(config["scenario"]), config.get("base_dir"), config.get("plant_fmu"))
+    if cache is not None and short in cache:  # (the mapping is alive while the run's cache is)
+        return cache[short][1]
+    key = json.dumps(["scenario_part", config["scenario"], config.get("base_dir"), config.get("plant_fmu")],
+                     sort_keys=True)
+    if cache is not None:
+        cache[short] = (config["scenario"], key)
+    return key
 
 
 def _scenario_part(config: Mapping, ctx: BlockContext):
@@ -188,8 +195,8 @@ def _scenario_part(config: Mapping, ctx: BlockContext):
     from ..blocks import build_blocks
     from ..scenario import load_scenario
 
-    key = scenario_part_key(config)
     cache = ctx.cache if ctx.cache is not None else {}
+    key = scenario_part_key(config, cache)
     if key not in cache:
         sc = load_scenario(config["scenario"], base_dir=config.get("base_dir"))
         cache[key] = (sc, build_blocks(sc, plant_fmu=config.get("plant_fmu")))
@@ -217,9 +224,18 @@ def _registry() -> dict[str, BlockType]:
     return types
 
 
+_TYPES: list = [None, None]  # (the controller registry's entries, the block types built from them)
+
+
 def block_types() -> dict[str, BlockType]:
-    """Every block type a system may use, by name (from the controller registry as it is now)."""
-    return _registry()
+    """Every block type a system may use, by name (from the controller registry as it is now: built again
+    whenever a kind was registered or changed since the last call)."""
+    from ..blocks import KINDS
+
+    kinds = tuple(KINDS.items())
+    if _TYPES[0] != kinds:
+        _TYPES[:] = [kinds, _registry()]
+    return _TYPES[1]
 
 
 def build_block(block: str, config: Mapping, ctx: BlockContext) -> Block:

@@ -64,7 +64,7 @@ def fmu_info(path: Path) -> FMUInfo:
     the archive or its modelDescription is refused."""
     path = Path(path)
     st = path.stat()
-    key = (str(path.resolve()), st.st_size, st.st_mtime_ns)
+    key = (str(path), st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns)  # (the file by its name and identity)
     with _LOCK:
         if key in _CACHE:
             return _CACHE[key]

@@ -22,7 +22,7 @@ from __future__ import annotations
 from datetime import datetime, timezone
 from pathlib import Path
 
-from fmu_plant.runtime import plant_parameters
+from fmu_plant.plant_fmu import PLANT_INPUTS, PLANT_OUTPUTS, plant_parameters
 
 from ..engine import COLUMN_ORDER, Master, data_flow_order, fmu_sha256, plant_fmu_path
 from ..result import Result, package_versions
@@ -46,8 +46,6 @@ def _translate(sc: Scenario, plant_fmu=None, resolve=plant_fmu_path):
     if sc.plant.kind == "linear":
         plant_out, plant_in = LinearPlant.output_names, LinearPlant.input_names
     else:
-        from fmu_plant.runtime import PLANT_INPUTS, PLANT_OUTPUTS
-
         plant_out, plant_in = PLANT_OUTPUTS, PLANT_INPUTS
     ordered, writer = data_flow_order(blocks, plant_out)
     config = {"scenario": sc.to_dict(), "base_dir": str(sc.base_dir),
@@ -102,7 +100,7 @@ def run_preset(scenario, fmu_path=None, plant_fmu=plant_fmu_path) -> Result:
     meta = {
         "scenario_name": sc.name,
         "scenario_source": sc.source,
-        "scenario": sc.to_dict(),  # the keys given: load_scenario() of it gives the same scenario
+        "scenario": config["scenario"],  # sc.to_dict(), the keys given: load_scenario() of it gives the same scenario
         "scenario_resolved": sc.model_dump(mode="json"),  # with every default filled in
         "hover_thrust": params.hover_thrust,
         "versions": package_versions(),
@@ -121,7 +119,8 @@ def run_preset(scenario, fmu_path=None, plant_fmu=plant_fmu_path) -> Result:
 
     # Ctrl-C waits until no FMU call is in progress (instantiate, reset, step; see Master.run)
     with deferred_sigint() as intr:
-        cache = {scenario_part_key(config): (sc, blocks)}  # the blocks built above are the run's
+        cache: dict = {}
+        cache[scenario_part_key(config, cache)] = (sc, blocks)  # the blocks built above are the run's
         with system_units(system, sc.base_dir, local_names=True, labels={PLANT: "plant"}, cache=cache) as \
                 (units, initial, columns, _):
             if path is not None:
