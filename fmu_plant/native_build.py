@@ -49,6 +49,7 @@ from .native_header import MAX_SUBSTEP as MAX_SUBSTEP
 from .native_header import MODEL_IDENTIFIER, variables_header
 from .python_build import build_fmu
 from .python_build import build_inputs as python_build_inputs
+from .staging import staging_folder
 from .stamp import source_digest
 
 HERE = Path(__file__).resolve().parent
@@ -268,9 +269,9 @@ def package_c_fmu(out: Path, md: bytes, sources: dict[str, bytes], c_sources, gu
     binaries: dict[str, dict[str, bytes]] = {}
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    # staged beside the output (not in the temp folder): removed on errors, Ctrl-C and SIGTERM (quadcosim.cli)
-    with tempfile.TemporaryDirectory(prefix=f".{out.name}.stage-", dir=out.parent) as td:
-        stage = Path(td)
+    # staged beside the output (not in the temp folder): removed on errors, Ctrl-C and SIGTERM (quadcosim.cli),
+    # and after a kill -9 by the next build of the same output (fmu_plant.staging)
+    with staging_folder(out) as stage:
         (stage / "sources").mkdir()
         for name, data in sources.items():
             (stage / "sources" / name).write_bytes(data)
