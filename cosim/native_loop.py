@@ -286,6 +286,7 @@ class CompiledLoop:
 
     def _pd_twin(self, block):
         """An instance of the native PD FMU that behaves as ``block`` (from the instance pool)."""
+        from controllers.native_build import PD_OUTPUTS
         from controllers.pd import PD_INPUTS
         from fmu_plant.instance_pool import POOL
 
@@ -293,7 +294,7 @@ class CompiledLoop:
         path = pd_twin_fmu()
         fmu, release = POOL.acquire(
             path, ("pd-twin", PD_INPUTS),
-            lambda: FMUInstance(path, instance_name="pd", inputs=PD_INPUTS, outputs=("u1", "u2"),
+            lambda: FMUInstance(path, instance_name="pd", inputs=PD_INPUTS, outputs=PD_OUTPUTS,
                                 parameters=params),
             lambda f: f.reset(params, 0.0))
         self._twins.append((fmu, release))

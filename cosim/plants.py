@@ -64,13 +64,13 @@ def _discretize(A, B, h, method, max_substep):
 class LinearPlant:
     """The plant linearised about hover (phi = 0, u1 = m g), stepped like the FMU.
 
-    x' = A (x - x_eq) + B (u - u_eq) with x_eq = 0 (the equilibrium holds at any x, y, so
-    positions are deviations from the origin) and u_eq = (m g, 0, 0, 0, 0) over the inputs
-    (u1, u2, wind_fx, wind_fy, torque_dist).
+    x' = A (x - x_eq) + B (u - u_eq) with x_eq = 0 (the equilibrium holds at any position, so
+    positions are deviations from the origin) and u_eq the hover input (:func:`fmu_plant.dynamics.hover_input`
+    for the commands, 0 for every other input of the generated model: the disturbances).
 
     Args:
         params: PlantParams
-        x0: initial state (6 values)
+        x0: initial state (one value per state of the generated model)
         method: "exact" (ZOH matrix exponential) or "rk4"/"euler" (the plant's integrator)
         max_substep: longest integrator sub-step (integrator methods)
     """
@@ -83,12 +83,13 @@ class LinearPlant:
         self.params = params
         self.method = method
         self.max_substep = float(max_substep)
-        u_eq = np.concatenate([hover_input(params), np.zeros(3)])
-        self.A, self.B, _ = jacobians(np.zeros(6), u_eq, params)
+        hover = hover_input(params)
+        u_eq = np.concatenate([hover, np.zeros(len(PLANT_INPUTS) - len(hover))])
+        self.A, self.B, _ = jacobians(np.zeros(len(PLANT_OUTPUTS)), u_eq, params)
         self.u_eq = u_eq
         self._cache = {}
         self.time = 0.0
-        self._x0 = np.zeros(6) if x0 is None else np.array(x0, dtype=float)
+        self._x0 = np.zeros(len(PLANT_OUTPUTS)) if x0 is None else np.array(x0, dtype=float)
         self.x = self._x0.copy()
 
     def matrices(self, h):

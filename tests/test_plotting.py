@@ -171,3 +171,24 @@ def test_x_des_is_visible_where_it_equals_y_des(runs):
         assert found["x_des"] >= 5 and found["y_des"] >= 5, found
     finally:
         plt.close(fig)
+
+
+def test_the_panels_come_from_the_model(monkeypatch):
+    """The standard plot's panels are the generated model's names grouped by unit (the layout every run plot
+    has had), and an input the model adds is drawn in the panel of its unit, or one of its own."""
+    from cosim.viz import plotting
+
+    panels, disturbances, style = plotting.model_panels()
+    assert panels == (
+        (("position (m)", ("x", "y", "x_des", "y_des")), ("angle phi (rad)", ("phi",))),
+        (("velocity (m/s)", ("vx", "vy")), ("angular rate omega (rad/s)", ("omega",))),
+        (("thrust (N)", ("u1", "u1_cmd", "F1", "F2")), ("moment (N m)", ("u2", "u2_cmd"))),
+        (("disturbance force (N)", ("wind_fx", "wind_fy")), ("disturbance torque (N m)", ("torque_dist",))))
+    assert disturbances == ("wind_fx", "wind_fy", "torque_dist") and style["x_des"]["drawstyle"] == "steps-post"
+    state, commands, others, units = plotting._model()
+    monkeypatch.setattr(plotting, "_model", lambda: (state, commands, (*others, "wind_fz", "heat"),
+                                                     {**units, "wind_fz": "N", "heat": "W"}))
+    panels, disturbances, _ = plotting.model_panels()
+    cells = {c[0]: c[1] for row in panels for c in row if c}
+    assert cells["disturbance force (N)"] == ("wind_fx", "wind_fy", "wind_fz") and cells["input (W)"] == ("heat",)
+    assert disturbances[-2:] == ("wind_fz", "heat")

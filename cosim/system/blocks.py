@@ -37,7 +37,7 @@ from fmu_plant.paper import PAPER_VALUES
 
 from ..keypath import fmt
 from ..scenario_errors import _tagged_member, message
-from ..schema import MotorLimitsConfig, Pos, SourceConfig, StrictModel
+from ..schema import COMMAND_SIGNALS, MotorLimitsConfig, Pos, SourceConfig, StrictModel
 
 #: the output variable of a source block
 SOURCE_OUTPUT = "y"
@@ -144,7 +144,7 @@ def _controller_builder(kind: str):
             problems += [p.removeprefix("controller.") for p in e.problems]
         if problems:
             raise ScenarioError(problems)
-        blocks = controller_factory(kind)(sc, ("u1", "u2"), None)
+        blocks = controller_factory(kind)(sc, COMMAND_SIGNALS, None)  # (the generated model's commands)
         if len(blocks) != 1:
             raise ScenarioError([f"(top level): controller kind {kind!r} makes {len(blocks)} blocks, a component "
                                  "is one"])

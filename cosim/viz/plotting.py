@@ -25,25 +25,81 @@ from pathlib import Path
 
 import numpy as np
 
-#: rows of (ylabel with unit, signals in drawing order) panels: the state, then the inputs
-PANELS = (
-    (("position (m)", ("x", "y", "x_des", "y_des")), ("angle phi (rad)", ("phi",))),
-    (("velocity (m/s)", ("vx", "vy")), ("angular rate omega (rad/s)", ("omega",))),
-    (("thrust (N)", ("u1", "u1_cmd", "F1", "F2")), ("moment (N m)", ("u2", "u2_cmd"))),
-    (("disturbance force (N)", ("wind_fx", "wind_fy")), ("disturbance torque (N m)", ("torque_dist",))),
-)
-DISTURBANCES = ("wind_fx", "wind_fy", "torque_dist")
+#: what a panel of one unit shows: the state's quantities, the commands', the other inputs' (disturbances)
+STATE_QUANTITY = {"m": "position", "rad": "angle", "m/s": "velocity", "rad/s": "angular rate"}
+COMMAND_QUANTITY = {"N": "thrust", "N.m": "moment"}
+INPUT_QUANTITY = {"N": "disturbance force", "N.m": "disturbance torque"}
+#: the colours of a panel's signals in order (a panel of one state signal: the last one)
+PALETTE = ("C0", "C1", "C2")
 
-STYLE = {
-    "x": dict(color="C0", lw=2.0), "y": dict(color="C1", lw=2.0),
-    "x_des": dict(color="#0b3d91", lw=1.8, ls=(0, (6, 6)), drawstyle="steps-post"),
-    "y_des": dict(color="#b34700", lw=1.8, ls=(6, (6, 6)), drawstyle="steps-post"),
-    "vx": dict(color="C0"), "vy": dict(color="C1"), "phi": dict(color="C2"), "omega": dict(color="C2"),
-    "u1": dict(color="C3", lw=2.0), "u1_cmd": dict(color="C3", lw=1.0, ls="--"),
-    "F1": dict(color="C0", lw=1.2), "F2": dict(color="C1", lw=1.2),
-    "u2": dict(color="C4", lw=2.0), "u2_cmd": dict(color="C4", lw=1.0, ls="--"),
-    "wind_fx": dict(color="C0"), "wind_fy": dict(color="C1"), "torque_dist": dict(color="C5"),
-}
+
+def _model():
+    """(state names, command names, other input names, unit of each): the generated model's names
+    (:mod:`fmu_plant.dynamics`; the commands are the inputs the controller writes, the first two) and the plant
+    FMU's units table (what its modelDescription declares)."""
+    from fmu_plant.dynamics import INPUT_NAMES, STATE_NAMES
+    from fmu_plant.python_build import PLANT_UNITS
+
+    return STATE_NAMES, INPUT_NAMES[:2], INPUT_NAMES[2:], PLANT_UNITS
+
+
+def _by_unit(names, units):
+    groups: dict = {}
+    for n in names:
+        groups.setdefault(units.get(n), []).append(n)
+    return groups
+
+
+def _label(quantity, unit, sigs, state):
+    shown = f" ({unit.replace('.', ' ')})" if unit else ""  # N.m -> N m
+    name = f" {sigs[0]}" if state and len(sigs) == 1 else ""
+    return f"{quantity}{name}{shown}"
+
+
+def model_panels():
+    """(rows of two (ylabel with unit, signals in drawing order) panels, the disturbance inputs, the style of
+    each signal), all from the model: a panel per unit of the state (with the setpoints of its signals), one
+    per unit of the commands (with the motor limits' commanded values and thrusts), one per unit of the other
+    inputs (the disturbances); a signal the model adds lands in the panel of its unit."""
+    from controllers.actuator import MotorLimits
+    from controllers.sources import SetpointSteps
+
+    state, commands, others, units = _model()
+    setpoints = SetpointSteps.outputs  # (x_des, y_des: the setpoint of each position)
+    commanded = dict(zip(commands, MotorLimits(1.0, 1.0).inputs))  # (its default inputs: the commanded values)
+    thrusts = tuple(s for s in MotorLimits.outputs if s not in commands)
+    style: dict = {}
+    cells = []
+    for unit, sigs in _by_unit(state, units).items():
+        des = [d for s in sigs for d in setpoints if d.startswith(f"{s}_")]
+        cells.append((_label(STATE_QUANTITY.get(unit, "state"), unit, sigs, True), (*sigs, *des)))
+        for i, s in enumerate(sigs):
+            style[s] = dict(color=PALETTE[i] if len(sigs) > 1 else PALETTE[-1])
+            if unit == "m":
+                style[s]["lw"] = 2.0
+        for d, (color, phase) in zip(des, (("#0b3d91", 0), ("#b34700", 6))):
+            style[d] = dict(color=color, lw=1.8, ls=(phase, (6, 6)), drawstyle="steps-post")
+    for k, (unit, sigs) in enumerate(_by_unit(commands, units).items()):
+        extra = [commanded[s] for s in sigs if s in commanded]
+        if units.get(commands[0]) == unit:
+            extra += list(thrusts)
+        cells.append((_label(COMMAND_QUANTITY.get(unit, "command"), unit, sigs, False), (*sigs, *extra)))
+        for s in sigs:
+            color = f"C{3 + k}"
+            style[s] = dict(color=color, lw=2.0)
+            if s in commanded:
+                style[commanded[s]] = dict(color=color, lw=1.0, ls="--")
+        if units.get(commands[0]) == unit:
+            for i, f in enumerate(thrusts):
+                style[f] = dict(color=PALETTE[i % 2], lw=1.2)
+    for unit, sigs in _by_unit(others, units).items():
+        cells.append((_label(INPUT_QUANTITY.get(unit, "input"), unit, sigs, False), tuple(sigs)))
+        for i, s in enumerate(sigs):
+            style[s] = dict(color=PALETTE[i] if len(sigs) > 1 else "C5")
+    if len(cells) % 2:
+        cells.append(None)
+    return tuple(tuple(cells[i:i + 2]) for i in range(0, len(cells), 2)), tuple(others), style
+
 
 #: the percentiles bounding the bulk of a panel's data
 PERCENTILE = 99.5
@@ -124,11 +180,13 @@ def draw_result(result, title=None):
     import matplotlib.pyplot as plt
 
     t = np.asarray(result.time, dtype=float)
-    quiet = [s for s in DISTURBANCES if s in result and not np.any(np.asarray(result[s]) != 0)]
+    panels, disturbances, style = model_panels()
+    quiet = [s for s in disturbances if s in result and not np.any(np.asarray(result[s]) != 0)]
 
     rows = []
-    for row in PANELS:
-        cells = [(ylabel, [s for s in sigs if s in result and s not in quiet]) for ylabel, sigs in row]
+    for row in panels:
+        cells = [(ylabel, [s for s in sigs if s in result and s not in quiet]) if ylabel else None
+                 for ylabel, sigs in (c or (None, ()) for c in row)]
         cells = [c if c[1] else None for c in cells]
         if any(cells):
             rows.append(cells)
@@ -151,7 +209,7 @@ def draw_result(result, title=None):
                     continue
                 ax = fig.add_subplot(gs[r, col], sharex=axes[0] if axes else None)
                 axes.append(ax)
-                _panel(ax, t, shown, result, *cell)
+                _panel(ax, t, shown, result, *cell, style=style)
                 if r == last[col]:
                     ax.set_xlabel("time (s)" + (f", first {t_stop:g} s of {t[-1]:g} s" if t_stop < t[-1] else ""))
                 else:
@@ -199,10 +257,11 @@ def signal_rows(result):
     return [cells[i:i + 2] for i in range(0, len(cells), 2)]
 
 
-def _panel(ax, t, shown, result, ylabel, sigs):
+def _panel(ax, t, shown, result, ylabel, sigs, style=None):
+    style = style or {}
     data = {s: np.asarray(result[s], dtype=float) for s in sigs}
     for s in sigs:
-        ax.plot(t[shown], data[s][shown], label=s, **STYLE.get(s, {}))  # what is not shown is not drawn
+        ax.plot(t[shown], data[s][shown], label=s, **style.get(s, {}))  # what is not shown is not drawn
     lo, hi, n_off = robust_limits([data[s][shown] for s in sigs])
     if np.isfinite(lo):
         pad = 0.08 * (hi - lo) if hi > lo else max(abs(lo) * 0.1, 1e-3)
@@ -217,7 +276,7 @@ def _panel(ax, t, shown, result, ylabel, sigs):
                         continue
                     k = int(np.flatnonzero(mask)[np.argmax(np.abs(d[mask]))])
                     ax.plot(t[mask], np.full(int(mask.sum()), edge), ls="none", marker=marker, ms=9,
-                            color=STYLE.get(s, {}).get("color", "k"), clip_on=False,
+                            color=style.get(s, {}).get("color", "k"), clip_on=False,
                             label=f"{s} off scale: {_fmt(d[k])} at {t[k]:.3g} s")
             ylabel = f"{ylabel}\nclipped at {PERCENTILE:g}th pct."
     ax.set_ylabel(ylabel)
