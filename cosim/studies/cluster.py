@@ -131,8 +131,11 @@ def local_cluster(n_workers: int, modules=()):
     # the nannies hand this configuration to their workers (WORKER_SETUP: Ctrl-C ignored, the heap frozen)
     with dask.config.set(QUIET_WORKERS), dask.config.set({"distributed.worker.preload": [WORKER_SETUP],
                                                           "distributed.worker.multiprocessing-method": method}):
+        # no dashboard; the scheduler's HTTP routes (health, metrics) on a free port of this machine only: with
+        # dashboard_address=None alone they took 8787 and warned "Port 8787 is already in use" when it was taken
         return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
-                            dashboard_address=None, silence_logs=logging.ERROR)
+                            dashboard_address=None, silence_logs=logging.ERROR,
+                            scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"})
 
 
 class Executor:
