@@ -8,14 +8,20 @@
   full entropy; 1 % failed points; 10^5 co-simulations would take a day here): target < 20 MB and interactive
   < 5 s.
 
-"Interactive" is the time from the navigation's start to the end of the page's drawing (``view.timings.drawn``,
-``performance.now()``), after which zoom, hover, the scrubber and clicks answer. Beside each page, in the same
-browser and the same run, the floor: a page holding nothing but plotly.min.js inline (what any self-contained
-plotly page costs), so the ratio says what the viewer adds on top of the library. Also timed: a zoom of the run
+"Interactive" is measured in the page's own clock (``performance.now()``, from the navigation's start): the
+page says it is ready (``quadcosimView.ready``: plotly.js compiled, the data unpacked, every plot's first
+drawing resolved, i.e. after plotly's ``afterplot``), then the mouse is moved over a plot (the first time row
+of the run; the middle of the sweep's scatter) and the time is taken when plotly's hover label is in the DOM.
+Beside each page, in the same browser and in turns: a blank page (its load event: what opening any file costs
+this browser now) and a page holding nothing but the full plotly.min.js inline (what any self-contained page of
+the full library costs before it draws anything), and a plain JavaScript loop (1e8 iterations) timed in the
+same browser, which says how fast the machine runs JavaScript at this moment. Also timed: a zoom of the run
 page (re-decimation of every trace from the full data) and a move of the replay's scrubber.
 
     python benchmarks/view_load.py [--rounds 3]
 
+Which plotly.js bundle each page carries is printed (``cosim/viz/view/bundles.py``: the partial bundles come
+from ``scripts/plotly_bundles.sh``; without them every page carries the full bundle).
 Prints the load average beside the figures (the machine is shared; quote ratios).
 """
 
@@ -104,27 +110,49 @@ def make_sweep(work: Path, n: int = 100_000) -> Path:
     return d
 
 
-def floor_page(work: Path) -> Path:
-    from cosim.viz.view.page import plotly_js
+def floor_pages(work: Path) -> dict:
+    from cosim.viz.view.bundles import plotly_js
 
-    p = work / "floor.html"
-    p.write_text("<!DOCTYPE html><html><body><script>" + plotly_js().decode() + "</script><script>"
-                 "window.quadcosimView={ready:true,timings:{drawn:performance.now()}};</script></body></html>")
-    return p
+    blank = work / "blank.html"
+    blank.write_text("<!DOCTYPE html><html><body><p>blank</p></body></html>")
+    full = work / "floor.html"
+    full.write_text("<!DOCTYPE html><html><body><script>" + plotly_js().decode() + "</script></body></html>")
+    return {"blank page": blank, "plotly.min.js alone (full bundle)": full}
 
 
-def open_timed(ctx, page_file: Path, action=None):
+def open_timed(ctx, page_file: Path, hover=None, action=None):
+    """(seconds to ready, seconds to the first hover answered, wall seconds, action's result) in the page's clock
+    from the navigation's start; for a page without quadcosimView: its load event."""
     page = ctx.new_page()
     url = page_file.resolve().as_uri()
     page.route("**/*", lambda r: r.continue_() if r.request.url == url else r.abort())
     t0 = time.perf_counter()
     page.goto(url, wait_until="commit")
-    page.wait_for_function("() => window.quadcosimView && window.quadcosimView.ready", timeout=300_000, polling=20)
+    if hover is None:
+        page.wait_for_load_state("load", timeout=300_000)
+        ready = page.evaluate("() => performance.getEntriesByType('navigation')[0].loadEventEnd") / 1000
+        hovered = ready
+    else:
+        page.wait_for_function("() => window.quadcosimView && window.quadcosimView.ready", timeout=300_000, polling=10)
+        ready = page.evaluate("() => window.quadcosimView.timings.drawn") / 1000
+        box = page.locator(hover).first.bounding_box()
+        page.mouse.move(box["x"] + 0.5 * box["width"], box["y"] + 0.5 * box["height"])
+        hovered = page.wait_for_function("() => document.querySelector('.hoverlayer .hovertext') && performance.now()",
+                                         timeout=300_000, polling=5).json_value() / 1000
     wall = time.perf_counter() - t0
-    drawn = page.evaluate("() => window.quadcosimView.timings.drawn") / 1000
     extra = action(page) if action else None
+    bundle = page.evaluate("() => { const e = document.getElementById('qv-lib'); return e ? e.dataset.bundle : '-'; }")
     page.close()
-    return drawn, wall, extra
+    return ready, hovered, wall, extra, bundle
+
+
+def js_loop_ms(ctx) -> float:
+    page = ctx.new_page()
+    page.goto("about:blank")
+    ms = page.evaluate("() => { const a = performance.now(); let s = 0; for (let i = 0; i < 1e8; i++) s += i % 7; "
+                       "return performance.now() - a + 0 * s; }")
+    page.close()
+    return ms
 
 
 def run_actions(page):
@@ -152,34 +180,44 @@ def main(argv=None) -> int:
             t0 = time.perf_counter()
             out, _ = view([src], work / f"{src.name}.html")
             pages[name] = (out, time.perf_counter() - t0)
-        floor = floor_page(work)
-        results = {name: [] for name in [*pages, "floor (plotly.min.js alone)"]}
-        actions = []
+        floors = floor_pages(work)
+        RUN, SWEEP = "run (10 s at 1 ms, 20 signals)", "sweep (10^5 points)"
+        hover_of = {RUN: "#qv-time .nsewdrag", SWEEP: "#qv-sweep .nsewdrag"}
+        files = {**{k: v[0] for k, v in pages.items()}, **floors}
+        results = {name: [] for name in files}
+        actions, loops = [], []
+        load0 = Path("/proc/loadavg").read_text().split()[:3]
         with sync_playwright() as p:
             ctx = p.chromium.launch_persistent_context(str(work / "profile"), executable_path=CHROMIUM,
                                                        headless=True, args=ARGS, viewport={"width": 1400, "height": 1000})
-            for _ in range(args.rounds):  # in turns: floor, run, sweep
-                results["floor (plotly.min.js alone)"].append(open_timed(ctx, floor)[:2])
-                name = "run (10 s at 1 ms, 20 signals)"
-                drawn, wall, act = open_timed(ctx, pages[name][0], run_actions)
-                results[name].append((drawn, wall))
-                actions.append(act)
-                name = "sweep (10^5 points)"
-                results[name].append(open_timed(ctx, pages[name][0])[:2])
+            open_timed(ctx, floors["blank page"])  # the browser's first page opens slower than any later one
+            for _ in range(args.rounds):  # in turns
+                loops.append(js_loop_ms(ctx))
+                for name, f in files.items():
+                    ready, hovered, wall, act, bundle = open_timed(ctx, f, hover_of.get(name),
+                                                                   run_actions if name == RUN else None)
+                    results[name].append((ready, hovered, wall, bundle))
+                    if act:
+                        actions.append(act)
             ctx.close()
-        load = Path("/proc/loadavg").read_text().split()[:3] if Path("/proc/loadavg").exists() else "?"
-        floor_med = statistics.median(d for d, _ in results["floor (plotly.min.js alone)"])
-        print(f"load average: {' '.join(load)}; {args.rounds} rounds, medians")
-        print(f"{'page':36} {'size MB':>8} {'build s':>8} {'interactive s':>14} {'/ floor':>8} {'wall s':>7}")
+        load1 = Path("/proc/loadavg").read_text().split()[:3]
+        med = statistics.median
+        print(f"load average before {' '.join(load0)}, after {' '.join(load1)}; {args.rounds} rounds in turns, medians; "
+              f"a 1e8-iteration JavaScript loop took {med(loops):.0f} ms in this browser (rounds: "
+              f"{', '.join(f'{x:.0f}' for x in loops)})")
+        blank = med(r[1] for r in results["blank page"])
+        print(f"{'page':36} {'bundle':>9} {'size MB':>8} {'build s':>8} {'ready s':>8} {'interactive s':>14} "
+              f"{'- blank s':>10} {'wall s':>7}")
         for name, rounds in results.items():
-            drawn = statistics.median(d for d, _ in rounds)
-            wall = statistics.median(w for _, w in rounds)
-            size, build = ((pages[name][0].stat().st_size / 1e6, pages[name][1]) if name in pages
-                           else (floor.stat().st_size / 1e6, 0.0))
-            print(f"{name:36} {size:8.2f} {build:8.2f} {drawn:14.2f} {drawn / floor_med:8.2f} {wall:7.2f}")
-        print(f"run page: zoom to 0.2 s (re-decimation of every trace) {statistics.median(a['zoom_ms'] for a in actions):.0f} ms, "
-              f"scrubber move {statistics.median(a['scrub_ms'] for a in actions):.0f} ms")
-        print("targets: run < 5 MB and < 2 s; sweep < 20 MB and < 5 s (absolute times depend on the load)")
+            size = files[name].stat().st_size / 1e6
+            build = pages[name][1] if name in pages else 0.0
+            hov = med(r[1] for r in rounds)
+            print(f"{name:36} {rounds[0][3]:>9} {size:8.2f} {build:8.2f} {med(r[0] for r in rounds):8.2f} "
+                  f"{hov:14.2f} {hov - blank:10.2f} {med(r[2] for r in rounds):7.2f}")
+        print(f"run page: zoom to 0.2 s (re-decimation of every trace) {med(a['zoom_ms'] for a in actions):.0f} ms, "
+              f"scrubber move {med(a['scrub_ms'] for a in actions):.0f} ms")
+        print("targets: run < 5 MB and interactive < 2 s; sweep < 20 MB and interactive < 5 s (on a quiet machine: "
+              "absolute times scale with the load, see the JavaScript loop)")
     return 0
 
 

@@ -15,3 +15,5 @@ if ! python -c "import torch" >/dev/null 2>&1; then
     python -m pip install -q --disable-pip-version-check "torch==2.13.0"
 fi
 python -m pip install -q --disable-pip-version-check -e ".[rl,studies,dev]"
+# plotly.js's partial bundles for quadcosim view (optional: needs npm; the pages open faster with them)
+bash scripts/plotly_bundles.sh || true

@@ -138,6 +138,25 @@ class Opened:
     def check_clean(self):
         assert self.errors == [], f"console errors: {self.errors}"
         assert self.requests == [self.url], f"requests other than the page itself: {self.requests}"
+        self.check_bundle()
+
+    def check_bundle(self):
+        """Every trace drawn is of a type the page's plotly.js bundle has (a partial bundle silently drops the
+        others), and the page carries the smallest installed bundle for its kind (cosim/viz/view/bundles.py)."""
+        from cosim.viz.view import bundles
+
+        bundle = self.js("() => document.getElementById('qv-lib').dataset.bundle")
+        drawn = set(self.js("() => [...document.querySelectorAll('.js-plotly-plot')]"
+                            ".flatMap(gd => (gd.data || []).map(t => t.type || 'scatter'))"))
+        has = dict(bundles.PARTIAL_BUNDLES).get(bundle)
+        if bundle != "plotly":
+            assert has is not None, bundle
+            assert drawn <= has, (bundle, drawn - has)
+        types = bundles.trace_types(self.js("() => ({kind: window.quadcosimView.content.kind, "
+                                            "status: window.quadcosimView.content.status, "
+                                            "fields: window.quadcosimView.content.fields})"))
+        assert drawn <= types, (drawn, types)  # bundles.trace_types knows every type app.js draws
+        assert bundle == bundles.choose(types)
 
 
 def _opener(browser_context, shots, pages):
@@ -193,8 +212,8 @@ def test_run_page_plots_every_signal_with_units(run_dir, run_page):
     assert sorted(t["column"] for t in traces) == sorted(header[1:])
     sp = {t["column"]: t["signal"] for t in traces if t["setpoint"]}
     assert sp == {"x_des": "x", "y_des": "y"}  # setpoints drawn in the row of their signal
-    titles = o.js("() => Object.entries(document.getElementById('qv-time').layout)"
-                  ".filter(([k]) => k.startsWith('yaxis')).map(([k, v]) => v.title.text)")
+    titles = o.js("() => [...document.querySelectorAll('#qv-time .qv-row-label')]"
+                  ".map(e => [...e.children].map(c => c.textContent).join('<br>'))")
     # units from the plant FMU's modelDescription
     for name, unit in (("x", "m"), ("phi", "rad"), ("vy", "m/s"), ("u2", "N.m"), ("omega", "rad/s")):
         assert f"{name}<br>[{unit}]" in titles, titles
@@ -241,7 +260,7 @@ def test_scrubber_puts_the_vehicle_at_the_recorded_position(run_dir, run_page):
         const find = role => gd.data.find(d => d.meta && d.meta.role === role);
         return {centre: [find('centre').x[0], find('centre').y[0]], body: [find('body').x, find('body').y],
                 rotors: [find('rotors').x, find('rotors').y], label: document.getElementById('qv-time-label').textContent,
-                cursor: document.getElementById('qv-time').layout.shapes[0].x0}; }""")
+                cursor: Number(document.querySelector('#qv-time .qv-cursor').dataset.t)}; }""")
     x, y, phi = (data[k, header.index(n)] for n in ("x", "y", "phi"))
     assert got["centre"] == [x, y]
     assert got["label"] == "t = 2.000 s" and got["cursor"] == data[k, 0]
@@ -301,8 +320,8 @@ def test_a_system_without_a_quadrotor_gets_plots_without_replay(work, open_page)
     o.check_clean()
     assert sorted(o.js("() => document.getElementById('qv-time').data.map(t => t.meta.column)")) == [
         "msd.v", "msd.x", "pd.u"]
-    titles = o.js("() => Object.entries(document.getElementById('qv-time').layout)"
-                  ".filter(([k]) => k.startsWith('yaxis')).map(([k, v]) => v.title.text)")
+    titles = o.js("() => [...document.querySelectorAll('#qv-time .qv-row-label')]"
+                  ".map(e => [...e.children].map(c => c.textContent).join('<br>'))")
     assert "msd.x<br>[m]" in titles and "msd.v<br>[m/s]" in titles
     assert o.js("() => document.getElementById('qv-replay')") is None
     assert "no replay" in o.js("() => document.body.innerText")

@@ -63,6 +63,10 @@
   // ------------------------------------------------------------------ helpers
   const PALETTE = ['#1f77b4', '#d62728', '#2ca02c', '#9467bd', '#ff7f0e', '#17becf', '#8c564b', '#e377c2'];
   const CONFIG = { displaylogo: false, responsive: true, scrollZoom: true, modeBarButtonsToRemove: ['toImage'] };
+  // every first drawing of a plot (plotly's promise, resolved after its afterplot): the page is ready when all are
+  const drawing = [];
+  const newPlot = (...a) => { const p = Plotly.newPlot(...a); drawing.push(p); return p; };
+  const react = (...a) => { const p = Plotly.react(...a); drawing.push(p); return p; };
   function el(tag, attrs, ...children) {
     const e = document.createElement(tag);
     for (const [k, v] of Object.entries(attrs || {})) {
@@ -136,7 +140,6 @@
     }
     return { x: xs.subarray(0, k), y: ys.subarray(0, k) };
   }
-  function unitText(u) { return u ? ` [${u}]` : ''; }
   // names and units from the data go into plotly's labels, which read a few HTML tags: shown as text
   const esc = (v) => String(v).replace(/[&<>"]/g, (c) => ({ '&': '&amp;', '<': '&lt;', '>': '&gt;', '"': '&quot;' })[c]);
 
@@ -156,17 +159,20 @@
       hoversubplots: 'axis', showlegend: runs.length > 1 || signals.length !== rows.length,
       legend: { orientation: 'h', y: 1.0, yanchor: 'bottom', x: 0 }, dragmode: 'zoom',
       xaxis: { anchor: 'y' + (n > 1 ? n : ''), title: { text: 'time [s]' }, showspikes: true, spikemode: 'across',
-        spikesnap: 'cursor', spikethickness: 1, spikedash: 'solid', spikecolor: '#777', hoverformat: '.10~g' },
-      shapes: [{ type: 'line', xref: 'x', yref: 'paper', x0: 0, x1: 0, y0: 0, y1: 1,
-        line: { color: '#d62728', width: 1.5 }, name: 'cursor' }],
+        spikesnap: 'cursor', spikethickness: 1, spikedash: 'solid', spikecolor: '#777', hoverformat: '.10~g',
+        ticklabeloverflow: 'allow' },
     };
-    const traces = [];
+    const traces = [], labels = [];
     rows.forEach((s, k) => {
       const ax = 'y' + (k ? k + 1 : '');
       const hi = 1 - k / n, lo = 1 - (k + 1) / n;
       const unit = (runs.find((r) => r.units && r.units[s] !== undefined) || { units: {} }).units[s] || '';
-      layout['yaxis' + (k ? k + 1 : '')] = { domain: [lo + gapFrac, hi - gapFrac], title: { text: `${esc(s)}${unitText(esc(unit)).replace(' ', '<br>')}`, font: { size: 11 } },
-        zeroline: false, hoverformat: '.10~g' };
+      // the row's name and unit are the page's own labels beside the axis (placeLabels), not plotly axis titles:
+      // plotly measures and moves every title against its tick labels, a fifth of the first drawing of 20 rows
+      layout['yaxis' + (k ? k + 1 : '')] = { domain: [lo + gapFrac, hi - gapFrac], zeroline: false, hoverformat: '.10~g',
+        ticklabeloverflow: 'allow' };
+      labels.push(el('div', { class: 'qv-row-label', 'data-axis': 'yaxis' + (k ? k + 1 : '') },
+        el('span', { text: s }), unit ? el('span', { text: `[${unit}]` }) : null));
       runs.forEach((r, ri) => {
         for (const [col, sp] of [[s, false], ...setpointsOf(s).map((c) => [c, true])]) {
           if (!r.arrays[col]) continue;
@@ -200,8 +206,28 @@
     const first = redecimate(null);
     traces.forEach((tr, i) => { tr.x = first.xs[i]; tr.y = first.ys[i]; });
     const t0 = runs[0].arrays.time;
-    if (t0.length) layout.shapes[0].x0 = layout.shapes[0].x1 = t0[0];
-    Plotly.newPlot(div, traces, layout, CONFIG);
+    // the replay's time: a line over the plot area drawn by the page, not a plotly shape (a shape on an
+    // autoranged axis makes every move a full replot of all the rows)
+    const cursor = el('div', { class: 'qv-cursor', hidden: '' });
+    let cursorT = t0.length ? t0[0] : 0;
+    function placeCursor() {
+      const L = div._fullLayout;
+      if (!L || !L.xaxis || !L.xaxis.l2p) return;
+      const px = L.xaxis.l2p(cursorT), inside = px >= 0 && px <= L.xaxis._length;
+      cursor.hidden = !inside;
+      cursor.dataset.t = String(cursorT);
+      if (inside) Object.assign(cursor.style, { left: `${L.xaxis._offset + px}px`, top: `${L._size.t}px`, height: `${L._size.h}px` });
+    }
+    function placeLabels() {
+      const L = div._fullLayout;
+      for (const e of labels) {
+        const ya = L && L[e.dataset.axis];
+        if (ya) Object.assign(e.style, { top: `${ya._offset + 0.5 * ya._length}px`, width: `${Math.max(20, L._size.l - 44)}px` });
+      }
+    }
+    div.classList.add('has-cursor');
+    newPlot(div, traces, layout, CONFIG).then(() => { div.append(cursor, ...labels); placeCursor(); placeLabels(); });
+    div.on('plotly_afterplot', () => { placeCursor(); placeLabels(); });
     div.on('plotly_relayout', (ev) => {
       let range = null;
       if (ev['xaxis.range[0]'] !== undefined) range = [ev['xaxis.range[0]'], ev['xaxis.range[1]']];
@@ -212,15 +238,9 @@
       Plotly.restyle(div, { x: d.xs, y: d.ys }, traces.map((_, i) => i));
     });
     if (onHover) div.on('plotly_hover', (ev) => { if (ev.points && ev.points.length) onHover(ev.points[0].x); });
-    let pending = null;
     return {
-      setCursor(t) {
-        if (pending === null) requestAnimationFrame(() => {
-          Plotly.relayout(div, { 'shapes[0].x0': pending, 'shapes[0].x1': pending });
-          pending = null;
-        });
-        pending = t;
-      },
+      setCursor(t) { cursorT = t; placeCursor(); },
+      cursor: () => cursorT,
       range: () => span,
     };
   }
@@ -278,8 +298,6 @@
       legend: { orientation: 'h', y: -0.2, yanchor: 'top' }, hovermode: 'closest',
       xaxis: { range: [cx - half, cx + half], title: { text: 'x [m]' }, zeroline: false },
       yaxis: { range: [cy - half, cy + half], title: { text: 'y [m]' }, scaleanchor: 'x', scaleratio: 1, zeroline: false } };
-    Plotly.newPlot(div, traces, layout, CONFIG);
-
     const t0 = flights[0].r.arrays.time;
     const scrub = el('input', { type: 'range', id: 'qv-scrub', min: '0', max: String(Math.max(0, t0.length - 1)), step: '1', value: '0', 'aria-label': 'time' });
     const play = el('button', { id: 'qv-play', type: 'button', text: 'Play' });
@@ -289,7 +307,7 @@
     controlsBox.append(el('div', { class: 'controls' }, play, scrub, speed, label));
     const state = { t: t0.length ? t0[0] : 0, playing: false, cursor: null, states: [] };
 
-    function draw(t) {
+    function vehicles(t) { // the traces' x, y of the vehicles at time t (nearest recorded sample)
       const xs = [], ys = [], idx = [];
       state.states = [];
       for (const { r, base } of vehicleIdx) {
@@ -313,12 +331,21 @@
         xs.push(gx === null ? [] : [gx]); ys.push(gy === null ? [] : [gy]); idx.push(base + 4);
         state.states.push({ label: r.label, index: k, t: r.arrays.time[k], x, y, phi });
       }
-      Plotly.restyle(div, { x: xs, y: ys }, idx);
+      return { xs, ys, idx };
+    }
+    function draw(t) {
+      const v = vehicles(t);
+      Plotly.restyle(div, { x: v.xs, y: v.ys }, v.idx);
+    }
+    function showTime(t) {
+      state.t = t;
+      scrub.value = String(nearestIndex(t0, t));
+      label.textContent = `t = ${(+t).toFixed(3)} s`;
     }
     function setTime(t, from) {
-      state.t = t;
-      if (from !== 'scrub') scrub.value = String(nearestIndex(t0, t));
-      label.textContent = `t = ${(+t).toFixed(3)} s`;
+      const k = from === 'scrub' ? scrub.value : null;
+      showTime(t);
+      if (k !== null) scrub.value = k;
       draw(t);
       if (state.cursor) state.cursor(t);
     }
@@ -340,7 +367,11 @@
       if (state.t >= t0[t0.length - 1]) setTime(t0[0]);
       state.playing = true; play.textContent = 'Pause'; last = null; requestAnimationFrame(frame);
     });
-    setTime(state.t);
+    // the first drawing has the vehicles at the first sample already (no restyle before the page is ready)
+    const first = vehicles(state.t);
+    first.idx.forEach((j, n) => { traces[j].x = first.xs[n]; traces[j].y = first.ys[n]; });
+    showTime(state.t);
+    newPlot(div, traces, layout, CONFIG);
     return { setTime, state, stop, div };
   }
 
@@ -359,7 +390,7 @@
     left.append(section('Signals', el('p', { class: 'hint', text: 'Drag to zoom (double-click: whole run), hover for the recorded values; the red line is the replay time.' }), timeDiv));
     const tp = timePlots(timeDiv, runs, (t) => { if (rp && !rp.state.playing) rp.setTime(t, 'hover'); });
     rp = replay(replayCard, runs, controls);
-    if (rp) { replayCard.append(controls); rp.state.cursor = tp.setCursor; rp.setTime(rp.state.t); } else {
+    if (rp) { replayCard.append(controls); rp.state.cursor = tp.setCursor; } else {
       replayCard.append(el('p', { class: 'hint', text: 'No planar quadrotor state (x, y, phi) in this result: no replay.' }));
     }
     const mkeys = [], mmap = runs.map((r) => new Map(r.metrics));
@@ -447,7 +478,7 @@
         traces.push(failedTrace(fyv));
         plotted = { mode: 'scatter' };
       }
-      Plotly.react(plotDiv, traces, layout, CONFIG);
+      react(plotDiv, traces, layout, CONFIG);
     }
     function rerunSnippet(i) {
       const changes = {};
@@ -522,7 +553,7 @@
     });
     const div = el('div', { id: 'qv-report-plot', class: 'plot' });
     main.append(section('The paper\'s numbers beside the reproduced ones', el('p', { class: 'hint', text: 'Difference from the published value, in % of it (hover for the values).' }), div));
-    Plotly.newPlot(div, traces, { height: Math.max(300, 22 * compared.length + 120), margin: { l: 260, r: 20, t: 10, b: 50 },
+    newPlot(div, traces, { height: Math.max(300, 22 * compared.length + 120), margin: { l: 260, r: 20, t: 10, b: 50 },
       xaxis: { title: { text: 'reproduced - paper [% of paper]' }, zeroline: true }, yaxis: { automargin: true, type: 'category' },
       legend: { orientation: 'h', y: 1.02, yanchor: 'bottom' }, hovermode: 'closest' }, CONFIG);
     const extra = [];
@@ -563,7 +594,7 @@
       });
       const d = el('div', { id, class: 'plot' });
       main.append(section(title, d));
-      Plotly.newPlot(d, traces, layout, CONFIG);
+      newPlot(d, traces, layout, CONFIG);
       figs.push(d);
     }
     for (const [task, table] of Object.entries(R)) {
@@ -588,7 +619,7 @@
           for (const s of sets) for (const e of pe[s][c] || []) if (typeof e[k] === 'number') { xs.push(s); ys.push(e[k]); }
           return { type: 'box', name: c, x: xs, y: ys, marker: { color: color(c) }, boxpoints: 'outliers', hovertemplate: `${esc(c)} %{x}: %{y:.6~g}<extra></extra>` };
         });
-        Plotly.react(d, traces, { height: 460, boxmode: 'group', margin: { l: 60, r: 10, t: 10, b: 40 }, yaxis: { title: { text: esc(k) }, type: k.includes('error') ? 'log' : 'linear' }, legend: { orientation: 'h', y: 1.05 } }, CONFIG);
+        react(d, traces, { height: 460, boxmode: 'group', margin: { l: 60, r: 10, t: 10, b: 40 }, yaxis: { title: { text: esc(k) }, type: k.includes('error') ? 'log' : 'linear' }, legend: { orientation: 'h', y: 1.05 } }, CONFIG);
       };
       sel.addEventListener('change', draw);
       draw();
@@ -607,6 +638,8 @@
     else if (C.kind === 'sweep') sweepPage(main);
     else if (C.kind === 'report') reportPage(main);
     else if (C.kind === 'benchmark') benchmarkPage(main);
+    mark('plotted');
+    await Promise.all(drawing);
     mark('drawn');
     view.ready = true;
     document.body.dataset.ready = 'true';

@@ -4,8 +4,9 @@ The page makes no request when it is opened (no CDN, no font, no image file: fig
 Three blocks of base64 text inside ``<script type="application/octet-stream">`` elements, each gzip
 data, unpacked by the browser's own ``DecompressionStream``:
 
-* ``qv-lib``: plotly.js, read at run time from the installed ``plotly`` Python package
-  (``plotly/package_data/plotly.min.js``; about 4.8 MB, 2.0 MB packed) -- nothing is vendored;
+* ``qv-lib``: plotly.js, the smallest bundle of the installed release with the page's trace types
+  (:mod:`.bundles`: a partial bundle of 1.2-1.5 MB when installed, else ``plotly.min.js`` of the ``plotly``
+  Python package, 4.8 MB, 2.0 MB packed; its name in ``data-bundle``) -- nothing is vendored;
 * ``qv-json``: the page's content as JSON; each float array in it is a reference ``{"$a": k}``;
 * ``qv-bin``: the float arrays, little-endian float64 with their bytes shuffled (all first bytes of the
   array, then all second bytes, ...) before gzip, which packs simulation data about twice as well.
@@ -20,12 +21,12 @@ import base64
 import functools
 import gzip
 import html
-import importlib.util
 import json
 from pathlib import Path
 
 import numpy as np
 
+from . import bundles
 from .markdown import to_html
 from .sources import ViewError, vehicle_columns
 
@@ -33,18 +34,6 @@ HERE = Path(__file__).resolve().parent
 #: the first line of every page this viewer writes (what --out may replace)
 MARKER = '<meta name="generator" content="quadcosim view">'
 PAGE_FORMAT = 1
-
-
-def plotly_js() -> bytes:
-    """plotly.min.js of the installed ``plotly`` package (the ``view`` extra)."""
-    spec = importlib.util.find_spec("plotly")
-    if spec is None or not spec.submodule_search_locations:
-        raise ModuleNotFoundError("No module named 'plotly'", name="plotly")
-    for folder in spec.submodule_search_locations:
-        f = Path(folder) / "package_data" / "plotly.min.js"
-        if f.is_file():
-            return f.read_bytes()
-    raise ViewError("the installed plotly package has no package_data/plotly.min.js (reinstall plotly)")
 
 
 class _Packer:
@@ -77,10 +66,10 @@ def _b64gz(data: bytes, level: int = 6) -> str:
     return base64.b64encode(gzip.compress(data, compresslevel=level, mtime=0)).decode("ascii")
 
 
-@functools.lru_cache(maxsize=1)
-def _packed_library() -> str:
-    """plotly.js packed for the page, once per process (the installed file does not change under it)."""
-    return _b64gz(plotly_js())
+@functools.lru_cache(maxsize=4)
+def _packed_library(name: str, js: bytes) -> str:
+    """A plotly.js bundle packed for the page, once per process and bundle."""
+    return _b64gz(js)
 
 
 def _prepare(content: dict) -> dict:
@@ -153,7 +142,11 @@ def build_html(content: dict, library: bytes | None = None) -> str:
     style = (HERE / "app.css").read_text(encoding="utf-8")
     if "</script" in script.lower() or "</style" in style.lower():
         raise AssertionError("app.js / app.css must not close their element")
-    lib = _b64gz(library) if library is not None else _packed_library()
+    if library is None:
+        bundle, library = bundles.library(content)
+        lib = _packed_library(bundle, library)
+    else:
+        bundle, lib = "given", _b64gz(library)
     title = html.escape(title_of(content))
     return (f"<!DOCTYPE html>\n<html lang=\"en\"><head>{MARKER}<meta charset=\"utf-8\">\n"
             f"<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\"><title>{title}</title>\n"
@@ -161,7 +154,7 @@ def build_html(content: dict, library: bytes | None = None) -> str:
             "<div id=\"qv-problems\" class=\"problems\" hidden></div>\n<main id=\"qv-main\">"
             "<p id=\"qv-loading\">Loading...</p></main>\n"
             "<noscript><p class=\"problems\">This page needs JavaScript.</p></noscript>\n"
-            f"<script type=\"application/octet-stream\" id=\"qv-lib\">{lib}</script>\n"
+            f"<script type=\"application/octet-stream\" id=\"qv-lib\" data-bundle=\"{bundle}\">{lib}</script>\n"
             f"<script type=\"application/octet-stream\" id=\"qv-json\">{_b64gz(text.encode('utf-8'), 9)}</script>\n"
             f"<script type=\"application/octet-stream\" id=\"qv-bin\">{_b64gz(b''.join(packer.chunks))}</script>\n"
             f"<script>{script}</script>\n</body></html>\n")
