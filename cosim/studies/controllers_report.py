@@ -231,19 +231,23 @@ WHY = [
     "position error, so the peak |phi| is smaller and the PD's losing transient does not occur. The MPC also plans with the per-motor "
     "limits as hard constraints and |phi| <= 0.6 rad as a soft one, so it never asks for thrust it cannot get; "
     "the fallback count of its unsolved QPs is listed above.",
-    "- **Mass and inertia +-30 %**: a mass error dm needs a thrust offset dm g. Only integral action supplies "
-    "it: the PID and the LQR with integral states remove the altitude offset; the PD keeps dm g / kp_y, and "
-    "the MPC (no integral state or disturbance model here) and the policy (trained on the nominal mass) keep "
-    "an offset, mostly beyond 2 cm.",
+    "- **Mass and inertia +-30 %**: a mass error dm needs a thrust offset dm g. Integral action supplies it: "
+    "the PID and the LQR with integral states remove the altitude offset, and so does the offset-free MPC, "
+    "whose disturbance observer takes the error as a constant acceleration (controllers/mpc.py); the PD keeps "
+    "dm g / kp_y, and the nominal policy (trained on the nominal mass) keeps an offset, mostly beyond 2 cm. "
+    "PPO-track was trained with the mass and inertia drawn within these +-30 % (docs/rl.md).",
     "- **Wind gusts** are over by 2 s; what is left at the end is the controller's own convergence: the "
     "LQR's integral states (integrated only within 0.2 m) are still settling at 5 s in some episodes, hence "
     "its 2 cm rate.",
-    "- **Tracking**: PID, LQR and MPC get the reference velocity as feed-forward (the PD and the policy see "
-    "only the position and lag most). None has acceleration feed-forward, so the remaining error is the lag "
-    "behind the reference's acceleration, smallest for the stiffest loop: the PID with the paper's gains. "
-    "The LQR/MPC weights were tuned for the step (small tilt), which makes them softer trackers.",
-    "- **The policy** wins the step metrics it was trained for (step to a goal with these motor limits), but "
-    "was never trained on moving goals: it tracks worst.",
+    "- **Tracking**: PID, LQR and MPC get the reference velocity as feed-forward (the PD and the nominal "
+    "policy see only the position and lag most). None of them has acceleration feed-forward, so their "
+    "remaining error is the lag behind the reference's acceleration, smallest for the stiffest of those "
+    "loops: the PID with the paper's gains; the LQR/MPC weights were tuned for the step (small tilt), which "
+    "makes them softer trackers. PPO-track reads the reference velocity and its change per sample (an "
+    "acceleration estimate: the feed-forward the others lack) and was trained on moving references "
+    "(docs/rl.md, \"The robust tracking policy\").",
+    "- **The nominal policy** wins the step metrics it was trained for (step to a goal with these motor "
+    "limits), but was never trained on moving goals: it tracks worst.",
 ]
 
 
