@@ -36,12 +36,15 @@ MEMORY_TARGET_MB = 100
 
 
 def fake_run(base, values, fmu_path=None, base_dir=None, trajectory=False):
-    """A record like a region-of-attraction point's, without the co-simulation."""
+    """A record like a region-of-attraction point's, without the co-simulation: its cost said to be a real point's
+    (7 ms: on Dask the batches, and so the tasks, are the real sweep's), the memory its process's peak."""
+    from cosim.studies.run import _peak_rss_mb
+
     phi, omega = values["initial_state.phi"], values["initial_state.omega"]
     ok = abs(phi) + abs(omega) / 50 < 3
     return {"status": "ok", "error_type": "", "error": "",
             "metrics": {"recovery_time": 1.0 + abs(phi) if ok else None, "peak_abs_phi": abs(phi) + 0.01 * abs(omega)},
-            "wall_s": 0.003, "cpu_s": 0.003, "pid": os.getpid(), "rss_mb": 100.0}
+            "wall_s": 0.007, "cpu_s": 0.007, "pid": os.getpid(), "rss_mb": _peak_rss_mb()}
 
 
 def sweep_file(folder: Path, n: int) -> Path:

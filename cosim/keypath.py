@@ -67,9 +67,13 @@ def set_path(mapping: dict, path: str, value) -> dict:
     A list index past the end, or a step into a scalar, is a :class:`ScenarioError` naming
     the path.
     """
+    return _set_in(copy.deepcopy(mapping), path, value)
+
+
+def _set_in(out: dict, path: str, value) -> dict:
+    """:func:`set_path` on ``out`` itself (no copy)."""
     if not valid_path(path):
         raise ScenarioError(f"{path!r}: not a key path (expected e.g. 'controller.gains.kp_x' or 'disturbances[0].value')")
-    out = copy.deepcopy(mapping)
     parts = split(path)
     node = out
     for i, part in enumerate(parts[:-1]):
@@ -99,6 +103,6 @@ def set_path(mapping: dict, path: str, value) -> dict:
 def apply_values(base: Mapping, values: Mapping) -> dict:
     """``base`` (deep-copied) with every ``path: value`` of ``values`` set, in order."""
     out = copy.deepcopy(dict(base))
-    for path, value in values.items():
-        out = set_path(out, path, value)
+    for path, value in values.items():  # one copy of the base, not one per value (a sweep point's cost)
+        out = _set_in(out, path, value)
     return out

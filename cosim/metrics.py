@@ -44,15 +44,20 @@ def normalized(v, v0, r):
 
 def overshoot(t, v, r, v0=0.0) -> float:
     """Peak overshoot in percent of the step size (0 when the response never passes r)."""
-    z = normalized(v, v0, r)
+    return _overshoot(normalized(v, v0, r))
+
+
+def _overshoot(z) -> float:
     return float(max(0.0, (z.max() - 1.0) * 100.0))
 
 
 def _first_crossing(t, z, level):
-    idx = np.nonzero(z >= level)[0]
-    if idx.size == 0:
+    above = z >= level
+    if above.size == 0:
         return None
-    i = int(idx[0])
+    i = int(above.argmax())  # the first True (0 when there is none: checked below)
+    if not above[i]:
+        return None
     if i == 0:
         return float(t[0])
     z0, z1 = z[i - 1], z[i]
@@ -60,19 +65,35 @@ def _first_crossing(t, z, level):
 
 
 def rise_time_10_90(t, v, r, v0=0.0):
-    z = normalized(v, v0, r)
+    return _rise_time_10_90(t, normalized(v, v0, r))
+
+
+def _rise_time_10_90(t, z):
     a, b = _first_crossing(t, z, 0.1), _first_crossing(t, z, 0.9)
     return None if a is None or b is None else b - a
 
 
 def rise_time_paper(t, v, r, v0=0.0):
     """ERRATA item 6: t(last sample with round(z, 1) == 0.9) - t(last with round(z, 1) == 0.1)."""
-    z = np.round(normalized(v, v0, r), 1)
-    i1 = np.nonzero(np.isclose(z, 0.1))[0]
-    i9 = np.nonzero(np.isclose(z, 0.9))[0]
-    if i1.size == 0 or i9.size == 0:
+    return _rise_time_paper(t, normalized(v, v0, r))
+
+
+def _last_true(mask):
+    """Index of the last True of a boolean array (None if there is none)."""
+    if mask.size == 0:
         return None
-    return float(t[i9[-1]] - t[i1[-1]])
+    j = mask.size - 1 - int(mask[::-1].argmax())
+    return j if mask[j] else None
+
+
+def _rise_time_paper(t, z):
+    # round(z, 1) is rint(10 z) / 10 (numpy's own definition), and of those values only 1/10 is within
+    # isclose's tolerance of 0.1 (the next ones are 0.1 away): round(z, 1) == 0.1 exactly when rint(10 z) == 1
+    tenths = np.rint(z * 10.0)
+    i1, i9 = _last_true(tenths == 1.0), _last_true(tenths == 9.0)
+    if i1 is None or i9 is None:
+        return None
+    return float(t[i9] - t[i1])
 
 
 def settling_time(t, v, r, v0=0.0, band=0.02, t_step=None):
@@ -123,11 +144,12 @@ def step_metrics(t, v, r, v0, t_step=0.0) -> dict:
         return {"setpoint": r, "initial": v0, "step_time": t_step, "overshoot": None, "rise_time_10_90": None,
                 "rise_time_paper": None, "settling_time_2pct": None, "steady_state_error": float(r - v[-1]),
                 "note": "no step (setpoint equals the initial value)"}
+    z = normalized(v, v0, r)  # once for the three metrics of the normalised response
     return {
         "setpoint": float(r), "initial": float(v0), "step_time": float(t_step),
-        "overshoot": overshoot(t, v, r, v0),
-        "rise_time_10_90": _none_if_nan(rise_time_10_90(t, v, r, v0)),
-        "rise_time_paper": _none_if_nan(rise_time_paper(t, v, r, v0)),
+        "overshoot": _overshoot(z),
+        "rise_time_10_90": _none_if_nan(_rise_time_10_90(t, z)),
+        "rise_time_paper": _none_if_nan(_rise_time_paper(t, z)),
         "settling_time_2pct": _none_if_nan(settling_time(t, v, r, v0, 0.02, t_step)),
         "steady_state_error": float(r - v[-1]),
     }

@@ -397,15 +397,22 @@ def _run_sweep(sweep, out_dir, workers, scheduler, client, progress, retry_faile
         if bar is not None:
             bar.close()
     df = build_table(sweep, points, records)
+    # what metadata.json says (written once the table is), then the points and their records go: at 10^5 points
+    # they are ~45 MB the table's writing (pyarrow, the CSV) would otherwise come on top of (benchmarks/sweep_memory.py)
+    meta = sweep_metadata(sweep, points, records, fmus, True, time.time() - started, backend)
+    n_points, n_run = len(points), len(todo)
+    del points, todo
+    records.clear()
     write_table(df, out_dir)
     if plot and sweep.plot:
         from .plots import draw
 
         draw(sweep, df, out_dir)
-    write_json(out_dir / METADATA, sweep_metadata(sweep, points, records, fmus, True, time.time() - started, backend))
+    write_json(out_dir / METADATA, meta)
     # where and how long: in an uncommitted run log beside the journal (git-ignored), not in metadata.json
     write_json(out_dir / RUN_LOG, {"wall_time_s": round(time.time() - started, 3), "backend": backend,
                                    "fmus": [str(Path(p).resolve()) for p in fmus],
-                                   "points_run": len(todo), "points_from_journal": len(points) - len(todo),
+                                   "points_run": n_run, "points_from_journal": n_points - n_run,
+                                   "peak_rss_mb": _peak_rss_mb(),  # this process's (the workers': the journal)
                                    "files": written_files(out_dir, sweep.name)})
     return df
