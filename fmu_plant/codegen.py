@@ -58,9 +58,20 @@ def _py_function(name, doc, exprs, shape=None):
     return "\n".join(lines)
 
 
+def _check_covered(table: str, values: dict, names) -> dict:
+    """``values`` in the order of ``names``, which it must cover exactly (a new input needs its unit and description)."""
+    missing, extra = [n for n in names if n not in values], [n for n in values if n not in names]
+    if missing or extra:
+        raise ValueError(f"fmu_plant/symbolic.py {table}: missing {missing}, not a variable {extra}")
+    return {n: values[n] for n in names}
+
+
 def python_source() -> str:
     _, _, _, rhs = symbolic.equations()
     A, B, G = symbolic.jacobians()
+    signals = (*symbolic.STATE_NAMES, *symbolic.INPUT_NAMES)
+    units = _check_covered("UNITS", symbolic.UNITS, (*signals, *symbolic.PARAM_NAMES))
+    descriptions = _check_covered("SIGNAL_DESCRIPTIONS", symbolic.SIGNAL_DESCRIPTIONS, signals)
     parts = [
         f'"""{HEADER}\n\nArgument order: state {symbolic.STATE_NAMES}, inputs {symbolic.INPUT_NAMES},\n'
         f'params {symbolic.PARAM_NAMES}.\n"""',
@@ -70,6 +81,13 @@ def python_source() -> str:
         f"STATE_NAMES = {symbolic.STATE_NAMES!r}",
         f"INPUT_NAMES = {symbolic.INPUT_NAMES!r}",
         f"PARAM_NAMES = {symbolic.PARAM_NAMES!r}",
+        f"UNITS = {units!r}",
+        f"SIGNAL_DESCRIPTIONS = {descriptions!r}",
+        "",
+        "",
+        "def inputs_of(obj):",
+        '    """The inputs held in the attributes of ``obj`` of their names, in argument order (the pythonfmu step)."""',
+        f"    return ({''.join(f'obj.{n}, ' for n in symbolic.INPUT_NAMES).rstrip()})",
         "",
         "",
         _py_function("rhs", "Time derivative of the state (tuple of 6 floats).", list(rhs)),

@@ -18,6 +18,7 @@ from pathlib import Path
 
 from . import fmu_archive
 from .core import errors as _errors
+from .core._generated import STATE_NAMES, UNITS
 from .fmu_archive import (
     check_fmu_path,
     complete_model_description,
@@ -34,16 +35,12 @@ CORE_PACKAGE = "quadcosim_plantcore"
 #: the error hierarchy the core raises, vendored into the FMU's core package as ``errors.py``
 ERRORS_MODULE = Path(_errors.__file__)
 
-PLANT_UNITS = {
-    "x": "m", "y": "m", "phi": "rad", "vx": "m/s", "vy": "m/s", "omega": "rad/s",
-    "u1": "N", "u2": "N.m", "wind_fx": "N", "wind_fy": "N", "torque_dist": "N.m",
-    "m": "kg", "g": "m/s2", "L": "m", "J": "kg.m2",
-    "x0": "m", "y0": "m", "phi0": "rad", "vx0": "m/s", "vy0": "m/s", "omega0": "rad/s",
-    "max_substep": "s",
-}
+#: the unit of every Real of the FMU: the states, inputs and parameters as fmu_plant/symbolic.py gives them (the
+#: generated code), the initial states as their states, the sub-step in s
+PLANT_UNITS = {**UNITS, **{s + "0": UNITS[s] for s in STATE_NAMES}, "max_substep": "s"}
 
 #: initial unknown -> the parameters it depends on
-PLANT_INITIAL_DEPENDENCIES = {s: [s + "0"] for s in ("x", "y", "phi", "vx", "vy", "omega")}
+PLANT_INITIAL_DEPENDENCIES = {s: [s + "0"] for s in STATE_NAMES}
 
 
 def build_fmu(out: os.PathLike | str = DEFAULT_OUT, check: bool = True) -> Path:

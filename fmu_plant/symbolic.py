@@ -20,6 +20,26 @@ import sympy as sp
 STATE_NAMES = ("x", "y", "phi", "vx", "vy", "omega")
 INPUT_NAMES = ("u1", "u2", "wind_fx", "wind_fy", "torque_dist")
 PARAM_NAMES = ("m", "g", "L", "J")
+#: the unit of every state, input and parameter (FMI unit names, as the modelDescriptions carry them)
+UNITS = {
+    "x": "m", "y": "m", "phi": "rad", "vx": "m/s", "vy": "m/s", "omega": "rad/s",
+    "u1": "N", "u2": "N.m", "wind_fx": "N", "wind_fy": "N", "torque_dist": "N.m",
+    "m": "kg", "g": "m/s2", "L": "m", "J": "kg.m2",
+}
+#: the description of every state and input (the parameters': fmu_plant/core/params.py, beside their checks)
+SIGNAL_DESCRIPTIONS = {
+    "x": "Horizontal position",
+    "y": "Vertical position (altitude)",
+    "phi": "Roll angle (positive counter-clockwise; not wrapped)",
+    "vx": "Horizontal velocity",
+    "vy": "Vertical velocity",
+    "omega": "Angular rate dphi/dt",
+    "u1": "Total thrust F1 + F2",
+    "u2": "Moment (L/2)(F1 - F2)",
+    "wind_fx": "External horizontal force (wind)",
+    "wind_fy": "External vertical force (wind)",
+    "torque_dist": "External disturbance torque",
+}
 
 
 def symbols():

@@ -130,3 +130,28 @@ def test_the_per_step_exchange_equals_the_per_variable_path():
     assert out["overflow_case"] == [False, 1e308, 1e308]
     failed, x, logged = out["output_set"]
     assert failed and x == 0.0 and any("output x cannot be set" in m for m in logged)
+
+
+def test_the_slaves_interface_comes_from_the_symbolic_model(plant_fmu):
+    """The pythonfmu plant's inputs, outputs, their descriptions and every unit of its modelDescription are
+    fmu_plant/symbolic.py's (through the generated code): nothing of them is typed twice."""
+    import xml.etree.ElementTree as ET
+    import zipfile
+
+    from fmu_plant import symbolic
+
+    out = _run("""
+        out["inputs"], out["states"] = list(M.INPUTS), list(M.STATES)
+        out["descriptions"] = dict(zip(M.INPUTS + M.STATES, M.INPUT_DESCRIPTIONS + M.STATE_DESCRIPTIONS))
+    """)
+    assert out["inputs"] == list(symbolic.INPUT_NAMES) and out["states"] == list(symbolic.STATE_NAMES)
+    assert out["descriptions"] == symbolic.SIGNAL_DESCRIPTIONS
+    md = ET.fromstring(zipfile.ZipFile(plant_fmu).read("modelDescription.xml"))
+    svs = {sv.get("name"): sv for sv in md.iter("ScalarVariable")}
+    assert [n for n, sv in svs.items() if sv.get("causality") == "input"] == list(symbolic.INPUT_NAMES)
+    for name, unit in symbolic.UNITS.items():
+        assert svs[name].find("Real").get("unit") == unit, name
+    for name in symbolic.STATE_NAMES:  # the initial states carry their state's unit
+        assert svs[name + "0"].find("Real").get("unit") == symbolic.UNITS[name]
+    for name, text in symbolic.SIGNAL_DESCRIPTIONS.items():
+        assert svs[name].get("description") == text

@@ -9,6 +9,13 @@ import math
 STATE_NAMES = ('x', 'y', 'phi', 'vx', 'vy', 'omega')
 INPUT_NAMES = ('u1', 'u2', 'wind_fx', 'wind_fy', 'torque_dist')
 PARAM_NAMES = ('m', 'g', 'L', 'J')
+UNITS = {'x': 'm', 'y': 'm', 'phi': 'rad', 'vx': 'm/s', 'vy': 'm/s', 'omega': 'rad/s', 'u1': 'N', 'u2': 'N.m', 'wind_fx': 'N', 'wind_fy': 'N', 'torque_dist': 'N.m', 'm': 'kg', 'g': 'm/s2', 'L': 'm', 'J': 'kg.m2'}
+SIGNAL_DESCRIPTIONS = {'x': 'Horizontal position', 'y': 'Vertical position (altitude)', 'phi': 'Roll angle (positive counter-clockwise; not wrapped)', 'vx': 'Horizontal velocity', 'vy': 'Vertical velocity', 'omega': 'Angular rate dphi/dt', 'u1': 'Total thrust F1 + F2', 'u2': 'Moment (L/2)(F1 - F2)', 'wind_fx': 'External horizontal force (wind)', 'wind_fy': 'External vertical force (wind)', 'torque_dist': 'External disturbance torque'}
+
+
+def inputs_of(obj):
+    """The inputs held in the attributes of ``obj`` of their names, in argument order (the pythonfmu step)."""
+    return (obj.u1, obj.u2, obj.wind_fx, obj.wind_fy, obj.torque_dist,)
 
 
 def rhs(x, y, phi, vx, vy, omega, u1, u2, wind_fx, wind_fy, torque_dist, m, g, L, J):

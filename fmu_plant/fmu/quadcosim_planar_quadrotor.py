@@ -14,28 +14,19 @@ from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Re
 from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
 from quadcosim_plantcore import INTEGRATORS, PlantParameterError, PlantParams, integrate
+from quadcosim_plantcore._generated import INPUT_NAMES, SIGNAL_DESCRIPTIONS, STATE_NAMES, inputs_of
 from quadcosim_plantcore.params import DESCRIPTIONS, check_value
 from quadcosim_plantcore.slave_support import DEFAULT_EXPERIMENT, GuardedSlave, callback_failed, guards_itself
 
 _isfinite = math.isfinite
 
-STATES = ("x", "y", "phi", "vx", "vy", "omega")
-STATE_DESCRIPTIONS = (
-    "Horizontal position",
-    "Vertical position (altitude)",
-    "Roll angle (positive counter-clockwise; not wrapped)",
-    "Horizontal velocity",
-    "Vertical velocity",
-    "Angular rate dphi/dt",
-)
-INPUTS = ("u1", "u2", "wind_fx", "wind_fy", "torque_dist")
-INPUT_DESCRIPTIONS = (
-    "Total thrust F1 + F2",
-    "Moment (L/2)(F1 - F2)",
-    "External horizontal force (wind)",
-    "External vertical force (wind)",
-    "External disturbance torque",
-)
+#: the state (the outputs) and the inputs, with their descriptions, as fmu_plant/symbolic.py defines them (the
+#: generated code): an input added there is an input of this FMU, held over each step and passed to the
+#: generated right-hand side in its order (``inputs_of``: the generated attribute reads, as fast as typed ones)
+STATES = STATE_NAMES
+STATE_DESCRIPTIONS = tuple(SIGNAL_DESCRIPTIONS[n] for n in STATES)
+INPUTS = INPUT_NAMES
+INPUT_DESCRIPTIONS = tuple(SIGNAL_DESCRIPTIONS[n] for n in INPUTS)
 
 
 class PlanarQuadrotor(GuardedSlave, Fmi2Slave):
@@ -151,8 +142,8 @@ class PlanarQuadrotor(GuardedSlave, Fmi2Slave):
                 return False
             state = (self.x, self.y, self.phi, self.vx, self.vy, self.omega)
             try:
-                new = integrate(state, (self.u1, self.u2, self.wind_fx, self.wind_fy, self.torque_dist),
-                                (self.m, self.g, self.L, self.J), step_size, self.max_substep, self.integrator)
+                new = integrate(state, inputs_of(self), (self.m, self.g, self.L, self.J), step_size,
+                                self.max_substep, self.integrator)
             except (ArithmeticError, ValueError) as e:
                 self._error(f"integration failed at t = {current_time!r}: {e}")
                 return False
