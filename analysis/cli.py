@@ -6,7 +6,7 @@ import sys
 
 
 def _report(args) -> int:
-    from fmu_plant.out_paths import check_out_folder
+    from fmikit.out_paths import check_out_folder
 
     from .report import DEFAULT_OUT, generate_report
 

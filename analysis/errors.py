@@ -1,6 +1,6 @@
 """Errors of the analysis package (rooted in the project's hierarchy and in ValueError)."""
 
-from fmu_plant.core.errors import QuadcosimError
+from fmikit.errors import QuadcosimError
 
 
 class AnalysisError(QuadcosimError, ValueError):

@@ -69,7 +69,7 @@ def time_c_host(host, plant, pd, work, sc):
     from controllers.pd import CascadedPD
     from cosim.blocks import build_blocks
     from cosim.interop.ssp_export import pd_fmu_parameters
-    from fmu_plant.runtime import plant_parameters
+    from fmu_plant.plant_fmu import plant_parameters
 
     pd_block = next(b for b in build_blocks(sc) if isinstance(b, CascadedPD))
     pv = plant_parameters(sc.plant_params(), sc.initial_state.as_tuple(), None, sc.plant.max_substep)

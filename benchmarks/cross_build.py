@@ -38,7 +38,7 @@ def build_all(out: Path, policy: Path, platforms) -> dict[str, Path]:
 
 def per_target(work: Path) -> dict[str, float]:
     """Seconds to compile the plant's FMI 2.0 sources for each platform, one after the other."""
-    from fmu_plant.cross import ALL, TARGETS, compile_for
+    from fmikit.cross import ALL, TARGETS, compile_for
     from fmu_plant.native_build import C_SOURCES, CFLAGS, native_sources, python_model_description
 
     _, sources, _ = native_sources(python_model_description())
@@ -59,7 +59,7 @@ def main(argv=None) -> int:
     ap.add_argument("--rounds", type=int, default=2, help="timed rounds after the warm-up (best is reported)")
     ap.add_argument("--policy", type=Path, default=ROOT / "results" / "ppo" / "robust" / "policy")
     args = ap.parse_args(argv)
-    from fmu_plant.cross import ALL
+    from fmikit.cross import ALL
 
     with tempfile.TemporaryDirectory(prefix="quadcosim_cross_bench_") as td:
         td = Path(td)

@@ -7,7 +7,7 @@ repetition; the ratios are between figures measured side by side in this run.
 
 Cases:
   direct          fmu_plant.core.integrators.integrate(...) called directly (no FMU)
-  python/runtime  the pythonfmu FMU through fmu_plant.runtime.FMUInstance (fmpy, pre-resolved
+  python/runtime  the pythonfmu FMU through fmikit.runtime.FMUInstance (fmpy, pre-resolved
                   ctypes calls and buffers)
   native/runtime  the native (C) FMU, same path
   python/fmpy     the pythonfmu FMU through plain fmpy FMU2Slave.setReal/doStep/getReal
@@ -40,7 +40,7 @@ sys.path.insert(0, str(ROOT))
 from fmu_plant.build import ensure_fmu  # noqa: E402
 from fmu_plant.core.integrators import integrate  # noqa: E402
 from fmu_plant.core.params import PlantParams  # noqa: E402
-from fmu_plant.runtime import PLANT_INPUTS, PLANT_OUTPUTS, PlantFMU  # noqa: E402
+from fmu_plant.plant_fmu import PLANT_INPUTS, PLANT_OUTPUTS, PlantFMU  # noqa: E402
 
 H = 1e-3
 P = PlantParams()

@@ -50,10 +50,10 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
 
     from cosim import native_loop
-    from cosim.keypath import apply_values
     from cosim.master import run_scenario
     from cosim.studies.run import plant_path, run_point
     from cosim.studies.spec import validate_scenario
+    from fmikit.keypath import apply_values
 
     stepping = []
     inner = native_loop.CompiledLoop.run

@@ -55,10 +55,10 @@ def sweep_spec(points: int) -> dict:
 def child_loop(sweep_file: str) -> None:
     """The reference: a plain loop of run_scenario over the sweep's points, in this process."""
     sys.path.insert(0, str(ROOT))
-    from cosim.keypath import apply_values
     from cosim.master import run_scenario
     from cosim.scenario import load_scenario
     from cosim.studies.spec import load_sweep
+    from fmikit.keypath import apply_values
 
     sweep = load_sweep(sweep_file)
     for p in sweep.points():

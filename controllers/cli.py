@@ -5,14 +5,14 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from fmu_plant.cross import add_platforms_argument
+from fmikit.cross import add_platforms_argument
 
 
 def _build_controller(args) -> int:
+    from fmikit.fmu_archive import pythonfmu_options, validate
+    from fmikit.out_paths import check_out_file
+    from fmikit.stamp import build_on_purpose
     from fmu_plant.build import sha256
-    from fmu_plant.fmu_archive import pythonfmu_options, validate
-    from fmu_plant.out_paths import check_out_file
-    from fmu_plant.stamp import build_on_purpose
 
     if args.native:
         from .native_build import DEFAULT_PD_OUT as default
@@ -20,7 +20,7 @@ def _build_controller(args) -> int:
         from .native_build import build_options
         from .native_build import pd_build_inputs as build_inputs
         options = build_options()
-        from fmu_plant.cross import with_platforms
+        from fmikit.cross import with_platforms
 
         build, options, _ = with_platforms(build, options, args.platforms)
     elif args.platforms is not None:
@@ -40,9 +40,9 @@ def _build_controller(args) -> int:
 
 
 def _export_policy(args) -> int:
+    from fmikit.cross import parse_platforms
+    from fmikit.out_paths import check_out_file
     from fmu_plant.build import sha256
-    from fmu_plant.cross import parse_platforms
-    from fmu_plant.out_paths import check_out_file
 
     from .policy_fmu import export_policy_fmu
 

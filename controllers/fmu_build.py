@@ -5,8 +5,8 @@ The FMU runs the in-process block's own code: ``controllers/base.py``, ``pd.py``
 resources as the package ``quadcosim_pdcore``, beside the model script
 ``controllers/fmu/quadcosim_pd_controller.py``. The modelDescription is completed (units,
 ModelStructure) and the archive made reproducible with the shared helpers of
-:mod:`fmu_plant.fmu_archive`, then validated with fmpy; any problem raises :class:`FMUBuildError`.
-:func:`ensure_pd_fmu` rebuilds it through :func:`fmu_plant.stamp.ensure_built` when its inputs change.
+:mod:`fmikit.fmu_archive`, then validated with fmpy; any problem raises :class:`FMUBuildError`.
+:func:`ensure_pd_fmu` rebuilds it through :func:`fmikit.stamp.ensure_built` when its inputs change.
 """
 
 from __future__ import annotations
@@ -15,8 +15,8 @@ import os
 import tempfile
 from pathlib import Path
 
-from fmu_plant import fmu_archive
-from fmu_plant.fmu_archive import (
+from fmikit import fmu_archive
+from fmikit.fmu_archive import (
     check_fmu_path,
     complete_model_description,
     pythonfmu_build,
@@ -24,7 +24,7 @@ from fmu_plant.fmu_archive import (
     reproducible_archive,
     validate_or_remove,
 )
-from fmu_plant.stamp import ensure_built
+from fmikit.stamp import ensure_built
 
 HERE = Path(__file__).resolve().parent
 SCRIPT = HERE / "fmu" / "quadcosim_pd_controller.py"
@@ -76,9 +76,9 @@ def build_inputs() -> list[Path]:
 
 def ensure_pd_fmu(build_dir: os.PathLike | str | None = None) -> Path:
     """Path of an up-to-date PD controller FMU in ``build_dir`` (default
-    :func:`fmu_plant.locations.default_build_dir`), (re)built when its sources changed."""
+    :func:`fmikit.locations.default_build_dir`), (re)built when its sources changed."""
     if build_dir is None:
-        from fmu_plant.locations import default_build_dir
+        from fmikit.locations import default_build_dir
 
         build_dir = default_build_dir()
     return ensure_built(Path(build_dir) / DEFAULT_OUT.name, build_inputs(), build_pd_fmu, pythonfmu_options())

@@ -40,7 +40,7 @@ samples since it was computed); when that plan is used up, hover thrust m g and 
 (clipped to the motor limits). Such a sample is counted (``stats['fallbacks']``, and the
 output ``mpc_fallbacks``). A controller that never solved is not MPC: when the first
 :data:`MAX_INITIAL_FALLBACKS` solves of a run all fail, the block stops the run with a
-:class:`~fmu_plant.core.errors.SimulationError` naming OSQP's status (instead of flying the fallback and
+:class:`~fmikit.errors.SimulationError` naming OSQP's status (instead of flying the fallback and
 saying so only in a column); after one solve succeeded it never raises. The output ``mpc_solve_time``
 is the wall time (s) of the last update + solve, ``mpc_solve_cpu_time`` its CPU time in this
 thread (which leaves out waiting for a core on a busy machine); ``stats`` keeps both for every solve.
@@ -54,7 +54,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from fmu_plant.core.errors import SimulationError
+from fmikit.errors import SimulationError
 from fmu_plant.core.params import PlantParams
 
 from .base import Block

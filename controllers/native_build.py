@@ -29,8 +29,9 @@ import zipfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-from fmu_plant.core.errors import FMUBuildError
-from fmu_plant.fmu_archive import check_fmu_path, pythonfmu_options
+from fmikit.errors import FMUBuildError
+from fmikit.fmu_archive import check_fmu_path, pythonfmu_options
+from fmikit.stamp import ensure_built
 from fmu_plant.native_build import (
     CFLAGS,
     FMI_HEADERS,
@@ -42,7 +43,6 @@ from fmu_plant.native_build import (
     package_c_fmu,
 )
 from fmu_plant.native_build import NATIVE_DIR as PLANT_NATIVE_DIR
-from fmu_plant.stamp import ensure_built
 
 from .pd import FIRST_SAMPLE_MODES, PD_INPUTS
 from .pd_law import MODEL_DEFAULTS, PAPER_GAINS, PHIDOT_DES_MODES, X_LOOP_SIGNS, PDLaw, PDLawError
@@ -249,12 +249,12 @@ def build_options(cc: str | None = None) -> dict:
 
 def ensure_native_pd_fmu(build_dir: os.PathLike | str | None = None, platforms=None) -> Path:
     """Path of an up-to-date native PD controller FMU in ``build_dir`` (default
-    :func:`fmu_plant.locations.default_build_dir`), (re)built when its sources changed; with a binary per
-    platform of ``platforms`` (None: the host's; :func:`fmu_plant.cross.with_platforms`)."""
-    from fmu_plant.cross import with_platforms
+    :func:`fmikit.locations.default_build_dir`), (re)built when its sources changed; with a binary per
+    platform of ``platforms`` (None: the host's; :func:`fmikit.cross.with_platforms`)."""
+    from fmikit.cross import with_platforms
 
     if build_dir is None:
-        from fmu_plant.locations import default_build_dir
+        from fmikit.locations import default_build_dir
 
         build_dir = default_build_dir()
     build, options, build_dir = with_platforms(build_native_pd_fmu, build_options(), platforms, build_dir)
@@ -275,7 +275,7 @@ def rebuild_with_fmpy(fmu: os.PathLike | str, out: os.PathLike | str) -> Path:
     from fmpy.build import build_platform_binary
     from fmpy.util import create_zip_archive
 
-    from fmu_plant.archive import safe_extract
+    from fmikit.archive import safe_extract
 
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -14,8 +14,8 @@ import subprocess
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-from fmu_plant.archive import parse_xml, read_member, safe_extract
-from fmu_plant.core.errors import FMUBuildError
+from fmikit.archive import parse_xml, read_member, safe_extract
+from fmikit.errors import FMUBuildError
 from fmu_plant.native_build import NATIVE_DIR, _platform, fmi_include_dir
 
 HOST_SOURCE = Path(__file__).resolve().parent / "native" / "closed_loop_host.c"

@@ -32,8 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
-from fmu_plant.core.errors import QuadcosimError, SimulationError
-from fmu_plant.out_paths import claim_out_folder
+from fmikit.errors import QuadcosimError, SimulationError
+from fmikit.out_paths import claim_out_folder
 
 from .actuator import thrusts_to_inputs
 from .base import Block

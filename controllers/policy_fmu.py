@@ -22,10 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
-from fmu_plant.core.errors import FMUBuildError
+from fmikit.errors import FMUBuildError
+from fmikit.fmu_archive import UNIT_DEFINITIONS, check_fmu_path
+from fmikit.stamp import ensure_built, source_digest
 from fmu_plant.core.slave_support import DEFAULT_EXPERIMENT
-from fmu_plant.fmu_archive import UNIT_DEFINITIONS, check_fmu_path
-from fmu_plant.stamp import ensure_built, source_digest
 
 from .native_build import (
     CONTROLLER_GLUE,
@@ -199,12 +199,12 @@ def policy_build_inputs(policy) -> list[Path]:
 
 def ensure_policy_fmu(policy, build_dir: os.PathLike | str | None = None, platforms=None) -> Path:
     """An up-to-date policy FMU for ``policy`` in ``build_dir`` (default
-    :func:`fmu_plant.locations.default_build_dir`; named by the digest of its inputs), with a binary per
-    platform of ``platforms`` (None: the host's; :func:`fmu_plant.cross.with_platforms`)."""
-    from fmu_plant.cross import with_platforms
+    :func:`fmikit.locations.default_build_dir`; named by the digest of its inputs), with a binary per
+    platform of ``platforms`` (None: the host's; :func:`fmikit.cross.with_platforms`)."""
+    from fmikit.cross import with_platforms
 
     if build_dir is None:
-        from fmu_plant.locations import default_build_dir
+        from fmikit.locations import default_build_dir
 
         build_dir = default_build_dir()
     inputs = policy_build_inputs(policy)

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fmu_plant.core.errors import QuadcosimError
+from fmikit.errors import QuadcosimError
 
 FORMAT = "quadcosim-policy"
 VERSION = 1

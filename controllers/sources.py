@@ -23,7 +23,7 @@ from bisect import bisect_right
 from collections.abc import Sequence
 from pathlib import Path
 
-from fmu_plant.core.errors import ScenarioError
+from fmikit.errors import ScenarioError
 
 from .base import Block
 

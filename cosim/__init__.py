@@ -2,8 +2,8 @@
 
 - :mod:`cosim.scenario` -- a YAML scenario loaded and validated into a :class:`Scenario`, every problem
   named by its key path (the pydantic models in :mod:`cosim.schema`, the cross-key checks in
-  :mod:`cosim.scenario_checks`, the wording in :mod:`cosim.scenario_errors`).
-- :mod:`cosim.keypath` -- the one key-path implementation (``a.b[2].c``) of scenarios, sweeps and the report.
+  :mod:`cosim.scenario_checks`, the wording in :mod:`fmikit.validation`).
+- :mod:`fmikit.keypath` -- the one key-path implementation (``a.b[2].c``) of scenarios, sweeps and the report.
 - :mod:`cosim.blocks` -- the block factory (scenario -> controller blocks), :class:`~cosim.blocks.FMUBlock`.
 - :mod:`cosim.master` -- the fixed-step master (:class:`Master`, :func:`run_scenario`);
   :mod:`cosim.native_loop` -- its compiled stepping loop (``cosim/native/fixed_step_loop.c``) for runs

@@ -33,7 +33,7 @@ from controllers.sources import (
     table_file,
 )
 from controllers.trajectory import Trajectory
-from fmu_plant.core.errors import ScenarioError
+from fmikit.errors import ScenarioError
 from fmu_plant.core.params import PlantParams
 
 from .controller_kinds import KINDS, register_kind

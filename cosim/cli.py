@@ -24,9 +24,9 @@ import sys
 import time
 from pathlib import Path
 
-from fmu_plant.core.errors import QuadcosimError, ScenarioError, SimulationError
-from fmu_plant.locations import RUNS
-from fmu_plant.out_paths import check_out_folder, claim_out_folder
+from fmikit.errors import QuadcosimError, ScenarioError, SimulationError
+from fmikit.locations import RUNS
+from fmikit.out_paths import check_out_folder, claim_out_folder
 from fmu_plant.paper import PUBLISHED, TABLE_SCENARIOS
 
 from .metrics import compute_metrics, metrics_table

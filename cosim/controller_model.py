@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fmu_plant.core.errors import ScenarioError
+from fmikit.errors import ScenarioError
 
 from .linearize import directional_linearization, fmu_linearization, provides_directional_derivatives
 

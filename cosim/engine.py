@@ -1,7 +1,7 @@
 """The fixed-step co-simulation engine (:mod:`cosim.master` is its face: it re-exports everything here and adds
 :func:`cosim.master.run_scenario`).
 
-:class:`Master` steps one plant (the plant FMU through :class:`fmu_plant.runtime.PlantFMU`,
+:class:`Master` steps one plant (the plant FMU through :class:`fmu_plant.plant_fmu.PlantFMU`,
 or :class:`cosim.plants.LinearPlant`) together with blocks
 (:class:`controllers.base.Block`) connected by signal names:
 
@@ -37,7 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from controllers.base import Block
-from fmu_plant.core.errors import FMUBuildError, SimulationError
+from fmikit.errors import FMUBuildError, SimulationError
 from fmu_plant.dynamics import INPUT_NAMES, STATE_NAMES
 
 from .native_loop import LOOPS, compiled_loop
@@ -345,9 +345,9 @@ def fmu_sha256(path: Path) -> str:
 
 
 def default_build_dir() -> Path:
-    """Where FMUs are built: :func:`fmu_plant.locations.default_build_dir` ($QUADCOSIM_BUILD_DIR, the
+    """Where FMUs are built: :func:`fmikit.locations.default_build_dir` ($QUADCOSIM_BUILD_DIR, the
     checkout's build/, or a per-user cache for an installed wheel)."""
-    from fmu_plant.locations import default_build_dir as build_dir
+    from fmikit.locations import default_build_dir as build_dir
 
     return build_dir()
 

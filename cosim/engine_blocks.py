@@ -9,7 +9,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 
 from controllers.base import Block
-from fmu_plant.runtime import FMUInstance
+from fmikit.runtime import FMUInstance
 
 
 class FMUBlock(Block):

@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fmu_plant.core.errors import QuadcosimError
+from fmikit.errors import QuadcosimError
 from fmu_plant.core.params import PlantParams
 from fmu_plant.dynamics import INPUT_NAMES, STATE_NAMES, hover_input, jacobians
 
@@ -149,7 +149,7 @@ def _state_columns(fmu, start_values, x0, base_inputs, h, eps):
 
 def _input_columns(fmu, g0, base_inputs, h, eps):
     """D and Gamma columns (u1, u2, g): each input perturbed by +-eps from one saved FMU state."""
-    from fmu_plant.runtime import PLANT_INPUTS
+    from fmu_plant.plant_fmu import PLANT_INPUTS
 
     n = len(fmu.outputs())
     D, Gamma = np.zeros((n, len(PAPER_INPUTS))), np.zeros((n, len(PAPER_INPUTS)))
@@ -192,7 +192,7 @@ def fmu_linearization(fmu_path, params=None, x0=None, u0=None, h=1e-2, eps=1e-4,
             truncation error is O(eps^2) (the dynamics are smooth), the rounding error
             about 1e-16 / (eps h), both far below 1e-5 for the defaults
     """
-    from fmu_plant.runtime import PLANT_OUTPUTS
+    from fmu_plant.plant_fmu import PLANT_OUTPUTS
 
     from .plants import acquire_plant
 
@@ -231,11 +231,11 @@ def fmu_linearization(fmu_path, params=None, x0=None, u0=None, h=1e-2, eps=1e-4,
 
 def provides_directional_derivatives(fmu_path) -> bool:
     """Whether the Co-Simulation FMU declares directional derivatives (the native FMUs do, pythonfmu's not)."""
-    from fmu_plant.archive import read_model_description
+    from fmikit.archive import read_model_description
 
     md = read_model_description(fmu_path)
     if md.fmiVersion.startswith("3."):  # fmpy 0.3 does not read FMI 3.0's providesDirectionalDerivatives
-        from fmu_plant.archive import parse_xml, read_member
+        from fmikit.archive import parse_xml, read_member
 
         path = Path(fmu_path)
         xml = (path / "modelDescription.xml").read_bytes() if path.is_dir() else read_member(path, "modelDescription.xml")
@@ -250,7 +250,7 @@ def directional_linearization(fmu_path, params=None, x0=None, u0=None, outputs=P
     The FMU must provide directional derivatives (the native FMUs, FMI 2.0 or 3.0) and declare the
     state derivatives ``der(x)``..; the pythonfmu FMU does neither (a LinearizationError says so).
     """
-    from fmu_plant.runtime import PLANT_OUTPUTS, PlantFMU
+    from fmu_plant.plant_fmu import PLANT_OUTPUTS, PlantFMU
 
     if not provides_directional_derivatives(fmu_path):
         raise LinearizationError(f"{fmu_path}: the FMU provides no directional derivatives "

@@ -3,7 +3,7 @@ is a native co-simulation FMU (FMI 2.0 or 3.0) or a block with a C twin.
 
 :func:`compiled_loop` decides, for one :class:`cosim.master.Master` run (either form: ``Master(plant, blocks)``
 or :meth:`~cosim.master.Master.of_units`, any number of units in any order, Gauss-Seidel or Jacobi), whether the
-compiled loop can step it: every stepped unit is a :class:`~fmu_plant.runtime.FMUInstance` of a native FMU (not
+compiled loop can step it: every stepped unit is a :class:`~fmikit.runtime.FMUInstance` of a native FMU (not
 a pythonfmu one; a system's FMU component when it exchanges Float64 variables only, :func:`stepped_instance`),
 and every block is an :class:`~cosim.engine_blocks.FMUBlock` of such an FMU (or a
 :class:`~cosim.engine_blocks.OneStepDelay` of one: the Jacobi exchange) or one of the blocks of :data:`TWINS`:
@@ -12,16 +12,16 @@ and every block is an :class:`~cosim.engine_blocks.FMUBlock` of such an FMU (or 
   repeated in the C file, operation for operation;
 * :class:`~controllers.pd.CascadedPD`: the native PD controller FMU (``controllers/native/pd_controller.c``,
   the same law, bit-equal to the block: tests/test_native_loop.py), an instance from the process's
-  instance pool (:mod:`fmu_plant.instance_pool`) started with the block's parameters.
+  instance pool (:mod:`fmikit.instance_pool`) started with the block's parameters.
 
 Anything else (a Python block, a pythonfmu FMU, a linear plant), ``loop="python"``,
 ``QUADCOSIM_LOOP=python`` or a machine without a C compiler keeps the Python loop, and the reason goes into
 the result's metadata (``loop``, ``loop_reason``); the run never fails for it.
 
 The C file is compiled on first use with the system C compiler (``$CC`` or ``cc``) into
-``<build dir>/native-loop/`` beside a source-digest stamp (:func:`fmu_plant.stamp.ensure_built`) and
+``<build dir>/native-loop/`` beside a source-digest stamp (:func:`fmikit.stamp.ensure_built`) and
 loaded with ctypes. It takes the FMUs' own set/do-step/get pointers and instance handles from fmpy's
-loaded libraries (:meth:`~fmu_plant.runtime.FMUInstance.native_calls`), the connections as integer
+loaded libraries (:meth:`~fmikit.runtime.FMUInstance.native_calls`), the connections as integer
 signal indices resolved once (nothing in it knows a variable's name), the sample periods and the
 recording buffers, and steps exactly as the Python loop does (same calls, same order, same time grid
 t0 + n h, same checks), so the two give bit-for-bit the same result. It runs :data:`CHUNK` steps per
@@ -43,8 +43,8 @@ from pathlib import Path
 
 import numpy as np
 
-from fmu_plant.core.errors import FMUBuildError, SimulationError
-from fmu_plant.runtime import FMUInstance
+from fmikit.errors import FMUBuildError, SimulationError
+from fmikit.runtime import FMUInstance
 
 LOOP_SOURCE = Path(__file__).resolve().parent / "native" / "fixed_step_loop.c"
 #: ``QUADCOSIM_LOOP=python`` makes every run use the Python loop
@@ -96,9 +96,9 @@ def _compile(target: Path, cc: str) -> None:
 
 def library(build_dir: os.PathLike | str | None = None):
     """(the loaded compiled loop, None) or (None, why it is not available); built once per process."""
-    from fmu_plant.locations import default_build_dir
-    from fmu_plant.stamp import ensure_built
-    from fmu_plant.trust import UntrustedBuildError
+    from fmikit.locations import default_build_dir
+    from fmikit.stamp import ensure_built
+    from fmikit.trust import UntrustedBuildError
 
     folder = Path(build_dir) if build_dir is not None else default_build_dir()
     with _LOCK:
@@ -209,7 +209,7 @@ def pd_twin_fmu() -> Path:
     """The native PD controller FMU (built on first use; its stamp checked once per process while the file
     stays the same and the build folder's environment variables do not change)."""
     from controllers.native_build import ensure_native_pd_fmu
-    from fmu_plant.stamp import checked_once
+    from fmikit.stamp import checked_once
 
     key = (os.environ.get("QUADCOSIM_BUILD_DIR"), os.environ.get("XDG_CACHE_HOME"))
     return checked_once(_PD_FMU, key, ensure_native_pd_fmu)
@@ -288,7 +288,7 @@ class CompiledLoop:
         """An instance of the native PD FMU that behaves as ``block`` (from the instance pool)."""
         from controllers.native_build import PD_OUTPUTS
         from controllers.pd import PD_INPUTS
-        from fmu_plant.instance_pool import POOL
+        from fmikit.instance_pool import POOL
 
         params = pd_fmu_parameters(block)
         path = pd_twin_fmu()

@@ -7,7 +7,7 @@ hover (the generated Jacobians of the one symbolic model, never a hand-written m
 
 :func:`acquire_plant` hands out one plant FMU instance per (FMU file, content) and process,
 re-initialised with ``fmi2Reset`` for every run (the pool and the reuse policy of
-:mod:`fmu_plant.instance_pool`): each pythonfmu instantiation re-runs the model script and leaves
+:mod:`fmikit.instance_pool`): each pythonfmu instantiation re-runs the model script and leaves
 about 10 KB behind in pythonfmu's wrapper (README, known limitations), so runs and sweeps must not
 instantiate per run.
 """
@@ -19,10 +19,10 @@ from pathlib import Path
 
 import numpy as np
 
-from fmu_plant.core.errors import SimulationError
+from fmikit.errors import SimulationError
+from fmikit.instance_pool import POOL, restart
 from fmu_plant.core.integrators import substeps
 from fmu_plant.dynamics import hover_input, jacobians
-from fmu_plant.instance_pool import POOL, restart
 from fmu_plant.plant_fmu import PLANT_INPUTS, PLANT_OUTPUTS, PlantFMU, plant_parameters
 
 
@@ -125,7 +125,7 @@ class LinearPlant:
 # ------------------------------------------------------------ FMU pool
 def acquire_plant(path, params, x0, integrator, max_substep, start_time=0.0):
     """An initialised PlantFMU for ``path``: the process's pooled instance restarted (fmi2Reset and the
-    start values, :mod:`fmu_plant.instance_pool`), when free; a new one otherwise.
+    start values, :mod:`fmikit.instance_pool`), when free; a new one otherwise.
 
     Returns (plant, release): call ``release(plant, ok)`` when the run is over; a plant
     whose run failed is reset on its next use (fmi2Reset clears the failed state), one

@@ -17,7 +17,7 @@ import os
 from importlib import resources
 from pathlib import Path
 
-from fmu_plant.locations import source_root
+from fmikit.locations import source_root
 
 #: committed policy folders: path in the source tree -> name under cosim/data/policies/
 POLICIES = {"results/ppo/policy": "ppo", "results/ppo/robust/policy": "ppo_robust",

@@ -16,7 +16,7 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
-from fmu_plant.core.errors import QuadcosimError
+from fmikit.errors import QuadcosimError
 
 METADATA_JSON = "metadata.json"
 #: the marker of a result folder's metadata.json ("format") and its schema version ("format_version")

@@ -13,7 +13,7 @@ also
 * refuses duplicate keys (``safe_load`` silently keeps the last one) and reads ``1e5`` as a
   number as YAML 1.2 does (YAML 1.1 reads it as a string).
 
-Every problem is a :class:`~fmu_plant.core.errors.ScenarioError` naming the file, with the
+Every problem is a :class:`~fmikit.errors.ScenarioError` naming the file, with the
 line and column where the YAML parser knows them.
 """
 
@@ -26,7 +26,7 @@ import yaml
 from yaml.composer import ComposerError
 from yaml.constructor import ConstructorError
 
-from fmu_plant.core.errors import ScenarioError
+from fmikit.errors import ScenarioError
 
 #: the largest YAML file read (bytes); the project's scenario and sweep files are a few KB
 MAX_YAML_BYTES = 4 * 1024 * 1024

@@ -1,11 +1,11 @@
 """Scenario files: YAML (safe loader) -> one validated, frozen configuration object.
 
 ``load_scenario(path_or_mapping)`` returns a :class:`Scenario` or raises
-:class:`~fmu_plant.core.errors.ScenarioError` listing *every* problem found, each as
+:class:`~fmikit.errors.ScenarioError` listing *every* problem found, each as
 ``key.path: message`` (list items as ``disturbances[1].value``), with the file name.
 Structural problems (unknown keys, wrong types, out-of-range values) come from the
 pydantic models of :mod:`cosim.schema` (``extra='forbid'``, numbers strict and finite),
-worded by :mod:`cosim.scenario_errors`; the consistency checks of
+worded by :mod:`fmikit.validation`; the consistency checks of
 :mod:`cosim.scenario_checks` (steps that are not multiples of the communication step, key
 combinations that do not fit the controller type, missing files, unknown signal names) run
 on the raw mapping as well, so that they are reported together with the structural ones.
@@ -46,14 +46,14 @@ from typing import Any
 
 from pydantic import PrivateAttr, ValidationError
 
-from fmu_plant.core.errors import ScenarioError
+from fmikit.errors import ScenarioError
+from fmikit.keypath import apply_values
+from fmikit.validation import message
 from fmu_plant.core.params import PlantParams
 
 from .controller_kinds import setpoint_kinds
-from .keypath import apply_values
 from .safe_yaml import read_yaml
 from .scenario_checks import consistency_problems, ratio
-from .scenario_errors import message
 from .schema import (
     ACTUATOR_SIGNALS,
     PLANT_INPUT_SIGNALS,
@@ -154,7 +154,7 @@ class Scenario(StrictModel):
         return self.model_dump(mode="json", exclude_unset=True)
 
     def with_changes(self, changes: Mapping[str, Any]) -> Scenario:
-        """A new validated scenario with key-path changes (:mod:`cosim.keypath`), e.g.
+        """A new validated scenario with key-path changes (:mod:`fmikit.keypath`), e.g.
         ``{"controller.gains.kp_x": 3.0, "disturbances[0].value": 0.1}``."""
         try:
             data = apply_values(self.to_dict(), changes)

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from controllers.policy import PolicyFormatError, load_policy
 from controllers.sources import Table, table_file
-from fmu_plant.core.errors import ScenarioError
+from fmikit.errors import ScenarioError
 from fmu_plant.core.integrators import MAX_SUBSTEPS as INTEGRATOR_MAX_SUBSTEPS
 
 from .controller_kinds import extra_outputs, setpoint_kinds

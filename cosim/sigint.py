@@ -11,7 +11,7 @@ import contextlib
 import signal
 import threading
 
-from fmu_plant.runtime_guard import SIGINT_GUARD
+from fmikit.runtime_guard import SIGINT_GUARD
 
 
 class RunInterrupted(KeyboardInterrupt):
@@ -41,7 +41,7 @@ _ACTIVE: _Interrupt | None = None
 def deferred_sigint():
     """While inside, SIGINT sets ``.hit`` on the yielded flag instead of raising KeyboardInterrupt.
 
-    Only Python's default handler (or the runtime's :data:`~fmu_plant.runtime_guard.SIGINT_GUARD`, which
+    Only Python's default handler (or the runtime's :data:`~fmikit.runtime_guard.SIGINT_GUARD`, which
     acts as the default one outside FMU calls) is replaced, only in the main thread; nested uses share the
     outer flag. On leaving, the previous handler is restored, and an interrupt that nobody
     acted on (``.hit`` still set, no exception on the way out) is raised as KeyboardInterrupt.

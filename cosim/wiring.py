@@ -7,7 +7,7 @@ from __future__ import annotations
 from operator import itemgetter
 from typing import NamedTuple
 
-from fmu_plant.core.errors import QuadcosimError
+from fmikit.errors import QuadcosimError
 
 
 class WiringError(QuadcosimError, ValueError):

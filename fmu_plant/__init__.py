@@ -12,9 +12,10 @@ The lowest layer of the project: it imports no other package of it (checked by `
 - :mod:`fmu_plant.paper` -- the paper's constants in one place (Table I, paper mode, Tables II/III).
 - ``fmu/`` and ``native/`` -- the pythonfmu slave and the native C FMU's sources;
   :mod:`fmu_plant.python_build` and :mod:`fmu_plant.native_build` build them (``quadcosim build-fmu``) with
-  the shared packaging of :mod:`fmu_plant.fmu_archive`; :func:`fmu_plant.build.ensure_fmu` keeps either one
-  current in a build folder through the one build-and-stamp helper :mod:`fmu_plant.stamp`.
-- :mod:`fmu_plant.runtime` -- the fmpy wrapper that instantiates and steps a plant FMU.
+  the shared packaging of :mod:`fmikit.fmu_archive`; :func:`fmu_plant.build.ensure_fmu` keeps either one
+  current in a build folder through the one build-and-stamp helper :mod:`fmikit.stamp`.
+- :mod:`fmu_plant.plant_fmu` -- :class:`PlantFMU`: the plant's names on an instance of the
+  model-free FMU runtime below this package (:class:`fmikit.runtime.FMUInstance`).
 - :mod:`fmu_plant.cli` -- the subcommands ``build-fmu`` and ``codegen``.
 """
 

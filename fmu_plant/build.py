@@ -3,7 +3,7 @@
 :func:`ensure_fmu` returns an up-to-date plant FMU of each kind: ``python`` (pythonfmu,
 :mod:`fmu_plant.python_build`), ``native`` (C, :mod:`fmu_plant.native_build`) or ``native-fmi3``
 (the same C as FMI 3.0, :mod:`fmu_plant.native_fmi3`), each
-(re)built through :func:`fmu_plant.stamp.ensure_built` when the digest of its inputs no
+(re)built through :func:`fmikit.stamp.ensure_built` when the digest of its inputs no
 longer matches the ``.src-sha256`` stamp beside it. :func:`sha256` is the checksum results
 record of the FMU they ran.
 """
@@ -13,8 +13,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from .core.errors import FMUBuildError
-from .stamp import build_on_purpose, ensure_built, file_sha256
+from fmikit.errors import FMUBuildError
+from fmikit.stamp import build_on_purpose, ensure_built, file_sha256
 
 #: FMU file name in the build folder of each kind
 FMU_NAMES = {"python": "PlanarQuadrotor.fmu", "native": "PlanarQuadrotorNative.fmu",
@@ -43,15 +43,15 @@ def _builder(kind: str):
 
 def ensure_fmu(kind: str = "python", build_dir: os.PathLike | str | None = None, platforms=None) -> Path:
     """Path of an up-to-date plant FMU of ``kind`` ('python' or 'native') in ``build_dir``
-    (default :func:`fmu_plant.locations.default_build_dir`), building it if missing, built from other sources,
+    (default :func:`fmikit.locations.default_build_dir`), building it if missing, built from other sources,
     or not the bytes recorded at its build; refused in a folder another user can write."""
     if build_dir is None:
-        from .locations import default_build_dir
+        from fmikit.locations import default_build_dir
 
         build_dir = default_build_dir()
     build, inputs, options = _builder(kind)
-    if platforms is not None:  # a native FMU with a binary per platform (fmu_plant.cross), in its own folder
-        from .cross import with_platforms
+    if platforms is not None:  # a native FMU with a binary per platform (fmikit.cross), in its own folder
+        from fmikit.cross import with_platforms
 
         build, options, build_dir = with_platforms(build, options, platforms, build_dir)
     return ensure_built(Path(build_dir) / FMU_NAMES[kind], inputs, build, options, what="plant FMU")
@@ -63,7 +63,7 @@ def build_fmu_now(kind: str, out: os.PathLike | str | None = None, platforms: st
     ``platforms`` (``--platforms``: comma-separated names or 'all'; None: this machine's)."""
     build, inputs, options = _builder(kind)
     if platforms is not None:
-        from .cross import with_platforms
+        from fmikit.cross import with_platforms
 
         build, options, _ = with_platforms(build, options, platforms)
     return build_on_purpose(out, FMU_NAMES[kind], inputs, build, options, what="plant FMU")

@@ -3,7 +3,7 @@
 :func:`load_c_library` builds ``source`` with the native FMUs' compile helper
 (:func:`fmu_plant.native_build.compile_binary`: the system C compiler, ``$CC`` or ``cc``, with their
 flags) into ``<build dir>/<folder>/``, kept up to date by its source-digest stamp
-(:func:`fmu_plant.stamp.ensure_built`), loads it once per process and returns (the library, None) or
+(:func:`fmikit.stamp.ensure_built`), loads it once per process and returns (the library, None) or
 (None, why it is not available): a machine without a C compiler runs the caller's Python fallback
 instead of failing. Used by :mod:`rl.vec_env` (the compiled vector step).
 """
@@ -17,7 +17,7 @@ import sys
 import threading
 from pathlib import Path
 
-from .core.errors import FMUBuildError
+from fmikit.errors import FMUBuildError
 
 _SUFFIX = ".dylib" if sys.platform == "darwin" else (".dll" if sys.platform == "win32" else ".so")
 _LOCK = threading.Lock()
@@ -26,10 +26,11 @@ _LOADED: dict[tuple[str, str], tuple] = {}
 
 def load_c_library(source: os.PathLike | str, folder: str, build_dir: os.PathLike | str | None = None):
     """(the loaded library, None) or (None, why not) for the C file ``source``, built into
-    ``<build dir>/<folder>/`` (default build dir: :func:`fmu_plant.locations.default_build_dir`)."""
-    from .locations import default_build_dir
+    ``<build dir>/<folder>/`` (default build dir: :func:`fmikit.locations.default_build_dir`)."""
+    from fmikit.locations import default_build_dir
+    from fmikit.stamp import ensure_built
+
     from .native_build import CFLAGS, compile_binary
-    from .stamp import ensure_built
 
     source = Path(source).resolve()
     base = Path(build_dir) if build_dir is not None else default_build_dir()

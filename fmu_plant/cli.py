@@ -5,13 +5,14 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from .cross import add_platforms_argument
+from fmikit.cross import add_platforms_argument
 
 
 def _build(args) -> int:
+    from fmikit.fmu_archive import validate
+    from fmikit.out_paths import check_out_file
+
     from .build import build_fmu_now, sha256
-    from .fmu_archive import validate
-    from .out_paths import check_out_file
 
     if getattr(args, "fmi", 2) == 3:
         if not getattr(args, "native", False):

@@ -11,8 +11,9 @@ import re
 import subprocess
 from pathlib import Path
 
+from fmikit.errors import FMUBuildError
+
 from . import symbolic
-from .core.errors import FMUBuildError
 from .native_build import NATIVE_DIR, _platform, fmi_include_dir
 
 EXAMPLE_HOST = NATIVE_DIR / "example_host.c"
@@ -42,7 +43,7 @@ def run_example_host(host: Path, fmu: os.PathLike | str, inputs, step_size: floa
 
     fmu, work = Path(fmu), Path(workdir)
     unzipped = work / fmu.stem
-    from .archive import parse_xml, read_member, safe_extract
+    from fmikit.archive import parse_xml, read_member, safe_extract
 
     safe_extract(fmu, unzipped)
     root = parse_xml(read_member(fmu, "modelDescription.xml"), fmu, "modelDescription.xml")

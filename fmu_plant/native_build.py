@@ -39,10 +39,17 @@ import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
 
+from fmikit.cross import compile_for
+from fmikit.errors import FMUBuildError
+from fmikit.fmu_archive import (
+    check_fmu_path,
+    reproducible_archive,
+    validate_or_remove,
+    write_reproducible_zip,
+)
+from fmikit.stamp import source_digest
+
 from . import symbolic
-from .core.errors import FMUBuildError
-from .cross import compile_for
-from .fmu_archive import check_fmu_path, reproducible_archive, validate_or_remove, write_reproducible_zip
 from .native_header import INTEGRATOR as INTEGRATOR  # re-exported: the C variable table's names
 from .native_header import KINDS as KINDS
 from .native_header import MAX_SUBSTEP as MAX_SUBSTEP
@@ -50,7 +57,6 @@ from .native_header import MODEL_IDENTIFIER, variables_header
 from .python_build import build_fmu
 from .python_build import build_inputs as python_build_inputs
 from .staging import staging_folder
-from .stamp import source_digest
 
 HERE = Path(__file__).resolve().parent
 NATIVE_DIR = HERE / "native"
@@ -257,11 +263,11 @@ def package_c_fmu(out: Path, md: bytes, sources: dict[str, bytes], c_sources, gu
                   resources: dict[str, bytes] | None = None, platforms=None) -> Path:
     """Any C model as an FMU at ``out``: ``sources`` (``{sources/ name: bytes}``, the model's C file, the
     shared FMI glue, the headers) written to ``sources/``, ``c_sources`` of them compiled into a binary per
-    platform of ``platforms`` (:mod:`fmu_plant.cross` names; None: the host's) under the folder names of FMI
+    platform of ``platforms`` (:mod:`fmikit.cross` names; None: the host's) under the folder names of FMI
     version ``fmi`` (the Mac slices of an FMI 2.0 FMU in one universal ``darwin64`` binary), ``resources``
     in ``resources/``; reproducible (sorted entries, fixed timestamps), validated with fmpy (removed if
     invalid)."""
-    from .cross import TARGETS, folder, parse_platforms, universal_macho
+    from fmikit.cross import TARGETS, folder, parse_platforms, universal_macho
 
     platforms = parse_platforms(None) if platforms is None else tuple(platforms)
     root = ET.fromstring(md)

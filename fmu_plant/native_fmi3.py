@@ -24,8 +24,9 @@ import uuid
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
-from .core.errors import FMUBuildError
-from .fmu_archive import check_fmu_path
+from fmikit.errors import FMUBuildError
+from fmikit.fmu_archive import check_fmu_path
+
 from .native_build import (
     CFLAGS,
     GENERATED_HEADER,

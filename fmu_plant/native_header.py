@@ -10,8 +10,9 @@ from __future__ import annotations
 import re
 import xml.etree.ElementTree as ET
 
+from fmikit.errors import FMUBuildError, PlantParameterError
+
 from . import symbolic
-from .core.errors import FMUBuildError, PlantParameterError
 from .core.integrators import substeps
 from .core.params import check_value
 

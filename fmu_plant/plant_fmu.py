@@ -1,13 +1,14 @@
 """The planar quadrotor's FMU as an instance: :class:`PlantFMU`, its exchanged variables and start values.
 
 The names come from the generated model (:mod:`fmu_plant.symbolic` -> ``core/_generated.py``); the instance
-itself is the model-free :class:`fmu_plant.runtime.FMUInstance`.
+itself is the model-free :class:`fmikit.runtime.FMUInstance`.
 """
 
 from __future__ import annotations
 
+from fmikit.runtime import FMUInstance
+
 from .core import _generated
-from .runtime import FMUInstance
 
 #: the plant FMU's exchanged inputs and outputs: the generated model's inputs and state (fmu_plant/symbolic.py)
 PLANT_INPUTS = _generated.INPUT_NAMES

@@ -3,8 +3,8 @@
 :func:`build_fmu` runs ``pythonfmu build`` (with ``--handle-state --serialize-state``) in a
 subprocess on ``fmu/quadcosim_planar_quadrotor.py`` with the dependency-free ``core/``
 package staged beside it, completes the modelDescription (units, ModelStructure; see
-:mod:`fmu_plant.fmu_archive`), makes the archive reproducible and validates it with fmpy;
-any problem raises :class:`~fmu_plant.core.errors.FMUBuildError`.
+:mod:`fmikit.fmu_archive`), makes the archive reproducible and validates it with fmpy;
+any problem raises :class:`~fmikit.errors.FMUBuildError`.
 :func:`build_inputs` lists every file the FMU's bytes depend on (for the stamp of
 :func:`fmu_plant.build.ensure_fmu`).
 """
@@ -16,10 +16,9 @@ import re
 import tempfile
 from pathlib import Path
 
-from . import fmu_archive
-from .core import errors as _errors
-from .core._generated import STATE_NAMES, UNITS
-from .fmu_archive import (
+from fmikit import errors as _errors
+from fmikit import fmu_archive
+from fmikit.fmu_archive import (
     check_fmu_path,
     complete_model_description,
     pythonfmu_build,
@@ -27,6 +26,8 @@ from .fmu_archive import (
     reproducible_archive,
     validate_or_remove,
 )
+
+from .core._generated import STATE_NAMES, UNITS
 
 HERE = Path(__file__).resolve().parent
 SCRIPT = HERE / "fmu" / "quadcosim_planar_quadrotor.py"

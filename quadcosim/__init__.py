@@ -33,7 +33,7 @@ print(quadcosim.compute_metrics(r))
 | `FMUEnv(fmu_path, actions=..., observations=..., ...)` | a Gymnasium env over any FMI 2.0 co-simulation FMU by variable names, or `FMUEnv(config="env.yaml")` (docs/rl.md) | `rl.fmu_env` |
 | `__version__` | the package version | `fmu_plant` |
 
-Errors the project raises derive from `fmu_plant.core.errors.QuadcosimError`.
+Errors the project raises derive from `fmikit.errors.QuadcosimError`.
 """
 
 from __future__ import annotations

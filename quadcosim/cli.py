@@ -3,7 +3,7 @@
 Each package declares its own subcommands in a ``cli`` module providing ``register(subparsers)``:
 it adds its parsers and sets ``func`` (called with the parsed arguments; returns an exit code).
 This module only gathers them (:data:`COMMAND_MODULES`) and turns errors into exit codes: a
-:class:`~fmu_plant.core.errors.QuadcosimError` (a user error) prints one message and exits 2,
+:class:`~fmikit.errors.QuadcosimError` (a user error) prints one message and exits 2,
 Ctrl-C exits 130; a missing optional dependency (:data:`EXTRA_OF_MODULE`) names the extra to install and
 exits 2, and the ``--help`` of each subcommand that needs one names it (:data:`EXTRA_OF_COMMAND`).
 """
@@ -14,7 +14,7 @@ import argparse
 import importlib
 import sys
 
-from fmu_plant.core.errors import QuadcosimError
+from fmikit.errors import QuadcosimError
 
 #: the modules providing ``register(subparsers)``, in the order their subcommands are listed
 COMMAND_MODULES = (
@@ -84,8 +84,8 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     """The command line. ``command=None``: every command module imported; a command's name: only the module
     that registers it, the others listed from :data:`COMMANDS` (name and help, never parsed); ``""``: no
     module (enough for the top-level ``--help``, ``--version`` and the "invalid choice" message)."""
+    from fmikit.arguments import one_line_parser_class
     from fmu_plant import __version__
-    from fmu_plant.arguments import one_line_parser_class
 
     parser = one_line_parser_class()(  # (its subcommands' parsers too: a bad option is one line, exit 2)
         prog="quadcosim",
@@ -130,7 +130,7 @@ class _Terminated:
         if callable(current):
             current(signal.SIGINT, frame)  # default: KeyboardInterrupt now; the FMU-call guard: deferred
             return
-        guard = getattr(sys.modules.get("fmu_plant.runtime_guard"), "SIGINT_GUARD", None)
+        guard = getattr(sys.modules.get("fmikit.runtime_guard"), "SIGINT_GUARD", None)
         if guard is not None and guard.depth:  # (SIGINT ignored) never raise inside an FMU call
             guard.pending = True
             return

@@ -6,7 +6,7 @@ import json
 import shlex
 import sys
 
-from fmu_plant.arguments import SEED_MAX, real, whole
+from fmikit.arguments import SEED_MAX, real, whole
 
 
 def _json_or_file(text, option="--env"):

@@ -10,7 +10,7 @@ import json
 import math
 from dataclasses import asdict, dataclass
 
-from fmu_plant.core.errors import QuadcosimError
+from fmikit.errors import QuadcosimError
 from fmu_plant.core.params import PlantParams
 from fmu_plant.core.params import dataclass_from_mapping as _from_mapping
 

@@ -15,7 +15,7 @@ from gymnasium import spaces
 
 from fmu_plant.core.integrators import integrate
 from fmu_plant.core.params import PlantParams
-from fmu_plant.runtime import PLANT_INPUTS, PLANT_OUTPUTS, plant_parameters
+from fmu_plant.plant_fmu import PLANT_INPUTS, PLANT_OUTPUTS, plant_parameters
 
 from .config import EnvConfig, EnvConfigError
 from .fmu_env import FMUEnv

@@ -36,11 +36,11 @@ from cosim.metrics import compute_metrics
 from cosim.progress import progress
 from cosim.result import atomic_write, atomic_write_text, package_versions
 from cosim.scenario import load_scenario
-from fmu_plant.arguments import SEED_MAX, whole_number
+from fmikit.arguments import SEED_MAX, whole_number
+from fmikit.errors import QuadcosimError, SimulationError
+from fmikit.locations import RUNS
+from fmikit.out_paths import claim_out_folder
 from fmu_plant.build import sha256
-from fmu_plant.core.errors import QuadcosimError, SimulationError
-from fmu_plant.locations import RUNS
-from fmu_plant.out_paths import claim_out_folder
 
 from .config import EnvConfig
 from .env import draw_episode

@@ -2,7 +2,7 @@
 
 :class:`FMUEnv` steps one FMU instance for its whole life (:class:`FMUSession`): value references
 are resolved once, the inputs and observations go through the pre-allocated buffers of
-:class:`fmu_plant.runtime.FMUInstance`, and an episode starts by, in this order of preference,
+:class:`fmikit.runtime.FMUInstance`, and an episode starts by, in this order of preference,
 
 * ``restore``: ``fmi2SetFMUstate`` of the state saved right after the first initialisation, when
   the FMU can get and set its state and the episode's start values equal the saved ones (tunable
@@ -151,7 +151,7 @@ class FMUEnv(gym.Env):
         """(model description, step size) of the FMU, its variables checked (EnvConfigError otherwise)."""
         if fmu_path is None:
             raise EnvConfigError("fmu_path: no FMU given")
-        from fmu_plant.archive import ArchiveError, read_model_description
+        from fmikit.archive import ArchiveError, read_model_description
 
         if not Path(fmu_path).exists():
             raise EnvConfigError(f"fmu_path: {fmu_path}: no such FMU")

@@ -95,8 +95,8 @@ class FMUSession:
 
     def __init__(self, path, inputs, outputs, base=None, reset_mode="auto", instance_name="fmu_env",
                  start_time=0.0, md=None, probe_step=None):
-        from fmu_plant.archive import ArchiveError, read_model_description, safe_extract
-        from fmu_plant.runtime import FMUInstance
+        from fmikit.archive import ArchiveError, read_model_description, safe_extract
+        from fmikit.runtime import FMUInstance
 
         if reset_mode not in RESET_MODES:
             raise EnvConfigError(f"reset_mode: expected one of {', '.join(RESET_MODES)}, got {reset_mode!r}")
@@ -160,7 +160,7 @@ class FMUSession:
         for name in self.inputs:
             s = _start_of(self.variables[name])
             held.append(float(s) if isinstance(s, (int, float)) and not isinstance(s, bool) else 0.0)
-        from fmu_plant.core.errors import SimulationError
+        from fmikit.errors import SimulationError
 
         runs = []
         try:
@@ -191,7 +191,7 @@ class FMUSession:
             self._check_value(name, v)
         full = {**self.base, **values}
         # the project's one reuse policy (the master's and the sweeps' too): restore, reset or a new instance
-        from fmu_plant.instance_pool import restart
+        from fmikit.instance_pool import restart
 
         failure = []
         way = restart(self.fmu, full, self.start_time, self.mode, self.snapshot, self._snap_values, self._tunable,

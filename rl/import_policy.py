@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from controllers.policy import PolicyFormatError, load_policy, save_policy
-from fmu_plant.core.errors import QuadcosimError
+from fmikit.errors import QuadcosimError
 
 from .config import EnvConfig, EnvConfigError
 from .interface import action_spec, observation_spec

@@ -32,9 +32,9 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 
 from cosim.result import atomic_write_text
-from fmu_plant.arguments import SEED_MAX, whole_number
-from fmu_plant.core.errors import QuadcosimError
-from fmu_plant.out_paths import claim_out_folder
+from fmikit.arguments import SEED_MAX, whole_number
+from fmikit.errors import QuadcosimError
+from fmikit.out_paths import claim_out_folder
 
 from .config import EnvConfig, EnvConfigError, dataclass_from_mapping
 from .import_policy import export_sb3_policy
@@ -231,7 +231,7 @@ def metadata(config: TrainConfig, command=None) -> dict:
 
 
 def _model_identifier(fmu_path):
-    from fmu_plant.archive import read_model_description
+    from fmikit.archive import read_model_description
 
     return read_model_description(fmu_path).coSimulation.modelIdentifier
 

@@ -41,7 +41,7 @@ def vec_library():
 
 def native_fmu_calls(fmu):
     """(an :class:`_FMU` row for ``fmu``, FMI 3.0 or not) or (None, why the compiled step cannot take it)."""
-    from fmu_plant.runtime import FMUInstance
+    from fmikit.runtime import FMUInstance
 
     if not isinstance(fmu, FMUInstance) or type(fmu).step is not FMUInstance.step:
         return None, f"{type(fmu).__name__} is not an FMUInstance"

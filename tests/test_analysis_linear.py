@@ -10,7 +10,7 @@ from analysis.errors import AnalysisError, ComparisonError
 from analysis.linearize import analytic_linearization, fmu_linearization
 from analysis.lti import analyse_open_loop, stability
 from controllers.pd_law import PAPER_GAINS, PDLaw
-from fmu_plant.core.errors import QuadcosimError
+from fmikit.errors import QuadcosimError
 from fmu_plant.core.params import PlantParams
 
 PARAMS = {

@@ -13,7 +13,7 @@ from controllers.actuator import MotorLimits
 from controllers.pd import CascadedPD
 from controllers.pd_law import PAPER_GAINS, PDLaw, PDLawError
 from controllers.sources import Constant, Gust, SetpointSteps, Sine, Step, Sum, Table, Waypoints
-from fmu_plant.core.errors import ScenarioError
+from fmikit.errors import ScenarioError
 from fmu_plant.dynamics import hover_input, jacobians
 
 M, G, L, J = 0.18, 9.8, 0.086, 2.5e-4

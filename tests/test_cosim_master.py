@@ -17,8 +17,8 @@ from cosim.metrics import compute_metrics
 from cosim.plants import LinearPlant, acquire_plant
 from cosim.result import Result, ResultError
 from cosim.scenario import load_scenario
+from fmikit.errors import ScenarioError, SimulationError
 from fmu_plant.build import sha256
-from fmu_plant.core.errors import ScenarioError, SimulationError
 from fmu_plant.core.params import PlantParams
 from quadcosim.cli import main
 

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import pytest
 
-from fmu_plant.cross import ALL, MACHO_LINKER_SYMBOLS, TARGETS, exported_functions, fmi_function_names, folder
+from fmikit.cross import ALL, MACHO_LINKER_SYMBOLS, TARGETS, exported_functions, fmi_function_names, folder
 from fmu_plant.native_build import NATIVE_DIR, fmi_include_dir
 
 pytestmark = [
@@ -339,7 +339,7 @@ def _unzip(fmu: Path, into: Path) -> Path:
 def _compile_host(source: str, target: str | None, out: Path) -> Path:
     """Compile a host: the host cc for this machine; zig for ``target`` with the FMUs' own flags (but -shared),
     so that zig reuses the libc it built for them."""
-    from fmu_plant.cross import compile_flags
+    from fmikit.cross import compile_flags
     from fmu_plant.native_build import CFLAGS
 
     src = out.with_suffix(".c")
@@ -451,8 +451,8 @@ def test_arm64_linux_binaries_under_qemu_equal_the_linux_run(fmus, reference, tm
 
 
 def test_an_unknown_platform_and_a_missing_extra_are_one_line(monkeypatch):
-    from fmu_plant import cross
-    from fmu_plant.core.errors import FMUBuildError
+    from fmikit import cross
+    from fmikit.errors import FMUBuildError
 
     with pytest.raises(FMUBuildError, match=r"--platforms: unknown platform 'sparc64'; choose from linux64"):
         cross.parse_platforms("linux64,sparc64")

@@ -9,9 +9,9 @@ from fmpy.cross_check.validate_vendor_repo import validate_test_fmu
 from fmpy.util import read_csv
 
 from cosim.interop.crosscheck import MAX_CSV_BYTES, export_crosscheck, read_ref_opt
-from fmu_plant.core.errors import SimulationError
+from fmikit.errors import SimulationError
 from fmu_plant.dynamics import step as plant_step
-from fmu_plant.runtime import PLANT_INPUTS, PLANT_OUTPUTS
+from fmu_plant.plant_fmu import PLANT_INPUTS, PLANT_OUTPUTS
 
 
 @pytest.fixture(scope="module")

@@ -17,7 +17,7 @@ from cosim.interop.ssp_export import export_ssp
 from cosim.interop.ssp_format import PARAMETER_FILE, PARAMETER_SET
 from cosim.interop.ssp_load import load_ssp
 from cosim.interop.ssp_run import run_ssp, run_ssp_libcosim
-from fmu_plant.runtime import PLANT_OUTPUTS
+from fmu_plant.plant_fmu import PLANT_OUTPUTS
 
 ROOT = Path(__file__).resolve().parents[1]
 POLICY = ROOT / "results" / "ppo" / "policy"

@@ -136,7 +136,7 @@ def test_export_ssp_and_run_ssp_from_the_command_line(system_file, tmp_path, cap
 
 
 def test_a_block_component_is_refused_by_name(test_fmu, tmp_path):
-    from fmu_plant.core.errors import ScenarioError
+    from fmikit.errors import ScenarioError
 
     doc = {"kind": "system", "name": "mixed", "step": STEP, "stop_time": 1.0,
            "components": {"spring": {"fmu": str(test_fmu("msd"))},

@@ -23,7 +23,7 @@ from cosim.interop.engines import ENGINES, METADATA_KEYS, EngineUnavailable, get
 from cosim.interop.ssp_export import export_ssp
 from cosim.interop.ssp_format import ENGINE_NAMES, SSPError
 from cosim.interop.ssp_load import load_ssp
-from fmu_plant.runtime import PLANT_OUTPUTS
+from fmu_plant.plant_fmu import PLANT_OUTPUTS
 
 STEP_XY = __import__("pathlib").Path(__file__).resolve().parents[1] / "scenarios" / "paper" / "step_xy.yaml"
 

@@ -1,4 +1,4 @@
-"""Every numeric option of every command takes its value through fmu_plant.arguments (whole/real): a bad
+"""Every numeric option of every command takes its value through fmikit.arguments (whole/real): a bad
 number (-1 where counts start at 0 or 1, nan, inf, 1e300 where a whole number is expected, abc) is one line on
 stderr naming the option, exit code 2, no traceback, and nothing is run."""
 
@@ -11,7 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from fmu_plant.arguments import COUNT_MAX, real, whole
+from fmikit.arguments import COUNT_MAX, real, whole
 from quadcosim.cli import build_parser, main
 
 
@@ -47,7 +47,7 @@ def test_the_numeric_options_are_found():
 def test_every_numeric_option_is_checked(command, option, action):
     # a bare int/float would let nan, inf and out-of-range values through to a traceback or an endless run
     # (a fixed list of choices, like build-fmu --fmi 2|3, is argparse's own check)
-    assert action.type not in (int, float) or action.choices is not None, f"{command} {option}: use fmu_plant.arguments.whole/real"
+    assert action.type not in (int, float) or action.choices is not None, f"{command} {option}: use fmikit.arguments.whole/real"
 
 
 def _bad_values(action):

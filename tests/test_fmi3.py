@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from fmu_plant import PlantParams, SimulationError
-from fmu_plant.runtime import PLANT_INPUTS, PLANT_OUTPUTS, PlantFMU
+from fmu_plant.plant_fmu import PLANT_INPUTS, PLANT_OUTPUTS, PlantFMU
 
 P = PlantParams()
 STATES = list(PLANT_OUTPUTS)
@@ -140,7 +140,7 @@ def test_paper_scenarios_give_identical_results_and_metrics_with_fmi3(fmi3_fmu, 
 
 def test_fmi3_python_fmu_is_refused_in_scenarios():
     from cosim.scenario import load_scenario
-    from fmu_plant.core.errors import ScenarioError
+    from fmikit.errors import ScenarioError
 
     with pytest.raises(ScenarioError, match="plant.fmi"):
         load_scenario({"name": "x", "duration": 1.0, "plant": {"fmi": 3}, "controller": {"type": "pd"}})
@@ -307,7 +307,7 @@ int main(int argc, char **argv) {
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the C host is written for linux")
 def test_plain_c_host_runs_the_fmi3_fmu_cs_and_me(fmi3_fmu, tmp_path):
-    from fmu_plant.archive import safe_extract
+    from fmikit.archive import safe_extract
     from fmu_plant.native_fmi3 import fmi3_include_dir
 
     cc = shutil.which("cc") or shutil.which("gcc")

@@ -42,7 +42,7 @@ def test_core_stage_imports_with_the_standard_library_only(tmp_path):
 def test_the_stderr_switch_has_one_name_on_both_sides():
     """The host sets the variable the project's pythonfmu slaves read (slave_support travels inside the FMUs
     with the standard library only, so it spells the name itself)."""
+    from fmikit.runtime import STDERR_ENV as HOST_SIDE
     from fmu_plant.core.slave_support import STDERR_ENV
-    from fmu_plant.runtime import STDERR_ENV as HOST_SIDE
 
     assert HOST_SIDE == STDERR_ENV

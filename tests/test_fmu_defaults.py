@@ -17,9 +17,9 @@ import sys
 import fmpy
 import pytest
 
-from fmu_plant.core.errors import SimulationError
+from fmikit.errors import SimulationError
+from fmikit.runtime import FMUInstance
 from fmu_plant.core.slave_support import STDERR_ENV
-from fmu_plant.runtime import FMUInstance
 
 M, G = 0.18, 9.8  # Table I (the paper's plant): kg, m/s^2
 STATES = ("x", "y", "phi", "vx", "vy", "omega")

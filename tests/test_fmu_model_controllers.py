@@ -22,7 +22,7 @@ from cosim.blocks import build_blocks
 from cosim.controller_model import FD_EPS, fmu_hover_model
 from cosim.master import run_scenario
 from cosim.scenario import check_scenario, load_scenario
-from fmu_plant.core.errors import ScenarioError
+from fmikit.errors import ScenarioError
 from fmu_plant.core.params import PlantParams
 
 M, G, J = 0.18, 9.8, 0.00025

@@ -23,7 +23,7 @@ from hypothesis import strategies as st
 
 from cosim.scenario import Scenario, load_scenario
 from cosim.studies.spec import Sweep, load_sweep
-from fmu_plant.core.errors import ScenarioError
+from fmikit.errors import ScenarioError
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO_FILES = sorted((ROOT / "scenarios").glob("*.yaml")) + sorted((ROOT / "scenarios" / "paper").glob("*.yaml"))

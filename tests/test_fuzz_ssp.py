@@ -27,9 +27,9 @@ from cosim.interop.libcosim import _checked_ssp
 from cosim.interop.ssp_export import export_ssp
 from cosim.interop.ssp_format import SSD_NAME, SSPError
 from cosim.interop.ssp_load import load_ssp
-from fmu_plant import archive
-from fmu_plant.archive import extraction_root
-from fmu_plant.core.errors import SimulationError
+from fmikit import archive
+from fmikit.archive import extraction_root
+from fmikit.errors import SimulationError
 
 N_EXAMPLES = 520
 SETTINGS = dict(derandomize=True, deadline=None, database=None, max_examples=N_EXAMPLES,

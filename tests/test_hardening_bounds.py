@@ -20,7 +20,7 @@ from cosim.scenario_checks import MAX_RECORDED_VALUES, MAX_STEPS, MAX_SUBSTEPS, 
 from cosim.studies.common import SweepError
 from cosim.studies.journal import Journal
 from cosim.studies.spec import MAX_POINTS, load_sweep
-from fmu_plant.core.errors import ScenarioError
+from fmikit.errors import ScenarioError
 from quadcosim.cli import main
 
 GOOD = {"name": "ok", "duration": 1.0, "controller": {"type": "pd"}, "setpoint": {"x": 1.0, "y": 1.0}}

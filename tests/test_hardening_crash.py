@@ -20,11 +20,12 @@ from pathlib import Path
 
 import pytest
 
+from fmikit.errors import SimulationError
+from fmikit.runtime import FMUInstance
 from fmu_plant.core import slave_support
-from fmu_plant.core.errors import SimulationError
 from fmu_plant.core.integrators import MAX_SUBSTEPS, substeps
 from fmu_plant.core.params import PlantParams
-from fmu_plant.runtime import PLANT_OUTPUTS, FMUInstance, PlantFMU
+from fmu_plant.plant_fmu import PLANT_OUTPUTS, PlantFMU
 
 ROOT = Path(__file__).resolve().parent.parent
 P = PlantParams()
@@ -48,7 +49,7 @@ def _run(code, *args, timeout=120, **env):
 CYCLE = """
     import sys
     from cosim.plants import acquire_plant
-    from fmu_plant.runtime import FMUInstance, PlantFMU
+    from fmikit.runtime import FMUInstance, PlantFMU
 
     py, nat, pd = sys.argv[1:4]
     for path in (py, nat):
@@ -92,12 +93,12 @@ def test_malloc_check_finds_no_invalid_free_at_exit(plant_fmu, native_fmu, pd_fm
 
 
 def test_the_exit_release_finds_every_loaded_pythonfmu_binary(plant_fmu, pd_fmu):
-    from fmu_plant.runtime_guard import release_pythonfmu_binaries
+    from fmikit.runtime_guard import release_pythonfmu_binaries
 
     p = _run("""
         import sys
-        from fmu_plant.runtime import FMUInstance
-        from fmu_plant.runtime_guard import release_pythonfmu_binaries
+        from fmikit.runtime import FMUInstance
+        from fmikit.runtime_guard import release_pythonfmu_binaries
         a = FMUInstance(sys.argv[1], inputs=("u1",), outputs=("y",))
         b = FMUInstance(sys.argv[2], inputs=("x_des",), outputs=("u1",))
         print(release_pythonfmu_binaries())
@@ -122,7 +123,7 @@ def test_bad_state_bytes_then_terminate_do_not_crash_the_pythonfmu_fmu(plant_fmu
     p = _run("""
         import sys
         from fmpy.fmi1 import FMICallException
-        from fmu_plant.runtime import PlantFMU
+        from fmikit.runtime import PlantFMU
         f = PlantFMU(sys.argv[1])
         good = f.serialize_state(f.get_state())
         for blob in (b"garbage", bytes(good)[:-3], b"\\xff" * 64, bytes(good)[:20] + b"X" + bytes(good)[21:]):
@@ -207,7 +208,7 @@ def test_the_native_fmu_refuses_altered_bytes_and_invalid_parameters_in_a_state(
 def test_bad_state_bytes_do_not_crash_the_pd_fmu(pd_fmu):
     p = _run("""
         import sys
-        from fmu_plant.runtime import FMUInstance
+        from fmikit.runtime import FMUInstance
         c = FMUInstance(sys.argv[1], instance_name="pd", inputs=("x_des",), outputs=("u1", "u2"))
         for blob in (b"", b"{}", b"QCPYST01" + b"\\0" * 8):
             c.slave.setFMUstate(c.deserialize_state(blob))
@@ -254,7 +255,7 @@ def test_one_sub_step_cap_in_the_core_and_the_native_header():
 def test_a_step_needing_too_many_sub_steps_is_refused_quickly_by_both_fmus(plant_fmu, native_fmu, kind):
     p = _run("""
         import sys, time
-        from fmu_plant.runtime import PlantFMU
+        from fmikit.runtime import PlantFMU
         t0 = time.perf_counter()
         msgs = []
         for kw, h in (({"max_substep": 1e-300}, 1e-3), ({}, 1e5)):
@@ -286,7 +287,7 @@ def test_instantiating_a_pythonfmu_fmu_reuses_its_class_and_keeps_sys_path(plant
     p = _run("""
         import gc, json, sys, tempfile
         from fmpy import extract
-        from fmu_plant.runtime import FMUInstance
+        from fmikit.runtime import FMUInstance
         fmu, module, cls, inp, out = sys.argv[1:6]
         d = extract(fmu, unzipdir=tempfile.mkdtemp())
         def cycle():
@@ -400,7 +401,7 @@ def test_ctrl_c_in_a_plain_stepping_loop_never_crashes_the_host(plant_fmu, nativ
     FMU's Python code: the guarded callback turns it into a failed step, never fmi2Fatal + SIGSEGV."""
     code = """
         import sys
-        from fmu_plant.runtime import PlantFMU
+        from fmikit.runtime import PlantFMU
         f = PlantFMU(sys.argv[1])
         print("stepping", flush=True)
         n = 0

@@ -424,7 +424,7 @@ def test_exchange_swaps_two_folders_in_one_step(tmp_path):
 
 
 def test_a_killed_run_leaves_no_extraction_folder_after_the_next_run(tmp_path, plant_fmu, wait_until_fmu_loaded):
-    """FMUs are extracted under one per-user root (fmu_plant.archive); what a kill -9 left is removed
+    """FMUs are extracted under one per-user root (fmikit.archive); what a kill -9 left is removed
     by the next process (its owner's lock is free), not left as quadcosim_fmu_* folders in the temp dir."""
     tmp = tmp_path / "tmp"
     tmp.mkdir()

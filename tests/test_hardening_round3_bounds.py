@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fmu_plant.core.errors import QuadcosimError
+from fmikit.errors import QuadcosimError
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -1,6 +1,6 @@
 """Third hardening round, data loss: every command's default output is under runs/, and every command that
 writes several files into a folder replaces only its own earlier output there (``run``'s rule;
-fmu_plant/out_paths.py: claim_out_folder), refused before any work with one line, the user's files kept."""
+fmikit/out_paths.py: claim_out_folder), refused before any work with one line, the user's files kept."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from fmu_plant.core.errors import QuadcosimError
+from fmikit.errors import QuadcosimError
 from quadcosim.cli import build_parser, main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -114,7 +114,7 @@ def test_the_cli_says_it_in_one_line_exit_2(tmp_path, capsys):
 
 def test_the_committed_result_folders_are_their_commands_own():
     """scripts/main.sh writes into results/: those folders must pass the rule (or the main job would stop)."""
-    from fmu_plant.out_paths import claim_out_folder
+    from fmikit.out_paths import claim_out_folder
 
     for folder, what, signature in (("controllers", "controller benchmark", ("results.json",)),
                                     ("report", "report", ("values.json",)), ("paper", "paper run", ("summary.json",)),

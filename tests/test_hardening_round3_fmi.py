@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from fmu_plant.core.errors import SimulationError
+from fmikit.errors import SimulationError
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -55,7 +55,7 @@ def test_every_fmu_has_the_same_default_experiment(plant_fmu, native_fmu, pd_fmu
 
 
 def _plant(plant_fmu):
-    from fmu_plant.runtime import FMUInstance
+    from fmikit.runtime import FMUInstance
 
     return FMUInstance(plant_fmu, inputs=("u1", "u2"), outputs=("x", "y"), parameters={"x0": 0.5})
 
@@ -94,7 +94,7 @@ def test_tunable_parameters_and_inputs_can_still_be_set(plant_fmu):
 @pytest.mark.parametrize("kw, fragment", [({"max_substep": 0.0}, "max_substep = 0.0"),
                                          ({"integrator": "rk45"}, "integrator = 'rk45'")])
 def test_fixed_parameters_set_before_initialisation_are_still_checked(plant_fmu, kw, fragment):
-    from fmu_plant.runtime import PlantFMU
+    from fmu_plant.plant_fmu import PlantFMU
 
     with pytest.raises(SimulationError, match=fragment):
         fmu = PlantFMU(plant_fmu, **kw)

@@ -1,8 +1,8 @@
 """Third hardening round, tracebacks instead of one line: each case below is a user error (or a foreign
 file) that must end with one message and exit code 2 (or, for a diverged run, its table with '-'), never a
 traceback: a .npy header declaring 160 TiB, PID ki 1e300, foreign FMUs whose binary is missing, for another
-platform, empty or without the FMI functions (fmu_plant.runtime.binary_problem), evaluate --seed -1,
-evaluate --fmu MISSING, build-fmu --out /proc/x (fmu_plant.arguments, fmu_plant.stamp.build_on_purpose)."""
+platform, empty or without the FMI functions (fmikit.runtime.binary_problem), evaluate --seed -1,
+evaluate --fmu MISSING, build-fmu --out /proc/x (fmikit.arguments, fmikit.stamp.build_on_purpose)."""
 
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fmu_plant.core.errors import QuadcosimError
+from fmikit.errors import QuadcosimError
 from quadcosim.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]

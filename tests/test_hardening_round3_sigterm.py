@@ -68,7 +68,7 @@ def test_sigterm_stops_a_run_keeps_the_partial_result_and_exits_143(tmp_path, pl
 
 _KILLED_EXPORT = """\
 import os, signal, sys, time
-import fmu_plant.cross as cross
+import fmikit.cross as cross
 import fmu_plant.native_build as nb
 
 def compile_then_sigterm(*a, **k):  # SIGTERM while the compiler runs (the main thread waits for it)

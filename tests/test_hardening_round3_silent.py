@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fmu_plant.core.errors import SimulationError
+from fmikit.errors import SimulationError
 
 ROOT = Path(__file__).resolve().parents[1]
 POLICY = ROOT / "results" / "ppo" / "policy"
@@ -26,7 +26,7 @@ def _overflowing_inputs():
 def test_a_non_finite_observation_stops_the_numpy_block_with_the_fmus_message(tmp_path):
     from controllers.policy import PolicyBlock
     from controllers.policy_fmu import ensure_policy_fmu
-    from fmu_plant.runtime import FMUInstance
+    from fmikit.runtime import FMUInstance
 
     block = PolicyBlock(POLICY)
     block.reset()

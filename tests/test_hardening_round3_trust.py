@@ -1,7 +1,7 @@
 """Third hardening round, planted code and careless umasks: a built artefact (an FMU, the compiled stepping
 loop's shared library) is trusted only when its own bytes match what was recorded at its build and no
 folder on its path can be written by another user; artefacts get fixed modes whatever the umask; what
-fails the check is rebuilt; ``build-fmu`` builds where the runs look (fmu_plant/trust.py, fmu_plant/stamp.py)."""
+fails the check is rebuilt; ``build-fmu`` builds where the runs look (fmikit/trust.py, fmikit/stamp.py)."""
 
 from __future__ import annotations
 
@@ -15,8 +15,8 @@ from pathlib import Path
 
 import pytest
 
-from fmu_plant.core.errors import FMUBuildError
-from fmu_plant.stamp import ensure_built, source_digest, stamp_path
+from fmikit.errors import FMUBuildError
+from fmikit.stamp import ensure_built, source_digest, stamp_path
 
 ROOT = Path(__file__).resolve().parents[1]
 needs_cc = pytest.mark.skipif(shutil.which(os.environ.get("CC") or "cc") is None, reason="no C compiler")
@@ -28,7 +28,7 @@ def digest_path(target):
 
 
 def untrusted_reason(path):
-    from fmu_plant.trust import untrusted_reason
+    from fmikit.trust import untrusted_reason
 
     return untrusted_reason(path)
 
@@ -202,7 +202,7 @@ def test_build_fmu_builds_where_the_runs_look_and_repairs_a_truncated_fmu(tmp_pa
 
 @posix
 def test_a_build_on_purpose_to_out_gets_fixed_modes_under_umask_000(sources, tmp_path):
-    from fmu_plant.stamp import build_on_purpose
+    from fmikit.stamp import build_on_purpose
 
     old = os.umask(0)
     try:

@@ -1,6 +1,6 @@
 """Security of the input the project opens (docs/decisions.md, "Hardening: input the project opens"): archives, SSP and FMU files, XML, paths from data.
 
-Every archive goes through :mod:`fmu_plant.archive`: a hostile member is refused, naming the
+Every archive goes through :mod:`fmikit.archive`: a hostile member is refused, naming the
 archive and the member, before anything is written; a zip bomb is refused from its central
 directory; XML with a DTD (XXE, entity bombs) is refused; extraction folders have paths safe
 for pythonfmu's resource URI. The CLI turns each refusal into one message and exit code 2.
@@ -24,9 +24,9 @@ import pytest
 from cosim.interop.ssp_export import export_ssp
 from cosim.interop.ssp_format import SSD_NAME, SSPError
 from cosim.interop.ssp_load import load_ssp
-from fmu_plant import archive
-from fmu_plant.archive import ArchiveError, check_archive, safe_extract
-from fmu_plant.core.errors import QuadcosimError, SimulationError
+from fmikit import archive
+from fmikit.archive import ArchiveError, check_archive, safe_extract
+from fmikit.errors import QuadcosimError, SimulationError
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = {"name": "sec", "duration": 0.05, "setpoint": {"x": 1.0, "y": 0.5}, "controller": {"type": "pd"}}
@@ -357,7 +357,7 @@ def _bad_fmus(tmp_path, plant_fmu):
 
 
 def test_bad_fmu_files_are_clear_errors(tmp_path, plant_fmu):
-    from fmu_plant.runtime import PlantFMU
+    from fmu_plant.plant_fmu import PlantFMU
 
     for what, (path, message) in _bad_fmus(tmp_path, plant_fmu).items():
         with pytest.raises(SimulationError, match=message) as e:
@@ -381,7 +381,7 @@ def test_extraction_never_uses_a_path_pythonfmu_cannot_take(tmp_path, plant_fmu)
     elsewhere (a safe candidate) and the run works."""
     bad_tmp = tmp_path / "é#%tmp"
     bad_tmp.mkdir()
-    code = ("import sys; from fmu_plant.runtime import PlantFMU; from fmu_plant.archive import is_safe_path\n"
+    code = ("import sys; from fmu_plant.plant_fmu import PlantFMU; from fmikit.archive import is_safe_path\n"
             f"f = PlantFMU({str(plant_fmu)!r})\nassert is_safe_path(f.unzip_dir), f.unzip_dir\n"
             "print(f.unzip_dir, f.step([1.0, 0, 0, 0, 0], 0.0, 0.01)[1]); f.close()")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT,
@@ -401,7 +401,7 @@ def test_extraction_never_uses_a_path_pythonfmu_cannot_take(tmp_path, plant_fmu)
 
 
 def test_an_extracted_fmu_folder_with_an_unsafe_path_is_refused(tmp_path, plant_fmu):
-    from fmu_plant.runtime import PlantFMU
+    from fmu_plant.plant_fmu import PlantFMU
 
     folder = safe_extract(plant_fmu, tmp_path / "ré#sult")
     with pytest.raises(SimulationError, match="holds characters other than"):
@@ -417,7 +417,7 @@ def test_no_extraction_root_is_a_clear_error(monkeypatch, tmp_path):
 
 
 def test_folders_of_ended_processes_are_removed_not_those_of_running_ones(tmp_path):
-    code = ("import os, sys; from fmu_plant.archive import new_extraction_dir\n"
+    code = ("import os, sys; from fmikit.archive import new_extraction_dir\n"
             "d = new_extraction_dir('fmu'); (d / 'f').write_text('x'); print(d, flush=True)\n"
             "sys.stdin.read() if sys.argv[1] == 'wait' else os._exit(9)")
     env = dict(os.environ, TMPDIR=str(tmp_path))
@@ -477,7 +477,7 @@ def _table_scenario(folder: Path, file: str) -> Path:
 
 def test_table_files_outside_the_scenario_folder_are_refused_without_echo(tmp_path):
     from cosim.scenario import load_scenario
-    from fmu_plant.core.errors import ScenarioError
+    from fmikit.errors import ScenarioError
 
     secret = tmp_path / "secret.csv"
     secret.write_text("TOPSECRET,u1\n0,1\n")
@@ -498,7 +498,7 @@ def test_table_files_outside_the_scenario_folder_are_refused_without_echo(tmp_pa
 
 def test_table_files_inside_load_and_bad_encodings_are_messages(tmp_path):
     from cosim.scenario import load_scenario
-    from fmu_plant.core.errors import ScenarioError
+    from fmikit.errors import ScenarioError
 
     sub = tmp_path / "sc"
     (sub / "data").mkdir(parents=True)

@@ -19,7 +19,7 @@ from pathlib import Path
 import pytest
 from fmpy import read_model_description
 
-from fmu_plant.runtime import PLANT_OUTPUTS, PlantFMU
+from fmu_plant.plant_fmu import PLANT_OUTPUTS, PlantFMU
 
 HOST_C = r"""/* Minimal FMI 2.0 co-simulation host without Python: dlopen the FMU binary, run N steps. */
 #include <dlfcn.h>

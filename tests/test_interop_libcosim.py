@@ -10,9 +10,9 @@ import pytest
 pytest.importorskip("libcosimpy")
 
 from cosim.interop.libcosim import LibcosimSystem, run_fmu_open_loop, to_nanoseconds  # noqa: E402
-from fmu_plant.core.errors import SimulationError  # noqa: E402
+from fmikit.errors import SimulationError  # noqa: E402
 from fmu_plant.core.params import PlantParams  # noqa: E402
-from fmu_plant.runtime import PLANT_INPUTS, PLANT_OUTPUTS, PlantFMU  # noqa: E402
+from fmu_plant.plant_fmu import PLANT_INPUTS, PLANT_OUTPUTS, PlantFMU  # noqa: E402
 
 H = 1e-3
 N = 2000  # 2 s

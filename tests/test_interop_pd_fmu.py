@@ -16,8 +16,8 @@ from fmpy.validation import validate_fmu
 from controllers.fmu_build import PACKAGE, PACKAGE_MODULES, SLAVE_SUPPORT
 from controllers.pd import PD_INPUTS, CascadedPD
 from controllers.pd_law import PDLaw
-from fmu_plant.core.errors import SimulationError
-from fmu_plant.runtime import FMUInstance
+from fmikit.errors import SimulationError
+from fmikit.runtime import FMUInstance
 
 CONTROLLERS = Path(__file__).resolve().parents[1] / "controllers"
 

@@ -23,7 +23,7 @@ import pytest
 
 from fmu_plant.core.params import PlantParams
 from fmu_plant.dynamics import step as plant_step
-from fmu_plant.runtime import PLANT_OUTPUTS
+from fmu_plant.plant_fmu import PLANT_OUTPUTS
 
 H = 1e-3
 STOP = 1.0

@@ -1,4 +1,4 @@
-"""The layering contract (docs/decisions.md, "Layering"): fmu_plant < controllers < cosim < (analysis | rl) < quadcosim.
+"""The layering contract (docs/decisions.md, "Layering"): fmikit < fmu_plant < controllers < cosim < (analysis | rl) < quadcosim.
 
 ``lint-imports`` checks the ``[tool.importlinter]`` contracts of pyproject.toml: the layers (a
 lower package never imports a higher one, not even lazily inside a function; analysis and rl
@@ -22,7 +22,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 #: lowest first; analysis and rl share a layer and are independent of each other
-LAYERS = (("fmu_plant",), ("controllers",), ("cosim",), ("analysis", "rl"), ("quadcosim",))
+LAYERS = (("fmikit",), ("fmu_plant",), ("controllers",), ("cosim",), ("analysis", "rl"), ("quadcosim",))
 PACKAGES = tuple(p for layer in LAYERS for p in layer)
 LINT_IMPORTS = Path(sys.executable).with_name("lint-imports")
 

@@ -13,7 +13,7 @@ import pytest
 
 from fmu_plant import PlantParams, SimulationError
 from fmu_plant.core.integrators import INTEGRATORS, integrate
-from fmu_plant.runtime import PLANT_INPUTS, PLANT_OUTPUTS, PlantFMU
+from fmu_plant.plant_fmu import PLANT_INPUTS, PLANT_OUTPUTS, PlantFMU
 
 P = PlantParams()
 DT = 1e-3
@@ -382,7 +382,7 @@ def test_native_sources_regenerate_byte_identically(native_fmu, tmp_path):
 
 def test_variable_table_follows_the_pythonfmu_description():
     """The C table is derived from the description, not written by hand: change it and the table follows."""
-    from fmu_plant.core.errors import FMUBuildError
+    from fmikit.errors import FMUBuildError
     from fmu_plant.native_build import native_model_description, python_model_description, variables_header
 
     md = python_model_description()

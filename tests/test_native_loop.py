@@ -24,8 +24,9 @@ from cosim.blocks import build_blocks
 from cosim.interop.ssp_export import pd_fmu_parameters
 from cosim.master import plant_fmu_path, run_scenario
 from cosim.scenario import load_scenario
-from fmu_plant.core.errors import SimulationError
-from fmu_plant.runtime import PLANT_OUTPUTS, FMUInstance, PlantFMU, plant_parameters
+from fmikit.errors import SimulationError
+from fmikit.runtime import FMUInstance
+from fmu_plant.plant_fmu import PLANT_OUTPUTS, PlantFMU, plant_parameters
 
 ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
 PAPER = ROOT / "scenarios" / "paper"

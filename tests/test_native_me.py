@@ -16,7 +16,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from fmu_plant import PlantParams
-from fmu_plant.runtime import PLANT_INPUTS, PLANT_OUTPUTS
+from fmu_plant.plant_fmu import PLANT_INPUTS, PLANT_OUTPUTS
 
 P = PlantParams()
 M, G, J = P.m, P.g, P.J

@@ -23,9 +23,9 @@ from cosim.interop.ssp_load import load_ssp
 from cosim.interop.ssp_run import run_ssp
 from cosim.master import Master, RunInterrupted, WiringError, run_scenario
 from cosim.scenario import load_scenario
-from fmu_plant.core.errors import SimulationError
-from fmu_plant.runtime import PlantFMU
-from fmu_plant.stamp import source_digest, stamp_path
+from fmikit.errors import SimulationError
+from fmikit.stamp import source_digest, stamp_path
+from fmu_plant.plant_fmu import PlantFMU
 
 ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
 EXCHANGES = ("gauss-seidel", "jacobi")
@@ -321,7 +321,7 @@ def test_a_diverging_pd_and_a_pd_twin_that_refuses_give_the_python_loops_error(m
 
 
 def test_the_pd_twin_comes_from_the_instance_pool(monkeypatch):
-    from fmu_plant.instance_pool import POOL
+    from fmikit.instance_pool import POOL
 
     sc = _scenario(duration=0.05)
     run_scenario(sc)
@@ -339,7 +339,7 @@ def test_two_test_fmus_in_a_loop_run_compiled_bit_identical_to_the_python_loop(t
                                                                                 exchange):
     """Not the quadrotor: the project's C test FMUs (Van der Pol driven by a gain FMU y = a u + b fed with
     its own x0), connected by name and stepped by value reference, FMI 2.0 and 3.0 mixed."""
-    from fmu_plant.runtime import FMUInstance
+    from fmikit.runtime import FMUInstance
 
     got = {}
     for loop in ("auto", "python"):

@@ -12,7 +12,7 @@ from scipy.integrate import solve_ivp
 
 from fmu_plant import PlantParameterError, PlantParams, SimulationError, dynamics, step
 from fmu_plant.core.integrators import integrate, substeps
-from fmu_plant.runtime import PlantFMU
+from fmu_plant.plant_fmu import PlantFMU
 
 P = PlantParams()
 DT = 1e-3

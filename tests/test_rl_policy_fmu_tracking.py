@@ -64,7 +64,7 @@ def test_fmu_declares_the_reference_velocity_inputs(policy_fmu):
 def test_policy_fmu_equals_the_block_on_goals_and_trajectories(policy_fmu):
     """The master's runs with the in-process block give the states and references at every sample; the FMU
     stepped with them (one doStep per sample) gives the block's commands to 1e-6."""
-    from fmu_plant.runtime import FMUInstance
+    from fmikit.runtime import FMUInstance
 
     block = PolicyBlock(TRACK)
     every = round(block.sample_period / 1e-3)
@@ -93,7 +93,7 @@ def test_policy_fmu_equals_the_block_on_goals_and_trajectories(policy_fmu):
 
 
 def test_policy_fmu_carries_its_memory_in_the_fmu_state(policy_fmu):
-    from fmu_plant.runtime import FMUInstance
+    from fmikit.runtime import FMUInstance
 
     inputs = ("x_des", "y_des", "x", "y", "phi", "vx", "vy", "omega", "vx_des", "vy_des")
     rng = np.random.default_rng(0)

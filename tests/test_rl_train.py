@@ -143,7 +143,7 @@ def test_policy_block_matches_the_environment_through_the_master(smoke_run, plan
 
 
 def test_policy_block_errors_name_the_problem(tmp_path):
-    from fmu_plant.core.errors import QuadcosimError
+    from fmikit.errors import QuadcosimError
 
     with pytest.raises(QuadcosimError, match="missing.* does not exist"):
         PolicyBlock(tmp_path / "missing")
@@ -322,7 +322,7 @@ def test_training_is_reproducible_with_the_same_seed(plant_fmu, tmp_path, smoke_
 
 @needs_committed
 def test_episode_env_changes_only_how_episodes_are_drawn(plant_fmu, tmp_path):
-    from fmu_plant.core.errors import QuadcosimError
+    from fmikit.errors import QuadcosimError
     from rl.evaluate import evaluate
 
     rep = evaluate(COMMITTED, episodes=2, seed=1, out_dir=tmp_path, fmu_path=plant_fmu, comparisons=False,

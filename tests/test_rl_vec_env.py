@@ -214,7 +214,7 @@ def test_bad_arguments(native_fmu):
 
 def test_fmu_error_is_raised_as_the_single_env_raises_it(test_fmu):
     """A failing doStep in one env raises SimulationError naming the FMU's call (as FMUEnv.step does)."""
-    from fmu_plant.core.errors import SimulationError
+    from fmikit.errors import SimulationError
 
     fmu = test_fmu("msd")
     venv = FMUVecEnv([lambda i=i: msd_env(fmu, i) for i in range(3)])

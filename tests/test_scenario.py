@@ -10,7 +10,7 @@ from pydantic import ValidationError
 
 from cosim.cli import SCENARIO_DIR
 from cosim.scenario import Scenario, check_scenario, load_scenario
-from fmu_plant.core.errors import ScenarioError
+from fmikit.errors import ScenarioError
 from quadcosim.cli import main
 
 GOOD = {"name": "ok", "duration": 1.0, "controller": {"type": "pd"}, "setpoint": {"x": 1.0, "y": 1.0}}

@@ -13,8 +13,8 @@ from cosim.interop.ssp_format import NS, SSD_NAME, SSPError
 from cosim.interop.ssp_load import load_ssp
 from cosim.interop.ssp_run import run_ssp
 from cosim.master import run_scenario
-from fmu_plant.core.errors import ScenarioError
-from fmu_plant.runtime import PLANT_OUTPUTS
+from fmikit.errors import ScenarioError
+from fmu_plant.plant_fmu import PLANT_OUTPUTS
 
 SCENARIO = {
     "name": "ssp_step",
@@ -121,7 +121,7 @@ def test_missing_fmu_is_a_clear_error(ssp, tmp_path):
         load_ssp(broken)
     assert str(broken) in str(e.value)
     from cosim.interop.libcosim import LibcosimSystem
-    from fmu_plant.core.errors import SimulationError
+    from fmikit.errors import SimulationError
 
     with pytest.raises(SimulationError, match="could not load the SSP"):
         LibcosimSystem.from_ssp(broken, 1e-3)

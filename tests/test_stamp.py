@@ -1,11 +1,11 @@
-"""The one build-and-stamp helper (fmu_plant/stamp.py) and the three FMUs built through it."""
+"""The one build-and-stamp helper (fmikit/stamp.py) and the three FMUs built through it."""
 
 from __future__ import annotations
 
 import pytest
 
-from fmu_plant.core.errors import FMUBuildError
-from fmu_plant.stamp import ensure_built, source_digest, stamp_path
+from fmikit.errors import FMUBuildError
+from fmikit.stamp import ensure_built, source_digest, stamp_path
 
 
 @pytest.fixture
@@ -89,7 +89,7 @@ def test_failed_build_leaves_no_stamp(sources, tmp_path):
 
 def test_pd_fmu_is_built_once_with_the_bytes_of_a_direct_build(tmp_path, pd_fmu):
     from controllers.fmu_build import build_inputs, ensure_pd_fmu
-    from fmu_plant.fmu_archive import pythonfmu_options
+    from fmikit.fmu_archive import pythonfmu_options
 
     path = ensure_pd_fmu(tmp_path)
     assert path == tmp_path / "PDController.fmu"
@@ -126,18 +126,20 @@ def test_builders_do_not_import_each_other():
     import ast
     from pathlib import Path
 
+    import fmikit
     import fmu_plant
 
-    here = Path(fmu_plant.__file__).parent
-    for name in ("python_build", "native_build", "fmu_archive", "stamp"):
-        tree = ast.parse((here / f"{name}.py").read_text())
+    here = {"fmu_plant": Path(fmu_plant.__file__).parent, "fmikit": Path(fmikit.__file__).parent}
+    for name in ("fmu_plant/python_build", "fmu_plant/native_build", "fmikit/fmu_archive", "fmikit/stamp"):
+        package, module = name.split("/")
+        tree = ast.parse((here[package] / f"{module}.py").read_text())
         imported = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
         imported |= {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
         assert not imported & {"build", "fmu_plant.build"}, name
 
 
 def _write_many(dest, n=150):
-    from fmu_plant.fmu_archive import write_reproducible_zip
+    from fmikit.fmu_archive import write_reproducible_zip
 
     entries = {"modelDescription.xml": b"<fmiModelDescription/>\n", "resources/big.bin": bytes(range(256)) * 2000}
     for _ in range(n):

@@ -17,7 +17,7 @@ from cosim.studies.journal import Journal  # noqa: E402
 from cosim.studies.run import run_point, run_sweep  # noqa: E402
 from cosim.studies.spec import load_sweep  # noqa: E402
 from cosim.studies.table import read_table  # noqa: E402
-from fmu_plant.core.errors import ScenarioError  # noqa: E402
+from fmikit.errors import ScenarioError  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SWEEPS = ROOT / "scenarios" / "sweeps"
@@ -102,7 +102,7 @@ def test_scheduler_address_submits_to_an_existing_cluster(one_by_one, small_swee
             import sys
             from pathlib import Path
 
-            from fmu_plant.archive import extraction_root
+            from fmikit.archive import extraction_root
 
             root = str(extraction_root())
             return [p for p in sys.path if p.endswith("resources") and str(Path(p).parent.parent) == root

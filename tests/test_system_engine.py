@@ -86,7 +86,7 @@ def _loop_file(tmp_path, msd, gain, exchange, order=None, name="loop"):
 
 def _by_hand(msd, gain, exchange):
     """The same loop stepped directly on FMUInstance: the definition of the two exchange orders."""
-    from fmu_plant.runtime import FMUInstance
+    from fmikit.runtime import FMUInstance
 
     n = round(T / H)
     p = FMUInstance(msd, "plant", inputs=("F",), outputs=("x", "v"), parameters={"k": 20.0, "x_init": 0.1})
@@ -179,7 +179,7 @@ def test_blocks_are_components_and_sweep_key_paths_change_parameters(test_fmu, t
 
 
 def test_failure_keeps_the_partial_result_and_names_the_component(test_fmu, tmp_path):
-    from fmu_plant.core.errors import SimulationError
+    from fmikit.errors import SimulationError
 
     fmu = test_fmu("vanderpol", 2)  # mu = 1e6 with x0 = 2: the state explodes within a few steps
     path = write_system(tmp_path, components={"vdp": {"fmu": str(fmu), "parameters": {"mu": 1e6}}})
@@ -217,7 +217,7 @@ def test_cli_check_and_run_a_system_file(test_fmu, tmp_path):
 
 
 def test_instances_are_reused_across_runs_with_the_same_results(test_fmu, tmp_path, monkeypatch):
-    from fmu_plant.instance_pool import POOL, REUSE_ENV
+    from fmikit.instance_pool import POOL, REUSE_ENV
 
     path = write_system(tmp_path, "reuse", exchange="jacobi", components={
         "plant": {"fmu": str(test_fmu("msd", 2)), "parameters": {"x_init": 0.1}},

@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 
 from cosim.system import check_system, load_system
-from fmu_plant.core.errors import ScenarioError
+from fmikit.errors import ScenarioError
 
 
 @pytest.fixture()

@@ -90,7 +90,7 @@ def test_a_failing_scenario_fails_as_in_the_plant_and_blocks_form():
     """The plant's input made non-finite by the controller: the same message (``plant input u1``), time,
     signal and partial result."""
     from cosim.master import run_scenario
-    from fmu_plant.core.errors import SimulationError
+    from fmikit.errors import SimulationError
 
     sc = _load("native:paper/step_xy.yaml").with_changes({"controller.gains.kp_y": 1e308,
                                                          "controller.gains.kd_y": 1e308,

@@ -62,14 +62,14 @@ def _run(installed, cwd, *args, timeout=600):
 
 def test_installed_package_is_the_wheel(installed):
     py, _, env, base = installed
-    code = ("import cosim, cosim.resources as r, fmu_plant.locations as loc; "
+    code = ("import cosim, cosim.resources as r, fmikit.locations as loc; "
             "print(cosim.__file__); print(r.scenario_root()); print(r.policy_dir()); print(loc.default_build_dir())")
     p = subprocess.run([str(py), "-c", code], cwd=base, env=env, capture_output=True, text=True, check=True)
     mod, scenarios, policy, build = p.stdout.split("\n")[:4]
     venv = str(base / "venv")
     assert mod.startswith(venv) and scenarios.startswith(venv) and policy.startswith(venv)
     assert build == str(base / "cache" / "quadcosim" / "build")  # per-user cache, not site-packages
-    p = subprocess.run([str(py), "-c", "import fmu_plant.locations as loc; print(loc.default_build_dir())"],
+    p = subprocess.run([str(py), "-c", "import fmikit.locations as loc; print(loc.default_build_dir())"],
                        cwd=base, env={**env, "QUADCOSIM_BUILD_DIR": str(base / "mine")}, capture_output=True,
                        text=True, check=True)
     assert p.stdout.strip() == str(base / "mine")

@@ -24,9 +24,9 @@ import numpy as np
 
 from cosim.master import default_build_dir
 from cosim.result import atomic_write_text, package_versions
-from fmu_plant.core.errors import SimulationError
-from fmu_plant.locations import RUNS
-from fmu_plant.out_paths import claim_out_folder
+from fmikit.errors import SimulationError
+from fmikit.locations import RUNS
+from fmikit.out_paths import claim_out_folder
 from fmu_plant.paper import LINEAR_PAPER, PAPER_MODE, PAPER_MODE_PD
 
 from ..linearize import analytic_linearization

@@ -9,10 +9,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from cosim.keypath import apply_values
 from cosim.master import run_scenario
 from cosim.resources import scenario_root
 from cosim.scenario import load_scenario, read_yaml
+from fmikit.keypath import apply_values
 from fmu_plant.paper import LINEAR_PAPER, PAPER_MODE, PAPER_MODE_PD
 
 from ..errors import AnalysisError

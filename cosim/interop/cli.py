@@ -11,7 +11,7 @@ import json
 import math
 from pathlib import Path
 
-from fmu_plant.arguments import real
+from fmikit.arguments import real
 
 from ..resources import resolve_input
 from .ssp_format import ENGINE_NAMES, SSPError
@@ -112,7 +112,7 @@ def final_table(final: dict, title: str, units: dict | None = None) -> str:
 
 
 def _export_crosscheck(args) -> int:
-    from fmu_plant.out_paths import claim_out_folder
+    from fmikit.out_paths import claim_out_folder
 
     from .crosscheck import export_crosscheck
 
@@ -157,7 +157,7 @@ def register(sub) -> None:
                    help="the controller FMU: the PD or a trained policy (default: the scenario's controller)")
     p.add_argument("--policy", default=None, help="with --controller policy: the policy folder (policy.json + "
                                                   "weights.npz; default: the scenario's controller.policy)")
-    from fmu_plant.cross import add_platforms_argument
+    from fmikit.cross import add_platforms_argument
 
     add_platforms_argument(p)  # with --fmu native: each component FMU with a binary per platform
     p.set_defaults(func=_export_ssp)

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fmu_plant.core.errors import QuadcosimError
+from fmikit.errors import QuadcosimError
 
 from ..result import Result
 from .engines import ENGINES, max_differences

@@ -27,10 +27,10 @@ from pathlib import Path
 
 import numpy as np
 
-from fmu_plant.archive import read_model_description, safe_extract
-from fmu_plant.core.errors import SimulationError
+from fmikit.archive import read_model_description, safe_extract
+from fmikit.errors import SimulationError
 from fmu_plant.core.params import PlantParams
-from fmu_plant.runtime import PLANT_INPUTS, PLANT_OUTPUTS
+from fmu_plant.plant_fmu import PLANT_INPUTS, PLANT_OUTPUTS
 
 from ..result import atomic_write, atomic_write_text
 
@@ -77,7 +77,7 @@ def opt_text() -> str:
 
 def simulate_reference(fmu: os.PathLike | str, signals: np.ndarray) -> np.ndarray:
     """The FMU simulated by fmpy with ``signals`` under the _ref.opt settings (fmpy gets the folder
-    :func:`fmu_plant.archive.safe_extract` extracted, never the archive)."""
+    :func:`fmikit.archive.safe_extract` extracted, never the archive)."""
     import fmpy
 
     folder = safe_extract(fmu, kind="fmu")

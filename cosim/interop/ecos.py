@@ -41,7 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fmu_plant.core.errors import SimulationError
+from fmikit.errors import SimulationError
 
 from .ssp_format import SSPError
 from .ssp_load import SSPSystem, load_ssp

@@ -46,7 +46,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fmu_plant.core.errors import QuadcosimError, SimulationError
+from fmikit.errors import QuadcosimError, SimulationError
 
 from ..result import Result
 from .engine_inputs import _folder_or_file, _ssp_file, fmpy_parameter_set

@@ -15,7 +15,7 @@ Facts this module relies on (measured with libcosimpy 0.0.6):
 * the library logs at INFO level by default; :func:`quiet` turns it down.
 
 Failures of libcosimpy (which reports them as ``False``/``-1`` or ``assert``) become
-:class:`~fmu_plant.core.errors.SimulationError` naming the FMU, instance or variable and
+:class:`~fmikit.errors.SimulationError` naming the FMU, instance or variable and
 libcosim's own last error message.
 """
 
@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fmu_plant.archive import (
+from fmikit.archive import (
     ArchiveError,
     check_archive,
     check_xml,
@@ -41,7 +41,7 @@ from fmu_plant.archive import (
     read_xml_file,
     safe_extract,
 )
-from fmu_plant.core.errors import SimulationError
+from fmikit.errors import SimulationError
 
 NS_PER_S = 1_000_000_000
 
@@ -81,7 +81,7 @@ def to_nanoseconds(seconds: float, what: str = "step size") -> int:
 
 
 def _check_fmu(fmu: Path, source: str | None = None) -> None:
-    """Refuse an FMU archive libcosim would extract unsafely (see :func:`fmu_plant.archive.check_archive`)."""
+    """Refuse an FMU archive libcosim would extract unsafely (see :func:`fmikit.archive.check_archive`)."""
     where = f"{source + ': ' if source else ''}"
     try:
         check_archive(fmu)
@@ -105,7 +105,7 @@ def _checked_ssp(path: Path) -> tuple[Path, str | None]:
     """(what libcosim loads, folder to remove afterwards) for an SSP archive, folder or ``.ssd``.
 
     libcosim extracts archives itself without refusing traversal or bombs: an ``.ssp`` archive is
-    extracted by :func:`fmu_plant.archive.safe_extract` instead and libcosim gets the folder; its
+    extracted by :func:`fmikit.archive.safe_extract` instead and libcosim gets the folder; its
     ``SystemStructure.ssd`` is read without DTD and every FMU it names inside the folder is
     checked (member names, links, sizes) before libcosim extracts it.
     """

@@ -10,7 +10,7 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 
-from fmu_plant.archive import ArchiveError, parse_xml, read_xml_file
+from fmikit.archive import ArchiveError, parse_xml, read_xml_file
 
 from .ssp_format import NS, VALUE_TYPES, q
 

@@ -22,7 +22,7 @@ names in :data:`~.ssp_format.PARAMETER_FILE`. Each engine of :mod:`.engines` app
 Only scenarios that a pair of FMUs can express are exported: the plant as an FMU, the ``pd``
 controller without motor limits (or a policy), a constant setpoint from t = 0 (given to the
 controller FMU as start values of its inputs ``x_des, y_des``) and no disturbances; anything else
-is a :class:`~fmu_plant.core.errors.ScenarioError` naming the key.
+is a :class:`~fmikit.errors.ScenarioError` naming the key.
 """
 
 from __future__ import annotations
@@ -33,9 +33,9 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 from controllers.pd import CascadedPD
-from fmu_plant.core.errors import ScenarioError
-from fmu_plant.fmu_archive import write_reproducible_zip
-from fmu_plant.runtime import PLANT_OUTPUTS, plant_parameters
+from fmikit.errors import ScenarioError
+from fmikit.fmu_archive import write_reproducible_zip
+from fmu_plant.plant_fmu import PLANT_OUTPUTS, plant_parameters
 
 from .ssp_format import (
     CONTROLLER,
@@ -92,7 +92,7 @@ def portable_values(values: Mapping[str, object], fmu: Path, component: str, pro
     ``basic_string: construction from null``) and fmpy's simulate_ssp cannot set a String: a String equal to
     the FMU's own start value is left out (the FMU keeps it); one that differs cannot be exported and is a
     problem naming the component, the parameter, both values and the FMU."""
-    from fmu_plant.archive import read_model_description
+    from fmikit.archive import read_model_description
 
     variables = {v.name: v for v in read_model_description(fmu).modelVariables}
     out = {}
@@ -201,7 +201,7 @@ def export_ssp(scenario, out: os.PathLike | str, plant_fmu: os.PathLike | str | 
     for the PD, the controller FMU; ``controller``: ``"pd"`` or ``"policy"`` (default: the scenario's);
     ``policy``: the policy folder (default: the scenario's ``controller.policy``); ``plant_fmu`` and
     ``pd_fmu`` (the controller FMU) override the built ones; ``platforms`` (``--platforms``, with ``fmu``
-    native): the built FMUs carry a binary per platform (:mod:`fmu_plant.cross`).
+    native): the built FMUs carry a binary per platform (:mod:`fmikit.cross`).
     """
     from ..blocks import build_blocks
     from ..master import default_build_dir, plant_fmu_path

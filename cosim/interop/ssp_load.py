@@ -13,8 +13,8 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from fmu_plant.archive import ArchiveError, parse_xml, read_model_description, read_xml_file, safe_extract
-from fmu_plant.runtime import PLANT_INPUTS, PLANT_OUTPUTS
+from fmikit.archive import ArchiveError, parse_xml, read_model_description, read_xml_file, safe_extract
+from fmu_plant.plant_fmu import PLANT_INPUTS, PLANT_OUTPUTS
 
 from .ssp_bindings import PARAMETER_SET_TYPE as PARAMETER_SET_TYPE  # re-exported
 from .ssp_bindings import UNSUPPORTED_VALUE_TYPES as UNSUPPORTED_VALUE_TYPES
@@ -107,7 +107,7 @@ class SSPSystem:
 def load_ssp(path: os.PathLike | str) -> SSPSystem:
     """Parse and validate an SSP (``.ssp`` archive, folder or ``.ssd``); raise :class:`SSPError`.
 
-    An archive is checked and extracted by :func:`fmu_plant.archive.safe_extract` (a refused
+    An archive is checked and extracted by :func:`fmikit.archive.safe_extract` (a refused
     member names the archive and the member); every FMU it names is checked the same way
     before its modelDescription (without DTD) is read.
     """

@@ -18,9 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
-from fmu_plant.archive import ArchiveError, safe_extract
+from fmikit.archive import ArchiveError, safe_extract
+from fmikit.runtime import FMUInstance
 from fmu_plant.core.params import PlantParams
-from fmu_plant.runtime import PLANT_OUTPUTS, FMUInstance, PlantFMU
+from fmu_plant.plant_fmu import PLANT_OUTPUTS, PlantFMU
 
 from ..engine_blocks import FMUBlock, OneStepDelay
 from .ssp_format import SSPError

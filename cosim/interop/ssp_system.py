@@ -23,7 +23,7 @@ import xml.etree.ElementTree as ET
 from collections.abc import Mapping
 from pathlib import Path
 
-from fmu_plant.core.errors import ScenarioError
+from fmikit.errors import ScenarioError
 
 from .ssp_format import FMU_TYPE, OSP_ANNOTATION, PARAMETER_FILE, PARAMETER_SET, SSD_NAME, q
 from .ssp_load import SSPSystem
@@ -131,7 +131,7 @@ FMU_TWINS = {"pd": _pd_twin}
 def export_system_ssp(system_file, out: os.PathLike | str) -> Path:
     """Write a system scenario (path, mapping, :class:`cosim.system.SystemScenario` or a resolved
     :class:`cosim.system.System`) as an SSP 1.0 package."""
-    from fmu_plant.fmu_archive import write_reproducible_zip
+    from fmikit.fmu_archive import write_reproducible_zip
 
     from ..system import System, load_system
     from ..system.fmuinfo import fmu_info

@@ -57,7 +57,7 @@ typedef struct {
     double *held; /* Jacobi: the outputs of its previous sample (NULL: Gauss-Seidel) */
     double *in_buf;
     double *out_buf;
-    double time;      /* as fmu_plant.runtime.FMUInstance.time after the last call */
+    double time;      /* as fmikit.runtime.FMUInstance.time after the last call */
     const double *par; /* twins: their constants */
     long n_par;
     long *istate; /* twins: their integer state */

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from fmu_plant.arguments import whole
-from fmu_plant.locations import RUNS
+from fmikit.arguments import whole
+from fmikit.locations import RUNS
 
 
 def _benchmark(args) -> int:

@@ -6,8 +6,8 @@ import os
 import sys
 from pathlib import Path
 
-from fmu_plant.arguments import whole
-from fmu_plant.locations import RUNS
+from fmikit.arguments import whole
+from fmikit.locations import RUNS
 
 #: local worker processes per core at most (each is a Python process holding an FMU instance)
 MAX_WORKERS_PER_CORE = 4

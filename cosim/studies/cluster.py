@@ -47,9 +47,9 @@ QUIET_WORKERS = {
 #: imported once in the fork server the embedded workers are forked from: Dask and what a co-simulation
 #: imports (at module level or on its first run), so a worker's first run imports nothing of it
 #: (tests/test_sweep_cluster.py checks it); each caller adds its own module
-WORKER_MODULES = ("distributed", "cosim.master", "cosim.blocks", "cosim.metrics", "fmu_plant.archive",
-                  "fmu_plant.build", "fmu_plant.fmu_archive", "fmu_plant.locations", "fmu_plant.python_build",
-                  "fmu_plant.runtime", "fmpy.fmi2", "fmpy.validation", "lxml.etree", "pythonfmu")
+WORKER_MODULES = ("distributed", "cosim.master", "cosim.blocks", "cosim.metrics", "fmikit.archive",
+                  "fmu_plant.build", "fmikit.fmu_archive", "fmikit.locations", "fmu_plant.python_build",
+                  "fmikit.runtime", "fmpy.fmi2", "fmpy.validation", "lxml.etree", "pythonfmu")
 #: the fork server's (and so the workers') environment: the thread counts Dask's nanny gives its workers,
 #: set before numpy is imported there (the nanny sets them again in each worker, too late for numpy)
 WORKER_ENV = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}

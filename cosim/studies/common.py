@@ -6,7 +6,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from fmu_plant.core.errors import QuadcosimError
+from fmikit.errors import QuadcosimError
 
 #: Bump when the record produced by :func:`cosim.studies.run.run_point` changes meaning
 #: (it is part of every point hash, so old journals are then not reused).

@@ -13,7 +13,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import reduce
 
-from cosim.scenario_errors import short_repr
+from fmikit.validation import short_repr
 
 from .common import is_number
 

@@ -41,9 +41,9 @@ import time
 from collections.abc import Mapping
 from pathlib import Path
 
-from cosim.keypath import apply_values
 from cosim.result import atomic_write_text
-from fmu_plant.core.errors import QuadcosimError, ScenarioError
+from fmikit.errors import QuadcosimError, ScenarioError
+from fmikit.keypath import apply_values
 
 from .cluster import Executor, frozen_heap, start_forkserver, tune_worker
 from .common import JOURNAL, METADATA, RUN_LOG, SweepError, write_json
@@ -108,7 +108,7 @@ def plant_path(kind: str) -> Path:
     once per process while the file stays the same: a point costs a few ms, the stamp's check (hashing the
     sources and the FMU's bytes) as much again."""
     from cosim.master import plant_fmu_path
-    from fmu_plant.stamp import checked_once
+    from fmikit.stamp import checked_once
 
     key = (kind, os.environ.get("QUADCOSIM_BUILD_DIR"), os.environ.get("XDG_CACHE_HOME"))
     return checked_once(_PLANT_PATHS, key, lambda: plant_fmu_path(kind))
@@ -120,7 +120,7 @@ def run_point(base: Mapping, values: Mapping, fmu_path=None, base_dir=None, traj
     The record has ``status`` ('ok' or 'failed'), ``error_type``, ``error``, ``metrics``
     (a flat dict), and for the journal only ``wall_s``, ``cpu_s`` and ``pid``; with ``trajectory``
     also ``trajectory`` (the recorded result as CSV text, written beside the table, never journaled).
-    The FMU instances are the process's (:mod:`fmu_plant.instance_pool`: the plant and the compiled
+    The FMU instances are the process's (:mod:`fmikit.instance_pool`: the plant and the compiled
     loop's twins restarted between runs), so a worker never re-instantiates per point, and a point
     whose every block has a C twin (:mod:`cosim.native_loop`) runs in the compiled loop.
     """

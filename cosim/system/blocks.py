@@ -32,11 +32,11 @@ from pydantic import ValidationError
 from controllers.actuator import MotorLimits
 from controllers.base import Block
 from controllers.sources import Constant, Gust, Sine, Step, Table, table_file
-from fmu_plant.core.errors import ScenarioError
+from fmikit.errors import ScenarioError
+from fmikit.keypath import fmt
+from fmikit.validation import _tagged_member, message
 from fmu_plant.paper import PAPER_VALUES
 
-from ..keypath import fmt
-from ..scenario_errors import _tagged_member, message
 from ..schema import COMMAND_SIGNALS, MotorLimitsConfig, Pos, SourceConfig, StrictModel
 
 #: the output variable of a source block

@@ -12,8 +12,9 @@ import math
 import re
 from pathlib import Path
 
+from fmikit.validation import did_you_mean, short_repr
+
 from ..scenario_checks import MAX_RECORDED_VALUES, MAX_STEPS, is_multiple
-from ..scenario_errors import did_you_mean, short_repr
 from .blocks import BlockContext, block_interface, block_types
 from .fmuinfo import ArchiveError, fmu_info
 from .graph import algebraic_loop, derive_order

@@ -1,4 +1,4 @@
-"""What a system needs from an FMU's modelDescription, read safely (:func:`fmu_plant.archive.read_model_description`:
+"""What a system needs from an FMU's modelDescription, read safely (:func:`fmikit.archive.read_model_description`:
 the archive checked, no DTD, nothing extracted) into plain data: :class:`FMUInfo`.
 """
 
@@ -8,7 +8,7 @@ import threading
 from dataclasses import dataclass
 from pathlib import Path
 
-from fmu_plant.archive import ArchiveError, read_model_description
+from fmikit.archive import ArchiveError, read_model_description
 
 #: modelDescription types -> the exchanged type (FMI 3.0 Float64/Float32 are Real, the integers Integer)
 _TYPE = {"Real": "Real", "Float64": "Real", "Float32": "Real", "Integer": "Integer", "Enumeration": "Integer",

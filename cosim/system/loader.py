@@ -25,7 +25,7 @@ brackets; the full description with an example is in scenarios/README.md):
 
 The structure is the pydantic models below; the cross-key checks are the model validator of
 :class:`SystemScenario` (the file's folder in the validation context). Every problem of a file is reported at
-once (:class:`~fmu_plant.core.errors.ScenarioError`), each with its key path (``components.plant.parameters.mass: ...``, ``connections[2]: ...``); unknown keys are refused with
+once (:class:`~fmikit.errors.ScenarioError`), each with its key path (``components.plant.parameters.mass: ...``, ``connections[2]: ...``); unknown keys are refused with
 the keys allowed and a "did you mean". ModelDescriptions are read by :func:`cosim.system.fmuinfo.fmu_info`
 (the project's safe archive reader; nothing is extracted or run to check a file).
 """
@@ -40,12 +40,12 @@ from typing import Annotated, Any, Literal
 from pydantic import Field, PrivateAttr, ValidationError, ValidationInfo, model_validator
 from pydantic_core import PydanticCustomError
 
-from fmu_plant.core.errors import ScenarioError
+from fmikit.errors import ScenarioError
+from fmikit.keypath import apply_values
+from fmikit.validation import message
 
-from ..keypath import apply_values
 from ..metrics import STEP_METRICS
 from ..scenario import read_input
-from ..scenario_errors import message
 from ..schema import Flag, Name, Num, Pos, StrictModel, Text
 from .checks import _isnum, analyse
 from .model import System
@@ -129,7 +129,7 @@ class SystemScenario(StrictModel):
         return self.model_dump(mode="json", exclude_unset=True)
 
     def with_changes(self, changes: Mapping[str, Any]) -> SystemScenario:
-        """A new validated system with key-path changes (:mod:`cosim.keypath`), e.g.
+        """A new validated system with key-path changes (:mod:`fmikit.keypath`), e.g.
         ``{"components.plant.parameters.k": 20.0, "stop_time": 2.0}``."""
         try:
             data = apply_values(self.to_dict(), changes)

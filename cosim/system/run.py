@@ -1,10 +1,10 @@
 """Run a :class:`~cosim.system.model.System` on the one engine, :class:`cosim.master.Master`.
 
 :func:`system_units` makes the engine's :class:`~cosim.master.Unit` of every component (FMUs through
-:class:`fmu_plant.runtime.FMUInstance`, FMI 2.0 or 3.0 co-simulation, Real, Integer and Boolean variables;
+:class:`fmikit.runtime.FMUInstance`, FMI 2.0 or 3.0 co-simulation, Real, Integer and Boolean variables;
 blocks from :mod:`cosim.system.blocks`) and closes the FMU instances afterwards; :func:`run_system` runs
 it and returns the :class:`~cosim.result.Result` with columns named ``component.variable``. FMU instances come
-from the process's instance pool (:mod:`fmu_plant.instance_pool`: created once per FMU file and exchanged
+from the process's instance pool (:mod:`fmikit.instance_pool`: created once per FMU file and exchanged
 variables, restarted with fmi2Reset and the start values for every later run, as the quadrotor's plant).
 
 Signals: every exchanged output ``c.y`` is a signal; an input fed by a connection reads its source's
@@ -21,9 +21,9 @@ from dataclasses import asdict
 from datetime import datetime, timezone
 from pathlib import Path
 
-from fmu_plant.core.errors import SimulationError
-from fmu_plant.instance_pool import POOL, restart
-from fmu_plant.runtime import FMUInstance
+from fmikit.errors import SimulationError
+from fmikit.instance_pool import POOL, restart
+from fmikit.runtime import FMUInstance
 
 from ..engine import Master, Unit, deferred_sigint, fmu_sha256
 from ..result import Result, package_versions
@@ -51,7 +51,7 @@ class FMUComponent:
         real_in = [n for n in inputs if fast(n)]
         real_out = [n for n in outputs if fast(n)]
         values = comp.start_values()
-        # one instance per FMU file and exchanged variables, restarted for every run (fmu_plant.instance_pool)
+        # one instance per FMU file and exchanged variables, restarted for every run (fmikit.instance_pool)
         self.fmu, self._release = POOL.acquire(
             comp.fmu, ("system component", tuple(real_in), tuple(real_out)),
             lambda: FMUInstance(comp.fmu, instance_name=comp.name, inputs=real_in, outputs=real_out,

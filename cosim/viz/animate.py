@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fmu_plant.core.errors import QuadcosimError
+from fmikit.errors import QuadcosimError
 
 #: tints of the overlaid flights (the first flight keeps the drawing's own colours)
 OVERLAY_TINTS = ((160, 40, 200), (230, 140, 0), (0, 150, 160))

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from fmu_plant.arguments import real, whole
+from fmikit.arguments import real, whole
 
 
 def _animate(args) -> int:

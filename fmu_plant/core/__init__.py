@@ -5,7 +5,7 @@ imports, because it is copied verbatim into the FMU's ``resources/`` folder (as 
 package ``quadcosim_plantcore``) so that the FMU is self-contained.
 """
 
-from .errors import (
+from fmikit.errors import (
     FMUBuildError,
     PlantParameterError,
     QuadcosimError,

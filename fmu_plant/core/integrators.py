@@ -8,7 +8,7 @@ params = (m, g, L, J). Inputs are held constant over the step (zero-order hold).
 import math
 
 from ._generated import rhs
-from .errors import PlantParameterError
+from fmikit.errors import PlantParameterError
 
 INTEGRATORS = ("rk4", "euler")
 

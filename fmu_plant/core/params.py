@@ -3,7 +3,7 @@
 import math
 from dataclasses import asdict, dataclass, fields, replace
 
-from .errors import PlantParameterError
+from fmikit.errors import PlantParameterError
 
 #: Parameter values of the paper (Table I; g = 9.8 m/s^2, its unit misprinted there).
 PAPER_VALUES = {"m": 0.18, "g": 9.8, "L": 0.086, "J": 2.5e-4}

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from fmu_plant.locations import RUNS
+from fmikit.locations import RUNS
 
 __all__ = ["default_out", "view"]
 

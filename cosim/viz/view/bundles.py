@@ -6,7 +6,7 @@ most of the time to interactive (docs/viewer.md, "Performance"). plotly.js publi
 same release with fewer trace types; a page that needs only ``scatter`` compiles 1.2 MB instead. They are
 ``dist/plotly-<name>.min.js`` of the npm package ``plotly.js`` (MIT), fetched by the ordinary npm client
 (``npm pack``: the tarball only) beside the FMU builds, into ``<build dir>/plotly-dist``
-(:func:`fmu_plant.locations.default_build_dir`) by ``scripts/plotly_bundles.sh`` (run by ``scripts/bootstrap.sh``
+(:func:`fmikit.locations.default_build_dir`) by ``scripts/plotly_bundles.sh`` (run by ``scripts/bootstrap.sh``
 when npm is there); nothing is vendored into this repository. A partial bundle is used only when its header names the same plotly.js version
 as the ``plotly.min.js`` of the installed Python package (so a page never depends on which bundle it got);
 without them the page carries the full bundle and works the same, only opens slower.
@@ -19,7 +19,7 @@ import importlib.util
 import re
 from pathlib import Path
 
-from fmu_plant.locations import default_build_dir
+from fmikit.locations import default_build_dir
 
 __all__ = ["PARTIAL_BUNDLES", "bundle_dir", "choose", "library", "plotly_js", "trace_types", "version_of"]
 

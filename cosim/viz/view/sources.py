@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from cosim.viz.view.columns import column_units, model_units, setpoint_columns, vehicle_columns
-from fmu_plant.core.errors import QuadcosimError
+from fmikit.errors import QuadcosimError
 
 __all__ = [
     "MAX_EMBEDDED_TRAJECTORIES", "SWEEP_META_COLUMNS", "TRAJECTORIES", "TRAJECTORY_SAMPLES", "ViewError",

@@ -1,7 +1,7 @@
 """Run an FMI 2.0 or FMI 3.0 co-simulation FMU through fmpy, fast and safely.
 
 :class:`FMUInstance` wraps ``fmpy.fmi2.FMU2Slave`` (an FMI 3.0 FMU: ``fmpy.fmi3.FMU3Slave`` behind
-:mod:`fmu_plant.fmi3_slave`, which offers the FMI 2.0 method names the wrapper calls): the FMU is extracted once, value
+:mod:`fmikit.fmi3_slave`, which offers the FMI 2.0 method names the wrapper calls): the FMU is extracted once, value
 references are resolved once, the real-valued inputs/outputs exchanged every step use
 pre-allocated ctypes buffers, log messages are captured per instance, and every non-OK
 FMI status becomes a :class:`SimulationError` naming the call, the time and the FMU's own
@@ -13,7 +13,7 @@ enter/exitInitializationMode -> doStep... -> terminate -> freeInstance, with ``c
 
 Exit: every instance still open is terminated and freed by an atexit hook, while the
 interpreter is whole, and a pythonfmu FMU's binary is never unloaded; Ctrl-C is deferred
-during FMU calls (both in :mod:`fmu_plant.runtime_guard`).
+during FMU calls (both in :mod:`fmikit.runtime_guard`).
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ import threading
 from pathlib import Path
 from typing import NamedTuple
 
-from .core.errors import SimulationError
+from .errors import SimulationError
 from .fmi3_slave import fmu3_slave_class
 from .fmu_loading import _open_fmu, binary_problem
 from .runtime_guard import LIVE_INSTANCES, PYTHONFMU_LIBS, SIGINT_GUARD
@@ -385,11 +385,3 @@ class FMUInstance:
             self.close()
         except Exception:
             pass
-
-
-def __getattr__(name):  # (until the move of this module below fmu_plant) the plant's names, now in fmu_plant.plant_fmu
-    if name in ("PLANT_INPUTS", "PLANT_OUTPUTS", "plant_parameters", "PlantFMU"):
-        import importlib
-
-        return getattr(importlib.import_module("fmu_plant.plant_fmu"), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -39,7 +39,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from .core.errors import FMUBuildError
+from .errors import FMUBuildError
 
 #: the ziglang version tested here (the ``cross`` extra pins it)
 ZIG_VERSION = "0.17.1"

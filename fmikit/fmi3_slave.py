@@ -1,4 +1,4 @@
-"""fmpy's FMI 3.0 co-simulation slave behind the FMI 2.0 method names :class:`fmu_plant.runtime.FMUInstance` calls."""
+"""fmpy's FMI 3.0 co-simulation slave behind the FMI 2.0 method names :class:`fmikit.runtime.FMUInstance` calls."""
 
 from __future__ import annotations
 

@@ -1,18 +1,18 @@
 """An FMU's files before an instance exists: :func:`_open_fmu` (checked, extracted, its model description) and
-:func:`binary_problem` (the one message for a binary fmpy cannot load), used by :mod:`fmu_plant.runtime`."""
+:func:`binary_problem` (the one message for a binary fmpy cannot load), used by :mod:`fmikit.runtime`."""
 
 from __future__ import annotations
 
 import shutil
 from pathlib import Path
 
-from .core.errors import SimulationError
+from .errors import SimulationError
 
 
 def _open_fmu(path: Path, unzip_dir=None):
     """(extracted folder, the folder if it is ours to remove, model description) of an FMU.
 
-    A ``.fmu`` file is checked and extracted by :func:`fmu_plant.archive.safe_extract` into a new
+    A ``.fmu`` file is checked and extracted by :func:`fmikit.archive.safe_extract` into a new
     folder with a safe path (fmpy never extracts it); a folder is used as it is if its path is
     safe for the FMU's resource URI. Every refusal is a :class:`SimulationError`.
     """

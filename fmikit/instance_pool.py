@@ -28,7 +28,7 @@ import threading
 from collections.abc import Callable, Hashable
 from pathlib import Path
 
-from .core.errors import SimulationError
+from .errors import SimulationError
 
 #: the ways an instance starts again (RESET_WAYS[0] lets restart() choose)
 RESET_WAYS = ("auto", "restore", "reset", "reinstantiate")
@@ -40,7 +40,7 @@ REUSE_ENV = "QUADCOSIM_INSTANCE_REUSE"
 
 def restart(fmu, values: dict, start_time: float, way: str = "reset", snapshot=None,
             snapshot_values: dict | None = None, tunable=frozenset(), failure: list | None = None) -> str:
-    """Start ``fmu`` (an initialised :class:`~fmu_plant.runtime.FMUInstance`) again with the start ``values``.
+    """Start ``fmu`` (an initialised :class:`~fmikit.runtime.FMUInstance`) again with the start ``values``.
 
     ``way``: ``restore`` (set ``snapshot``, saved when the instance held ``snapshot_values``, then the values
     that differ, which must all be in ``tunable``; otherwise it falls through to a reset), ``reset`` or

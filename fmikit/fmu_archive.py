@@ -9,7 +9,7 @@
   content (sorted entries, fixed timestamps and permissions, a GUID derived from the
   content), written atomically;
 * :func:`validate` / :func:`validate_or_remove`: fmpy's validation; a problem is an
-  :class:`~fmu_plant.core.errors.FMUBuildError`.
+  :class:`~fmikit.errors.FMUBuildError`.
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ import zipfile
 from importlib.metadata import version
 from pathlib import Path
 
-from .core.errors import FMUBuildError
+from .errors import FMUBuildError
 
 #: unit name -> SI base-unit exponents
 UNIT_DEFINITIONS = {

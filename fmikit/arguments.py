@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 import numbers
 
-from .core.errors import QuadcosimError
+from .errors import QuadcosimError
 
 
 class ArgumentValueError(QuadcosimError, ValueError):

@@ -41,7 +41,7 @@ import zipfile
 import zlib
 from pathlib import Path, PurePosixPath
 
-from .core.errors import QuadcosimError
+from .errors import QuadcosimError
 
 #: most members an archive may hold
 MAX_MEMBERS = 10_000

@@ -10,7 +10,7 @@ interrupted build never leaves a stamp that vouches for a stale or missing targe
 The stamp vouches for the sources, which anyone can hash; the target's own bytes are vouched for by
 their SHA-256, recorded in ``<target>.sha256`` when it was built: a target whose bytes differ
 (truncated, replaced) is rebuilt. And nothing is trusted in a folder another user could write
-(:mod:`fmu_plant.trust`): such a build folder is refused with a message. Targets, stamps and the
+(:mod:`fmikit.trust`): such a build folder is refused with a message. Targets, stamps and the
 folders created for them get fixed modes (0644, 0755 for ``executable`` targets), whatever the umask.
 """
 
@@ -22,7 +22,7 @@ from collections.abc import Callable, Iterable, Mapping
 from hashlib import sha256
 from pathlib import Path
 
-from .core.errors import FMUBuildError
+from .errors import FMUBuildError
 from .trust import check_trusted, make_dirs, set_mode
 
 #: files under this folder are named by their path relative to it in the digest (others by file name)
@@ -119,7 +119,7 @@ def ensure_built(target: os.PathLike | str, sources: Iterable[os.PathLike | str]
                  executable: bool = False, what: str = "built file") -> Path:
     """``target``, (re)built by ``build_fn(target)`` when the digest of ``sources`` and
     ``options`` differs from its stamp or its bytes from the SHA-256 recorded at its build; the stamp is
-    written after the target is in place. An :class:`fmu_plant.trust.UntrustedBuildError` if the target or
+    written after the target is in place. An :class:`fmikit.trust.UntrustedBuildError` if the target or
     a folder above it could be changed by another user."""
     target = Path(target)
     digest = source_digest(sources, options)
@@ -136,7 +136,7 @@ def build_on_purpose(out: os.PathLike | str | None, name: str, sources: Iterable
                      build_fn: Callable[[Path], object], options: Mapping | None = None,
                      what: str = "built file") -> Path:
     """Build now what a ``build-*`` command asks for: at ``out``, or by default as ``name`` in the build folder
-    the runs use (:func:`fmu_plant.locations.default_build_dir`), stamped there so that the runs use it."""
+    the runs use (:func:`fmikit.locations.default_build_dir`), stamped there so that the runs use it."""
     from .locations import default_build_dir
 
     default = default_build_dir() / name

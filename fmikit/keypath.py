@@ -11,7 +11,7 @@ import copy
 import re
 from collections.abc import Mapping
 
-from fmu_plant.core.errors import ScenarioError
+from .errors import ScenarioError
 
 _PART = re.compile(r"([^.\[\]]+)|\[(\d+)\]")
 _PATH = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(\[\d+\]|\.[A-Za-z_][A-Za-z0-9_]*|\.\d+)*$")

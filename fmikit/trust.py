@@ -1,14 +1,14 @@
 """Trusting what the project built: an artefact is loaded only from folders nobody else can write.
 
 A built FMU or the compiled stepping loop's shared library is code the project then runs (the FMU's
-binary is loaded into the process). Its stamp (:mod:`fmu_plant.stamp`) says which sources it was built
+binary is loaded into the process). Its stamp (:mod:`fmikit.stamp`) says which sources it was built
 from, but anyone able to write the build folder could put another file (and another stamp) there.
 So, like ``ssh`` with its keys, an artefact is trusted only when:
 
 * it and every folder on its path (up to ``/``) belong to this user or to root, and none of them is
   writable by the group or by others; a world-writable folder with the sticky bit (``/tmp``) is
   allowed as an ancestor, since nobody else can rename or remove what this user made in it;
-* its own bytes match the SHA-256 recorded when it was built (:func:`fmu_plant.stamp.ensure_built`
+* its own bytes match the SHA-256 recorded when it was built (:func:`fmikit.stamp.ensure_built`
   records it in ``<artefact>.sha256``; a mismatch, a truncated file for instance, means a rebuild).
 
 Artefacts are written with fixed modes (0644 for FMUs and stamps, 0755 for shared libraries) and build
@@ -22,7 +22,7 @@ import os
 import stat
 from pathlib import Path
 
-from .core.errors import FMUBuildError
+from .errors import FMUBuildError
 
 FILE_MODE = 0o644
 EXEC_MODE = 0o755
