@@ -1,9 +1,11 @@
 """The fixed-step co-simulation engine (:mod:`cosim.master` is its face: it re-exports everything here and adds
 :func:`cosim.master.run_scenario`).
 
-:class:`Master` steps one plant (the plant FMU through :class:`fmu_plant.plant_fmu.PlantFMU`,
-or :class:`cosim.plants.LinearPlant`) together with blocks
-(:class:`controllers.base.Block`) connected by signal names:
+:class:`Master` steps components connected by signal names: :meth:`Master.of_units` any list of
+:class:`Unit` (FMUs of any vendor and blocks, in a given order, Gauss-Seidel or Jacobi: every system and the
+quadrotor's scenarios, :mod:`cosim.system`), ``Master(plant, blocks)`` the shape of one stepped plant (an FMU
+instance or :class:`cosim.plants.LinearPlant`) after blocks (:class:`controllers.base.Block`) in data-flow
+order. For that shape:
 
 * the time grid is t = t0 + n h from an integer step counter n = 0..N (never t += h);
 * a block with sample period T = k h runs at the steps n with n % k == 0 and its outputs

@@ -8,8 +8,9 @@ a pythonfmu one; a system's FMU component when it exchanges Float64 variables on
 and every block is an :class:`~cosim.engine_blocks.FMUBlock` of such an FMU (or a
 :class:`~cosim.engine_blocks.OneStepDelay` of one: the Jacobi exchange) or one of the blocks of :data:`TWINS`:
 
-* :class:`~controllers.sources.SetpointSteps` and :class:`~controllers.actuator.MotorLimits`: their laws
-  repeated in the C file, operation for operation;
+* :class:`~controllers.sources.SetpointSteps`, :class:`~controllers.actuator.MotorLimits` and the sources
+  :class:`~controllers.sources.Constant` and :class:`~controllers.sources.Step`: their laws repeated in the C
+  file, operation for operation;
 * :class:`~controllers.pd.CascadedPD`: the native PD controller FMU (``controllers/native/pd_controller.c``,
   the same law, bit-equal to the block: tests/test_native_loop.py), an instance from the process's
   instance pool (:mod:`fmikit.instance_pool`) started with the block's parameters.
@@ -57,8 +58,8 @@ FLAGS = ("-std=c99", "-O2", "-ffp-contract=off", "-fPIC", "-shared", "-Wall", "-
 _SUFFIX = ".dylib" if sys.platform == "darwin" else (".dll" if sys.platform == "win32" else ".so")
 
 
-#: component kinds of the C file (QC_FMI2 .. QC_LIMITS)
-FMI2, FMI3, STEPS, LIMITS = range(4)
+#: component kinds of the C file (QC_FMI2 .. QC_STEP)
+FMI2, FMI3, STEPS, LIMITS, CONSTANT, STEP = range(6)
 
 
 class _Component(ctypes.Structure):
@@ -144,16 +145,17 @@ def _twin(block) -> str | None:
     """The kind of C twin ``block`` has (``"steps"``, ``"limits"``, ``"pd"``) or None."""
     from controllers.actuator import MotorLimits
     from controllers.pd import CascadedPD
-    from controllers.sources import SetpointSteps
+    from controllers.sources import Constant, SetpointSteps, Step
 
-    kind = {SetpointSteps: "steps", MotorLimits: "limits", CascadedPD: "pd"}.get(type(block))
+    kind = {SetpointSteps: "steps", MotorLimits: "limits", CascadedPD: "pd", Constant: "constant",
+            Step: "step"}.get(type(block))
     if kind == "pd" and len(block.inputs) != 8:  # the PD FMU's inputs (x_des, y_des, state); not a variant
         return None
     return kind
 
 
 #: the blocks with a C twin (see the module docstring)
-TWINS = ("SetpointSteps", "MotorLimits", "CascadedPD")
+TWINS = ("SetpointSteps", "MotorLimits", "CascadedPD", "Constant", "Step")
 
 
 def stepped_instance(obj):
@@ -264,7 +266,7 @@ class CompiledLoop:
                 if held is not None:
                     self.delays.append((b, held))
                 twin = _twin(inner) if not hasattr(inner, "fmu") else None
-                if twin in ("steps", "limits"):
+                if twin in ("steps", "limits", "constant", "step"):
                     comps.append(self._simple_twin(inner, twin, in_sig, out_sig, u.k, held))
                     continue
                 fmu = self._pd_twin(inner) if twin == "pd" else inner.fmu
@@ -302,7 +304,8 @@ class CompiledLoop:
         return fmu
 
     def _simple_twin(self, block, kind, in_sig, out_sig, period, held):
-        """A C twin without an FMU: SetpointSteps (``steps``) or MotorLimits (``limits``)."""
+        """A C twin without an FMU: SetpointSteps (``steps``), MotorLimits (``limits``), Constant (``constant``)
+        or Step (``step``)."""
         from controllers.sources import _reached  # noqa: F401  (the rule the thresholds below repeat)
 
         out = np.zeros(len(out_sig))
@@ -311,6 +314,10 @@ class CompiledLoop:
             par = [v for ev, x, y in block.steps for v in (ev - 1e-9 * max(1.0, abs(ev)), x, y)]
             out[:] = block._current
             code = STEPS
+        elif kind == "constant":
+            par, code = [block.v], CONSTANT
+        elif kind == "step":  # (the same threshold rule)
+            par, code = [block.time - 1e-9 * max(1.0, abs(block.time)), block.v, block.before], STEP
         else:
             par = [block.L, block.f_min, block.f_max]
             code = LIMITS
@@ -325,7 +332,7 @@ class CompiledLoop:
         return _Component(code, None, None, None, None, None, _ptr(arrays[0]), len(in_sig), None, _ptr(arrays[1]),
                           len(out_sig), int(period), float(block.sample_period or self.master.h),
                           None if held is None else _ptr(held), _ptr(arrays[2]), _ptr(out), 0.0, _ptr(par),
-                          len(block.steps) * 3 if kind == "steps" else 3, _ptr(istate), 0)
+                          len(block.steps) * 3 if kind == "steps" else len(par), _ptr(istate), 0)
 
     def _component(self, fmu, in_sig, out_sig, period, step, held, stepped=False):
         self.fmus.append(fmu)

@@ -174,7 +174,8 @@ def test_python_blocks_and_pythonfmu_fmus_keep_the_python_loop(tmp_path, native_
     doc["duration"] = 0.05
     res = run_scenario(load_scenario(doc), fmu_path=native_fmu)
     assert res.metadata["loop"] == "python"
-    assert "is neither an FMU nor one of SetpointSteps, MotorLimits, CascadedPD" in res.metadata["loop_reason"]
+    assert "is neither an FMU nor one of SetpointSteps, MotorLimits, CascadedPD, Constant, Step" in \
+        res.metadata["loop_reason"]
     ssp = export_ssp(_step_xy(), tmp_path / "mixed.ssp", plant_fmu=native_fmu, pd_fmu=pd_fmu, fmu="native")
     err, mixed = _run(ssp, "gauss-seidel", "auto", stop_time=0.05)
     assert err is None and mixed.metadata["loop"] == "python"
@@ -389,15 +390,18 @@ def test_a_system_of_native_test_fmus_runs_compiled_bit_identical_to_the_python_
                                                                                       exchange):
     """Three of the project's C test FMUs in a loop (a Van der Pol oscillator drives a mass-spring-damper
     through a gain FMU y = a u + b, the mass's position feeds the oscillator back), FMI 2.0 and 3.0 mixed,
-    the oscillator at twice the base step, the motor limits' C twin between the gain and the mass, every
-    7th step recorded: columns, times and metadata equal bit for bit."""
+    the oscillator at twice the base step, the motor limits' C twin between the gain and the mass (its moment
+    command from a step source, a constant source beside: their C twins too), every 7th step recorded:
+    columns, times and metadata equal bit for bit."""
     other = 3 if fmi == 2 else 2
     path = _system_file(tmp_path, f"loop_{exchange}", exchange=exchange, record_interval=7e-3, components={
         "osc": {"fmu": str(test_fmu("vanderpol", fmi)), "parameters": {"mu": 1.5}, "step": 2e-3},
         "gain": {"fmu": str(test_fmu("params", other)), "parameters": {"a": 0.8, "b": 0.1}},
         "motors": {"block": "actuator", "config": {"f_max": 0.6, "f_min": 0.0, "L": 0.5}},
+        "kick": {"block": "step", "config": {"time": 0.5005, "value": 0.2, "before": -0.1}},
+        "level": {"block": "constant", "config": {"value": 0.25}},
         "mass": {"fmu": str(test_fmu("msd", fmi)), "parameters": {"k": 20.0, "c": 0.3}}},
-        connections=["osc.x0 -> gain.u", "gain.y -> motors.u1_cmd", "osc.x1 -> motors.u2_cmd",
+        connections=["osc.x0 -> gain.u", "gain.y -> motors.u1_cmd", "kick.y -> motors.u2_cmd",
                      "motors.u1 -> mass.F", "mass.x -> osc.u"])
     (err_c, fast), (err_p, slow) = _system_both_loops(path)
     assert err_c is None and err_p is None
@@ -408,6 +412,7 @@ def test_a_system_of_native_test_fmus_runs_compiled_bit_identical_to_the_python_
     # it moved, and the motor limits clipped the command (u1 = F1 + F2 <= 2 f_max)
     assert np.ptp(fast["mass.x"]) > 1e-3 and np.ptp(fast["osc.x0"]) > 1.0
     assert np.max(fast["motors.u1"]) <= 1.2 + 1e-12 and np.max(fast["gain.y"]) > 1.2
+    assert set(fast["kick.y"]) == {-0.1, 0.2} and set(fast["level.y"]) == {0.25}
 
 
 @pytest.mark.parametrize("exchange", EXCHANGES)
@@ -438,9 +443,9 @@ def test_a_system_the_compiled_loop_cannot_step_says_why(test_fmu, tmp_path):
     assert r.metadata["loop_reason"].startswith("component 'a': Feedthrough") and "Integer" in \
         r.metadata["loop_reason"]
     path = _system_file(tmp_path, "source", stop_time=0.01, components={
-        "push": {"block": "step", "config": {"time": 0.0, "value": 1.0}},
+        "push": {"block": "sine", "config": {"amplitude": 1.0, "frequency": 2.0}},
         "mass": {"fmu": str(test_fmu("msd", 2))}}, connections=["push.y -> mass.F"])
     r = run_system(path)
     assert r.metadata["loop"] == "python"
-    assert r.metadata["loop_reason"] == "block 'push' (Step) is neither an FMU nor one of SetpointSteps, " \
-        "MotorLimits, CascadedPD"
+    assert r.metadata["loop_reason"] == "block 'push' (Sine) is neither an FMU nor one of SetpointSteps, " \
+        "MotorLimits, CascadedPD, Constant, Step"

@@ -20,6 +20,8 @@
  *   QC_STEPS   controllers.sources.SetpointSteps: par = (threshold, x, y) per step, the threshold being
  *              the step time less the block's tolerance, computed in Python; istate[0] = next step
  *   QC_LIMITS  controllers.actuator.MotorLimits: par = (L, f_min, f_max)
+ *   QC_CONSTANT controllers.sources.Constant: par = (value)
+ *   QC_STEP    controllers.sources.Step: par = (threshold, value, before), the threshold as for QC_STEPS
  *
  * Nothing is formatted or raised here: a non-OK status (> warning) or a non-finite value stops the
  * loop before anything else happens and returns where (qc_stop), and the Python side raises the error
@@ -37,11 +39,11 @@ typedef int (*qc_get_f64_fn)(void *c, const unsigned int *vr, size_t n, double *
 typedef int (*qc_do_step3_fn)(void *c, double t, double h, bool no_set_prior_state, bool *event_needed,
                               bool *terminate, bool *early_return, double *last_time);
 
-enum { QC_FMI2 = 0, QC_FMI3 = 1, QC_STEPS = 2, QC_LIMITS = 3 };
+enum { QC_FMI2 = 0, QC_FMI3 = 1, QC_STEPS = 2, QC_LIMITS = 3, QC_CONSTANT = 4, QC_STEP = 5 };
 
 /* one component; the field order is cosim/native_loop.py's _Component */
 typedef struct {
-    long kind;      /* QC_FMI2 .. QC_LIMITS */
+    long kind;      /* QC_FMI2 .. QC_STEP */
     void *set_real; /* FMUs: fmi2SetReal / fmi3SetFloat64 */
     void *get_real; /* fmi2GetReal / fmi3GetFloat64 */
     void *do_step;  /* fmi2DoStep / fmi3DoStep */
@@ -114,6 +116,14 @@ static long qc_step(qc_component *f, double t, double step, long *status) {
     }
     if (f->kind == QC_LIMITS) {
         qc_limits(f);
+        return 0;
+    }
+    if (f->kind == QC_CONSTANT) { /* controllers.sources.Constant.value */
+        f->out_buf[0] = f->par[0];
+        return 0;
+    }
+    if (f->kind == QC_STEP) { /* controllers.sources.Step.value: v if _reached(t, time) else before */
+        f->out_buf[0] = t >= f->par[0] ? f->par[1] : f->par[2];
         return 0;
     }
     if (f->n_in) {

@@ -34,13 +34,12 @@ PALETTE = ("C0", "C1", "C2")
 
 
 def _model():
-    """(state names, command names, other input names, unit of each): the generated model's names
-    (:mod:`fmu_plant.dynamics`; the commands are the inputs the controller writes, the first two) and the plant
-    FMU's units table (what its modelDescription declares)."""
-    from fmu_plant.dynamics import INPUT_NAMES, STATE_NAMES
-    from fmu_plant.python_build import PLANT_UNITS
+    """(state names, command names, other input names, unit of each): the generated model's names and units
+    (:mod:`fmu_plant.core._generated`, from fmu_plant/symbolic.py: what the plant FMUs' modelDescriptions
+    declare; the commands are the inputs the controller writes, the first two)."""
+    from fmu_plant.core._generated import INPUT_NAMES, STATE_NAMES, UNITS
 
-    return STATE_NAMES, INPUT_NAMES[:2], INPUT_NAMES[2:], PLANT_UNITS
+    return STATE_NAMES, INPUT_NAMES[:2], INPUT_NAMES[2:], UNITS
 
 
 def _by_unit(names, units):
