@@ -379,6 +379,37 @@ def test_random_sweep_is_a_scatter_and_a_click_shows_the_point(work, open_page):
     assert abs(float(shown["plant.params.m"]) - tr[1][k]) < 2e-3 and abs(float(shown["plant.params.J"]) - tr[2][k]) < 2e-6
     assert float(shown["peak_abs_phi"]) == pytest.approx(float(rows[j]["peak_abs_phi"]), rel=1e-9)
 
+def test_large_sweep_is_webgl_coloured_by_classes_of_the_metric(work, open_page):
+    """Above 5,000 points: WebGL, one trace per colour class of the metric; every ok point in exactly one,
+    inside its class's range, with its own values (x, y, point) kept for hover and click."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from view_load import make_sweep  # the benchmark's synthetic sweep (the layout quadcosim sweep writes)
+
+    d = work / "large"
+    d.mkdir()
+    src = make_sweep(d, n=6000)
+    o = open_page(page_of(src, out=work / "large.html"))
+    o.check_clean()
+    with open(src / "results.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    o.js("() => { const s = document.getElementById('qv-metric'); s.value = 'peak_abs_phi'; "
+         "s.dispatchEvent(new Event('change')); }")
+    o.page.wait_for_timeout(200)
+    traces = o.js("() => document.getElementById('qv-sweep').data.filter(t => t.legendgroup === 'ok').map(t => "
+                  "({type: t.type, x: Array.from(t.x), y: Array.from(t.y), ids: t.customdata, cls: t.meta.colourClass, "
+                  "color: t.marker.color}))")
+    assert len(traces) > 2 and {t["type"] for t in traces} == {"scattergl"}
+    ok = [i for i, r in enumerate(rows) if r["status"] == "ok"]
+    assert sorted(i for t in traces for i in t["ids"]) == ok
+    assert len({t["color"] for t in traces}) == len(traces)
+    for t in traces:
+        for x, y, i in zip(t["x"], t["y"], t["ids"]):
+            assert x == float(rows[i]["plant.params.m"]) and y == float(rows[i]["plant.params.J"])
+            lo, hi = t["cls"]
+            assert lo - 1e-12 <= float(rows[i]["peak_abs_phi"]) <= hi + 1e-12
+    o.check_clean()
+
+
 def test_sweep_heat_map_failed_points_and_click(sweep_dir, work, open_page):
     o = open_page(page_of(sweep_dir, out=work / "sweep.html"), shot="sweep")
     o.check_clean()

@@ -441,6 +441,39 @@
       for (let i = 0; i < n; i++) { const k = cols[fx][i] + '|' + cols[fy][i]; if (key.has(k)) return null; key.set(k, i); }
       return { xs, ys, key };
     }
+    // A WebGL scatter coloured point by point makes plotly format and parse one colour string per point (10 s
+    // for 10^5 points on this machine): above SCATTERGL_ABOVE points the colours are COLOUR_CLASSES equal
+    // classes of the metric's range instead, one trace each with one colour (the class centre's on the same
+    // colour scale), and a colour bar of the whole range; hover and click still give every point's own values.
+    const COLOUR_CLASSES = 32;
+    const VIRIDIS = ['#440154', '#48186a', '#472d7b', '#424086', '#3b528b', '#33638d', '#2c728e', '#26828e', '#21918c',
+      '#1fa088', '#28ae80', '#3fbc73', '#5ec962', '#84d44b', '#addc30', '#d8e219', '#fde725'];
+    function scaleColour(stops, f) { // stops: equally spaced '#rrggbb'; f in [0, 1]
+      const x = Math.min(Math.max(f, 0), 1) * (stops.length - 1), i = Math.min(stops.length - 2, Math.floor(x)), w = x - i;
+      const c = (s, k) => parseInt(s.slice(1 + 2 * k, 3 + 2 * k), 16);
+      return `rgb(${[0, 1, 2].map((k) => Math.round(c(stops[i], k) * (1 - w) + c(stops[i + 1], k) * w)).join(',')})`;
+    }
+    function colourClasses(tr, values, isBool) {
+      let lo = Infinity, hi = -Infinity;
+      for (const v of values) if (isFinite(v)) { if (v < lo) lo = v; if (v > hi) hi = v; }
+      const stops = isBool ? ['#f4a582', '#4393c3'] : VIRIDIS, k = isBool ? 2 : COLOUR_CLASSES;
+      const members = Array.from({ length: k + 1 }, () => []); // the last: no finite value
+      const width = hi > lo ? (hi - lo) / k : 1;
+      values.forEach((v, j) => members[isFinite(v) ? Math.min(k - 1, Math.floor((v - lo) / width)) : k].push(j));
+      const out = [];
+      members.forEach((js, b) => {
+        if (!js.length) return;
+        const pick = (a) => Float64Array.from(js, (j) => a[j]);
+        out.push({ ...tr, x: pick(tr.x), y: pick(tr.y), customdata: js.map((j) => tr.customdata[j]), legendgroup: 'ok',
+          showlegend: !out.length, marker: { size: tr.marker.size, color: b < k ? scaleColour(stops, (b + 0.5) / k) : '#999' },
+          meta: { colourClass: b < k ? [lo + b * width, lo + (b + 1) * width] : null } });
+      });
+      const scale = stops.map((c, i) => [i / (stops.length - 1), c]);
+      out.push({ type: 'scatter', mode: 'markers', x: [null], y: [null], showlegend: false, hoverinfo: 'skip',
+        marker: { color: [lo, hi], cmin: lo, cmax: isFinite(hi) && hi > lo ? hi : lo + 1, colorscale: scale, showscale: true,
+          colorbar: tr.marker.colorbar } });
+      return out;
+    }
     function draw() {
       const m = metricSel.value, fx = fields.length > 1 ? xSel.value : fields[0], fy = fields.length > 1 ? ySel.value : null;
       const mv = m ? cols[m] : null, isBool = C.bools.includes(m);
@@ -471,7 +504,8 @@
           marker: { size: n > 20000 ? 3 : 7, color: okc, colorscale: isBool ? [[0, '#f4a582'], [1, '#4393c3']] : 'Viridis', showscale: !!(fy && fy !== fx && m), colorbar: { title: { text: esc(m) } } },
           hovertemplate: `${esc(fx)} = %{x}<br>${esc(fy && fy !== fx ? fy : m)} = %{y}<br>point %{customdata}<extra></extra>` };
         if (!(fy && fy !== fx)) { tr.marker.color = PALETTE[0]; tr.marker.showscale = false; }
-        traces.push(tr);
+        if (type === 'scattergl' && tr.marker.showscale) traces.push(...colourClasses(tr, okc, isBool));
+        else traces.push(tr);
         let fyv;
         if (fy && fy !== fx) fyv = bad.map((i) => cols[fy][i]);
         else { let lo = Infinity; for (const v of oky) if (isFinite(v) && v < lo) lo = v; fyv = bad.map(() => (isFinite(lo) ? lo : 0)); }
