@@ -215,6 +215,19 @@ class FMUVecEnv(VectorEnv):
         if actions.shape[:1] != (n,):
             raise ValueError(f"actions: expected one action per env ({n}), got shape {actions.shape}")
         infos: dict = {}
+        if not self._autoreset.any():  # no env to reset (the common step): every env steps
+            infos = self._advance(actions, None, infos)
+        else:
+            infos = self._advance_after_resets(actions, infos)
+        done = self._term | self._trunc
+        if self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
+            infos = self._reset_done(done, infos)
+        self._autoreset = done
+        return self._obs.copy(), self._rewards.copy(), self._term.copy(), self._trunc.copy(), infos
+
+    def _advance_after_resets(self, actions, infos):
+        """A step with envs whose episode ended: next-step autoreset resets them (their action ignored)."""
+        n = self.num_envs
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
             resetting = self._autoreset.copy()
             for i in np.flatnonzero(resetting).tolist():
@@ -222,7 +235,7 @@ class FMUVecEnv(VectorEnv):
                 infos = self._add_info(infos, info, i)
             active = ~resetting
         else:
-            if self.autoreset_mode == AutoresetMode.DISABLED and self._autoreset.any():
+            if self.autoreset_mode == AutoresetMode.DISABLED:
                 raise ValueError(f"step: env(s) {np.flatnonzero(self._autoreset).tolist()} ended their episode; "
                                  "reset them first (autoreset_mode 'disabled': reset(options={'reset_mask': ...}))")
             resetting = np.zeros(n, dtype=bool)
@@ -231,18 +244,19 @@ class FMUVecEnv(VectorEnv):
         self._term[resetting] = self._trunc[resetting] = False
         if active.any():
             infos = self._advance(actions, active, infos)
-        done = self._term | self._trunc
-        if self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
-            # as SyncVectorEnv: an ended env's step info goes into final_info, its reset info to the top
-            step_infos, infos = infos, {}
-            for i in range(n):
-                info = self._last_info(step_infos, i)
-                if done[i]:
-                    infos = self._add_info(infos, {"final_obs": self._obs[i].copy(), "final_info": info}, i)
-                    self._obs[i], info = self._reset_one(i)
-                infos = self._add_info(infos, info, i)
-        self._autoreset = done.copy()
-        return self._obs.copy(), self._rewards.copy(), self._term.copy(), self._trunc.copy(), infos
+        return infos
+
+    def _reset_done(self, done, step_infos):
+        """Same-step autoreset, as SyncVectorEnv: an ended env's step info goes into final_info, its reset
+        info to the top."""
+        infos = {}
+        for i in range(self.num_envs):
+            info = self._last_info(step_infos, i)
+            if done[i]:
+                infos = self._add_info(infos, {"final_obs": self._obs[i].copy(), "final_info": info}, i)
+                self._obs[i], info = self._reset_one(i)
+            infos = self._add_info(infos, info, i)
+        return infos
 
     def _last_info(self, infos, i) -> dict:
         """Env i's info dict out of batched infos (Gymnasium's dict of arrays with ``_key`` masks)."""
@@ -254,9 +268,12 @@ class FMUVecEnv(VectorEnv):
         return out
 
     def _advance(self, actions, active, infos):
-        """Step the active envs: their actions, the FMUs, their observations, rewards and infos."""
+        """Step the active envs (a mask; None: every env): their actions, the FMUs, their observations,
+        rewards and infos."""
         if self.plain:
             return self._advance_plain(actions, active, infos)
+        if active is None:
+            active = np.ones(self.num_envs, dtype=bool)
         idx = np.flatnonzero(active).tolist()
         envs, st = self.envs, self._stepper
         if st is None:
@@ -282,51 +299,51 @@ class FMUVecEnv(VectorEnv):
         return infos
 
     def _advance_plain(self, actions, active, infos):
-        """:meth:`_advance` for plain FMUEnvs: the same arithmetic as FMUEnv's hooks, on the whole batch."""
-        e0, st, k, h, t0 = self.envs[0], self._stepper, self._k, self._h, self._t0
-        idx = np.flatnonzero(active)
-        a = np.asarray(actions, dtype=np.float64).reshape(self.num_envs, e0._n_act)[idx]
+        """:meth:`_advance` for plain FMUEnvs: the same arithmetic as FMUEnv's hooks, on the whole batch
+        (``active``: a mask of the envs to step, or None for every env)."""
+        e0, st, k, h, t0, n = self.envs[0], self._stepper, self._k, self._h, self._t0, self.num_envs
+        everyone = active is None or bool(active.all())
+        idx = slice(None) if everyone else np.flatnonzero(active)
+        a = np.asarray(actions, dtype=np.float64).reshape(n, e0._n_act)
+        if not everyone:
+            a = a[idx]
         if not np.isfinite(a).all():
-            bad = idx[np.flatnonzero(~np.isfinite(a).all(axis=1))[0]]
+            rows = np.arange(n)[idx]
+            bad = rows[np.flatnonzero(~np.isfinite(a).all(axis=1))[0]]
             raise EnvConfigError(f"action: must be finite, got {actions[bad]!r} (env {bad})")
         lo, hi, norm = e0._act_low, e0._act_high, e0._act_norm
         x = np.where(norm, lo + (np.clip(a, -1.0, 1.0) + 1.0) * 0.5 * (hi - lo), a)
         x = np.where(x < lo, lo, np.where(x > hi, hi, x))
-        everyone = len(idx) == self.num_envs
         if st is not None:
-            if everyone:
-                st.inputs[:] = x
-                st.steps[:] = self._steps
-                st.step(None, k, t0, h)
-                out = st.outputs.copy()
-            else:
-                st.inputs[idx] = x
-                st.steps[idx] = self._steps[idx]
-                st.step(active, k, t0, h)
-                out = st.outputs[idx]
+            st.inputs[idx] = x
+            st.steps[idx] = self._steps[idx]
+            st.step(None if everyone else active, k, t0, h)
+            out = st.outputs.copy() if everyone else st.outputs[idx]
         else:
-            out = np.empty((len(idx), len(e0.observation_names)))
-            for row, i in enumerate(idx.tolist()):
+            rows = np.arange(n)[idx].tolist()
+            out = np.empty((len(rows), len(e0.observation_names)))
+            for row, i in enumerate(rows):
                 env, inputs = self.envs[i], x[row].tolist()
                 for j in range(k):
                     o = env.plant.step(inputs, t0 + (int(self._steps[i]) + j) * h, h)
                 out[row] = o
+        m = len(out)
         self._steps[idx] += k
         self._actions[idx] += 1
         times = t0 + self._steps[idx] * h
         obs = out.astype(e0.observation_space.dtype)
         self._obs[idx] = obs
-        term = np.zeros(len(idx), dtype=bool) if e0._terminated_fn is None else \
+        term = np.zeros(m, dtype=bool) if e0._terminated_fn is None else \
             np.asarray(e0._terminated_fn.batch(obs, a), dtype=bool)
-        r = np.zeros(len(idx)) if e0._reward_fn is None else np.asarray(e0._reward_fn.batch(obs, a), dtype=np.float64)
+        r = np.zeros(m) if e0._reward_fn is None else np.asarray(e0._reward_fn.batch(obs, a), dtype=np.float64)
         if e0._penalty:
             r = np.where(term, r - e0._penalty, r)
         trunc = ~term & (self._actions[idx] >= e0.max_actions) if e0.max_actions is not None else \
-            np.zeros(len(idx), dtype=bool)
+            np.zeros(m, dtype=bool)
         self._rewards[idx], self._term[idx], self._trunc[idx] = r, term, trunc
         self._values[idx] = out  # (the sub-envs' own counters are not kept up to date on this path)
         if "t" not in infos:
-            infos["t"], infos["_t"] = np.zeros(self.num_envs), np.zeros(self.num_envs, dtype=bool)
+            infos["t"], infos["_t"] = np.zeros(n), np.zeros(n, dtype=bool)
         infos["t"][idx], infos["_t"][idx] = times, True
         return infos
 

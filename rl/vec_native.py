@@ -34,7 +34,7 @@ def vec_library():
         lib.qv_step.restype = lp
         lib.qv_step.argtypes = [vp, lp, lp, lp, lp, lp, vp, vp, vp, d, d, vp, vp, vp, vp]
         lib.qv_loop.restype = lp
-        lib.qv_loop.argtypes = [vp, lp, lp, lp, lp, lp, vp, vp, vp, d, d, lp, vp, vp, vp]
+        lib.qv_loop.argtypes = [vp, lp, lp, lp, lp, lp, vp, lp, vp, vp, d, d, lp, vp, vp, vp]
         lib._qv_typed = True
     return lib, why
 
@@ -81,6 +81,10 @@ class _CompiledStepper:
         self.times = np.zeros(self.n)
         self.mask = np.zeros(self.n, dtype=np.uint8)
         self._call, self._status = ctypes.c_long(0), ctypes.c_long(0)
+        # the arrays stay in place (written with [:] / np.copyto): their addresses, once, not per call
+        self._p_in, self._p_out, self._p_steps = (a.ctypes.data for a in (self.inputs, self.outputs, self.steps))
+        self._p_mask, self._p_times = self.mask.ctypes.data, self.times.ctypes.data
+        self._p_call, self._p_status = ctypes.addressof(self._call), ctypes.addressof(self._status)
         for i in range(self.n):
             why = self.refresh(i)
             if why is not None:
@@ -111,20 +115,22 @@ class _CompiledStepper:
         ``self.outputs``. The instances' ``time`` (read by their error messages) is set for the failed one only."""
         if active is not None:
             np.copyto(self.mask, active, casting="unsafe")
-        failed = self.lib.qv_step(self.rows, self.n, int(self.fmi3), self.n_in, self.n_out, k,
-                                  self.inputs.ctypes.data, self.outputs.ctypes.data, self.steps.ctypes.data, t0, h,
-                                  None if active is None else self.mask.ctypes.data, self.times.ctypes.data,
-                                  ctypes.byref(self._call), ctypes.byref(self._status))
+        failed = self.lib.qv_step(self.rows, self.n, int(self.fmi3), self.n_in, self.n_out, k, self._p_in,
+                                  self._p_out, self._p_steps, t0, h, None if active is None else self._p_mask,
+                                  self._p_times, self._p_call, self._p_status)
         if failed >= 0:
             fmu = self.fmus[failed]
             fmu.time = float(self.times[failed])
             fmu.raise_step_failure(int(self._call.value), int(self._status.value))
 
-    def loop(self, k: int, t0: float, h: float, vector_steps: int) -> None:
-        """``vector_steps`` vector steps of every env with fixed inputs, all in C (the benchmark's plain C loop)."""
+    def loop(self, k: int, t0: float, h: float, vector_steps: int, inputs=None) -> None:
+        """``vector_steps`` vector steps of every env, all in C (the benchmark's plain C loop): vector step s
+        with ``inputs[s % len(inputs)]`` (an array of shape (m, N, n_in)), or ``self.inputs`` throughout."""
         steps = self.steps.copy()
-        failed = self.lib.qv_loop(self.rows, self.n, int(self.fmi3), self.n_in, self.n_out, k,
-                                  self.inputs.ctypes.data, self.outputs.ctypes.data, steps.ctypes.data, t0, h,
+        seq = np.ascontiguousarray(self.inputs if inputs is None else inputs, dtype=np.float64)
+        seq = seq.reshape(-1, self.n, self.n_in)
+        failed = self.lib.qv_loop(self.rows, self.n, int(self.fmi3), self.n_in, self.n_out, k, seq.ctypes.data,
+                                  len(seq), self.outputs.ctypes.data, steps.ctypes.data, t0, h,
                                   vector_steps, self.times.ctypes.data, ctypes.byref(self._call),
                                   ctypes.byref(self._status))
         for i, fmu in enumerate(self.fmus):

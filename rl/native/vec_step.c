@@ -12,8 +12,10 @@
  * Nothing is formatted or raised here: the first call returning a status above warning stops the step
  * and qv_step returns the env's index (call: 0 set, 1 do step, 2 get; status; times[i] = the failed
  * call's t), so that the Python side raises the error FMUInstance.step raises. Returns -1 when every env
- * stepped. qv_loop repeats qv_step over every env for `vector_steps` steps with fixed inputs: the plain C
- * loop benchmarks/vec_env.py measures the Python vector env against. Compiled with -ffp-contract=off.
+ * stepped. qv_loop repeats qv_step over every env for `vector_steps` steps, vector step s with the inputs
+ * inputs[s % n_seq] (n_seq blocks of n_envs x n_in values; 1: fixed inputs): the plain C loop
+ * benchmarks/vec_env.py measures the Python vector env against, with the inputs the vector env applied.
+ * Compiled with -ffp-contract=off.
  */
 #include <stdbool.h>
 #include <stddef.h>
@@ -80,11 +82,12 @@ QV_EXPORT long qv_step(const qv_fmu *fmus, long n_envs, long fmi3, long n_in, lo
 }
 
 QV_EXPORT long qv_loop(const qv_fmu *fmus, long n_envs, long fmi3, long n_in, long n_out, long k,
-                       const double *inputs, double *outputs, long *steps, double t0, double h, long vector_steps,
-                       double *times, long *call, long *status) {
+                       const double *inputs, long n_seq, double *outputs, long *steps, double t0, double h,
+                       long vector_steps, double *times, long *call, long *status) {
     long s, i, failed;
     for (s = 0; s < vector_steps; s++) {
-        failed = qv_step(fmus, n_envs, fmi3, n_in, n_out, k, inputs, outputs, steps, t0, h, NULL, times, call,
+        const double *in = inputs + (s % n_seq) * n_envs * n_in;
+        failed = qv_step(fmus, n_envs, fmi3, n_in, n_out, k, in, outputs, steps, t0, h, NULL, times, call,
                          status);
         if (failed >= 0) return failed;
         for (i = 0; i < n_envs; i++) steps[i] += k;
