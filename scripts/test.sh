@@ -12,9 +12,11 @@ ruff check . || exit 1
 # the layering contract of pyproject.toml ([tool.importlinter]): layers and no import cycles
 lint-imports --no-cache --no-logo || { echo "lint-imports: the import contracts are broken"; exit 1; }
 # every tier but slow (CONTRIBUTING.md, "Testing"), on 2 pytest-xdist workers; the work units are whole test files
-# (module fixtures built once) but for the few long files split test by test (tests/conftest.py SPLIT); session
-# builds such as the wheel are shared by the workers (tests/session_builds.py)
-python -m pytest -m "not slow" -n 2 --dist loadgroup -p no:cacheprovider "$@"
+# (module fixtures built once) but for the few long files split test by test (tests/conftest.py SPLIT), handed
+# out in the order of tests/conftest.py LONG_FIRST (--no-loadscope-reorder: xdist would otherwise send the files
+# with the most tests first and the long single tests last); session builds such as the wheel and the
+# regenerated results are shared by the workers (tests/session_builds.py)
+python -m pytest -m "not slow" -n 2 --dist loadgroup --no-loadscope-reorder -p no:cacheprovider "$@"
 rc=$?
 if [ "$rc" -eq 5 ]; then
     echo "pytest collected no tests: failing"

@@ -28,30 +28,38 @@ FILE_TIERS = (
 )
 
 
-#: the files that take longest (minutes: regenerations, fuzzers, subprocess attacks), run first so that two
-#: pytest-xdist workers (scripts/test.sh, --dist loadfile) do not end on one of them; the rest keep their order
-LONG_FIRST = ("test_docs.py", "test_fuzz_*.py", "test_wheel.py", "test_committed_results.py", "test_hardening_*.py",
-              "test_sweep*.py", "test_interop_*.py", "test_ecos.py", "test_rl_*.py")
+#: the work units that take longest, run first (patterns on ``file::test[params]``; earlier patterns first, the
+#: rest keep their order): under pytest-xdist (scripts/test.sh: ``--dist loadgroup --no-loadscope-reorder``) the
+#: first unit goes to one worker, the second to the other, so that neither ends the session on a long one.
+#: README's blocks come first: they need the session's regenerations (tests/session_builds.py REGENERATED),
+#: which the test makes while its blocks run, and which test_committed_results' units (from the other end of
+#: the list) and test_wheel make on the other worker; the cross-compilers, which need no wheel, keep that
+#: worker busy while the wheel is built.
+LONG_FIRST = ("test_docs.py::*README.md*", "test_cross_platforms.py::*", "test_committed_results.py::*",
+              "test_wheel.py::*", "test_docs.py::*", "test_fuzz_*.py::*", "test_sweep_external_cluster.py::*",
+              "test_hardening_*.py::*", "test_sweep*.py::*", "test_interop_*.py::*", "test_ecos.py::*",
+              "test_rl_*.py::*")
 
 
 #: files whose tests are long each and independent: under pytest-xdist (scripts/test.sh, --dist loadgroup) each
 #: test is its own work unit; every other file is one unit (its module fixtures built once, on one worker)
-SPLIT = ("test_docs.py", "test_fuzz_scenario.py")
+SPLIT = ("test_docs.py", "test_fuzz_scenario.py", "test_committed_results.py")
 
 
-def _rank(name: str) -> int:
-    return next((k for k, pattern in enumerate(LONG_FIRST) if fnmatch.fnmatch(name, pattern)), len(LONG_FIRST))
+def _rank(item) -> int:
+    where = f"{Path(str(item.fspath)).name}::{item.name}"
+    return next((k for k, pattern in enumerate(LONG_FIRST) if fnmatch.fnmatch(where, pattern)), len(LONG_FIRST))
 
 
 def pytest_collection_modifyitems(config, items):
     """Give every test without a tier mark the tier of its file (so new test files are tiered too); run the
-    long files first (a stable sort: the order within a file is kept)."""
+    long units first (a stable sort: the order within a file is kept)."""
     for item in items:
         if any(item.get_closest_marker(t) for t in TIERS):
             continue
         name = Path(str(item.fspath)).name
         item.add_marker(next((t for pattern, t in FILE_TIERS if fnmatch.fnmatch(name, pattern)), "unit"))
-    items.sort(key=lambda item: _rank(Path(str(item.fspath)).name))
+    items.sort(key=_rank)
     if config.pluginmanager.hasplugin("xdist"):  # the work units of --dist loadgroup
         for item in items:
             name = Path(str(item.fspath)).name
@@ -91,13 +99,15 @@ def wheel_install(tmp_path_factory):
 
 
 @pytest.fixture(scope="session")
-def regenerated_results(tmp_path_factory, wheel_install):
-    """README's ``quadcosim paper`` and ``quadcosim report`` run once per session from the installed wheel in
-    an empty folder: {"cwd": folder, "quadcosim paper": its runs/paper, "quadcosim report": its runs/report}
-    (test_wheel, test_committed_results and test_docs share this one regeneration)."""
-    from session_builds import once, regenerate_paper_and_report
+def regenerated(tmp_path_factory):
+    """``regenerated(*names)``: {name: {"cwd", "out", "stderr"}} of the commands of tests/session_builds.py
+    ``REGENERATED`` (README's paper, report, 100-episode evaluation and sweeps; all when no name is given), each
+    run once per session from the installed wheel (built when first needed) in an empty folder; test_wheel,
+    test_committed_results and test_docs share these runs, and two workers that need them make different ones
+    at the same time (``once_each``)."""
+    from session_builds import regenerations
 
-    return once(tmp_path_factory, "regenerated", lambda work: regenerate_paper_and_report(wheel_install, work))
+    return lambda *names: regenerations(tmp_path_factory, names)
 
 
 @pytest.fixture(scope="session")

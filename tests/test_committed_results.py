@@ -1,9 +1,10 @@
 """A clean clone, ``bash scripts/main.sh``, then ``git status --porcelain`` is empty (docs/decisions.md, "The newcomer's path").
 
-The committed results that regenerate quickly are regenerated with the very commands of ``scripts/main.sh``
-(into a temporary folder) and compared byte for byte with the committed files: the paper's summary and the
-report (from the session's one regeneration, ``regenerated_results`` in tests/conftest.py: README's commands,
-which are main.sh's but for ``--out``), and one study (the robustness sweep, with its plot). They differ only when the code or
+The committed results that README's commands also compute are compared byte for byte with what those commands
+write: the paper's summary, the report, the PPO policy's 100-episode evaluation, the region of attraction and the
+robustness sweep; and the region of attraction with motor limits (main.sh's line into runs/). README's command is scripts/main.sh's line but for ``--out`` (and a sweep's ``--workers``), which
+the test checks; the session runs each once from the installed wheel in an empty folder (``regenerated`` in
+tests/conftest.py, shared with test_wheel and test_docs). They differ only when the code or
 the FMU's sources changed what they compute: then ``bash scripts/main.sh`` and commit the regenerated results.
 Nothing in them may depend on when, where or how fast they were made (no timestamps, no wall times, no
 absolute paths), which the second test checks on every committed JSON and Markdown file of results/.
@@ -11,11 +12,11 @@ absolute paths), which the second test checks on every committed JSON and Markdo
 
 from __future__ import annotations
 
-import os
+import fnmatch
+import json
 import re
 import shlex
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -33,19 +34,6 @@ def _main_sh_command(prefix: str) -> list[str]:
     raise AssertionError(f"scripts/main.sh has no line starting with {prefix!r}")
 
 
-def _regenerate(args: list[str], committed: str, tmp_path: Path) -> Path:
-    """Run ``args`` with its ``--out results/...`` redirected into tmp_path; return the new folder."""
-    k = args.index("--out")
-    assert args[k + 1] == committed, args
-    out = tmp_path / committed
-    cmd = [sys.executable, "-m", "quadcosim", *args[1:k + 1], str(out), *args[k + 2:]]
-    env = {**os.environ, "MPLBACKEND": "Agg", "PYTHONHASHSEED": "0", "OMP_NUM_THREADS": "1"}
-    env.pop("QUADCOSIM_BUILD_DIR", None)  # the checkout's build/, as main.sh uses it
-    p = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=1200)
-    assert p.returncode == 0, p.stderr[-3000:]
-    return out
-
-
 def _committed_files(folder: str) -> list[str]:
     out = subprocess.run(["git", "ls-files", "-z", "--", folder], cwd=ROOT, capture_output=True, text=True,
                          check=True).stdout
@@ -57,8 +45,6 @@ SHA = re.compile(rb"\b[0-9a-f]{64}\b")
 
 def _fmu_shas(folder: Path) -> set[bytes]:
     """Every FMU checksum a results folder records (fmu_sha256, fmus, policy checksums are not FMUs)."""
-    import json
-
     shas = set()
     for p in ([folder] if folder.is_file() else folder.rglob("*.json")):
         def walk(v, key=""):
@@ -92,38 +78,102 @@ def _normalised(data: bytes, shas: set[bytes], csv: bool) -> bytes:
     return data
 
 
-def _unchanged(out: Path, folder: str) -> None:
-    """The files committed under ``folder`` are byte for byte those of ``out`` but for the FMU's checksum."""
-    files = _committed_files(folder)
+def _without_invocation(data: bytes, keys: tuple[str, ...]):
+    """A JSON record with its top-level ``keys`` (how the command was invoked) set aside: the value to compare
+    (every other value exact, floats included)."""
+    record = json.loads(data)
+    assert all(k in record for k in keys), (sorted(record), keys)
+    return {k: ("<invocation>" if k in keys else v) for k, v in record.items()}
+
+
+#: the committed files a regeneration writes, where the committed folder holds more (results/ppo also holds
+#: the policies and their training records, which main.sh never writes); else every committed file
+WRITES = {"evaluation": ("evaluation.json", "evaluation.txt", "plots/*.png")}
+#: top-level keys of a JSON record that say how the command was invoked rather than what it computed: the
+#: command line (README's has no ``--out``), the path of the FMU it used (the wheel's per-user build folder),
+#: the path of the sweep file and its base scenario as read (from an empty folder: the wheel's copy)
+_SWEEP = {"metadata.json": ("source", "base_scenario")}
+INVOCATION = {"evaluation": {"evaluation.json": ("command", "fmu")}, "region_of_attraction": _SWEEP,
+              "robustness": _SWEEP, "region_of_attraction_motor_limits": _SWEEP}
+
+
+def _unchanged(out: Path, folder: str, writes=None, invocation: dict | None = None) -> None:
+    """The files committed under ``folder`` (those matching ``writes``, or all) are byte for byte those of
+    ``out`` but for the FMU's checksum; a JSON file of ``invocation`` is compared as JSON without those keys."""
+    files = [f for f in _committed_files(folder)
+             if writes is None or any(fnmatch.fnmatch(Path(f).relative_to(folder).as_posix(), w) for w in writes)]
     assert files, f"nothing committed under {folder}"
+    missing = [f for f in files if not (out / Path(f).relative_to(folder)).is_file()]
+    assert not missing, f"the regeneration of {folder} wrote no {missing}"
     shas = _fmu_shas(out) | _fmu_shas(ROOT / folder)
-    changed = [f for f in files if _normalised((out / Path(f).relative_to(folder)).read_bytes(), shas, f.endswith(
-        ".csv")) != _normalised((ROOT / f).read_bytes(), shas, f.endswith(".csv"))]
+
+    def norm(path: Path, f: str):
+        data = _normalised(path.read_bytes(), shas, f.endswith(".csv"))
+        keys = (invocation or {}).get(Path(f).relative_to(folder).as_posix())
+        return _without_invocation(data, keys) if keys else data
+
+    changed = [f for f in files if norm(out / Path(f).relative_to(folder), f) != norm(ROOT / f, f)]
     assert not changed, (f"regenerating {folder} with scripts/main.sh's command changes {changed}: "
                          "run bash scripts/main.sh and commit the results")
 
 
+def _main_sh_line(committed: str) -> list[str]:
+    """The quadcosim command line of scripts/main.sh that writes ``committed`` (its ``--out``), a line of its
+    own or the loop over the studies (``$s`` replaced by the study's name)."""
+    text = MAIN.replace("\\\n", " ")
+    for line in text.splitlines():
+        if line.strip().startswith("quadcosim "):
+            args = shlex.split(line.strip())
+            if "--out" in args and args[args.index("--out") + 1] == committed:
+                return args
+    loop = re.search(r"^for s in ([^;]*); do\n\s*(quadcosim [^\n]*)\n", text, re.M)
+    assert loop, "scripts/main.sh has no loop over the studies"
+    if Path(committed).parent.as_posix() == "results/studies" and Path(committed).name in loop.group(1).split():
+        return shlex.split(loop.group(2).replace("$s", Path(committed).name))
+    raise AssertionError(f"scripts/main.sh writes no {committed}")
+
+
+def _computation(args: list[str]) -> list[str]:
+    """A command line without ``--out DIR`` and ``--workers N``: what it computes (a sweep's table is the same
+    on any number of workers, the property tests/test_sweep.py checks)."""
+    out, skip = [], False
+    for a in args:
+        if skip:
+            skip = False
+        elif a in ("--out", "--workers"):
+            skip = True
+        else:
+            out.append(a)
+    return out
+
+
+def test_main_sh_lines_are_found_and_compared_without_out_and_workers():
+    assert _main_sh_line("results/paper") == ["quadcosim", "paper", "--out", "results/paper"]
+    assert _main_sh_line("results/studies/robustness") == ["quadcosim", "sweep", "scenarios/sweeps/robustness.yaml",
+                                                             "--workers", "2", "--out", "results/studies/robustness"]
+    with pytest.raises(AssertionError, match="writes no"):
+        _main_sh_line("results/studies/no_such_study")
+    assert _computation(["quadcosim", "sweep", "f.yaml", "--workers", "2", "--out", "o"]) == ["quadcosim", "sweep",
+                                                                                               "f.yaml"]
+    record = b'{"command": "quadcosim evaluate --out x", "n": {"command": "kept"}}'
+    assert _without_invocation(record, ("command",)) == {"command": "<invocation>", "n": {"command": "kept"}}
+
+
 @pytest.mark.e2e
-@pytest.mark.parametrize("readme, folder", [("quadcosim paper", "results/paper"),
-                                            ("quadcosim report", "results/report")])
-def test_main_sh_leaves_the_committed_paper_and_report_unchanged(readme, folder, regenerated_results):
+# README's test makes these from paper on (tests/conftest.py LONG_FIRST): these start from the other end
+@pytest.mark.parametrize("name", ["region_of_attraction_motor_limits", "robustness", "region_of_attraction",
+                                  "evaluation", "report", "paper"])
+def test_main_sh_leaves_the_committed_results_unchanged(name, regenerated):
     """Byte for byte but for the FMU's checksum (the next test): what main.sh computes is what is committed.
 
-    main.sh's line is README's command with ``--out results/...``; the session ran README's command once
-    (from the installed wheel, tests/session_builds.py) and that output is compared here."""
+    README's command is main.sh's line but for ``--out`` (and ``--workers``); the session ran README's command
+    once from the installed wheel in an empty folder (tests/session_builds.py) and that output is compared."""
     from session_builds import REGENERATED
 
-    assert _main_sh_command(REGENERATED[readme][1]) == [*readme.split(), "--out", folder]
-    _unchanged(Path(regenerated_results[readme]), folder)
-
-
-@pytest.mark.e2e
-@pytest.mark.parametrize("prefix, folder", [('quadcosim sweep "scenarios/sweeps/$s.yaml"',
-                                             "results/studies/robustness")])
-def test_main_sh_leaves_the_committed_results_unchanged(prefix, folder, tmp_path):
-    """Byte for byte but for the FMU's checksum (the next test): what main.sh computes is what is committed."""
-    args = [a.replace("$s", Path(folder).name) for a in _main_sh_command(prefix)]  # the loop over the studies
-    _unchanged(_regenerate(args, folder, tmp_path), folder)
+    command = REGENERATED[name]
+    main_line = _main_sh_line(command.committed)
+    assert _computation(shlex.split(command.command)) == _computation(main_line), (command.command, main_line)
+    _unchanged(Path(regenerated(name)[name]["out"]), command.committed, WRITES.get(name), INVOCATION.get(name))
 
 
 def test_committed_results_record_the_fmu_the_sources_build():
@@ -155,8 +205,6 @@ def _time_keys(value, where=""):
 
 
 def test_committed_results_hold_no_times_or_absolute_paths():
-    import json
-
     bad = []
     for f in _committed_files("results"):
         if not f.endswith((".json", ".md", ".txt", ".csv")) or f.endswith(("/config.json", "/policy.json")):

@@ -358,9 +358,36 @@ def _compile_host(source: str, target: str | None, out: Path) -> Path:
 
 
 @pytest.fixture(scope="module")
-def wineprefix(tmp_path_factory):
-    """One wine prefix for the session (the first start creates it: slow once)."""
-    return tmp_path_factory.mktemp("wineprefix")
+def hosts(tmp_path_factory):
+    """``hosts(source, target)``: the C host ``source`` compiled for ``target`` once per module (two tests run
+    each Windows and arm64 host)."""
+    work, built = tmp_path_factory.mktemp("hosts"), {}
+
+    def get(source: str, target: str) -> Path:
+        if (source, target) not in built:
+            name = f"host{len(built)}" + (".exe" if "windows" in target else "")
+            built[source, target] = _compile_host(source, target, work / name)
+        return built[source, target]
+
+    return get
+
+
+@pytest.fixture(scope="module")
+def wine(tmp_path_factory):
+    """The environment of one wine prefix for the module, under one wineserver kept running (``-p``) so that
+    each ``wine`` run neither waits for a server to start nor for its idle exit, which holds the output pipes
+    of the run that started it for 3 s. The prefix is made once (``wineboot -i``, its first start: tens of
+    seconds), without Mono and Gecko (``WINEDLLOVERRIDES``: a console host needs neither)."""
+    prefix = tmp_path_factory.mktemp("wineprefix")
+    env = {**os.environ, "WINEPREFIX": str(prefix), "WINEDEBUG": "-all", "WINEDLLOVERRIDES": "mscoree,mshtml="}
+    quiet = dict(env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    server = shutil.which("wineserver") or str(Path(WINE).with_name("wineserver"))
+    subprocess.run([server, "-p"], timeout=60, check=True, **quiet)
+    try:
+        subprocess.run([WINE, "wineboot", "-i"], timeout=900, check=True, **quiet)
+        yield env
+    finally:
+        subprocess.run([server, "-k"], timeout=60, **quiet)
 
 
 def _vr(path) -> dict[str, int]:
@@ -425,26 +452,25 @@ def _compare(got: list[float], want: list[float], what: str) -> None:
 
 @needs_wine
 @pytest.mark.parametrize("key", ["2open", "2closed", "3open"])
-def test_windows_binaries_under_wine_equal_the_linux_run(fmus, reference, wineprefix, tmp_path, key):
+def test_windows_binaries_under_wine_equal_the_linux_run(fmus, reference, hosts, wine, tmp_path, key):
     source, which, mode = {"2open": (HOST2, "plant2", "open"), "2closed": (HOST2, "plant2", "closed"),
                            "3open": (HOST3, "plant3", "open")}[key]
-    host = _compile_host(source, "x86_64-windows-gnu", tmp_path / f"host{key}.exe")
-    env = {**os.environ, "WINEPREFIX": str(wineprefix), "WINEDEBUG": "-all", "WINEDLLOVERRIDES": "mscoree,mshtml="}
+    host = hosts(source, "x86_64-windows-gnu")
 
     def windows_path(p: Path) -> str:
         return "Z:" + str(p).replace("/", "\\")
 
     proc = subprocess.run([WINE, str(host), *_args(fmus, which, tmp_path, mode, windows_path)], capture_output=True,
-                          text=True, env=env, timeout=900)
+                          text=True, env=wine, timeout=900)
     _compare(_final(proc), reference[key], f"win64 {key}")
 
 
 @needs_qemu
 @pytest.mark.parametrize("key", ["2open", "2closed", "3open"])
-def test_arm64_linux_binaries_under_qemu_equal_the_linux_run(fmus, reference, tmp_path, key):
+def test_arm64_linux_binaries_under_qemu_equal_the_linux_run(fmus, reference, hosts, tmp_path, key):
     source, which, mode = {"2open": (HOST2, "plant2", "open"), "2closed": (HOST2, "plant2", "closed"),
                            "3open": (HOST3, "plant3", "open")}[key]
-    host = _compile_host(source, "aarch64-linux-gnu", tmp_path / f"host{key}")
+    host = hosts(source, "aarch64-linux-gnu")
     proc = subprocess.run([QEMU, "-L", str(ARM_ROOT), str(host), *_args(fmus, which, tmp_path, mode, str)],
                           capture_output=True, text=True, timeout=900)
     _compare(_final(proc), reference[key], f"aarch64-linux {key}")

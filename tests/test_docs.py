@@ -5,8 +5,10 @@ The fenced blocks are extracted from the Markdown. Every block carries a languag
 block that is too long to run here is opted out by the comment ``<!-- docs-test: skip (reason) -->`` on the line
 before its fence; the opt-outs are few and each gives a reason.
 
-README's ``quadcosim paper`` and ``quadcosim report`` lines reuse the session's one run of those commands
-(:func:`_reuse_regenerated`). The blocks of one Markdown file run in order, in one temporary copy of the working tree (tracked and
+README's lines that the session runs once anyway (``quadcosim paper``, ``report``, ``evaluate`` and two sweeps:
+tests/session_builds.py ``REGENERATED``, README's very commands from the installed wheel, compared with results/ by
+test_committed_results) copy what that run wrote, made while the blocks before them run (:func:`_reuse_regenerated`).
+The blocks of one Markdown file run in order, in one temporary copy of the working tree (tracked and
 untracked-but-not-ignored files, so nothing of the real tree is touched), with the project's venv on PATH:
 bash blocks with ``bash -euo pipefail`` in the copy's root, python blocks in one namespace per file (later
 blocks use the names of earlier ones, as a reader would in one session).
@@ -19,6 +21,7 @@ import os
 import re
 import shlex
 import shutil
+import signal
 import subprocess
 import sys
 import textwrap
@@ -92,40 +95,50 @@ for doc, line, lang, code in json.load(open(sys.argv[1])):
 '''
 
 
-def _reuse_regenerated(code: str, lang: str, outputs: dict) -> str:
-    """A bash block with README's ``quadcosim paper`` / ``quadcosim report`` lines replaced by a copy of what
-    the session's one run of the very same command wrote (``regenerated_results``, tests/session_builds.py:
-    run from the installed wheel, checked byte for byte against results/ by test_committed_results)."""
+def _regenerated_line(line: str) -> str | None:
+    """The name (tests/session_builds.py ``REGENERATED``) of the command a bash line runs, if the session runs it."""
+    from session_builds import REGENERATED
+
+    command = line.split("#", 1)[0].strip()
+    return next((name for name, r in REGENERATED.items() if r.command == command), None)
+
+
+def _reuse_regenerated(code: str, lang: str, files) -> str:
+    """A bash block whose lines of README's commands that the session runs once (``regenerated``,
+    tests/session_builds.py: README's very command from the installed wheel, compared byte for byte with
+    results/ by test_committed_results) copy what that run wrote instead, once it has finished;
+    ``files(name)``: (the file that exists then, the folder it wrote)."""
     from session_builds import REGENERATED
 
     if lang != "bash":
         return code
     lines = []
     for line in code.splitlines():
-        command = line.split("#", 1)[0].strip()
-        if command in REGENERATED:
-            folder = REGENERATED[command][0]
-            line = f"mkdir -p {Path(folder).parent} && cp -R {shlex.quote(outputs[command])} {folder}  # {command}"
+        name = _regenerated_line(line)
+        if name is not None:
+            done, out = files(name)
+            folder = REGENERATED[name].out
+            line = (f"while [ ! -e {shlex.quote(str(done))} ]; do sleep 0.2; done; mkdir -p {Path(folder).parent} && "
+                    f"cp -R {shlex.quote(str(out))} {folder}  # {REGENERATED[name].command}")
         lines.append(line)
     return "\n".join(lines) + "\n"
-
-
-def _runs_regenerated(code: str) -> bool:
-    from session_builds import REGENERATED
-
-    return any(line.split("#", 1)[0].strip() in REGENERATED for line in code.splitlines())
 
 
 @pytest.mark.e2e
 @pytest.mark.parametrize("doc", DOCS)
 def test_command_blocks_run(doc, tmp_path, request):
+    from session_builds import regeneration_files
+
     runnable = [(doc, line, RUN[lang], code) for line, lang, code, skip in
                 blocks((ROOT / doc).read_text(encoding="utf-8")) if lang in RUN and skip is None]
     if not runnable:
         pytest.skip(f"{doc} has no command block")
-    if any(lang == "bash" and _runs_regenerated(code) for _, _, lang, code in runnable):
-        outputs = request.getfixturevalue("regenerated_results")
-        runnable = [(d, line, lang, _reuse_regenerated(code, lang, outputs)) for d, line, lang, code in runnable]
+    needed = list(dict.fromkeys(n for _, _, lang, code in runnable if lang == "bash"  # in the order they run
+                                for n in map(_regenerated_line, code.splitlines()) if n is not None))
+    if needed:
+        factory = request.getfixturevalue("tmp_path_factory")
+        runnable = [(d, line, lang, _reuse_regenerated(code, lang, lambda n: regeneration_files(factory, n)))
+                    for d, line, lang, code in runnable]
     work = tmp_path / "repo"
     _copy_tree(work)
     (tmp_path / "blocks.json").write_text(json.dumps(runnable))
@@ -135,9 +148,20 @@ def test_command_blocks_run(doc, tmp_path, request):
     env.update(MPLBACKEND="Agg", PYTHONHASHSEED="0", OMP_NUM_THREADS="1",
                PATH=f"{venv_bin}{os.pathsep}{env.get('PATH', '')}")
     before = _digests(work / "results")
-    p = subprocess.run([sys.executable, str(tmp_path / "driver.py"), str(tmp_path / "blocks.json")], cwd=work,
-                       env=env, capture_output=True, text=True, timeout=1800)
-    assert p.returncode == 0, f"{p.stdout[-4000:]}\n{p.stderr[-4000:]}"
+    with open(tmp_path / "out.txt", "w+") as out, open(tmp_path / "err.txt", "w+") as err:
+        driver = subprocess.Popen([sys.executable, str(tmp_path / "driver.py"), str(tmp_path / "blocks.json")],
+                                  cwd=work, env=env, stdout=out, stderr=err, text=True, start_new_session=True)
+        try:
+            if needed:  # while the blocks run: the session's runs they copy (made here or by another worker)
+                request.getfixturevalue("regenerated")(*needed)
+            driver.wait(timeout=1800)
+        finally:
+            if driver.poll() is None:  # its blocks' processes too (a block may be waiting for a run)
+                os.killpg(driver.pid, signal.SIGKILL)
+                driver.wait()
+        out.seek(0)
+        err.seek(0)
+        assert driver.returncode == 0, f"{out.read()[-4000:]}\n{err.read()[-4000:]}"
     # the documented commands write under runs/ (or where --out says): the committed results stay as they are
     after = _digests(work / "results")
     assert {f: d for f, d in after.items() if f in before} == before, \

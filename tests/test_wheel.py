@@ -4,7 +4,8 @@ The wheel is built from a copy of the working tree (tracked and untracked-but-no
 with ``--no-deps`` into a fresh virtual environment outside the repo whose only link to the project venv is a
 ``.pth`` line naming its site-packages (the dependencies, offline and fast; that folder's own ``.pth`` files,
 such as the editable install's finder, are not run from there). From an empty folder the documented
-commands then run: ``paper``, ``report``, one sweep, ``evaluate --episodes 5``, ``export-ssp`` and ``animate``.
+commands then run: README's ``paper``, ``report``, ``evaluate`` and two sweeps (the session's runs, shared with
+test_committed_results and test_docs), ``export-ssp`` and ``animate``.
 Every value checked comes from the command's own output, against literal values of the paper and the
 committed results.
 """
@@ -81,48 +82,54 @@ def test_installed_package_is_the_wheel(installed):
     assert path.startswith(venv) and int(n) == 100
 
 
-def test_documented_commands_from_an_empty_folder(installed, regenerated_results):
+def test_documented_commands_from_an_empty_folder(installed, regenerated, tmp_path):
     _, _, _, base = installed
-    # README's `quadcosim paper` and `quadcosim report`, run once per session from this wheel in an empty folder
-    work = Path(regenerated_results["cwd"])
-    summary = json.loads((work / "runs" / "paper" / "summary.json").read_text())
+    # README's paper, report, evaluate and two sweeps, each run once per session from this wheel in an empty
+    # folder (tests/session_builds.py REGENERATED; test_committed_results compares them with results/ byte for byte)
+    runs = regenerated()
+    paper = Path(runs["paper"]["out"])
+    summary = json.loads((paper / "summary.json").read_text())
     rows = {(r["scenario"], r["axis"]): r for r in summary["paper_tables"]}
     # the paper's Table II (linear plant, x): 11.78 % overshoot published, reproduced to 0.01
     row = rows[("table2_x_linear", "x")]
     assert row["published_overshoot"] == 11.78 and abs(row["overshoot"] - 11.78) < 0.01
-    assert (work / "runs" / "paper" / "step_xy" / "plot.png").is_file()
+    assert (paper / "step_xy" / "plot.png").is_file()
     committed = json.loads((ROOT / "results" / "paper" / "summary.json").read_text())
     assert summary["paper_tables"] == committed["paper_tables"]  # same numbers as the committed results
     cache_fmu = base / "cache" / "quadcosim" / "build" / "PlanarQuadrotor.fmu"
     assert cache_fmu.is_file()
 
-    text = (work / "runs" / "report" / "REPORT.md").read_text()
-    assert "21.94" in text and str(base) not in text and str(work) not in text
-    values = json.loads((work / "runs" / "report" / "values.json").read_text())
+    report = Path(runs["report"]["out"])
+    text = (report / "REPORT.md").read_text()
+    assert "21.94" in text and str(base) not in text and runs["report"]["cwd"] not in text
+    values = json.loads((report / "values.json").read_text())
     assert values["values"] == json.loads((ROOT / "results" / "report" / "values.json").read_text())["values"]
 
-    p = _run(installed, work, "sweep", "scenarios/sweeps/region_of_attraction_motor_limits.yaml", "--workers", "2",
-             "--out", "roa")
-    committed = (ROOT / "results" / "studies" / "region_of_attraction_motor_limits" / "results.csv").read_text()
+    roa = runs["region_of_attraction"]
+    committed = (ROOT / "results" / "studies" / "region_of_attraction" / "results.csv").read_text()
     # the same table as the committed one but for point_hash (salted with the FMU's checksum, which changes
     # whenever the FMU's sources do)
-    assert _without_hash((work / "roa" / "results.csv").read_text()) == _without_hash(committed)
-    assert "\r" not in p.stderr  # no progress bar when stderr is not a terminal
+    assert _without_hash((Path(roa["out"]) / "results.csv").read_text()) == _without_hash(committed)
+    assert "\r" not in roa["stderr"]  # no progress bar when stderr is not a terminal
+    assert (Path(runs["robustness"]["out"]) / "robustness.png").is_file()
+    limited = Path(runs["region_of_attraction_motor_limits"]["out"]) / "results.csv"
+    committed = (ROOT / "results" / "studies" / "region_of_attraction_motor_limits" / "results.csv").read_text()
+    assert _without_hash(limited.read_text()) == _without_hash(committed)
 
-    p = _run(installed, work, "evaluate", "--episodes", "5")
-    ev = json.loads((work / "runs" / "evaluation" / "evaluation.json").read_text())
-    assert ev["episodes"] == 5 and len(ev["random_goal"]["ppo"]["per_episode"]) == 5
+    evaluation = runs["evaluation"]
+    ev = json.loads((Path(evaluation["out"]) / "evaluation.json").read_text())
+    assert ev["episodes"] == 100 and len(ev["random_goal"]["ppo"]["per_episode"]) == 100
     assert ev["policy_sha256"] == json.loads((ROOT / "results" / "ppo" / "evaluation.json").read_text())[
-        "policy_sha256"]
-    assert "episodes" in p.stderr and "\r" not in p.stderr  # progress as plain lines
+        "policy_sha256"]  # README's results/ppo/policy, from the wheel's copy
+    assert "episodes" in evaluation["stderr"] and "\r" not in evaluation["stderr"]  # progress as plain lines
 
-    _run(installed, work, "export-ssp", "scenarios/paper/step_xy.yaml", "--out", "step_xy.ssp")
-    with zipfile.ZipFile(work / "step_xy.ssp") as z:
+    _run(installed, tmp_path, "export-ssp", "scenarios/paper/step_xy.yaml", "--out", "step_xy.ssp")
+    with zipfile.ZipFile(tmp_path / "step_xy.ssp") as z:
         assert "SystemStructure.ssd" in z.namelist()
 
-    _run(installed, work, "animate", "runs/paper/step_xy", "--overlay", "runs/paper/recover_phi_1",
+    _run(installed, tmp_path, "animate", str(paper / "step_xy"), "--overlay", str(paper / "recover_phi_1"),
          "--out", "flight.gif", "--fps", "5", "--duration", "2", "--size", "160")
-    assert (work / "flight.gif").read_bytes()[:6] in (b"GIF89a", b"GIF87a")
+    assert (tmp_path / "flight.gif").read_bytes()[:6] in (b"GIF89a", b"GIF87a")
     # nothing was written outside the folder, the cache and the venv
     assert not (base / "venv" / "lib" / "build").exists()
 
