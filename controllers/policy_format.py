@@ -1,8 +1,9 @@
 """The pickle-free policy format on disk: ``policy.json`` and ``weights.npz``, read and checked strictly.
 
 :func:`policy_file` finds a policy's ``policy.json`` (and refuses a zip, never opening it),
-:func:`read_policy_json` validates its structure, types and values (bounded sizes; the
-network's shape must match the observation and action this reader implements), and
+:func:`read_policy_json` validates its structure, types and values with the model :func:`policy_model`
+(bounded sizes; the network's shape must match the observation and action this reader implements; every
+problem at once, each with its key path, unknown keys refused), and
 :func:`read_weights` checks the ``.npz`` archive (SHA-256, members, declared sizes,
 compression) before numpy reads it with ``allow_pickle=False``, then every array's dtype,
 shape and values. :mod:`controllers.policy` builds the :class:`~controllers.policy.Policy`
@@ -11,11 +12,13 @@ from what these return.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import math
 import zipfile
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 
@@ -51,45 +54,8 @@ class PolicyFormatError(QuadcosimError, ValueError):
     """A policy file is missing, not in the pickle-free format, or invalid (names the file and key)."""
 
 
-_TOP_KEYS = {"format": str, "version": int, "weights": dict, "network": dict, "observation": dict,
-             "action": dict, "sample_period": float, "env": dict, "provenance": dict}
-_REQUIRED = ("format", "version", "weights", "network", "observation", "action", "sample_period")
-_SECTION_KEYS = {
-    "weights": {"file": str, "sha256": str},
-    "network": {"layer_sizes": list, "activation": str},
-    "observation": {"features": list, "dtype": str, "error_clip": float, "integral_radius": float,
-                    "integral_limit": float, "velocity_scale": float, "rate_scale": float, "bound": float,
-                    "accel_scale": float, "accel_limit": float},
-    "action": {"mapping": str, "clip": list, "motor_max": float, "arm_length": float},
-}
-
-
-def _type_ok(v, t) -> bool:
-    if t is float:
-        return isinstance(v, (int, float)) and not isinstance(v, bool)
-    if t is int:
-        return isinstance(v, int) and not isinstance(v, bool)
-    return isinstance(v, t)
-
-
-def _tname(t) -> str:
-    return {float: "a number", int: "an integer", str: "a string", list: "a list", dict: "an object"}[t]
-
-
-def _check_keys(obj: dict, allowed: dict, where: str, problems: list, required=None):
-    for k in obj:
-        if k not in allowed:
-            problems.append(f"{where}{k}: unknown key (known: {', '.join(allowed)})")
-    for k, t in allowed.items():
-        if k in obj and not _type_ok(obj[k], t):
-            problems.append(f"{where}{k}: expected {_tname(t)}, got {type(obj[k]).__name__} {obj[k]!r:.60}")
-    for k in (allowed if required is None else required):
-        if k not in obj:
-            problems.append(f"{where}{k}: missing")
-
-
 def _plain_json(v, where: str, problems: list, depth=0):
-    """Free-form sections hold only JSON scalars, lists and objects (bounded depth)."""
+    """Free-form sections hold only JSON scalars, lists and objects (bounded depth, finite numbers)."""
     if depth > 20:
         problems.append(f"{where}: nested too deeply")
     elif isinstance(v, dict):
@@ -100,6 +66,128 @@ def _plain_json(v, where: str, problems: list, depth=0):
             _plain_json(x, f"{where}[{i}]", problems, depth + 1)
     elif isinstance(v, float) and not math.isfinite(v):
         problems.append(f"{where}: not a finite number")
+
+
+def _section_models():
+    """The models of the sections of ``policy.json`` (weights, network, observation, action)."""
+    from pydantic import field_validator
+
+    from fmikit.validation import Num, StrictModel, Text, invalid, short_repr
+
+    class _Weights(StrictModel):
+        file: Text
+        sha256: Text
+
+        @field_validator("file")
+        @classmethod
+        def _beside(cls, v):
+            if v != WEIGHTS_FILE:
+                raise invalid(f"must be {WEIGHTS_FILE!r} (beside {POLICY_FILE}), got {short_repr(v)}")
+            return v
+
+        @field_validator("sha256")
+        @classmethod
+        def _hex(cls, v):
+            if not (len(v) == 64 and all(c in "0123456789abcdef" for c in v)):
+                raise invalid(f"expected 64 lower-case hex digits, got {short_repr(v)}")
+            return v
+
+
+    class _Network(StrictModel):
+        layer_sizes: list
+        activation: Literal[tuple(ACTIVATIONS)]
+
+        @field_validator("layer_sizes")
+        @classmethod
+        def _sizes(cls, v):
+            if not (2 <= len(v) <= MAX_LAYERS + 1 and all(isinstance(n, int) and not isinstance(n, bool)
+                                                            and 1 <= n <= MAX_WIDTH for n in v)):
+                raise invalid(f"expected 2 to {MAX_LAYERS + 1} integers in 1..{MAX_WIDTH}, got {short_repr(v)}")
+            n_par = sum(a * b + b for a, b in zip(v[:-1], v[1:]))
+            if n_par > MAX_PARAMETERS:
+                raise invalid(f"{n_par} parameters, more than the limit {MAX_PARAMETERS}")
+            return v
+
+
+    class _Observation(StrictModel):
+        features: list[Text] | None = None
+        dtype: Literal["float32"] = "float32"
+        error_clip: Num | None = None
+        integral_radius: Num | None = None
+        integral_limit: Num | None = None
+        velocity_scale: Num | None = None
+        rate_scale: Num | None = None
+        bound: Num | None = None
+        accel_scale: Num | None = None
+        accel_limit: Num | None = None
+
+        @field_validator("features")
+        @classmethod
+        def _implemented(cls, v):
+            if v is not None and tuple(v) not in FEATURE_SETS:
+                raise invalid(f"this reader implements exactly {list(OBS_NAMES)} or {list(TRACKING_OBS_NAMES)}, "
+                                      f"got {short_repr(v)}")
+            return v
+
+
+    class _Action(StrictModel):
+        mapping: Literal["motor_thrusts"]
+        clip: list
+        motor_max: Num
+        arm_length: Num
+
+        @field_validator("clip")
+        @classmethod
+        def _unit(cls, v):
+            if v != [-1.0, 1.0]:
+                raise invalid(f"expected [-1.0, 1.0], got {short_repr(v)}")
+            return v
+
+    return _Weights, _Network, _Observation, _Action
+
+
+@functools.cache
+def policy_model():
+    """The model of ``policy.json`` (:func:`read_policy_json`): its structure, types and values; the network's
+    shape against the observation and action this reader implements (a cross-key check); ``env`` and
+    ``provenance`` free-form JSON. Built on first use: this module is imported at start-up (its constants), and
+    pydantic costs start-up time."""
+    from pydantic import model_validator
+
+    from fmikit.validation import Num, StrictModel, cross_key
+
+    _Weights, _Network, _Observation, _Action = _section_models()
+
+    class PolicyJson(StrictModel):
+        """``policy.json``: its structure, types and values; the network's shape against the observation and
+        action this reader implements (a cross-key check). ``env`` and ``provenance`` are free-form JSON."""
+
+        format: Literal[FORMAT]
+        version: Literal[VERSION]
+        weights: _Weights
+        network: _Network
+        observation: _Observation
+        action: _Action
+        sample_period: Num
+        env: dict = {}
+        provenance: dict = {}
+
+        @model_validator(mode="after")
+        def _cross_keys(self):
+            problems: list[str] = []
+            for sec in ("env", "provenance"):
+                _plain_json(getattr(self, sec), sec, problems)
+            sizes = self.network.layer_sizes
+            n_obs = len(self.observation.features) if self.observation.features is not None else OBS_DIM
+            if sizes[0] != n_obs:
+                problems.append(f"network.layer_sizes[0]: the observation has {n_obs} entries, got {sizes[0]}")
+            if sizes[-1] != ACTION_DIM:
+                problems.append(f"network.layer_sizes[-1]: the action has {ACTION_DIM} entries, got {sizes[-1]}")
+            if problems:
+                raise cross_key(problems)
+            return self
+
+    return PolicyJson
 
 
 def _reject_constant(name):
@@ -147,49 +235,9 @@ def read_policy_json(f: Path) -> dict:
         raise PolicyFormatError(f"{f}: invalid JSON: {str(e)[:200]}") from None
     if not isinstance(data, dict):
         raise PolicyFormatError(f"{f}: expected a JSON object, got {type(data).__name__}")
-    problems: list[str] = []
-    _check_keys(data, _TOP_KEYS, "", problems, _REQUIRED)
-    if problems:
-        raise PolicyFormatError(f"{f}: " + "; ".join(problems))
-    if data["format"] != FORMAT:
-        problems.append(f"format: expected {FORMAT!r}, got {data['format']!r}")
-    if data["version"] != VERSION:
-        problems.append(f"version: this reader knows version {VERSION}, got {data['version']!r}")
-    for sec, keys in _SECTION_KEYS.items():
-        _check_keys(data[sec], keys, f"{sec}.", problems, () if sec == "observation" else None)
-    for sec in ("env", "provenance"):
-        _plain_json(data.get(sec, {}), sec, problems)
-    if problems:
-        raise PolicyFormatError(f"{f}: " + "; ".join(problems))
-    w, net, obs, act = data["weights"], data["network"], data["observation"], data["action"]
-    if w["file"] != WEIGHTS_FILE:
-        problems.append(f"weights.file: must be {WEIGHTS_FILE!r} (beside {POLICY_FILE}), got {w['file']!r}")
-    if not (len(w["sha256"]) == 64 and all(c in "0123456789abcdef" for c in w["sha256"])):
-        problems.append(f"weights.sha256: expected 64 lower-case hex digits, got {w['sha256']!r:.80}")
-    sizes = net["layer_sizes"]
-    if not (2 <= len(sizes) <= MAX_LAYERS + 1 and all(_type_ok(n, int) and 1 <= n <= MAX_WIDTH for n in sizes)):
-        problems.append(f"network.layer_sizes: expected 2 to {MAX_LAYERS + 1} integers in 1..{MAX_WIDTH}, "
-                        f"got {sizes!r:.120}")
-    else:
-        n_par = sum(a * b + b for a, b in zip(sizes[:-1], sizes[1:]))
-        if n_par > MAX_PARAMETERS:
-            problems.append(f"network.layer_sizes: {n_par} parameters, more than the limit {MAX_PARAMETERS}")
-        n_obs = len(obs["features"]) if isinstance(obs.get("features"), list) else OBS_DIM
-        if sizes[0] != n_obs:
-            problems.append(f"network.layer_sizes[0]: the observation has {n_obs} entries, got {sizes[0]}")
-        if sizes[-1] != ACTION_DIM:
-            problems.append(f"network.layer_sizes[-1]: the action has {ACTION_DIM} entries, got {sizes[-1]}")
-    if net["activation"] not in ACTIVATIONS:
-        problems.append(f"network.activation: expected one of {', '.join(ACTIVATIONS)}, got {net['activation']!r}")
-    if "features" in obs and tuple(obs["features"]) not in FEATURE_SETS:
-        problems.append(f"observation.features: this reader implements exactly {list(OBS_NAMES)} or "
-                        f"{list(TRACKING_OBS_NAMES)}, got {obs['features']!r:.200}")
-    if obs.get("dtype", "float32") != "float32":
-        problems.append(f"observation.dtype: expected 'float32', got {obs['dtype']!r}")
-    if act["mapping"] != "motor_thrusts":
-        problems.append(f"action.mapping: expected 'motor_thrusts', got {act['mapping']!r}")
-    if act["clip"] != [-1.0, 1.0]:
-        problems.append(f"action.clip: expected [-1.0, 1.0], got {act['clip']!r:.80}")
+    from fmikit.validation import check
+
+    _model, problems = check(policy_model(), data)
     if problems:
         raise PolicyFormatError(f"{f}: " + "; ".join(problems))
     return data

@@ -12,11 +12,19 @@ from __future__ import annotations
 import typing
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, create_model, field_validator
+from pydantic import Field, create_model, field_validator
 
 from controllers.actuator import MotorLimits
 from controllers.pd_law import PAPER_GAINS
 from controllers.sources import SetpointSteps
+from fmikit.validation import (  # the shared types of every file format
+    Flag,
+    NonNeg,
+    Num,
+    Pos,
+    StrictModel,
+    Text,
+)
 from fmu_plant.dynamics import INPUT_NAMES, STATE_NAMES
 from fmu_plant.paper import PAPER_VALUES
 
@@ -40,16 +48,7 @@ METRIC_NAMES = (
     "peak_abs_phi", "control_effort", "recovery_time", "final_state",
 )
 
-Num = Annotated[float, Field(strict=True, allow_inf_nan=False)]
-Pos = Annotated[float, Field(strict=True, allow_inf_nan=False, gt=0.0)]
-NonNeg = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0.0)]
 Name = Annotated[str, Field(strict=True, pattern=r"^[A-Za-z0-9][A-Za-z0-9_.+-]*$", max_length=120)]
-Text = Annotated[str, Field(strict=True)]
-Flag = Annotated[bool, Field(strict=True)]
-
-
-class StrictModel(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
 
 
 # ------------------------------------------------------------------ plant

@@ -15,7 +15,8 @@ import typing
 from collections.abc import Mapping
 from typing import Annotated, Union
 
-from pydantic import BaseModel
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic_core import PydanticCustomError
 
 from .keypath import fmt
 
@@ -26,6 +27,7 @@ _SIMPLE = {
     **dict.fromkeys(("float_type", "float_parsing", "int_type", "int_parsing"), "expected a number"),
     "finite_number": "must be a finite number",
     "string_type": "expected a string",
+    "string_too_short": "must not be empty",
     "string_pattern_mismatch": "expected a name of letters, digits and _ . + - (starting with a letter or digit)",
     "bool_type": "expected true or false",
     "list_type": "expected a list",
@@ -145,6 +147,8 @@ def path_from_loc(loc, raw) -> list:
 def _text(err, root) -> str:
     """The message of one pydantic error (without its key path)."""
     typ, ctx = err["type"], err.get("ctx") or {}
+    if typ == INVALID:
+        return err["msg"]
     got = f", got {short_repr(err.get('input'))}"
     if typ in _SIMPLE:
         return _SIMPLE[typ] + got
@@ -177,3 +181,67 @@ def message(err, raw, root: type[BaseModel]) -> str:
     if err["type"] in ("union_tag_not_found", "union_tag_invalid"):
         parts = parts + ["type"]
     return f"{fmt(parts)}: {_text(err, root)}"
+
+
+# ------------------------------------------------ the one idiom of every file format
+#: the error type of a model validator's cross-key problems (:func:`cross_key`), unpacked by :func:`problems_of`
+CROSS_KEY = "cross_key"
+
+Num = Annotated[float, Field(strict=True, allow_inf_nan=False)]
+Pos = Annotated[float, Field(strict=True, allow_inf_nan=False, gt=0.0)]
+NonNeg = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0.0)]
+Text = Annotated[str, Field(strict=True)]
+Flag = Annotated[bool, Field(strict=True)]
+
+
+class StrictModel(BaseModel):
+    """The base of every file format's model: unknown keys refused (with the keys allowed and a "did you
+    mean"), frozen; numbers strict (:data:`Num`: a bool or a string is not a number) and finite."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+def cross_key(problems) -> PydanticCustomError:
+    """The error a model validator raises with every cross-key problem it found (each ``key.path: message``);
+    ``raise cross_key([...])``."""
+    return PydanticCustomError(CROSS_KEY, "{problems}", {"problems": list(problems)})
+
+
+def problems_of(error: ValidationError, raw, root: type[BaseModel]) -> list[str]:
+    """Every problem of a failed validation of ``raw`` as ``root``: the located :func:`message` of each
+    structural error, the cross-key problems of the model validators as they were written."""
+    out = []
+    for err in error.errors():
+        found = err["ctx"]["problems"] if err["type"] == CROSS_KEY else [message(err, raw, root)]
+        out += [p for p in found if p not in out]
+    return out
+
+
+def check(root: type[BaseModel], raw, context=None):
+    """(the validated model, []) or (None, every problem of ``raw`` as ``root``, each ``key.path: message``)."""
+    try:
+        return root.model_validate(raw, context=context), []
+    except ValidationError as e:
+        return None, problems_of(e, raw, root)
+
+#: the error type of a check that writes its whole message itself (:func:`invalid`)
+INVALID = "invalid_text"
+
+
+def invalid(text: str) -> PydanticCustomError:
+    """The error a validator raises with a message of its own (``raise invalid("low 2 is above high 1")``):
+    it is located like any other error and shown as written."""
+    return PydanticCustomError(INVALID, "{text}", {"text": text})
+
+
+def within(where: str, problems) -> list[str]:
+    """``problems`` of a part validated on its own, located below ``where`` (``actions[1]``, ``reward``)."""
+    out = []
+    for p in problems:
+        if p.startswith("(top level):"):
+            out.append(where + p[len("(top level)"):])
+        elif p.startswith("["):
+            out.append(where + p)
+        else:
+            out.append(f"{where}.{p}" if where else p)
+    return out

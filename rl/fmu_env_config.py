@@ -32,40 +32,51 @@ YAML form (every key but ``fmu`` and ``actions``/``observations`` is optional)::
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 import numpy as np
+
+from fmikit.errors import ScenarioError
 
 from .config import EnvConfigError
 
 _NUMBER = (int, float, np.integer, np.floating)
 
 
-def _finite(where: str, v) -> float:
-    if isinstance(v, bool) or not isinstance(v, _NUMBER) or not math.isfinite(float(v)):
-        raise EnvConfigError(f"{where}: must be a finite number, got {v!r}")
-    return float(v)
+def _schema():
+    """The pydantic models of the config (:mod:`rl.fmu_env_schema`), imported on first use: building the
+    command line's parser imports this module, and pydantic costs start-up time."""
+    from . import fmu_env_schema
+
+    return fmu_env_schema
 
 
-def _bound(where: str, v, default: float) -> float:
-    if v is None:
-        return default
-    if isinstance(v, bool) or not isinstance(v, _NUMBER) or math.isnan(float(v)):
-        raise EnvConfigError(f"{where}: must be a number, got {v!r}")
-    return float(v)
+def _fail(problems, source=None):
+    """An :class:`EnvConfigError` listing ``problems`` (each ``key.path: message``) as a scenario error does."""
+    err = EnvConfigError(str(ScenarioError(problems, source)))
+    err.problems = list(problems)
+    raise err
 
 
-def _keys(where: str, mapping: Mapping, allowed: Sequence[str], required: Sequence[str] = ()):
-    if not isinstance(mapping, Mapping):
-        raise EnvConfigError(f"{where}: expected a mapping, got {mapping!r}")
-    unknown = sorted(str(k) for k in mapping if k not in allowed)
-    if unknown:
-        raise EnvConfigError(f"{where}: unknown key(s) {', '.join(unknown)} (allowed: {', '.join(allowed)})")
-    missing = [k for k in required if k not in mapping]
-    if missing:
-        raise EnvConfigError(f"{where}: missing {', '.join(missing)}")
+def validated(model, raw, where: str = "", named: str | None = None):
+    """``raw`` validated as ``model`` (a model class, or the name of one of :mod:`rl.fmu_env_schema`), or an
+    :class:`EnvConfigError`
+    with every problem located below ``where``; ``named`` is appended to each (``(action 'u')``)."""
+    from fmikit.validation import check, within
+
+    got, problems = check(getattr(_schema(), model) if isinstance(model, str) else model, raw)
+    if problems:
+        located = within(where, problems)
+        _fail([f"{p} ({named})" if named else p for p in located])
+    return got
+
+
+def _name_of(spec) -> str | None:
+    name = spec.get("name") if isinstance(spec, Mapping) else getattr(spec, "name", None)
+    return name if isinstance(name, str) else None
 
 
 @dataclass(frozen=True)
@@ -82,23 +93,17 @@ class ActionVariable:
     normalized: bool = False
 
     def __post_init__(self):
-        if not isinstance(self.name, str) or not self.name:
-            raise EnvConfigError(f"action variable name: expected a non-empty string, got {self.name!r}")
-        for key in ("low", "high"):
-            v = getattr(self, key)
-            if isinstance(v, bool) or not isinstance(v, _NUMBER) or not math.isfinite(float(v)):
-                raise EnvConfigError(f"action {self.name!r}: {key} must be a finite number, got {v!r}")
-        if not self.low < self.high:
-            raise EnvConfigError(f"action {self.name!r}: low ({self.low!r}) must be below high ({self.high!r})")
-        if not isinstance(self.normalized, bool):
-            raise EnvConfigError(f"action {self.name!r}: normalized must be true or false, got {self.normalized!r}")
+        spec = validated("ActionSpec", asdict(self), "action", f"action {_name_of(self)!r}")
+        object.__setattr__(self, "low", spec.low)
+        object.__setattr__(self, "high", spec.high)
 
     @classmethod
     def parse(cls, spec, where: str) -> ActionVariable:
         if isinstance(spec, ActionVariable):
             return spec
-        _keys(where, spec, ("name", "low", "high", "normalized"), ("name", "low", "high"))
-        return cls(spec["name"], spec["low"], spec["high"], spec.get("normalized", False))
+        name = _name_of(spec)
+        s = validated("ActionSpec", spec, where, f"action {name!r}" if name else None)
+        return cls(s.name, s.low, s.high, s.normalized)
 
 
 @dataclass(frozen=True)
@@ -110,10 +115,9 @@ class ObservationVariable:
     high: float = math.inf
 
     def __post_init__(self):
-        if not isinstance(self.name, str) or not self.name:
-            raise EnvConfigError(f"observation variable name: expected a non-empty string, got {self.name!r}")
-        if not self.low < self.high:
-            raise EnvConfigError(f"observation {self.name!r}: low ({self.low!r}) must be below high ({self.high!r})")
+        spec = validated("ObservationSpec", asdict(self), "observation", f"observation {_name_of(self)!r}")
+        object.__setattr__(self, "low", spec.low)
+        object.__setattr__(self, "high", spec.high)
 
     @classmethod
     def parse(cls, spec, where: str) -> ObservationVariable:
@@ -121,21 +125,27 @@ class ObservationVariable:
             return spec
         if isinstance(spec, str):
             return cls(spec)
-        _keys(where, spec, ("name", "low", "high"), ("name",))
-        name = spec["name"]
-        return cls(name, _bound(f"{where}.low", spec.get("low"), -math.inf),
-                   _bound(f"{where}.high", spec.get("high"), math.inf))
+        name = _name_of(spec)
+        s = validated("ObservationSpec", spec, where, f"observation {name!r}" if name else None)
+        return cls(s.name, s.low, s.high)
 
 
 def parse_list(items, cls, where: str) -> tuple:
     if isinstance(items, (str, Mapping)) or not isinstance(items, Sequence):
-        raise EnvConfigError(f"{where}: expected a list, got {items!r}")
-    out = tuple(cls.parse(s, f"{where}[{i}]") for i, s in enumerate(items))
+        _fail([f"{where}: expected a list, got {items!r}"])
+    problems, out = [], []
+    for i, s in enumerate(items):
+        try:
+            out.append(cls.parse(s, f"{where}[{i}]"))
+        except EnvConfigError as e:
+            problems += getattr(e, "problems", [str(e)])
+    if problems:
+        _fail(problems)
     names = [v.name for v in out]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
-        raise EnvConfigError(f"{where}: variable(s) listed twice: {', '.join(dup)}")
-    return out
+        _fail([f"{where}: variable(s) listed twice: {', '.join(dup)}"])
+    return tuple(out)
 
 
 class StartSampler:
@@ -150,35 +160,25 @@ class StartSampler:
 
     def __init__(self, spec: Mapping, where: str = "start_values"):
         if not isinstance(spec, Mapping):
-            raise EnvConfigError(f"{where}: expected a mapping of variable names, got {spec!r}")
-        self.items = []
+            _fail([f"{where}: expected a mapping of variable names, got {spec!r}"])
+        from fmikit.validation import check, within
+
+        self.items, problems = [], []
         for name, v in spec.items():
             w = f"{where}.{name}"
             if isinstance(v, Mapping):
-                _keys(w, v, self.KINDS)
-                if len(v) != 1:
-                    raise EnvConfigError(f"{w}: give exactly one of {', '.join(self.KINDS)}")
-                kind, args = next(iter(v.items()))
-                if kind == "choice":
-                    if isinstance(args, (str, Mapping)) or not isinstance(args, Sequence) or not args:
-                        raise EnvConfigError(f"{w}.choice: expected a non-empty list, got {args!r}")
-                    for i, a in enumerate(args):
-                        if isinstance(a, _NUMBER) and not isinstance(a, bool):
-                            _finite(f"{w}.choice[{i}]", a)
-                    self.items.append((name, kind, tuple(args)))
-                    continue
-                if isinstance(args, (str, Mapping)) or not isinstance(args, Sequence) or len(args) != 2:
-                    raise EnvConfigError(f"{w}.{kind}: expected two numbers, got {args!r}")
-                a, b = (_finite(f"{w}.{kind}[{i}]", x) for i, x in enumerate(args))
-                if kind == "uniform" and not a <= b:
-                    raise EnvConfigError(f"{w}.uniform: low {a!r} is above high {b!r}")
-                if kind == "normal" and b < 0:
-                    raise EnvConfigError(f"{w}.normal: standard deviation {b!r} is negative")
-                self.items.append((name, kind, (a, b)))
-            elif isinstance(v, (bool, str)):
-                self.items.append((name, "fixed", v))
+                got, found = check(_schema().Distribution, v)
+                if got is not None:
+                    kind = next(k for k in type(got).model_fields if getattr(got, k) is not None)
+                    self.items.append((name, kind, tuple(getattr(got, kind))))
             else:
-                self.items.append((name, "fixed", _finite(w, v)))
+                got, found = check(_schema().Fixed, {"value": v})
+                found = ["(top level)" + f[len("value"):] if f.startswith("value:") else f for f in found]
+                if got is not None:
+                    self.items.append((name, "fixed", got.value))
+            problems += within(w, found)
+        if problems:
+            _fail(problems)
 
     @property
     def names(self) -> tuple:
@@ -206,19 +206,10 @@ class QuadraticReward:
     """
 
     def __init__(self, spec: Mapping, where: str = "reward"):
-        _keys(where, spec, ("constant", "observations", "actions"))
-        self.constant = _finite(f"{where}.constant", spec.get("constant", 0.0))
-        self.obs_terms = []
-        obs = spec.get("observations") or {}
-        _keys(f"{where}.observations", obs, tuple(obs))
-        for name, term in obs.items():
-            w = f"{where}.observations.{name}"
-            _keys(w, term, ("target", "weight"), ("weight",))
-            self.obs_terms.append((name, _finite(f"{w}.target", term.get("target", 0.0)),
-                                   _finite(f"{w}.weight", term["weight"])))
-        act = spec.get("actions") or {}
-        _keys(f"{where}.actions", act, tuple(act))
-        self.act_terms = [(name, _finite(f"{where}.actions.{name}", w)) for name, w in act.items()]
+        s = validated("RewardSpec", spec, where)
+        self.constant = s.constant
+        self.obs_terms = [(name, t.target, t.weight) for name, t in (s.observations or {}).items()]
+        self.act_terms = list((s.actions or {}).items())
         self._bound = None
 
     def bind(self, observation_names: Sequence[str], action_names: Sequence[str]):
@@ -259,19 +250,9 @@ class BoundsTermination:
     is subtracted from the reward of the terminating step (by FMUEnv)."""
 
     def __init__(self, spec: Mapping, where: str = "termination"):
-        _keys(where, spec, ("bounds", "penalty"))
-        self.penalty = _finite(f"{where}.penalty", spec.get("penalty", 0.0))
-        bounds = spec.get("bounds") or {}
-        _keys(f"{where}.bounds", bounds, tuple(bounds))
-        self.bounds = []
-        for name, lh in bounds.items():
-            w = f"{where}.bounds.{name}"
-            if isinstance(lh, (str, Mapping)) or not isinstance(lh, Sequence) or len(lh) != 2:
-                raise EnvConfigError(f"{w}: expected [low, high], got {lh!r}")
-            lo, hi = _bound(f"{w}[0]", lh[0], -math.inf), _bound(f"{w}[1]", lh[1], math.inf)
-            if not lo < hi:
-                raise EnvConfigError(f"{w}: low {lo!r} must be below high {hi!r}")
-            self.bounds.append((name, lo, hi))
+        s = validated("TerminationSpec", spec, where)
+        self.penalty = s.penalty
+        self.bounds = [(name, lo, hi) for name, (lo, hi) in (s.bounds or {}).items()]
         self._bound = None
 
     def bind(self, observation_names: Sequence[str], action_names: Sequence[str]):
@@ -317,6 +298,21 @@ CONFIG_KEYS = ("fmu", "actions", "observations", "step_size", "steps_per_action"
                "start_values", "base_start_values", "reward", "termination", "reset_mode", "instance_name")
 
 
+@functools.cache
+def _config_model():
+    """The model of the YAML/mapping form: the keys :data:`CONFIG_KEYS` (each checked where it is used: the
+    variables, start values, reward and termination by their models, the numbers by FMUEnv), ``fmu`` a name."""
+    from typing import Annotated, Any
+
+    from pydantic import Field, create_model
+
+    from fmikit.validation import StrictModel
+
+    fields = {k: (Any, None) for k in CONFIG_KEYS}
+    fields["fmu"] = (Annotated[str, Field(strict=True, min_length=1)], None)
+    return create_model("ConfigFile", __base__=StrictModel, **fields)
+
+
 def read_config(source) -> tuple[dict, object]:
     """(the FMUEnv keyword arguments, the folder relative paths are resolved in) of a YAML file or a
     mapping. Declarative ``start_values``/``reward``/``termination`` become their objects."""
@@ -333,13 +329,10 @@ def read_config(source) -> tuple[dict, object]:
         base = path.resolve().parent
         if not isinstance(data, Mapping):
             raise EnvConfigError(f"{path}: expected a mapping of FMUEnv settings, got {type(data).__name__}")
-    _keys("FMUEnv config", data, CONFIG_KEYS)
+    validated(_config_model(), data)
     kw = {k: v for k, v in data.items() if k not in ("fmu", "reward", "termination")}
     if "fmu" in data:
-        fmu = data["fmu"]
-        if not isinstance(fmu, str) or not fmu:
-            raise EnvConfigError(f"fmu: expected a file name, got {fmu!r}")
-        p = Path(fmu)
+        p = Path(data["fmu"])
         kw["fmu_path"] = str(p if p.is_absolute() or base is None else base / p)
     if isinstance(kw.get("start_values"), Mapping):
         kw["start_values"] = StartSampler(kw["start_values"])

@@ -180,7 +180,7 @@ BROKEN = {
                            "policy.json", "network.code: unknown key"),
     "wrong type": (lambda p: _edit_json(p, lambda m: m["action"].__setitem__("motor_max", "big")),
                    "policy.json", "action.motor_max: expected a number"),
-    "missing key": (lambda p: _edit_json(p, lambda m: m.pop("network")), "policy.json", "network: missing"),
+    "missing key": (lambda p: _edit_json(p, lambda m: m.pop("network")), "policy.json", "network: required key missing"),
     "other features": (lambda p: _edit_json(p, lambda m: m["observation"].__setitem__("features", ["ex"])),
                        "policy.json", "observation.features"),
     "wrong layer sizes": (lambda p: _edit_json(p, lambda m: m["network"].__setitem__("layer_sizes",

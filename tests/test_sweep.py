@@ -213,7 +213,7 @@ def test_sweep_files_are_validated_with_key_paths_and_every_problem(tmp_path):
     assert "vary.initial_state.phii: unknown key (allowed: x, y, phi, vx, vy, omega)" in text
     assert "vary.controller.gains.kp_x.linspace" in text
     assert "samples: expected an integer >= 1, got 0" in text
-    assert "'colour'" in text
+    assert "colour: unknown key" in text
     assert "seed: required" in text  # random fields must be reproducible
     assert isinstance(err, ValueError)
 

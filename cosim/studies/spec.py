@@ -15,7 +15,7 @@ A sweep file (YAML) names a base scenario and the scenario fields to vary::
     success: {recovery_time: {max: 7.0}}      # optional: a 'success' column from the metrics
     plot: {...}                               # optional: the study's plot (cosim.studies.plots)
 
-Field paths are key paths into the scenario mapping (:mod:`fmikit.keypath`), list items as
+Field paths are key paths into the scenario mapping (:mod:`cosim.keypath`), list items as
 ``[i]`` (the form of the scenario's own error messages). Grids also take
 ``range: [start, stop, step]``. Each path is checked against the scenario schema when the
 sweep is loaded, by validating the base scenario with a representative value at that path,
@@ -36,10 +36,14 @@ import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Annotated, Any
+
+from pydantic import Field as PydanticField
+from pydantic import PrivateAttr, ValidationError, ValidationInfo, field_validator, model_validator
 
 from fmikit.errors import ScenarioError
 from fmikit.keypath import fmt, get_path, set_path, split, valid_path
-from fmikit.validation import short_repr
+from fmikit.validation import CROSS_KEY, StrictModel, Text, cross_key, invalid, problems_of, short_repr
 
 from .common import is_number
 from .fields import Field, count_points, parse_field, representative
@@ -127,27 +131,76 @@ def _read(path_or_mapping, base_dir):
     return path_or_mapping, None, Path(base_dir) if base_dir is not None else Path.cwd()
 
 
-def _header(data, source, problems):
-    """(name, description)."""
-    unknown = sorted(set(data) - set(SWEEP_KEYS))
-    if unknown:
-        problems.append(f"(top): unknown key(s) {', '.join(map(repr, unknown))} (allowed: {', '.join(SWEEP_KEYS)})")
-    name = data.get("name")
-    if name is None and source:  # the file's stem, made one safe path component
-        name = re.sub(r"[^A-Za-z0-9_.+-]", "_", Path(source).stem).lstrip("_.+-")[:120] or "sweep"
-    if not isinstance(name, str) or not name:
-        problems.append(f"name: expected a non-empty string, got {short_repr(name)}")
-        name = "sweep"
-    elif not SAFE_NAME.match(name):
-        # the default output folder is results/studies/<name>: one path component, never '..' or '/abs'
-        problems.append(f"name: {short_repr(name)} must be one folder name: letters, digits and _ . + - "
-                        "(starting with a letter or digit, at most 120)")
-        name = "sweep"
-    description = data.get("description", "")
-    if not isinstance(description, str):
-        problems.append(f"description: expected a string, got {short_repr(description)}")
-        description = ""
-    return name, description
+class _SuccessBounds(StrictModel):
+    min: Annotated[float, PydanticField(strict=True)] | None = None
+    max: Annotated[float, PydanticField(strict=True)] | None = None
+
+    @model_validator(mode="after")
+    def _one(self):
+        if self.min is None and self.max is None:
+            raise invalid("expected a mapping with min and/or max")
+        return self
+
+
+def _whole(v, low: int) -> int:
+    if not (isinstance(v, int) and not isinstance(v, bool) and v >= low):
+        raise invalid(f"expected an integer >= {low}, got {short_repr(v)}")
+    return v
+
+
+class SweepFile(StrictModel):
+    """A sweep file's keys and their types (:data:`SWEEP_KEYS`, unknown keys refused); its cross-key checks
+    (the base scenario with ``set`` applied, each ``vary`` field against the scenario schema, samples and
+    seed for random fields, the number of points, the plot) are the model validator :meth:`_cross_keys`,
+    which needs ``base_dir`` (and ``source``, ``max_points``) in the validation context."""
+
+    name: Any = None
+    description: Text = ""
+    base: Any = None
+    set: Any = None
+    vary: Any = None
+    samples: Any = None
+    seed: Any = None
+    success: dict[str, _SuccessBounds] | None = None
+    plot: Any = None
+    _parts: dict = PrivateAttr(default_factory=dict)
+
+    @field_validator("name")
+    @classmethod
+    def _folder_name(cls, v):
+        if v is None:
+            return v
+        if not isinstance(v, str) or not v:
+            raise invalid(f"expected a non-empty string, got {short_repr(v)}")
+        if not SAFE_NAME.match(v):  # the default output folder is results/studies/<name>: never '..' or '/abs'
+            raise invalid(f"{short_repr(v)} must be one folder name: letters, digits and _ . + - "
+                          "(starting with a letter or digit, at most 120)")
+        return v
+
+    @field_validator("samples")
+    @classmethod
+    def _samples(cls, v):
+        return v if v is None else _whole(v, 1)
+
+    @field_validator("seed")
+    @classmethod
+    def _seed(cls, v):
+        return v if v is None else _whole(v, 0)
+
+    @model_validator(mode="after")
+    def _cross_keys(self, info: ValidationInfo):
+        ctx = info.context or {}
+        parts, problems = _cross_key_parts(self.model_dump(exclude_unset=True), Path(ctx.get("base_dir", ".")),
+                                           ctx.get("max_points", MAX_POINTS))
+        if problems:
+            raise cross_key(problems)
+        self._parts = parts
+        return self
+
+
+def _default_name(source) -> str:
+    """A sweep file's stem made one safe path component (its name when it gives none)."""
+    return re.sub(r"[^A-Za-z0-9_.+-]", "_", Path(source).stem).lstrip("_.+-")[:120] or "sweep"
 
 
 def _raw_base(raw_base, base_dir, problems):
@@ -228,38 +281,19 @@ def _fields(data, base, base_config, problems, max_points=MAX_POINTS):
 
 
 def _samples_seed(data, has_random, problems):
-    samples = data.get("samples", None)
+    """(samples, seed) with the checks that involve the fields (their types are :class:`SweepFile`'s)."""
+    samples, seed = data.get("samples"), data.get("seed")
+    samples = samples if isinstance(samples, int) and not isinstance(samples, bool) and samples >= 1 else None
+    seed = seed if isinstance(seed, int) and not isinstance(seed, bool) and seed >= 0 else None
     if samples is None:
-        samples = 1
-        if has_random:
+        if has_random and data.get("samples") is None:
             problems.append("samples: required with random fields (uniform/normal/choice)")
-    elif not (isinstance(samples, int) and not isinstance(samples, bool) and samples >= 1):
-        problems.append(f"samples: expected an integer >= 1, got {short_repr(samples)}")
         samples = 1
     elif not has_random and samples != 1:
         problems.append(f"samples: {samples} given but no field is random (use uniform/normal/choice)")
-    seed = data.get("seed", None)
-    if seed is not None and not (isinstance(seed, int) and not isinstance(seed, bool) and seed >= 0):
-        problems.append(f"seed: expected an integer >= 0, got {short_repr(seed)}")
-        seed = None
     if has_random and seed is None and "seed" not in data:
         problems.append("seed: required with random fields (the sweep must be reproducible)")
     return samples, seed
-
-
-def _success(data, problems) -> dict:
-    success = data.get("success", {}) or {}
-    if not isinstance(success, Mapping):
-        problems.append(f"success: expected a mapping metric -> {{min/max: value}}, got {short_repr(success)}")
-        return {}
-    for metric, bounds in success.items():
-        if not isinstance(bounds, Mapping) or not bounds or set(bounds) - set(SUCCESS_BOUNDS):
-            problems.append(f"{fmt(['success', metric])}: expected a mapping with min and/or max, got {short_repr(bounds)}")
-            continue
-        for k, v in bounds.items():
-            if not is_number(v):
-                problems.append(f"{fmt(['success', metric, k])}: expected a number, got {short_repr(v)}")
-    return success
 
 
 def _check_paths(base, fields_, scen_dir, problems):
@@ -286,8 +320,28 @@ def _count_problem(fields_, samples, max_points) -> list[str]:
             "(raise it with --max-points)"]
 
 
+def _cross_key_parts(data: Mapping, base_dir: Path, max_points: int) -> tuple[dict, list[str]]:
+    """The parts of a sweep that involve more than one key (the base with ``set``, the fields, samples and
+    seed, the count, the plot, each path against the schema) and their problems; tolerant of keys whose
+    structure is invalid (their own messages come from :class:`SweepFile`)."""
+    problems: list[str] = []
+    base, base_source, base_config, scen_dir = _base(data, base_dir, problems)
+    fields_ = _fields(data, base, base_config, problems, max_points)
+    samples, seed = _samples_seed(data, any(f.kind == "random" for f in fields_), problems)
+    problems.extend(_count_problem(fields_, samples, max_points))
+    plot = data.get("plot")
+    if plot is not None:
+        from .plots import check_plot
+
+        problems.extend(check_plot(plot, [f.path for f in fields_]))
+    if base is not None:
+        _check_paths(base, fields_, scen_dir, problems)
+    return {"base": base, "base_source": base_source, "fields": tuple(fields_), "samples": samples,
+            "seed": seed}, problems
+
+
 def load_sweep(path_or_mapping, base_dir=None, max_points: int = MAX_POINTS) -> Sweep:
-    """Load and validate a sweep (a YAML file or a mapping); every problem listed at once.
+    """Load and validate a sweep (a YAML file or a mapping, :class:`SweepFile`); every problem listed at once.
 
     More than ``max_points`` points (counted before any is generated) is a problem.
 
@@ -299,21 +353,21 @@ def load_sweep(path_or_mapping, base_dir=None, max_points: int = MAX_POINTS) -> 
         raise ScenarioError(f"(top): expected a mapping of {', '.join(SWEEP_KEYS)}, got {type(data).__name__}",
                             source=source)
     problems = []
-    name, description = _header(data, source, problems)
-    base, base_source, base_config, scen_dir = _base(data, base_dir, problems)
-    fields_ = _fields(data, base, base_config, problems, max_points)
-    samples, seed = _samples_seed(data, any(f.kind == "random" for f in fields_), problems)
-    problems.extend(_count_problem(fields_, samples, max_points))
-    success = _success(data, problems)
-    plot = data.get("plot")
-    if plot is not None:
-        from .plots import check_plot
-
-        problems.extend(check_plot(plot, [f.path for f in fields_]))
-    if base is not None:
-        _check_paths(base, fields_, scen_dir, problems)
+    if data.get("name") is None and not source:  # (a file's name defaults to its stem)
+        problems.append("name: expected a non-empty string, got None")
+    try:
+        sweep = SweepFile.model_validate(data, context={"base_dir": base_dir, "max_points": max_points})
+    except ValidationError as e:
+        sweep = None
+        problems += problems_of(e, data, SweepFile)
+        if not any(err["type"] == CROSS_KEY for err in e.errors()):
+            # the structure is invalid somewhere: the cross-key problems too, so that all come at once
+            problems += [p for p in _cross_key_parts(data, base_dir, max_points)[1] if p not in problems]
     if problems:
         raise ScenarioError(problems, source=source)
-    return Sweep(name=name, base=base, fields=tuple(fields_), samples=samples, seed=seed,
-                 success={k: dict(v) for k, v in success.items()}, plot=plot,
-                 description=description, source=source, base_source=base_source)
+    parts = sweep._parts
+    name = data.get("name") or (_default_name(source) if source else "sweep")
+    return Sweep(name=name, base=parts["base"], fields=parts["fields"], samples=parts["samples"],
+                 seed=parts["seed"], success={k: dict(v) for k, v in (data.get("success") or {}).items()},
+                 plot=data.get("plot"), description=sweep.description, source=source,
+                 base_source=parts["base_source"])
