@@ -46,3 +46,31 @@ def test_the_stderr_switch_has_one_name_on_both_sides():
     from fmu_plant.core.slave_support import STDERR_ENV
 
     assert HOST_SIDE == STDERR_ENV
+
+
+MOVED = ("archive", "arguments", "cross", "fmi3_slave", "fmu_archive", "fmu_loading", "instance_pool", "locations",
+         "out_paths", "runtime", "runtime_guard", "stamp", "trust")
+
+
+def test_the_infrastructure_has_one_home():
+    """The FMU infrastructure lives in fmikit only: no module at its old paths forwards to it."""
+    import importlib.util
+
+    for name in MOVED:
+        assert importlib.util.find_spec(f"fmikit.{name}") is not None, name
+        assert importlib.util.find_spec(f"fmu_plant.{name}") is None, f"fmu_plant.{name} is back"
+    assert importlib.util.find_spec("fmu_plant.core.errors") is None
+    for name in ("keypath", "scenario_errors"):
+        assert importlib.util.find_spec(f"cosim.{name}") is None, f"cosim.{name} is back"
+
+
+def test_the_plant_names_stay_with_the_plant():
+    """fmikit.runtime knows no model: the quadrotor's exchanged variables are fmu_plant.plant_fmu's, from the
+    generated code."""
+    import fmikit.runtime as runtime
+    from fmu_plant.core import _generated
+    from fmu_plant.plant_fmu import PLANT_INPUTS, PLANT_OUTPUTS, PlantFMU
+
+    assert PLANT_INPUTS == _generated.INPUT_NAMES and PLANT_OUTPUTS == _generated.STATE_NAMES
+    assert issubclass(PlantFMU, runtime.FMUInstance)
+    assert not any(hasattr(runtime, n) for n in ("PlantFMU", "PLANT_INPUTS", "PLANT_OUTPUTS", "plant_parameters"))
