@@ -78,7 +78,8 @@ class _Stop(ctypes.Structure):
 
 
 _LOCK = threading.Lock()
-_LIBRARY: dict[str, tuple] = {}  # build folder -> (library or None, why not)
+# build folder (and the default folder's environment variables) -> (library or None, why not)
+_LIBRARY: dict = {}
 
 
 def _compile(target: Path, cc: str) -> None:
@@ -97,6 +98,16 @@ def _compile(target: Path, cc: str) -> None:
 
 def library(build_dir: os.PathLike | str | None = None):
     """(the loaded compiled loop, None) or (None, why it is not available); built once per process."""
+    if build_dir is None:  # the default build folder, looked up once while its environment variables stay
+        key = ("default build folder", os.environ.get("QUADCOSIM_BUILD_DIR"), os.environ.get("XDG_CACHE_HOME"))
+        got = _LIBRARY.get(key)
+        if got is None:
+            got = _LIBRARY[key] = _library(None)
+        return got
+    return _library(build_dir)
+
+
+def _library(build_dir):
     from fmikit.locations import default_build_dir
     from fmikit.stamp import ensure_built
     from fmikit.trust import UntrustedBuildError
@@ -141,14 +152,19 @@ def _native_fmu(fmu) -> str | None:
     return None
 
 
+_TWIN_KINDS: dict = {}  # block class -> the kind of its C twin
+
+
 def _twin(block) -> str | None:
     """The kind of C twin ``block`` has (``"steps"``, ``"limits"``, ``"pd"``) or None."""
-    from controllers.actuator import MotorLimits
-    from controllers.pd import CascadedPD
-    from controllers.sources import Constant, SetpointSteps, Step
+    if not _TWIN_KINDS:  # (the classes imported on first use, not with this module)
+        from controllers.actuator import MotorLimits
+        from controllers.pd import CascadedPD
+        from controllers.sources import Constant, SetpointSteps, Step
 
-    kind = {SetpointSteps: "steps", MotorLimits: "limits", CascadedPD: "pd", Constant: "constant",
-            Step: "step"}.get(type(block))
+        _TWIN_KINDS.update({SetpointSteps: "steps", MotorLimits: "limits", CascadedPD: "pd", Constant: "constant",
+                            Step: "step"})
+    kind = _TWIN_KINDS.get(type(block))
     if kind == "pd" and len(block.inputs) != 8:  # the PD FMU's inputs (x_des, y_des, state); not a variant
         return None
     return kind
@@ -233,12 +249,32 @@ def compiled_loop(master, loop: str = "auto"):
         return None, f"a C twin is not available: {e}"
 
 
+#: the C file's ``long`` (``np.dtype(ctypes.c_long)`` costs ~15 us a call: made once)
+_LONG = np.dtype(ctypes.c_long)
+_INDICES: dict[tuple, tuple] = {}  # signal indices -> (read-only array of them, its address)
+
+
 def _array(values, dtype):
     return np.ascontiguousarray(values, dtype=dtype)
 
 
 def _ptr(a: np.ndarray) -> int:
     return a.__array_interface__["data"][0]
+
+
+def _indices(values) -> tuple[np.ndarray, int]:
+    """(a read-only ``long`` array of the signal indices ``values``, its address), made once per process for
+    each tuple of indices: the C loop only reads them (``const long *``), so every run of the same system,
+    in any thread, shares them."""
+    key = tuple(values)
+    got = _INDICES.get(key)
+    if got is None:
+        if len(_INDICES) >= 4096:  # (bounded: a process running ever new systems)
+            _INDICES.clear()
+        a = _array(key, _LONG)
+        a.flags.writeable = False
+        got = _INDICES[key] = (a, _ptr(a))
+    return got
 
 
 class CompiledLoop:
@@ -275,7 +311,7 @@ class CompiledLoop:
             self.release()
             raise
         self.comps = (_Component * len(comps))(*comps)
-        self.rec_sig = _array([idx[s] for s in master.record_names], np.dtype(ctypes.c_long))
+        self.rec_sig, self._rec_sig_ptr = _indices([idx[s] for s in master.record_names])
         n_sig = len(master.signal_names)
         self.row = np.empty(max(1, n_sig))
         self.src = np.empty(max(1, n_sig)) if master.exchange == "jacobi" else None
@@ -284,7 +320,7 @@ class CompiledLoop:
         # not zeroed: the loop writes every row it hands back (rows < n_rows), and a 10 s run's 1 MB memset is
         # a noticeable part of a reused run's fixed cost
         self.rec = np.empty((len(self.rec_sig), self.cap))
-        self.rec_steps = np.empty(self.cap, dtype=np.dtype(ctypes.c_long))
+        self.rec_steps = np.empty(self.cap, dtype=_LONG)
 
     def _pd_twin(self, block):
         """An instance of the native PD FMU that behaves as ``block`` (from the instance pool)."""
@@ -322,14 +358,14 @@ class CompiledLoop:
             par = [block.L, block.f_min, block.f_max]
             code = LIMITS
         par = _array(par or [0.0], float)
-        istate = np.zeros(1, dtype=np.dtype(ctypes.c_long))
+        istate = np.zeros(1, dtype=_LONG)
         if kind == "steps":
             istate[0] = block._i
-        arrays = [_array(in_sig, np.dtype(ctypes.c_long)), _array(list(out_sig), np.dtype(ctypes.c_long)),
-                  np.zeros(max(1, len(in_sig))), out, par, istate]
+        (ins, p_in), (outs, p_out) = _indices(in_sig), _indices(out_sig)
+        arrays = [ins, outs, np.zeros(max(1, len(in_sig))), out, par, istate]
         self._keep.append(arrays)
         self.fmus.append(block)
-        return _Component(code, None, None, None, None, None, _ptr(arrays[0]), len(in_sig), None, _ptr(arrays[1]),
+        return _Component(code, None, None, None, None, None, p_in, len(in_sig), None, p_out,
                           len(out_sig), int(period), float(block.sample_period or self.master.h),
                           None if held is None else _ptr(held), _ptr(arrays[2]), _ptr(out), 0.0, _ptr(par),
                           len(block.steps) * 3 if kind == "steps" else len(par), _ptr(istate), 0)
@@ -337,11 +373,11 @@ class CompiledLoop:
     def _component(self, fmu, in_sig, out_sig, period, step, held, stepped=False):
         self.fmus.append(fmu)
         c = fmu.native_calls()
-        arrays = [_array(in_sig, np.dtype(ctypes.c_long)), _array(list(out_sig), np.dtype(ctypes.c_long)),
-                  np.zeros(max(1, c.n_in)), np.zeros(max(1, c.n_out))]
+        (ins, p_in), (outs, p_out) = _indices(in_sig), _indices(out_sig)
+        arrays = [ins, outs, np.zeros(max(1, c.n_in)), np.zeros(max(1, c.n_out))]
         self._keep.append(arrays)
         return _Component(FMI3 if fmu.fmi3 else FMI2, c.set_real, c.get_real, c.do_step, c.component, c.in_vr,
-                          _ptr(arrays[0]), c.n_in, c.out_vr, _ptr(arrays[1]), c.n_out, int(period), float(step),
+                          p_in, c.n_in, c.out_vr, p_out, c.n_out, int(period), float(step),
                           None if held is None else _ptr(held), _ptr(arrays[2]), _ptr(arrays[3]), fmu.time,
                           None, 0, None, int(stepped))
 
@@ -363,16 +399,19 @@ class CompiledLoop:
         # a PD twin may refuse what its Python block computes: the run is then done again in the Python loop
         snapshot = [(f, f.get_state()) for f, c in zip(self.fmus, self.comps) if c.stepped] if self._twins else None
         src = None if self.src is None else _ptr(self.src)
+        # the arrays' addresses and sizes, taken once per run (not per chunk)
+        qc_run, comps, n_comps, n_sig, every = self.lib.qc_run, self.comps, len(self.comps), len(signals), m.record_every
+        p_sig, p_row, p_rec_sig, n_rec = _ptr(signals), _ptr(self.row), self._rec_sig_ptr, len(self.rec_sig)
+        p_rec, p_steps, cap, p_rows, p_stop = _ptr(self.rec), _ptr(self.rec_steps), self.cap, ctypes.byref(n_rows), \
+            ctypes.byref(stop)
         try:
             while True:
                 if intr.hit:  # Ctrl-C arrived (deferred_sigint): stop between two chunks
                     interrupted = True
                     break
                 end = min(n + CHUNK, N + 1)
-                rc = self.lib.qc_run(self.comps, len(self.comps), _ptr(signals), src, _ptr(self.row), len(signals),
-                                     n, end, N, t0, h, m.record_every, _ptr(self.rec_sig), len(self.rec_sig),
-                                     _ptr(self.rec), _ptr(self.rec_steps), self.cap, ctypes.byref(n_rows),
-                                     ctypes.byref(stop))
+                rc = qc_run(comps, n_comps, p_sig, src, p_row, n_sig, n, end, N, t0, h, every, p_rec_sig, n_rec,
+                            p_rec, p_steps, cap, p_rows, p_stop)
                 if rc == 2:
                     raise AssertionError("the compiled loop ran out of recording rows")
                 if rc == 1:

@@ -121,7 +121,8 @@ def run_preset(scenario, fmu_path=None, plant_fmu=plant_fmu_path) -> Result:
     with deferred_sigint() as intr:
         cache: dict = {}
         cache[scenario_part_key(config, cache)] = (sc, blocks)  # the blocks built above are the run's
-        with system_units(system, sc.base_dir, local_names=True, labels={PLANT: "plant"}, cache=cache) as \
+        with system_units(system, sc.base_dir, local_names=True, labels={PLANT: "plant"}, cache=cache,
+                          metadata=False) as \
                 (units, initial, columns, _):
             if path is not None:
                 md = units[-1].obj.md

@@ -136,7 +136,7 @@ def _variable(signal: str) -> str:
 
 @contextlib.contextmanager
 def system_units(system: System, base_dir: Path | None = None, *, local_names: bool = False,
-                 labels: dict | None = None, cache: dict | None = None):
+                 labels: dict | None = None, cache: dict | None = None, metadata: bool = True):
     """Yield (units in ``system.order``, initial signal values, recorded column -> engine signal,
     metadata: ``components`` {name: kind, FMU path, sha256, ...} and ``units`` {recorded signal: unit});
     the FMU instances are closed on the way out.
@@ -144,7 +144,9 @@ def system_units(system: System, base_dir: Path | None = None, *, local_names: b
     ``local_names``: the engine's signals and the columns are named by variable alone (``x`` for ``plant.x``:
     a preset whose variable names are its signal names, each written once, :mod:`cosim.system.preset`);
     ``labels``: how messages name a component (default ``component 'NAME'``); ``cache``: shared by the
-    blocks of the run (:class:`~cosim.system.blocks.BlockContext`; a preset hands in the blocks it built)."""
+    blocks of the run (:class:`~cosim.system.blocks.BlockContext`; a preset hands in the blocks it built);
+    ``metadata=False``: the fourth item is None (a preset writes its own metadata: no per-component
+    checksums and units to gather per run)."""
     base_dir = Path(base_dir) if base_dir is not None else (Path(system.source).resolve().parent
                                                           if system.source else Path.cwd())
     name = _variable if local_names else str
@@ -165,13 +167,14 @@ def system_units(system: System, base_dir: Path | None = None, *, local_names: b
                 obj = FMUComponent(comp, info, ins, outs, system.start_time)
                 opened.append(obj)
                 stepped = True
-                for var in (*ins, *outs):
-                    if info.variables[var].unit:
-                        units_of[f"{comp.name}.{var}"] = info.variables[var].unit
-                meta[comp.name] = {"kind": "fmu", "fmu": str(comp.fmu), "fmi": info.fmi,
-                                   "sha256": fmu_sha256(Path(comp.fmu)), "model_name": info.model_name,
-                                   "guid": info.guid, "generation_tool": info.generation_tool,
-                                   "step": comp.step_multiple * system.step}
+                if metadata:
+                    for var in (*ins, *outs):
+                        if info.variables[var].unit:
+                            units_of[f"{comp.name}.{var}"] = info.variables[var].unit
+                    meta[comp.name] = {"kind": "fmu", "fmu": str(comp.fmu), "fmi": info.fmi,
+                                       "sha256": fmu_sha256(Path(comp.fmu)), "model_name": info.model_name,
+                                       "guid": info.guid, "generation_tool": info.generation_tool,
+                                       "step": comp.step_multiple * system.step}
             else:
                 ctx = BlockContext(comp.name, comp.step_multiple * system.step, base_dir,
                                    system.stop_time - system.start_time, cache)
@@ -179,14 +182,16 @@ def system_units(system: System, base_dir: Path | None = None, *, local_names: b
                 stepped = hasattr(obj, "input_names")  # a plant-like block (step(u, t, h)): the linear plant
                 ins, outs = (list(obj.input_names), list(obj.output_names)) if stepped else \
                     (list(obj.inputs), list(obj.outputs))
-                meta[comp.name] = {"kind": "block", "block": comp.block, "type": type(obj).__name__,
-                                   "step": comp.step_multiple * system.step}
+                if metadata:
+                    meta[comp.name] = {"kind": "block", "block": comp.block, "type": type(obj).__name__,
+                                       "step": comp.step_multiple * system.step}
             units[comp.name] = Unit(comp.name, obj, stepped,
                                     tuple(name(feeds.get(f"{comp.name}.{v}", f"{comp.name}.{v}")) for v in ins),
                                     tuple(name(f"{comp.name}.{v}") for v in outs), comp.step_multiple,
                                     labels.get(comp.name, f"component {comp.name!r}"), tuple(ins), tuple(outs))
         columns = {name(s): name(feeds.get(s, s)) for s in system.record}
-        meta = {"components": meta, "units": {s: units_of[s] for s in system.record if s in units_of}}
+        meta = {"components": meta, "units": {s: units_of[s] for s in system.record if s in units_of}} \
+            if metadata else None
         yield [units[n] for n in system.order], initial, columns, meta
     finally:
         for obj in opened:
