@@ -167,11 +167,11 @@ class Regenerated:
     committed: str
 
 
-#: the session's regenerations (:func:`regenerate`), by name; README's line -> its outputs (test_docs), the
-#: committed folder -> the same files (test_committed_results), the newcomer's values (test_wheel)
+#: the session's regenerations (:func:`regenerate`), by name, the longest first (a caller needing several makes
+#: them in this order; test_committed_results asks from the other end, so two workers rarely wait for each
+#: other); README's line -> its outputs (test_docs), the committed folder -> the same files
+#: (test_committed_results), the newcomer's values (test_wheel)
 REGENERATED = {
-    "paper": Regenerated("quadcosim paper", "runs/paper", "results/paper"),
-    "report": Regenerated("quadcosim report", "runs/report", "results/report"),
     "evaluation": Regenerated("quadcosim evaluate --policy results/ppo/policy --episodes 100 --seed 12345",
                               "runs/evaluation", "results/ppo"),
     "region_of_attraction": Regenerated("quadcosim sweep scenarios/sweeps/region_of_attraction.yaml",
@@ -183,6 +183,8 @@ REGENERATED = {
         "quadcosim sweep scenarios/sweeps/region_of_attraction_motor_limits.yaml --workers 2 "
         "--out runs/studies/region_of_attraction_motor_limits", "runs/studies/region_of_attraction_motor_limits",
         "results/studies/region_of_attraction_motor_limits"),
+    "report": Regenerated("quadcosim report", "runs/report", "results/report"),
+    "paper": Regenerated("quadcosim paper", "runs/paper", "results/paper"),
 }
 
 

@@ -160,9 +160,10 @@ def test_main_sh_lines_are_found_and_compared_without_out_and_workers():
 
 
 @pytest.mark.e2e
-# README's test makes these from paper on (tests/conftest.py LONG_FIRST): these start from the other end
-@pytest.mark.parametrize("name", ["region_of_attraction_motor_limits", "robustness", "region_of_attraction",
-                                  "evaluation", "report", "paper"])
+# README's test makes them longest first (tests/session_builds.py REGENERATED) while it runs first
+# (tests/conftest.py LONG_FIRST); these ask from the other end, main.sh's motor-limits sweep (README has none) first
+@pytest.mark.parametrize("name", ["region_of_attraction_motor_limits", "paper", "report", "robustness",
+                                  "region_of_attraction", "evaluation"])
 def test_main_sh_leaves_the_committed_results_unchanged(name, regenerated):
     """Byte for byte but for the FMU's checksum (the next test): what main.sh computes is what is committed.
 

@@ -127,14 +127,14 @@ def _reuse_regenerated(code: str, lang: str, files) -> str:
 @pytest.mark.e2e
 @pytest.mark.parametrize("doc", DOCS)
 def test_command_blocks_run(doc, tmp_path, request):
-    from session_builds import regeneration_files
+    from session_builds import REGENERATED, regeneration_files
 
     runnable = [(doc, line, RUN[lang], code) for line, lang, code, skip in
                 blocks((ROOT / doc).read_text(encoding="utf-8")) if lang in RUN and skip is None]
     if not runnable:
         pytest.skip(f"{doc} has no command block")
-    needed = list(dict.fromkeys(n for _, _, lang, code in runnable if lang == "bash"  # in the order they run
-                                for n in map(_regenerated_line, code.splitlines()) if n is not None))
+    needed = {n for _, _, lang, code in runnable if lang == "bash"
+              for n in map(_regenerated_line, code.splitlines()) if n is not None}
     if needed:
         factory = request.getfixturevalue("tmp_path_factory")
         runnable = [(d, line, lang, _reuse_regenerated(code, lang, lambda n: regeneration_files(factory, n)))
@@ -153,7 +153,7 @@ def test_command_blocks_run(doc, tmp_path, request):
                                   cwd=work, env=env, stdout=out, stderr=err, text=True, start_new_session=True)
         try:
             if needed:  # while the blocks run: the session's runs they copy (made here or by another worker)
-                request.getfixturevalue("regenerated")(*needed)
+                request.getfixturevalue("regenerated")(*(n for n in REGENERATED if n in needed))  # longest first
             driver.wait(timeout=1800)
         finally:
             if driver.poll() is None:  # its blocks' processes too (a block may be waiting for a run)
