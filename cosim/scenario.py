@@ -39,6 +39,7 @@ wind_fy or torque_dist); ``output`` (``record_interval`` [communication step], `
 from __future__ import annotations
 
 import copy
+import functools
 import os
 from collections.abc import Mapping
 from pathlib import Path
@@ -77,6 +78,12 @@ __all__ = ["STATE_SIGNALS", "Scenario", "check_scenario", "load_scenario", "read
 
 
 # --------------------------------------------------------------- scenario
+@functools.lru_cache(maxsize=256)
+def _folder(text: str) -> Path:
+    """The Path of a scenario's folder (paths are immutable: one per folder text)."""
+    return Path(text)
+
+
 class Scenario(StrictModel):
     """A validated scenario (frozen). Build it with :func:`load_scenario`."""
 
@@ -96,15 +103,17 @@ class Scenario(StrictModel):
     _base_dir: str | None = PrivateAttr(default=None)
 
     # -------------------------------------------------------- derived values
+    # (both read the private values' dict directly: an attribute read of a private value goes through
+    # pydantic's __getattr__, ~50x slower, and a sweep point reads them several times per run)
     @property
     def source(self) -> str | None:
         """The file the scenario was read from (None for a mapping)."""
-        return self._source
+        return self.__pydantic_private__["_source"]
 
     @property
     def base_dir(self) -> Path:
         """Folder relative paths (tables, policies) are resolved from."""
-        return Path(self._base_dir or ".")
+        return _folder(self.__pydantic_private__["_base_dir"] or ".")
 
     def resolve(self, path: str) -> Path:
         p = Path(path)
