@@ -66,8 +66,8 @@ def _fmu_shas(folder: Path) -> set[bytes]:
 def _normalised(data: bytes, shas: set[bytes], csv: bool) -> bytes:
     """The FMU checksums (and, in a sweep table, the point hashes salted with them) and the report's relative
     link to the errata blanked."""
-    for h in shas:
-        data = data.replace(h, b"<fmu sha256>")
+    for h in shas:  # whole, and the 16-digit prefix the report names the FMU by
+        data = data.replace(h, b"<fmu sha256>").replace(h[:16], b"<fmu sha256>")
     # the report links docs/errata.md relative to its folder (../../docs/errata.md from results/report)
     data = re.sub(rb"\]\((\.\./)*docs/errata\.md\)", b"](<errata>)", data)
     if csv:
@@ -91,9 +91,9 @@ def _without_invocation(data: bytes, keys: tuple[str, ...]):
 WRITES = {"evaluation": ("evaluation.json", "evaluation.txt", "plots/*.png")}
 #: top-level keys of a JSON record that say how the command was invoked rather than what it computed: the
 #: command line (README's has no ``--out``), the path of the FMU it used (the wheel's per-user build folder),
-#: the path of the sweep file and its base scenario as read (from an empty folder: the wheel's copy)
+#: the paths of the policy, the sweep file and its base scenario as read (from an empty folder: the wheel's copy)
 _SWEEP = {"metadata.json": ("source", "base_scenario")}
-INVOCATION = {"evaluation": {"evaluation.json": ("command", "fmu")}, "region_of_attraction": _SWEEP,
+INVOCATION = {"evaluation": {"evaluation.json": ("command", "fmu", "policy")}, "region_of_attraction": _SWEEP,
               "robustness": _SWEEP, "region_of_attraction_motor_limits": _SWEEP}
 
 
