@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import math
 import re
+import stat
 import time as _time
 from collections.abc import Sequence
 from pathlib import Path
@@ -339,6 +340,8 @@ def fmu_sha256(path: Path) -> str:
         st = path.stat()
     except OSError as e:  # --fmu MISSING: the run's message, not a traceback
         raise SimulationError(f"{path}: no such FMU ({e.strerror})") from None
+    if not stat.S_ISREG(st.st_mode):  # a folder, a FIFO, a device: no file to hash
+        raise SimulationError(f"{path}: not an FMU file (an FMU is a zip archive)")
     # the file itself (device, inode, size, modification time), not its name: no path resolution per run
     key = (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns)
     if key not in _SHA_CACHE:

@@ -376,6 +376,17 @@ def test_bad_fmu_flags_exit_2_with_one_message(tmp_path, plant_fmu):
             assert message in r.stderr and "Traceback" not in r.stderr and "TOPSECRET" not in r.stderr, r.stderr
 
 
+def test_an_fmu_flag_naming_a_fifo_or_a_device_is_one_line_not_a_hang(tmp_path):
+    """--fmu naming something that is not a file (a FIFO would block a reader forever, /dev/zero never ends)."""
+    fifo = tmp_path / "pipe.fmu"
+    os.mkfifo(fifo)
+    scenario = ROOT / "scenarios" / "paper" / "step_x.yaml"
+    for path in (fifo, Path("/dev/zero")):
+        r = cli("run", scenario, "--fmu", path, "--out", tmp_path / "r", "--no-plot")
+        assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr[-2000:]
+        assert f"{path}: not an FMU file" in r.stderr, r.stderr
+
+
 def test_extraction_never_uses_a_path_pythonfmu_cannot_take(tmp_path, plant_fmu):
     """TMPDIR with 'é#%': pythonfmu's wrapper segfaults on such a resource URI; the runtime extracts
     elsewhere (a safe candidate) and the run works."""

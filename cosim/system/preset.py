@@ -114,7 +114,8 @@ def run_preset(scenario, fmu_path=None, plant_fmu=plant_fmu_path) -> Result:
         meta["plant"] = {"kind": "linear", "method": method, "about": "hover (phi = 0, u1 = m g)",
                          "source": "fmu_plant.dynamics.jacobians"}
     else:
-        sha = fmu_sha256(path)  # (also: a missing FMU is the run's one-line message)
+        # (also: a missing FMU is the run's one-line message; a folder is left to the loader's own message)
+        sha = None if path.is_dir() else fmu_sha256(path)
     from .run import system_units
 
     # Ctrl-C waits until no FMU call is in progress (instantiate, reset, step; see Master.run)
@@ -127,7 +128,7 @@ def run_preset(scenario, fmu_path=None, plant_fmu=plant_fmu_path) -> Result:
             if path is not None:
                 md = units[-1].obj.md
                 meta["plant"] = {"kind": "fmu", "fmu": sc.plant.fmu, "fmi": sc.plant.fmi, "path": str(path),
-                                 "sha256": sha, "model_name": md.modelName, "guid": md.guid,
+                                 "sha256": sha or fmu_sha256(path), "model_name": md.modelName, "guid": md.guid,
                                  "generation_tool": md.generationTool}
             master = Master.of_units(units, system.step, system.n_steps, t0=system.start_time,
                                      record_every=system.record_every, record=list(columns.values()),
