@@ -25,8 +25,10 @@ PRELUDE = textwrap.dedent(f"""
     sys.path.insert(0, {str(ROOT)!r})
     import fmu_plant.core as core
     sys.modules["quadcosim_plantcore"] = core
-    for sub in ("params", "slave_support", "integrators", "errors", "_generated"):
+    for sub in ("params", "slave_support", "integrators", "_generated"):
         sys.modules["quadcosim_plantcore." + sub] = importlib.import_module("fmu_plant.core." + sub)
+    # (inside the FMU the core carries fmikit/errors.py as its own errors.py: fmu_plant/python_build.py)
+    sys.modules["quadcosim_plantcore.errors"] = importlib.import_module("fmikit.errors")
     sys.path.insert(0, {str(ROOT / "fmu_plant" / "fmu")!r})
     import quadcosim_planar_quadrotor as M
 

@@ -49,7 +49,8 @@ def _run(code, *args, timeout=120, **env):
 CYCLE = """
     import sys
     from cosim.plants import acquire_plant
-    from fmikit.runtime import FMUInstance, PlantFMU
+    from fmikit.runtime import FMUInstance
+    from fmu_plant.plant_fmu import PlantFMU
 
     py, nat, pd = sys.argv[1:4]
     for path in (py, nat):
@@ -123,7 +124,7 @@ def test_bad_state_bytes_then_terminate_do_not_crash_the_pythonfmu_fmu(plant_fmu
     p = _run("""
         import sys
         from fmpy.fmi1 import FMICallException
-        from fmikit.runtime import PlantFMU
+        from fmu_plant.plant_fmu import PlantFMU
         f = PlantFMU(sys.argv[1])
         good = f.serialize_state(f.get_state())
         for blob in (b"garbage", bytes(good)[:-3], b"\\xff" * 64, bytes(good)[:20] + b"X" + bytes(good)[21:]):
@@ -255,7 +256,7 @@ def test_one_sub_step_cap_in_the_core_and_the_native_header():
 def test_a_step_needing_too_many_sub_steps_is_refused_quickly_by_both_fmus(plant_fmu, native_fmu, kind):
     p = _run("""
         import sys, time
-        from fmikit.runtime import PlantFMU
+        from fmu_plant.plant_fmu import PlantFMU
         t0 = time.perf_counter()
         msgs = []
         for kw, h in (({"max_substep": 1e-300}, 1e-3), ({}, 1e5)):
@@ -401,7 +402,7 @@ def test_ctrl_c_in_a_plain_stepping_loop_never_crashes_the_host(plant_fmu, nativ
     FMU's Python code: the guarded callback turns it into a failed step, never fmi2Fatal + SIGSEGV."""
     code = """
         import sys
-        from fmikit.runtime import PlantFMU
+        from fmu_plant.plant_fmu import PlantFMU
         f = PlantFMU(sys.argv[1])
         print("stepping", flush=True)
         n = 0

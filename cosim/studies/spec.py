@@ -15,7 +15,7 @@ A sweep file (YAML) names a base scenario and the scenario fields to vary::
     success: {recovery_time: {max: 7.0}}      # optional: a 'success' column from the metrics
     plot: {...}                               # optional: the study's plot (cosim.studies.plots)
 
-Field paths are key paths into the scenario mapping (:mod:`cosim.keypath`), list items as
+Field paths are key paths into the scenario mapping (:mod:`fmikit.keypath`), list items as
 ``[i]`` (the form of the scenario's own error messages). Grids also take
 ``range: [start, stop, step]``. Each path is checked against the scenario schema when the
 sweep is loaded, by validating the base scenario with a representative value at that path,
