@@ -34,12 +34,14 @@ import numpy as np
 
 from fmikit.errors import QuadcosimError, SimulationError
 from fmikit.out_paths import claim_out_folder
+from fmu_plant.core.params import PAPER_VALUES
 
 from .common import RUN_LOG
 
 #: the committed PPO evaluation whose random goals the benchmark reuses (the checkout's, or the wheel's copy)
 EVALUATION = "results/ppo/evaluation.json"
-M, G, J = 0.18, 9.8, 0.00025
+#: the nominal plant the controllers are designed for: the paper's values (the one source, fmu_plant.core.params)
+M, G, J = PAPER_VALUES["m"], PAPER_VALUES["g"], PAPER_VALUES["J"]
 F_MAX = 1.764
 LIMITS = {"f_max": F_MAX}
 MODEL = {"m": M, "g": G}
