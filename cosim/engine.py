@@ -162,12 +162,15 @@ class Master:
         self.record_names = tuple(record)
 
     # ---------------------------------------------------------------- run
-    def run(self, metadata: dict | None = None) -> Result:
-        """Run from t0 to t0 + N h; return the Result (raise SimulationError or RunInterrupted with ``.result``)."""
-        with deferred_sigint() as intr:
-            return self._run(metadata, intr)
+    def run(self, metadata: dict | None = None, table=None) -> Result:
+        """Run from t0 to t0 + N h; return the Result (raise SimulationError or RunInterrupted with ``.result``).
 
-    def _run(self, metadata, intr):
+        ``table(master)``: the compiled loop for this run, made by the caller (a reused table,
+        :meth:`cosim.native_loop.CompiledLoop.rebind`: :mod:`cosim.system.prepared`), instead of a new one."""
+        with deferred_sigint() as intr:
+            return self._run(metadata, intr, table)
+
+    def _run(self, metadata, intr, table=None):
         t0 = self.t0
         sig = list(self._initial)
         for u in self.units:
@@ -177,7 +180,7 @@ class Master:
         for b in self.blocks:
             b.reset(t0)
         metadata = dict(metadata or {})
-        compiled, why = compiled_loop(self, self.loop)
+        compiled, why = compiled_loop(self, self.loop) if table is None else (table(self), None)
         metadata["loop"] = "python" if compiled is None else "compiled"
         if compiled is None:
             metadata["loop_reason"] = why

@@ -47,7 +47,17 @@ import numpy as np
 from fmikit.errors import FMUBuildError, SimulationError
 from fmikit.runtime import FMUInstance
 
-from .native_twins import TWINS, pd_fmu_parameters, pd_twin_fmu, stepped_instance, twin, why_not
+from .native_twins import (
+    PYTHON,
+    TWINS,
+    pd_fmu_parameters,
+    pd_twin_fmu,
+    stepped_instance,
+    twin,
+    twin_values,
+    why_not,
+    write_back,
+)
 
 LOOP_SOURCE = Path(__file__).resolve().parent / "native" / "fixed_step_loop.c"
 #: ``QUADCOSIM_LOOP=python`` makes every run use the Python loop
@@ -71,7 +81,7 @@ class _Component(ctypes.Structure):
                 ("n_out", ctypes.c_long), ("period", ctypes.c_long), ("step", ctypes.c_double),
                 ("held", ctypes.c_void_p), ("in_buf", ctypes.c_void_p), ("out_buf", ctypes.c_void_p),
                 ("time", ctypes.c_double), ("par", ctypes.c_void_p), ("n_par", ctypes.c_long),
-                ("istate", ctypes.c_void_p), ("stepped", ctypes.c_long)]
+                ("istate", ctypes.c_void_p), ("stepped", ctypes.c_long), ("dstate", ctypes.c_void_p)]
 
 
 class _Stop(ctypes.Structure):
@@ -134,6 +144,12 @@ def _library(build_dir):
                                        ctypes.c_long, ctypes.c_double, ctypes.c_double, ctypes.c_long,
                                        ctypes.c_void_p, ctypes.c_long, ctypes.c_void_p, ctypes.c_void_p,
                                        ctypes.c_long, ctypes.c_void_p, ctypes.c_void_p]
+                # qc_run's arguments with the resumed component and row flag after n_begin (Python blocks)
+                lib.qc_run_at.restype = ctypes.c_long
+                lib.qc_run_at.argtypes = [*lib.qc_run.argtypes[:7], ctypes.c_long, ctypes.c_long,
+                                          *lib.qc_run.argtypes[7:]]
+                lib.qc_twin_step.restype = ctypes.c_long
+                lib.qc_twin_step.argtypes = [ctypes.c_void_p, ctypes.c_double]
                 got = (lib, None)
             except (FMUBuildError, OSError) as e:
                 got = (None, f"the compiled loop could not be built or loaded: {e}")
@@ -143,8 +159,10 @@ def _library(build_dir):
         return got
 
 
-def compiled_loop(master, loop: str = "auto"):
-    """(a :class:`CompiledLoop` for this run of ``master``, None) or (None, why the Python loop runs it)."""
+def compiled_loop(master, loop: str = "auto", reusable: bool = False):
+    """(a :class:`CompiledLoop` for this run of ``master``, None) or (None, why the Python loop runs it);
+    ``reusable``: the table keeps its twins' FMU instances for later runs of the same structure
+    (:meth:`CompiledLoop.rebind`) until :meth:`CompiledLoop.release`."""
     if loop == "python" or os.environ.get(LOOP_ENV) == "python":
         return None, f"the Python loop was asked for (loop={loop!r}, {LOOP_ENV}={os.environ.get(LOOP_ENV)!r})"
     why = why_not(master)
@@ -154,7 +172,7 @@ def compiled_loop(master, loop: str = "auto"):
     if lib is None:
         return None, why
     try:
-        return CompiledLoop(master, lib), None
+        return CompiledLoop(master, lib, reusable), None
     except (FMUBuildError, SimulationError, ImportError, OSError) as e:  # the PD twin's FMU: not built here
         return None, f"a C twin is not available: {e}"
 
@@ -187,13 +205,41 @@ def _indices(values) -> tuple[np.ndarray, int]:
     return got
 
 
+def _twin_values(block, kind, n_out):
+    """(the C file's kind, its parameters, its first outputs, its integer state) of a twin without an FMU:
+    SetpointSteps (``steps``), MotorLimits (``limits``), Constant (``constant``) or Step (``step``)."""
+    from controllers.sources import _reached  # noqa: F401  (the rule the thresholds below repeat)
+
+    out = np.zeros(n_out)
+    if kind == "steps":
+        # _reached(t, event): t >= event - 1e-9 * max(1.0, abs(event)); the threshold is computed here
+        par = [v for ev, x, y in block.steps for v in (ev - 1e-9 * max(1.0, abs(ev)), x, y)]
+        out[:] = block._current
+        code = STEPS
+    elif kind == "constant":
+        par, code = [block.v], CONSTANT
+    elif kind == "step":  # (the same threshold rule)
+        par, code = [block.time - 1e-9 * max(1.0, abs(block.time)), block.v, block.before], STEP
+    else:
+        par = [block.L, block.f_min, block.f_max]
+        code = LIMITS
+    istate = np.zeros(1, dtype=_LONG)
+    if kind == "steps":
+        istate[0] = block._i
+    return code, _array(par or [0.0], float), out, istate
+
+
+class Restructured(Exception):
+    """:meth:`CompiledLoop.rebind` was given a run of another structure (the caller builds a new table)."""
+
+
 class CompiledLoop:
     """One run of a master's components in the compiled loop (build it after the blocks' reset)."""
 
-    def __init__(self, master, lib):
+    def __init__(self, master, lib, reusable: bool = False):
         from .engine_blocks import OneStepDelay
 
-        self.master, self.lib = master, lib
+        self.master, self.lib, self.reusable = master, lib, reusable
         idx = master._idx
         self.fmus, self.delays, self._keep, self._twins, self._released = [], [], [], [], False
         self._python = False
@@ -208,11 +254,14 @@ class CompiledLoop:
                     continue
                 b = u.obj
                 inner = b.block if type(b) is OneStepDelay else b
+                if not hasattr(inner, "fmu") and twin(inner) is None:  # a Python block (native_twins.python_block)
+                    comps.append(self._python_block(b, in_sig, out_sig, u.k))
+                    continue
                 held = _array(b._held, float) if type(b) is OneStepDelay else None
                 if held is not None:
                     self.delays.append((b, held))
                 kind = twin(inner) if not hasattr(inner, "fmu") else None
-                if kind in ("steps", "limits", "constant", "step"):
+                if kind in ("steps", "limits", "constant", "step", "gust", "pid", "lqr"):
                     comps.append(self._simple_twin(inner, kind, in_sig, out_sig, u.k, held))
                     continue
                 fmu = self._pd_twin(inner) if kind == "pd" else inner.fmu
@@ -252,33 +301,29 @@ class CompiledLoop:
     def _simple_twin(self, block, kind, in_sig, out_sig, period, held):
         """A C twin without an FMU: SetpointSteps (``steps``), MotorLimits (``limits``), Constant (``constant``)
         or Step (``step``)."""
-        from controllers.sources import _reached  # noqa: F401  (the rule the thresholds below repeat)
-
-        out = np.zeros(len(out_sig))
-        if kind == "steps":
-            # _reached(t, event): t >= event - 1e-9 * max(1.0, abs(event)); the threshold is computed here
-            par = [v for ev, x, y in block.steps for v in (ev - 1e-9 * max(1.0, abs(ev)), x, y)]
-            out[:] = block._current
-            code = STEPS
-        elif kind == "constant":
-            par, code = [block.v], CONSTANT
-        elif kind == "step":  # (the same threshold rule)
-            par, code = [block.time - 1e-9 * max(1.0, abs(block.time)), block.v, block.before], STEP
+        dstate = None
+        if kind in ("gust", "pid", "lqr"):  # the laws with a floating-point state (native_twins.twin_values)
+            code, par, istate, dstate = twin_values(block, kind)
+            par, out, istate, dstate = _array(par, float), np.zeros(len(out_sig)), _array(istate, _LONG), \
+                _array(dstate, float)
         else:
-            par = [block.L, block.f_min, block.f_max]
-            code = LIMITS
-        par = _array(par or [0.0], float)
-        istate = np.zeros(1, dtype=_LONG)
-        if kind == "steps":
-            istate[0] = block._i
+            code, par, out, istate = _twin_values(block, kind, len(out_sig))
         (ins, p_in), (outs, p_out) = _indices(in_sig), _indices(out_sig)
-        arrays = [ins, outs, np.zeros(max(1, len(in_sig))), out, par, istate]
+        arrays = [ins, outs, np.zeros(max(1, len(in_sig))), out, par, istate, dstate]
         self._keep.append(arrays)
         self.fmus.append(block)
         return _Component(code, None, None, None, None, None, p_in, len(in_sig), None, p_out,
                           len(out_sig), int(period), float(block.sample_period or self.master.h),
                           None if held is None else _ptr(held), _ptr(arrays[2]), _ptr(out), 0.0, _ptr(par),
-                          len(block.steps) * 3 if kind == "steps" else len(par), _ptr(istate), 0)
+                          len(block.steps) * 3 if kind == "steps" else len(par), _ptr(istate), 0,
+                          None if dstate is None else _ptr(dstate))
+
+    def _python_block(self, b, in_sig, out_sig, period):
+        """A Python block in the loop (its step, or its one-step delay's, run by :meth:`_python_step` when due)."""
+        self.fmus.append(b)
+        self._keep.append([])
+        return _Component(PYTHON, None, None, None, None, None, None, len(in_sig), None, None, len(out_sig),
+                          int(period), 0.0, None, None, None, 0.0, None, 0, None, 0, None)
 
     def _component(self, fmu, in_sig, out_sig, period, step, held, stepped=False):
         self.fmus.append(fmu)
@@ -290,6 +335,71 @@ class CompiledLoop:
                           p_in, c.n_in, c.out_vr, p_out, c.n_out, int(period), float(step),
                           None if held is None else _ptr(held), _ptr(arrays[2]), _ptr(arrays[3]), fmu.time,
                           None, 0, None, int(stepped))
+
+    def rebind(self, master):
+        """This table for the next run of ``master``, a run of the same structure as the table's (the same units,
+        signals and record; its blocks and FMUs with new values, the FMUs restarted): the twins' parameters and
+        integer states are written again, the PD twin restarted with its block's parameters, the stepped FMUs'
+        times taken. Only a ``reusable`` table that has not failed; :class:`Restructured` when ``master`` is not
+        of its structure (the table is then unchanged)."""
+        from .engine_blocks import OneStepDelay
+
+        if not self.reusable or self._released or self._python:
+            raise Restructured("the table was released or fell back to the Python loop")
+        units = master.units
+        if (len(units) != len(self.comps) or master.signal_names != self.master.signal_names
+                or master.record_names != self.master.record_names or master.n_steps != self.master.n_steps
+                or master.record_every != self.master.record_every or master.exchange != self.master.exchange):
+            raise Restructured("another system")
+        plan = []
+        for pos, (u, old) in enumerate(zip(units, self.master.units)):
+            if (u.stepped, u.inputs, u.outputs, u.k) != (old.stepped, old.inputs, old.outputs, old.k):
+                raise Restructured(f"unit {u.name!r} changed")
+            comp, fmu = self.comps[pos], self.fmus[pos]
+            if u.stepped:
+                inst = stepped_instance(u.obj)
+                if inst is not fmu:
+                    raise Restructured(f"unit {u.name!r}: another FMU instance")
+                plan.append((pos, "fmu", inst, None))
+                continue
+            b = u.obj
+            inner = b.block if type(b) is OneStepDelay else b
+            if (type(b) is OneStepDelay) != (comp.held is not None):
+                raise Restructured(f"unit {u.name!r}: its exchange changed")
+            kind = twin(inner) if not hasattr(inner, "fmu") else None
+            if kind in ("steps", "limits", "constant", "step"):
+                code, par, out, istate = _twin_values(inner, kind, comp.n_out)
+                if code != comp.kind or len(par) != len(self._keep[pos][4]):
+                    raise Restructured(f"unit {u.name!r}: another twin")
+                plan.append((pos, "twin", inner, (par, out, istate)))
+            elif kind == "pd" and any(fmu is f for f, _ in self._twins):
+                if inner.sample_period != comp.step:
+                    raise Restructured(f"unit {u.name!r}: another sample period")
+                plan.append((pos, "pd", fmu, pd_fmu_parameters(inner)))
+            else:  # an FMU block: the same instance only
+                if getattr(inner, "fmu", None) is not fmu:
+                    raise Restructured(f"unit {u.name!r}: another block")
+                plan.append((pos, "fmu", fmu, None))
+        # the same structure: the values written (nothing above changed the table)
+        self.master, self.delays = master, []
+        for pos, what, obj, values in plan:
+            comp, arrays = self.comps[pos], self._keep[pos]
+            if what == "twin":
+                par, out, istate = values
+                arrays[4][:], arrays[3][:], arrays[5][:] = par, out, istate
+                self.fmus[pos] = obj
+            elif what == "pd":
+                obj.reset(values, 0.0)
+                obj.time = 0.0
+            if what != "twin":
+                comp.time = obj.time
+            b = master.units[pos].obj
+            if type(b) is OneStepDelay:
+                held = np.ctypeslib.as_array(ctypes.cast(comp.held, ctypes.POINTER(ctypes.c_double)),
+                                             (comp.n_out,))
+                held[:] = b._held
+                self.delays.append((b, held))
+        return self
 
     def release(self, ok: bool = True):
         """Give the twins' FMU instances back to the pool (once)."""
@@ -310,18 +420,27 @@ class CompiledLoop:
         snapshot = [(f, f.get_state()) for f, c in zip(self.fmus, self.comps) if c.stepped] if self._twins else None
         src = None if self.src is None else _ptr(self.src)
         # the arrays' addresses and sizes, taken once per run (not per chunk)
-        qc_run, comps, n_comps, n_sig, every = self.lib.qc_run, self.comps, len(self.comps), len(signals), m.record_every
+        qc_run, comps, n_comps, n_sig, every = self.lib.qc_run_at, self.comps, len(self.comps), len(signals), m.record_every
         p_sig, p_row, p_rec_sig, n_rec = _ptr(signals), _ptr(self.row), self._rec_sig_ptr, len(self.rec_sig)
         p_rec, p_steps, cap, p_rows, p_stop = _ptr(self.rec), _ptr(self.rec_steps), self.cap, ctypes.byref(n_rows), \
             ctypes.byref(stop)
+        b_next = taken = 0  # where a step is resumed after a Python block
         try:
             while True:
-                if intr.hit:  # Ctrl-C arrived (deferred_sigint): stop between two chunks
+                if intr.hit and not b_next:  # Ctrl-C arrived (deferred_sigint): stop between two chunks
                     interrupted = True
                     break
                 end = min(n + CHUNK, N + 1)
-                rc = qc_run(comps, n_comps, p_sig, src, p_row, n_sig, n, end, N, t0, h, every, p_rec_sig, n_rec,
-                            p_rec, p_steps, cap, p_rows, p_stop)
+                rc = qc_run(comps, n_comps, p_sig, src, p_row, n_sig, n, b_next, taken, end, N, t0, h, every,
+                            p_rec_sig, n_rec, p_rec, p_steps, cap, p_rows, p_stop)
+                b_next = 0
+                if rc == 3:  # a Python block is due
+                    n, pos, taken = stop.n, stop.component, stop.status
+                    error = self._python_step(pos, n, taken, signals, n_rows)
+                    if error is not None:
+                        break
+                    b_next = pos + 1
+                    continue
                 if rc == 2:
                     raise AssertionError("the compiled loop ran out of recording rows")
                 if rc == 1:
@@ -340,11 +459,35 @@ class CompiledLoop:
             self._write_back()
             for fmu, state in snapshot or ():
                 fmu.free_state(state)
-            self.release(error is None and not interrupted)
+            if not self.reusable or error is not None or interrupted:
+                self.release(error is None and not interrupted)
         rows = n_rows.value
         # views of this run's own recording rows (never written again: a CompiledLoop steps one run)
         cols = {name: self.rec[j, :rows] for j, name in enumerate(m.record_names)}
         return n, t0 + n * h, error, interrupted, cols, self.rec_steps[:rows]
+
+    def _python_step(self, pos, n, taken, signals, n_rows):
+        """The Python block ``pos`` at step ``n``, as the Python loop runs it: its inputs read from the signals (the
+        step's Jacobi copy), its outputs written into them and, once the row of ``n`` is ``taken``, into it; an
+        exception is the error the Python loop stops with (with the row of ``n`` when it was taken)."""
+        m = self.master
+        fn, gi, oi = m._plan[pos][1], m._plan[pos][3], m._plan[pos][4]
+        t = m.t0 + n * m.h
+        try:
+            out = fn(t, gi((signals if self.src is None else self.src).tolist()))
+            row = self.row
+            for j, i in enumerate(oi):
+                signals[i] = out[j]
+                if taken:
+                    row[i] = out[j]
+        except Exception as e:
+            if taken:  # the row of t_n is part of the partial result, as in the Python loop
+                r = n_rows.value
+                self.rec[:, r] = self.row[self.rec_sig]
+                self.rec_steps[r] = n
+                n_rows.value = r + 1
+            return m._stopped(e, t, fn)
+        return None
 
     def _python_instead(self, sig, snapshot, intr):
         """The run again in the Python loop from its start (the stepped FMUs restored from ``snapshot``, the
@@ -371,6 +514,8 @@ class CompiledLoop:
         for fmu, comp, arrays in zip(self.fmus, self.comps, self._keep):
             if isinstance(fmu, FMUInstance):
                 fmu.time = comp.time
+            elif comp.dstate:  # the PID and LQR twins (native_twins.write_back)
+                write_back(fmu, twin(fmu), arrays[5], arrays[6])
             elif type(fmu) is SetpointSteps:
                 fmu._i = int(arrays[5][0])
                 fmu._current = tuple(arrays[3].tolist())
@@ -397,5 +542,5 @@ class CompiledLoop:
             return m._stopped(e, t, stage)
 
 
-__all__ = ["CHUNK", "LOOPS", "LOOP_ENV", "LOOP_SOURCE", "TWINS", "CompiledLoop", "compiled_loop", "library",
+__all__ = ["CHUNK", "LOOPS", "LOOP_ENV", "LOOP_SOURCE", "TWINS", "CompiledLoop", "Restructured", "compiled_loop", "library",
            "pd_fmu_parameters", "pd_twin_fmu", "stepped_instance"]

@@ -35,14 +35,15 @@ from .model import Component, Connection, System
 PLANT = "plant"
 
 
-def _translate(sc: Scenario, plant_fmu=None, resolve=plant_fmu_path):
+def _translate(sc: Scenario, plant_fmu=None, resolve=plant_fmu_path, blocks=None):
     """(the System, the blocks it was built from, the plant FMU's path or None for the linear plant, the
-    blocks' config); ``resolve(kind)``: the plant FMU of ``plant.fmu`` when ``plant_fmu`` is None."""
+    blocks' config); ``resolve(kind)``: the plant FMU of ``plant.fmu`` when ``plant_fmu`` is None; ``blocks``:
+    the scenario's blocks if already built (:func:`cosim.blocks.build_blocks`, new ones, for one run)."""
     from ..blocks import build_blocks
     from ..plants import LinearPlant
 
     h = sc.communication_step
-    blocks = build_blocks(sc, plant_fmu=plant_fmu)
+    blocks = build_blocks(sc, plant_fmu=plant_fmu) if blocks is None else blocks
     if sc.plant.kind == "linear":
         plant_out, plant_in = LinearPlant.output_names, LinearPlant.input_names
     else:
@@ -89,13 +90,13 @@ def scenario_system(scenario, plant_fmu=None) -> System:
     return _translate(load_scenario(scenario), plant_fmu)[0]
 
 
-def run_preset(scenario, fmu_path=None, plant_fmu=plant_fmu_path) -> Result:
+def run_preset(scenario, fmu_path=None, plant_fmu=plant_fmu_path, blocks=None) -> Result:
     """Run a scenario (path, mapping or :class:`Scenario`) as its system and return its Result (columns
     ``x``, ``u1``, ...; the scenario's metadata). ``fmu_path`` overrides the plant FMU (default:
-    ``plant_fmu(plant.fmu)``, the up-to-date FMU of that kind). On a failure the :class:`SimulationError`
-    carries the partial result (``.result``)."""
+    ``plant_fmu(plant.fmu)``, the up-to-date FMU of that kind); ``blocks``: its blocks if already built (for
+    this run). On a failure the :class:`SimulationError` carries the partial result (``.result``)."""
     sc: Scenario = load_scenario(scenario)
-    system, blocks, path, config = _translate(sc, fmu_path, plant_fmu)
+    system, blocks, path, config = _translate(sc, fmu_path, plant_fmu, blocks)
     params = sc.plant_params()
     meta = {
         "scenario_name": sc.name,
