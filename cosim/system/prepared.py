@@ -154,14 +154,14 @@ def run_reused(sc, fmu_path=None, copy: bool = True) -> Result:
     :class:`PreparedPreset` when there is one (the second run of a structure on): the same numbers, a
     Result without the scenario's metadata. ``fmu_path``: the plant FMU (default: ``plant.fmu``'s).
     ``copy=False``: see :meth:`PreparedPreset.run`. Raises what :func:`run_scenario` raises."""
-    from .. import master  # (its plant_fmu_path, as run_scenario looks it up)
     from ..blocks import build_blocks
+    from ..engine import plant_fmu_path
     from .preset import run_preset
 
     if sc.plant.kind != "fmu" or os.environ.get(REUSE_ENV, "1") == "0":
         return run_preset(sc, fmu_path)
     if fmu_path is None:
-        fmu_path = master.plant_fmu_path(sc.plant.fmu_kind)
+        fmu_path = plant_fmu_path(sc.plant.fmu_kind)
     blocks = build_blocks(sc, plant_fmu=fmu_path)  # (the run's blocks, whichever path runs it)
     key = structure(sc, blocks, fmu_path)
     prepared = _prepared()
