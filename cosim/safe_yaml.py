@@ -11,7 +11,11 @@ also
   :data:`MAX_YAML_ALIASES` aliases (a 600-byte "billion laughs" file expands to 10^9 nodes),
   and refuses recursive aliases;
 * refuses duplicate keys (``safe_load`` silently keeps the last one) and reads ``1e5`` as a
-  number as YAML 1.2 does (YAML 1.1 reads it as a string).
+  number as YAML 1.2 does (YAML 1.1 reads it as a string);
+* scans in time linear in the text: PyYAML's scanner keeps one possible simple key per flow level and
+  looks at every one of them on every token (quadratic in the nesting: a 1000-deep ``[[[...`` took
+  seconds before the depth bound could refuse it); :class:`_LinearSimpleKeys` finds the stale and the
+  nearest of them from the lowest level up instead, with the same tokens and errors.
 
 Every problem is a :class:`~fmikit.errors.ScenarioError` naming the file, with the
 line and column where the YAML parser knows them.
@@ -25,6 +29,7 @@ from pathlib import Path
 import yaml
 from yaml.composer import ComposerError
 from yaml.constructor import ConstructorError
+from yaml.scanner import ScannerError
 
 from fmikit.errors import ScenarioError
 
@@ -38,8 +43,54 @@ MAX_YAML_ALIASES = 100
 MAX_YAML_NODES = 200_000
 
 
-class _BoundedLoader(yaml.SafeLoader):
-    """SafeLoader with the bounds above and duplicate keys rejected."""
+#: PyYAML's bound on a simple key's length (characters), as its scanner has it
+SIMPLE_KEY_CHARS = 1024
+
+
+class _LinearSimpleKeys:
+    """PyYAML's possible-simple-key bookkeeping in amortised constant work per token.
+
+    The scanner holds at most one possible simple key per flow level (``possible_simple_keys``:
+    level -> key) and, on every token, drops the stale ones (another line, or more than 1024
+    characters back) and asks for the lowest token number among them, each by a loop over every
+    level: a document nested n levels deep costs n per token. The keys present are ordered by
+    level the way they were saved (a key is saved at the current level, and every deeper level's
+    key was removed when its collection closed), so their positions and token numbers grow with
+    the level: the stale ones are the lowest levels, and the nearest key is at the lowest level.
+    ``_lo`` is a level at or below the lowest one present; both methods start there."""
+
+    _lo = 0
+
+    def save_possible_simple_key(self):
+        self._lo = min(self._lo, self.flow_level)
+        super().save_possible_simple_key()
+
+    def _lowest(self):
+        """The lowest flow level holding a possible simple key, or None (``_lo`` moved up to it)."""
+        keys, lo, top = self.possible_simple_keys, self._lo, self.flow_level
+        while lo <= top and lo not in keys:
+            lo += 1
+        self._lo = lo
+        return lo if lo <= top else None
+
+    def stale_possible_simple_keys(self):
+        keys = self.possible_simple_keys
+        while (level := self._lowest()) is not None:
+            key = keys[level]
+            if key.line == self.line and self.index - key.index <= SIMPLE_KEY_CHARS:
+                return  # this one is not stale, and neither is any at a deeper level
+            if key.required:
+                raise ScannerError("while scanning a simple key", key.mark, "could not find expected ':'",
+                                   self.get_mark())
+            del keys[level]
+
+    def next_possible_simple_key(self):
+        level = self._lowest()
+        return None if level is None else self.possible_simple_keys[level].token_number
+
+
+class _BoundedLoader(_LinearSimpleKeys, yaml.SafeLoader):
+    """SafeLoader with the bounds above, duplicate keys rejected and a linear scanner."""
 
     def __init__(self, stream):
         super().__init__(stream)
