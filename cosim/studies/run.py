@@ -125,6 +125,7 @@ def run_point(base: Mapping, values: Mapping, fmu_path=None, base_dir=None, traj
     whose every block has a C twin (:mod:`cosim.native_loop`) runs in the compiled loop.
     """
     from cosim.master import run_scenario
+    from cosim.system.prepared import run_reused
 
     t0, c0 = time.perf_counter(), time.process_time()
     rec = {"status": "ok", "error_type": "", "error": "", "metrics": {}}
@@ -132,7 +133,10 @@ def run_point(base: Mapping, values: Mapping, fmu_path=None, base_dir=None, traj
         scenario = validate_scenario(apply_values(base, values), base_dir)
         if fmu_path is None and scenario.plant.kind == "fmu":
             fmu_path = plant_path(scenario.plant.fmu_kind)
-        result = run_scenario(scenario, fmu_path=fmu_path)
+        # a trajectory asks for the whole Result; otherwise the structure's prepared run (its values written
+        # into the system and the compiled loop's table made for an earlier point: cosim.system.prepared)
+        result = run_scenario(scenario, fmu_path=fmu_path) if trajectory else \
+            run_reused(scenario, fmu_path, copy=False)
         rec["metrics"] = evaluate(scenario, result)
         if trajectory:
             rec["trajectory"] = result.csv_text()

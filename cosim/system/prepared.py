@@ -68,7 +68,8 @@ class PreparedPreset:
     def __init__(self, sc, plant_fmu, blocks):
         from .run import system_units
 
-        system, blocks, path, config = _translate(sc, plant_fmu)
+        self.key = structure(sc, blocks, plant_fmu)
+        system, blocks, path, config = _translate(sc, plant_fmu, blocks=blocks)
         self.system, self.path = system, path
         self._stack = contextlib.ExitStack()
         cache: dict = {}
@@ -105,10 +106,13 @@ class PreparedPreset:
         return self.table.rebind(master)
 
     def run(self, sc, blocks, copy: bool = True) -> Result:
-        """Run ``sc`` (validated, of this structure; ``blocks`` built from it): its values written, the
+        """Run ``sc`` (validated, of this structure, else :class:`Restructured`; ``blocks`` built from it, new
+        ones for this run): its values written, the
         compiled loop's table reused. ``copy=False``: the columns are views of the table's recording buffer,
         written over by the next run (a caller that reads them at once, e.g. the metrics)."""
         system = self.system
+        if structure(sc, blocks, self.key[5]) != self.key:
+            raise Restructured(f"scenario {sc.name!r} is not of this structure")
         if not self._fresh:
             values = plant_parameters(sc.plant_params(), sc.initial_state.as_tuple(), sc.plant.integrator,
                                       sc.plant.max_substep)
