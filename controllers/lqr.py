@@ -176,5 +176,10 @@ class LQR(Block):
             if abs(ey) < self.integral_radius:
                 self.iy += self.sample_period * ey
         k1, k2 = self._k
-        return (self.u_hover[0] - sum(a * b for a, b in zip(k1, z)),
-                self.u_hover[1] - sum(a * b for a, b in zip(k2, z)))
+        # the sums left to right from 0.0, written out (Python 3.12's sum() of floats compensates; the compiled
+        # loop's twin, cosim/native/fixed_step_loop.c qc_lqr, adds the same way: the same doubles on every Python)
+        s1 = s2 = 0.0
+        for a, b, c in zip(k1, k2, z):
+            s1 += a * c
+            s2 += b * c
+        return self.u_hover[0] - s1, self.u_hover[1] - s2

@@ -3,7 +3,11 @@
 :func:`why_not` says why a run must keep the Python loop (None: every stepped unit is a native
 :class:`~fmikit.runtime.FMUInstance`, every block an FMU block of one or a block of :data:`TWINS`);
 :func:`twin` gives a block's C twin kind; the PD block's twin is the native PD controller FMU
-(:func:`pd_twin_fmu`) started with :func:`pd_fmu_parameters`.
+(:func:`pd_twin_fmu`) started with :func:`pd_fmu_parameters`; the PID, LQR and gust twins are laws of the C file
+started with :func:`twin_values` (and their state written back by :func:`write_back`). A block without a twin
+that samples every k >= 2 communication steps (a sample-and-hold block: an MPC or a policy at 50 Hz on a 1 ms
+plant step) runs in Python inside the compiled loop (:func:`python_block`): the loop stops when it is due, and
+the plant is stepped in C between its samples.
 """
 
 from __future__ import annotations
@@ -32,19 +36,67 @@ def twin(block) -> str | None:
     """The kind of C twin ``block`` has (``"steps"``, ``"limits"``, ``"pd"``) or None."""
     if not _TWIN_KINDS:  # (the classes imported on first use, not with this module)
         from controllers.actuator import MotorLimits
+        from controllers.lqr import LQR
         from controllers.pd import CascadedPD
-        from controllers.sources import Constant, SetpointSteps, Step
+        from controllers.pid import CascadedPID
+        from controllers.sources import Constant, Gust, SetpointSteps, Step
 
         _TWIN_KINDS.update({SetpointSteps: "steps", MotorLimits: "limits", CascadedPD: "pd", Constant: "constant",
-                            Step: "step"})
+                            Step: "step", Gust: "gust", CascadedPID: "pid", LQR: "lqr"})
     kind = _TWIN_KINDS.get(type(block))
     if kind == "pd" and len(block.inputs) != 8:  # the PD FMU's inputs (x_des, y_des, state); not a variant
+        return None
+    if kind == "lqr" and len(block._k[0]) > 8:  # (the C law's z has at most 8 entries)
+        return None
+    if kind == "pid" and block.law._analytic:  # its math.sin raises on an infinite phi, where C's sin gives nan
         return None
     return kind
 
 
 #: the blocks with a C twin (see the module docstring)
-TWINS = ("SetpointSteps", "MotorLimits", "CascadedPD", "Constant", "Step")
+TWINS = ("SetpointSteps", "MotorLimits", "CascadedPD", "Constant", "Step", "Gust", "CascadedPID", "LQR")
+#: the C file's kinds of the twins of :func:`twin_values` and of a Python block (QC_PYTHON .. QC_LQR)
+PYTHON, GUST, PID, LQR = 6, 7, 8, 9
+
+
+def python_block(unit) -> bool:
+    """Whether the block ``unit`` (no FMU, no twin) runs in Python inside the compiled loop: it samples every
+    k >= 2 communication steps (between its samples the loop runs in C; a block of every step keeps the Python
+    loop, which costs no more per step)."""
+    return not unit.stepped and unit.k >= 2
+
+
+def twin_values(block, kind: str):
+    """(the C file's kind, its parameters, its integer state, its floating-point state) of the twin of ``block``
+    of ``kind`` ``"gust"``, ``"pid"`` or ``"lqr"`` (the block just reset: its state is read from it)."""
+    if kind == "gust":
+        # _reached(t, event): t >= event - 1e-9 * max(1.0, abs(event)), the thresholds computed here
+        par = [block.start - 1e-9 * max(1.0, abs(block.start)), block.end - 1e-9 * max(1.0, abs(block.end)),
+               block.v, block.start, block.end, 0.0 if block.shape == "rect" else 1.0]
+        return GUST, par, [0], [0.0]
+    if kind == "pid":
+        law, lim = block.law, block.motor_limits
+        f_min, f_max, L = lim if lim is not None else (0.0, 0.0, 1.0)
+        par = [law.kp1, law.kd1, law.kp2, law.kd2, law.kp3, law.kd3, law.m, law.g, law.sample_period, law._s,
+               1.0 if law._analytic else 0.0, block.ki_x, block.ki_y, block.i_max_x, block.i_max_y,
+               block.integral_radius, 0.0 if lim is None else 1.0, f_min, f_max, L,
+               1.0 if block.feed_forward else 0.0]
+        return PID, par, [block.frozen], [block.ix, block.iy, law.prev_phi_des]
+    if kind == "lqr":
+        k1, k2 = block._k
+        par = [*block.u_hover, block.sample_period, block.integral_radius, 1.0 if block.integral else 0.0,
+               1.0 if block.feed_forward else 0.0, float(len(k1)), *k1, *k2]
+        return LQR, par, [0], [block.ix, block.iy]
+    raise ValueError(f"no twin values for kind {kind!r}")
+
+
+def write_back(block, kind: str, istate, dstate) -> None:
+    """The state of the twin (``istate``, ``dstate``) written into its ``block``, as the Python loop leaves it."""
+    if kind == "pid":
+        block.ix, block.iy, block.law.prev_phi_des = (float(v) for v in dstate[:3])
+        block.frozen = int(istate[0])
+    elif kind == "lqr":
+        block.ix, block.iy = float(dstate[0]), float(dstate[1])
 
 
 def stepped_instance(obj):
@@ -75,9 +127,10 @@ def why_not(master) -> str | None:
         b = u.obj
         inner = b.block if type(b) is OneStepDelay else b
         if type(inner) is not FMUBlock:
-            if twin(inner) is not None:
+            if twin(inner) is not None or python_block(u):
                 continue
-            return f"block {b.name!r} ({type(inner).__name__}) is neither an FMU nor one of {', '.join(TWINS)}"
+            return (f"block {b.name!r} ({type(inner).__name__}) is neither an FMU nor one of {', '.join(TWINS)} "
+                    "nor a block sampling every 2 or more steps")
         why = _native_fmu(inner.fmu)
         if why is not None:
             return f"block {b.name!r}: {why}"
@@ -106,4 +159,5 @@ def pd_twin_fmu() -> Path:
     return checked_once(_PD_FMU, key, ensure_native_pd_fmu)
 
 
-__all__ = ["TWINS", "pd_fmu_parameters", "pd_twin_fmu", "stepped_instance", "twin", "why_not"]
+__all__ = ["GUST", "LQR", "PID", "PYTHON", "TWINS", "pd_fmu_parameters", "pd_twin_fmu", "python_block",
+           "stepped_instance", "twin", "twin_values", "why_not", "write_back"]

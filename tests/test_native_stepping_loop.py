@@ -448,4 +448,4 @@ def test_a_system_the_compiled_loop_cannot_step_says_why(test_fmu, tmp_path):
     r = run_system(path)
     assert r.metadata["loop"] == "python"
     assert r.metadata["loop_reason"] == "block 'push' (Sine) is neither an FMU nor one of SetpointSteps, " \
-        "MotorLimits, CascadedPD, Constant, Step"
+        "MotorLimits, CascadedPD, Constant, Step, Gust, CascadedPID, LQR nor a block sampling every 2 or more steps"
