@@ -21,7 +21,7 @@ introduced by vendors", FMI 2.0.x section 2.3). (*) macOS: FMI 2.0 hosts on Appl
 requested Mac architecture. arm64 Linux has no FMI 2.0 name and an ELF file holds one architecture, so the
 FMI 3.0 name ``aarch64-linux`` is used (a vendor name in FMI 2.0; a host on arm64 Linux must look there).
 
-Every binary is compiled with the same flags (:data:`fmu_plant.native_build.CFLAGS`: C99, -O2, no
+Every binary is compiled with the same flags (:data:`fmu_plant.native_build.CFLAGS`: C99, -O3, no
 fast-math, -ffp-contract=off) and linked without build ids or time stamps, so two builds give the same
 bytes; :func:`exported_functions` reads the exports of an ELF, PE or Mach-O file (lief) for the tests: the
 FMI functions of the version and, in a Mach-O dylib, the two symbols its linker defines in every dylib

@@ -19,7 +19,7 @@ second copy:
 * the integrators in ``planar_quadrotor.c`` repeat the operations of
   :mod:`fmu_plant.core.integrators` in the same order, so trajectories are bit-identical.
 
-The binary is compiled here with the system C compiler (``$CC`` or ``cc``; C99, ``-O2``,
+The binary is compiled here with the system C compiler (``$CC`` or ``cc``; C99, ``-O3``,
 no fast-math, no FMA contraction, ``-lm``). The sources (including the FMI 2.0 headers
 shipped with fmpy) travel in ``sources/`` and are listed in the modelDescription, so
 ``fmpy compile`` rebuilds the binary on other platforms. The archive is reproducible: the
@@ -71,7 +71,7 @@ GENERATED_HEADER = "fmu_variables.h"
 #: the headers of both plant FMUs (FMI 2.0 and FMI 3.0): the generated physics and the glue's
 STATIC_HEADERS = ("plant_generated.h", *GLUE_HEADERS)
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
-CFLAGS = ("-std=c99", "-O2", "-fno-fast-math", "-ffp-contract=off", "-fPIC", "-shared",
+CFLAGS = ("-std=c99", "-O3", "-fno-fast-math", "-ffp-contract=off", "-fPIC", "-shared",
           "-fvisibility=hidden", "-Wall", "-Wextra", "-Werror")
 GUID_PLACEHOLDER = "{00000000-0000-0000-0000-000000000000}"
 #: unit of a state -> unit of its derivative

@@ -27,7 +27,9 @@
  * this in one communication step are refused, by this FMU and by the pythonfmu FMU alike. */
 #define QC_STATE_MAGIC "QCPQNAT2"
 
-typedef void (*qc_stepper)(double *s, const double *u, const double *p, double h);
+/* n sub-steps of h from the state s (updated in place), the inputs u and parameters p held over them */
+typedef void (*qc_stepper)(double *restrict s, const double *restrict u, const double *restrict p, double h,
+                           long n);
 
 /* The model's part of an FMU state (the glue keeps the phase, time and failure). */
 typedef struct {
@@ -42,30 +44,54 @@ static void qc_eval(const double *s, const double *u, const double *p, double *o
     qc_rhs(s[0], s[1], s[2], s[3], s[4], s[5], u[0], u[1], u[2], u[3], u[4], p[0], p[1], p[2], p[3], out);
 }
 
-/* integrators.euler_step: s + h * d */
-static void qc_euler_step(double *s, const double *u, const double *p, double h) {
-    double d[QC_NX];
+/* The steppers run all n sub-steps of a doStep in one call, on a local copy of the state, with the inputs
+ * and parameters in locals (restrict: nothing aliases them), so the compiler keeps the state in registers
+ * and computes what only the held inputs and parameters determine once per doStep (such as (u2 +
+ * torque_dist) / J), the same operations on the same operands: the results are bit for bit those of one
+ * call per sub-step (the fixed-step trajectories of tests/test_native*.py). */
+#define QC_RHS(v, out) qc_rhs(v[0], v[1], v[2], v[3], v[4], v[5], u0, u1, u2, u3, u4, p0, p1, p2, p3, out)
+#define QC_HELD()                                                                                            \
+    const double u0 = u[0], u1 = u[1], u2 = u[2], u3 = u[3], u4 = u[4], p0 = p[0], p1 = p[1], p2 = p[2], \
+                 p3 = p[3]
+
+/* integrators.euler_step: s + h * d, n times */
+static void qc_euler_step(double *restrict s, const double *restrict u, const double *restrict p, double h,
+                          long n) {
+    QC_HELD();
+    double x[QC_NX], d[QC_NX];
+    long k;
     int i;
-    qc_eval(s, u, p, d);
-    for (i = 0; i < QC_NX; i++) s[i] = s[i] + h * d[i];
+    for (i = 0; i < QC_NX; i++) x[i] = s[i];
+    for (k = 0; k < n; k++) {
+        QC_RHS(x, d);
+        for (i = 0; i < QC_NX; i++) x[i] = x[i] + h * d[i];
+    }
+    for (i = 0; i < QC_NX; i++) s[i] = x[i];
 }
 
-/* integrators.rk4_step, operation for operation */
-static void qc_rk4_step(double *s, const double *u, const double *p, double h) {
-    double k1[QC_NX], k2[QC_NX], k3[QC_NX], k4[QC_NX], t[QC_NX];
-    double h2, h6;
+/* integrators.rk4_step, operation for operation, n times */
+static void qc_rk4_step(double *restrict s, const double *restrict u, const double *restrict p, double h,
+                        long n) {
+    QC_HELD();
+    const double h2 = 0.5 * h, h6 = h / 6.0;
+    double x[QC_NX], k1[QC_NX], k2[QC_NX], k3[QC_NX], k4[QC_NX], t[QC_NX];
+    long k;
     int i;
-    qc_eval(s, u, p, k1);
-    h2 = 0.5 * h;
-    for (i = 0; i < QC_NX; i++) t[i] = s[i] + h2 * k1[i];
-    qc_eval(t, u, p, k2);
-    for (i = 0; i < QC_NX; i++) t[i] = s[i] + h2 * k2[i];
-    qc_eval(t, u, p, k3);
-    for (i = 0; i < QC_NX; i++) t[i] = s[i] + h * k3[i];
-    qc_eval(t, u, p, k4);
-    h6 = h / 6.0;
-    for (i = 0; i < QC_NX; i++) s[i] = s[i] + h6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+    for (i = 0; i < QC_NX; i++) x[i] = s[i];
+    for (k = 0; k < n; k++) {
+        QC_RHS(x, k1);
+        for (i = 0; i < QC_NX; i++) t[i] = x[i] + h2 * k1[i];
+        QC_RHS(t, k2);
+        for (i = 0; i < QC_NX; i++) t[i] = x[i] + h2 * k2[i];
+        QC_RHS(t, k3);
+        for (i = 0; i < QC_NX; i++) t[i] = x[i] + h * k3[i];
+        QC_RHS(t, k4);
+        for (i = 0; i < QC_NX; i++) x[i] = x[i] + h6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+    }
+    for (i = 0; i < QC_NX; i++) s[i] = x[i];
 }
+#undef QC_HELD
+#undef QC_RHS
 
 static const struct { const char *name; qc_stepper step; } QC_STEPPERS[] = {
     {"rk4", qc_rk4_step},
@@ -341,7 +367,6 @@ static int qc_dir_deriv(qc_instance *c, const char *fn, const unsigned int unk[]
 static int qc_do_step(qc_instance *c, const char *fn, double t0, double step_size) {
     double s[QC_NX], u[QC_NU], p[QC_NP], n, h;
     char t[48], hs[48], val[48];
-    long k, nsteps;
     int i;
     qc_stepper step;
     (void)fn;
@@ -362,9 +387,8 @@ static int qc_do_step(qc_instance *c, const char *fn, double t0, double step_siz
     for (i = 0; i < QC_NU; i++) u[i] = M(c)->r[qc_input_vr[i]];
     for (i = 0; i < QC_NP; i++) p[i] = M(c)->r[qc_param_vr[i]];
     h = step_size / n;
-    nsteps = (long)n;
     step = QC_STEPPERS[M(c)->integrator].step;
-    for (k = 0; k < nsteps; k++) step(s, u, p, h);
+    step(s, u, p, h, (long)n);
     for (i = 0; i < QC_NX; i++) {
         if (!isfinite(s[i])) {
             QC_TIMES();
