@@ -83,6 +83,9 @@ class EnvConfig:
     w_effort: float = 0.05
     w_smooth: float = 0.05
     crash_penalty: float = 50.0
+    # overshoot: w_overshoot * sum over the axes of max(0, -sign(e_i) (v_i - v_ref_i))^2, the speed away
+    # from the goal along each axis (an axis moving past its goal) relative to the reference (0: off)
+    w_overshoot: float = 0.0
     reward_scale: float = 0.1
     # domain randomisation (0: off)
     mass_range: float = 0.0
@@ -120,7 +123,7 @@ class EnvConfig:
                      "track_size_max"):
             _positive(name, getattr(self, name))
         for name in ("v0_max", "phi0_max", "omega0_max", "w_alive", "w_dist", "w_precision", "w_tilt",
-                     "w_rate", "w_vel", "w_effort", "w_smooth", "crash_penalty", "mass_range",
+                     "w_rate", "w_vel", "w_effort", "w_smooth", "crash_penalty", "w_overshoot", "mass_range",
                      "inertia_range", "wind_max", "torque_dist_max", "gust_max_x", "gust_max_y"):
             _non_negative(name, getattr(self, name))
         for name in ("rest_start_prob", "gust_prob", "track_prob"):

@@ -174,8 +174,10 @@ class PlanarQuadrotorEnv(FMUEnv):
     Per step, times ``reward_scale`` (0.1): ``w_alive`` - ``w_dist`` |e| +
     ``w_precision`` exp(-|e| / 0.05 m) - ``w_tilt`` phi^2 - ``w_rate`` omega^2 -
     ``w_vel`` |v|^2 - ``w_effort`` |a|^2 - ``w_smooth`` |a - a_prev|^2, and
-    -``crash_penalty`` on termination. The step is rewarded for being close to the goal,
-    level and calm, with little effort (deviation from hover) and smooth commands.
+    -``crash_penalty`` on termination; with ``w_overshoot`` > 0 also - ``w_overshoot`` sum_i max(0,
+    -sign(e_i) (v_i - v_ref_i))^2, the speed away from the goal along each axis (past it). The step
+    is rewarded for being close to the goal, level and calm, with little effort (deviation from hover)
+    and smooth commands.
 
     ## Starting State
 
@@ -318,6 +320,10 @@ class PlanarQuadrotorEnv(FMUEnv):
         r = (cfg.w_alive - cfg.w_dist * dist + cfg.w_precision * math.exp(-dist / cfg.precision_scale)
              - cfg.w_tilt * phi * phi - cfg.w_rate * omega * omega - cfg.w_vel * (evx * evx + evy * evy)
              - cfg.w_effort * float(a[0] * a[0] + a[1] * a[1]) - cfg.w_smooth * float(da0 * da0 + da1 * da1))
+        if cfg.w_overshoot:  # speed away from the goal along each axis (past it), relative to the reference
+            ox = max(0.0, -evx if ex > 0 else evx) if ex else 0.0
+            oy = max(0.0, -evy if ey > 0 else evy) if ey else 0.0
+            r -= cfg.w_overshoot * (ox * ox + oy * oy)
         if terminated:
             r -= cfg.crash_penalty
         ok = dist < cfg.success_radius and abs(phi) < cfg.success_tilt
