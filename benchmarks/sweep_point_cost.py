@@ -8,8 +8,11 @@ The all-native ``step_xy`` (native plant FMU, the paper's PD, 10 s at 1 ms: 10,0
   plant FMU's path given (the instances come from the pool: restarted, not created), the Result and
   its metadata included; its *fixed cost* is ``run - stepping`` (docs/decisions.md, "Systems and registries": under 3 ms);
 * ``point``: :func:`cosim.studies.run.run_point`, what a Dask task runs per point: the point's values
-  applied to the base scenario, validated, run and its metrics computed into the record (docs/decisions.md, "Sweeps at scale":
-  at most 1.5x ``stepping``).
+  applied to the base scenario, validated, run on its structure's prepared system (:mod:`cosim.system.prepared`:
+  the system, its units and the compiled loop's table made once, only the values written per point) and its
+  metrics computed into the record (docs/decisions.md, "Sweeps at scale": at most 1.5x ``stepping``);
+* ``rebuilt``: the same point with ``QUADCOSIM_PREPARED=0`` (translated and its table built per point, the
+  instances still the pool's: the point before the structure/values split), for the side-by-side gain.
 
 Each point varies the initial tilt (so every run differs, at the same cost). The three are interleaved
 (one of each per round, ``--points`` rounds, the heap frozen as in a worker) and the figures are the
@@ -74,7 +77,10 @@ def main(argv=None) -> int:
     run_point(base, {"initial_state.phi": 0.01}, fmu, base_dir)
     gc.collect()
     gc.freeze()  # as in a worker (cosim.studies.cluster.WORKER_SETUP)
-    rows = {"stepping": [], "run": [], "point": []}
+    from cosim.system.prepared import PREPARED_ENV
+
+    rows = {"stepping": [], "run": [], "point": [], "rebuilt": []}
+    point_stepping = []
     for i in range(args.points):
         phi = 0.01 + 0.2 * i / max(1, args.points - 1)
         sc = validate_scenario(apply_values(base, {"initial_state.phi": phi}), base_dir)
@@ -85,12 +91,21 @@ def main(argv=None) -> int:
         w, c = time.perf_counter(), time.process_time()
         rec = run_point(base, {"initial_state.phi": phi}, fmu, base_dir)
         rows["point"].append((time.perf_counter() - w, time.process_time() - c))
+        point_stepping.append(stepping[-1])
         assert rec["status"] == "ok", rec["error"]
+        os.environ[PREPARED_ENV] = "0"
+        try:
+            w, c = time.perf_counter(), time.process_time()
+            again = run_point(base, {"initial_state.phi": phi}, fmu, base_dir)
+            rows["rebuilt"].append((time.perf_counter() - w, time.process_time() - c))
+        finally:
+            del os.environ[PREPARED_ENV]
+        assert again["metrics"] == rec["metrics"]  # the same record, table reused or not
     med = {k: (statistics.median(v[0] for v in r), statistics.median(v[1] for v in r)) for k, r in rows.items()}
     step, step_cpu = med["stepping"]
     print(f"all-native step_xy, 10,000 steps; {args.points} interleaved rounds; load {os.getloadavg()[0]:.2f}")
     print(f"{'':10s} {'wall ms':>9s} {'CPU ms':>9s} {'wall/stepping':>14s} {'CPU/stepping':>13s}")
-    for k in ("stepping", "run", "point"):
+    for k in ("stepping", "run", "point", "rebuilt"):
         wall, cpu = med[k]
         print(f"{k:10s} {wall * 1e3:9.3f} {cpu * 1e3:9.3f} {wall / step:13.2f}x {cpu / step_cpu:12.2f}x")
     fixed = med["run"][0] - step
@@ -103,6 +118,9 @@ def main(argv=None) -> int:
     ratio = med["point"][0] / step
     print(f"per point in a worker / stepping: {ratio:.2f}x (target <= {POINT_TARGET}x: "
           f"{'met' if ratio <= POINT_TARGET else 'NOT met'})")
+    ps = statistics.median(v[1] for v in point_stepping)
+    print(f"the stepping inside the points (reused table): {ps * 1e3:.3f} ms CPU ({ps / step_cpu:.2f}x the run's); "
+          f"point (reused) / rebuilt: {med['point'][1] / med['rebuilt'][1]:.2f}x CPU")
     print(f"load after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     return 0
 

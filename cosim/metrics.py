@@ -123,10 +123,16 @@ def staying_within(t, deviations, tolerances):
     return None if last == len(t) - 1 else float(t[last + 1])
 
 
-def integral_square(t, u, offset=0.0) -> float:
+def integral_square(t, u, offset=0.0, dt=None) -> float:
+    """The trapezoidal integral of (u - offset)^2 over t; ``dt``: ``np.diff(t)`` if already computed (the
+    same operations as ``np.trapezoid(y, t)``, in its order: the same double)."""
+    if len(t) <= 1:
+        return 0.0
     d = np.asarray(u, dtype=float) - offset
+    dt = np.diff(np.asarray(t, dtype=float)) if dt is None else dt
     with np.errstate(over="ignore", invalid="ignore"):
-        return float(np.trapezoid(d * d, t)) if len(t) > 1 else 0.0
+        y = d * d
+        return float((dt * (y[1:] + y[:-1]) / 2.0).sum())
 
 
 def _finite_or_none(obj):
@@ -208,8 +214,9 @@ def compute_metrics(result, scenario=None) -> dict:
     if want("peak_abs_phi") and "phi" in result:
         out["peak_abs_phi"] = float(np.max(np.abs(result["phi"])))
     if want("control_effort") and "u1" in result and "u2" in result:
-        out["control_effort"] = {"u1_dev_hover_sq_integral": integral_square(t, result["u1"], hover),
-                                 "u2_sq_integral": integral_square(t, result["u2"])}
+        dt = np.diff(t) if len(t) > 1 else None  # (once for both)
+        out["control_effort"] = {"u1_dev_hover_sq_integral": integral_square(t, result["u1"], hover, dt),
+                                 "u2_sq_integral": integral_square(t, result["u2"], 0.0, dt)}
     if want("recovery_time") and all(s in result for s in ("x", "y", "phi")):
         xd = result["x_des"] if "x_des" in result else 0.0
         yd = result["y_des"] if "y_des" in result else 0.0

@@ -65,12 +65,15 @@ IN_FLIGHT = 2
 
 
 # -------------------------------------------------------------------- one run (worker)
-def _flatten_metrics(metrics, prefix="") -> dict:
-    out = {}
-    if isinstance(metrics, Mapping):
+def _flatten_metrics(metrics, prefix="", out=None) -> dict:
+    out = {} if out is None else out
+    if isinstance(metrics, (dict, Mapping)):  # (dict first: an ABC check costs ~1 us, a point has ~30 values)
         for k, v in metrics.items():
             key = f"{prefix}.{k}" if prefix else str(k)
-            out.update(_flatten_metrics(v, key) if isinstance(v, Mapping) else {key: v})
+            if isinstance(v, (dict, Mapping)):
+                _flatten_metrics(v, key, out)
+            else:
+                out[key] = v
     return out
 
 
@@ -88,6 +91,7 @@ def _finite_or_none(v):
 
 #: parts of cosim.metrics.compute_metrics that are not per-run numbers (left out of the table)
 _NOT_METRICS = ("complete", "note", "recovery_tolerance")
+_NOT_METRICS_SET = frozenset(_NOT_METRICS)
 
 
 def evaluate(scenario, result) -> dict:
@@ -96,8 +100,7 @@ def evaluate(scenario, result) -> dict:
     from cosim.metrics import compute_metrics
 
     flat = _flatten_metrics(compute_metrics(result, scenario))
-    return {k: _finite_or_none(v) for k, v in flat.items()
-            if not any(part in _NOT_METRICS for part in k.split("."))}
+    return {k: _finite_or_none(v) for k, v in flat.items() if _NOT_METRICS_SET.isdisjoint(k.split("."))}
 
 
 _PLANT_PATHS: dict = {}  # (plant FMU kind, build folder's variables) -> (path, (size, mtime)): checked once

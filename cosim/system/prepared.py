@@ -23,7 +23,8 @@ bit (tests/test_sweep_reuse.py compares the tables with and without). It returns
 without the scenario's metadata (``loop``, ``complete``, the master's part only): what metrics need. Anything
 else runs as before, through :func:`cosim.master.run_scenario`: a structure seen for the first time (so a
 missing or bad FMU gives its usual error), a run the compiled loop cannot step (a Python block, a pythonfmu
-or linear plant), ``QUADCOSIM_INSTANCE_REUSE=0`` (every run creates its instances: the reference), and a
+or linear plant), ``QUADCOSIM_INSTANCE_REUSE=0`` (every run creates its instances: the reference),
+``QUADCOSIM_PREPARED=0`` (every run translated, its table built: the reference of the table's reuse), and a
 structure whose table could not be made. A run that fails (divergence, an FMU error, Ctrl-C) raises the
 same error as :func:`run_scenario` and the prepared structure is dropped (its instances go back to the pool).
 """
@@ -46,6 +47,9 @@ from .preset import PLANT, _translate
 
 #: prepared structures kept per thread (the oldest is closed beyond)
 MAX_PREPARED = 4
+#: ``QUADCOSIM_PREPARED=0``: every run translated and its table built anew (the reference the benchmark and
+#: the tests compare the reused table with; the FMU instances are still the pool's)
+PREPARED_ENV = "QUADCOSIM_PREPARED"
 
 
 class NotReusable(Exception):
@@ -162,7 +166,7 @@ def run_reused(sc, fmu_path=None, copy: bool = True) -> Result:
     from ..engine import plant_fmu_path
     from .preset import run_preset
 
-    if sc.plant.kind != "fmu" or os.environ.get(REUSE_ENV, "1") == "0":
+    if sc.plant.kind != "fmu" or os.environ.get(REUSE_ENV, "1") == "0" or os.environ.get(PREPARED_ENV) == "0":
         return run_preset(sc, fmu_path)
     if fmu_path is None:
         fmu_path = plant_fmu_path(sc.plant.fmu_kind)
@@ -202,4 +206,4 @@ def run_reused(sc, fmu_path=None, copy: bool = True) -> Result:
         return interrupted_after_the_run(intr, result, float(result.time[-1]))
 
 
-__all__ = ["NotReusable", "PreparedPreset", "close_prepared", "run_reused", "structure"]
+__all__ = ["PREPARED_ENV", "NotReusable", "PreparedPreset", "close_prepared", "run_reused", "structure"]
