@@ -144,12 +144,15 @@ def _finite_or_none(obj):
     return obj
 
 
-def step_metrics(t, v, r, v0, t_step=0.0) -> dict:
-    """Every step metric of one response (a dict of floats or None)."""
+def step_metrics(t, v, r, v0, t_step=0.0, kernels=None) -> dict:
+    """Every step metric of one response (a dict of floats or None); ``kernels``: the C passes
+    (:func:`cosim.native_metrics.kernels`, the same doubles) or None (numpy)."""
     if abs(r - v0) < 1e-12:
         return {"setpoint": r, "initial": v0, "step_time": t_step, "overshoot": None, "rise_time_10_90": None,
                 "rise_time_paper": None, "settling_time_2pct": None, "steady_state_error": float(r - v[-1]),
                 "note": "no step (setpoint equals the initial value)"}
+    if kernels is not None and len(v):
+        return _step_metrics_native(t, v, float(r), float(v0), t_step, kernels)
     z = normalized(v, v0, r)  # once for the three metrics of the normalised response
     return {
         "setpoint": float(r), "initial": float(v0), "step_time": float(t_step),
@@ -161,17 +164,45 @@ def step_metrics(t, v, r, v0, t_step=0.0) -> dict:
     }
 
 
+def _step_metrics_native(t, v, r, v0, t_step, kernels) -> dict:
+    """:func:`step_metrics` from the indices and the maximum one C pass gives (:meth:`Kernels.step`): each
+    metric as its numpy definition computes it (the crossings interpolated here on the same doubles)."""
+    d = r - v0
+    zmax, i10, i90, i1, i9, out = kernels.step(v, v0, r, 0.02 * abs(d))
+
+    def crossing(i, level):  # _first_crossing's interpolation, z[i] = (v[i] - v0) / d as normalized() has it
+        if i < 0:
+            return None
+        if i == 0:
+            return float(t[0])
+        z0, z1 = (v[i - 1] - v0) / d, (v[i] - v0) / d
+        return float(t[i - 1] + (level - z0) / (z1 - z0) * (t[i] - t[i - 1]))
+
+    a, b = crossing(i10, 0.1), crossing(i90, 0.9)
+    n = len(v)
+    settling = 0.0 if out < 0 else None if out == n - 1 else float(t[out + 1] - t_step)
+    return {
+        "setpoint": float(r), "initial": float(v0), "step_time": float(t_step),
+        "overshoot": float(max(0.0, (zmax - 1.0) * 100.0)),
+        "rise_time_10_90": _none_if_nan(None if a is None or b is None else b - a),
+        "rise_time_paper": _none_if_nan(None if i1 < 0 or i9 < 0 else float(t[i9] - t[i1])),
+        "settling_time_2pct": _none_if_nan(settling),
+        "steady_state_error": float(r - v[-1]),
+    }
+
+
 def _last_change(t, sp):
     """Index of the last change of a setpoint column (0 if constant)."""
     d = np.nonzero(np.diff(sp) != 0.0)[0]
     return 0 if d.size == 0 else int(d[-1] + 1)
 
 
-def compute_metrics(result, scenario=None) -> dict:
+def compute_metrics(result, scenario=None, kernels=None) -> dict:
     """The metrics a scenario asks for, from its recorded result.
 
     Step metrics of x and y are taken over the segment after the last change of their
-    setpoint (x_des, y_des), from the value at that time to the final setpoint.
+    setpoint (x_des, y_des), from the value at that time to the final setpoint. ``kernels``: the array
+    passes in C (:func:`cosim.native_metrics.kernels`: a sweep's points), the same numbers as numpy's.
     """
     wanted = None
     signals = None
@@ -204,15 +235,16 @@ def compute_metrics(result, scenario=None) -> dict:
                 continue
             if f"{s}_des" in result:
                 sp = result[f"{s}_des"]
-                i = _last_change(t, sp)
-                m = step_metrics(t[i:], result[s][i:], float(sp[-1]), float(result[s][i]), float(t[i]))
+                i = _last_change(t, sp) if kernels is None or not len(sp) else kernels.last_change(sp)
+                m = step_metrics(t[i:], result[s][i:], float(sp[-1]), float(result[s][i]), float(t[i]), kernels)
             else:  # no setpoint: the response from its start to its final value (as step_info does)
                 v = result[s]
                 m = step_metrics(t, v, float(v[-1]), float(v[0]), float(t[0]))
                 m["note"] = "no setpoint signal: target is the final value"
             out[s] = {k: v for k, v in m.items() if k in step_names or k in ("setpoint", "initial", "step_time", "note")}
     if want("peak_abs_phi") and "phi" in result:
-        out["peak_abs_phi"] = float(np.max(np.abs(result["phi"])))
+        phi = result["phi"]
+        out["peak_abs_phi"] = float(np.max(np.abs(phi))) if kernels is None or not len(phi) else kernels.max_abs(phi)
     if want("control_effort") and "u1" in result and "u2" in result:
         dt = np.diff(t) if len(t) > 1 else None  # (once for both)
         out["control_effort"] = {"u1_dev_hover_sq_integral": integral_square(t, result["u1"], hover, dt),
@@ -220,8 +252,12 @@ def compute_metrics(result, scenario=None) -> dict:
     if want("recovery_time") and all(s in result for s in ("x", "y", "phi")):
         xd = result["x_des"] if "x_des" in result else 0.0
         yd = result["y_des"] if "y_des" in result else 0.0
-        out["recovery_time"] = staying_within(t, [result["x"] - xd, result["y"] - yd, result["phi"]],
-                                              [tol["x"], tol["y"], tol["phi"]])
+        tols = [tol["x"], tol["y"], tol["phi"]]
+        if kernels is None or not len(t):
+            out["recovery_time"] = staying_within(t, [result["x"] - xd, result["y"] - yd, result["phi"]], tols)
+        else:  # (staying_within's rule on the last index outside)
+            last = kernels.outside(result["x"], xd, result["y"], yd, result["phi"], tols)
+            out["recovery_time"] = float(t[0]) if last < 0 else None if last == len(t) - 1 else float(t[last + 1])
         out["recovery_tolerance"] = tol
     if want("final_state"):
         out["final_state"] = {s: float(result[s][-1]) for s in STATE_SIGNALS if s in result}

@@ -48,7 +48,7 @@ QUIET_WORKERS = {
 #: imports (at module level or on its first run), so a worker's first run imports nothing of it
 #: (tests/test_sweep_cluster.py checks it); each caller adds its own module
 WORKER_MODULES = ("distributed", "cosim.master", "cosim.system.preset", "cosim.system.prepared", "cosim.system.run",
-                  "cosim.blocks",
+                  "cosim.blocks", "cosim.native_metrics",
                   "cosim.metrics", "fmikit.archive",
                   "fmu_plant.build", "fmikit.fmu_archive", "fmikit.locations", "fmu_plant.python_build",
                   "fmikit.runtime", "fmpy.fmi2", "fmpy.validation", "lxml.etree", "pythonfmu")

@@ -98,8 +98,10 @@ def evaluate(scenario, result) -> dict:
     """Flat {metric name: number or None} of a finished run (``x.overshoot``, ``recovery_time``...),
     from the project's metrics module."""
     from cosim.metrics import compute_metrics
+    from cosim.native_metrics import kernels
 
-    flat = _flatten_metrics(compute_metrics(result, scenario))
+    # the array passes in C where they can be built (the same numbers: tests/test_sweep_metrics_native.py)
+    flat = _flatten_metrics(compute_metrics(result, scenario, kernels=kernels()))
     return {k: _finite_or_none(v) for k, v in flat.items() if _NOT_METRICS_SET.isdisjoint(k.split("."))}
 
 
