@@ -65,6 +65,27 @@ def model_description(params: PlantParams, A, B, info: Mapping | None) -> dict:
     return {"linearization": "given"}
 
 
+#: designs computed once per process (a benchmark builds the same controller for every episode): key -> value
+_DESIGNS: dict = {}
+
+
+def array_key(a) -> tuple:
+    """A hashable key of an array's exact values (shape, dtype and bytes)."""
+    a = np.ascontiguousarray(a, float)
+    return a.shape, a.tobytes()
+
+
+def designed_once(key: tuple, compute):
+    """``compute()`` once per process for ``key`` (the exact inputs of a deterministic design: the same doubles
+    as a new computation); later calls get the same value (callers copy what they may change)."""
+    got = _DESIGNS.get(key)
+    if got is None:
+        if len(_DESIGNS) >= 256:  # (bounded: a sweep over weights makes ever new designs)
+            _DESIGNS.clear()
+        got = _DESIGNS[key] = compute()
+    return got
+
+
 def discretize(A, B, T: float) -> tuple[np.ndarray, np.ndarray]:
     """Zero-order-hold discretisation (Ad, Bd) at the sample period T."""
     A = np.asarray(A, float)
@@ -106,7 +127,8 @@ def lqr_design(params: PlantParams | None, T: float, Q=None, R=None, integral: b
 
     if A is None or B is None:
         A, B = hover_model(params)
-    Ad, Bd = discretize(A, B, T)
+    Ad, Bd = (a.copy() for a in designed_once(("zoh", array_key(A), array_key(B), float(T)),
+                                               lambda: discretize(A, B, T)))
     if integral:
         Ad, Bd = augment_integral(Ad, Bd, T)
     n = Ad.shape[0]
@@ -117,8 +139,9 @@ def lqr_design(params: PlantParams | None, T: float, Q=None, R=None, integral: b
     if np.any(Rv <= 0):
         raise LQRError(f"R: must be > 0, got {R!r}")
     Rm = np.diag(Rv)
-    K, _, _ = control.dlqr(Ad, Bd, Qm, Rm)
-    return np.asarray(K, float), Ad, Bd, Qm, Rm
+    K = designed_once(("dlqr", array_key(Ad), array_key(Bd), array_key(Qm), array_key(Rm)),
+                      lambda: np.asarray(control.dlqr(Ad, Bd, Qm, Rm)[0], float))
+    return K.copy(), Ad, Bd, Qm, Rm
 
 
 class LQR(Block):

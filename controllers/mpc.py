@@ -58,7 +58,17 @@ from fmikit.errors import SimulationError
 from fmu_plant.core.params import PlantParams
 
 from .base import Block
-from .lqr import DEFAULT_Q, DEFAULT_R, FF_INPUTS, LQR_INPUTS, discretize, hover_model, model_description
+from .lqr import (
+    DEFAULT_Q,
+    DEFAULT_R,
+    FF_INPUTS,
+    LQR_INPUTS,
+    array_key,
+    designed_once,
+    discretize,
+    hover_model,
+    model_description,
+)
 
 STATE_NAMES = ("x", "y", "phi", "vx", "vy", "omega")
 MPC_OUTPUTS = ("mpc_solve_time", "mpc_solve_cpu_time", "mpc_fallbacks")
@@ -138,7 +148,10 @@ class MPC(Block):
         self.model_info = model_description(p, A, B, model_info)
         if A is None or B is None:
             A, B = hover_model(p)
-        self.Ad, self.Bd = Ad, Bd = discretize(A, B, T)
+        # the design (discretisation, Riccati, the QP's matrices) computed once per process for the same inputs
+        # (lqr.designed_once); the solver is set up anew for every block
+        Ad, Bd = designed_once(("zoh", array_key(A), array_key(B), T), lambda: discretize(A, B, T))
+        self.Ad, self.Bd = Ad, Bd = Ad.copy(), Bd.copy()
         nx, nu = Bd.shape
         self.offset_free = bool(offset_free)
         if not (0.0 < disturbance_gain <= 1.0 and math.isfinite(disturbance_limit) and disturbance_limit > 0):
@@ -147,7 +160,7 @@ class MPC(Block):
         self._dgain, self._dlim = float(disturbance_gain), float(disturbance_limit)
         E = np.zeros((nx, 2))
         E[3, 0] = E[4, 1] = 1.0  # accelerations on vx, vy
-        self.Ed = discretize(A, E, T)[1]
+        self.Ed = designed_once(("zoh", array_key(A), array_key(E), T), lambda: discretize(A, E, T))[1].copy()
         self._Ed_pinv = np.linalg.pinv(self.Ed)
         # the steady state holding a disturbance: (phi_ss, du1_ss, du2_ss) = -ss_map @ (Ed d)
         self._ss_map = np.linalg.pinv(np.column_stack([(Ad - np.eye(nx))[:, 2], Bd]))
@@ -157,7 +170,9 @@ class MPC(Block):
             raise MPCError(f"R: must be > 0, got {R!r}")
         import scipy.linalg  # (here: importing the module costs no scipy; start-up, docs/decisions.md)
 
-        self.P = Qm if terminal == "q" else scipy.linalg.solve_discrete_are(Ad, Bd, Qm, Rm)
+        self.P = Qm if terminal == "q" else designed_once(
+            ("dare", array_key(Ad), array_key(Bd), array_key(Qm), array_key(Rm)),
+            lambda: scipy.linalg.solve_discrete_are(Ad, Bd, Qm, Rm)).copy()
         soft = dict(DEFAULT_SOFT_LIMITS if soft_limits is None else soft_limits)
         for k, v in soft.items():
             if k not in STATE_NAMES or not (math.isfinite(v) and v > 0):
@@ -168,7 +183,12 @@ class MPC(Block):
         self.motor_limits = motor_limits = _check_motor_limits(motor_limits)
         w2, w1 = (float(v) for v in slack_weight)
 
-        Pq, Acon = self._build_qp(Qm, Ad, Bd, p, N, nx, nu, ns, motor_limits, w2, w1)
+        qp_key = ("mpc-qp", array_key(Qm), array_key(Ad), array_key(Bd), array_key(self.P), array_key(Rm), p.L,
+                  p.hover_thrust, N, tuple(self.soft), motor_limits, w2, w1)
+        Pq, Acon, built = designed_once(qp_key, lambda: self._build_qp(Qm, Ad, Bd, p, N, nx, nu, ns, motor_limits,
+                                                                       w2, w1))
+        for k, v in built.items():  # (copies: the bounds change per sample)
+            setattr(self, k, v.copy() if isinstance(v, np.ndarray) else v)
         self._solver = osqp.OSQP()
         self._solver.setup(P=Pq, q=np.zeros(Pq.shape[0]), A=Acon, l=self._l, u=self._u, verbose=False,
                            **{**OSQP_SETTINGS, "eps_abs": eps, "eps_rel": eps, "max_iter": int(max_iter),
@@ -180,13 +200,14 @@ class MPC(Block):
         self.reset()
 
     def _build_qp(self, Qm, Ad, Bd, p, N, nx, nu, ns, motor_limits, w2, w1):
-        """The sparse QP, built once: v = [z_0..z_N, du_0..du_{N-1}, s_1..s_N]; sets the bounds, returns (P, A)."""
+        """The sparse QP: v = [z_0..z_N, du_0..du_{N-1}, s_1..s_N]; returns (P, A, the block's attributes it
+        sets: sizes, bounds, cost terms)."""
         import scipy.sparse as sparse
 
-        self._nz, self._nu, self._ns = nz, nuv, nsv = nx * (N + 1), nu * N, ns * N
+        nz, nuv, nsv = nx * (N + 1), nu * N, ns * N
         Pq = sparse.block_diag([sparse.kron(sparse.eye(N), Qm), self.P, sparse.kron(sparse.eye(N), self.R),
                                 w2 * sparse.eye(nsv)], format="csc")
-        self._q_slack = np.full(nsv, w1)
+        q_slack = np.full(nsv, w1)
         Ax = sparse.kron(sparse.eye(N + 1), -sparse.eye(nx)) + sparse.kron(sparse.eye(N + 1, k=-1), Ad)
         Bu = sparse.kron(sparse.vstack([sparse.csc_matrix((1, N)), sparse.eye(N)]), Bd)
         rows = [sparse.hstack([Ax, Bu, sparse.csc_matrix((nz, nsv))])]
@@ -212,10 +233,8 @@ class MPC(Block):
             lo += [np.full(nsv, -np.inf), -bound, np.zeros(nsv)]
             hi += [bound, np.full(nsv, np.inf), np.full(nsv, np.inf)]
         Acon = sparse.vstack(rows, format="csc")
-        self._l, self._u = np.concatenate(lo), np.concatenate(hi)
-        self._Qdiag = np.diag(Qm)
-        self._Pterm = self.P
-        return Pq, Acon
+        return Pq, Acon, {"_nz": nz, "_nu": nuv, "_ns": nsv, "_q_slack": q_slack, "_l": np.concatenate(lo),
+                          "_u": np.concatenate(hi), "_Qdiag": np.diag(Qm), "_Pterm": self.P}
 
     def reset(self, t0: float = 0.0) -> None:
         self._plan = None

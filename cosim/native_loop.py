@@ -364,14 +364,25 @@ class CompiledLoop:
                 continue
             b = u.obj
             inner = b.block if type(b) is OneStepDelay else b
+            kind = twin(inner) if not hasattr(inner, "fmu") else None
+            if comp.kind == PYTHON:  # a Python block: the new one runs (its step read from the new master's plan)
+                if kind is not None or hasattr(inner, "fmu"):
+                    raise Restructured(f"unit {u.name!r}: another block")
+                plan.append((pos, "python", b, None))
+                continue
             if (type(b) is OneStepDelay) != (comp.held is not None):
                 raise Restructured(f"unit {u.name!r}: its exchange changed")
-            kind = twin(inner) if not hasattr(inner, "fmu") else None
-            if kind in ("steps", "limits", "constant", "step"):
+            if kind in ("gust", "pid", "lqr"):  # the twins of native_twins.twin_values
+                code, par, istate, dstate = twin_values(inner, kind)
+                arrays = self._keep[pos]
+                if code != comp.kind or len(par) != len(arrays[4]) or len(dstate) != len(arrays[6]):
+                    raise Restructured(f"unit {u.name!r}: another twin")
+                plan.append((pos, "twin", inner, (par, np.zeros(comp.n_out), istate, dstate)))
+            elif kind in ("steps", "limits", "constant", "step"):
                 code, par, out, istate = _twin_values(inner, kind, comp.n_out)
                 if code != comp.kind or len(par) != len(self._keep[pos][4]):
                     raise Restructured(f"unit {u.name!r}: another twin")
-                plan.append((pos, "twin", inner, (par, out, istate)))
+                plan.append((pos, "twin", inner, (par, out, istate, None)))
             elif kind == "pd" and any(fmu is f for f, _ in self._twins):
                 if inner.sample_period != comp.step:
                     raise Restructured(f"unit {u.name!r}: another sample period")
@@ -385,9 +396,14 @@ class CompiledLoop:
         for pos, what, obj, values in plan:
             comp, arrays = self.comps[pos], self._keep[pos]
             if what == "twin":
-                par, out, istate = values
+                par, out, istate, dstate = values
                 arrays[4][:], arrays[3][:], arrays[5][:] = par, out, istate
+                if dstate is not None:
+                    arrays[6][:] = dstate
                 self.fmus[pos] = obj
+            elif what == "python":
+                self.fmus[pos] = obj
+                continue
             elif what == "pd":
                 obj.reset(values, 0.0)
                 obj.time = 0.0

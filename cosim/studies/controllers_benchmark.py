@@ -136,10 +136,18 @@ def random_scenarios(set_name: str, name: str, eps: list[dict]) -> list[dict]:
 
 
 # ------------------------------------------------------------------ one run
-def _run(sc: dict):
+def _run(sc: dict, reused: bool = False):
+    """The result of the scenario mapping ``sc`` (a failed run's partial result). ``reused``: the sweep points'
+    cheap run (:func:`cosim.system.prepared.run_reused`: the structure's system, instances and compiled-loop
+    table made once per process, the same numbers bit for bit; its columns are valid until the next run)."""
     from cosim.master import run_scenario
 
     try:
+        if reused:
+            from cosim.scenario import load_scenario
+            from cosim.system.prepared import run_reused
+
+            return run_reused(load_scenario(sc), copy=False)
         return run_scenario(sc)
     except SimulationError as e:
         if getattr(e, "result", None) is None:
@@ -170,7 +178,7 @@ def _solve_stats(times: list[float], cpu: list[float]) -> dict:
 def random_record(sc: dict) -> dict:
     """Outcome of one random-goal run (never raises for a failing controller)."""
     try:
-        r = _run(sc)
+        r = _run(sc, reused=True)
     except QuadcosimError as e:
         return {"success": False, "success_2cm": False, "error": str(e)}
     gx, gy = sc["setpoint"]["x"], sc["setpoint"]["y"]
