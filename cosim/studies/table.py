@@ -15,6 +15,10 @@ from pathlib import Path
 from .common import RESULTS_CSV, RESULTS_PARQUET
 
 TABLE_FIXED = ("point_id", "point_hash")
+#: results.parquet holds row groups of at most this many rows (a larger table is converted and written one
+#: row group at a time: at 10^5 rows pyarrow then holds one group's columns, not the whole table's, beside the
+#: DataFrame); a table of at most this many rows is one row group, the file pandas' to_parquet writes
+ROW_GROUP = 1 << 14
 TABLE_STATUS = ("status", "error_type", "error")
 
 
@@ -124,7 +128,17 @@ def write_table(df, out_dir: Path):
             if pdf[c].dtype == object:  # mixed-type varied values (e.g. strings and numbers)
                 if not all(isinstance(x, str) for x in pdf[c]):
                     pdf[c] = pdf[c].map(lambda x: x if isinstance(x, str) else json.dumps(x))
-        pdf.to_parquet(t, index=False)
+        if len(pdf) <= ROW_GROUP:
+            pdf.to_parquet(t, index=False)
+            return
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        schema = pa.Schema.from_pandas(pdf, preserve_index=False)  # (the whole table's types and pandas metadata)
+        with pq.ParquetWriter(t, schema, compression="snappy") as writer:
+            for i in range(0, len(pdf), ROW_GROUP):
+                writer.write_table(pa.Table.from_pandas(pdf.iloc[i:i + ROW_GROUP], schema=schema,
+                                                        preserve_index=False))
 
     atomic_write(out_dir / RESULTS_PARQUET, _parquet)
 
