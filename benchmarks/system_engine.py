@@ -13,7 +13,7 @@ run by ecospy in this process. Interleaved rounds, best of each, same process:
   master Python loop    ``run_system(..., loop="python")``, whole run (its result equals the compiled one's
                         bit for bit, checked here)
 
-Target (issue 21): the compiled loop's stepping within 1.2x of ecos's. Then the quadrotor preset: a scenario
+Target (docs/decisions.md, "Without Python"): the compiled loop's stepping within 1.2x of ecos's. Then the quadrotor preset: a scenario
 run through the system form (cosim.master.run_scenario, Master.of_units) against the engine's plant-and-blocks
 form (Master(plant, blocks)), both Python loop. Prints the times, their ratios and the load average; asserts
 nothing but that the runs agree.

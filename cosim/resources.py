@@ -98,4 +98,40 @@ def resolve_input(path: os.PathLike | str) -> Path:
     return p
 
 
-__all__ = ["POLICIES", "policy_dir", "resolve_input", "scenario_path", "scenario_root"]
+def _within(path: str, folder: Path) -> str | None:
+    """``path`` (absolute, normalised) relative to ``folder`` as a POSIX path, or None when it is not below it."""
+    base = os.path.abspath(folder)
+    if path == base or path.startswith(base.rstrip(os.sep) + os.sep):
+        return Path(os.path.relpath(path, base)).as_posix()
+    return None
+
+
+def recorded_path(path: os.PathLike | str) -> str:
+    """How a record names an input file or folder: never by an absolute path (a record committed or shared
+    says nothing of the machine, the user or where the package is installed).
+
+    The inverse of :func:`resolve_input`: a shipped scenario or committed policy (the checkout's or the wheel's
+    copy) by the name the documented commands give it (``scenarios/...``, ``results/ppo/policy``); anything else
+    relative to the working folder (``..`` where it lies outside it). Normalised (``a/../b`` is ``b``)."""
+    p = os.path.abspath(path)
+    named = []
+    try:
+        named.append(("scenarios", scenario_root()))
+    except FileNotFoundError:
+        pass
+    for source in POLICIES:
+        try:
+            named.append((source, policy_dir(source)))
+        except FileNotFoundError:
+            pass
+    for name, folder in sorted(named, key=lambda nf: -len(str(nf[1]))):  # the deepest folder first
+        rel = _within(p, folder)
+        if rel is not None:
+            return name if rel == "." else f"{name}/{rel}"
+    try:
+        return Path(os.path.relpath(p, os.getcwd())).as_posix()
+    except ValueError:  # another drive (Windows): no relative path exists
+        return Path(p).as_posix()
+
+
+__all__ = ["POLICIES", "policy_dir", "recorded_path", "resolve_input", "scenario_path", "scenario_root"]

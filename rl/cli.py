@@ -76,7 +76,8 @@ def register(sub):
     e.add_argument("--episodes", type=whole(1), default=100)
     e.add_argument("--seed", type=whole(0, SEED_MAX), default=12345)
     e.add_argument("--out", default=None, help="output folder (default: runs/evaluation)")
-    e.add_argument("--fmu", default=None, help="plant FMU (default: build/PlanarQuadrotor.fmu)")
+    e.add_argument("--fmu", default=None, help="plant FMU (default: the native plant FMU, built if needed; "
+                                               "build/PlanarQuadrotor.fmu gives the same records)")
     e.add_argument("--no-plots", action="store_true")
     e.add_argument("--episode-env", default="", help="draw the random episodes with these EnvConfig changes "
                                                      "(JSON), e.g. '{\"mass_range\": 0.15, \"wind_max\": 0.2}'")

@@ -5,8 +5,8 @@
 1. the random-goal evaluation: ``episodes`` episodes drawn exactly as in training
    (:func:`rl.env.draw_episode` from ``numpy.random.default_rng(seed)``), each a scenario
    run by :func:`cosim.master.run_scenario` with the policy as controller (``type:
-   policy``), the FMU stepped with the scenario's communication step (1 ms) and the policy
-   sampled every ``dt``. Success: within ``success_radius`` (5 cm) of the goal with
+   policy``), the plant FMU (:data:`PLANT_FMU`, the native one) stepped with the scenario's communication step
+   (1 ms) and the policy sampled every ``dt``. Success: within ``success_radius`` (5 cm) of the goal with
    |phi| < ``success_tilt`` (0.1 rad) for the last ``success_time`` (1 s) of the episode;
    the 2 cm rate is reported too. The paper's PD is run on the same episodes, with the
    policy's motor limits and without limits.
@@ -34,6 +34,7 @@ from controllers.policy import load_policy, policy_file
 from cosim.master import fmu_sha256, run_scenario
 from cosim.metrics import compute_metrics
 from cosim.progress import progress
+from cosim.resources import recorded_path
 from cosim.result import atomic_write, atomic_write_text, package_versions
 from cosim.scenario import load_scenario
 from fmikit.arguments import SEED_MAX, whole_number
@@ -65,15 +66,11 @@ STEP_SCENARIOS = {
               {"setpoint": {"x": 1.0, "y": 1.0}, "plant": {"params": {"m": 0.216}}}),
 }
 STEP_DURATION = 8.0
-
-
-def _shown(path) -> str:
-    """A path relative to the working directory when it lies below it (portable records)."""
-    p = Path(path).resolve()
-    try:
-        return str(p.relative_to(Path.cwd().resolve()))
-    except ValueError:
-        return str(p)
+#: the plant FMU of every run (without ``--fmu``): the native C FMU. It integrates the same generated equations
+#: with the same RK4 as the pythonfmu FMU and gives the same records bit for bit
+#: (tests/test_rl_evaluate_plant.py); the PD runs then go through the compiled loop, and an evaluation costs
+#: about a seventh of its CPU time on the pythonfmu plant (docs/decisions.md, "The main job's cost")
+PLANT_FMU = "native"
 
 
 def controller_config(kind: str, policy: Path, cfg: EnvConfig) -> dict:
@@ -385,20 +382,24 @@ def evaluate(policy, episodes=100, seed=12345, out_dir=None, fmu_path=None, plot
         out.mkdir(parents=True, exist_ok=True)
     except OSError as e:
         raise QuadcosimError(f"--out: cannot create {str(out)!r}: {e.strerror}") from None
+    # the project's plant FMU is named by its file name (it lies in a build folder or the per-user cache), a
+    # user's by its path as recorded_path gives it: a record holds no absolute path
+    shown_fmu = None if fmu_path is None else recorded_path(fmu_path)
     if fmu_path is None:
         from cosim.master import plant_fmu_path
 
-        fmu_path = plant_fmu_path("python")
+        fmu_path = plant_fmu_path(PLANT_FMU)
+        shown_fmu = Path(fmu_path).name
     report = {
-        "policy": _shown(policy), "policy_sha256": sha256(policy_file(policy)),
+        "policy": recorded_path(policy), "policy_sha256": sha256(policy_file(policy)),
         "weights_sha256": loaded.weights_sha256,
-        "fmu": _shown(fmu_path), "fmu_sha256": fmu_sha256(Path(fmu_path)),
+        "fmu": shown_fmu, "fmu_sha256": fmu_sha256(Path(fmu_path)),
         "episodes": episodes, "seed": seed,
         "criterion": {"success_radius_m": cfg.success_radius, "success_tilt_rad": cfg.success_tilt,
                       "success_time_s": cfg.success_time, "episode_time_s": cfg.episode_time,
                       "motor_max_N": cfg.motor_max, "thrust_to_weight": cfg.thrust_to_weight,
                       "flight_box_m": cfg.flight_box, "max_tilt_rad": cfg.max_tilt},
-        "through": "cosim.master.run_scenario on the plant FMU (fmpy), controller type 'policy'",
+        "through": "cosim.master.run_scenario on the plant FMU, controller type 'policy'",
         "command": "quadcosim " + " ".join(sys.argv[1:]) if sys.argv and "evaluate" in sys.argv else None,
         "versions": package_versions(),
         "training": {k: meta.get(k) for k in ("command", "seed", "train", "result")},

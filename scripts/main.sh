@@ -35,7 +35,7 @@ quadcosim paper --out results/paper
 step "the paper regenerated (REPORT.md)"
 quadcosim report --out results/report
 
-step "the committed PPO policy against PD"
+step "the committed PPO policy against PD (native plant FMU, ~20 s of CPU)"
 quadcosim evaluate --policy results/ppo/policy --episodes 100 --seed 12345 --out results/ppo
 
 step "the robust (domain-randomised) policy, and the nominal policy on its randomised episodes"
@@ -49,7 +49,7 @@ cp runs/nom_on_dr/evaluation.txt results/ppo/robust/nominal_policy_on_dr_episode
 step "controller benchmark: PD, PID, LQR, MPC and PPO (2015 co-simulations, ~13 min on two quiet cores)"
 quadcosim benchmark-controllers --out results/controllers --workers 2
 
-step "studies on Dask"
+step "studies on Dask (native plant FMU; the two fine maps ~8 min each on two quiet cores)"
 # the two fine region-of-attraction maps are 99,856 points each (native plant, compiled loop; their tables are
 # not committed, their journals let an interrupted main job resume them): docs/studies.md, benchmarks/RESULTS.md
 for s in region_of_attraction region_of_attraction_motor_limits gain_tuning robustness \

@@ -90,11 +90,10 @@ def _without_invocation(data: bytes, keys: tuple[str, ...]):
 #: the policies and their training records, which main.sh never writes); else every committed file
 WRITES = {"evaluation": ("evaluation.json", "evaluation.txt", "plots/*.png")}
 #: top-level keys of a JSON record that say how the command was invoked rather than what it computed: the
-#: command line (README's has no ``--out``), the path of the FMU it used (the wheel's per-user build folder),
-#: the paths of the policy, the sweep file and its base scenario as read (from an empty folder: the wheel's copy)
-_SWEEP = {"metadata.json": ("source", "base_scenario")}
-INVOCATION = {"evaluation": {"evaluation.json": ("command", "fmu", "policy")}, "region_of_attraction": _SWEEP,
-              "robustness": _SWEEP, "region_of_attraction_motor_limits": _SWEEP}
+#: command line (README's has no ``--out``). The paths a record names (the policy, the FMU, a sweep file and its
+#: base scenario) are compared: from an empty folder with the wheel's copies they are named as in the checkout
+#: (cosim.resources.recorded_path)
+INVOCATION = {"evaluation": {"evaluation.json": ("command",)}}
 
 
 def _unchanged(out: Path, folder: str, writes=None, invocation: dict | None = None) -> None:
@@ -182,9 +181,10 @@ def test_committed_results_record_the_fmu_the_sources_build():
     rewrites them all: regenerate and commit after changing the FMU's sources)."""
     from fmu_plant.build import ensure_fmu, sha256
 
-    head = sha256(ensure_fmu("python")).encode()
+    # the pythonfmu plant (the paper, the report) or the native one (the evaluation, the small studies)
+    built = {sha256(ensure_fmu(kind)).encode() for kind in ("python", "native")}
     records = [ROOT / f for f in _committed_files("results") if f.endswith(".json")]
-    stale = sorted(str(p.relative_to(ROOT)) for p in records if _fmu_shas(p) and head not in _fmu_shas(p))
+    stale = sorted(str(p.relative_to(ROOT)) for p in records if _fmu_shas(p) and not _fmu_shas(p) & built)
     assert not stale, f"recorded for another plant FMU than the sources build: {stale}"
 
 

@@ -1,4 +1,4 @@
-"""The step metrics a sweep computes for every point (cosim.metrics, vectorised for the per-point cost of issue 25)
+"""The step metrics a sweep computes for every point (cosim.metrics, vectorised: they are part of a point's fixed cost)
 give exactly what their written definitions give: the paper's rise time is the last samples where
 ``round(z, 1)`` equals 0.1 and 0.9 (``numpy.isclose``), the 10-90 % rise time interpolates at the first samples at
 or above 10 % and 90 %, on responses built to sit on the rounding boundaries (ties at .05, .15, .85, .95, values

@@ -47,3 +47,25 @@ def test_row_groups_read_back_as_pandas_file(tmp_path, monkeypatch, n):
     pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "results.parquet"), pd.read_parquet(io.BytesIO(ref)))
     if n <= 100:
         assert got == ref
+
+
+def test_metric_columns_keep_the_types_pandas_gave_them():
+    """Float metrics fill float64 arrays in place; a column with a bool or a text is a list again, so each column's
+    type is the one pandas gives the list of its values (floats and None: float64 with NaN; bools: bool;
+    floats and bools: float64; a text: object)."""
+    class P:
+        def __init__(self, i):
+            self.id, self.hash, self.values = i, f"h{i}", {"a": i}
+
+    class S:
+        paths, success = ["a"], None
+
+    pts = [P(i) for i in range(4)]
+    ms = [{"f": 0.5, "b": True, "fb": 1.5, "t": 0.1}, {"f": None, "b": False, "fb": False, "t": "x"},
+          {"b": True, "fb": 2.0, "t": 0.3}, {"f": 2.0, "b": False, "fb": None, "t": None}]
+    recs = {p.hash: T.Record({"status": "ok", "metrics": m}) for p, m in zip(pts, ms)}
+    df = T.build_table(S, pts, recs)
+    assert str(df["f"].dtype) == "float64" and np.isnan(df["f"][1]) and np.isnan(df["f"][2]) and df["f"][3] == 2.0
+    assert str(df["b"].dtype) == "bool" and list(df["b"]) == [True, False, True, False]
+    assert str(df["fb"].dtype) == "float64" and list(df["fb"][:3]) == [1.5, 0.0, 2.0]
+    assert df["t"].dtype == object and df["t"][1] == "x" and df["t"][0] == 0.1

@@ -10,14 +10,16 @@ from .common import RECORD_VERSION
 
 def sweep_metadata(sweep, points, records, fmus, complete, wall, backend):
     from cosim.master import fmu_sha256
+    from cosim.resources import recorded_path
     from cosim.result import package_versions
 
     recs = [records[p.hash] for p in points if p.hash in records]
     return {
         "sweep": sweep.name,
         "description": sweep.description,
-        "source": sweep.source,
-        "base_scenario": sweep.base_source,
+        # the files as the documented commands name them, never an absolute path (the wheel's copy, a cache)
+        "source": recorded_path(sweep.source) if sweep.source else None,
+        "base_scenario": recorded_path(sweep.base_source) if sweep.base_source else None,
         "fields": [f.path for f in sweep.fields],
         "samples": sweep.samples,
         "seed": sweep.seed,

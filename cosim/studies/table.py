@@ -83,12 +83,20 @@ def build_table(sweep, points: Sequence, records: Mapping):
                 seen.add(k)
                 metric_names.append(k)
     metric_names.sort()
+    import numpy as np
+
     cols = [*TABLE_FIXED, *sweep.paths, *TABLE_STATUS, *(["success"] if sweep.success else []), *metric_names]
-    data = {c: [] for c in cols}
+    data = {c: [] for c in cols if c not in metric_names}
+    n_rows = sum(p.hash in records for p in points)
+    # a metric column is a float64 array filled in place while its values are floats (or None: NaN), what
+    # pandas makes of a list of them, without the list (10^5 rows x the metrics: 8 bytes a cell, not 8 + the
+    # list's); a column with any other value (a bool, a text) is made a list again, as before (_metric_list)
+    arrays = {m: np.empty(n_rows) for m in metric_names}
     fixed = [(c, data[c]) for c in ("point_id", "point_hash", "status", "error_type", "error")]
     paths = [(path, data[path]) for path in sweep.paths]
     success = data.get("success")
     nan = float("nan")
+    row = 0
     for p in points:
         rec = records.get(p.hash)
         if rec is None:
@@ -102,10 +110,22 @@ def build_table(sweep, points: Sequence, records: Mapping):
             col.append(values[path])
         if success is not None:
             success.append(check_success(sweep, {"status": rec["status"], "metrics": metrics}))
-        for m in metric_names:
+        for m, a in list(arrays.items()):
             v = metrics.get(m)
-            data[m].append(nan if v is None else v)
-    df = pd.DataFrame(data, columns=cols)
+            if v is None:
+                a[row] = nan
+            elif type(v) is float:
+                a[row] = v
+            else:
+                del arrays[m]
+                data[m] = None  # made below from the records
+        row += 1
+    for m in metric_names:
+        if m in data:
+            data[m] = _metric_list(points, records, m)
+    data = {c: arrays[c] if c in arrays else data[c] for c in cols}
+    arrays.clear()
+    df = pd.DataFrame(data, columns=cols, copy=False)
     data.clear()  # the lists go before the conversions below (the peak memory of a 10^5-row table)
     for m in metric_names:
         df[m] = pd.to_numeric(df[m], errors="coerce").astype("float64") if df[m].dtype == object and \
@@ -113,6 +133,17 @@ def build_table(sweep, points: Sequence, records: Mapping):
     if df["point_id"].is_monotonic_increasing:  # the points come in id order: no sorted copy needed
         return df
     return df.sort_values("point_id", kind="stable").reset_index(drop=True)
+
+
+def _metric_list(points, records, m) -> list:
+    """Metric ``m`` of every point with a record, as a list (NaN for none), the form pandas converts."""
+    nan, out = float("nan"), []
+    for p in points:
+        rec = records.get(p.hash)
+        if rec is not None:
+            v = (rec["metrics"] if isinstance(rec, Record) else rec.get("metrics", {})).get(m)
+            out.append(nan if v is None else v)
+    return out
 
 
 def write_table(df, out_dir: Path):

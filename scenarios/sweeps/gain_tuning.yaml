@@ -6,6 +6,7 @@ description: >-
   objectives are max(x, y overshoot) and max(x, y 2 % settling time), both minimised.
 base: ../paper/step_xy.yaml
 set:
+  plant.fmu: native
   metrics: {wanted: [overshoot, settling_time_2pct, rise_time_10_90, peak_abs_phi, steady_state_error]}
 vary:
   controller.gains.kp_y: {values: [4.0, 7.0, 10.0]}

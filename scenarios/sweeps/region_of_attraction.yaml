@@ -8,6 +8,7 @@ description: >-
 base: ../paper/recover_phi_1.yaml
 set:
   duration: 8.0
+  plant.fmu: native
 vary:
   initial_state.phi: {linspace: [-3.0, 3.0, 13]}
   initial_state.omega: {linspace: [-150.0, 150.0, 13]}

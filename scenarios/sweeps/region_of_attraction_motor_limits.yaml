@@ -7,6 +7,7 @@ description: >-
 base: ../paper/recover_phi_1.yaml
 set:
   duration: 8.0
+  plant.fmu: native
   controller.motor_limits: {f_max: 1.8, f_min: 0.0}
 vary:
   initial_state.phi: {linspace: [-3.0, 3.0, 13]}

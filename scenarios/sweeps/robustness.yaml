@@ -9,6 +9,7 @@ description: >-
   altitude tolerance; no run loses stability.
 base: ../wind_gust_hover.yaml
 set:
+  plant.fmu: native
   controller.model: {m: 0.18, g: 9.8}
 vary:
   plant.params.m: {uniform: [0.7, 1.3], relative: true}
