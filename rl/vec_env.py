@@ -6,7 +6,8 @@ stable-baselines3 ``VecEnv`` over it (:class:`SB3VecEnv`).
 vector step
 
 1. maps each env's action to its FMU inputs (the env's own :meth:`~rl.fmu_env.FMUEnv.action_to_inputs`,
-   or, for a plain FMUEnv, the same arithmetic on the whole batch with numpy);
+   or, for a plain FMUEnv, the same arithmetic on the whole batch; for the quadrotor task its batched
+   twin, :mod:`rl.vec_task`);
 2. steps every FMU: for native FMI 2.0 / 3.0 FMUs in **one compiled call** (``rl/native/vec_step.c``,
    built on first use by :func:`fmu_plant.c_library.load_c_library`): the N environments' input writes,
    ``doStep`` calls and output reads, through the FMUs' own binaries (the function pointers and instance
@@ -15,9 +16,14 @@ vector step
 3. finishes each env's step (:meth:`~rl.fmu_env.FMUEnv.end_step`: observation, reward, termination,
    info), or, for a plain FMUEnv whose reward and termination are absent or declarative
    (:class:`~rl.fmu_env_config.QuadraticReward`, :class:`~rl.fmu_env_config.BoundsTermination`), the same
-   on the whole batch.
+   on the whole batch: on the compiled step the action mapping, the FMU calls, the observations, the
+   counters and the truncation of all N envs are one C call (``qv_plain``), the declarative reward and
+   termination numpy on the batch; for N :class:`~rl.env.PlanarQuadrotorEnv` the task's observation,
+   reward, ends and infos on the batch (:class:`rl.vec_task.QuadrotorBatch`; ``venv.task`` says which,
+   ``venv.task_reason`` why an env keeps its own hooks). The step paths: :mod:`rl.vec_advance`.
 
-So an episode is bit for bit the episode of a single env with the same seed (tests/test_rl_vec_env.py).
+So an episode is bit for bit the episode of a single env with the same seed (tests/test_rl_vec_env.py,
+tests/test_vecenv_task.py).
 Seeds: ``reset(seed=s)`` seeds env i with ``s + i`` (a list gives one seed each), as Gymnasium's
 ``SyncVectorEnv``.
 
@@ -35,6 +41,8 @@ info (``is_success``), and episode statistics (``info["episode"]``) as SB3's ``M
 
 from __future__ import annotations
 
+import ctypes
+import sys
 from collections.abc import Sequence
 
 import gymnasium as gym
@@ -45,23 +53,17 @@ from gymnasium.vector.utils import batch_space
 from .config import EnvConfigError
 from .fmu_env import FMUEnv
 from .fmu_session import FMUSession
+from .vec_advance import _Advance, _is_plain, _same_laws
 from .vec_native import VEC_SOURCE as VEC_SOURCE  # re-exported
 from .vec_native import _CompiledStepper, native_fmu_calls, vec_library
 from .vec_sb3 import _sb3_class
 
+_C_LONG = np.dtype(ctypes.c_long)  # the step counters, read and written by the compiled vector step
 AUTORESET_MODES = {"next_step": AutoresetMode.NEXT_STEP, "same_step": AutoresetMode.SAME_STEP,
                    "disabled": AutoresetMode.DISABLED}
 
 
-def _is_plain(env) -> bool:
-    """True when every hook of ``env`` is FMUEnv's own and its reward/termination can run on a batch."""
-    hooks = ("action_to_inputs", "observe", "step_info", "step_reward", "is_terminated", "end_info", "end_step")
-    if any(getattr(type(env), h) is not getattr(FMUEnv, h) for h in hooks):
-        return False
-    return all(fn is None or callable(getattr(fn, "batch", None)) for fn in (env._reward_fn, env._terminated_fn))
-
-
-class FMUVecEnv(VectorEnv):
+class FMUVecEnv(_Advance, VectorEnv):
     """N FMU environments stepped together (see the module docstring).
 
     Args:
@@ -115,7 +117,7 @@ class FMUVecEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.spec = getattr(first, "spec", None)
         self.closed = False
-        self.plain = all(_is_plain(e) for e in self.envs)
+        self.plain = all(_is_plain(e) for e in self.envs) and _same_laws(self.envs)
         self._k, self._h, self._t0 = first.steps_per_action, first.step_size, first.start_time
         self._stepper, self.stepper_reason = None, None
         if compiled == "python":
@@ -129,9 +131,19 @@ class FMUVecEnv(VectorEnv):
         self._term = np.zeros(n, dtype=bool)
         self._trunc = np.zeros(n, dtype=bool)
         self._autoreset = np.zeros(n, dtype=bool)
-        self._steps = np.zeros(n, dtype=np.int64)    # communication steps of each env's episode
-        self._actions = np.zeros(n, dtype=np.int64)  # env.step calls of each env's episode (plain envs)
+        self._steps = np.zeros(n, dtype=_C_LONG)    # communication steps of each env's episode
+        self._actions = np.zeros(n, dtype=_C_LONG)  # env.step calls of each env's episode (plain envs)
         self._values = np.zeros((n, len(first.observation_names)))  # the last outputs (plain envs)
+        # a task with a batched twin of its per-env hooks (rl.vec_task: the quadrotor task) on the compiled step
+        self._task, self.task_reason = None, None
+        if not self.plain:
+            self._task, self.task_reason = self._batched_task()
+        # plain envs on the compiled step: the whole vector step in one C call (qv_plain), on these buffers
+        self._plain_args = None
+        if self.plain and self._stepper is not None and first.input_names == first.action_names and \
+                self._obs.dtype == np.float32 and d == (len(first.observation_names),):
+            self._act_buf = np.zeros((n, len(first.action_names)))
+            self._plain_args = self._stepper.plain_args(self)
 
     @classmethod
     def from_fmu(cls, fmu_path=None, num_envs: int = 1, autoreset_mode: str = "next_step", compiled: str = "auto",
@@ -174,6 +186,34 @@ class FMUVecEnv(VectorEnv):
         except ValueError as e:
             return None, str(e)
 
+    def _batched_task(self):
+        """(the batched task of the envs, None) or (None, why each env keeps its own hooks)."""
+        if self._stepper is None:
+            return None, "the FMUs are stepped by the Python loop"
+        if "rl.env" not in sys.modules:  # no env can be a PlanarQuadrotorEnv
+            return None, "no batched version of these envs' hooks"
+        from .vec_task import QuadrotorBatch, why_not_batched
+
+        why = why_not_batched(self.envs)
+        return (None, why) if why is not None else (QuadrotorBatch(self.envs), None)
+
+    @property
+    def task(self) -> str:
+        """How the envs' observations, rewards and ends are computed: ``"batched"`` (rl.vec_task), ``"plain"``
+        (FMUEnv's own arithmetic on the batch) or ``"per-env"`` (each env's hooks)."""
+        return "plain" if self.plain else "batched" if self._task is not None else "per-env"
+
+    def _store_task(self):
+        """Write the batched task's step state back into the envs (before their attributes are read)."""
+        if self._task is not None:
+            for i in range(self.num_envs):
+                self._task.store(i, self._steps[i], self._actions[i], self._values[i] if self._actions[i] else None)
+
+    def _load_task(self):
+        if self._task is not None:
+            for i in range(self.num_envs):
+                self._task.load(i)
+
     # ------------------------------------------------------------------ reset
     def reset(self, *, seed: int | Sequence | None = None, options: dict | None = None):
         n = self.num_envs
@@ -206,6 +246,8 @@ class FMUVecEnv(VectorEnv):
         self._actions[i] = 0
         if self._stepper is not None:
             self._stepper.after_reset(i)
+        if self._task is not None:
+            self._task.load(i)
         return obs, info
 
     # ------------------------------------------------------------------- step
@@ -267,89 +309,10 @@ class FMUVecEnv(VectorEnv):
             out[k] = self._last_info(v, i) if isinstance(v, dict) else v[i]
         return out
 
-    def _advance(self, actions, active, infos):
-        """Step the active envs (a mask; None: every env): their actions, the FMUs, their observations,
-        rewards and infos."""
-        if self.plain:
-            return self._advance_plain(actions, active, infos)
-        if active is None:
-            active = np.ones(self.num_envs, dtype=bool)
-        idx = np.flatnonzero(active).tolist()
-        envs, st = self.envs, self._stepper
-        if st is None:
-            for i in idx:
-                self._obs[i], self._rewards[i], self._term[i], self._trunc[i], info = envs[i].step(actions[i])
-                infos = self._add_info(infos, info, i)
-            return infos
-        checked = {}
-        for i in idx:
-            a, inputs = envs[i].action_to_inputs(actions[i])
-            checked[i] = a
-            st.inputs[i] = inputs
-            st.steps[i] = envs[i].steps
-        k, h, t0 = self._k, self._h, self._t0
-        st.step(None if active.all() else active, k, t0, h)
-        for i in idx:
-            env = envs[i]
-            env.steps += k
-            env.t = t0 + env.steps * h
-            out = st.outputs[i].tolist()
-            self._obs[i], self._rewards[i], self._term[i], self._trunc[i], info = env.end_step(checked[i], out)
-            infos = self._add_info(infos, info, i)
-        return infos
-
-    def _advance_plain(self, actions, active, infos):
-        """:meth:`_advance` for plain FMUEnvs: the same arithmetic as FMUEnv's hooks, on the whole batch
-        (``active``: a mask of the envs to step, or None for every env)."""
-        e0, st, k, h, t0, n = self.envs[0], self._stepper, self._k, self._h, self._t0, self.num_envs
-        everyone = active is None or bool(active.all())
-        idx = slice(None) if everyone else np.flatnonzero(active)
-        a = np.asarray(actions, dtype=np.float64).reshape(n, e0._n_act)
-        if not everyone:
-            a = a[idx]
-        if not np.isfinite(a).all():
-            rows = np.arange(n)[idx]
-            bad = rows[np.flatnonzero(~np.isfinite(a).all(axis=1))[0]]
-            raise EnvConfigError(f"action: must be finite, got {actions[bad]!r} (env {bad})")
-        lo, hi, norm = e0._act_low, e0._act_high, e0._act_norm
-        x = np.where(norm, lo + (np.clip(a, -1.0, 1.0) + 1.0) * 0.5 * (hi - lo), a)
-        x = np.where(x < lo, lo, np.where(x > hi, hi, x))
-        if st is not None:
-            st.inputs[idx] = x
-            st.steps[idx] = self._steps[idx]
-            st.step(None if everyone else active, k, t0, h)
-            out = st.outputs.copy() if everyone else st.outputs[idx]
-        else:
-            rows = np.arange(n)[idx].tolist()
-            out = np.empty((len(rows), len(e0.observation_names)))
-            for row, i in enumerate(rows):
-                env, inputs = self.envs[i], x[row].tolist()
-                for j in range(k):
-                    o = env.plant.step(inputs, t0 + (int(self._steps[i]) + j) * h, h)
-                out[row] = o
-        m = len(out)
-        self._steps[idx] += k
-        self._actions[idx] += 1
-        times = t0 + self._steps[idx] * h
-        obs = out.astype(e0.observation_space.dtype)
-        self._obs[idx] = obs
-        term = np.zeros(m, dtype=bool) if e0._terminated_fn is None else \
-            np.asarray(e0._terminated_fn.batch(obs, a), dtype=bool)
-        r = np.zeros(m) if e0._reward_fn is None else np.asarray(e0._reward_fn.batch(obs, a), dtype=np.float64)
-        if e0._penalty:
-            r = np.where(term, r - e0._penalty, r)
-        trunc = ~term & (self._actions[idx] >= e0.max_actions) if e0.max_actions is not None else \
-            np.zeros(m, dtype=bool)
-        self._rewards[idx], self._term[idx], self._trunc[idx] = r, term, trunc
-        self._values[idx] = out  # (the sub-envs' own counters are not kept up to date on this path)
-        if "t" not in infos:
-            infos["t"], infos["_t"] = np.zeros(n), np.zeros(n, dtype=bool)
-        infos["t"][idx], infos["_t"][idx] = times, True
-        return infos
-
     def env_values(self, i) -> list:
         """Env i's FMU outputs after its last step (as ``FMUEnv.values``)."""
-        return self._values[i].tolist() if self.plain and self._actions[i] else self.envs[i].values
+        batched = self.plain or self._task is not None
+        return self._values[i].tolist() if batched and self._actions[i] else self.envs[i].values
 
     def close_extras(self, **kwargs):
         for env in self.envs:
@@ -357,20 +320,33 @@ class FMUVecEnv(VectorEnv):
 
     def call(self, name: str, *args, **kwargs) -> tuple:
         """Call method ``name`` of every env (or get the attribute); the results in env order."""
+        return self.call_at(range(self.num_envs), name, *args, **kwargs)
+
+    def call_at(self, indices, name: str, *args, **kwargs) -> tuple:
+        """:meth:`call` on the envs of ``indices``. The envs' attributes are up to date when they are read
+        (a batched task writes its step state back first and reads it again afterwards)."""
+        self._store_task()
         out = []
-        for env in self.envs:
-            f = getattr(env, name)
-            out.append(f(*args, **kwargs) if callable(f) else f)
+        try:
+            for i in indices:
+                f = getattr(self.envs[i], name)
+                out.append(f(*args, **kwargs) if callable(f) else f)
+        finally:
+            self._load_task()
         return tuple(out)
 
-    def get_attr(self, name: str) -> tuple:
-        return tuple(getattr(env, name) for env in self.envs)
+    def get_attr(self, name: str, indices=None) -> tuple:
+        self._store_task()
+        return tuple(getattr(self.envs[i], name) for i in (range(self.num_envs) if indices is None else indices))
 
-    def set_attr(self, name: str, values) -> None:
+    def set_attr(self, name: str, values, indices=None) -> None:
+        indices = list(range(self.num_envs) if indices is None else indices)
         if not isinstance(values, (list, tuple)):
-            values = [values] * self.num_envs
-        for env, v in zip(self.envs, values):
-            setattr(env, name, v)
+            values = [values] * len(indices)
+        self._store_task()
+        for i, v in zip(indices, values):
+            setattr(self.envs[i], name, v)
+        self._load_task()
 
 
 def make_fmu_vec_env(num_envs: int = 1, vector_kwargs: dict | None = None, **env_kwargs) -> FMUVecEnv:

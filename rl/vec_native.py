@@ -24,6 +24,16 @@ class _FMU(ctypes.Structure):
                 ("component", ctypes.c_void_p), ("in_vr", ctypes.c_void_p), ("out_vr", ctypes.c_void_p)]
 
 
+class _PlainArgs(ctypes.Structure):
+    """The fixed arguments of ``qv_plain`` (vec_step.c's qv_plain_args), set once per vector env."""
+    _fields_ = [("fmus", ctypes.c_void_p), *((f, ctypes.c_long) for f in ("n_envs", "fmi3", "n_act", "n_out", "k",
+                                                                          "max_actions")),
+                ("t0", ctypes.c_double), ("h", ctypes.c_double),
+                *((f, ctypes.c_void_p) for f in ("actions", "lo", "hi", "norm", "inputs", "outputs", "obs", "steps",
+                                                 "actions_taken", "rewards", "term", "trunc", "times", "call",
+                                                 "status"))]
+
+
 def vec_library():
     """(the compiled vector step, None) or (None, why it is not available)."""
     from fmu_plant.c_library import load_c_library
@@ -35,6 +45,8 @@ def vec_library():
         lib.qv_step.argtypes = [vp, lp, lp, lp, lp, lp, vp, vp, vp, d, d, vp, vp, vp, vp]
         lib.qv_loop.restype = lp
         lib.qv_loop.argtypes = [vp, lp, lp, lp, lp, lp, vp, lp, vp, vp, d, d, lp, vp, vp, vp]
+        lib.qv_plain.restype = lp
+        lib.qv_plain.argtypes = [vp, vp]
         lib._qv_typed = True
     return lib, why
 
@@ -137,3 +149,40 @@ class _CompiledStepper:
             fmu.time = float(self.times[i])
         if failed >= 0:
             self.fmus[failed].raise_step_failure(int(self._call.value), int(self._status.value))
+
+    def plain_args(self, venv) -> _PlainArgs:
+        """``qv_plain``'s arguments over the buffers of ``venv`` (a plain :class:`rl.vec_env.FMUVecEnv`: its
+        actions, observations, FMU outputs, counters, rewards, ends and times, which stay in place)."""
+        e0 = venv.envs[0]
+        self._plain_keep = lo, hi, norm = (np.ascontiguousarray(e0._act_low, dtype=np.float64),
+                                           np.ascontiguousarray(e0._act_high, dtype=np.float64),
+                                           np.ascontiguousarray(e0._act_norm, dtype=np.uint8))
+        arrays = dict(actions=venv._act_buf, lo=lo, hi=hi, norm=norm, inputs=self.inputs, outputs=venv._values,
+                      obs=venv._obs, steps=venv._steps, actions_taken=venv._actions, rewards=venv._rewards,
+                      term=venv._term, trunc=venv._trunc, times=self.times)
+        for name, arr in arrays.items():  # the C side reads and writes them as plain C arrays
+            assert arr.flags.c_contiguous and arr.dtype.itemsize == ctypes.sizeof(_C_TYPES[name]), name
+        return _PlainArgs(ctypes.addressof(self.rows), self.n, int(self.fmi3), len(e0.action_names), self.n_out,
+                          venv._k, -1 if e0.max_actions is None else e0.max_actions, venv._t0, venv._h,
+                          *(arrays[f].ctypes.data for f in ("actions", "lo", "hi", "norm", "inputs", "outputs",
+                                                            "obs", "steps", "actions_taken", "rewards", "term",
+                                                            "trunc", "times")),
+                          self._p_call, self._p_status)
+
+    def plain(self, args: _PlainArgs, active: np.ndarray | None) -> int:
+        """One ``qv_plain`` vector step (``active``: a mask, None: every env); raises the FMU's step failure.
+        Returns -1, or -2 - i when env i's action is not finite (nothing stepped)."""
+        if active is not None:
+            np.copyto(self.mask, active, casting="unsafe")
+        got = self.lib.qv_plain(ctypes.addressof(args), None if active is None else self._p_mask)
+        if got >= 0:
+            fmu = self.fmus[got]
+            fmu.time = float(self.times[got])
+            fmu.raise_step_failure(int(self._call.value), int(self._status.value))
+        return got
+
+
+_C_TYPES = {"actions": ctypes.c_double, "lo": ctypes.c_double, "hi": ctypes.c_double, "norm": ctypes.c_ubyte,
+            "inputs": ctypes.c_double, "outputs": ctypes.c_double, "obs": ctypes.c_float, "steps": ctypes.c_long,
+            "actions_taken": ctypes.c_long, "rewards": ctypes.c_double, "term": ctypes.c_ubyte,
+            "trunc": ctypes.c_ubyte, "times": ctypes.c_double}

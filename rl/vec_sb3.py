@@ -72,16 +72,17 @@ def _sb3_class():
         def close(self):
             self.venv.close()
 
+        # through the FMUVecEnv, which brings a batched task's step state into the envs first
         def get_attr(self, attr_name, indices=None):
-            return [getattr(self.venv.envs[i], attr_name) for i in self._get_indices(indices)]
+            return list(self.venv.get_attr(attr_name, list(self._get_indices(indices))))
 
         def set_attr(self, attr_name, value, indices=None):
-            for i in self._get_indices(indices):
-                setattr(self.venv.envs[i], attr_name, value)
+            indices = list(self._get_indices(indices))
+            self.venv.set_attr(attr_name, [value] * len(indices), indices)
 
         def env_method(self, method_name, *method_args, indices=None, **method_kwargs):
-            return [getattr(self.venv.envs[i], method_name)(*method_args, **method_kwargs)
-                    for i in self._get_indices(indices)]
+            return list(self.venv.call_at(list(self._get_indices(indices)), method_name, *method_args,
+                                          **method_kwargs))
 
         def env_is_wrapped(self, wrapper_class, indices=None):
             return [False for _ in self._get_indices(indices)]

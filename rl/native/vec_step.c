@@ -15,8 +15,17 @@
  * stepped. qv_loop repeats qv_step over every env for `vector_steps` steps, vector step s with the inputs
  * inputs[s % n_seq] (n_seq blocks of n_envs x n_in values; 1: fixed inputs): the plain C loop
  * benchmarks/vec_env.py measures the Python vector env against, with the inputs the vector env applied.
+ *
+ * qv_plain is a whole vector step of plain FMUEnvs (rl.vec_env.FMUVecEnv._advance_plain): the actions checked
+ * (all of them before any FMU steps: -2 - i for the first env i whose action is not finite) and mapped to the
+ * inputs as FMUEnv.action_to_inputs maps them (clipped to [-1, 1] and scaled when normalized, then clipped to
+ * [low, high], operation for operation), the FMU calls of qv_step, the observations (the outputs rounded to
+ * float32, as numpy's astype), the env's step and action counters, its time t0 + steps * h, the reward and
+ * termination set to 0 and the truncation (actions >= max_actions; max_actions < 0: never). The Python side
+ * adds a declarative reward and termination on the whole batch.
  * Compiled with -ffp-contract=off.
  */
+#include <math.h>
 #include <stdbool.h>
 #include <stddef.h>
 
@@ -91,6 +100,51 @@ QV_EXPORT long qv_loop(const qv_fmu *fmus, long n_envs, long fmi3, long n_in, lo
                          status);
         if (failed >= 0) return failed;
         for (i = 0; i < n_envs; i++) steps[i] += k;
+    }
+    return -1;
+}
+
+/* the fixed arguments of qv_plain, set once by rl/vec_native.py (_PlainArgs: the same field order) */
+typedef struct {
+    const qv_fmu *fmus;
+    long n_envs, fmi3, n_act, n_out, k, max_actions;
+    double t0, h;
+    const double *actions, *lo, *hi;
+    const unsigned char *norm;
+    double *inputs, *outputs;
+    float *obs;
+    long *steps, *actions_taken;
+    double *rewards;
+    unsigned char *term, *trunc;
+    double *times;
+    long *call, *status;
+} qv_plain_args;
+
+QV_EXPORT long qv_plain(const qv_plain_args *a, const unsigned char *mask) {
+    const long n_act = a->n_act, n_out = a->n_out;
+    long i, j, failed;
+    for (i = 0; i < a->n_envs; i++) {
+        if (mask != NULL && !mask[i]) continue;
+        for (j = 0; j < n_act; j++) {
+            double x = a->actions[i * n_act + j];
+            const double lo = a->lo[j], hi = a->hi[j];
+            if (!isfinite(x)) return -2 - i;
+            if (a->norm[j]) x = lo + ((x < -1.0 ? -1.0 : x > 1.0 ? 1.0 : x) + 1.0) * 0.5 * (hi - lo);
+            a->inputs[i * n_act + j] = x < lo ? lo : x > hi ? hi : x;
+        }
+    }
+    failed = qv_step(a->fmus, a->n_envs, a->fmi3, n_act, n_out, a->k, a->inputs, a->outputs, a->steps, a->t0, a->h,
+                     mask, a->times, a->call, a->status);
+    if (failed >= 0) return failed;
+    for (i = 0; i < a->n_envs; i++) {
+        if (mask != NULL && !mask[i]) continue;
+        for (j = 0; j < n_out; j++) a->obs[i * n_out + j] = (float)a->outputs[i * n_out + j];
+        a->steps[i] += a->k;
+        a->actions_taken[i] += 1;
+        a->times[i] = a->t0 + (double)a->steps[i] * a->h;
+        a->rewards[i] = 0.0;
+        a->term[i] = 0;
+        a->trunc[i] = a->max_actions >= 0 && a->actions_taken[i] >= a->max_actions;
     }
     return -1;
 }
