@@ -1,13 +1,14 @@
 """Shared fixtures: FMUs are built once per test session into a temporary folder.
 
 Test tiers (the markers of pyproject.toml; CONTRIBUTING.md's "Testing"): every test gets exactly one of
-``unit``, ``e2e``, ``hardening``, ``slow``, from its own mark or else from its file (:data:`FILE_TIERS`);
-``unit`` is the inner loop (``pytest -m unit``).
+``unit``, ``e2e``, ``hardening``, ``slow``, from its own mark or else from :data:`TEST_TIERS` or its file
+(:data:`FILE_TIERS`); ``unit`` is the inner loop (``pytest -m unit``), which imports no file without a unit test.
 """
 
 from __future__ import annotations
 
 import fnmatch
+import re
 import time
 from pathlib import Path
 
@@ -25,6 +26,29 @@ FILE_TIERS = (
     ("test_animate.py", "e2e"), ("test_rl_train.py", "e2e"), ("test_native_loop.py", "e2e"),
     ("test_analysis_report.py", "e2e"), ("test_ssp_foreign.py", "e2e"), ("test_sweep.py", "e2e"),
     ("test_rl_vec_env.py", "e2e"), ("test_cosim_reproduction.py", "e2e"),
+    # in-process but seconds of C compiling each (native plant, test FMUs, the compiled loop, FMI 3.0 builds),
+    # of MPC solves, of scanning the whole tree for imports, of deep documents for the scanner's cost
+    ("test_native.py", "e2e"), ("test_native_cosim.py", "e2e"), ("test_native_stepping_loop.py", "e2e"),
+    ("test_fmi3.py", "e2e"), ("test_testfmus.py", "e2e"), ("test_system_engine.py", "e2e"),
+    ("test_system_errors.py", "e2e"), ("test_controllers_mpc_offset_free.py", "e2e"), ("test_layering.py", "e2e"),
+    ("test_safe_yaml_linear.py", "hardening"),
+)
+#: (``file::test`` pattern, tier) for single tests of a file of another tier, not marked themselves: the unit
+#: files' tests that took a second or more of CPU each (measured with their session builds: ``pytest -m unit``
+#: under load 12, benchmarks/RESULTS.md "The test loop"); first match wins, before :data:`FILE_TIERS`
+TEST_TIERS = (
+    ("test_rl_env.py::test_thousands_of_resets_do_not_grow_memory", "e2e"),
+    ("test_rl_fmu_env.py::test_thousands_of_resets_do_not_grow_memory", "e2e"),
+    ("test_rl_env.py::test_native_fmu_env_gives_the_same_episode", "e2e"),
+    ("test_rl_fmu_env.py::test_committed_policy_scores_the_same", "e2e"),
+    ("test_rl_policy_fmu_tracking.py::test_policy_fmu_equals_the_block_on_goals_and_trajectories", "e2e"),
+    ("test_rl_tracking.py::test_warm_start_acts_as_the_saved_policy", "e2e"),
+    ("test_stamp.py::test_concurrent_archive_writes_do_not_mix", "e2e"),
+    ("test_cosim_master.py::test_cli_run_writes_result_folder", "e2e"),
+    ("test_controllers_advanced.py::test_pid_removes_the_altitude_offset_the_pd_keeps", "e2e"),
+    ("test_sweep_metrics_definitions.py::test_rise_times_match_their_definitions", "e2e"),
+    ("test_analysis_linear.py::test_printed_sign_and_zero_phidot_are_unstable", "e2e"),
+    ("test_ssp.py::test_ssp_loads_and_runs_in_libcosim", "e2e"),
 )
 
 
@@ -46,6 +70,62 @@ LONG_FIRST = ("test_docs.py::*README.md*", "test_cross_platforms.py::*", "test_c
 SPLIT = ("test_docs.py", "test_fuzz_scenario.py", "test_committed_results.py")
 
 
+def file_tier(name: str) -> str:
+    """The tier of the tests of the file ``name`` that carry no tier mark of their own (:data:`FILE_TIERS`)."""
+    return next((t for pattern, t in FILE_TIERS if fnmatch.fnmatch(name, pattern)), "unit")
+
+
+def default_tier(name: str, test: str) -> str:
+    """The tier of the test ``test`` (its name, parameters included) of the file ``name`` when it has no tier
+    mark: :data:`TEST_TIERS`, else :func:`file_tier`."""
+    where = f"{name}::{test.split('[', 1)[0]}"
+    return next((t for pattern, t in TEST_TIERS if fnmatch.fnmatch(where, pattern)), None) or file_tier(name)
+
+
+def _default_tiers(name: str) -> set[str]:
+    """Every tier :func:`default_tier` gives a test of the file ``name``."""
+    return {file_tier(name)} | {t for pattern, t in TEST_TIERS if fnmatch.fnmatch(name, pattern.split("::", 1)[0])}
+
+
+_MARK = re.compile(r"\bmark\.(\w+)")
+#: marks that select nothing (pytest's own): not markers a ``-m`` expression could ask for
+_NOT_MARKERS = {"parametrize", "usefixtures", "filterwarnings", "skip", "skipif", "xfail"}
+
+
+def _deselects_whole_file(path: Path, markexpr: str) -> bool:
+    """True when ``-m markexpr`` deselects every test of the test file ``path`` whatever it holds: a test of
+    the file carries some of the marks the file's text names (``mark.NAME``) and, without a tier mark of its
+    own, the tier :func:`default_tier` gives it; the expression is false for every such set. Collecting the file
+    would only import it (torch, sympy, Dask ... of the e2e files, for ``pytest -m unit``): it is skipped."""
+    from itertools import combinations
+
+    from _pytest.mark.expression import Expression
+
+    try:
+        expr, text = Expression.compile(markexpr), path.read_text(encoding="utf-8")
+    except Exception:  # an expression pytest itself will report, an unreadable file: collect as usual
+        return False
+    marks = sorted(set(_MARK.findall(text)) - _NOT_MARKERS)
+    if len(marks) > 8:
+        return False
+    for k in range(len(marks) + 1):
+        for chosen in map(set, combinations(marks, k)):
+            for names in [chosen | {t} for t in _default_tiers(path.name)] + ([chosen] if chosen & set(TIERS) else []):
+                if expr.evaluate(lambda name, /, _names=names, **kwargs: name in _names and not kwargs):
+                    return False
+    return True
+
+
+def pytest_ignore_collect(collection_path, config):
+    """Under ``-m EXPR``, a test file none of whose tests EXPR selects is not imported (:func:`_deselects_whole_file`:
+    ``pytest -m unit`` collects no e2e or hardening file that has no unit test)."""
+    markexpr = config.option.markexpr
+    if markexpr and collection_path.suffix == ".py" and collection_path.name.startswith("test_") \
+            and _deselects_whole_file(collection_path, markexpr):
+        return True
+    return None
+
+
 def _rank(item) -> int:
     where = f"{Path(str(item.fspath)).name}::{item.name}"
     return next((k for k, pattern in enumerate(LONG_FIRST) if fnmatch.fnmatch(where, pattern)), len(LONG_FIRST))
@@ -57,8 +137,7 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if any(item.get_closest_marker(t) for t in TIERS):
             continue
-        name = Path(str(item.fspath)).name
-        item.add_marker(next((t for pattern, t in FILE_TIERS if fnmatch.fnmatch(name, pattern)), "unit"))
+        item.add_marker(default_tier(Path(str(item.fspath)).name, item.name))
     items.sort(key=_rank)
     if config.pluginmanager.hasplugin("xdist"):  # the work units of --dist loadgroup
         for item in items:

@@ -8,10 +8,12 @@ before its fence; the opt-outs are few and each gives a reason.
 README's lines that the session runs once anyway (``quadcosim paper``, ``report``, ``evaluate`` and two sweeps:
 tests/session_builds.py ``REGENERATED``, README's very commands from the installed wheel, compared with results/ by
 test_committed_results) copy what that run wrote, made while the blocks before them run (:func:`_reuse_regenerated`).
-The blocks of one Markdown file run in order, in one temporary copy of the working tree (tracked and
-untracked-but-not-ignored files, so nothing of the real tree is touched), with the project's venv on PATH:
-bash blocks with ``bash -euo pipefail`` in the copy's root, python blocks in one namespace per file (later
-blocks use the names of earlier ones, as a reader would in one session).
+The blocks of one Markdown file that need each other (:func:`work_units`: a path one makes and another names, a
+name one python block binds and a later one reads) run in order, in one temporary copy of the working tree
+(tracked and untracked-but-not-ignored files, so nothing of the real tree is touched), with the project's venv
+on PATH: bash blocks with ``bash -euo pipefail`` in the copy's root, python blocks in one namespace (later
+blocks use the names of earlier ones, as a reader would in one session); each such group is a test of its own,
+so that the groups of a long file such as README's run on both pytest-xdist workers at once.
 """
 
 from __future__ import annotations
@@ -66,15 +68,94 @@ def test_every_block_has_a_language_and_the_opt_outs_are_few():
     assert 0 < len(skips) <= MAX_SKIPS, skips
 
 
-def _copy_tree(dest: Path) -> None:
+def _tree_files() -> list[str]:
+    """The tracked and untracked-but-not-ignored files of the checkout (what the blocks' copy holds)."""
     out = subprocess.run(["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"], cwd=ROOT,
                          check=True, capture_output=True).stdout.decode()
-    for f in filter(None, out.split("\0")):
-        src = ROOT / f
-        if src.is_file():
-            (dest / f).parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(src, dest / f)
+    return [f for f in out.split("\0") if f and (ROOT / f).is_file()]
+
+
+def _copy_tree(dest: Path) -> None:
+    for f in _tree_files():
+        (dest / f).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(ROOT / f, dest / f)
     (dest / ".venv").symlink_to(ROOT / ".venv")  # scripts/ expect it; never written by the blocks
+
+
+#: a path a block names: with a slash, or a file name with an extension of files (``step_xy.ssp``, ``flight.gif``;
+#: not ``plant.x``, an FMU variable)
+_EXTENSIONS = ("csv|ssp|fmu|json|jsonl|md|png|gif|svg|html|txt|yaml|yml|zip|so|dll|dylib|c|h|opt|ssv|ssd|xml|npz|"
+               "npy|parquet|whl|gz|sh|py|log|mp4|zarr")
+_PATH = re.compile(rf"(?<![\w.:/-])(/?(?:[\w.-]+/)+[\w.-]*|[\w-]+(?:\.[\w-]+)*\.(?:{_EXTENSIONS}))(?![\w.-])")
+_STRING = re.compile(r"'([^'\n]*)'|\"([^\"\n]*)\"")
+
+
+def _made_paths(lang: str, code: str, tree: set[str]) -> set[str]:
+    """What a block names that the checkout does not hold (what blocks make and later blocks read): each path
+    named (in a python block, in its string literals) cut one component after its first one missing from
+    ``tree`` (files and folders of the checkout): ``runs/paper/summary.md`` -> ``runs/paper``; the output
+    folders of its lines that the session runs too (``REGENERATED``)."""
+    from session_builds import REGENERATED
+
+    text = code if lang != "python" else "\n".join(a or b for a, b in _STRING.findall(code))
+    made = set()
+    for token in _PATH.findall(text):
+        parts = [p for p in token.split("/") if p]
+        k = next((i for i in range(1, len(parts) + 1) if "/".join(parts[:i]) not in tree), None)
+        if k is not None and not re.fullmatch(r"[\d.e+-]+", token):
+            made.add(("/" if token.startswith("/") else "") + "/".join(parts[:k + 1]))
+    if lang == "bash":
+        made |= {REGENERATED[n].out for n in map(_regenerated_line, code.splitlines()) if n is not None}
+    return made
+
+
+def _python_names(code: str) -> tuple[set[str], set[str]]:
+    """(names a python block binds, names it reads without binding them): a later block reading a name an
+    earlier one binds needs it (the blocks of a file share one namespace, as in a reader's session)."""
+    import ast
+
+    bound, read = set(), set()
+    for node in ast.walk(ast.parse(code)):
+        if isinstance(node, ast.Name):
+            (read if isinstance(node.ctx, ast.Load) else bound).add(node.id)
+        elif isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+            bound.add(node.name)
+        elif isinstance(node, (ast.Import, ast.ImportFrom)):
+            bound.update((a.asname or a.name).split(".")[0] for a in node.names)
+    return bound, read - bound
+
+
+def work_units(doc: str, runnable) -> list[list]:
+    """The runnable blocks of ``doc`` ((doc, line, lang, code), in order) as groups that run apart, each in
+    its own copy of the tree: blocks naming the same path that the checkout does not hold (one is, or is
+    inside, the other: what one block writes and another reads, :func:`_made_paths`) go together, and so does
+    a python block reading a name that an earlier one binds (:func:`_python_names`), in the file's order. A
+    block that needs another one's work without naming it fails on its own (no such file, a NameError); it
+    is never quietly run without it."""
+    tree = set()
+    for f in _tree_files():
+        parts = f.split("/")
+        tree.update("/".join(parts[:i]) for i in range(1, len(parts) + 1))
+    made = [_made_paths(lang, code, tree) for _, _, lang, code in runnable]
+    names = [_python_names(code) if lang == "python" else (set(), set()) for _, _, lang, code in runnable]
+    group = list(range(len(runnable)))
+
+    def root(i):
+        while group[i] != i:
+            i = group[i]
+        return i
+
+    def related(a, b):
+        return a == b or a.startswith(b + "/") or b.startswith(a + "/")
+
+    for j in range(len(runnable)):
+        for i in range(j):
+            if names[i][0] & names[j][1] or any(related(a, b) for a in made[i] for b in made[j]):
+                group[root(j)] = root(i)
+    units: dict[int, list] = {}
+    for i, block in enumerate(runnable):
+        units.setdefault(root(i), []).append(block)
+    return list(units.values())
 
 
 DRIVER = r'''
@@ -124,15 +205,52 @@ def _reuse_regenerated(code: str, lang: str, files) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _runnable(doc: str) -> list:
+    """(doc, line, language to run it with, code) of the blocks of ``doc`` that run, in order."""
+    return [(doc, line, RUN[lang], code) for line, lang, code, skip in
+            blocks((ROOT / doc).read_text(encoding="utf-8")) if lang in RUN and skip is None]
+
+
+def _units() -> list:
+    """The parameters of :func:`test_command_blocks_run`: ``DOC:LINE`` (the first block of a work unit of
+    :func:`work_units`), or ``DOC`` for a file without a command block (skipped, with the reason). A file's
+    units that copy the session's regenerations come first, the one needing the longest first
+    (tests/session_builds.py ``REGENERATED`` is longest first): they are the longest units, and the
+    regenerations they start are what the others wait for."""
+    from session_builds import REGENERATED
+
+    order = list(REGENERATED)
+
+    def longest_needed(unit):
+        needed = {n for _, _, lang, code in unit if lang == "bash" for n in map(_regenerated_line, code.splitlines())
+                  if n is not None}
+        return min((order.index(n) for n in needed), default=len(order))
+
+    params = []
+    for doc in DOCS:
+        units = sorted(work_units(doc, _runnable(doc)), key=longest_needed)
+        params += [pytest.param(unit, id=f"{doc}:{unit[0][1]}") for unit in units] or [pytest.param(doc, id=doc)]
+    return params
+
+
+def test_the_blocks_that_share_a_path_or_a_name_run_together():
+    md = ("```bash\nquadcosim run a.yaml --out runs/a\n```\n```bash\nquadcosim export-ssp s.yaml --out x.ssp\n```\n"
+          "```python\nimport numpy as np\nv = np.ones(2)\n```\n```bash\nquadcosim animate runs/a/b --out f.gif\n```\n"
+          "```python\nprint(v.sum())\n```\n```python\nimport json\nprint(json.dumps(1))\n```\n"
+          "```bash\nquadcosim run-ssp x.ssp  # scenarios/paper/step_xy.yaml is the checkout's own\n```\n")
+    runnable = [("d.md", line, RUN[lang], code) for line, lang, code, _ in blocks(md)]
+    assert [[b[1] for b in unit] for unit in work_units("d.md", runnable)] == [[1, 11], [4, 21], [7, 14], [17]]
+
+
 @pytest.mark.e2e
-@pytest.mark.parametrize("doc", DOCS)
-def test_command_blocks_run(doc, tmp_path, request):
+@pytest.mark.parametrize("unit", _units())
+def test_command_blocks_run(unit, tmp_path, request):
+    """The blocks of a work unit (:func:`work_units`: the blocks that need each other) run in order."""
     from session_builds import REGENERATED, regeneration_files
 
-    runnable = [(doc, line, RUN[lang], code) for line, lang, code, skip in
-                blocks((ROOT / doc).read_text(encoding="utf-8")) if lang in RUN and skip is None]
-    if not runnable:
-        pytest.skip(f"{doc} has no command block")
+    if isinstance(unit, str):
+        pytest.skip(f"{unit} has no command block")
+    runnable = unit
     needed = {n for _, _, lang, code in runnable if lang == "bash"
               for n in map(_regenerated_line, code.splitlines()) if n is not None}
     if needed:
