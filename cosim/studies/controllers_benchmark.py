@@ -19,8 +19,17 @@ J = 2.5e-4 kg m^2). The sets:
   second lap.
 
 Success (random goals): within 5 cm (and 2 cm) of the goal with |phi| < 0.1 rad over the last
-second, as in the PPO evaluation. The random-goal runs go to Dask workers (an embedded
-LocalCluster, :func:`cosim.studies.cluster.local_cluster`) in batches; ``workers=0`` runs them here.
+second, as in the PPO evaluation. The runs go to Dask workers (an embedded LocalCluster,
+:func:`cosim.studies.cluster.local_cluster`): the step and tracking runs first, then the random goals in batches;
+``workers=0`` runs them here.
+
+Its cost (benchmarks/RESULTS.md, "The controller benchmark"): ~2,400 co-simulations of 5 s at 1 ms, each cheap
+because every controller runs in the compiled loop (:mod:`cosim.native_loop`): PD, PID, LQR and the gusts as C
+twins, the MPC and the policies as Python blocks inside it, sampled at 50 Hz while the plant steps in C between
+samples; the random-goal runs take the sweep points' cheap run (:func:`cosim.system.prepared.run_reused`); the LQR and
+MPC designs are computed once per process; a run identical to an earlier one (a policy, which keeps its own motor
+limits, in ``nominal`` and ``motor_limits``) is made once. Every record is the same, bit for bit, as when each run
+was a new Python-loop co-simulation (tests/test_controllers_benchmark_twins.py).
 """
 
 from __future__ import annotations
@@ -136,6 +145,21 @@ def random_scenarios(set_name: str, name: str, eps: list[dict]) -> list[dict]:
 
 
 # ------------------------------------------------------------------ one run
+_PLANT_PATH: dict = {}  # build folder's variables -> (the plant FMU's path, its stat), its stamp checked once
+
+
+def _plant_fmu() -> Path:
+    """The up-to-date plant FMU of :data:`PLANT_FMU` (its stamp, ~7 ms of source hashing, checked once per process
+    while the file stays the same, as the PD twin's FMU is)."""
+    import os
+
+    from cosim.master import plant_fmu_path
+    from fmikit.stamp import checked_once
+
+    key = (PLANT_FMU, os.environ.get("QUADCOSIM_BUILD_DIR"), os.environ.get("XDG_CACHE_HOME"))
+    return checked_once(_PLANT_PATH, key, lambda: plant_fmu_path(PLANT_FMU))
+
+
 def _run(sc: dict, reused: bool = False):
     """The result of the scenario mapping ``sc`` (a failed run's partial result). ``reused``: the sweep points'
     cheap run (:func:`cosim.system.prepared.run_reused`: the structure's system, instances and compiled-loop
@@ -147,7 +171,7 @@ def _run(sc: dict, reused: bool = False):
             from cosim.scenario import load_scenario
             from cosim.system.prepared import run_reused
 
-            return run_reused(load_scenario(sc), copy=False)
+            return run_reused(load_scenario(sc), fmu_path=_plant_fmu(), copy=False)
         return run_scenario(sc)
     except SimulationError as e:
         if getattr(e, "result", None) is None:
@@ -203,26 +227,69 @@ def run_batch(scenarios: list[dict]) -> list[dict]:
     return [random_record(sc) for sc in scenarios]
 
 
-def _run_all(tasks: list[dict], workers: int, bar) -> list[dict]:
-    """The records of ``tasks`` in order; ``bar.update(k)`` as runs end (here, or on the Dask workers)."""
+def fixed_run(task: str, name: str):
+    """(record, result) of the step (``task`` ``"step_1_1"``) or a tracking task of controller ``name``."""
+    from .cluster import tune_worker
+
+    tune_worker()
+    if task == "step_1_1":
+        r = _run(step_scenario(name))
+        return step_record(r), r
+    r = _run(tracking_scenario(task, name))
+    return tracking_record(task, r), r
+
+
+#: what the Dask workers import in the fork server before they start (every run needs them)
+WORKER_IMPORTS = ("cosim.studies.controllers_benchmark", "cosim.system.prepared", "cosim.scenario", "cosim.blocks",
+                  "controllers.mpc", "controllers.lqr", "controllers.policy", "osqp", "control", "scipy.linalg",
+                  "scipy.sparse")
+
+
+def _same_run(sc: dict) -> str:
+    """What a random-goal run depends on (its scenario but for its name): identical runs give identical records."""
+    return json.dumps({k: v for k, v in sc.items() if k != "name"}, sort_keys=True)
+
+
+def _run_all(tasks: list[dict], fixed: list[tuple], workers: int, bar) -> tuple[list[dict], list]:
+    """(the records of ``tasks`` in order, the (record, result) of each ``fixed`` run); ``bar.update(k)`` as runs
+    end (here, or on the Dask workers: the long fixed runs first, then the random goals in batches of 10).
+    A random-goal run identical to an earlier one (the policies, which keep their own motor limits, fly the
+    same runs in ``nominal`` and ``motor_limits``) is run once and its record counted for both."""
+    first: dict = {}  # what a run depends on -> its index in unique
+    unique, which = [], []  # the runs made; the one answering each task
+    for sc in tasks:
+        key = _same_run(sc)
+        if key not in first:
+            first[key] = len(unique)
+            unique.append(sc)
+        which.append(first[key])
     size = 10
-    chunks = [tasks[i:i + size] for i in range(0, len(tasks), size)]
+    chunks = [unique[i:i + size] for i in range(0, len(unique), size)]
+    answers = np.bincount(which, minlength=len(unique))  # tasks per run made (the bar counts tasks)
+    counted = [int(answers[i:i + size].sum()) for i in range(0, len(unique), size)]
     if workers == 0:
+        done = []
+        for task, name in fixed:
+            done.append(fixed_run(task, name))
+            bar.update(1)
         recs = []
-        for c in chunks:
+        for c, k in zip(chunks, counted):
             recs += run_batch(c)
-            bar.update(len(c))
-        return recs
-    from distributed import Client, as_completed
+            bar.update(k)
+    else:
+        from distributed import Client, as_completed
 
-    from .cluster import local_cluster
+        from .cluster import local_cluster
 
-    with local_cluster(workers) as cluster, Client(cluster) as client:
-        futures = [client.submit(run_batch, c, pure=False) for c in chunks]
-        size_of = {f.key: len(c) for f, c in zip(futures, chunks)}
-        for f in as_completed(futures):
-            bar.update(size_of[f.key])
-        return [rec for f in futures for rec in f.result()]
+        with local_cluster(workers, WORKER_IMPORTS) as cluster, Client(cluster) as client:
+            fixed_futures = [client.submit(fixed_run, task, name, pure=False) for task, name in fixed]
+            futures = [client.submit(run_batch, c, pure=False) for c in chunks]
+            size_of = {f.key: k for f, k in zip(futures, counted)} | {f.key: 1 for f in fixed_futures}
+            for f in as_completed(fixed_futures + futures):
+                bar.update(size_of[f.key])
+            done = [f.result() for f in fixed_futures]
+            recs = [rec for f in futures for rec in f.result()]
+    return [recs[i] for i in which], done
 
 
 # ------------------------------------------------------------------ the benchmark
@@ -297,11 +364,12 @@ def run_benchmark(out_dir, workers: int = 2, n_episodes: int = 100, controllers=
             keys += [(s, n)] * len(scs)
     from ..progress import progress as progress_bar
 
-    n_fixed = len(names) * (1 + len(TRACKING))  # the step and the tracking runs
-    progress(f"benchmark-controllers: {len(tasks)} random-goal runs on {workers or 'no'} Dask workers, then "
-             f"{n_fixed} step and tracking runs")
-    bar = progress_bar(total=len(tasks) + n_fixed, desc="benchmark-controllers", unit="run")
-    recs = _run_all(tasks, workers, bar)
+    fixed = [("step_1_1", n) for n in names] + [(task, n) for task in TRACKING for n in names]
+    progress(f"benchmark-controllers: {len(tasks)} random-goal runs and {len(fixed)} step and tracking runs on "
+             f"{workers or 'no'} Dask workers (on two quiet cores about 2 minutes for the default 100 episodes; "
+             f"benchmarks/RESULTS.md)")
+    bar = progress_bar(total=len(tasks) + len(fixed), desc="benchmark-controllers", unit="run")
+    recs, done = _run_all(tasks, fixed, workers, bar)
     per: dict = {}
     for (s, n), rec in zip(keys, recs):
         per.setdefault(s, {}).setdefault(n, []).append(rec)
@@ -310,19 +378,9 @@ def run_benchmark(out_dir, workers: int = 2, n_episodes: int = 100, controllers=
                                        for r in per[s][n]]
                                    for n in names} for s in RANDOM_SETS}}
     series = {}
-    results["step_1_1"] = {}
-    for n in names:
-        r = _run(step_scenario(n))
-        bar.update(1)
-        series[("step_1_1", n)] = r
-        results["step_1_1"][n] = step_record(r)
-    for task in TRACKING:
-        results[task] = {}
-        for n in names:
-            r = _run(tracking_scenario(task, n))
-            bar.update(1)
-            series[(task, n)] = r
-            results[task][n] = tracking_record(task, r)
+    for (task, n), (rec, r) in zip(fixed, done):
+        series[(task, n)] = r
+        results.setdefault(task, {})[n] = rec
     bar.close()
     results["wall_time_s"] = time.perf_counter() - wall0
     results["episodes"] = len(eps)
