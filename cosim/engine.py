@@ -166,7 +166,7 @@ class Master:
         """Run from t0 to t0 + N h; return the Result (raise SimulationError or RunInterrupted with ``.result``).
 
         ``table(master)``: the compiled loop for this run, made by the caller (a reused table,
-        :meth:`cosim.native_loop.CompiledLoop.rebind`: :mod:`cosim.system.prepared`), instead of a new one."""
+        :func:`cosim.native_rebind.rebind`: :mod:`cosim.system.prepared`), instead of a new one."""
         with deferred_sigint() as intr:
             return self._run(metadata, intr, table)
 

@@ -36,17 +36,13 @@ from __future__ import annotations
 
 import ctypes
 import os
-import shutil
-import subprocess
-import sys
-import threading
-from pathlib import Path
 
 import numpy as np
 
 from fmikit.errors import FMUBuildError, SimulationError
 from fmikit.runtime import FMUInstance
 
+from .native_library import _LIBRARY, _SUFFIX, FLAGS, LOOP_SOURCE, library  # noqa: F401  (their home)
 from .native_twins import (
     PYTHON,
     TWINS,
@@ -59,15 +55,12 @@ from .native_twins import (
     write_back,
 )
 
-LOOP_SOURCE = Path(__file__).resolve().parent / "native" / "fixed_step_loop.c"
 #: ``QUADCOSIM_LOOP=python`` makes every run use the Python loop
 LOOP_ENV = "QUADCOSIM_LOOP"
 #: the ``loop`` argument of the master: ``auto`` (the compiled loop when it can) or ``python``
 LOOPS = ("auto", "python")
 #: steps per call into the compiled loop (SIGINT is acted on between calls)
 CHUNK = 1000
-FLAGS = ("-std=c99", "-O2", "-ffp-contract=off", "-fPIC", "-shared", "-Wall", "-Wextra", "-Werror")
-_SUFFIX = ".dylib" if sys.platform == "darwin" else (".dll" if sys.platform == "win32" else ".so")
 
 
 #: component kinds of the C file (QC_FMI2 .. QC_STEP)
@@ -89,80 +82,10 @@ class _Stop(ctypes.Structure):
                 ("status", ctypes.c_long)]
 
 
-_LOCK = threading.Lock()
-# build folder (and the default folder's environment variables) -> (library or None, why not)
-_LIBRARY: dict = {}
-
-
-def _compile(target: Path, cc: str) -> None:
-    tmp = target.with_name(f"{target.name}.{os.getpid()}.tmp")
-    cmd = [cc, *FLAGS, "-o", str(tmp), str(LOOP_SOURCE), "-lm"]
-    shown = " ".join([cc, *FLAGS, LOOP_SOURCE.name, "-lm"])
-    try:
-        proc = subprocess.run(cmd, capture_output=True, text=True)
-    except OSError as e:
-        raise FMUBuildError(f"{shown}: {e.strerror}") from None
-    if proc.returncode != 0:
-        tmp.unlink(missing_ok=True)
-        raise FMUBuildError(f"{shown} failed (exit {proc.returncode}): {(proc.stderr or proc.stdout).strip()[:300]}")
-    os.replace(tmp, target)
-
-
-def library(build_dir: os.PathLike | str | None = None):
-    """(the loaded compiled loop, None) or (None, why it is not available); built once per process."""
-    if build_dir is None:  # the default build folder, looked up once while its environment variables stay
-        key = ("default build folder", os.environ.get("QUADCOSIM_BUILD_DIR"), os.environ.get("XDG_CACHE_HOME"))
-        got = _LIBRARY.get(key)
-        if got is None:
-            got = _LIBRARY[key] = _library(None)
-        return got
-    return _library(build_dir)
-
-
-def _library(build_dir):
-    from fmikit.locations import default_build_dir
-    from fmikit.stamp import ensure_built
-    from fmikit.trust import UntrustedBuildError
-
-    folder = Path(build_dir) if build_dir is not None else default_build_dir()
-    with _LOCK:
-        if str(folder) in _LIBRARY:
-            return _LIBRARY[str(folder)]
-        cc = os.environ.get("CC") or "cc"
-        if shutil.which(cc) is None:
-            got = (None, f"no C compiler for the compiled loop ({cc!r} is not on PATH)")
-        else:
-            try:
-                # trusted only in folders of this user that others cannot write, with its recorded bytes
-                target = ensure_built(folder / "native-loop" / f"fixed_step_loop{_SUFFIX}", [LOOP_SOURCE],
-                                      lambda t: _compile(t, cc), {"cc": cc, "flags": list(FLAGS)},
-                                      executable=True, what="compiled stepping loop")
-                lib = ctypes.CDLL(str(target))
-                lib.qc_run.restype = ctypes.c_long
-                lib.qc_run.argtypes = [ctypes.c_void_p, ctypes.c_long, ctypes.c_void_p, ctypes.c_void_p,
-                                       ctypes.c_void_p, ctypes.c_long, ctypes.c_long, ctypes.c_long,
-                                       ctypes.c_long, ctypes.c_double, ctypes.c_double, ctypes.c_long,
-                                       ctypes.c_void_p, ctypes.c_long, ctypes.c_void_p, ctypes.c_void_p,
-                                       ctypes.c_long, ctypes.c_void_p, ctypes.c_void_p]
-                # qc_run's arguments with the resumed component and row flag after n_begin (Python blocks)
-                lib.qc_run_at.restype = ctypes.c_long
-                lib.qc_run_at.argtypes = [*lib.qc_run.argtypes[:7], ctypes.c_long, ctypes.c_long,
-                                          *lib.qc_run.argtypes[7:]]
-                lib.qc_twin_step.restype = ctypes.c_long
-                lib.qc_twin_step.argtypes = [ctypes.c_void_p, ctypes.c_double]
-                got = (lib, None)
-            except (FMUBuildError, OSError) as e:
-                got = (None, f"the compiled loop could not be built or loaded: {e}")
-                if isinstance(e, UntrustedBuildError):
-                    print(f"warning: {e} (the Python loop runs instead)", file=sys.stderr)
-        _LIBRARY[str(folder)] = got
-        return got
-
-
 def compiled_loop(master, loop: str = "auto", reusable: bool = False):
     """(a :class:`CompiledLoop` for this run of ``master``, None) or (None, why the Python loop runs it);
     ``reusable``: the table keeps its twins' FMU instances for later runs of the same structure
-    (:meth:`CompiledLoop.rebind`) until :meth:`CompiledLoop.release`."""
+    (:func:`cosim.native_rebind.rebind`) until :meth:`CompiledLoop.release`."""
     if loop == "python" or os.environ.get(LOOP_ENV) == "python":
         return None, f"the Python loop was asked for (loop={loop!r}, {LOOP_ENV}={os.environ.get(LOOP_ENV)!r})"
     why = why_not(master)
@@ -227,10 +150,6 @@ def _twin_values(block, kind, n_out):
     if kind == "steps":
         istate[0] = block._i
     return code, _array(par or [0.0], float), out, istate
-
-
-class Restructured(Exception):
-    """:meth:`CompiledLoop.rebind` was given a run of another structure (the caller builds a new table)."""
 
 
 class CompiledLoop:
@@ -336,92 +255,13 @@ class CompiledLoop:
                           None if held is None else _ptr(held), _ptr(arrays[2]), _ptr(arrays[3]), fmu.time,
                           None, 0, None, int(stepped))
 
-    def rebind(self, master):
-        """This table for the next run of ``master``, a run of the same structure as the table's (the same units,
-        signals and record; its blocks and FMUs with new values, the FMUs restarted): the twins' parameters and
-        integer states are written again, the PD twin restarted with its block's parameters, the stepped FMUs'
-        times taken. Only a ``reusable`` table that has not failed; :class:`Restructured` when ``master`` is not
-        of its structure (the table is then unchanged)."""
-        from .engine_blocks import OneStepDelay
-
-        if not self.reusable or self._released or self._python:
-            raise Restructured("the table was released or fell back to the Python loop")
-        units = master.units
-        if (len(units) != len(self.comps) or master.signal_names != self.master.signal_names
-                or master.record_names != self.master.record_names or master.n_steps != self.master.n_steps
-                or master.record_every != self.master.record_every or master.exchange != self.master.exchange):
-            raise Restructured("another system")
-        plan = []
-        for pos, (u, old) in enumerate(zip(units, self.master.units)):
-            if (u.stepped, u.inputs, u.outputs, u.k) != (old.stepped, old.inputs, old.outputs, old.k):
-                raise Restructured(f"unit {u.name!r} changed")
-            comp, fmu = self.comps[pos], self.fmus[pos]
-            if u.stepped:
-                inst = stepped_instance(u.obj)
-                if inst is not fmu:
-                    raise Restructured(f"unit {u.name!r}: another FMU instance")
-                plan.append((pos, "fmu", inst, None))
-                continue
-            b = u.obj
-            inner = b.block if type(b) is OneStepDelay else b
-            kind = twin(inner) if not hasattr(inner, "fmu") else None
-            if comp.kind == PYTHON:  # a Python block: the new one runs (its step read from the new master's plan)
-                if kind is not None or hasattr(inner, "fmu"):
-                    raise Restructured(f"unit {u.name!r}: another block")
-                plan.append((pos, "python", b, None))
-                continue
-            if (type(b) is OneStepDelay) != (comp.held is not None):
-                raise Restructured(f"unit {u.name!r}: its exchange changed")
-            if kind in ("gust", "pid", "lqr"):  # the twins of native_twins.twin_values
-                code, par, istate, dstate = twin_values(inner, kind)
-                arrays = self._keep[pos]
-                if code != comp.kind or len(par) != len(arrays[4]) or len(dstate) != len(arrays[6]):
-                    raise Restructured(f"unit {u.name!r}: another twin")
-                plan.append((pos, "twin", inner, (par, np.zeros(comp.n_out), istate, dstate)))
-            elif kind in ("steps", "limits", "constant", "step"):
-                code, par, out, istate = _twin_values(inner, kind, comp.n_out)
-                if code != comp.kind or len(par) != len(self._keep[pos][4]):
-                    raise Restructured(f"unit {u.name!r}: another twin")
-                plan.append((pos, "twin", inner, (par, out, istate, None)))
-            elif kind == "pd" and any(fmu is f for f, _ in self._twins):
-                if inner.sample_period != comp.step:
-                    raise Restructured(f"unit {u.name!r}: another sample period")
-                plan.append((pos, "pd", fmu, pd_fmu_parameters(inner)))
-            else:  # an FMU block: the same instance only
-                if getattr(inner, "fmu", None) is not fmu:
-                    raise Restructured(f"unit {u.name!r}: another block")
-                plan.append((pos, "fmu", fmu, None))
-        # the same structure: the values written (nothing above changed the table)
-        self.master, self.delays = master, []
-        for pos, what, obj, values in plan:
-            comp, arrays = self.comps[pos], self._keep[pos]
-            if what == "twin":
-                par, out, istate, dstate = values
-                arrays[4][:], arrays[3][:], arrays[5][:] = par, out, istate
-                if dstate is not None:
-                    arrays[6][:] = dstate
-                self.fmus[pos] = obj
-            elif what == "python":
-                self.fmus[pos] = obj
-                continue
-            elif what == "pd":
-                obj.reset(values, 0.0)
-                obj.time = 0.0
-            if what != "twin":
-                comp.time = obj.time
-            b = master.units[pos].obj
-            if type(b) is OneStepDelay:
-                held = np.ctypeslib.as_array(ctypes.cast(comp.held, ctypes.POINTER(ctypes.c_double)),
-                                             (comp.n_out,))
-                held[:] = b._held
-                self.delays.append((b, held))
-        return self
-
     def release(self, ok: bool = True):
         """Give the twins' FMU instances back to the pool (once)."""
         if self._released:
             return
         self._released = True
+        for fmu, state, _ in getattr(self, "restore", {}).values():  # (cosim.native_rebind's saved states)
+            fmu.free_state(state)
         for fmu, release in self._twins:
             release(fmu, ok)
 
@@ -558,5 +398,5 @@ class CompiledLoop:
             return m._stopped(e, t, stage)
 
 
-__all__ = ["CHUNK", "LOOPS", "LOOP_ENV", "LOOP_SOURCE", "TWINS", "CompiledLoop", "Restructured", "compiled_loop", "library",
+__all__ = ["CHUNK", "LOOPS", "LOOP_ENV", "LOOP_SOURCE", "TWINS", "CompiledLoop", "compiled_loop", "library",
            "pd_fmu_parameters", "pd_twin_fmu", "stepped_instance"]

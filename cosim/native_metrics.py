@@ -14,7 +14,6 @@ from __future__ import annotations
 import ctypes
 import os
 import shutil
-import subprocess
 import threading
 from pathlib import Path
 
@@ -22,7 +21,7 @@ import numpy as np
 
 from fmikit.errors import FMUBuildError
 
-from .native_loop import _SUFFIX, FLAGS
+from .native_library import _SUFFIX, FLAGS, _compile
 
 SOURCE = Path(__file__).resolve().parent / "native" / "point_metrics.c"
 _LOCK = threading.Lock()
@@ -80,15 +79,6 @@ class Kernels:
         return float(self._lib.qm_max_abs(p, a.size))
 
 
-def _compile(target: Path, cc: str) -> None:
-    tmp = target.with_name(f"{target.name}.{os.getpid()}.tmp")
-    proc = subprocess.run([cc, *FLAGS, "-o", str(tmp), str(SOURCE), "-lm"], capture_output=True, text=True)
-    if proc.returncode != 0:
-        tmp.unlink(missing_ok=True)
-        raise FMUBuildError(f"{cc} {SOURCE.name} failed (exit {proc.returncode}): {(proc.stderr or proc.stdout)[:300]}")
-    os.replace(tmp, target)
-
-
 def kernels():
     """The :class:`Kernels` of this process (built once), or None where they cannot be built or loaded."""
     key = (os.environ.get("QUADCOSIM_BUILD_DIR"), os.environ.get("XDG_CACHE_HOME"), os.environ.get("CC"))
@@ -109,7 +99,7 @@ def _load():
         return None
     try:
         target = ensure_built(default_build_dir() / "native-loop" / f"point_metrics{_SUFFIX}", [SOURCE],
-                              lambda t: _compile(t, cc), {"cc": cc, "flags": list(FLAGS)}, executable=True,
+                              lambda t: _compile(t, cc, SOURCE), {"cc": cc, "flags": list(FLAGS)}, executable=True,
                               what="compiled metrics")
         return Kernels(ctypes.CDLL(str(target)))
     except (FMUBuildError, OSError):  # (an untrusted folder too): numpy computes the metrics as ever

@@ -16,7 +16,7 @@ import pytest
 import yaml
 
 from controllers.native_build import PD_IDENTIFIER, build_native_pd_fmu
-from cosim import native_loop
+from cosim import native_library, native_loop
 from cosim.blocks import FMUBlock, OneStepDelay
 from cosim.interop.ssp_export import export_ssp
 from cosim.interop.ssp_load import load_ssp
@@ -185,12 +185,12 @@ def test_python_blocks_and_pythonfmu_fmus_keep_the_python_loop(tmp_path, native_
 
 
 def test_no_compiler_falls_back_to_the_python_loop_and_says_why(native_ssp, monkeypatch):
-    monkeypatch.setattr(native_loop, "_LIBRARY", {})
+    monkeypatch.setattr(native_library, "_LIBRARY", {})
     monkeypatch.setenv("CC", "no-such-cc-here")
     err, res = _run(native_ssp, "gauss-seidel", "auto", stop_time=0.1)
     assert err is None and res.metadata["loop"] == "python"
     assert res.metadata["loop_reason"] == "no C compiler for the compiled loop ('no-such-cc-here' is not on PATH)"
-    monkeypatch.setattr(native_loop, "_LIBRARY", {})
+    monkeypatch.setattr(native_library, "_LIBRARY", {})
     monkeypatch.setenv("CC", "false")  # a "compiler" that fails
     err, res = _run(native_ssp, "gauss-seidel", "auto", stop_time=0.1)
     assert err is None and res.metadata["loop"] == "python"
@@ -198,7 +198,7 @@ def test_no_compiler_falls_back_to_the_python_loop_and_says_why(native_ssp, monk
 
 
 def test_the_library_is_built_once_beside_a_source_digest_stamp(tmp_path, monkeypatch):
-    monkeypatch.setattr(native_loop, "_LIBRARY", {})
+    monkeypatch.setattr(native_library, "_LIBRARY", {})
     lib, why = native_loop.library(tmp_path)
     assert why is None and lib is not None
     so = tmp_path / "native-loop" / f"fixed_step_loop{native_loop._SUFFIX}"
@@ -207,7 +207,7 @@ def test_the_library_is_built_once_beside_a_source_digest_stamp(tmp_path, monkey
     assert so.is_file() and stamp_path(so).read_text().strip() == digest
     assert not list((tmp_path / "native-loop").glob("*.tmp"))
     mtime = so.stat().st_mtime_ns
-    monkeypatch.setattr(native_loop, "_LIBRARY", {})
+    monkeypatch.setattr(native_library, "_LIBRARY", {})
     assert native_loop.library(tmp_path)[1] is None and so.stat().st_mtime_ns == mtime  # stamp current
 
 

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from cosim.native_loop import Restructured
+from cosim.native_rebind import Restructured
 from cosim.studies.run import plant_path, run_point
 from cosim.system import prepared
 

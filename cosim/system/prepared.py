@@ -14,7 +14,7 @@ of that set-up (benchmarks/sweep_point_cost.py). :func:`run_reused` keeps, per t
 * per run only the *values* are written: the blocks are built from the point's scenario (cheap: no
   translation, no units), the plant FMU instance restarted with the point's start values
   (:func:`fmikit.instance_pool.restart`, as the pool does), and the compiled loop's table, made once,
-  takes the new blocks' values (:meth:`cosim.native_loop.CompiledLoop.rebind`: the twins' parameters, the
+  takes the new blocks' values (:func:`cosim.native_rebind.rebind`: the twins' parameters, the
   PD twin restarted with its block's gains).
 
 The scenario is validated by the caller as for any run (every rule, the same error with its key path). The
@@ -25,8 +25,9 @@ else runs as before, through :func:`cosim.master.run_scenario`: a structure seen
 missing or bad FMU gives its usual error), a run the compiled loop cannot step (a Python block, a pythonfmu
 or linear plant), ``QUADCOSIM_INSTANCE_REUSE=0`` (every run creates its instances: the reference),
 ``QUADCOSIM_PREPARED=0`` (every run translated, its table built: the reference of the table's reuse), and a
-structure whose table could not be made. A run that fails (divergence, an FMU error, Ctrl-C) raises the
-same error as :func:`run_scenario` and the prepared structure is dropped (its instances go back to the pool).
+structure whose table could not be made. A run that fails (divergence, an FMU error) raises the same error
+as :func:`run_scenario` and its table is made anew for the next point (the plant restarted as the pool restarts
+a failed instance); Ctrl-C or any other exception drops the prepared structure (its instances go back to the pool).
 """
 
 from __future__ import annotations
@@ -35,11 +36,13 @@ import contextlib
 import os
 import threading
 
+from fmikit.errors import SimulationError
 from fmikit.instance_pool import REUSE_ENV, restart
 from fmu_plant.plant_fmu import plant_parameters
 
 from ..engine import Master
-from ..native_loop import Restructured, compiled_loop
+from ..native_loop import compiled_loop
+from ..native_rebind import Restructured, rebind
 from ..result import Result
 from ..sigint import deferred_sigint, interrupted_after_the_run
 from .blocks import scenario_part_key
@@ -107,15 +110,16 @@ class PreparedPreset:
                 raise NotReusable(why)
             self.table = table
             return table
-        return self.table.rebind(master)
+        return rebind(self.table, master)
 
-    def run(self, sc, blocks, copy: bool = True) -> Result:
+    def run(self, sc, blocks, copy: bool = True, key=None) -> Result:
         """Run ``sc`` (validated, of this structure, else :class:`Restructured`; ``blocks`` built from it, new
         ones for this run): its values written, the
         compiled loop's table reused. ``copy=False``: the columns are views of the table's recording buffer,
-        written over by the next run (a caller that reads them at once, e.g. the metrics)."""
+        written over by the next run (a caller that reads them at once, e.g. the metrics); ``key``: the
+        scenario's :func:`structure` if the caller has it."""
         system = self.system
-        if structure(sc, blocks, self.key[5]) != self.key:
+        if (key if key is not None else structure(sc, blocks, self.key[5])) != self.key:
             raise Restructured(f"scenario {sc.name!r} is not of this structure")
         if not self._fresh:
             values = plant_parameters(sc.plant_params(), sc.initial_state.as_tuple(), sc.plant.integrator,
@@ -129,7 +133,13 @@ class PreparedPreset:
         master = Master.of_units(units, system.step, system.n_steps, t0=system.start_time,
                                  record_every=system.record_every, record=list(self.columns.values()),
                                  exchange=system.exchange, initial=self.initial)
-        result = master.run({}, table=self._table)
+        try:
+            result = master.run({}, table=self._table)
+        except SimulationError:  # the point failed (its error is the run's): the table went with its twins; the
+            if self.table is not None:  # plant is restarted for the next point as the pool restarts a failed one
+                self.table.release(False)
+                self.table = None
+            raise
         if self.table is not None and self.table._python:  # the PD twin refused: the Python loop ran it (as a
             self.table.release(True)  # new table's run would), and the next run makes a new table
             self.table = None
@@ -192,12 +202,14 @@ def run_reused(sc, fmu_path=None, copy: bool = True) -> Result:
         try:
             if p == "next":
                 p = prepared[key] = PreparedPreset(sc, fmu_path, blocks)
-            result = p.run(sc, blocks, copy=copy)
+            result = p.run(sc, blocks, copy=copy, key=key)
         except (Restructured, NotReusable):
             if not isinstance(p, str):
                 p.close()
             prepared[key] = None
             return run_scenario(sc, fmu_path=fmu_path)
+        except SimulationError:  # a point's failure: the structure stays prepared (PreparedPreset.run)
+            raise
         except BaseException:
             if not isinstance(p, str):
                 p.close()
