@@ -122,6 +122,13 @@ def test_documented_commands_from_an_empty_folder(installed, regenerated, tmp_pa
     assert ev["policy_sha256"] == json.loads((ROOT / "results" / "ppo" / "evaluation.json").read_text())[
         "policy_sha256"]  # README's results/ppo/policy, from the wheel's copy
     assert "episodes" in evaluation["stderr"] and "\r" not in evaluation["stderr"]  # progress as plain lines
+    # the records name the wheel's shipped files and the cache's FMU without absolute paths (recorded_path)
+    assert (ev["policy"], ev["fmu"]) == ("results/ppo/policy", "PlanarQuadrotorNative.fmu")
+    meta = json.loads((Path(roa["out"]) / "metadata.json").read_text())
+    assert (meta["source"], meta["base_scenario"]) == ("scenarios/sweeps/region_of_attraction.yaml",
+                                                       "scenarios/paper/recover_phi_1.yaml")
+    for record in (Path(evaluation["out"]) / "evaluation.json", Path(roa["out"]) / "metadata.json"):
+        assert str(base) not in record.read_text() and "site-packages" not in record.read_text(), record
 
     _run(installed, tmp_path, "export-ssp", "scenarios/paper/step_xy.yaml", "--out", "step_xy.ssp")
     with zipfile.ZipFile(tmp_path / "step_xy.ssp") as z:
