@@ -68,13 +68,16 @@ PYTHONS = [sys.executable] + [p for p in os.environ.get("QUADCOSIM_VENV_PYTHONS"
 def fmpy_only_venv(request, tmp_path_factory):
     root = tmp_path_factory.mktemp("venv")
     venv = root / "fmpy-only"
-    proc = _run([request.param, "-m", "venv", str(venv)])
+    proc = _run([request.param, "-m", "venv", "--without-pip", str(venv)])  # this pip installs into it
     if proc.returncode != 0:
         pytest.skip(f"cannot create a virtual environment: {proc.stderr.strip()[-300:]}")
     py = venv / ("Scripts/python.exe" if os.name == "nt" else "bin/python")
     import fmpy
 
-    proc = _run([str(py), "-m", "pip", "install", "-q", "--disable-pip-version-check", f"fmpy=={fmpy.__version__}"])
+    # no pip bootstrapped into the venv and no .pyc compiled at install: seconds each, and the venv holds the
+    # same packages (what the FMU's run imports is compiled when it is imported)
+    proc = _run([sys.executable, "-m", "pip", "--python", str(py), "install", "-q", "--no-compile",
+                 "--disable-pip-version-check", f"fmpy=={fmpy.__version__}"])
     if proc.returncode != 0:
         pytest.skip(f"cannot pip install fmpy into a fresh venv: {proc.stderr.strip()[-300:]}")
     return py
