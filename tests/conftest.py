@@ -31,6 +31,8 @@ FILE_TIERS = (
     ("test_native.py", "e2e"), ("test_native_cosim.py", "e2e"), ("test_native_stepping_loop.py", "e2e"),
     ("test_fmi3.py", "e2e"), ("test_testfmus.py", "e2e"), ("test_system_engine.py", "e2e"),
     ("test_system_errors.py", "e2e"), ("test_controllers_mpc_offset_free.py", "e2e"), ("test_layering.py", "e2e"),
+    ("test_controllers_benchmark_twins.py", "e2e"),
+    ("test_cli_startup.py", "e2e"),  # a python process per check of what start-up imports
     ("test_safe_yaml_linear.py", "hardening"),
 )
 #: (``file::test`` pattern, tier) for single tests of a file of another tier, not marked themselves: the unit
@@ -46,9 +48,27 @@ TEST_TIERS = (
     ("test_stamp.py::test_concurrent_archive_writes_do_not_mix", "e2e"),
     ("test_cosim_master.py::test_cli_run_writes_result_folder", "e2e"),
     ("test_controllers_advanced.py::test_pid_removes_the_altitude_offset_the_pd_keeps", "e2e"),
-    ("test_sweep_metrics_definitions.py::test_rise_times_match_their_definitions", "e2e"),
     ("test_analysis_linear.py::test_printed_sign_and_zero_phidot_are_unstable", "e2e"),
     ("test_ssp.py::test_ssp_loads_and_runs_in_libcosim", "e2e"),
+    # the next: >= 7 s wall each at load 15-18 (about a second of CPU or more), or SB3 (torch) imported
+    ("test_rl_env.py::test_gymnasium_and_sb3_env_checkers", "e2e"),
+    ("test_rl_fmu_env.py::test_gymnasium_and_sb3_checkers_pass_on_both_fmus", "e2e"),
+    ("test_rl_fmu_env.py::test_quadrotor_task_is_bit_equal_to_the_pre_split_env", "e2e"),
+    ("test_rl_tracking.py::test_warm_start_with_velocity_error_acts_on_the_velocity_error", "e2e"),
+    ("test_cosim_master.py::test_native_fmu_gives_the_same_run", "e2e"),
+    ("test_cosim_master.py::test_waypoints_scenario_visits_every_point", "e2e"),
+    ("test_cosim_master.py::test_thrust_limited_step_respects_motor_limits", "e2e"),
+    ("test_analysis_linear.py::test_closed_loop_on_the_fmu_linearisation", "e2e"),
+    ("test_analysis_linear.py::test_closed_loop_with_paper_gains_is_stable_and_meets_spec", "e2e"),
+    ("test_analysis_compare.py::test_closed_loop_linear_and_fmu_from_the_same_scenario", "e2e"),
+    ("test_sweep_reuse.py::test_records_equal_those_of_fresh_runs_for_values_structures_and_bad_points", "e2e"),
+    ("test_system_preset.py::test_a_scenario_runs_as_its_system_with_the_numbers_of_the_plant_and_blocks_form", "e2e"),
+    ("test_system_quadrotor.py::test_the_example_system_flies_the_scenario_trajectory", "e2e"),
+    ("test_system_registry.py::test_a_new_controller_kind_is_one_call", "e2e"),
+    ("test_committed_results.py::test_committed_results_record_the_fmu_the_sources_build", "e2e"),
+    ("test_api.py::test_three_lines_run_a_scenario_and_give_its_metrics", "e2e"),
+    ("test_api.py::test_import_is_lazy_and_env_id_registers_the_environment", "e2e"),
+    ("test_fmu_model_controllers.py::test_step_xy_with_the_fmu_model_matches_the_analytic_run", "e2e"),
 )
 
 

@@ -24,6 +24,8 @@ def test_every_file_tier_and_test_tier_names_what_exists():
         assert path.is_file(), f"TEST_TIERS: no test file {name}"
         defined = re.findall(r"^def (test_\w+)\(", path.read_text(encoding="utf-8"), re.M)
         assert test in defined, f"TEST_TIERS: {name} defines no {test}"
+        assert not re.search(r"^pytestmark\b.*\bmark\.(unit|e2e|hardening|slow)\b", path.read_text(encoding="utf-8"),
+                             re.M), f"TEST_TIERS: {name}'s pytestmark gives its tests their tier, not {pattern}"
         assert conftest.default_tier(name, f"{test}[x-1]") == tier
 
 
