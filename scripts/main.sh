@@ -13,7 +13,7 @@ bash scripts/bootstrap.sh
 # shellcheck disable=SC1091
 . .venv/bin/activate
 export MPLBACKEND=Agg PYTHONHASHSEED=0 OMP_NUM_THREADS=1
-# about 20 minutes on two quiet cores, most of it the controller benchmark (~13 min); each step says how long it took
+# about 20 minutes on two quiet cores when the controller benchmark took ~13 min (now ~2); each step says how long it took
 START=$SECONDS
 LAST=$SECONDS
 step() {

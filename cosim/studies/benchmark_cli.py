@@ -26,10 +26,10 @@ def register(sub):
                                    "the step to (1, 1), circle and figure-eight tracking, through the master on "
                                    "the native plant FMU; writes README.md (tables, summary), results.json, "
                                    "figures. Cost: 24 co-simulations per random goal (4 sets x 6 controllers; "
-                                   "2400 of 5 s each for the default 100) and 18 step and tracking runs "
-                                   "(scripts/main.sh's longest step: its time on two quiet cores is in "
-                                   "benchmarks/RESULTS.md), several times that on a loaded machine; --episodes 10 "
-                                   "about a tenth. A progress bar (plain lines in a log) counts the runs.")
+                                   "2400 of 5 s each for the default 100) and 18 step and tracking runs, about "
+                                   "225 s of CPU in all (about 2 minutes on two quiet cores, several times that "
+                                   "on a loaded machine; benchmarks/RESULTS.md); --episodes 10 about a tenth. A "
+                                   "progress bar (plain lines in a log) counts the runs.")
     p.add_argument("--out", default=str(RUNS / "controllers"), help="output folder (default runs/controllers; the "
                    "main job writes the committed results/controllers)")
     p.add_argument("--workers", type=whole(0, 1024), default=2, help="Dask worker processes (0: in this process; default 2)")
