@@ -246,9 +246,13 @@ def compute_metrics(result, scenario=None, kernels=None) -> dict:
         phi = result["phi"]
         out["peak_abs_phi"] = float(np.max(np.abs(phi))) if kernels is None or not len(phi) else kernels.max_abs(phi)
     if want("control_effort") and "u1" in result and "u2" in result:
-        dt = np.diff(t) if len(t) > 1 else None  # (once for both)
-        out["control_effort"] = {"u1_dev_hover_sq_integral": integral_square(t, result["u1"], hover, dt),
-                                 "u2_sq_integral": integral_square(t, result["u2"], 0.0, dt)}
+        if kernels is not None and len(t) > 1:  # (the terms in C, numpy's sum)
+            out["control_effort"] = {"u1_dev_hover_sq_integral": kernels.integral_square(t, result["u1"], hover),
+                                     "u2_sq_integral": kernels.integral_square(t, result["u2"], 0.0)}
+        else:
+            dt = np.diff(t) if len(t) > 1 else None  # (once for both)
+            out["control_effort"] = {"u1_dev_hover_sq_integral": integral_square(t, result["u1"], hover, dt),
+                                     "u2_sq_integral": integral_square(t, result["u2"], 0.0, dt)}
     if want("recovery_time") and all(s in result for s in ("x", "y", "phi")):
         xd = result["x_des"] if "x_des" in result else 0.0
         yd = result["y_des"] if "y_des" in result else 0.0

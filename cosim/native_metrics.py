@@ -43,6 +43,10 @@ class Kernels:
                                                            ctypes.c_double]
         lib.qm_max_abs.restype = ctypes.c_double
         lib.qm_max_abs.argtypes = [ctypes.c_void_p, ctypes.c_long]
+        lib.qm_trapezoid_terms.restype = None
+        lib.qm_trapezoid_terms.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_long, ctypes.c_double,
+                                           ctypes.c_void_p]
+        self._terms = np.empty(0)
         self._lib = lib
         self._out = np.empty(1)
         self._idx = np.empty(5, dtype=np.dtype(ctypes.c_long))
@@ -51,7 +55,8 @@ class Kernels:
 
     @staticmethod
     def _arr(v):
-        a = np.ascontiguousarray(v, dtype=float)
+        a = v if type(v) is np.ndarray and v.dtype == np.float64 and v.flags.c_contiguous else \
+            np.ascontiguousarray(v, dtype=float)
         return a, a.__array_interface__["data"][0]
 
     def last_change(self, sp) -> int:
@@ -68,11 +73,27 @@ class Kernels:
     def outside(self, x, xd, y, yd, phi, tols) -> int:
         """The last k where |x - xd|, |y - yd| or |phi| is above its tolerance (xd, yd: arrays or 0.0); -1: none."""
         arrays = [self._arr(x), self._arr(y), self._arr(phi)]
-        xd_a = None if np.isscalar(xd) and xd == 0.0 else self._arr(np.broadcast_to(xd, np.shape(x)))
-        yd_a = None if np.isscalar(yd) and yd == 0.0 else self._arr(np.broadcast_to(yd, np.shape(y)))
+
+        def setpoint(v, like):
+            if np.isscalar(v) and v == 0.0:
+                return None
+            return self._arr(v if np.shape(v) == np.shape(like) else np.broadcast_to(v, np.shape(like)))
+
+        xd_a, yd_a = setpoint(xd, x), setpoint(yd, y)
         return int(self._lib.qm_outside(arrays[0][1], None if xd_a is None else xd_a[1], arrays[1][1],
                                         None if yd_a is None else yd_a[1], arrays[2][1], arrays[0][0].size,
                                         *(float(t) for t in tols)))
+
+    def integral_square(self, t, u, offset: float) -> float:
+        """:func:`cosim.metrics.integral_square` (at least 2 samples): its terms in C, summed by numpy as
+        ``np.trapezoid`` sums them."""
+        (_t, pt), (ua, pu) = self._arr(t), self._arr(u)  # (_t alive over the call)
+        n = ua.size
+        if self._terms.size < n - 1:
+            self._terms = np.empty(n - 1)
+        terms = self._terms[:n - 1]
+        self._lib.qm_trapezoid_terms(pt, pu, n, float(offset), terms.__array_interface__["data"][0])
+        return float(terms.sum())
 
     def max_abs(self, v) -> float:
         a, p = self._arr(v)

@@ -103,3 +103,18 @@ def test_the_paper_rise_times_tenths_at_their_ties():
         tenths = np.rint(v * 10.0)
         assert i1 == (M._last_true(tenths == 1.0) if (tenths == 1.0).any() else -1)
         assert i9 == (M._last_true(tenths == 9.0) if (tenths == 9.0).any() else -1)
+
+
+def test_the_effort_integrals_equal_numpys_trapezoid():
+    rng = np.random.default_rng(11)
+    for n in [2, 3, 7, 8, 9, 15, 16, 17, 127, 128, 129, 130, 255, 256, 257, 1000, 8191, 8192, 8193, 10001, 20001]:
+        for _ in range(4):
+            t = np.cumsum(rng.uniform(1e-4, 2e-3, n))
+            u = rng.normal(size=n) * rng.choice([1.0, 1e3, 1e-3, 1e160])
+            off = float(rng.normal())
+            if rng.random() < 0.2:
+                u[rng.integers(n)] = rng.choice([np.nan, np.inf])
+            with np.errstate(all="ignore"):
+                ref = float(np.trapezoid((u - off) * (u - off), t))
+                got = K.integral_square(t, u, off)
+            assert _same(got, ref) and _same(M.integral_square(t, u, off), ref), (n, got, ref)

@@ -64,3 +64,14 @@ double qm_max_abs(const double *v, long n) {
     }
     return m;
 }
+
+/* integral_square's terms: out[k] = ((t[k+1] - t[k]) * (y[k+1] + y[k])) / 2.0 with y = (u - off) * (u - off),
+ * k < n - 1: np.trapezoid's elementwise expression (dt * (y[1:] + y[:-1]) / 2.0) in its order; the caller sums
+ * them with numpy (the same pairwise sum as np.trapezoid's) */
+void qm_trapezoid_terms(const double *t, const double *u, long n, double off, double *out) {
+    long k;
+    for (k = 0; k + 1 < n; k++) {
+        double a = u[k + 1] - off, b = u[k] - off;
+        out[k] = ((t[k + 1] - t[k]) * (a * a + b * b)) / 2.0;
+    }
+}
