@@ -52,3 +52,18 @@ def test_scenarios_that_differ_anywhere_are_different_runs():
     nominal, limited = cb.random_scenarios("nominal", "PD", eps)[0], cb.random_scenarios("motor_limits", "PD", eps)[0]
     assert cb._same_run(nominal) != cb._same_run(limited)
     assert cb._same_run({**a, "name": "x"}) == cb._same_run(a)
+
+
+def test_more_structures_than_are_kept_each_run_once():
+    """benchmark-controllers --episodes 1: every batch holds runs of more structures than a worker keeps prepared,
+    each run once (a structure seen once is dropped without having been prepared)."""
+    from cosim.system.prepared import MAX_PREPARED, close_prepared
+
+    eps = cb.episodes(n=1)
+    scs = [cb.random_scenarios(s, n, eps)[0] for n in ("PD", "PID") for s in cb.RANDOM_SETS]
+    assert len(scs) > MAX_PREPARED
+    try:
+        for sc in scs + scs[:2]:
+            assert cb._run(sc, reused=True).metadata["complete"]
+    finally:
+        close_prepared()

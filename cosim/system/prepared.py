@@ -163,7 +163,7 @@ def close_prepared():
     prepared = _prepared()
     while prepared:
         _, p = prepared.popitem()
-        if p is not None:
+        if p is not None and not isinstance(p, str):  # (None, "next": nothing prepared yet)
             p.close()
 
 
@@ -191,7 +191,7 @@ def run_reused(sc, fmu_path=None, copy: bool = True) -> Result:
         result = run_scenario(sc, fmu_path=fmu_path)
         if len(prepared) >= MAX_PREPARED:
             old = prepared.pop(next(iter(prepared)))
-            if old is not None:
+            if old is not None and not isinstance(old, str):  # (None, "next": nothing prepared yet)
                 old.close()
         prepared[key] = None if result.metadata.get("loop") != "compiled" else "next"
         return result
