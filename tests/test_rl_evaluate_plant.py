@@ -32,6 +32,7 @@ def test_the_evaluation_is_the_pythonfmu_plants_bit_for_bit(tmp_path, monkeypatc
     assert len(native["random_goal"]["ppo"]["per_episode"]) == 3
 
 
+@pytest.mark.e2e
 def test_an_evaluation_from_another_folder_records_no_absolute_path(tmp_path, monkeypatch):
     """README's command line from an empty folder (the policy is the checkout's or the wheel's copy)."""
     import rl.evaluate as ev

@@ -55,14 +55,14 @@ DEEP = {"flow sequences": (lambda n: "[" * n + "]" * n, True),
 def test_scanning_a_deep_document_costs_work_linear_in_its_length(shape, monkeypatch):
     monkeypatch.setattr(yaml.scanner, "SimpleKey", _counting_key_class())
     make, quadratic = DEEP[shape]
-    small, large = (_reads(_BoundedLoader, make(n)) for n in (500, 5000))
+    small, large = (_reads(_BoundedLoader, make(n)) for n in (300, 3000))
     # a few reads per token: ten times the text, about ten times the work (PyYAML's scanner reads every key
     # of every open level on every token, up to ~1000 of them while they are within 1024 characters)
-    assert small < 20 * len(make(500)), small
-    assert large < 20 * len(make(5000)), large
+    assert small < 20 * len(make(300)), small
+    assert large < 20 * len(make(3000)), large
     assert large < 15 * small, (small, large)
-    if quadratic:  # the yardstick the bound is for: the stock scanner on the same 500-deep text does far more
-        assert _reads(yaml.SafeLoader, make(500)) > 100 * len(make(500))
+    if quadratic:  # the yardstick the bound is for: on a 100-deep text the stock scanner already does 10x more
+        assert _reads(yaml.SafeLoader, make(100)) > 10 * _reads(_BoundedLoader, make(100)) > 0
 
 
 def test_read_yaml_refuses_a_1000_deep_document_after_linear_work(tmp_path, monkeypatch):

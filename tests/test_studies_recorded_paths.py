@@ -9,6 +9,8 @@ import json
 import os
 from pathlib import Path
 
+import pytest
+
 from cosim.resources import policy_dir, recorded_path, resolve_input, scenario_root
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -33,6 +35,7 @@ def test_recorded_path_names_shipped_files_as_the_commands_do(tmp_path, monkeypa
     assert not any(os.path.isabs(recorded_path(p)) for p in ("/", "/etc/passwd", str(tmp_path)))
 
 
+@pytest.mark.e2e
 def test_a_sweep_from_another_folder_records_no_absolute_path(tmp_path, monkeypatch):
     import yaml
 
