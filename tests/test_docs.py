@@ -87,6 +87,8 @@ def _copy_tree(dest: Path) -> None:
 _EXTENSIONS = ("csv|ssp|fmu|json|jsonl|md|png|gif|svg|html|txt|yaml|yml|zip|so|dll|dylib|c|h|opt|ssv|ssd|xml|npz|"
                "npy|parquet|whl|gz|sh|py|log|mp4|zarr")
 _PATH = re.compile(rf"(?<![\w.:/-])(/?(?:[\w.-]+/)+[\w.-]*|[\w-]+(?:\.[\w-]+)*\.(?:{_EXTENSIONS}))(?![\w.-])")
+#: in a bash block, what an output option, ``cd`` or ``mkdir`` names is a path too (``--out xc``)
+_BASH_PATH = re.compile(r"(?:--[\w-]*out[\w-]*|-o)[ =]([^\s;&|]+)|\b(?:cd|mkdir(?: -p)?)\s+([^\s;&|]+)")
 _STRING = re.compile(r"'([^'\n]*)'|\"([^\"\n]*)\"")
 
 
@@ -99,11 +101,16 @@ def _made_paths(lang: str, code: str, tree: set[str]) -> set[str]:
 
     text = code if lang != "python" else "\n".join(a or b for a, b in _STRING.findall(code))
     made = set()
-    for token in _PATH.findall(text):
-        parts = [p for p in token.split("/") if p]
+    tokens = _PATH.findall(text) + ([a or b for a, b in _BASH_PATH.findall(code)] if lang == "bash" else [])
+    for token in tokens:
+        # ``../build/x.fmu`` after a ``cd``: taken as ``build/x.fmu`` (the folder a block went into is not known)
+        parts = [p for p in token.split("/") if p and p != "."]
+        while parts and parts[0] == "..":
+            parts.pop(0)
         k = next((i for i in range(1, len(parts) + 1) if "/".join(parts[:i]) not in tree), None)
         if k is not None and not re.fullmatch(r"[\d.e+-]+", token):
             made.add(("/" if token.startswith("/") else "") + "/".join(parts[:k + 1]))
+    made.discard("")
     if lang == "bash":
         made |= {REGENERATED[n].out for n in map(_regenerated_line, code.splitlines()) if n is not None}
     return made
@@ -128,7 +135,8 @@ def _python_names(code: str) -> tuple[set[str], set[str]]:
 def work_units(doc: str, runnable) -> list[list]:
     """The runnable blocks of ``doc`` ((doc, line, lang, code), in order) as groups that run apart, each in
     its own copy of the tree: blocks naming the same path that the checkout does not hold (one is, or is
-    inside, the other: what one block writes and another reads, :func:`_made_paths`) go together, and so does
+    inside, the other, or of the same name: what one block writes and another reads, :func:`_made_paths`) go
+    together, and so does
     a python block reading a name that an earlier one binds (:func:`_python_names`), in the file's order. A
     block that needs another one's work without naming it fails on its own (no such file, a NameError); it
     is never quietly run without it."""
@@ -145,8 +153,8 @@ def work_units(doc: str, runnable) -> list[list]:
             i = group[i]
         return i
 
-    def related(a, b):
-        return a == b or a.startswith(b + "/") or b.startswith(a + "/")
+    def related(a, b):  # the same, one inside the other, or the same name (``x.fmu`` in a folder a block went to)
+        return a == b or a.startswith(b + "/") or b.startswith(a + "/") or a.rsplit("/", 1)[-1] == b.rsplit("/", 1)[-1]
 
     for j in range(len(runnable)):
         for i in range(j):
@@ -240,6 +248,12 @@ def test_the_blocks_that_share_a_path_or_a_name_run_together():
           "```bash\nquadcosim run-ssp x.ssp  # scenarios/paper/step_xy.yaml is the checkout's own\n```\n")
     runnable = [("d.md", line, RUN[lang], code) for line, lang, code, _ in blocks(md)]
     assert [[b[1] for b in unit] for unit in work_units("d.md", runnable)] == [[1, 11], [4, 21], [7, 14], [17]]
+    # an output option's folder, a path from a folder a block went into, the same file name elsewhere
+    md = ("```bash\nquadcosim export-crosscheck --out xc\n```\n```bash\nquadcosim build-fmu --out build/n.fmu\n```\n"
+          "```bash\ncd xc/fmus && ls\n```\n```bash\nmkdir -p w && cd w && unzip ../build/n.fmu\n```\n"
+          "```bash\nquadcosim check n.fmu\n```\n")
+    runnable = [("d.md", line, RUN[lang], code) for line, lang, code, _ in blocks(md)]
+    assert [[b[1] for b in unit] for unit in work_units("d.md", runnable)] == [[1, 7], [4, 10, 13]]
 
 
 @pytest.mark.e2e
