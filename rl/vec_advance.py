@@ -74,35 +74,31 @@ class _Advance:
         return infos
 
     def _advance_task(self, actions, active, infos):
-        """:meth:`_advance` for a batched task (rl.vec_task): its inputs on the batch, the FMUs in one compiled
-        call, its observations, rewards, ends and infos on the batch."""
+        """:meth:`_advance` for a batched task (rl.vec_task): its inputs, the FMUs in one compiled call, its
+        observations, rewards, ends and infos, on the whole batch."""
         n, st, task, k, h, t0 = self.num_envs, self._stepper, self._task, self._k, self._h, self._t0
-        everyone = active is None or bool(active.all())
-        rows = slice(None) if everyone else np.flatnonzero(active)
-        steps = self._steps[rows]
-        st.inputs[rows] = task.inputs(actions, rows, steps)
-        st.steps[rows] = steps
-        st.step(None if everyone else active, k, t0, h)
+        if active is not None and active.all():
+            active = None
+        task.inputs(actions, active, self._steps)
+        st.steps[:] = self._steps
+        st.step(active, k, t0, h)
+        rows = slice(None) if active is None else np.flatnonzero(active)
         self._steps[rows] += k
         self._actions[rows] += 1
-        times = t0 + self._steps[rows] * h
-        out = st.outputs[rows]
-        self._values[rows] = out
-        obs, r, term, trunc, info = task.finish(rows, out, times, self._actions[rows])
-        self._obs[rows], self._rewards[rows], self._term[rows], self._trunc[rows] = obs, r, term, trunc
-        index = np.arange(n)[rows]
-        for key, value in info.items():  # as Gymnasium's _add_info would add each env's info
-            mask = None
-            if isinstance(value, tuple):  # (values, which rows have it)
-                value, mask = value
-                value = value[mask]
-            at = index if mask is None else index[mask]
+        times = t0 + self._steps * h
+        self._values[rows] = st.outputs[rows]
+        info, masks = task.finish(active, times)
+        for key, value in info.items():  # as Gymnasium's _add_info adds each env's info
+            mask = masks[key]
             if key not in infos:
+                if mask.all():
+                    infos[key], infos[f"_{key}"] = value, mask.copy()
+                    continue
                 infos[key] = np.full(n, None, dtype=object) if value.dtype == object else \
-                    np.zeros((n, *value.shape[1:]), dtype=value.dtype)
+                    np.zeros(value.shape, dtype=value.dtype)
                 infos[f"_{key}"] = np.zeros(n, dtype=np.bool_)
-            infos[key][at] = value
-            infos[f"_{key}"][at] = True
+            infos[key][mask] = value[mask]
+            infos[f"_{key}"][mask] = True
         return infos
 
     def _advance_plain_c(self, actions, active, infos):

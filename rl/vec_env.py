@@ -192,10 +192,18 @@ class FMUVecEnv(_Advance, VectorEnv):
             return None, "the FMUs are stepped by the Python loop"
         if "rl.env" not in sys.modules:  # no env can be a PlanarQuadrotorEnv
             return None, "no batched version of these envs' hooks"
-        from .vec_task import QuadrotorBatch, why_not_batched
+        from .vec_task import QuadrotorBatch, task_library, why_not_batched
 
         why = why_not_batched(self.envs)
-        return (None, why) if why is not None else (QuadrotorBatch(self.envs), None)
+        if why is not None:
+            return None, why
+        lib, why = task_library()
+        if lib is None:
+            return None, why
+        task = QuadrotorBatch(self, lib)
+        for i in range(self.num_envs):
+            task.load(i)
+        return task, None
 
     @property
     def task(self) -> str:

@@ -3,12 +3,14 @@ for N :class:`rl.env.PlanarQuadrotorEnv` on the compiled vector step.
 
 A single env maps its action to the FMU inputs, then builds its observation, termination, reward and info
 with Python per env (its hooks in :mod:`rl.env`, the observer of :mod:`controllers.policy`). This class does
-the same arithmetic on arrays of the N envs, operation for operation and in the same order, so that every
-observation, reward, end and info is bit for bit the single env's (tests/test_vecenv_task.py compares them
-over 1,000 seeded steps with resets, gusts, wind, moving references and tracking observations). The
-functions whose last bits numpy does not promise to share with Python's ``math`` (``hypot``, ``sin``,
-``cos``, ``exp``) are Python's own, mapped over the batch; a gust's value and a moving reference's state
-are the env's own functions, called for the envs that have one.
+the same arithmetic for the N envs in two C calls around the compiled FMU step (``rl/native/quadrotor_task.c``:
+the action mapping before, the observation, ends and reward after), operation for operation and in the same
+order, so that every observation, reward, end and info is bit for bit the single env's
+(tests/test_vecenv_task.py compares them over seeded steps with resets, gusts, wind, moving references,
+tracking observations and the overshoot term). The functions whose last bits libm does not promise to share
+with Python's ``math`` (``hypot`` is CPython's own; ``sin``, ``cos``, ``exp``) are Python's, mapped over the
+batch; a gust's value and a moving reference's state are the env's own functions, called for the envs that
+have one.
 
 The episode's draws and resets stay the env's own (:meth:`rl.env.PlanarQuadrotorEnv.reset`);
 :meth:`load` copies a freshly reset env's episode into the batch. During the batched steps the envs'
@@ -20,8 +22,10 @@ without a ``render_mode`` only).
 
 from __future__ import annotations
 
+import ctypes
 import dataclasses
 import math
+from pathlib import Path
 
 import numpy as np
 
@@ -66,51 +70,105 @@ def why_not_batched(envs) -> str | None:
     return None
 
 
-class QuadrotorBatch:
-    """The per-step state and arithmetic of N :class:`~rl.env.PlanarQuadrotorEnv` (see the module docstring)."""
+TASK_SOURCE = Path(__file__).resolve().parent / "native" / "quadrotor_task.c"
+_D, _L, _P = ctypes.c_double, ctypes.c_long, ctypes.c_void_p
 
-    def __init__(self, envs):
-        self.envs = envs
-        n = self.n = len(envs)
-        e0 = envs[0]
-        self.cfg = e0.config
-        self.spec = e0.observer.spec
-        self.motor_max, self.arm = e0.motor_max, e0.nominal.L
-        self.t0, self.h, self.max_actions = e0.start_time, e0.step_size, e0.max_actions
-        self.goal = np.zeros((n, 2))
-        self.ref_velocity = np.zeros((n, 2))
-        self.dist = np.zeros((n, 3))
+
+class _Settings(ctypes.Structure):
+    """quadrotor_task.c's qt_settings."""
+    _fields_ = [*((f, _L) for f in ("n_envs", "tracking", "max_actions", "success_steps", "n_feat")),
+                *((f, _D) for f in ("motor_max", "arm", "dt", "r_int", "i_lim", "e_clip", "v_scale", "w_scale",
+                                    "bound", "a_scale", "a_lim", "flight_box", "max_tilt", "w_alive", "w_dist",
+                                    "w_precision", "w_tilt", "w_rate", "w_vel", "w_effort", "w_smooth",
+                                    "w_overshoot", "crash_penalty", "reward_scale", "success_radius",
+                                    "success_tilt"))]
+
+
+#: quadrotor_task.c's qt_arrays, in its order: (field, the numpy dtype of the array)
+_ARRAYS = (("actions", np.float64), ("a", np.float64), ("pa", np.float64), ("prev_action", np.float64),
+           ("thrusts", np.float64), ("dist", np.float64), ("gust", np.float64), ("has_gust", np.uint8),
+           ("inputs", np.float64), ("out", np.float64), ("goal", np.float64), ("ref_velocity", np.float64),
+           ("d", np.float64), ("sin_phi", np.float64), ("cos_phi", np.float64), ("prec", np.float64),
+           ("integral", np.float64), ("first", np.uint8), ("prev_ref", np.float64), ("has_prev_ref", np.uint8),
+           ("recent_ok", ctypes.c_long), ("actions_taken", ctypes.c_long), ("obs", np.float32),
+           ("rewards", np.float64), ("term", np.bool_), ("trunc", np.bool_), ("success", np.uint8))
+
+
+class _Arrays(ctypes.Structure):
+    _fields_ = [(f, _P) for f, _ in _ARRAYS]
+
+
+def task_library():
+    """(quadrotor_task.c compiled and loaded, None) or (None, why not)."""
+    from fmu_plant.c_library import load_c_library
+
+    lib, why = load_c_library(TASK_SOURCE, "vec-task")
+    if lib is not None and not getattr(lib, "_qt_typed", False):
+        lib.qt_inputs.restype = _L
+        lib.qt_inputs.argtypes = [_P, _P, _P]
+        lib.qt_finish.restype = None
+        lib.qt_finish.argtypes = [_P, _P, _P]
+        lib._qt_typed = True
+    return lib, why
+
+
+class QuadrotorBatch:
+    """The per-step state and arithmetic of the N :class:`~rl.env.PlanarQuadrotorEnv` of ``venv`` (an
+    :class:`rl.vec_env.FMUVecEnv` on the compiled step), on its buffers (see the module docstring)."""
+
+    def __init__(self, venv, lib):
+        self.venv, self.lib, self.envs = venv, lib, venv.envs
+        n = self.n = len(self.envs)
+        e0 = self.envs[0]
+        cfg, spec = self.cfg, self.spec = e0.config, e0.observer.spec
+        self.t0, self.h = e0.start_time, e0.step_size
         self.mass = np.zeros(n)
-        self.integral = np.zeros((n, 2))
-        self.prev_action = np.zeros((n, 2))
-        self.prev_ref = np.zeros((n, 2))
-        self.has_prev_ref = np.zeros(n, dtype=bool)
-        self.first = np.zeros(n, dtype=bool)
-        self.recent_ok = np.zeros(n, dtype=np.int64)
         self.state = np.zeros((n, 6))
-        self.thrusts = [(0.0, 0.0)] * n
-        self.prev = [(0.0, 0.0)] * n  # each env's previous action before its last step (env._prev)
         self.gusts: dict[int, tuple] = {}       # env -> its gust of this episode
         self.references: dict[int, object] = {}  # env -> its moving reference of this episode
+        st = venv._stepper
+        given = {"inputs": st.inputs, "out": st.outputs, "actions_taken": venv._actions, "obs": venv._obs,
+                 "rewards": venv._rewards, "term": venv._term, "trunc": venv._trunc}
+        shapes = {"actions": 2, "a": 2, "pa": 2, "prev_action": 2, "thrusts": 2, "dist": 3, "gust": 2, "goal": 2,
+                  "ref_velocity": 2, "integral": 2, "prev_ref": 2}
+        self.b = {}
+        for name, dtype in _ARRAYS:
+            arr = given.get(name)
+            if arr is None:
+                arr = np.zeros((n, shapes[name]) if name in shapes else n, dtype=dtype)
+            # the C side reads and writes them in place: contiguous, of its element types, never reallocated
+            assert arr.flags.c_contiguous and arr.dtype == np.dtype(dtype) and len(arr) == n, name
+            self.b[name] = arr
+        self.arrays = _Arrays(*(self.b[f].ctypes.data for f, _ in _ARRAYS))
+        self.settings = _Settings(
+            n, int(spec.tracking), -1 if e0.max_actions is None else e0.max_actions, cfg.success_steps,
+            len(spec.features), e0.motor_max, e0.nominal.L, spec.dt, spec.integral_radius, spec.integral_limit,
+            spec.error_clip, spec.velocity_scale, spec.rate_scale, spec.bound, spec.accel_scale, spec.accel_limit,
+            cfg.flight_box, cfg.max_tilt, cfg.w_alive, cfg.w_dist, cfg.w_precision, cfg.w_tilt, cfg.w_rate,
+            cfg.w_vel, cfg.w_effort, cfg.w_smooth, float(getattr(cfg, "w_overshoot", 0.0)), cfg.crash_penalty,
+            cfg.reward_scale, cfg.success_radius, cfg.success_tilt)
+        self._p_settings, self._p_arrays = ctypes.addressof(self.settings), ctypes.addressof(self.arrays)
+        self._mask = np.zeros(n, dtype=np.uint8)
 
     # ------------------------------------------------------------ the envs' own attributes
     def load(self, i: int) -> None:
         """Take env i's episode and step state (after its reset, or after a user changed its attributes)."""
-        e = self.envs[i]
-        self.goal[i] = e.goal
-        self.ref_velocity[i] = e.ref_velocity
-        self.dist[i] = e._dist
+        e, b = self.envs[i], self.b
+        b["goal"][i] = e.goal
+        b["ref_velocity"][i] = e.ref_velocity
+        b["dist"][i] = e._dist
         self.mass[i] = e.params.m
         ob = e.observer
-        self.integral[i] = ob.integral
-        self.prev_action[i] = ob.prev_action
-        self.has_prev_ref[i] = ob.prev_ref_velocity is not None
-        self.prev_ref[i] = ob.prev_ref_velocity if ob.prev_ref_velocity is not None else (0.0, 0.0)
-        self.first[i] = ob._first
-        self.recent_ok[i] = e._recent_ok
+        b["integral"][i] = ob.integral
+        b["prev_action"][i] = ob.prev_action
+        b["has_prev_ref"][i] = ob.prev_ref_velocity is not None
+        b["prev_ref"][i] = ob.prev_ref_velocity if ob.prev_ref_velocity is not None else (0.0, 0.0)
+        b["first"][i] = ob._first
+        b["recent_ok"][i] = e._recent_ok
         self.state[i] = e.state
-        self.thrusts[i] = e.thrusts
-        self.prev[i] = e._prev
+        b["thrusts"][i] = e.thrusts
+        b["pa"][i] = e._prev
+        b["has_gust"][i] = e.gust is not None
         for table, value in ((self.gusts, e.gust), (self.references, e.reference)):
             if value is None:
                 table.pop(i, None)
@@ -119,141 +177,83 @@ class QuadrotorBatch:
 
     def store(self, i: int, steps: int, actions_taken: int, values) -> None:
         """Write the batch's step state of env i back into the env (its attributes as its own steps leave them)."""
-        e = self.envs[i]
+        e, b = self.envs[i], self.b
         if values is not None:
             e.values = np.asarray(values, dtype=np.float64).tolist()
             e.state = list(e.values)
-        e.goal = tuple(self.goal[i].tolist())
-        e.ref_velocity = tuple(self.ref_velocity[i].tolist())
+        e.goal = tuple(b["goal"][i].tolist())
+        e.ref_velocity = tuple(b["ref_velocity"][i].tolist())
         ob = e.observer
-        ob.integral = self.integral[i].tolist()
-        ob.prev_action = tuple(self.prev_action[i].tolist())
-        ob.prev_ref_velocity = tuple(self.prev_ref[i].tolist()) if self.has_prev_ref[i] else None
-        ob._first = bool(self.first[i])
-        e._recent_ok = int(self.recent_ok[i])
-        e.thrusts = self.thrusts[i]
-        e._prev = self.prev[i]
+        ob.integral = b["integral"][i].tolist()
+        ob.prev_action = tuple(b["prev_action"][i].tolist())
+        ob.prev_ref_velocity = tuple(b["prev_ref"][i].tolist()) if b["has_prev_ref"][i] else None
+        ob._first = bool(b["first"][i])
+        e._recent_ok = int(b["recent_ok"][i])
+        e.thrusts = tuple(b["thrusts"][i].tolist())
+        e._prev = tuple(b["pa"][i].tolist())
         e.steps, e.actions_taken = int(steps), int(actions_taken)
         e.t = e.start_time + e.steps * e.step_size
 
     # ------------------------------------------------------------------------ the step
-    def inputs(self, actions, rows, steps) -> np.ndarray:
-        """The checked actions of ``rows`` (clipped, float64; EnvConfigError for the first that is not
-        finite) and the FMU inputs they map to (one row each, PlanarQuadrotorEnv.action_to_inputs);
-        ``steps``: the rows' communication steps before this one."""
-        a = np.clip(np.asarray(actions, dtype=np.float64).reshape(len(actions), 2)[rows], -1.0, 1.0)
-        finite = np.isfinite(a).all(axis=1)
-        if not finite.all():
-            bad = int(np.arange(self.n)[rows][np.flatnonzero(~finite)[0]])
-            raise EnvConfigError(f"action: must be finite, got {actions[bad]!r}")
-        rlist = np.arange(self.n)[rows].tolist()
-        pa = self.prev_action[rows].copy()  # (rows may be a slice: a view otherwise)
-        for j, i in enumerate(rlist):
-            self.prev[i] = tuple(pa[j].tolist())
-        f = 0.5 * self.motor_max * (a + 1.0)  # controllers.policy.action_to_thrusts
-        f1, f2 = f[:, 0], f[:, 1]
-        u = np.empty((len(a), 5))
-        u[:, 0] = f1 + f2  # controllers.actuator.thrusts_to_inputs
-        u[:, 1] = 0.5 * self.arm * (f1 - f2)
-        u[:, 2:] = self.dist[rows]
-        for i, t1, t2 in zip(rlist, f1.tolist(), f2.tolist()):
-            self.thrusts[i] = (t1, t2)
-        if self.gusts:
-            from .env import gust_value
+    def _mask_of(self, active):
+        if active is None:
+            return None
+        np.copyto(self._mask, active, casting="unsafe")
+        return self._mask.ctypes.data
 
-            for j, i in enumerate(rlist):
-                gust = self.gusts.get(i)
-                if gust is not None:
-                    gx, gy = gust_value(gust, self.t0 + int(steps[j]) * self.h)
-                    u[j, 2] = self.dist[i, 0] + gx
-                    u[j, 3] = self.dist[i, 1] + gy
-        self._a, self._pa = a, pa
-        return u
+    def inputs(self, actions, active, steps) -> None:
+        """The FMU inputs of the active envs (``active``: a mask, None: all) in the stepper's input buffer
+        (PlanarQuadrotorEnv.action_to_inputs; EnvConfigError for the first action that is not finite, nothing
+        changed then); ``steps``: every env's communication steps before this one."""
+        b, given = self.b, actions
+        if actions.dtype.kind not in "fiub":
+            actions = np.asarray(actions, dtype=np.float64)
+        np.copyto(b["actions"], actions.reshape(self.n, 2), casting="same_kind")
+        for i, gust in self.gusts.items():  # rl.env.gust_value at the step's start time (FMUEnv.t)
+            if active is None or active[i]:
+                b["gust"][i] = _gust_value(gust, self.t0 + int(steps[i]) * self.h)
+        got = self.lib.qt_inputs(self._p_settings, self._p_arrays, self._mask_of(active))
+        if got <= -2:
+            raise EnvConfigError(f"action: must be finite, got {given[-2 - got]!r}")
 
-    def finish(self, rows, out, times, actions_taken):
-        """Observation, termination, truncation, reward and infos of ``rows`` after their FMUs stepped
-        (``out``: their outputs, ``times``: their times after the step, ``actions_taken``: their counts).
-        Returns (obs float32, rewards, terminated, truncated, the infos of the rows as arrays)."""
-        cfg, spec, a = self.cfg, self.spec, self._a
-        rlist = np.arange(self.n)[rows].tolist()
-        self.state[rows] = out
-        self.prev_action[rows] = a  # Observer.record_action: a is clipped already
-        for j, i in enumerate(rlist):  # PlanarQuadrotorEnv._set_reference(t)
-            ref = self.references.get(i)
-            if ref is not None:
-                x, y, vx, vy = ref.state(float(times[j]))
-                self.goal[i] = (x, y)
-                self.ref_velocity[i] = (vx, vy)
-        goal, refv = self.goal[rows], self.ref_velocity[rows]
-        x, y, phi, vx, vy, omega = (out[:, c] for c in range(6))
-        ex, ey = goal[:, 0] - x, goal[:, 1] - y
-        d = np.array(list(map(_hypot, ex.tolist(), ey.tolist())))
-        # Observer.observe
-        first = self.first[rows]
-        integ = self.integral[rows].copy()
-        upd = ~first & (d < spec.integral_radius)
-        if upd.any():
-            lim = spec.integral_limit
-            for c, e in ((0, ex), (1, ey)):
-                integ[:, c] = np.where(upd, np.minimum(lim, np.maximum(-lim, integ[:, c] + e * spec.dt)), integ[:, c])
-            self.integral[rows] = integ
-        self.first[rows] = False
-        far = d > spec.error_clip
-        oex, oey = ex, ey
-        if far.any():
-            scale = np.where(far, spec.error_clip / np.where(far, d, 1.0), 1.0)
-            oex, oey = np.where(far, ex * scale, ex), np.where(far, ey * scale, ey)
-        phil = phi.tolist()
-        cols = [oex, oey, vx * spec.velocity_scale, vy * spec.velocity_scale, np.array(list(map(_sin, phil))),
-                np.array(list(map(_cos, phil))), omega * spec.rate_scale, integ[:, 0] / spec.integral_limit,
-                integ[:, 1] / spec.integral_limit, a[:, 0], a[:, 1]]
-        if spec.tracking:
-            have = self.has_prev_ref[rows]
-            prev = self.prev_ref[rows]
-            lim = spec.accel_limit
-            acc = [np.where(have, np.minimum(lim, np.maximum(-lim, (refv[:, c] - prev[:, c]) / spec.dt)), 0.0)
-                   for c in (0, 1)]
-            self.prev_ref[rows] = refv
-            self.has_prev_ref[rows] = True
-            cols += [refv[:, 0] * spec.velocity_scale, refv[:, 1] * spec.velocity_scale, acc[0] * spec.accel_scale,
-                     acc[1] * spec.accel_scale]
-        obs = np.stack(cols, axis=1).astype(np.float32)
-        np.clip(obs, -spec.bound, spec.bound, out=obs)
-        # PlanarQuadrotorEnv.is_terminated, the truncation of FMUEnv.end_step
-        term = (np.abs(x) > cfg.flight_box) | (np.abs(y) > cfg.flight_box) | (np.abs(phi) > cfg.max_tilt)
-        trunc = ~term & (actions_taken >= self.max_actions) if self.max_actions is not None else \
-            np.zeros(len(term), dtype=bool)
-        # PlanarQuadrotorEnv.step_reward
-        pa = self._pa
-        da0, da1 = a[:, 0] - pa[:, 0], a[:, 1] - pa[:, 1]
-        evx, evy = vx - refv[:, 0], vy - refv[:, 1]
-        prec = np.array(list(map(_exp, (-d / cfg.precision_scale).tolist())))
-        r = (cfg.w_alive - cfg.w_dist * d + cfg.w_precision * prec
-             - cfg.w_tilt * phi * phi - cfg.w_rate * omega * omega - cfg.w_vel * (evx * evx + evy * evy)
-             - cfg.w_effort * (a[:, 0] * a[:, 0] + a[:, 1] * a[:, 1]) - cfg.w_smooth * (da0 * da0 + da1 * da1))
-        w_over = getattr(cfg, "w_overshoot", 0.0)
-        if w_over:
-            ox = np.where(ex != 0.0, _pos(np.where(ex > 0, -evx, evx)), 0.0)
-            oy = np.where(ey != 0.0, _pos(np.where(ey > 0, -evy, evy)), 0.0)
-            r = r - w_over * (ox * ox + oy * oy)
-        r = np.where(term, r - cfg.crash_penalty, r)
-        ok = (d < cfg.success_radius) & (np.abs(phi) < cfg.success_tilt)
-        self.recent_ok[rows] = np.where(ok, self.recent_ok[rows] + 1, 0)
-        r = r * cfg.reward_scale
-        thrusts = np.full(len(rlist), None, dtype=object)
-        for j, i in enumerate(rlist):
-            thrusts[j] = self.thrusts[i]
-        info = {"state": np.array(out, dtype=np.float64), "goal": goal, "t": np.asarray(times, dtype=np.float64),
-                "thrusts": thrusts, "mass": self.mass[rows]}
-        ended = term | trunc
+    def finish(self, active, times) -> dict:
+        """Observations, rewards, ends (in the vector env's buffers) and the infos of the active envs after their
+        FMUs stepped (``times``: every env's time after the step). Returns the infos as arrays over all envs
+        (Gymnasium's layout with the ``_key`` masks)."""
+        b = self.b
+        rows = slice(None) if active is None else np.flatnonzero(active)
+        for i, ref in self.references.items():  # PlanarQuadrotorEnv._set_reference(t)
+            if active is None or active[i]:
+                x, y, vx, vy = ref.state(float(times[i]))
+                b["goal"][i] = (x, y)
+                b["ref_velocity"][i] = (vx, vy)
+        out, goal = b["out"], b["goal"]
+        ex, ey = (goal[:, 0] - out[:, 0]).tolist(), (goal[:, 1] - out[:, 1]).tolist()
+        d = b["d"]
+        d[:] = list(map(_hypot, ex, ey))
+        phi = out[:, 2].tolist()
+        b["sin_phi"][:] = list(map(_sin, phi))
+        b["cos_phi"][:] = list(map(_cos, phi))
+        b["prec"][:] = list(map(_exp, (-d / self.cfg.precision_scale).tolist()))
+        self.lib.qt_finish(self._p_settings, self._p_arrays, self._mask_of(active))
+        self.state[rows] = out[rows]
+        n = self.n
+        on = np.ones(n, dtype=np.bool_) if active is None else np.asarray(active, dtype=np.bool_)
+        thrusts = np.fromiter(map(tuple, b["thrusts"].tolist()), dtype=object, count=n)  # (f1, f2) of floats
+        info = {"state": out.copy(), "goal": goal.copy(), "t": np.asarray(times, dtype=np.float64), "thrusts": thrusts,
+                "mass": self.mass.copy()}
+        masks = dict.fromkeys(info, on)
+        ended = (self.venv._term | self.venv._trunc) & on
         if ended.any():  # PlanarQuadrotorEnv.end_info
-            info["is_success"] = (trunc & (self.recent_ok[rows] >= cfg.success_steps), ended)
-        return obs, r, term, trunc, info
+            info["is_success"] = b["success"] != 0
+            masks["is_success"] = ended
+        return info, masks
 
 
-def _pos(v):
-    """max(0.0, v) elementwise as Python's max takes it (0.0 unless v > 0)."""
-    return np.where(v > 0.0, v, 0.0)
+def _gust_value(gust, t):
+    from .env import gust_value
+
+    return gust_value(gust, t)
 
 
-__all__ = ["KNOWN_FIELDS", "QuadrotorBatch", "why_not_batched"]
+__all__ = ["KNOWN_FIELDS", "TASK_SOURCE", "QuadrotorBatch", "task_library", "why_not_batched"]
