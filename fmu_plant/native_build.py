@@ -49,7 +49,7 @@ from fmikit.fmu_archive import (
 )
 from fmikit.stamp import source_digest
 
-from . import symbolic
+from .core._generated import STATE_NAMES  # fmu_plant/symbolic.py's names, without SymPy
 from .native_header import INTEGRATOR as INTEGRATOR  # re-exported: the C variable table's names
 from .native_header import KINDS as KINDS
 from .native_header import MAX_SUBSTEP as MAX_SUBSTEP
@@ -119,11 +119,14 @@ def python_model_description() -> bytes:
 
 
 def derivative_dependencies() -> list[tuple[str, list[str]]]:
-    """(state, [states and inputs its derivative depends on]) from the symbolic Jacobians' nonzeros."""
-    A, B, _ = symbolic.jacobians()
-    return [(s, [symbolic.STATE_NAMES[j] for j in range(A.shape[1]) if A[i, j] != 0]
-             + [symbolic.INPUT_NAMES[j] for j in range(B.shape[1]) if B[i, j] != 0])
-            for i, s in enumerate(symbolic.STATE_NAMES)]
+    """(state, [states and inputs its derivative depends on]) from the symbolic Jacobians' nonzeros
+    (SymPy is imported here, when a description is built, not when the FMU is checked or used)."""
+    from . import symbolic as model
+
+    A, B, _ = model.jacobians()
+    return [(s, [model.STATE_NAMES[j] for j in range(A.shape[1]) if A[i, j] != 0]
+             + [model.INPUT_NAMES[j] for j in range(B.shape[1]) if B[i, j] != 0])
+            for i, s in enumerate(model.STATE_NAMES)]
 
 
 def _add_derivatives(root) -> None:
@@ -135,7 +138,7 @@ def _add_derivatives(root) -> None:
     next_vr = max(int(sv.get("valueReference")) for sv in svs) + 1
     ud = root.find("UnitDefinitions")
     have = {u.get("name") for u in ud} if ud is not None else set()
-    for k, name in enumerate(symbolic.STATE_NAMES):
+    for k, name in enumerate(STATE_NAMES):
         du = DERIVATIVE_UNITS[unit[name]]
         if ud is not None and du not in have:
             u = ET.SubElement(ud, "Unit", name=du)
@@ -156,7 +159,7 @@ def _add_derivatives(root) -> None:
     iu = ms.find("InitialUnknowns")
     if iu is None:
         iu = ET.SubElement(ms, "InitialUnknowns")
-    for k in range(len(symbolic.STATE_NAMES)):  # no dependencies attribute: depends on every known
+    for k in range(len(STATE_NAMES)):  # no dependencies attribute: depends on every known
         ET.SubElement(iu, "Unknown", index=str(len(svs) + 1 + k))
 
 

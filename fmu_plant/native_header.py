@@ -2,7 +2,8 @@
 from the native modelDescription and checked against what the C code handles (Real variables with value
 references 0..n-1, the String ``integrator``, the state derivatives after them). The validation kind of each
 parameter is read off :func:`fmu_plant.core.params.check_value` and :func:`fmu_plant.core.integrators.substeps`
-by probing them.
+by probing them. The variable names come from the generated :mod:`fmu_plant.core._generated` (written from
+:mod:`fmu_plant.symbolic` by ``quadcosim codegen``), so checking or using the native FMU does not import SymPy.
 """
 
 from __future__ import annotations
@@ -12,7 +13,8 @@ import xml.etree.ElementTree as ET
 
 from fmikit.errors import FMUBuildError, PlantParameterError
 
-from . import symbolic
+# fmu_plant/symbolic.py's names, from the module generated from it: checking the FMU does not import SymPy
+from .core._generated import INPUT_NAMES, PARAM_NAMES, STATE_NAMES
 from .core.integrators import substeps
 from .core.params import check_value
 
@@ -49,9 +51,9 @@ def _derivatives(root) -> list:
     ders = [sv for sv in svs if sv.find("Real") is not None and sv.find("Real").get("derivative")]
     names = [svs[int(sv.find("Real").get("derivative")) - 1].get("name") for sv in ders]
     vrs = [int(sv.get("valueReference")) for sv in ders]
-    if names != list(symbolic.STATE_NAMES) or vrs != list(range(vrs[0] if vrs else 0, (vrs[0] if vrs else 0)
+    if names != list(STATE_NAMES) or vrs != list(range(vrs[0] if vrs else 0, (vrs[0] if vrs else 0)
                                                                + len(vrs))):
-        raise FMUBuildError(f"the derivatives must be of {symbolic.STATE_NAMES} in order with consecutive "
+        raise FMUBuildError(f"the derivatives must be of {STATE_NAMES} in order with consecutive "
                             f"value references, got {names} {vrs}")
     return ders
 
@@ -71,7 +73,7 @@ def _interface(root) -> tuple[list, list, dict]:
     if vrs != list(range(len(reals))):
         raise FMUBuildError(f"Real value references must be 0..{len(reals) - 1} in order, got {vrs}")
     vr = {sv.get("name"): int(sv.get("valueReference")) for sv in svs}
-    for name in (*symbolic.STATE_NAMES, *symbolic.INPUT_NAMES, *symbolic.PARAM_NAMES, MAX_SUBSTEP):
+    for name in (*STATE_NAMES, *INPUT_NAMES, *PARAM_NAMES, MAX_SUBSTEP):
         if name not in vr or name == INTEGRATOR:
             raise FMUBuildError(f"the plant modelDescription has no Real variable {name!r}")
     return reals, strings, vr
@@ -91,7 +93,7 @@ def _initial_parameters(root) -> dict[str, str]:
             raise FMUBuildError(f"initial unknown {by_index[int(unk.get('index'))].get('name')!r} must depend "
                                 f"on exactly one start parameter, got {deps}")
         initial[by_index[int(unk.get("index"))].get("name")] = by_index[int(deps[0])].get("name")
-    missing = [s for s in symbolic.STATE_NAMES if s not in initial]
+    missing = [s for s in STATE_NAMES if s not in initial]
     if missing:
         raise FMUBuildError(f"no InitialUnknowns entry for the state(s) {missing}")
     return initial
@@ -104,7 +106,7 @@ def _kind(sv, initial: dict[str, str]) -> str:
         return "QC_OUTPUT"
     if causality == "input":
         return "QC_INPUT"
-    if name in symbolic.PARAM_NAMES:
+    if name in PARAM_NAMES:
         return _rule(lambda v: check_value(name, v))
     if name == MAX_SUBSTEP:
         return _rule(lambda v: substeps(1.0, v))
@@ -157,10 +159,10 @@ def variables_header(md: bytes, guid: str, model_identifier: str = MODEL_IDENTIF
         *_real_tables(reals, initial, vr),
         "",
         "/* in the argument order of qc_rhs (fmu_plant/symbolic.py) */",
-        _table("int", "qc_state_vr", [str(vr[n]) for n in symbolic.STATE_NAMES], "QC_NX"),
-        _table("int", "qc_state0_vr", [str(vr[initial[n]]) for n in symbolic.STATE_NAMES], "QC_NX"),
-        _table("int", "qc_input_vr", [str(vr[n]) for n in symbolic.INPUT_NAMES], "QC_NU"),
-        _table("int", "qc_param_vr", [str(vr[n]) for n in symbolic.PARAM_NAMES], "QC_NP"),
+        _table("int", "qc_state_vr", [str(vr[n]) for n in STATE_NAMES], "QC_NX"),
+        _table("int", "qc_state0_vr", [str(vr[initial[n]]) for n in STATE_NAMES], "QC_NX"),
+        _table("int", "qc_input_vr", [str(vr[n]) for n in INPUT_NAMES], "QC_NU"),
+        _table("int", "qc_param_vr", [str(vr[n]) for n in PARAM_NAMES], "QC_NP"),
         "",
         f"#define QC_VR_MAX_SUBSTEP {vr[MAX_SUBSTEP]}",
         f"#define QC_VR_INTEGRATOR {vr[INTEGRATOR]}",
