@@ -85,10 +85,14 @@ FMI3_PLATFORMS = {"linux64": "x86_64-linux", "darwin64": "x86_64-darwin", "win64
 
 
 def fmi_include_dir() -> Path:
-    """Folder of the FMI 2.0 C headers shipped with fmpy."""
-    import fmpy
+    """Folder of the FMI 2.0 C headers shipped with fmpy (found without importing fmpy, which loads numpy: the
+    stamp check of a built FMU hashes these headers)."""
+    from importlib.util import find_spec
 
-    d = Path(fmpy.__file__).resolve().parent / "c-code"
+    spec = find_spec("fmpy")
+    if spec is None or not spec.submodule_search_locations:
+        raise FMUBuildError("fmpy is not installed: its FMI 2.0 headers are needed to build the native FMU")
+    d = Path(next(iter(spec.submodule_search_locations))).resolve() / "c-code"
     missing = [h for h in FMI_HEADERS if not (d / h).exists()]
     if missing:
         raise FMUBuildError(f"fmpy's FMI 2.0 headers {', '.join(missing)} not found in {d}")

@@ -4,7 +4,8 @@ SymPy is the one definition of the equations (fmu_plant/symbolic.py); what the n
 of it (the variable names) is in the module generated from it (fmu_plant/core/_generated.py), so a process that
 only checks the FMU's stamp and runs it -- the sweep client, each Dask worker, ``quadcosim evaluate`` -- never
 pays SymPy's import (about 0.8 s of CPU). SymPy is imported only when something is generated: the FMU's
-description (its Derivatives' dependencies) at a build, and ``quadcosim codegen``.
+description (its Derivatives' dependencies) at a build, and ``quadcosim codegen``. The stamp check does not import
+fmpy either (it locates fmpy's FMI headers, which the stamp hashes, without importing it).
 """
 
 from __future__ import annotations
@@ -28,12 +29,13 @@ from fmu_plant.build import ensure_fmu
 from fmu_plant import native_build, native_fmi3, native_header  # the builders' modules, imported for a check
 path = ensure_fmu("native")
 loaded_after_check = "sympy" in sys.modules
+fmpy_after_check = "fmpy" in sys.modules
 from cosim import run_scenario
 scenario = {"name": "sympy_free", "plant": {"kind": "fmu", "fmu": "native", "integrator": "rk4"},
             "duration": 0.05, "communication_step": 0.001, "controller": {"type": "pd"},
             "setpoint": {"x": 1.0, "y": 1.0}}
 result = run_scenario(scenario)
-print(json.dumps({"path": str(path), "after_check": loaded_after_check, "after_run": "sympy" in sys.modules,
+print(json.dumps({"path": str(path), "after_check": loaded_after_check, "fmpy_after_check": fmpy_after_check, "after_run": "sympy" in sys.modules,
                   "sympy_modules": sorted(m for m in sys.modules if m.split(".")[0] == "sympy")[:5],
                   "rows": len(result.time), "x_end": float(result["x"][-1])}))
 """
@@ -65,6 +67,8 @@ def test_checking_and_running_the_native_fmu_does_not_import_sympy(build_dir):
     assert Path(out["path"]) == fmu
     assert fmu.stat().st_mtime_ns == before, "the up-to-date FMU was rebuilt: the check path is not the one tested"
     assert not out["after_check"], f"ensure_fmu('native') on a built FMU imported {out['sympy_modules']}"
+    # the stamp hashes fmpy's FMI headers: found without importing fmpy (which loads numpy, ~0.5 s of CPU)
+    assert not out["fmpy_after_check"], "the stamp check of the native FMU imported fmpy"
     assert not out["after_run"], f"running the native FMU imported {out['sympy_modules']}"
     # the run did run the plant: 0.05 s at 1 ms steps, x moving towards the setpoint from rest
     assert out["rows"] >= 2 and 0.0 < out["x_end"] < 0.1
