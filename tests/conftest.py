@@ -31,7 +31,7 @@ FILE_TIERS = (
     ("test_native.py", "e2e"), ("test_native_cosim.py", "e2e"), ("test_native_stepping_loop.py", "e2e"),
     ("test_fmi3.py", "e2e"), ("test_testfmus.py", "e2e"), ("test_system_engine.py", "e2e"),
     ("test_system_errors.py", "e2e"), ("test_controllers_mpc_offset_free.py", "e2e"), ("test_layering.py", "e2e"),
-    ("test_controllers_benchmark_twins.py", "e2e"),
+    ("test_controllers_benchmark_twins.py", "e2e"), ("test_native_me.py", "e2e"),
     ("test_cli_startup.py", "e2e"),  # a python process per check of what start-up imports
     ("test_safe_yaml_linear.py", "hardening"),
 )
@@ -69,6 +69,8 @@ TEST_TIERS = (
     ("test_api.py::test_three_lines_run_a_scenario_and_give_its_metrics", "e2e"),
     ("test_api.py::test_import_is_lazy_and_env_id_registers_the_environment", "e2e"),
     ("test_fmu_model_controllers.py::test_step_xy_with_the_fmu_model_matches_the_analytic_run", "e2e"),
+    ("test_controllers_benchmark_runs.py::test_more_structures_than_are_kept_each_run_once", "e2e"),
+    ("test_plant.py::test_build_is_reproducible", "e2e"),  # a second FMU build
 )
 
 
