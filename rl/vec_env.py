@@ -299,13 +299,16 @@ class FMUVecEnv(_Advance, VectorEnv):
     def _reset_done(self, done, step_infos):
         """Same-step autoreset, as SyncVectorEnv: an ended env's step info goes into final_info, its reset
         info to the top."""
-        infos = {}
-        for i in range(self.num_envs):
-            info = self._last_info(step_infos, i)
-            if done[i]:
-                infos = self._add_info(infos, {"final_obs": self._obs[i].copy(), "final_info": info}, i)
-                self._obs[i], info = self._reset_one(i)
+        ended = np.flatnonzero(done).tolist()
+        finals = {i: _own(self._last_info(step_infos, i)) for i in ended}  # (rows of 2-D arrays are views)
+        infos = step_infos  # (this step's own arrays): the other envs' entries stay as they are
+        for i in ended:
+            _hide(infos, i)  # as if env i had added no step info (the value an absent entry has)
+            infos = self._add_info(infos, {"final_obs": self._obs[i].copy(), "final_info": finals[i]}, i)
+            self._obs[i], info = self._reset_one(i)
             infos = self._add_info(infos, info, i)
+        if ended:
+            _prune(infos)
         return infos
 
     def _last_info(self, infos, i) -> dict:
@@ -355,6 +358,34 @@ class FMUVecEnv(_Advance, VectorEnv):
         for i, v in zip(indices, values):
             setattr(self.envs[i], name, v)
         self._load_task()
+
+
+def _hide(infos: dict, i: int) -> None:
+    """Env i's entries of batched infos set to what Gymnasium's _add_info leaves for an env without them
+    (mask False; 0, or None in an object array)."""
+    for k, v in infos.items():
+        if k.startswith("_"):
+            continue
+        if isinstance(v, dict):
+            _hide(v, i)
+        else:
+            v[i] = None if v.dtype == object else 0
+        infos[f"_{k}"][i] = False
+
+
+def _own(info: dict) -> dict:
+    """``info`` with its arrays copied (out of the batched arrays they view)."""
+    return {k: _own(v) if isinstance(v, dict) else v.copy() if isinstance(v, np.ndarray) else v
+            for k, v in info.items()}
+
+
+def _prune(infos: dict) -> None:
+    """Drop the keys no env has any more (Gymnasium's infos hold a key only when some env added it)."""
+    for k in [k for k in infos if not k.startswith("_")]:
+        if isinstance(infos[k], dict):
+            _prune(infos[k])
+        if not infos[f"_{k}"].any():
+            del infos[k], infos[f"_{k}"]
 
 
 def make_fmu_vec_env(num_envs: int = 1, vector_kwargs: dict | None = None, **env_kwargs) -> FMUVecEnv:

@@ -14,6 +14,25 @@ from .config import EnvConfigError
 _SB3 = None
 
 
+def _rows(infos: dict, n: int) -> list[dict]:
+    """The n envs' info dicts out of batched infos (Gymnasium's dict of arrays with ``_key`` masks): each
+    key's array read once, not each env's keys one by one (FMUVecEnv._last_info, the same values)."""
+    rows = [{} for _ in range(n)]
+    for k, v in infos.items():
+        mask = infos.get(f"_{k}")
+        if k.startswith("_") or mask is None:
+            continue
+        have = np.flatnonzero(mask).tolist()
+        if isinstance(v, dict):
+            nested = _rows(v, n)
+            for i in have:
+                rows[i][k] = nested[i]
+        else:
+            for i in have:
+                rows[i][k] = v[i]
+    return rows
+
+
 def _sb3_class():
     global _SB3
     if _SB3 is not None:
@@ -54,7 +73,7 @@ def _sb3_class():
             self._ret += rew
             self._len += 1
             done = term | trunc
-            rows = [self.venv._last_info(infos, i) for i in range(self.num_envs)]
+            rows = _rows(infos, self.num_envs)
             for i in np.flatnonzero(done).tolist():
                 final = rows[i].get("final_info", {})
                 row = dict(final)
