@@ -144,7 +144,7 @@ def install_wheel(base: Path) -> dict:
     venv = base / "venv"
     subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True, timeout=120)
     py = venv / "bin" / "python"
-    p = subprocess.run([sys.executable, "-m", "pip", "--python", str(py), "install", "--no-deps", "-q",
+    p = subprocess.run([sys.executable, "-m", "pip", "--python", str(py), "install", "--no-deps", "-q", "--no-compile",
                         "--disable-pip-version-check", str(wheel)], capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr[-3000:]
     site = subprocess.run([str(py), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
@@ -190,14 +190,14 @@ REGENERATED = {
 
 def regenerate(installed: dict, name: str, work: Path) -> dict:
     """Run the command of ``REGENERATED[name]`` with the installed wheel in the empty folder ``work``;
-    {"cwd": work, "out": its output folder, "stderr": what it printed there}."""
+    {"cwd": work, "out": its output folder, "stdout", "stderr": what it printed (their ends)}."""
     command = REGENERATED[name]
     p = subprocess.run([installed["script"], *shlex.split(command.command)[1:]], cwd=work, env=installed["env"],
                        capture_output=True, text=True, timeout=1800)
     assert p.returncode == 0, f"{command.command}: exit {p.returncode}\n{p.stdout[-2000:]}\n{p.stderr[-3000:]}"
     out = work / command.out
     assert out.is_dir(), f"{command.command} wrote no {command.out}"
-    return {"cwd": str(work), "out": str(out), "stderr": p.stderr[-20000:]}
+    return {"cwd": str(work), "out": str(out), "stdout": p.stdout[-20000:], "stderr": p.stderr[-20000:]}
 
 
 def _regeneration_key(name: str) -> str:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -334,18 +335,17 @@ def test_step_metrics_on_any_signal():
 
 
 @pytest.mark.e2e  # a whole PPO training / every paper scenario / long runs: not the inner loop
-def test_paper_command_runs_every_paper_scenario(tmp_path, plant_fmu, monkeypatch, capsys):
-    """`quadcosim paper`: every scenario of scenarios/paper/ saved complete, plus the comparison."""
-    import cosim.master
-
-    monkeypatch.setattr(cosim.master, "plant_fmu_path", lambda kind="python": plant_fmu)
-    assert main(["paper", "--out", str(tmp_path), "--no-plot"]) == 0
-    assert "table3_xy_nonlinear | x | 20.83 | 20.83" in capsys.readouterr().out
+def test_paper_command_runs_every_paper_scenario(regenerated):
+    """`quadcosim paper`: every scenario of scenarios/paper/ saved complete, plus the comparison (README's
+    command, run once a session from the wheel: tests/session_builds.py ``REGENERATED``)."""
+    run = regenerated("paper")["paper"]
+    out = Path(run["out"])
+    assert "table3_xy_nonlinear | x | 20.83 | 20.83" in run["stdout"]
     names = sorted(p.stem for p in PAPER_DIR.glob("*.yaml"))
-    assert sorted(p.name for p in tmp_path.iterdir() if p.is_dir()) == names
+    assert sorted(p.name for p in out.iterdir() if p.is_dir()) == names
     for name in names:
-        assert Result.load(tmp_path / name).complete
-    summary = json.loads((tmp_path / "summary.json").read_text())
+        assert Result.load(out / name).complete
+    summary = json.loads((out / "summary.json").read_text())
     for row in summary["paper_tables"]:
         assert row["overshoot"] == pytest.approx(row["published_overshoot"], abs=0.05)
         assert row["rise_time_paper"] == pytest.approx(row["published_rise_time_paper"], abs=2e-3)
