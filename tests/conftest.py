@@ -77,10 +77,10 @@ TEST_TIERS = (
 #: the work units that take longest, run first (patterns on ``file::test[params]``; earlier patterns first, the
 #: rest keep their order): under pytest-xdist (scripts/test.sh: ``--dist loadgroup --no-loadscope-reorder``) the
 #: first unit goes to one worker, the second to the other, so that neither ends the session on a long one.
-#: README's blocks come first: they need the session's regenerations (tests/session_builds.py REGENERATED),
-#: which the test makes while its blocks run, and which test_committed_results' units (from the other end of
-#: the list) and test_wheel make on the other worker; the cross-compilers, which need no wheel, keep that
-#: worker busy while the wheel is built.
+#: README's work units come first (test_docs: one per group of blocks, those copying the session's
+#: regenerations of tests/session_builds.py REGENERATED first): each makes the regenerations it copies while
+#: its blocks run, unless the other worker is making them (test_committed_results' units ask from the other
+#: end of the list, test_wheel for all); the cross-compilers, which need no wheel, come next.
 LONG_FIRST = ("test_docs.py::*README.md*", "test_cross_platforms.py::*", "test_committed_results.py::*",
               "test_wheel.py::*", "test_docs.py::*", "test_fuzz_*.py::*", "test_sweep_external_cluster.py::*",
               "test_hardening_*.py::*", "test_sweep*.py::*", "test_interop_*.py::*", "test_ecos.py::*",
