@@ -27,7 +27,7 @@ def register(sub):
                                    "the native plant FMU; writes README.md (tables, summary), results.json, "
                                    "figures. Cost: 24 co-simulations per random goal (4 sets x 6 controllers; "
                                    "2400 of 5 s each for the default 100) and 18 step and tracking runs, about "
-                                   "225 s of CPU in all (about 2 minutes on two quiet cores, several times that "
+                                   "200 s of CPU in all (about 2 minutes on two quiet cores, several times that "
                                    "on a loaded machine; benchmarks/RESULTS.md); --episodes 10 about a tenth. A "
                                    "progress bar (plain lines in a log) counts the runs.")
     p.add_argument("--out", default=str(RUNS / "controllers"), help="output folder (default runs/controllers; the "
