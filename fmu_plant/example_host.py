@@ -13,7 +13,7 @@ from pathlib import Path
 
 from fmikit.errors import FMUBuildError
 
-from . import symbolic
+from .core._generated import INPUT_NAMES, STATE_NAMES  # fmu_plant/symbolic.py's names, without SymPy
 from .native_build import NATIVE_DIR, _platform, fmi_include_dir
 
 EXAMPLE_HOST = NATIVE_DIR / "example_host.c"
@@ -33,7 +33,7 @@ def compile_example_host(out_dir: os.PathLike | str, cc: str | None = None) -> P
 
 
 def run_example_host(host: Path, fmu: os.PathLike | str, inputs, step_size: float, workdir: os.PathLike | str,
-                     input_names=symbolic.INPUT_NAMES, output_names=symbolic.STATE_NAMES):
+                     input_names=INPUT_NAMES, output_names=STATE_NAMES):
     """Run ``fmu`` (any plant FMU) in the C host with ``inputs[k]`` held over step ``k``.
 
     Returns ``(completed process, outputs as a list of rows or None, seconds of stepping or None)``;

@@ -26,7 +26,7 @@ ROOT = Path(__file__).resolve().parent.parent
 USE = """
 import json, sys
 from fmu_plant.build import ensure_fmu
-from fmu_plant import native_build, native_fmi3, native_header  # the builders' modules, imported for a check
+from fmu_plant import example_host, native_build, native_fmi3, native_header  # the C side's modules
 path = ensure_fmu("native")
 loaded_after_check = "sympy" in sys.modules
 fmpy_after_check = "fmpy" in sys.modules
