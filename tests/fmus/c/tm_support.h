@@ -163,7 +163,7 @@ static int tm_set_f64(qc_instance *c, const char *fn, const unsigned int vr[], s
 #if TM_HAS_INT32 || TM_HAS_BOOLEAN
 /* Int32 and Boolean through int */
 static int tm_get_ints(qc_instance *c, const char *fn, int type, const unsigned int vr[], size_t n, int v[]) {
-    double x;
+    double x = 0.0; /* (set by tm_get before it is read; -O3 cannot see that: maybe-uninitialized) */
     size_t i;
     for (i = 0; i < n; i++) {
         if (tm_get(c, fn, type, &vr[i], 1, &x) != QC_OK) return QC_ERROR;
