@@ -182,12 +182,13 @@ def rebuild_scenario_model() -> None:
 
 
 # ------------------------------------------------------------- loading
-def read_input(path_or_mapping, base_dir=None, source=None, what="scenario", caller="load_scenario"):
+def read_input(path_or_mapping, base_dir=None, source=None, what="scenario", caller="load_scenario",
+               copy_mapping=True):
     """(raw mapping, folder relative paths are read from, source file name) of a YAML file (read by
-    :func:`cosim.safe_yaml.read_yaml`) or a mapping (deep-copied; relative paths from ``base_dir`` or the
-    current folder); a :class:`ScenarioError` when it is empty or not a mapping."""
+    :func:`cosim.safe_yaml.read_yaml`) or a mapping (deep-copied unless ``copy_mapping`` is false; relative
+    paths from ``base_dir`` or the current folder); a :class:`ScenarioError` when it is empty or not a mapping."""
     if isinstance(path_or_mapping, Mapping):
-        raw = copy.deepcopy(dict(path_or_mapping))
+        raw = copy.deepcopy(dict(path_or_mapping)) if copy_mapping else path_or_mapping
         base = Path(base_dir) if base_dir is not None else Path.cwd()
     elif isinstance(path_or_mapping, (str, os.PathLike)):
         path = Path(path_or_mapping)
@@ -215,15 +216,18 @@ def other_file_kind(raw) -> str | None:
     return None
 
 
-def load_scenario(path_or_mapping, base_dir=None, source=None) -> Scenario:
+def load_scenario(path_or_mapping, base_dir=None, source=None, *, copy: bool = True) -> Scenario:
     """Validate a scenario file (YAML) or mapping; return a frozen :class:`Scenario`.
+
+    ``copy=False``: the mapping is the caller's own fresh copy, used for nothing else (a sweep point's, made by
+    :func:`fmikit.keypath.apply_values`), so it is not deep-copied a second time (~0.1 ms of a point).
 
     Raises:
         ScenarioError: every problem found, each with its key path, and the file name
     """
     if isinstance(path_or_mapping, Scenario):
         return path_or_mapping
-    raw, base, source = read_input(path_or_mapping, base_dir, source, "scenario", "load_scenario")
+    raw, base, source = read_input(path_or_mapping, base_dir, source, "scenario", "load_scenario", copy)
     if raw.get("kind") == "system":
         raise ScenarioError(["kind: 'system' makes this a system file: load it with cosim.system.load_system "
                              "(quadcosim check and run take both kinds)"], source)

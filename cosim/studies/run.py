@@ -34,6 +34,7 @@ from ``/proc`` and with py-spy; benchmarks/RESULTS.md has the figures and the lo
 
 from __future__ import annotations
 
+import copy
 import math
 import os
 import sys
@@ -78,6 +79,8 @@ def _flatten_metrics(metrics, prefix="", out=None) -> dict:
 
 
 def _finite_or_none(v):
+    if type(v) is float or v is None:  # (what the metrics hold: the same value, without the checks below)
+        return v
     if hasattr(v, "item"):
         v = v.item()
     if isinstance(v, bool) or v is None or isinstance(v, str):
@@ -102,7 +105,20 @@ def evaluate(scenario, result) -> dict:
 
     # the array passes in C where they can be built (the same numbers: tests/test_sweep_metrics_native.py)
     flat = _flatten_metrics(compute_metrics(result, scenario, kernels=kernels()))
-    return {k: _finite_or_none(v) for k, v in flat.items() if _NOT_METRICS_SET.isdisjoint(k.split("."))}
+    return {k: _finite_or_none(v) for k, v in flat.items() if _is_metric(k)}
+
+
+_SCALARS = (float, int, str, bool, type(None))  # a point's values that need no copy
+_METRIC_KEYS: dict = {}  # flat metric name -> whether it goes in the table (the same few dozen names every point)
+
+
+def _is_metric(key: str) -> bool:
+    got = _METRIC_KEYS.get(key)
+    if got is None:
+        got = _NOT_METRICS_SET.isdisjoint(key.split("."))
+        if len(_METRIC_KEYS) < 4096:
+            _METRIC_KEYS[key] = got
+    return got
 
 
 _PLANT_PATHS: dict = {}  # (plant FMU kind, build folder's variables) -> (path, (size, mtime)): checked once
@@ -135,7 +151,9 @@ def run_point(base: Mapping, values: Mapping, fmu_path=None, base_dir=None, traj
     t0, c0 = time.perf_counter(), time.process_time()
     rec = {"status": "ok", "error_type": "", "error": "", "metrics": {}}
     try:
-        scenario = validate_scenario(apply_values(base, values), base_dir)
+        # one copy of the base (apply_values'), not two: the values set in it copied here unless scalars
+        mapping = apply_values(base, {k: v if type(v) in _SCALARS else copy.deepcopy(v) for k, v in values.items()})
+        scenario = validate_scenario(mapping, base_dir, copy=False)
         if fmu_path is None and scenario.plant.kind == "fmu":
             fmu_path = plant_path(scenario.plant.fmu_kind)
         # a trajectory asks for the whole Result; otherwise the structure's prepared run (its values written

@@ -92,11 +92,12 @@ def _load_yaml(path: Path):
     return read_yaml(path)
 
 
-def validate_scenario(mapping, base_dir=None):
-    """Validate a scenario mapping; return the config (ScenarioError on problems)."""
+def validate_scenario(mapping, base_dir=None, copy: bool = True):
+    """Validate a scenario mapping; return the config (ScenarioError on problems). ``copy=False``: the
+    mapping is the caller's fresh copy (:func:`cosim.scenario.load_scenario`)."""
     from cosim.scenario import load_scenario
 
-    return load_scenario(mapping, base_dir=base_dir)
+    return load_scenario(mapping, base_dir=base_dir, copy=copy)
 
 
 def _config_value(config, path):
