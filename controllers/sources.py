@@ -192,7 +192,12 @@ class Sum(Source):
             p.reset(t0)
 
     def value(self, t):
-        return sum(p.value(t) for p in self.parts)
+        # added left to right from 0.0 (what sum() does up to Python 3.11; 3.12's sum() compensates its
+        # rounding): the law the C twin repeats (cosim/native/fixed_step_loop.c, qc_sum)
+        s = 0.0
+        for p in self.parts:
+            s += p.value(t)
+        return s
 
 
 class SetpointSteps(Block):

@@ -46,8 +46,10 @@ from .native_library import _LIBRARY, _SUFFIX, FLAGS, LOOP_SOURCE, library  # no
 from .native_twins import (
     PYTHON,
     TWINS,
+    VALUE_KINDS,
     pd_fmu_parameters,
     pd_twin_fmu,
+    source_values,
     stepped_instance,
     twin,
     twin_values,
@@ -139,10 +141,8 @@ def _twin_values(block, kind, n_out):
         par = [v for ev, x, y in block.steps for v in (ev - 1e-9 * max(1.0, abs(ev)), x, y)]
         out[:] = block._current
         code = STEPS
-    elif kind == "constant":
-        par, code = [block.v], CONSTANT
-    elif kind == "step":  # (the same threshold rule)
-        par, code = [block.time - 1e-9 * max(1.0, abs(block.time)), block.v, block.before], STEP
+    elif kind in ("constant", "step"):  # (the same threshold rule)
+        code, par = source_values(block, kind)
     else:
         par = [block.L, block.f_min, block.f_max]
         code = LIMITS
@@ -180,7 +180,7 @@ class CompiledLoop:
                 if held is not None:
                     self.delays.append((b, held))
                 kind = twin(inner) if not hasattr(inner, "fmu") else None
-                if kind in ("steps", "limits", "constant", "step", "gust", "pid", "lqr"):
+                if kind in ("steps", "limits", "constant", "step") or kind in VALUE_KINDS:
                     comps.append(self._simple_twin(inner, kind, in_sig, out_sig, u.k, held))
                     continue
                 fmu = self._pd_twin(inner) if kind == "pd" else inner.fmu
@@ -221,7 +221,7 @@ class CompiledLoop:
         """A C twin without an FMU: SetpointSteps (``steps``), MotorLimits (``limits``), Constant (``constant``)
         or Step (``step``)."""
         dstate = None
-        if kind in ("gust", "pid", "lqr"):  # the laws with a floating-point state (native_twins.twin_values)
+        if kind in VALUE_KINDS:  # the laws of native_twins.twin_values (with a floating-point state)
             code, par, istate, dstate = twin_values(block, kind)
             par, out, istate, dstate = _array(par, float), np.zeros(len(out_sig)), _array(istate, _LONG), \
                 _array(dstate, float)

@@ -4,7 +4,9 @@
 :class:`~fmikit.runtime.FMUInstance`, every block an FMU block of one or a block of :data:`TWINS`);
 :func:`twin` gives a block's C twin kind; the PD block's twin is the native PD controller FMU
 (:func:`pd_twin_fmu`) started with :func:`pd_fmu_parameters`; the PID, LQR and gust twins are laws of the C file
-started with :func:`twin_values` (and their state written back by :func:`write_back`). A block without a twin
+started with :func:`twin_values` (and their state written back by :func:`write_back`); a
+:class:`~controllers.sources.Sum` of Constant, Step and Gust sources (a steady wind plus a gust on one input) is
+the sum of its parts' laws in C (:data:`SUM_PARTS`). A block without a twin
 that samples every k >= 2 communication steps (a sample-and-hold block: an MPC or a policy at 50 Hz on a 1 ms
 plant step) runs in Python inside the compiled loop (:func:`python_block`): the loop stops when it is due, and
 the plant is stepped in C between its samples.
@@ -33,17 +35,19 @@ _TWIN_KINDS: dict = {}  # block class -> the kind of its C twin
 
 
 def twin(block) -> str | None:
-    """The kind of C twin ``block`` has (``"steps"``, ``"limits"``, ``"pd"``) or None."""
+    """The kind of C twin ``block`` has (``"steps"``, ``"limits"``, ``"pd"``, ``"sum"``, ...) or None."""
     if not _TWIN_KINDS:  # (the classes imported on first use, not with this module)
         from controllers.actuator import MotorLimits
         from controllers.lqr import LQR
         from controllers.pd import CascadedPD
         from controllers.pid import CascadedPID
-        from controllers.sources import Constant, Gust, SetpointSteps, Step
+        from controllers.sources import Constant, Gust, SetpointSteps, Step, Sum
 
         _TWIN_KINDS.update({SetpointSteps: "steps", MotorLimits: "limits", CascadedPD: "pd", Constant: "constant",
-                            Step: "step", Gust: "gust", CascadedPID: "pid", LQR: "lqr"})
+                            Step: "step", Gust: "gust", CascadedPID: "pid", LQR: "lqr", Sum: "sum"})
     kind = _TWIN_KINDS.get(type(block))
+    if kind == "sum" and not all(_TWIN_KINDS.get(type(p)) in SUM_PARTS for p in block.parts):
+        return None
     if kind == "pd" and len(block.inputs) != 8:  # the PD FMU's inputs (x_des, y_des, state); not a variant
         return None
     if kind == "lqr" and len(block._k[0]) > 8:  # (the C law's z has at most 8 entries)
@@ -54,9 +58,31 @@ def twin(block) -> str | None:
 
 
 #: the blocks with a C twin (see the module docstring)
-TWINS = ("SetpointSteps", "MotorLimits", "CascadedPD", "Constant", "Step", "Gust", "CascadedPID", "LQR")
-#: the C file's kinds of the twins of :func:`twin_values` and of a Python block (QC_PYTHON .. QC_LQR)
-PYTHON, GUST, PID, LQR = 6, 7, 8, 9
+TWINS = ("SetpointSteps", "MotorLimits", "CascadedPD", "Constant", "Step", "Gust", "CascadedPID", "LQR",
+         "Sum (of Constant, Step, Gust)")
+#: the C file's kinds of the twins of :func:`twin_values` and of a Python block (QC_CONSTANT .. QC_SUM)
+CONSTANT, STEP, PYTHON, GUST, PID, LQR, SUM = 4, 5, 6, 7, 8, 9, 10
+#: the twin kinds started with :func:`twin_values` (the others: cosim.native_loop._twin_values)
+VALUE_KINDS = ("gust", "pid", "lqr", "sum")
+#: the twin kinds a ``sum`` twin adds (each part: its C kind and its parameters, padded to SUM_SLOT numbers)
+SUM_PARTS, SUM_SLOT = ("constant", "step", "gust"), 7
+
+
+def _threshold(event: float) -> float:
+    """controllers.sources._reached(t, event) is t >= this (computed here, once)."""
+    return event - 1e-9 * max(1.0, abs(event))
+
+
+def source_values(block, kind: str) -> tuple[int, list]:
+    """(the C file's kind, its parameters) of the source ``block`` of ``kind`` ``constant``, ``step`` or ``gust``."""
+    if kind == "constant":
+        return CONSTANT, [block.v]
+    if kind == "step":
+        return STEP, [_threshold(block.time), block.v, block.before]
+    if kind == "gust":
+        return GUST, [_threshold(block.start), _threshold(block.end), block.v, block.start, block.end,
+                      0.0 if block.shape == "rect" else 1.0]
+    raise ValueError(f"no source values for kind {kind!r}")
 
 
 def python_block(unit) -> bool:
@@ -68,12 +94,15 @@ def python_block(unit) -> bool:
 
 def twin_values(block, kind: str):
     """(the C file's kind, its parameters, its integer state, its floating-point state) of the twin of ``block``
-    of ``kind`` ``"gust"``, ``"pid"`` or ``"lqr"`` (the block just reset: its state is read from it)."""
+    of ``kind`` ``"gust"``, ``"pid"``, ``"lqr"`` or ``"sum"`` (the block just reset: its state is read from it)."""
     if kind == "gust":
-        # _reached(t, event): t >= event - 1e-9 * max(1.0, abs(event)), the thresholds computed here
-        par = [block.start - 1e-9 * max(1.0, abs(block.start)), block.end - 1e-9 * max(1.0, abs(block.end)),
-               block.v, block.start, block.end, 0.0 if block.shape == "rect" else 1.0]
-        return GUST, par, [0], [0.0]
+        return GUST, source_values(block, kind)[1], [0], [0.0]
+    if kind == "sum":  # its parts in order, SUM_SLOT numbers each: (C kind, its parameters, zeros)
+        par = []
+        for p in block.parts:
+            code, values = source_values(p, twin(p))
+            par += [float(code), *values, *[0.0] * (SUM_SLOT - 1 - len(values))]
+        return SUM, par, [0], [0.0]
     if kind == "pid":
         law, lim = block.law, block.motor_limits
         f_min, f_max, L = lim if lim is not None else (0.0, 0.0, 1.0)
@@ -159,5 +188,6 @@ def pd_twin_fmu() -> Path:
     return checked_once(_PD_FMU, key, ensure_native_pd_fmu)
 
 
-__all__ = ["GUST", "LQR", "PID", "PYTHON", "TWINS", "pd_fmu_parameters", "pd_twin_fmu", "python_block",
-           "stepped_instance", "twin", "twin_values", "why_not", "write_back"]
+__all__ = ["CONSTANT", "GUST", "LQR", "PID", "PYTHON", "STEP", "SUM", "SUM_PARTS", "SUM_SLOT", "TWINS", "VALUE_KINDS",
+           "pd_fmu_parameters", "pd_twin_fmu", "python_block", "source_values", "stepped_instance", "twin",
+           "twin_values", "why_not", "write_back"]

@@ -172,10 +172,12 @@ def test_python_blocks_and_pythonfmu_fmus_keep_the_python_loop(tmp_path, native_
     doc = yaml.safe_load((ROOT / "scenarios" / "wind_gust_hover.yaml").read_text())
     doc["plant"]["fmu"] = "native"
     doc["duration"] = 0.05
+    # (a Sum of Constant and Gust parts has a C twin, tests/test_native_sum_twin.py; a sine part has none)
+    doc["disturbances"].append({"signal": "wind_fx", "type": "sine", "amplitude": 0.01, "frequency": 1.0})
     res = run_scenario(load_scenario(doc), fmu_path=native_fmu)
     assert res.metadata["loop"] == "python"
-    assert "is neither an FMU nor one of SetpointSteps, MotorLimits, CascadedPD, Constant, Step" in \
-        res.metadata["loop_reason"]
+    assert "block 'disturbance_wind_fx' (Sum) is neither an FMU nor one of SetpointSteps, MotorLimits, CascadedPD, " \
+        "Constant, Step" in res.metadata["loop_reason"]
     ssp = export_ssp(_step_xy(), tmp_path / "mixed.ssp", plant_fmu=native_fmu, pd_fmu=pd_fmu, fmu="native")
     err, mixed = _run(ssp, "gauss-seidel", "auto", stop_time=0.05)
     assert err is None and mixed.metadata["loop"] == "python"
@@ -448,4 +450,5 @@ def test_a_system_the_compiled_loop_cannot_step_says_why(test_fmu, tmp_path):
     r = run_system(path)
     assert r.metadata["loop"] == "python"
     assert r.metadata["loop_reason"] == "block 'push' (Sine) is neither an FMU nor one of SetpointSteps, " \
-        "MotorLimits, CascadedPD, Constant, Step, Gust, CascadedPID, LQR nor a block sampling every 2 or more steps"
+        "MotorLimits, CascadedPD, Constant, Step, Gust, CascadedPID, LQR, Sum (of Constant, Step, Gust) nor a block " \
+        "sampling every 2 or more steps"

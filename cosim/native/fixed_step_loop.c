@@ -24,6 +24,8 @@
  *   QC_STEP    controllers.sources.Step: par = (threshold, value, before), the threshold as for QC_STEPS
  *   QC_GUST    controllers.sources.Gust: par = (start threshold, end threshold, value, start, end, shape: 0 rect,
  *              1 one_minus_cosine)
+ *   QC_SUM     controllers.sources.Sum of Constant, Step and Gust sources: par = 7 numbers per part, in its order
+ *              (the part's kind QC_CONSTANT, QC_STEP or QC_GUST, its par, zeros); added left to right from 0.0
  *   QC_PID     controllers.pid.CascadedPID (its PD law controllers.pd_law.PDLaw): par = see qc_pid;
  *              dstate = (I_x, I_y, the law's previous phi_des), istate[0] = samples with an integral frozen
  *   QC_LQR     controllers.lqr.LQR: par = see qc_lqr; dstate = (I_x, I_y)
@@ -49,11 +51,11 @@ typedef int (*qc_do_step3_fn)(void *c, double t, double h, bool no_set_prior_sta
                               bool *terminate, bool *early_return, double *last_time);
 
 enum { QC_FMI2 = 0, QC_FMI3 = 1, QC_STEPS = 2, QC_LIMITS = 3, QC_CONSTANT = 4, QC_STEP = 5, QC_PYTHON = 6,
-       QC_GUST = 7, QC_PID = 8, QC_LQR = 9 };
+       QC_GUST = 7, QC_PID = 8, QC_LQR = 9, QC_SUM = 10 };
 
 /* one component; the field order is cosim/native_loop.py's _Component */
 typedef struct {
-    long kind;      /* QC_FMI2 .. QC_STEP */
+    long kind;      /* QC_FMI2 .. QC_SUM */
     void *set_real; /* FMUs: fmi2SetReal / fmi3SetFloat64 */
     void *get_real; /* fmi2GetReal / fmi3GetFloat64 */
     void *do_step;  /* fmi2DoStep / fmi3DoStep */
@@ -122,6 +124,21 @@ static double qc_gust(const double *p, double t) {
     if (!(t >= p[0]) || t >= p[1]) return 0.0;
     if (p[5] == 0.0) return p[2];
     return 0.5 * p[2] * (1.0 - cos(2.0 * 3.141592653589793 * (t - p[3]) / (p[4] - p[3])));
+}
+
+/* controllers.sources.Constant.value, Step.value (v if _reached(t, time) else before) and Gust.value */
+static double qc_source(long kind, const double *p, double t) {
+    if (kind == QC_CONSTANT) return p[0];
+    if (kind == QC_STEP) return t >= p[0] ? p[1] : p[2];
+    return qc_gust(p, t);
+}
+
+/* controllers.sources.Sum.value: s = 0.0, then s += each part's value, in order */
+static double qc_sum(const qc_component *f, double t) {
+    double s = 0.0;
+    long i;
+    for (i = 0; i + 7 <= f->n_par; i += 7) s += qc_source((long)f->par[i], f->par + i + 1, t);
+    return s;
 }
 
 /* controllers.pid.CascadedPID.step with its law controllers.pd_law.PDLaw.__call__, operation for operation.
@@ -215,16 +232,12 @@ static long qc_step(qc_component *f, double t, double step, long *status) {
         qc_limits(f);
         return 0;
     }
-    if (f->kind == QC_CONSTANT) { /* controllers.sources.Constant.value */
-        f->out_buf[0] = f->par[0];
+    if (f->kind == QC_CONSTANT || f->kind == QC_STEP || f->kind == QC_GUST) {
+        f->out_buf[0] = qc_source(f->kind, f->par, t);
         return 0;
     }
-    if (f->kind == QC_STEP) { /* controllers.sources.Step.value: v if _reached(t, time) else before */
-        f->out_buf[0] = t >= f->par[0] ? f->par[1] : f->par[2];
-        return 0;
-    }
-    if (f->kind == QC_GUST) {
-        f->out_buf[0] = qc_gust(f->par, t);
+    if (f->kind == QC_SUM) {
+        f->out_buf[0] = qc_sum(f, t);
         return 0;
     }
     if (f->kind == QC_PID) {
