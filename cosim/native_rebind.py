@@ -15,7 +15,7 @@ import numpy as np
 
 from .engine_blocks import OneStepDelay
 from .native_loop import _twin_values
-from .native_twins import PYTHON, pd_fmu_parameters, stepped_instance, twin, twin_values
+from .native_twins import PYTHON, VALUE_KINDS, pd_fmu_parameters, stepped_instance, twin, twin_values
 
 
 class Restructured(Exception):
@@ -76,7 +76,7 @@ def rebind(table, master):
             continue
         if (type(b) is OneStepDelay) != (comp.held is not None):
             raise Restructured(f"unit {u.name!r}: its exchange changed")
-        if kind in ("gust", "pid", "lqr"):  # the twins of native_twins.twin_values
+        if kind in VALUE_KINDS:  # the twins of native_twins.twin_values (their floating-point state too)
             code, par, istate, dstate = twin_values(inner, kind)
             arrays = table._keep[pos]
             if code != comp.kind or len(par) != len(arrays[4]) or len(dstate) != len(arrays[6]):

@@ -118,3 +118,26 @@ def test_a_result_of_the_cheap_run_has_the_columns_of_run_scenario(base, fmu):
     for k in ref.columns:
         assert np.array_equal(got[k], ref[k]), k
     prepared.close_prepared()
+
+
+def test_a_sum_of_disturbances_keeps_its_table_and_equals_fresh_runs(fmu, monkeypatch):
+    """Every twin kind with values of its own (native_twins.VALUE_KINDS: here the Sum of a constant headwind
+    and a gust on wind_fx, and the single gust on wind_fy) is rebound, not rebuilt, point after point."""
+    doc = yaml.safe_load((ROOT / "scenarios" / "wind_gust_hover.yaml").read_text())
+    doc["plant"]["fmu"] = "native"
+    doc["duration"] = 3.0
+    where = str(ROOT / "scenarios")
+    points = [{"disturbances[1].value": v, "plant.params.m": m}
+              for v, m in ((0.1, 0.18), (0.37, 0.2), (0.0, 0.15), (0.25, 0.22))]
+    prepared.close_prepared()
+    reused, tables = [], []
+    for p in points:  # (a structure's first run is a plain one: its table is made on the second)
+        reused.append({k: v for k, v in run_point(doc, p, fmu, where).items() if k not in JOURNAL_ONLY})
+        tables += [q.table for q in prepared._prepared().values() if isinstance(q, prepared.PreparedPreset)]
+    assert len(tables) == 3 and tables[0] is tables[1] is tables[2], "the table was rebuilt"
+    assert all(r["status"] == "ok" for r in reused)
+    prepared.close_prepared()
+    monkeypatch.setenv("QUADCOSIM_INSTANCE_REUSE", "0")
+    fresh = [{k: v for k, v in run_point(doc, p, fmu, where).items() if k not in JOURNAL_ONLY} for p in points]
+    for p, a, b in zip(points, reused, fresh):
+        assert _same(a, b), (p, a, b)
