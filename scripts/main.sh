@@ -13,7 +13,8 @@ bash scripts/bootstrap.sh
 # shellcheck disable=SC1091
 . .venv/bin/activate
 export MPLBACKEND=Agg PYTHONHASHSEED=0 OMP_NUM_THREADS=1
-# about 20 minutes on two quiet cores when the controller benchmark took ~13 min (now ~2); each step says how long it took
+# about 16 minutes on two quiet cores (its steps' figures: the two fine maps 305 s and 344 s, the controller benchmark
+# 68 s, 2026-12-22; the whole job was not timed end to end); each step says how long it took
 START=$SECONDS
 LAST=$SECONDS
 step() {
@@ -23,7 +24,7 @@ step() {
     LAST=$SECONDS
     printf '\n== %s\n' "$*"
 }
-printf 'the main job: builds the FMUs and regenerates results/ (about 20 minutes on two quiet cores)\n'
+printf 'the main job: builds the FMUs and regenerates results/ (about 16 minutes on two quiet cores)\n'
 
 step "build the FMUs"
 quadcosim build-fmu --out build/PlanarQuadrotor.fmu
@@ -46,10 +47,10 @@ quadcosim evaluate --policy results/ppo/policy --episodes 100 --seed 12345 --out
 cp runs/nom_on_dr/evaluation.json results/ppo/robust/nominal_policy_on_dr_episodes.json
 cp runs/nom_on_dr/evaluation.txt results/ppo/robust/nominal_policy_on_dr_episodes.txt
 
-step "controller benchmark: PD, PID, LQR, MPC and PPO (2015 co-simulations, ~13 min on two quiet cores)"
+step "controller benchmark: PD, PID, LQR, MPC, PPO and PPO-track (2418 co-simulations, about 70 s on two quiet cores)"
 quadcosim benchmark-controllers --out results/controllers --workers 2
 
-step "studies on Dask (native plant FMU; the two fine maps ~8 min each on two quiet cores)"
+step "studies on Dask (native plant FMU; the two fine maps 5-6 min each on two quiet cores)"
 # the two fine region-of-attraction maps are 99,856 points each (native plant, compiled loop; their tables are
 # not committed, their journals let an interrupted main job resume them): docs/studies.md, benchmarks/RESULTS.md
 for s in region_of_attraction region_of_attraction_motor_limits gain_tuning robustness \
