@@ -86,6 +86,8 @@ def _library(build_dir):
                                           *lib.qc_run.argtypes[7:]]
                 lib.qc_twin_step.restype = ctypes.c_long
                 lib.qc_twin_step.argtypes = [ctypes.c_void_p, ctypes.c_double]
+                lib.qc_layout.restype = ctypes.c_long
+                lib.qc_layout.argtypes = []
                 got = (lib, None)
             except (FMUBuildError, OSError) as e:
                 got = (None, f"the compiled loop could not be built or loaded: {e}")

@@ -84,6 +84,10 @@ class _Stop(ctypes.Structure):
                 ("status", ctypes.c_long)]
 
 
+#: what the C file's qc_layout returns for the structures above (their sizes and the offset of the last field)
+LAYOUT = ctypes.sizeof(_Component) * 1000000 + _Component.dstate.offset * 1000 + ctypes.sizeof(_Stop)
+
+
 def compiled_loop(master, loop: str = "auto", reusable: bool = False):
     """(a :class:`CompiledLoop` for this run of ``master``, None) or (None, why the Python loop runs it);
     ``reusable``: the table keeps its twins' FMU instances for later runs of the same structure
@@ -96,6 +100,9 @@ def compiled_loop(master, loop: str = "auto", reusable: bool = False):
     lib, why = library()
     if lib is None:
         return None, why
+    if lib.qc_layout() != LAYOUT:  # a library of other sources than this module's (e.g. a tree changed mid-run)
+        return None, (f"the compiled loop's library lays out its structures as {lib.qc_layout()}, this "
+                      f"cosim/native_loop.py as {LAYOUT}: they come from different versions")
     try:
         return CompiledLoop(master, lib, reusable), None
     except (FMUBuildError, SimulationError, ImportError, OSError) as e:  # the PD twin's FMU: not built here

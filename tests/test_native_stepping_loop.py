@@ -199,6 +199,27 @@ def test_no_compiler_falls_back_to_the_python_loop_and_says_why(native_ssp, monk
     assert res.metadata["loop_reason"].startswith("the compiled loop could not be built or loaded: false -std=c99")
 
 
+def test_a_library_of_another_layout_falls_back_to_the_python_loop_and_says_why(native_ssp, monkeypatch):
+    """A loaded library whose structures differ from native_loop's ctypes mirrors (a tree changed while a
+    process ran) is not called: the run takes the Python loop and names both layouts, no crash."""
+    lib, why = native_library.library()
+    assert why is None and lib.qc_layout() == native_loop.LAYOUT  # the real pair agrees
+
+    class OtherLayout:
+        def __getattr__(self, name):
+            return getattr(lib, name)
+
+        @staticmethod
+        def qc_layout():
+            return native_loop.LAYOUT + 8000000  # one more pointer in qc_component
+
+    monkeypatch.setattr(native_loop, "library", lambda: (OtherLayout(), None))
+    err, res = _run(native_ssp, "gauss-seidel", "auto", stop_time=0.1)
+    assert err is None and res.metadata["loop"] == "python"
+    assert "lays out its structures as" in res.metadata["loop_reason"]
+    assert "different versions" in res.metadata["loop_reason"]
+
+
 def test_the_library_is_built_once_beside_a_source_digest_stamp(tmp_path, monkeypatch):
     monkeypatch.setattr(native_library, "_LIBRARY", {})
     lib, why = native_loop.library(tmp_path)

@@ -394,3 +394,9 @@ long qc_twin_step(qc_component *f, double t) {
     long status = 0;
     return qc_step(f, t, f->step, &status);
 }
+
+/* the layout of the structures Python fills (cosim/native_loop.py's _Component and _Stop mirror them): checked
+   when the library is loaded, so a library and a Python side that disagree give a message, not a crash */
+long qc_layout(void) {
+    return (long)(sizeof(qc_component) * 1000000 + offsetof(qc_component, dstate) * 1000 + sizeof(qc_stop));
+}
